@@ -1,0 +1,3 @@
+from dmt_cli.main import main
+
+main()

@@ -1,0 +1,74 @@
+"""The ``dmt`` command group and its error handling."""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+import click
+
+from dmt_core import __version__
+from dmt_core.errors import DmtError, OptionError, UnknownPluginError
+
+
+class DmtGroup(click.Group):
+    """Turns dmt's own errors into one-line messages (``--debug`` shows the traceback).
+
+    User mistakes about plugins or options exit with 2 (usage), runtime failures with 1.
+    """
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (UnknownPluginError, OptionError) as error:
+            if _debug(ctx):
+                raise
+            raise click.UsageError(str(error)) from None
+        except DmtError as error:
+            if _debug(ctx):
+                raise
+            raise click.ClickException(str(error)) from None
+        except OSError as error:
+            if _debug(ctx):
+                raise
+            raise click.ClickException(_os_message(error)) from None
+
+
+def _debug(ctx: click.Context) -> bool:
+    return bool((ctx.obj or {}).get("debug")) or os.environ.get("DMT_DEBUG", "") not in ("", "0")
+
+
+def _os_message(error: OSError) -> str:
+    where = f" {error.filename!r}" if error.filename else ""
+    return f"{error.strerror or error}{':' if where else ''}{where}"
+
+
+@click.group(cls=DmtGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="dmt")
+@click.option("--debug", is_flag=True, help="Show full tracebacks for errors.")
+@click.pass_context
+def cli(ctx: click.Context, debug: bool) -> None:
+    """Turn an object video or a 3D animation into a vector sketch animation."""
+    ctx.ensure_object(dict)
+    ctx.obj["debug"] = debug
+
+
+def _register_commands() -> None:
+    from dmt_cli.export_cmd import export
+    from dmt_cli.plugins_cmd import plugins
+
+    cli.add_command(plugins)
+    cli.add_command(export)
+
+
+_register_commands()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point."""
+    cli.main(args=argv, prog_name="dmt")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main(sys.argv[1:])

@@ -1,0 +1,81 @@
+"""``dmt plugins``: what is installed, where it comes from, and whether it loads."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import click
+
+from dmt_core.interfaces import PLUGIN_TYPES
+from dmt_core.options import describe_options, format_value
+from dmt_core.registry import PluginRecord, default_registry
+
+
+@click.command()
+@click.argument("name", required=False)
+@click.option("--type", "plugin_type", type=click.Choice(PLUGIN_TYPES), help="Only this type.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list instead of a table.")
+@click.option(
+    "--check", is_flag=True, help="Import every plugin now so that its status is verified."
+)
+def plugins(name: str | None, plugin_type: str | None, as_json: bool, check: bool) -> None:
+    """List installed plugins: type, name, summary, distribution, version, status.
+
+    With NAME, also show that plugin's options (key, type, default, help). A broken plugin is
+    listed as `failed: <reason>`; it never stops dmt from running.
+    """
+    registry = default_registry()
+    if check or name:
+        registry.check()
+    records = registry.records(plugin_type)
+    if name is not None:
+        records = [r for r in records if r.name == name]
+        if not records:
+            raise click.UsageError(f"no plugin named {name!r} (see `dmt plugins`)")
+    if as_json:
+        click.echo(json.dumps([r.as_dict() for r in records], indent=2))
+        return
+    from rich.console import Console
+
+    console = Console()
+    console.print(_table(records))
+    if name is not None:
+        for record in records:
+            if record.ok:
+                console.print(_options_table(record))
+
+
+def _table(records: list[PluginRecord]) -> object:
+    from rich.table import Table
+
+    table = Table(title="dmt plugins", title_justify="left")
+    for column in ("type", "name", "summary", "distribution", "version", "status"):
+        table.add_column(column, overflow="fold")
+    for r in records:
+        status = "[green]ok[/green]" if r.ok else f"[red]{_escape(r.status)}[/red]"
+        table.add_row(r.type, r.name, _escape(r.summary), r.distribution, r.version, status)
+    return table
+
+
+def _options_table(record: PluginRecord) -> object:
+    from rich.table import Table
+
+    cls = default_registry().plugin_class(record.type, record.name)
+    table = Table(title=f"{record.type} {record.name!r} options (-O {record.type}.KEY=VALUE)")
+    for column in ("key", "type", "default", "help"):
+        table.add_column(column, overflow="fold")
+    for info in describe_options(cls.Options):
+        default = (
+            "(required)" if info.default is dataclasses.MISSING else format_value(info.default)
+        )
+        table.add_row(info.key, _escape(info.type), _escape(default), _escape(info.help))
+    if not table.rows:
+        table.add_row("-", "-", "-", "this plugin has no options")
+    return table
+
+
+def _escape(text: str) -> str:
+    from rich.markup import escape
+
+    return escape(text)

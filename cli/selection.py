@@ -1,0 +1,203 @@
+"""Choosing plugins and their options on the command line, shared by every command.
+
+``--tracker NAME`` (and ``--encoder``, ``--rasterizer``, ``--masker``; ``--exporter`` repeats)
+picks a plugin; ``-O TYPE.KEY=VALUE`` or ``-O TYPE.NAME.KEY=VALUE`` sets one of its options;
+``--config FILE.toml`` holds the same in one table per type::
+
+    [tracker]
+    name = "lk"          # the plugin to use (a command-line --tracker wins)
+    points = 4000        # options for it
+
+    [exporter]
+    names = ["svg", "lottie"]
+    [exporter.lottie]    # options for one exporter of several
+    precision = 2
+
+Later sources win: defaults < config file < ``-O``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from dmt_core.errors import OptionError, PluginError, UnknownPluginError
+from dmt_core.interfaces import PLUGIN_TYPES
+from dmt_core.registry import default_registry
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+SINGLE_TYPES = ("tracker", "encoder", "rasterizer", "masker")
+
+
+def plugin_options(*types: str) -> Callable[[F], F]:
+    """Add ``--TYPE`` for each type in ``types``, plus ``-O/--option`` and ``--config``."""
+
+    def decorate(function: F) -> F:
+        decorated: Any = function
+        decorated = click.option(
+            "--config",
+            "config_file",
+            type=click.Path(dir_okay=False, path_type=Path),
+            help="TOML file with one table per plugin type (plugin names and options).",
+        )(decorated)
+        decorated = click.option(
+            "-O",
+            "--option",
+            "plugin_option",
+            multiple=True,
+            metavar="TYPE.KEY=VALUE",
+            help="Set a plugin option, e.g. -O exporter.precision=2 (repeatable; "
+            "TYPE.NAME.KEY=VALUE targets one of several exporters).",
+        )(decorated)
+        for plugin_type in reversed(types):
+            if plugin_type == "exporter":
+                decorated = click.option(
+                    "--exporter",
+                    "exporter",
+                    multiple=True,
+                    metavar="NAME",
+                    help="Output format (repeatable); see `dmt plugins --type exporter`.",
+                )(decorated)
+            else:
+                decorated = click.option(
+                    f"--{plugin_type}",
+                    plugin_type,
+                    metavar="NAME",
+                    default=None,
+                    help=f"The {plugin_type} plugin; see `dmt plugins --type {plugin_type}`.",
+                )(decorated)
+        return decorated  # type: ignore[no-any-return]
+
+    return decorate
+
+
+@dataclass
+class PluginSelection:
+    """The plugins and options a command line asked for."""
+
+    names: dict[str, list[str]] = field(default_factory=dict)
+    options: dict[str, dict[str, Any]] = field(default_factory=dict)  # "type" or "type.name"
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> PluginSelection:
+        """Build from a click command's parameters (as produced by :func:`plugin_options`)."""
+        selection = cls()
+        config = params.get("config_file")
+        if config is not None:
+            selection._apply_config(Path(config))
+        for plugin_type in PLUGIN_TYPES:
+            given = params.get(plugin_type)
+            if given:
+                selection.names[plugin_type] = list(given) if plugin_type == "exporter" else [given]
+        for text in params.get("plugin_option") or ():
+            selection._apply_option(text)
+        return selection
+
+    def _apply_config(self, path: Path) -> None:
+        if sys.version_info >= (3, 11):
+            import tomllib
+        else:  # pragma: no cover - exercised on 3.10 only
+            import tomli as tomllib
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise click.BadParameter(
+                f"{str(path)!r} does not exist", param_hint="--config"
+            ) from None
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+            raise click.BadParameter(f"{str(path)!r}: {error}", param_hint="--config") from None
+        for plugin_type, table in data.items():
+            if plugin_type not in PLUGIN_TYPES:
+                raise click.BadParameter(
+                    f"{str(path)!r}: unknown table [{plugin_type}]; tables: {', '.join(PLUGIN_TYPES)}",
+                    param_hint="--config",
+                )
+            if not isinstance(table, dict):
+                raise click.BadParameter(
+                    f"{str(path)!r}: {plugin_type} must be a table", param_hint="--config"
+                )
+            for key, value in table.items():
+                if key == "name" and isinstance(value, str):
+                    self.names[plugin_type] = [value]
+                elif key == "names" and plugin_type == "exporter" and isinstance(value, list):
+                    self.names[plugin_type] = [str(v) for v in value]
+                elif isinstance(value, dict):
+                    self.options.setdefault(f"{plugin_type}.{key}", {}).update(value)
+                else:
+                    self.options.setdefault(plugin_type, {})[key] = value
+
+    def _apply_option(self, text: str) -> None:
+        target, sep, value = text.partition("=")
+        parts = target.strip().split(".")
+        if not sep or len(parts) not in (2, 3) or not all(parts):
+            raise click.BadParameter(
+                f"{text!r} is not TYPE.KEY=VALUE (e.g. exporter.precision=2)",
+                param_hint="-O/--option",
+            )
+        if parts[0] not in PLUGIN_TYPES:
+            raise click.BadParameter(
+                f"{text!r}: unknown plugin type {parts[0]!r}; types: {', '.join(PLUGIN_TYPES)}",
+                param_hint="-O/--option",
+            )
+        scope = ".".join(parts[:-1])
+        self.options.setdefault(scope, {})[parts[-1]] = value
+
+    def chosen(self, plugin_type: str, default: str | Sequence[str] | None) -> list[str]:
+        """The names chosen for ``plugin_type``, else ``default``."""
+        if plugin_type in self.names:
+            return list(self.names[plugin_type])
+        if default is None:
+            return []
+        return [default] if isinstance(default, str) else list(default)
+
+    def create(self, plugin_type: str, default: str | Sequence[str] | None = None) -> list[Any]:
+        """Instantiate the chosen plugins of ``plugin_type`` with their options.
+
+        Raises:
+            click.UsageError: unknown name, unknown option key or bad value (exit code 2).
+        """
+        names = self.chosen(plugin_type, default)
+        registry = default_registry()
+        shared = self.options.get(plugin_type, {})
+        instances = []
+        for name in names:
+            specific = self.options.get(f"{plugin_type}.{name}", {})
+            try:
+                cls = registry.plugin_class(plugin_type, name)
+                known = {f for f in getattr(cls.Options, "__dataclass_fields__", {})}
+                # With several exporters, a shared key goes to those that have it.
+                values = {k: v for k, v in shared.items() if len(names) == 1 or k in known}
+                values.update(specific)
+                instances.append(registry.create(plugin_type, name, values))
+            except (UnknownPluginError, OptionError) as error:
+                raise click.UsageError(str(error)) from None
+            except PluginError as error:
+                raise click.ClickException(str(error)) from None
+        if len(names) > 1:
+            for key in shared:
+                if not any(
+                    key in getattr(i.options, "__dataclass_fields__", {}) for i in instances
+                ):
+                    raise click.UsageError(
+                        f"no chosen {plugin_type} ({', '.join(names)}) has option {key!r} "
+                        "(see `dmt plugins`)"
+                    )
+        for scope in self.options:
+            head, _, name = scope.partition(".")
+            if head == plugin_type and name and name not in names:
+                raise click.UsageError(
+                    f"options given for {plugin_type} {name!r}, which is not selected "
+                    f"(selected: {', '.join(names) or 'none'})"
+                )
+        return instances
+
+    def create_one(self, plugin_type: str, default: str | None) -> Any:
+        """Instantiate the single plugin of ``plugin_type`` (``None`` if none chosen)."""
+        instances = self.create(plugin_type, default)
+        return instances[0] if instances else None

@@ -1,0 +1,75 @@
+"""dmt core: the types, plugin interfaces, hook specifications and registry of dmt.
+
+The public names below are imported on first access, so ``import dmt_core`` stays cheap and
+never imports torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from dmt_core.hookspecs import hookimpl
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "Tracks": "dmt_core.tracks",
+    "Video": "dmt_core.video",
+    "SketchAnimation": "dmt_core.animation",
+    "list_plugins": "dmt_core.registry",
+    "get_plugin": "dmt_core.registry",
+    "PluginRecord": "dmt_core.registry",
+    "Registry": "dmt_core.registry",
+    "Encoding": "dmt_core.interfaces",
+    "LossContext": "dmt_core.interfaces",
+    "PLUGIN_TYPES": "dmt_core.interfaces",
+    "option": "dmt_core.options",
+    "ProgressUpdate": "dmt_core.progress",
+    "ProgressStage": "dmt_core.progress",
+    "DmtError": "dmt_core.errors",
+    "ShapeError": "dmt_core.errors",
+    "FormatError": "dmt_core.errors",
+    "InputError": "dmt_core.errors",
+    "PluginError": "dmt_core.errors",
+    "OptionError": "dmt_core.errors",
+    "UnknownPluginError": "dmt_core.errors",
+    "PluginConflictError": "dmt_core.errors",
+    "OutputExistsError": "dmt_core.errors",
+}
+
+__all__ = ["__version__", "hookimpl", *_EXPORTS]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'dmt_core' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
+
+if TYPE_CHECKING:
+    from dmt_core.animation import SketchAnimation
+    from dmt_core.errors import (
+        DmtError,
+        FormatError,
+        InputError,
+        OptionError,
+        OutputExistsError,
+        PluginConflictError,
+        PluginError,
+        ShapeError,
+        UnknownPluginError,
+    )
+    from dmt_core.interfaces import PLUGIN_TYPES, Encoding, LossContext
+    from dmt_core.options import option
+    from dmt_core.progress import ProgressStage, ProgressUpdate
+    from dmt_core.registry import PluginRecord, Registry, get_plugin, list_plugins
+    from dmt_core.tracks import Tracks
+    from dmt_core.video import Video

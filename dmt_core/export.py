@@ -1,0 +1,56 @@
+"""Writing one animation through one or more exporters, all or nothing up front."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from dmt_core.animation import SketchAnimation
+from dmt_core.atomic import check_writable
+from dmt_core.errors import InputError
+from dmt_core.progress import ProgressCallback, ProgressStage
+
+DEFAULT_STEM = "sketch"
+
+
+def output_paths(exporters: Sequence[Any], folder: Path, stem: str = DEFAULT_STEM) -> list[Path]:
+    """Where each exporter writes inside ``folder``: ``stem + suffix``, or
+    ``stem-NAME + suffix`` where two exporters share a suffix."""
+    suffixes = [getattr(e, "suffix", "") for e in exporters]
+    paths = []
+    for exporter, suffix in zip(exporters, suffixes, strict=True):
+        unique = suffixes.count(suffix) == 1
+        paths.append(folder / (f"{stem}{suffix}" if unique else f"{stem}-{exporter.name}{suffix}"))
+    return paths
+
+
+def export_animation(
+    animation: SketchAnimation,
+    exporters: Sequence[Any],
+    paths: Sequence[str | os.PathLike[str]],
+    fps: float | None = None,
+    force: bool = False,
+    progress: ProgressCallback | None = None,
+) -> list[Path]:
+    """Export ``animation`` through each exporter to the matching path.
+
+    Every path is checked before anything is written, so an existing output (without ``force``)
+    or a missing folder stops the whole export with nothing written.
+
+    Args:
+        fps: output frame rate; defaults to the animation's source rate.
+        force: overwrite existing outputs.
+    """
+    if len(exporters) != len(paths):
+        raise ValueError(f"{len(exporters)} exporters but {len(paths)} paths")
+    rate = animation.fps if fps is None else float(fps)
+    if not rate > 0:
+        raise InputError(f"output frame rate must be positive, got {fps!r}")
+    targets = [check_writable(p, force) for p in paths]
+    with ProgressStage(progress, "exporting", total=len(targets)) as stage:
+        for exporter, target in zip(exporters, targets, strict=True):
+            exporter.export(animation, target, rate)
+            stage.advance(file=target.name)
+    return targets

@@ -1,0 +1,116 @@
+"""Hook specifications: how a package adds plugins to dmt.
+
+A package exposes a module (or any object) through the ``dmt`` entry-point group::
+
+    [project.entry-points.dmt]
+    my-exporters = "my_package.dmt_plugin"
+
+and that module implements one or more of the hooks below, marked with :data:`hookimpl`::
+
+    from dmt_core import hookimpl
+
+    @hookimpl
+    def dmt_register_exporters(register):
+        register(CsvExporter)                                   # a class, or lazily:
+        register("my_package.heavy:HeavyExporter", name="heavy", summary="...")
+
+Every hook receives a single ``register`` callable. It accepts either a plugin class, or a
+``"module:Class"`` string together with the ``name`` and ``summary`` keywords; a string is imported
+only when the plugin is first used, so ``dmt plugins`` and ``--help`` never import torch or a
+model runtime on a plugin's behalf. A class registered lazily must declare the same ``name`` as
+given here (checked on first use).
+
+The hooks are called once per process, on the first use of any plugin, in an unspecified order.
+dmt's own builtin plugins are registered by the very same hooks, through the same entry-point
+group, so they get no privileges a third-party package lacks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pluggy
+
+PROJECT_NAME = "dmt"
+ENTRY_POINT_GROUP = "dmt"
+
+hookspec = pluggy.HookspecMarker(PROJECT_NAME)
+hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
+
+#: The signature of the ``register`` argument every hook receives.
+Register = Callable[..., None]
+
+
+@hookspec
+def dmt_register_trackers(register: Register) -> None:
+    """Register track sources: classes implementing :class:`dmt_core.interfaces.Tracker`.
+
+    :param register: call ``register(TrackerClass)`` or
+        ``register("module:Class", name=..., summary=...)`` once per tracker.
+
+    Called once, the first time dmt needs any plugin (``dmt plugins``, ``--tracker``, or
+    :func:`dmt_core.get_plugin`). Trackers are selected with ``--tracker NAME``.
+    """
+
+
+@hookspec
+def dmt_register_encoders(register: Register) -> None:
+    """Register image encoders: classes implementing :class:`dmt_core.interfaces.Encoder`.
+
+    :param register: as for :func:`dmt_register_trackers`.
+
+    Called once, on first plugin use. Encoders are selected with ``--encoder NAME`` and feed the
+    semantic and geometric losses and the saliency part of the initial density map.
+    """
+
+
+@hookspec
+def dmt_register_rasterizers(register: Register) -> None:
+    """Register differentiable rasterizers: classes implementing
+    :class:`dmt_core.interfaces.Rasterizer`.
+
+    :param register: as for :func:`dmt_register_trackers`.
+
+    Called once, on first plugin use. Selected with ``--rasterizer NAME``.
+    """
+
+
+@hookspec
+def dmt_register_exporters(register: Register) -> None:
+    """Register output formats: classes implementing :class:`dmt_core.interfaces.Exporter`.
+
+    :param register: as for :func:`dmt_register_trackers`.
+
+    Called once, on first plugin use. Selected with ``--exporter NAME`` (repeatable).
+    """
+
+
+@hookspec
+def dmt_register_losses(register: Register) -> None:
+    """Register loss terms: classes implementing :class:`dmt_core.interfaces.Loss`.
+
+    :param register: as for :func:`dmt_register_trackers`.
+
+    Called once, on first plugin use. A loss joins the objective with ``--weight NAME=W``.
+    """
+
+
+@hookspec
+def dmt_register_maskers(register: Register) -> None:
+    """Register object maskers: classes implementing :class:`dmt_core.interfaces.Masker`.
+
+    :param register: as for :func:`dmt_register_trackers`.
+
+    Called once, on first plugin use. Selected with ``--masker NAME``.
+    """
+
+
+#: Hook name -> the plugin type it registers.
+HOOK_TYPES: dict[str, str] = {
+    "dmt_register_trackers": "tracker",
+    "dmt_register_encoders": "encoder",
+    "dmt_register_rasterizers": "rasterizer",
+    "dmt_register_exporters": "exporter",
+    "dmt_register_losses": "loss",
+    "dmt_register_maskers": "masker",
+}

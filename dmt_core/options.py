@@ -1,0 +1,252 @@
+"""Plugin options: frozen dataclasses whose fields document themselves.
+
+A plugin's ``Options`` is a frozen dataclass; each field has a default and help text in its
+metadata, written with :func:`option`::
+
+    @dataclass(frozen=True)
+    class Options:
+        precision: int = option(3, "decimals kept in coordinates", minimum=0)
+
+Values arrive as Python objects (API, TOML) or as strings (``-O exporter.precision=2``); both go
+through :func:`build_options`, which converts strings by the field's type and names the plugin,
+key and expected type in every error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Union, get_args, get_origin
+
+from dmt_core.errors import OptionError
+
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+_NONE = {"none", "null", ""}
+
+
+def option(
+    default: Any,
+    help: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+) -> Any:
+    """Declare an Options field with its default, help text and optional numeric bounds."""
+    metadata = {"help": help, "minimum": minimum, "maximum": maximum}
+    if isinstance(default, list | dict | set):
+        raise TypeError("option defaults must be immutable (use a tuple)")
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+@dataclass(frozen=True)
+class OptionInfo:
+    """What ``dmt plugins`` shows about one option."""
+
+    key: str
+    type: str
+    default: Any
+    help: str
+
+
+@dataclass(frozen=True)
+class NoOptions:
+    """Options of a plugin that has none."""
+
+
+def describe_options(options_cls: type) -> list[OptionInfo]:
+    """List the fields of an Options dataclass with their type, default and help."""
+    hints = typing.get_type_hints(options_cls)
+    return [
+        OptionInfo(f.name, type_name(hints[f.name]), _default_of(f), f.metadata.get("help", ""))
+        for f in dataclasses.fields(options_cls)
+    ]
+
+
+def build_options(
+    options_cls: type,
+    values: Mapping[str, Any],
+    owner: str,
+) -> Any:
+    """Construct ``options_cls`` from ``values``, converting and checking each one.
+
+    Args:
+        options_cls: a (frozen) dataclass.
+        values: key -> value; strings are parsed by the field's type, other values checked.
+        owner: how errors name the plugin, e.g. ``"exporter 'lottie'"``.
+
+    Raises:
+        OptionError: unknown key (listing the valid ones), wrong type or out of range.
+    """
+    fields = {f.name: f for f in dataclasses.fields(options_cls)}
+    hints = typing.get_type_hints(options_cls)
+    converted: dict[str, Any] = {}
+    for key, raw in values.items():
+        if key not in fields:
+            valid = ", ".join(sorted(fields)) or "none"
+            raise OptionError(
+                f"{owner} has no option {key!r}; its options: {valid} (see `dmt plugins`)"
+            )
+        try:
+            value = convert(raw, hints[key])
+        except (TypeError, ValueError) as error:
+            raise OptionError(
+                f"{owner} option {key!r}: {error} (expected {type_name(hints[key])})"
+            ) from None
+        _check_bounds(value, fields[key], owner)
+        converted[key] = value
+    try:
+        return options_cls(**converted)
+    except TypeError as error:
+        raise OptionError(f"{owner}: {error}") from None
+    except ValueError as error:
+        # Options.__post_init__ may validate combinations of fields.
+        raise OptionError(f"{owner}: {error}") from None
+
+
+def format_value(value: Any) -> str:
+    """The string that :func:`convert` turns back into ``value`` (used by ``-O`` round trips)."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, enum.Enum):
+        return str(value.value)
+    if isinstance(value, tuple):
+        return ",".join(format_value(v) for v in value)
+    return str(value)
+
+
+def convert(value: Any, annotation: Any) -> Any:
+    """Convert ``value`` to ``annotation`` (strings parsed, other values checked)."""
+    origin = get_origin(annotation)
+    if annotation is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        members = [a for a in get_args(annotation) if a is not type(None)]
+        if type(None) in get_args(annotation) and (
+            value is None or (isinstance(value, str) and value.strip().lower() in _NONE)
+        ):
+            return None
+        errors = []
+        for member in members:
+            try:
+                return convert(value, member)
+            except (TypeError, ValueError) as error:
+                errors.append(str(error))
+        raise ValueError("; ".join(errors))
+    if origin is Literal:
+        choices = get_args(annotation)
+        for choice in choices:
+            if value == choice or (isinstance(value, str) and value == format_value(choice)):
+                return choice
+        raise ValueError(f"{value!r} is not one of {', '.join(format_value(c) for c in choices)}")
+    if origin is tuple:
+        args = get_args(annotation)
+        items = _split(value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(convert(v, args[0]) for v in items)
+        if len(items) != len(args):
+            raise ValueError(f"need {len(args)} comma-separated values, got {len(items)}")
+        return tuple(convert(v, a) for v, a in zip(items, args, strict=True))
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.strip().lower() in _TRUE | _FALSE:
+            return value.strip().lower() in _TRUE
+        raise ValueError(f"{value!r} is not a boolean (true/false)")
+    if annotation is int:
+        if isinstance(value, bool):
+            raise ValueError(f"{value!r} is not an integer")
+        if isinstance(value, int):
+            return value
+        if isinstance(value, str):
+            try:
+                return int(value.strip())
+            except ValueError:
+                raise ValueError(f"{value!r} is not an integer") from None
+        raise ValueError(f"{value!r} is not an integer")
+    if annotation is float:
+        if isinstance(value, bool):
+            raise ValueError(f"{value!r} is not a number")
+        if isinstance(value, int | float):
+            result = float(value)
+        elif isinstance(value, str):
+            try:
+                result = float(value.strip())
+            except ValueError:
+                raise ValueError(f"{value!r} is not a number") from None
+        else:
+            raise ValueError(f"{value!r} is not a number")
+        if not math.isfinite(result):
+            raise ValueError(f"{value!r} is not a finite number")
+        return result
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        raise ValueError(f"{value!r} is not a string")
+    if annotation is Path:
+        if isinstance(value, str | Path) and str(value):
+            return Path(value)
+        raise ValueError(f"{value!r} is not a path")
+    if isinstance(annotation, type) and issubclass(annotation, enum.Enum):
+        for member in annotation:
+            if value == member or format_value(member) == str(value):
+                return member
+        raise ValueError(
+            f"{value!r} is not one of {', '.join(format_value(m) for m in annotation)}"
+        )
+    raise TypeError(f"options of type {annotation!r} are not supported")
+
+
+def type_name(annotation: Any) -> str:
+    """A short, user-facing name for an option type: ``int``, ``float | none``, ``a|b``."""
+    origin = get_origin(annotation)
+    if origin in (Union, types.UnionType):
+        return " | ".join("none" if a is type(None) else type_name(a) for a in get_args(annotation))
+    if origin is Literal:
+        return "|".join(format_value(c) for c in get_args(annotation))
+    if origin is tuple:
+        args = get_args(annotation)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"{type_name(args[0])},..."
+        return ",".join(type_name(a) for a in args)
+    if isinstance(annotation, type) and issubclass(annotation, enum.Enum):
+        return "|".join(format_value(m) for m in annotation)
+    if annotation is Path:
+        return "path"
+    return getattr(annotation, "__name__", str(annotation))
+
+
+def _split(value: Any) -> list[Any]:
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",")] if value.strip() else []
+    if isinstance(value, list | tuple):
+        return list(value)
+    raise ValueError(f"{value!r} is not a list")
+
+
+def _default_of(f: dataclasses.Field[Any]) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+def _check_bounds(value: Any, f: dataclasses.Field[Any], owner: str) -> None:
+    low, high = f.metadata.get("minimum"), f.metadata.get("maximum")
+    values = value if isinstance(value, tuple) else (value,)
+    for item in values:
+        if not isinstance(item, int | float) or isinstance(item, bool):
+            continue
+        if low is not None and item < low:
+            raise OptionError(f"{owner} option {f.name!r} must be >= {low}, got {item}")
+        if high is not None and item > high:
+            raise OptionError(f"{owner} option {f.name!r} must be <= {high}, got {item}")

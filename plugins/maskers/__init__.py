@@ -1,0 +1,20 @@
+"""Builtin maskers."""
+
+from __future__ import annotations
+
+from dmt_core import hookimpl
+from dmt_core.hookspecs import Register
+
+
+@hookimpl
+def dmt_register_maskers(register: Register) -> None:
+    register(
+        "dmt_plugins.maskers.whole:WholeFrameMasker",
+        name="none",
+        summary="no object mask: the whole frame is the object",
+    )
+    register(
+        "dmt_plugins.maskers.files:FileMasker",
+        name="files",
+        summary="object masks read from a folder of images, one per frame",
+    )

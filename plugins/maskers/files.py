@@ -1,0 +1,68 @@
+"""The ``files`` masker: object masks a user made elsewhere (a segmentation tool, DAVIS)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from dmt_core.errors import InputError
+from dmt_core.interfaces import BaseMasker
+from dmt_core.options import option
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.video import Video, list_images
+
+
+@dataclass(frozen=True)
+class FileMaskerOptions:
+    folder: Path | None = option(
+        None, "folder of mask images, one per frame in name order (--masks DIR sets it)"
+    )
+    threshold: int = option(
+        127, "grey level above which a mask pixel is on the object", minimum=0, maximum=254
+    )
+
+
+class FileMasker(BaseMasker):
+    """Reads one mask image per frame (any format OpenCV reads; colour is turned grey).
+
+    There must be exactly as many images as frames, each the size of the frames.
+    """
+
+    name: ClassVar[str] = "files"
+    summary: ClassVar[str] = "object masks read from a folder of images, one per frame"
+    Options: ClassVar[type] = FileMaskerOptions
+
+    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+        import cv2
+
+        folder = self.options.folder
+        if folder is None:
+            raise InputError(
+                "masker 'files' needs a folder: pass --masks DIR or -O masker.folder=DIR"
+            )
+        if not Path(folder).is_dir():
+            raise InputError(f"mask folder {str(folder)!r} does not exist")
+        files = list_images(Path(folder))
+        if len(files) != len(video):
+            raise InputError(
+                f"mask folder {str(folder)!r} holds {len(files)} images but the clip has "
+                f"{len(video)} frames; give one mask per frame"
+            )
+        width, height = video.size
+        result = np.zeros((len(video), height, width), dtype=bool)
+        with ProgressStage(progress, "masking", total=len(files)) as stage:
+            for index, file in enumerate(files):
+                image = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
+                if image is None:
+                    raise InputError(f"cannot decode mask image {str(file)!r}")
+                if image.shape != (height, width):
+                    raise InputError(
+                        f"mask {str(file)!r} is {image.shape[1]}x{image.shape[0]} but the frames "
+                        f"are {width}x{height}"
+                    )
+                result[index] = image > self.options.threshold
+                stage.advance()
+        return result

@@ -1,0 +1,24 @@
+"""The ``none`` masker: every pixel belongs to the object."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from dmt_core.interfaces import BaseMasker
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.video import Video
+
+
+class WholeFrameMasker(BaseMasker):
+    """Masks covering the whole frame: for clips that show only the object on a plain ground."""
+
+    name: ClassVar[str] = "none"
+    summary: ClassVar[str] = "no object mask: the whole frame is the object"
+
+    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+        width, height = video.size
+        with ProgressStage(progress, "masking", total=len(video)) as stage:
+            stage.advance(len(video))
+        return np.ones((len(video), height, width), dtype=bool)
