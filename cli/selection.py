@@ -115,7 +115,8 @@ class PluginSelection:
         for plugin_type, table in data.items():
             if plugin_type not in PLUGIN_TYPES:
                 raise click.BadParameter(
-                    f"{str(path)!r}: unknown table [{plugin_type}]; tables: {', '.join(PLUGIN_TYPES)}",
+                    f"{str(path)!r}: unknown table [{plugin_type}]; "
+                    f"tables: {', '.join(PLUGIN_TYPES)}",
                     param_hint="--config",
                 )
             if not isinstance(table, dict):

@@ -7,7 +7,7 @@ never imports torch.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dmt_core.hookspecs import hookimpl
 
@@ -52,24 +52,3 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(__all__)
-
-
-if TYPE_CHECKING:
-    from dmt_core.animation import SketchAnimation
-    from dmt_core.errors import (
-        DmtError,
-        FormatError,
-        InputError,
-        OptionError,
-        OutputExistsError,
-        PluginConflictError,
-        PluginError,
-        ShapeError,
-        UnknownPluginError,
-    )
-    from dmt_core.interfaces import PLUGIN_TYPES, Encoding, LossContext
-    from dmt_core.options import option
-    from dmt_core.progress import ProgressStage, ProgressUpdate
-    from dmt_core.registry import PluginRecord, Registry, get_plugin, list_plugins
-    from dmt_core.tracks import Tracks
-    from dmt_core.video import Video

@@ -4,7 +4,8 @@ Each type has a :class:`typing.Protocol` (``Tracker``, ``Encoder``, ...) that sa
 and an optional base class (``BaseTracker``, ...) that supplies the constructor and the ``options``
 attribute. Every plugin class declares:
 
-- ``name``: unique within its type, matching ``^[a-z][a-z0-9-]*$`` (what users type: ``--tracker lk``);
+- ``name``: unique within its type, matching ``^[a-z][a-z0-9-]*$`` (what users type:
+  ``--tracker lk``);
 - ``summary``: one line for ``dmt plugins``;
 - ``Options``: a frozen dataclass of its settings (see :mod:`dmt_core.options`), whose instance
   the constructor receives: ``Plugin(options)``.

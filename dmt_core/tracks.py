@@ -101,7 +101,7 @@ class Tracks:
     __hash__ = None  # type: ignore[assignment]
 
     def save(self, path: str | os.PathLike[str], force: bool = True) -> Path:
-        """Write the tracks as ``.npz`` (keys ``tracks``, ``visible``, ``fps``, ``size``), atomically."""
+        """Write the tracks atomically as ``.npz`` (``tracks``, ``visible``, ``fps``, ``size``)."""
         with atomic_path(path, force=force) as temp, open(temp, "wb") as stream:
             np.savez_compressed(
                 stream,

@@ -86,7 +86,9 @@ class Video(ABC):
 
     def __repr__(self) -> str:
         w, h = self.size
-        return f"{type(self).__name__}({str(self.path)!r}, {self.num_frames} frames, {w}x{h}, {self.fps:g} fps)"
+        where = str(self.path)
+        kind = type(self).__name__
+        return f"{kind}({where!r}, {self.num_frames} frames, {w}x{h}, {self.fps:g} fps)"
 
 
 class VideoFile(Video):
