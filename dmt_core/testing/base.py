@@ -1,0 +1,141 @@
+"""The checks every plugin type shares, and the plumbing the typed contracts build on."""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import pytest
+
+from dmt_core.hookspecs import HOOK_TYPES, hookimpl
+from dmt_core.interfaces import NAME_PATTERN, PROTOCOLS
+from dmt_core.options import build_options, format_value
+from dmt_core.registry import Registry, default_registry, validate_plugin_class
+
+_HOOK_OF_TYPE = {plugin_type: hook for hook, plugin_type in HOOK_TYPES.items()}
+
+
+class PluginContract:
+    """Base of the six contracts. Subclass a typed contract, not this.
+
+    Class attributes to set:
+        plugin: the plugin class under test (required).
+        distribution: the distribution that registers it through the ``dmt`` entry-point group;
+            set it to also check that an installed copy is discovered under ``plugin.name``.
+        expected_failures: ``{"test_name": "reason"}`` marks checks known to fail as strict
+            xfail (they must fail, so a fixed plugin is noticed).
+
+    Methods to override (fixtures as methods: each receives a scratch folder):
+        make_options(tmp_path): the options the behaviour checks use (default: the defaults).
+        make_plugin(tmp_path): the instance under test (default: ``plugin(make_options(...))``).
+    """
+
+    plugin: ClassVar[type]
+    plugin_type: ClassVar[str] = ""
+    distribution: ClassVar[str | None] = None
+    expected_failures: ClassVar[Mapping[str, str]] = {}
+
+    # -- fixtures as methods ---------------------------------------------------------------
+
+    def make_options(self, tmp_path: Path) -> Any:
+        return self.plugin.Options()
+
+    def make_plugin(self, tmp_path: Path) -> Any:
+        return self.plugin(self.make_options(tmp_path))
+
+    @pytest.fixture
+    def instance(self, tmp_path: Path) -> Any:
+        """The configured plugin under test."""
+        return self.make_plugin(tmp_path)
+
+    @pytest.fixture(autouse=True)
+    def _expected_failure(self, request: pytest.FixtureRequest) -> None:
+        reason = self.expected_failures.get(request.node.originalname or request.node.name)
+        if reason is not None:
+            request.node.add_marker(pytest.mark.xfail(reason=reason, strict=True))
+
+    # -- checks ----------------------------------------------------------------------------
+
+    def test_is_a_valid_plugin_class(self) -> None:
+        problems = validate_plugin_class(self.plugin, self.plugin_type)
+        assert not problems, "; ".join(problems)
+
+    def test_name_is_valid(self) -> None:
+        assert isinstance(self.plugin.name, str)
+        assert NAME_PATTERN.match(self.plugin.name), (
+            f"name {self.plugin.name!r} must match {NAME_PATTERN.pattern}"
+        )
+
+    def test_summary_is_one_line(self) -> None:
+        summary = self.plugin.summary
+        assert isinstance(summary, str) and summary.strip(), "summary must not be empty"
+        assert "\n" not in summary.strip(), "summary must be one line"
+        assert len(summary) <= 120, f"summary is {len(summary)} characters; keep it <= 120"
+
+    def test_options_are_documented_frozen_dataclass(self) -> None:
+        options = self.plugin.Options
+        assert dataclasses.is_dataclass(options), "Options must be a dataclass"
+        assert options.__dataclass_params__.frozen, "Options must be frozen"
+        for f in dataclasses.fields(options):
+            has_default = (
+                f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+            )
+            assert has_default, f"option {f.name!r} needs a default"
+            assert f.metadata.get("help"), f"option {f.name!r} needs help text (use option())"
+
+    def test_default_options_construct(self) -> None:
+        instance = self.plugin(self.plugin.Options())
+        assert isinstance(instance.options, self.plugin.Options)
+
+    def test_options_round_trip_through_strings(self) -> None:
+        """Every default, written as on the command line (-O type.key=value), parses back."""
+        defaults = self.plugin.Options()
+        for f in dataclasses.fields(defaults):
+            value = getattr(defaults, f.name)
+            text = format_value(value)
+            parsed = build_options(self.plugin.Options, {f.name: text}, "contract")
+            assert getattr(parsed, f.name) == value, (
+                f"option {f.name!r}: {value!r} -> {text!r} -> {getattr(parsed, f.name)!r}"
+            )
+
+    def test_satisfies_protocol(self, instance: Any) -> None:
+        assert isinstance(instance, PROTOCOLS[self.plugin_type])
+
+    def test_registers_under_declared_name(self) -> None:
+        registry = Registry(entry_points=False)
+        registry.add_plugin(_registering_module(self.plugin_type, self.plugin), "contract-test")
+        records = registry.records(self.plugin_type)
+        assert [(r.name, r.status) for r in records] == [(self.plugin.name, "ok")]
+        created = registry.create(self.plugin_type, self.plugin.name)
+        assert isinstance(created, self.plugin)
+
+    def test_discovered_through_entry_points(self) -> None:
+        if self.distribution is None:
+            pytest.skip("set `distribution = '<your dist>'` to check entry-point discovery")
+        registry = default_registry()
+        matches = [
+            r
+            for r in registry.records(self.plugin_type)
+            if r.name == self.plugin.name and r.distribution == self.distribution
+        ]
+        assert matches, (
+            f"{self.plugin_type} {self.plugin.name!r} is not registered by an installed "
+            f"{self.distribution!r} (is the package installed, with a 'dmt' entry point?)"
+        )
+        assert matches[0].status == "ok", matches[0].status
+        assert registry.plugin_class(self.plugin_type, self.plugin.name) is self.plugin
+
+
+def _registering_module(plugin_type: str, cls: type) -> types.ModuleType:
+    module = types.ModuleType(f"dmt_contract_{plugin_type}")
+    hook_name = _HOOK_OF_TYPE[plugin_type]
+
+    def register_hook(register: Any) -> None:
+        register(cls)
+
+    register_hook.__name__ = hook_name
+    setattr(module, hook_name, hookimpl(register_hook))
+    return module

@@ -1,0 +1,407 @@
+"""The six plugin contracts: behaviour checks per plugin type.
+
+A plugin author writes, in their own test suite::
+
+    from dmt_core.testing import ExporterContract
+
+    class TestCsvExporter(ExporterContract):
+        plugin = CsvExporter
+
+and gets every check below plus the shared ones of :class:`~dmt_core.testing.base.PluginContract`.
+Override the ``make_*`` methods to feed the checks other inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dmt_core.animation import SketchAnimation
+from dmt_core.interfaces import Encoding, LossContext
+from dmt_core.progress import ProgressUpdate
+from dmt_core.testing import samples
+from dmt_core.testing.base import PluginContract
+from dmt_core.tracks import Tracks
+from dmt_core.video import Video
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.updates: list[ProgressUpdate] = []
+
+    def __call__(self, update: ProgressUpdate) -> None:
+        assert isinstance(update, ProgressUpdate)
+        self.updates.append(update)
+
+
+class _VideoInput:
+    """Mixin: the sample clip as a fixture."""
+
+    def make_video(self, tmp_path: Path) -> Video:
+        """The clip the checks run on (default: :func:`samples.write_sample_video`)."""
+        return Video.open(
+            samples.write_sample_video(tmp_path / "sample-frames"), fps=samples.SAMPLE_FPS
+        )
+
+    @pytest.fixture
+    def video(self, tmp_path: Path) -> Video:
+        return self.make_video(tmp_path)
+
+
+class TrackerContract(_VideoInput, PluginContract):
+    """Checks for ``tracker`` plugins: shapes, dtypes, validity, queries, determinism."""
+
+    plugin_type = "tracker"
+
+    def make_queries(self, video: Video) -> np.ndarray:
+        """(N, 3) queries (t, x, y) on corners of the sample square."""
+        x, y = samples.square_origin(0)
+        s = samples.SQUARE - 1
+        return np.array([[0, x, y], [0, x + s, y], [0, x, y + s], [0, x + s, y + s]], np.float32)
+
+    def test_tracks_cover_the_clip(self, instance: Any, video: Video) -> None:
+        tracks = instance.track(video)
+        assert isinstance(tracks, Tracks)
+        assert tracks.num_frames == len(video), (
+            f"{tracks.num_frames} frames for a {len(video)}-frame clip"
+        )
+        assert tracks.size == video.size
+        assert tracks.fps == pytest.approx(video.fps)
+        assert tracks.positions.dtype == np.float32 and tracks.visible.dtype == np.bool_
+        assert tracks.num_points > 0 and tracks.visible.any(), "no visible point at all"
+
+    def test_visible_points_are_finite_and_inside_the_frame(
+        self, instance: Any, video: Video
+    ) -> None:
+        tracks = instance.track(video)
+        seen = tracks.positions[tracks.visible]
+        width, height = video.size
+        assert np.isfinite(seen).all()
+        assert (seen[:, 0] >= -0.5).all() and (seen[:, 0] <= width - 0.5).all()
+        assert (seen[:, 1] >= -0.5).all() and (seen[:, 1] <= height - 0.5).all()
+
+    def test_follows_the_given_queries(self, instance: Any, video: Video) -> None:
+        queries = self.make_queries(video)
+        tracks = instance.track(video, queries=queries)
+        assert tracks.num_points == len(queries), "one track per query, in order"
+        for n, (t, x, y) in enumerate(queries):
+            frame = int(t)
+            assert tracks.visible[frame, n], f"query {n} is not visible on its own frame"
+            np.testing.assert_allclose(tracks.positions[frame, n], (x, y), atol=0.5)
+
+    def test_accepts_masks(self, instance: Any, video: Video) -> None:
+        masks = samples.sample_masks(len(video), video.size)
+        tracks = instance.track(video, masks=masks)
+        assert tracks.num_frames == len(video)
+
+    def test_is_deterministic(self, instance: Any, video: Video) -> None:
+        assert instance.track(video) == instance.track(video)
+
+    def test_reports_progress(self, instance: Any, video: Video) -> None:
+        recorder = _Recorder()
+        instance.track(video, progress=recorder)
+        assert recorder.updates, "no progress reported"
+        assert recorder.updates[-1].done, "the last update must mark its stage done"
+
+
+class MaskerContract(_VideoInput, PluginContract):
+    """Checks for ``masker`` plugins: one (H, W) bool mask per frame, deterministic."""
+
+    plugin_type = "masker"
+
+    def test_one_bool_mask_per_frame(self, instance: Any, video: Video) -> None:
+        masks = instance.masks(video)
+        width, height = video.size
+        assert isinstance(masks, np.ndarray)
+        assert masks.shape == (len(video), height, width), f"got {masks.shape}"
+        assert masks.dtype == np.bool_, f"got dtype {masks.dtype}"
+
+    def test_is_deterministic(self, instance: Any, video: Video) -> None:
+        np.testing.assert_array_equal(instance.masks(video), instance.masks(video))
+
+    def test_reports_progress(self, instance: Any, video: Video) -> None:
+        recorder = _Recorder()
+        instance.masks(video, progress=recorder)
+        assert recorder.updates and recorder.updates[-1].done
+
+
+@dataclass(frozen=True)
+class ReadBack:
+    """What an exporter's output says about itself (see :meth:`ExporterContract.read_back`).
+
+    Attributes:
+        frames: the number of frames in the output (``None`` if the format has no frames).
+        canvas_size: (W, H) the output declares.
+    """
+
+    frames: int | None
+    canvas_size: tuple[int, int] | None
+
+
+class ExporterContract(PluginContract):
+    """Checks for ``exporter`` plugins: output written, atomic, deterministic, re-parsed."""
+
+    plugin_type = "exporter"
+    export_fps: float = 12.0
+
+    def make_animation(self) -> SketchAnimation:
+        return samples.sample_animation()
+
+    def read_back(self, path: Path) -> ReadBack | None:
+        """Parse the output at ``path``; return ``None`` to skip the re-parse checks."""
+        return None
+
+    def _export(self, instance: Any, folder: Path, name: str = "out") -> Path:
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}{instance.suffix}"
+        instance.export(self.make_animation(), path, self.export_fps)
+        return path
+
+    def test_declares_a_suffix(self) -> None:
+        suffix = self.plugin.suffix
+        assert isinstance(suffix, str) and (suffix == "" or suffix.startswith(".")), (
+            f"suffix must be '' (a folder) or start with '.', got {suffix!r}"
+        )
+
+    def test_writes_the_output(self, instance: Any, tmp_path: Path) -> None:
+        path = self._export(instance, tmp_path / "a")
+        assert path.exists(), f"nothing written at {path}"
+        if path.is_file():
+            assert path.stat().st_size > 0, "empty output file"
+        else:
+            assert any(path.iterdir()), "empty output folder"
+
+    def test_leaves_no_temporary_files(self, instance: Any, tmp_path: Path) -> None:
+        path = self._export(instance, tmp_path / "a")
+        assert sorted(p.name for p in path.parent.iterdir()) == [path.name]
+
+    def test_replaces_an_existing_output(self, instance: Any, tmp_path: Path) -> None:
+        first = self._export(instance, tmp_path / "a")
+        before = _snapshot(first)
+        second = self._export(instance, tmp_path / "a")
+        assert second == first and _snapshot(second) == before
+        assert sorted(p.name for p in first.parent.iterdir()) == [first.name]
+
+    def test_is_deterministic(self, instance: Any, tmp_path: Path) -> None:
+        first = self._export(instance, tmp_path / "a")
+        second = self._export(instance, tmp_path / "b")
+        assert _snapshot(first) == _snapshot(second), "same input gave different bytes"
+
+    def test_frame_count_and_canvas(self, instance: Any, tmp_path: Path) -> None:
+        path = self._export(instance, tmp_path / "a")
+        parsed = self.read_back(path)
+        if parsed is None:
+            pytest.skip("override read_back() to check frame count and canvas")
+        expected = self.make_animation().num_frames_at(self.export_fps)
+        if parsed.frames is not None:
+            assert parsed.frames == expected, f"{parsed.frames} frames; duration x fps = {expected}"
+        if parsed.canvas_size is not None:
+            assert tuple(parsed.canvas_size) == self.make_animation().canvas_size
+
+
+def _snapshot(path: Path) -> dict[str, bytes]:
+    if path.is_file():
+        return {path.name: path.read_bytes()}
+    return {
+        str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()
+    }
+
+
+class EncoderContract(PluginContract):
+    """Checks for ``encoder`` plugins: Encoding shapes, gradients, batch invariance."""
+
+    plugin_type = "encoder"
+    batch_tolerance: float = 1e-4
+
+    def make_images(self, instance: Any) -> Any:
+        import torch
+
+        height, width = getattr(instance, "input_size", (224, 224))
+        generator = torch.Generator().manual_seed(0)
+        return torch.rand(2, 3, height, width, generator=generator)
+
+    def test_encoding_shapes(self, instance: Any) -> None:
+        import torch
+
+        images = self.make_images(instance)
+        encoding = instance.encode(images)
+        assert isinstance(encoding, Encoding)
+        assert encoding.embedding.ndim == 2 and encoding.embedding.shape[0] == images.shape[0]
+        assert torch.isfinite(encoding.embedding).all()
+        for index, layer in enumerate(encoding.layers):
+            assert layer.ndim == 4 and layer.shape[0] == images.shape[0], (
+                f"layer {index} has shape {tuple(layer.shape)}; expected (B, C, h, w)"
+            )
+
+    def test_gradients_reach_the_images(self, instance: Any) -> None:
+        import torch
+
+        images = self.make_images(instance).requires_grad_(True)
+        encoding = instance.encode(images)
+        total = encoding.embedding.sum() + sum(layer.mean() for layer in encoding.layers)
+        total.backward()
+        assert images.grad is not None and torch.isfinite(images.grad).all()
+        assert images.grad.abs().sum() > 0, "the encoding does not depend on the images"
+
+    def test_batch_invariance(self, instance: Any) -> None:
+        import torch
+
+        images = self.make_images(instance)
+        with torch.no_grad():
+            batch = instance.encode(images).embedding
+            single = instance.encode(images[1:2]).embedding
+        torch.testing.assert_close(batch[1:2], single, atol=self.batch_tolerance, rtol=0)
+
+    def test_is_deterministic(self, instance: Any) -> None:
+        import torch
+
+        images = self.make_images(instance)
+        with torch.no_grad():
+            torch.testing.assert_close(
+                instance.encode(images).embedding, instance.encode(images).embedding
+            )
+
+
+class RasterizerContract(PluginContract):
+    """Checks for ``rasterizer`` plugins: output range and shape, ink, gradients, batching."""
+
+    plugin_type = "rasterizer"
+    canvas: tuple[int, int] = (32, 40)  # (H, W)
+
+    def make_scene(self) -> tuple[Any, Any]:
+        """Control points (B=2, S=3, 4, 2) and widths (B, S) on the ``canvas``."""
+        import torch
+
+        generator = torch.Generator().manual_seed(0)
+        height, width = self.canvas
+        scale = torch.tensor([width, height], dtype=torch.float64)
+        points = (
+            0.2 + 0.6 * torch.rand(2, 3, 4, 2, generator=generator, dtype=torch.float64)
+        ) * scale
+        widths = torch.full((2, 3), 2.0, dtype=torch.float64)
+        return points.float(), widths.float()
+
+    def test_output_shape_and_range(self, instance: Any) -> None:
+        import torch
+
+        points, widths = self.make_scene()
+        images = instance.render(points, widths, self.canvas)
+        assert tuple(images.shape) == (points.shape[0], 1, *self.canvas)
+        assert images.dtype == points.dtype
+        assert torch.isfinite(images).all()
+        assert images.min() >= 0 and images.max() <= 1
+
+    def test_draws_ink_only_near_strokes(self, instance: Any) -> None:
+        import torch
+
+        points, widths = self.make_scene()
+        images = instance.render(points, widths, self.canvas)
+        assert images.min() < 0.5, "strokes left no ink"
+        outside = points + 10 * max(self.canvas)
+        blank = instance.render(outside, widths, self.canvas)
+        torch.testing.assert_close(blank, torch.ones_like(blank), atol=1e-4, rtol=0)
+
+    def test_batch_invariance(self, instance: Any) -> None:
+        import torch
+
+        points, widths = self.make_scene()
+        batch = instance.render(points, widths, self.canvas)
+        single = instance.render(points[1:2], widths[1:2], self.canvas)
+        torch.testing.assert_close(batch[1:2], single, atol=1e-5, rtol=0)
+
+    def test_is_deterministic(self, instance: Any) -> None:
+        import torch
+
+        points, widths = self.make_scene()
+        torch.testing.assert_close(
+            instance.render(points, widths, self.canvas),
+            instance.render(points, widths, self.canvas),
+        )
+
+    def test_gradients_reach_points_and_widths(self, instance: Any) -> None:
+        import torch
+
+        points, widths = self.make_scene()
+        points.requires_grad_(True)
+        widths.requires_grad_(True)
+        instance.render(points, widths, self.canvas).sum().backward()
+        for name, tensor in (("control points", points), ("widths", widths)):
+            assert tensor.grad is not None, f"no gradient for {name}"
+            assert torch.isfinite(tensor.grad).all(), f"non-finite gradient for {name}"
+            assert tensor.grad.abs().sum() > 0, f"zero gradient for {name}"
+
+
+class LossContract(PluginContract):
+    """Checks for ``loss`` plugins: finite scalar, differentiable, deterministic."""
+
+    plugin_type = "loss"
+
+    def make_context(self) -> LossContext:
+        """A small context whose sketch, encodings and control points carry gradients."""
+        import torch
+
+        generator = torch.Generator().manual_seed(0)
+        sketch = torch.rand(2, 3, 16, 16, generator=generator, requires_grad=True)
+        target = torch.rand(2, 3, 16, 16, generator=generator)
+        points = (16 * torch.rand(2, 3, 4, 2, generator=generator)).requires_grad_(True)
+
+        def encode(images: Any) -> Encoding:
+            pooled = torch.nn.functional.avg_pool2d(images, 4)
+            return Encoding(pooled.flatten(1), (pooled, images))
+
+        return LossContext(
+            sketch=sketch,
+            target=target,
+            sketch_encoding=encode(sketch),
+            target_encoding=encode(target),
+            control_points=points,
+            times=torch.tensor([0.0, 1.0]),
+        )
+
+    def make_matching_context(self) -> LossContext | None:
+        """A context where the loss must be zero (e.g. sketch == target); ``None`` skips."""
+        return None
+
+    def test_returns_a_finite_scalar(self, instance: Any) -> None:
+        import torch
+
+        value = instance(self.make_context())
+        assert isinstance(value, torch.Tensor) and value.ndim == 0, "loss must be a 0-d tensor"
+        assert torch.isfinite(value)
+
+    def test_is_differentiable(self, instance: Any) -> None:
+        import torch
+
+        context = self.make_context()
+        instance(context).backward()
+        leaves = [t for t in (context.sketch, context.control_points) if t is not None]
+        grads = [t.grad for t in leaves if t.grad is not None]
+        assert grads, "the loss does not depend on the sketch or the control points"
+        assert all(torch.isfinite(g).all() for g in grads)
+        assert any(g.abs().sum() > 0 for g in grads), "all gradients are zero"
+
+    def test_is_deterministic(self, instance: Any) -> None:
+        first = instance(self.make_context()).item()
+        second = instance(self.make_context()).item()
+        assert first == second
+
+    def test_zero_where_it_should_be(self, instance: Any) -> None:
+        context = self.make_matching_context()
+        if context is None:
+            pytest.skip("override make_matching_context() to check the zero case")
+        assert abs(instance(context).item()) < 1e-6
+
+
+__all__ = [
+    "EncoderContract",
+    "ExporterContract",
+    "LossContract",
+    "MaskerContract",
+    "RasterizerContract",
+    "ReadBack",
+    "TrackerContract",
+]

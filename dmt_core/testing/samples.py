@@ -1,0 +1,89 @@
+"""Small, deterministic sample inputs for contract tests: a clip, its masks, an animation.
+
+The clip shows a textured square sliding right on a grey ground, so trackers have corners to
+follow and maskers have an object to find.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dmt_core.animation import SketchAnimation
+
+SAMPLE_SIZE = (64, 48)  # (W, H)
+SAMPLE_FRAMES = 8
+SAMPLE_FPS = 8.0
+SQUARE = 16  # side of the moving square in pixels
+STEP = 2  # pixels the square moves per frame
+
+
+def square_origin(frame: int) -> tuple[int, int]:
+    """Top-left (x, y) of the square in ``frame``."""
+    return 12 + STEP * frame, 16
+
+
+def sample_frames(
+    num_frames: int = SAMPLE_FRAMES, size: tuple[int, int] = SAMPLE_SIZE
+) -> np.ndarray:
+    """(T, H, W, 3) uint8 RGB frames of the sliding square."""
+    width, height = size
+    rng = np.random.default_rng(0)
+    texture = rng.integers(0, 256, size=(SQUARE, SQUARE, 3), dtype=np.uint8)
+    frames = np.full((num_frames, height, width, 3), 128, dtype=np.uint8)
+    for t in range(num_frames):
+        x, y = square_origin(t)
+        frames[t, y : y + SQUARE, x : x + SQUARE] = texture
+    return frames
+
+
+def sample_masks(
+    num_frames: int = SAMPLE_FRAMES, size: tuple[int, int] = SAMPLE_SIZE
+) -> np.ndarray:
+    """(T, H, W) bool masks of the square in each sample frame."""
+    width, height = size
+    masks = np.zeros((num_frames, height, width), dtype=bool)
+    for t in range(num_frames):
+        x, y = square_origin(t)
+        masks[t, y : y + SQUARE, x : x + SQUARE] = True
+    return masks
+
+
+def write_sample_video(folder: Path, num_frames: int = SAMPLE_FRAMES) -> Path:
+    """Write the sample frames as ``folder/00000.png ...`` and return ``folder``."""
+    import cv2
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for t, frame in enumerate(sample_frames(num_frames)):
+        cv2.imwrite(str(folder / f"{t:05d}.png"), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+    return folder
+
+
+def write_sample_masks(folder: Path, num_frames: int = SAMPLE_FRAMES) -> Path:
+    """Write the sample masks as 0/255 PNGs ``folder/00000.png ...`` and return ``folder``."""
+    import cv2
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for t, mask in enumerate(sample_masks(num_frames)):
+        cv2.imwrite(str(folder / f"{t:05d}.png"), mask.astype(np.uint8) * 255)
+    return folder
+
+
+def sample_animation(
+    strokes: int = 3,
+    degree: int = 3,
+    canvas_size: tuple[int, int] = SAMPLE_SIZE,
+    duration: float = 1.0,
+    fps: float = SAMPLE_FPS,
+) -> SketchAnimation:
+    """A small animation: ``strokes`` single-segment cubics drifting across the canvas."""
+    width, height = canvas_size
+    rng = np.random.default_rng(1)
+    start = rng.uniform((0.2 * width, 0.2 * height), (0.8 * width, 0.8 * height), (strokes, 4, 2))
+    drift = rng.uniform(-0.1, 0.1, (strokes, 1, 2)) * np.array([width, height])
+    ramp = np.linspace(0.0, 1.0, degree + 1)[None, None, :, None]
+    coefficients = (start[:, :, None, :] + ramp * drift[:, :, None, :]).astype(np.float32)
+    frames = max(1, round(duration * fps))
+    widths = np.linspace(1.5, 2.5, frames, dtype=np.float32)[:, None].repeat(strokes, axis=1)
+    return SketchAnimation(coefficients, widths, canvas_size, duration, fps)

@@ -1,0 +1,42 @@
+"""Every builtin plugin passes its type's contract."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from dmt_plugins.exporters.native import NativeExporter
+from dmt_plugins.maskers.files import FileMasker
+from dmt_plugins.maskers.whole import WholeFrameMasker
+
+from dmt_core.animation import SketchAnimation
+from dmt_core.testing import ExporterContract, MaskerContract, ReadBack, samples
+
+
+class TestNativeExporter(ExporterContract):
+    plugin = NativeExporter
+    distribution = "dmt-sketch"
+
+    def read_back(self, path: Path) -> ReadBack:
+        animation = SketchAnimation.load(path)
+        assert animation == self.make_animation(), "the native file must round-trip exactly"
+        return ReadBack(animation.num_frames_at(self.export_fps), animation.canvas_size)
+
+
+class TestWholeFrameMasker(MaskerContract):
+    plugin = WholeFrameMasker
+    distribution = "dmt-sketch"
+
+
+class TestFileMasker(MaskerContract):
+    plugin = FileMasker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        folder = samples.write_sample_masks(tmp_path / "masks")
+        return FileMasker.Options(folder=folder)
+
+    def test_reads_the_masks_back(self, instance: Any, video: Any) -> None:
+        import numpy as np
+
+        np.testing.assert_array_equal(instance.masks(video), samples.sample_masks())
