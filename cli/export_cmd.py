@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
 

@@ -59,10 +59,12 @@ def bernstein(t: torch.Tensor, n: int) -> torch.Tensor:
     t = torch.as_tensor(t)
     if not t.is_floating_point():
         t = t.to(torch.get_default_dtype())
-    i = torch.arange(n + 1, dtype=t.dtype, device=t.device)
+    # The basis is constant data (no gradient flows to t), so it is computed in float64, where
+    # i * log(t) keeps its precision at high degree, and cast once at the end.
+    i = torch.arange(n + 1, dtype=torch.float64, device=t.device)
     log_c = _log_binomials(n).to(device=t.device)
-    tt = t.unsqueeze(-1)
-    log_b = log_c + (torch.xlogy(i, tt) + torch.xlogy(n - i, 1 - tt)).to(torch.float64)
+    tt = t.detach().to(torch.float64).unsqueeze(-1)
+    log_b = log_c + torch.xlogy(i, tt) + torch.xlogy(n - i, 1 - tt)
     return torch.exp(log_b).to(t.dtype)
 
 

@@ -5,12 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from dmt_core.animation import SketchAnimation
+from dmt_core.testing import ExporterContract, MaskerContract, ReadBack, samples
 from dmt_plugins.exporters.native import NativeExporter
 from dmt_plugins.maskers.files import FileMasker
 from dmt_plugins.maskers.whole import WholeFrameMasker
-
-from dmt_core.animation import SketchAnimation
-from dmt_core.testing import ExporterContract, MaskerContract, ReadBack, samples
 
 
 class TestNativeExporter(ExporterContract):

@@ -1,0 +1,16 @@
+"""An example dmt plugin package: one exporter, registered through the ``dmt`` entry points."""
+
+from __future__ import annotations
+
+from dmt_core import hookimpl
+from dmt_core.hookspecs import Register
+
+
+@hookimpl
+def dmt_register_exporters(register: Register) -> None:
+    # Lazy registration: the exporter module is imported only when the exporter is used.
+    register(
+        "dmt_plugin_example.exporter:CsvTrajectoryExporter",
+        name="csv",
+        summary="control-point trajectories as CSV, one row per frame, stroke and point",
+    )
