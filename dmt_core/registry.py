@@ -182,9 +182,7 @@ class Registry:
         except Exception as error:
             if self.strict:
                 raise
-            self._failures.append(
-                PluginRecord("unknown", entry_point.name, "", dist, version, _failed(error))
-            )
+            self._failures.append(_failure("unknown", entry_point.name, dist, version, error))
             return
         self._register_source(plugin, dist, version, f"{dist}:{entry_point.name}")
 
@@ -199,7 +197,7 @@ class Registry:
             if self.strict:
                 raise
             label = plugin_name.split(":", 1)[-1]
-            self._failures.append(PluginRecord("unknown", label, "", dist, version, _failed(error)))
+            self._failures.append(_failure("unknown", label, dist, version, error))
             return
         self._sources[plugin_name] = (dist, version)
 
@@ -207,7 +205,7 @@ class Registry:
         """Call every registration hook of every plugin not yet collected."""
         for hook_name, plugin_type in hookspecs.HOOK_TYPES.items():
             caller = getattr(self._pm.hook, hook_name)
-            for impl in reversed(caller.get_hookimpls()):
+            for impl in caller.get_hookimpls():  # registration order
                 marker = (hook_name, impl.plugin_name)
                 if marker in self._collected:
                     continue
@@ -220,9 +218,7 @@ class Registry:
                     if self.strict:
                         raise
                     label = impl.plugin_name.split(":", 1)[-1]
-                    self._failures.append(
-                        PluginRecord(plugin_type, label, "", dist, version, _failed(error))
-                    )
+                    self._failures.append(_failure(plugin_type, label, dist, version, error))
 
     def _make_register(self, plugin_type: str, dist: str, version: str) -> Callable[..., None]:
         def register(target: Any, *, name: str | None = None, summary: str | None = None) -> None:
@@ -230,7 +226,9 @@ class Registry:
             rivals = self._entries.setdefault((plugin_type, entry.name), [])
             rivals.append(entry)
             if len(rivals) > 1:
-                owners = " and ".join(f"{e.distribution} {e.version}".strip() for e in rivals)
+                owners = " and ".join(
+                    sorted(f"{e.distribution} {e.version}".strip() for e in rivals)
+                )
                 message = (
                     f"{plugin_type} {entry.name!r} is registered by both {owners}; "
                     "uninstall one, or choose with DMT_LOAD_PLUGINS"
@@ -397,6 +395,12 @@ def validate_plugin_class(cls: Any, plugin_type: str) -> list[str]:
 def _check_type(plugin_type: str | None) -> None:
     if plugin_type is not None and plugin_type not in PLUGIN_TYPES:
         raise PluginError(f"unknown plugin type {plugin_type!r}; types: {', '.join(PLUGIN_TYPES)}")
+
+
+def _failure(
+    plugin_type: str, name: str, dist: str, version: str, error: BaseException
+) -> PluginRecord:
+    return PluginRecord(plugin_type, name, "", dist, version, f"failed: {_failed(error)}")
 
 
 def _failed(error: BaseException) -> str:

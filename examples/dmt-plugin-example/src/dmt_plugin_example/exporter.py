@@ -47,20 +47,19 @@ class CsvTrajectoryExporter(BaseExporter):
             if self.options.header:
                 writer.writerow(COLUMNS)
             for frame, t in enumerate(times):
-                seconds = frame / fps
+                when = (f"{frame / fps:.6f}", f"{t:.6f}")
                 for stroke in range(animation.num_strokes):
-                    width = round(float(widths[frame, stroke]), digits)
+                    width = f"{widths[frame, stroke]:.{digits}f}"
                     for point in range(animation.points_per_stroke):
                         x, y = points[frame, stroke, point]
                         writer.writerow(
                             (
                                 frame,
-                                round(seconds, 6),
-                                round(float(t), 6),
+                                *when,
                                 stroke,
                                 point,
-                                round(float(x), digits),
-                                round(float(y), digits),
+                                f"{x:.{digits}f}",
+                                f"{y:.{digits}f}",
                                 width,
                             )
                         )
