@@ -1,0 +1,124 @@
+"""The contracts catch broken plugins (and honour expected_failures)."""
+
+from __future__ import annotations
+
+import pytest
+
+BROKEN_EXPORTER = '''
+import os
+from dataclasses import dataclass
+from dmt_core.interfaces import BaseExporter
+from dmt_core.options import option
+from dmt_core.testing import ExporterContract, ReadBack
+
+
+@dataclass(frozen=True)
+class Options:
+    frames: int = option(0, "frames to write; 0 = as asked")
+
+
+class SloppyExporter(BaseExporter):
+    """Writes in place (no atomic rename), leaves a lock file and miscounts frames."""
+
+    name = "sloppy"
+    summary = "a broken exporter"
+    suffix = ".txt"
+    Options = Options
+
+    def export(self, animation, path, fps):
+        open(str(path) + ".lock", "w").close()
+        count = self.options.frames or animation.num_frames_at(fps) + 1
+        with open(path, "w") as stream:
+            stream.write(str(count))
+
+
+class TestSloppy(ExporterContract):
+    plugin = SloppyExporter
+
+    def read_back(self, path):
+        return ReadBack(int(open(path).read()), None)
+'''
+
+BROKEN_MASKER = """
+import numpy as np
+from dmt_core.interfaces import BaseMasker
+from dmt_core.testing import MaskerContract
+
+
+class GreyMasker(BaseMasker):
+    name = "grey"
+    summary = "returns uint8 masks, one frame short, and never reports progress"
+
+    def masks(self, video, progress=None):
+        width, height = video.size
+        return np.ones((len(video) - 1, height, width), np.uint8)
+
+
+class TestGrey(MaskerContract):
+    plugin = GreyMasker
+    expected_failures = {
+        "test_reports_progress": "known: no progress yet",
+        "test_is_deterministic": "claimed broken but is not: strict xfail must flag it",
+    }
+"""
+
+BAD_CLASS = """
+from dataclasses import dataclass
+from dmt_core.testing import TrackerContract
+
+
+@dataclass
+class Options:
+    points: int = 3
+
+
+class Tracker:
+    name = "Not_Valid"
+    summary = "x"
+    Options = Options
+
+    def __init__(self, options=None):
+        self.options = options or Options()
+
+    def track(self, video, queries=None, masks=None, progress=None):
+        raise RuntimeError("not implemented")
+
+
+class TestBad(TrackerContract):
+    plugin = Tracker
+"""
+
+
+def outcomes(pytester: pytest.Pytester, source: str) -> dict[str, str]:
+    pytester.makepyfile(test_plugin=source)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-rA")
+    found = {}
+    for line in result.outlines:
+        for word in ("PASSED", "FAILED", "XFAIL", "XPASS", "SKIPPED", "ERROR"):
+            if line.startswith(word + " "):
+                test = line.split("::")[-1].split(" ")[0]
+                found[test] = word
+    return found
+
+
+def test_exporter_contract_catches_leftovers_and_miscounts(pytester: pytest.Pytester) -> None:
+    found = outcomes(pytester, BROKEN_EXPORTER)
+    assert found["test_leaves_no_temporary_files"] == "FAILED"
+    assert found["test_frame_count_and_canvas"] == "FAILED"
+    assert found["test_writes_the_output"] == "PASSED"
+    assert found["test_registers_under_declared_name"] == "PASSED"
+
+
+def test_masker_contract_catches_dtype_and_count(pytester: pytest.Pytester) -> None:
+    found = outcomes(pytester, BROKEN_MASKER)
+    assert found["test_one_bool_mask_per_frame"] == "FAILED"
+    assert found["test_reports_progress"] == "XFAIL"
+    assert found["test_is_deterministic"] == "FAILED"  # strict: an unexpected pass fails
+
+
+def test_shared_checks_catch_bad_declarations(pytester: pytest.Pytester) -> None:
+    found = outcomes(pytester, BAD_CLASS)
+    assert found["test_name_is_valid"] == "FAILED"
+    assert found["test_options_are_documented_frozen_dataclass"] == "FAILED"
+    assert found["test_is_a_valid_plugin_class"] == "FAILED"
+    assert found["test_tracks_cover_the_clip"] == "FAILED"
