@@ -1,0 +1,35 @@
+# The two commands a newcomer needs: `make demo` and `make test`.
+# Both create .venv and install dmt-sketch (editable) with torch pinned by constraints.txt.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+DEMO_OUT ?= out/demo
+
+.PHONY: install test lint demo clean
+
+$(STAMP): pyproject.toml constraints.txt examples/dmt-plugin-example/pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]' -e examples/dmt-plugin-example
+	touch $(STAMP)
+
+install: $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: lint
+	$(BIN)/python -m pytest tests examples/dmt-plugin-example/tests
+
+demo: $(STAMP)
+	$(BIN)/dmt plugins
+	mkdir -p $(DEMO_OUT)
+	$(BIN)/python examples/make_sample_animation.py $(DEMO_OUT)/sample.dmt
+	$(BIN)/dmt export $(DEMO_OUT)/sample.dmt --exporter dmt --exporter csv --fps 24 \
+		-o $(DEMO_OUT)/exports --force
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache
