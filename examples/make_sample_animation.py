@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from dmt_core.testing.samples import sample_animation
+from dmt_core.samples import sample_animation
 
 
 def main(path: str) -> None:

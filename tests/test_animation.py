@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import FormatError, InputError, ShapeError, SketchAnimation
+from dmt_core import FormatError, InputError, ShapeError, SketchAnimation, samples
 from dmt_core.animation import FORMAT_VERSION
-from dmt_core.testing import samples
 
 
 def test_round_trip_is_exact(tmp_path: Path) -> None:

@@ -5,12 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import InputError, OutputExistsError, ShapeError
+from dmt_core import InputError, OutputExistsError, ShapeError, samples
 from dmt_core.atomic import atomic_path
 from dmt_core.checks import check_shape
 from dmt_core.export import export_animation, output_paths
 from dmt_core.progress import ProgressStage, ProgressUpdate
-from dmt_core.testing import samples
 from dmt_plugins.exporters.native import NativeExporter
 
 

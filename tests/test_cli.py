@@ -10,8 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, __version__
-from dmt_core.testing import samples
+from dmt_core import SketchAnimation, __version__, samples
 from tests.conftest import make_distribution
 
 RECORD_KEYS = ["type", "name", "summary", "distribution", "version", "status"]

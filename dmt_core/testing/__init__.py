@@ -16,7 +16,7 @@ import pytest
 # Rewrite asserts in the contract modules so failures show values, as in the author's own tests.
 pytest.register_assert_rewrite("dmt_core.testing.base", "dmt_core.testing.contracts")
 
-from dmt_core.testing import samples  # noqa: E402
+from dmt_core import samples  # noqa: E402
 from dmt_core.testing.base import PluginContract  # noqa: E402
 from dmt_core.testing.contracts import (  # noqa: E402
     EncoderContract,

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from dmt_core import samples
 from dmt_core.animation import SketchAnimation
 from dmt_core.interfaces import Encoding, LossContext
 from dmt_core.progress import ProgressUpdate
-from dmt_core.testing import samples
 from dmt_core.testing.base import PluginContract
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video

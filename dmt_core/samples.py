@@ -1,4 +1,4 @@
-"""Small, deterministic sample inputs for contract tests: a clip, its masks, an animation.
+"""Small, deterministic sample inputs (contract tests, demos): a clip, its masks, an animation.
 
 The clip shows a textured square sliding right on a grey ground, so trackers have corners to
 follow and maskers have an object to find.
