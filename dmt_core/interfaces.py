@@ -85,15 +85,6 @@ class LossContext:
     extras: dict[str, Any] = field(default_factory=dict)
 
 
-class PluginClass(Protocol):
-    """What every plugin class has, whatever its type."""
-
-    name: ClassVar[str]
-    summary: ClassVar[str]
-    Options: ClassVar[type]
-    options: Any
-
-
 @runtime_checkable
 class Tracker(Protocol):
     """Estimates sparse point tracks over a clip."""
