@@ -205,6 +205,7 @@ def test_a_broken_third_party_plugin_breaks_no_command(
     ]
     table = run_dmt("plugins", env=env)
     assert table.returncode == 0 and "tmpdist-broken" in table.stdout
+    assert run_dmt("--help", env=env).returncode == 0
     out = tmp_path / "copy.dmt"
     export = run_dmt("export", str(animation_file), "--exporter", "dmt", "-o", str(out), env=env)
     assert export.returncode == 0 and out.exists()
