@@ -60,7 +60,8 @@ def test_get_plugin_validates_options() -> None:
         list_plugins("painter")
 
 
-def test_a_broken_entry_point_is_recorded_and_skipped(site: Path) -> None:
+def install_broken_distribution(site: Path) -> None:
+    """A distribution whose entry-point module fails to import."""
     make_distribution(
         site,
         "tmpdist-broken",
@@ -68,6 +69,10 @@ def test_a_broken_entry_point_is_recorded_and_skipped(site: Path) -> None:
         {"boom": "tmpdist_broken"},
         {"tmpdist_broken": "raise ImportError('needs a GPU driver')\n"},
     )
+
+
+def test_a_broken_entry_point_is_recorded_and_skipped(site: Path) -> None:
+    install_broken_distribution(site)
     make_distribution(
         site,
         "tmpdist-good",
@@ -90,13 +95,7 @@ def test_a_broken_entry_point_is_recorded_and_skipped(site: Path) -> None:
 
 
 def test_strict_mode_reraises(site: Path) -> None:
-    make_distribution(
-        site,
-        "tmpdist-broken",
-        "0.3",
-        {"boom": "tmpdist_broken"},
-        {"tmpdist_broken": "raise ImportError('needs a GPU driver')\n"},
-    )
+    install_broken_distribution(site)
     with pytest.raises(ImportError, match="GPU driver"):
         Registry(environ={"DMT_STRICT_PLUGINS": "1"}).load()
 
