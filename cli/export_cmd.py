@@ -42,7 +42,7 @@ def export(
     from dmt_core.animation import SketchAnimation
     from dmt_core.export import export_animation, output_paths
 
-    selection = PluginSelection.from_params(plugin_params)
+    selection = PluginSelection.from_params(plugin_params, types=("exporter",))
     if not selection.chosen("exporter", None):
         raise click.UsageError("choose at least one --exporter (see `dmt plugins --type exporter`)")
     exporters = selection.create("exporter")

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 
 import click
 
+from dmt_core.errors import PluginError
 from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.options import describe_options, format_value
 from dmt_core.registry import PluginRecord, default_registry
@@ -26,8 +28,14 @@ def plugins(name: str | None, plugin_type: str | None, as_json: bool, check: boo
     listed as `failed: <reason>`; it never stops dmt from running.
     """
     registry = default_registry()
-    if check or name:
+    if check:
         registry.check()
+    elif name:
+        # Import only the plugins asked about, so their status (and options) are real.
+        for record in registry.records(plugin_type):
+            if record.name == name and record.ok:
+                with contextlib.suppress(PluginError):
+                    registry.plugin_class(record.type, record.name)
     records = registry.records(plugin_type)
     if name is not None:
         records = [r for r in records if r.name == name]

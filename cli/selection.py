@@ -83,11 +83,19 @@ class PluginSelection:
 
     names: dict[str, list[str]] = field(default_factory=dict)
     options: dict[str, dict[str, Any]] = field(default_factory=dict)  # "type" or "type.name"
+    types: tuple[str, ...] = PLUGIN_TYPES
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> PluginSelection:
-        """Build from a click command's parameters (as produced by :func:`plugin_options`)."""
-        selection = cls()
+    def from_params(
+        cls, params: Mapping[str, Any], types: Sequence[str] = PLUGIN_TYPES
+    ) -> PluginSelection:
+        """Build from a click command's parameters (as produced by :func:`plugin_options`).
+
+        Args:
+            types: the plugin types the command uses; ``-O`` for any other type is an error
+                (a config file may hold tables for other commands, which are ignored).
+        """
+        selection = cls(types=tuple(types))
         config = params.get("config_file")
         if config is not None:
             selection._apply_config(Path(config))
@@ -146,6 +154,12 @@ class PluginSelection:
                 f"{text!r}: unknown plugin type {parts[0]!r}; types: {', '.join(PLUGIN_TYPES)}",
                 param_hint="-O/--option",
             )
+        if parts[0] not in self.types:
+            raise click.BadParameter(
+                f"{text!r}: this command uses no {parts[0]}; it takes options for "
+                f"{', '.join(self.types)}",
+                param_hint="-O/--option",
+            )
         scope = ".".join(parts[:-1])
         self.options.setdefault(scope, {})[parts[-1]] = value
 
@@ -171,7 +185,7 @@ class PluginSelection:
             specific = self.options.get(f"{plugin_type}.{name}", {})
             try:
                 cls = registry.plugin_class(plugin_type, name)
-                known = {f for f in getattr(cls.Options, "__dataclass_fields__", {})}
+                known = set(getattr(cls.Options, "__dataclass_fields__", {}))
                 # With several exporters, a shared key goes to those that have it.
                 values = {k: v for k, v in shared.items() if len(names) == 1 or k in known}
                 values.update(specific)

@@ -120,6 +120,7 @@ def test_export_several_formats_into_a_folder(animation_file: Path, tmp_path: Pa
         (["--exporter", "dmt", "-O", "exporter.level=3"], "has no option 'level'"),
         (["--exporter", "dmt", "-O", "exporter"], "is not TYPE.KEY=VALUE"),
         (["--exporter", "dmt", "-O", "painter.size=3"], "unknown plugin type 'painter'"),
+        (["--exporter", "dmt", "-O", "tracker.points=3"], "this command uses no tracker"),
         (["--exporter", "dmt", "-O", "exporter.svg.precision=3"], "not selected"),
         ([], "choose at least one --exporter"),
         (["--exporter", "dmt", "--fps", "0"], "--fps"),
