@@ -6,7 +6,7 @@ picks a plugin; ``-O TYPE.KEY=VALUE`` or ``-O TYPE.NAME.KEY=VALUE`` sets one of 
 
     [tracker]
     name = "lk"          # the plugin to use (a command-line --tracker wins)
-    points = 4000        # options for it
+    points = 4000        # options for lk only
 
     [exporter]
     names = ["svg", "lottie"]
@@ -82,7 +82,9 @@ class PluginSelection:
     """The plugins and options a command line asked for."""
 
     names: dict[str, list[str]] = field(default_factory=dict)
-    options: dict[str, dict[str, Any]] = field(default_factory=dict)  # "type" or "type.name"
+    # Scope ("type" for every chosen plugin of the type, "type.name" for one) -> key -> value.
+    config_options: dict[str, dict[str, Any]] = field(default_factory=dict)
+    cli_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     types: tuple[str, ...] = PLUGIN_TYPES
 
     @classmethod
@@ -131,15 +133,19 @@ class PluginSelection:
                 raise click.BadParameter(
                     f"{str(path)!r}: {plugin_type} must be a table", param_hint="--config"
                 )
+            named = table.get("name")
+            # Scalars beside `name` configure that plugin only, so choosing another one on the
+            # command line does not inherit options it may not have.
+            scalar_scope = f"{plugin_type}.{named}" if isinstance(named, str) else plugin_type
             for key, value in table.items():
                 if key == "name" and isinstance(value, str):
                     self.names[plugin_type] = [value]
                 elif key == "names" and plugin_type == "exporter" and isinstance(value, list):
                     self.names[plugin_type] = [str(v) for v in value]
                 elif isinstance(value, dict):
-                    self.options.setdefault(f"{plugin_type}.{key}", {}).update(value)
+                    self.config_options.setdefault(f"{plugin_type}.{key}", {}).update(value)
                 else:
-                    self.options.setdefault(plugin_type, {})[key] = value
+                    self.config_options.setdefault(scalar_scope, {})[key] = value
 
     def _apply_option(self, text: str) -> None:
         target, sep, value = text.partition("=")
@@ -161,7 +167,7 @@ class PluginSelection:
                 param_hint="-O/--option",
             )
         scope = ".".join(parts[:-1])
-        self.options.setdefault(scope, {})[parts[-1]] = value
+        self.cli_options.setdefault(scope, {})[parts[-1]] = value
 
     def chosen(self, plugin_type: str, default: str | Sequence[str] | None) -> list[str]:
         """The names chosen for ``plugin_type``, else ``default``."""
@@ -179,31 +185,34 @@ class PluginSelection:
         """
         names = self.chosen(plugin_type, default)
         registry = default_registry()
-        shared = self.options.get(plugin_type, {})
+        layers = (self.config_options, self.cli_options)  # later layers win
         instances = []
         for name in names:
-            specific = self.options.get(f"{plugin_type}.{name}", {})
             try:
                 cls = registry.plugin_class(plugin_type, name)
                 known = set(getattr(cls.Options, "__dataclass_fields__", {}))
-                # With several exporters, a shared key goes to those that have it.
-                values = {k: v for k, v in shared.items() if len(names) == 1 or k in known}
-                values.update(specific)
+                values: dict[str, Any] = {}
+                for layer in layers:
+                    # With several plugins of a type, a shared key goes to those that have it.
+                    shared = layer.get(plugin_type, {})
+                    values.update(
+                        {k: v for k, v in shared.items() if len(names) == 1 or k in known}
+                    )
+                    values.update(layer.get(f"{plugin_type}.{name}", {}))
                 instances.append(registry.create(plugin_type, name, values))
             except (UnknownPluginError, OptionError) as error:
                 raise click.UsageError(str(error)) from None
             except PluginError as error:
                 raise click.ClickException(str(error)) from None
-        if len(names) > 1:
-            for key in shared:
-                if not any(
-                    key in getattr(i.options, "__dataclass_fields__", {}) for i in instances
-                ):
+        fields = [set(getattr(i.options, "__dataclass_fields__", {})) for i in instances]
+        for layer in layers:
+            for key in layer.get(plugin_type, {}):
+                if len(names) > 1 and not any(key in f for f in fields):
                     raise click.UsageError(
                         f"no chosen {plugin_type} ({', '.join(names)}) has option {key!r} "
                         "(see `dmt plugins`)"
                     )
-        for scope in self.options:
+        for scope in self.cli_options:
             head, _, name = scope.partition(".")
             if head == plugin_type and name and name not in names:
                 raise click.UsageError(
