@@ -1,23 +1,38 @@
-"""Differentiable Motion Trajectories: polynomial paths in normalised time t in [0, 1].
+"""Differentiable Motion Trajectories: control points that move along polynomial paths.
 
-Each control point of each stroke follows ``P(t) = sum_i B_i(t) k_i`` with coefficients
-``k_i`` in pixels. The default basis is Bernstein's, evaluated in log space so that degrees of
-several hundred stay finite in float32 (the direct formula overflows from n = 132); the power
-basis ``t**i`` is kept for the paper's ablation.
+Each control point of each stroke follows ``P(t) = sum_i B_i(t) q_i`` over normalised time
+t in [0, 1], with coefficients ``q_i`` in pixels and a basis from :mod:`dmt_core.bases`
+(Bernstein by default, as in the paper). Coefficients are the optimised parameters; the
+evaluation below is differentiable with respect to them and runs on their device and dtype.
+
+Public names: :func:`bernstein`, :func:`evaluate`, :func:`velocity`, :func:`control_points`,
+:func:`fit` (from :mod:`dmt_core.fitting`), :func:`elevate_degree`, :func:`default_degree`.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import TYPE_CHECKING
 
+from dmt_core.bases import BASES, basis_matrix, bernstein
 from dmt_core.errors import DmtError, ShapeError
+from dmt_core.fitting import fit
 
 if TYPE_CHECKING:
     import torch
 
-BASES = ("bernstein", "power")
+__all__ = [
+    "BASES",
+    "basis_matrix",
+    "bernstein",
+    "check_basis",
+    "control_points",
+    "default_degree",
+    "elevate_degree",
+    "evaluate",
+    "fit",
+    "velocity",
+]
 
 
 def check_basis(basis: str) -> str:
@@ -27,75 +42,7 @@ def check_basis(basis: str) -> str:
     return basis
 
 
-@functools.lru_cache(maxsize=64)
-def _log_binomials(n: int) -> torch.Tensor:
-    import torch
-
-    # float64 lgamma: float32 cancellation in lgamma(n + 1) - lgamma(i + 1) - ... costs ~1e-4
-    # at n = 1000, well above the accuracy the basis needs.
-    i = torch.arange(n + 1, dtype=torch.float64)
-    return (
-        torch.lgamma(torch.tensor(n + 1.0, dtype=torch.float64))
-        - torch.lgamma(i + 1)
-        - torch.lgamma(n - i + 1)
-    )
-
-
-def bernstein(t: torch.Tensor, n: int) -> torch.Tensor:
-    """Bernstein basis ``B_{n,i}(t) = C(n, i) t^i (1 - t)^(n - i)`` for i = 0..n.
-
-    Args:
-        t: times in [0, 1], any shape (...), floating.
-        n: the degree (>= 0).
-
-    Returns:
-        (..., n + 1) basis values in ``t``'s dtype and device; exact zeros and ones at t = 0 and
-        t = 1, and rows summing to one.
-    """
-    import torch
-
-    if n < 0:
-        raise ValueError(f"degree must be >= 0, got {n}")
-    t = torch.as_tensor(t)
-    if not t.is_floating_point():
-        t = t.to(torch.get_default_dtype())
-    # The basis is constant data (no gradient flows to t), so it is computed in float64, where
-    # i * log(t) keeps its precision at high degree, and cast once at the end.
-    i = torch.arange(n + 1, dtype=torch.float64, device=t.device)
-    log_c = _log_binomials(n).to(device=t.device)
-    tt = t.detach().to(torch.float64).unsqueeze(-1)
-    log_b = log_c + torch.xlogy(i, tt) + torch.xlogy(n - i, 1 - tt)
-    return torch.exp(log_b).to(t.dtype)
-
-
-def power(t: torch.Tensor, n: int) -> torch.Tensor:
-    """Power basis ``t^i`` for i = 0..n: (..., n + 1), the paper's ablation baseline."""
-    import torch
-
-    t = torch.as_tensor(t)
-    if not t.is_floating_point():
-        t = t.to(torch.get_default_dtype())
-    i = torch.arange(n + 1, dtype=t.dtype, device=t.device)
-    return torch.pow(t.unsqueeze(-1), i)
-
-
-def basis_matrix(t: torch.Tensor, n: int, basis: str = "bernstein") -> torch.Tensor:
-    """The (T, n + 1) matrix of basis functions at times ``t`` (T,)."""
-    functions = {"bernstein": bernstein, "power": power}
-    return functions[check_basis(basis)](t, n)
-
-
-def evaluate(coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstein") -> torch.Tensor:
-    """Evaluate trajectories at times ``t``.
-
-    Args:
-        coefficients: (..., n + 1, 2) coefficients per trajectory.
-        t: (T,) times in [0, 1].
-        basis: ``"bernstein"`` or ``"power"``.
-
-    Returns:
-        (..., T, 2) positions; differentiable with respect to ``coefficients``.
-    """
+def _check(coefficients: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     import torch
 
     if coefficients.ndim < 2 or coefficients.shape[-1] != 2:
@@ -103,9 +50,69 @@ def evaluate(coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstei
     t = torch.as_tensor(t, device=coefficients.device)
     if t.ndim != 1:
         raise ShapeError("t", ("T",), tuple(t.shape))
-    degree = coefficients.shape[-2] - 1
-    matrix = basis_matrix(t.to(coefficients.dtype), degree, basis)
+    return t.to(coefficients.dtype)
+
+
+def evaluate(coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstein") -> torch.Tensor:
+    """Positions along trajectories.
+
+    Args:
+        coefficients: (..., n + 1, 2) coefficients of each trajectory, pixels.
+        t: (T,) normalised times in [0, 1].
+        basis: ``"bernstein"``, ``"power"`` or ``"bspline"``.
+
+    Returns:
+        (..., T, 2) positions, differentiable with respect to ``coefficients``.
+    """
+    import torch
+
+    t = _check(coefficients, t)
+    matrix = basis_matrix(t, coefficients.shape[-2], check_basis(basis))
     return torch.einsum("ti,...ic->...tc", matrix, coefficients)
+
+
+def velocity(coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstein") -> torch.Tensor:
+    """Time derivatives dP/dt along trajectories, (..., T, 2), in pixels per unit of t.
+
+    Divide by the clip's duration in frames, ``N_f - 1``, for pixels per frame.
+    """
+    import torch
+
+    t = _check(coefficients, t)
+    matrix = basis_matrix(t, coefficients.shape[-2], check_basis(basis), derivative=True)
+    return torch.einsum("ti,...ic->...tc", matrix, coefficients)
+
+
+def control_points(
+    coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstein"
+) -> torch.Tensor:
+    """Stroke control points at times ``t``: coefficients (S, P, n + 1, 2) -> (T, S, P, 2)."""
+    if coefficients.ndim != 4:
+        raise ShapeError("coefficients", ("S", "P", "n+1", 2), tuple(coefficients.shape))
+    return evaluate(coefficients, t, basis).permute(2, 0, 1, 3)
+
+
+def elevate_degree(coefficients: torch.Tensor, times: int = 1) -> torch.Tensor:
+    """Bernstein coefficients of the same curves written with degree n + ``times``.
+
+    Uses q'_i = (i / (n + 1)) q_{i-1} + (1 - i / (n + 1)) q_i, once per step; the curves are
+    unchanged (up to rounding), so an optimisation can continue at a higher degree.
+
+    Args:
+        coefficients: (..., n + 1, 2) Bernstein coefficients.
+    """
+    import torch
+
+    result = coefficients
+    for _ in range(times):
+        n = result.shape[-2] - 1
+        i = torch.arange(n + 2, dtype=result.dtype, device=result.device).unsqueeze(-1)
+        weight = i / (n + 1)
+        pad = torch.zeros_like(result[..., :1, :])
+        shifted = torch.cat([pad, result], dim=-2)
+        same = torch.cat([result, pad], dim=-2)
+        result = weight * shifted + (1 - weight) * same
+    return result
 
 
 def default_degree(num_frames: int) -> int:
