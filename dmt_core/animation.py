@@ -40,7 +40,7 @@ class SketchAnimation:
         canvas_size: (W, H) of the canvas in pixels.
         duration: length of the animation in seconds (> 0).
         fps: frame rate of the source clip (> 0).
-        basis: trajectory basis of ``coefficients`` (``"bernstein"`` or ``"power"``).
+        basis: trajectory basis of ``coefficients``: ``"bernstein"``, ``"power"`` or ``"bspline"``.
         metadata: free JSON-serialisable information (plugin names, seed, ...), stored verbatim.
     """
 

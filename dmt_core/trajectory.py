@@ -6,7 +6,8 @@ t in [0, 1], with coefficients ``q_i`` in pixels and a basis from :mod:`dmt_core
 evaluation below is differentiable with respect to them and runs on their device and dtype.
 
 Public names: :func:`bernstein`, :func:`evaluate`, :func:`velocity`, :func:`control_points`,
-:func:`fit` (from :mod:`dmt_core.fitting`), :func:`elevate_degree`, :func:`default_degree`.
+:func:`fit` (from :mod:`dmt_core.fitting`), :func:`elevate_degree`, :func:`default_degree`,
+:func:`spline_degree_for_spacing`.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __all__ = [
     "elevate_degree",
     "evaluate",
     "fit",
+    "spline_degree_for_spacing",
     "velocity",
 ]
 
@@ -118,3 +120,12 @@ def elevate_degree(coefficients: torch.Tensor, times: int = 1) -> torch.Tensor:
 def default_degree(num_frames: int) -> int:
     """The paper's default degree for a clip of ``num_frames`` frames: N_f / 4 (at least 1)."""
     return max(1, math.floor(num_frames / 4))
+
+
+def spline_degree_for_spacing(num_frames: int, knot_spacing: float) -> int:
+    """The ``degree`` (coefficients - 1) of a cubic B-spline with knots every ``knot_spacing``
+    frames over a clip of ``num_frames`` frames: ceil((N_f - 1) / spacing) pieces, + 3."""
+    if not knot_spacing > 0:
+        raise ValueError(f"knot spacing must be positive, got {knot_spacing!r}")
+    pieces = max(1, math.ceil((num_frames - 1) / knot_spacing))
+    return pieces + 2

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dmt_core import DmtError, ShapeError, SketchAnimation
-from dmt_core.bases import basis_matrix, bspline, power
+from dmt_core.bases import basis_matrix, bspline, power, spline_knots
 from dmt_core.trajectory import (
     bernstein,
     control_points,
@@ -19,6 +19,7 @@ from dmt_core.trajectory import (
     elevate_degree,
     evaluate,
     fit,
+    spline_degree_for_spacing,
     velocity,
 )
 
@@ -206,5 +207,11 @@ def test_animation_plays_any_basis() -> None:
         np.testing.assert_allclose(points[:, 0, 0], path[[0, 12, 24]].numpy(), atol=1e-4)
 
 
-def test_default_degree() -> None:
+def test_default_degree_and_knot_spacing() -> None:
     assert default_degree(400) == 100 and default_degree(2) == 1
+    degree = spline_degree_for_spacing(400, 2)
+    assert degree == 202  # 200 cubic pieces of 2 frames need 203 coefficients
+    knots = spline_knots(degree + 1)
+    assert float(knots[4] - knots[3]) * 399 == pytest.approx(399 / 200)
+    with pytest.raises(ValueError):
+        spline_degree_for_spacing(10, 0)
