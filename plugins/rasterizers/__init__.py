@@ -1,0 +1,15 @@
+"""Builtin rasterizers."""
+
+from __future__ import annotations
+
+from dmt_core import hookimpl
+from dmt_core.hookspecs import Register
+
+
+@hookimpl
+def dmt_register_rasterizers(register: Register) -> None:
+    register(
+        "dmt_plugins.rasterizers.soft:SoftRasterizer",
+        name="soft",
+        summary="pure-torch anti-aliased differentiable stroke rasterizer, tiled, CPU and CUDA",
+    )
