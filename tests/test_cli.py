@@ -204,7 +204,7 @@ def test_a_broken_third_party_plugin_breaks_no_command(
             "status": "failed: ModuleNotFoundError: No module named 'a_module_that_does_not_exist'",
         }
     ]
-    table = run_dmt("plugins", env=env)
+    table = run_dmt("plugins", env={**env, "COLUMNS": "250"})
     assert table.returncode == 0 and "tmpdist-broken" in table.stdout
     assert run_dmt("--help", env=env).returncode == 0
     out = tmp_path / "copy.dmt"

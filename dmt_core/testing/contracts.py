@@ -267,30 +267,35 @@ class EncoderContract(PluginContract):
 
 
 class RasterizerContract(PluginContract):
-    """Checks for ``rasterizer`` plugins: output range and shape, ink, gradients, batching."""
+    """Checks for ``rasterizer`` plugins: output range and shape, ink, gradients (float64
+    gradcheck), batch invariance, determinism."""
 
     plugin_type = "rasterizer"
     canvas: tuple[int, int] = (32, 40)  # (H, W)
+    gradcheck_canvas: tuple[int, int] = (12, 14)
 
-    def make_scene(self) -> tuple[Any, Any]:
-        """Control points (B=2, S=3, 4, 2) and widths (B, S) on the ``canvas``."""
+    def make_scene(
+        self, dtype: Any = None, canvas: tuple[int, int] | None = None
+    ) -> tuple[Any, Any]:
+        """Control points (B=2, S=3, 4, 2) and widths (B, S) on ``canvas`` (or ``self.canvas``)."""
         import torch
 
         generator = torch.Generator().manual_seed(0)
-        height, width = self.canvas
+        height, width = canvas or self.canvas
         scale = torch.tensor([width, height], dtype=torch.float64)
-        points = (
-            0.2 + 0.6 * torch.rand(2, 3, 4, 2, generator=generator, dtype=torch.float64)
-        ) * scale
+        unit = torch.rand(2, 3, 4, 2, generator=generator, dtype=torch.float64)
+        points = (0.2 + 0.6 * unit) * scale
         widths = torch.full((2, 3), 2.0, dtype=torch.float64)
-        return points.float(), widths.float()
+        dtype = dtype or torch.float32
+        return points.to(dtype), widths.to(dtype)
 
     def test_output_shape_and_range(self, instance: Any) -> None:
         import torch
 
         points, widths = self.make_scene()
         images = instance.render(points, widths, self.canvas)
-        assert tuple(images.shape) == (points.shape[0], 1, *self.canvas)
+        assert images.ndim == 4 and images.shape[0] == points.shape[0]
+        assert tuple(images.shape[2:]) == self.canvas and images.shape[1] in (1, 3)
         assert images.dtype == points.dtype
         assert torch.isfinite(images).all()
         assert images.min() >= 0 and images.max() <= 1
@@ -317,9 +322,9 @@ class RasterizerContract(PluginContract):
         import torch
 
         points, widths = self.make_scene()
+        first = instance.render(points, widths, self.canvas)
         torch.testing.assert_close(
-            instance.render(points, widths, self.canvas),
-            instance.render(points, widths, self.canvas),
+            first, instance.render(points, widths, self.canvas), atol=0, rtol=0
         )
 
     def test_gradients_reach_points_and_widths(self, instance: Any) -> None:
@@ -333,6 +338,20 @@ class RasterizerContract(PluginContract):
             assert tensor.grad is not None, f"no gradient for {name}"
             assert torch.isfinite(tensor.grad).all(), f"non-finite gradient for {name}"
             assert tensor.grad.abs().sum() > 0, f"zero gradient for {name}"
+
+    def test_float64_gradcheck(self, instance: Any) -> None:
+        """Analytic gradients match finite differences on a small float64 scene."""
+        import torch
+
+        points, widths = self.make_scene(torch.float64, self.gradcheck_canvas)
+        points, widths = points[:1, :2].clone(), widths[:1, :2].clone() + 0.5
+        points.requires_grad_(True)
+        widths.requires_grad_(True)
+
+        def render(p: Any, w: Any) -> Any:
+            return instance.render(p, w, self.gradcheck_canvas)
+
+        assert torch.autograd.gradcheck(render, (points, widths), eps=1e-6, atol=1e-5, rtol=1e-3)
 
 
 class LossContract(PluginContract):

@@ -1,11 +1,14 @@
 """The ``soft`` rasterizer: anti-aliased strokes from distances, in pure torch.
 
 Model. A stroke of width w is the set of points within r = w / 2 of its centre line (round caps
-and joins). A pixel's ink from one stroke is that band convolved with a smooth pixel filter, a
-logistic of scale ``softness * 0.159`` (the standard deviation of a one-pixel box filter), taken
-across the line: alpha = s((r - d) / tau) - s((-r - d) / tau) with d the pixel centre's distance
-to the centre line and s the logistic function. Strokes then composite as ink = 1 - prod(1 - alpha)
-and the image is 1 - ink (white paper, black ink).
+and joins). A pixel's ink from one stroke is that band convolved, across the line, with a tent
+filter of half-width ``softness`` (a one-pixel box convolved with itself):
+alpha = T((r - d) / f) - T((-r - d) / f), with d the pixel centre's distance to the centre line,
+f = softness and T the tent's integral (0 below -1, (x + 1)^2 / 2, 1 - (1 - x)^2 / 2, 1 above 1).
+With f = 1 the tents of neighbouring pixels sum to one, so the ink of a line summed across it
+equals its width exactly, even for lines thinner than a pixel; alpha is C1 in d and exactly zero
+beyond r + f, so culling changes nothing. Strokes composite as ink = 1 - prod(1 - alpha), summed
+in log space, and the image is 1 - ink (white paper, black ink).
 
 Structure. Each cubic is split into line segments at most ``segment_length`` pixels long; the
 segments are binned into ``tile`` x ``tile`` pixel tiles they come within reach of; per
@@ -18,7 +21,6 @@ Coordinates are dmt's: pixel (i, j) has its centre at x = i, y = j.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -31,16 +33,14 @@ from dmt_core.options import option
 from dmt_plugins.rasterizers.distance import NearestSegmentDistance, tile_pixels
 from dmt_plugins.rasterizers.geometry import bin_into_tiles, flatten
 
-#: Logistic scale with the standard deviation of a one-pixel box filter: sqrt(1/12) * sqrt(3) / pi.
-BOX_LOGISTIC_SCALE = math.sqrt(1 / 12) * math.sqrt(3) / math.pi
-#: Beyond r + REACH * tau a pixel's alpha is below 1e-5 and is not computed.
-REACH = 11.5
+#: Transmittance below this counts as fully inked (keeps the log finite, its gradient zero).
+OPAQUE = 1e-12
 
 
 @dataclass(frozen=True)
 class SoftOptions:
     softness: float = option(
-        1.0, "anti-aliasing filter width in pixels (1 = a one-pixel box filter)", minimum=0.05
+        1.0, "anti-aliasing tent filter half-width in pixels (1 keeps line ink exact)", minimum=0.05
     )
     segment_length: float = option(
         2.0, "longest line piece a cubic is split into, pixels", minimum=0.1, maximum=64
@@ -90,12 +90,12 @@ class SoftRasterizer(BaseRasterizer):
             raise DmtError("render: control points and widths must be finite (no NaN or Inf)")
         dtype, device = control_points.dtype, control_points.device
         batch, strokes = bound["B"], bound["S"]
-        tau = self.options.softness * BOX_LOGISTIC_SCALE
+        reach = self.options.softness
         radius = widths.to(dtype).clamp(min=0).reshape(-1) / 2  # (B * S,)
         log_paper = torch.zeros(batch * height * width, dtype=dtype, device=device)
         if strokes > 0:
             segments = flatten(control_points, self.options.segment_length)
-            margin = radius.detach()[segments.stroke] + REACH * tau + 0.5
+            margin = radius.detach()[segments.stroke] + reach
             tiles = bin_into_tiles(segments, margin, (height, width), self.options.tile)
             if tiles.stroke.shape[0] > 0:
                 offsets = tile_pixels(tiles.size, device, dtype)
@@ -103,14 +103,11 @@ class SoftRasterizer(BaseRasterizer):
                 distance = NearestSegmentDistance.apply(
                     segments.starts, segments.ends, tiles.table, tiles.row_group, pixels
                 )
-                log_clear = self._log_transmittance(distance, radius[tiles.stroke], tau)
+                clear = transmittance(distance, radius[tiles.stroke].unsqueeze(-1), reach)
                 if opacity is not None:
                     o = opacity.to(dtype).clamp(0, 1).reshape(-1)[tiles.stroke].unsqueeze(-1)
-                    # log(1 - o * alpha) = log((1 - o) + o * (1 - alpha))
-                    log_clear = torch.logaddexp(
-                        torch.log1p(-o.clamp(max=1 - 1e-7)),
-                        torch.log(o.clamp(min=1e-30)) + log_clear,
-                    )
+                    clear = (1 - o) + o * clear  # 1 - o * alpha
+                log_clear = torch.log(clear.clamp(min=OPAQUE))
                 x, y = pixels[..., 0].long(), pixels[..., 1].long()
                 inside = (x < width) & (y < height)
                 image_index = torch.div(tiles.stroke, strokes, rounding_mode="floor").unsqueeze(-1)
@@ -124,14 +121,17 @@ class SoftRasterizer(BaseRasterizer):
             image = image.expand(batch, 3, height, width)
         return image
 
-    @staticmethod
-    def _log_transmittance(
-        distance: torch.Tensor, radius: torch.Tensor, tau: float
-    ) -> torch.Tensor:
-        """log(1 - alpha) with alpha = s((r - d) / tau) - s((-r - d) / tau), computed stably:
-        1 - alpha = s((d - r) / tau) + s((-r - d) / tau)."""
-        r = radius.unsqueeze(-1)
-        return torch.logaddexp(
-            torch.nn.functional.logsigmoid((distance - r) / tau),
-            torch.nn.functional.logsigmoid((-r - distance) / tau),
-        )
+
+def tent_integral(x: torch.Tensor) -> torch.Tensor:
+    """The integral of the unit tent filter (support [-1, 1]) from -inf to x: C1, piecewise
+    quadratic."""
+    x = x.clamp(-1, 1)
+    return torch.where(x < 0, 0.5 * (x + 1) ** 2, 1 - 0.5 * (1 - x) ** 2)
+
+
+def transmittance(distance: torch.Tensor, radius: torch.Tensor, softness: float) -> torch.Tensor:
+    """1 - alpha for pixels at ``distance`` from a centre line of half-width ``radius``:
+    T((d - r) / f) + T((-r - d) / f), using 1 - T(x) = T(-x)."""
+    return tent_integral((distance - radius) / softness) + tent_integral(
+        (-radius - distance) / softness
+    )
