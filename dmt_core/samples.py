@@ -7,6 +7,7 @@ follow and maskers have an object to find.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -87,3 +88,32 @@ def sample_animation(
     frames = max(1, round(duration * fps))
     widths = np.linspace(1.5, 2.5, frames, dtype=np.float32)[:, None].repeat(strokes, axis=1)
     return SketchAnimation(coefficients, widths, canvas_size, duration, fps)
+
+
+def stroke_scene(kind: str, strokes: int, size: int) -> Any:
+    """Single-cubic strokes (S, 4, 2) in pixels on a ``size`` x ``size`` canvas, by the recipe
+    of the diffvg reference scenes (``torch.Generator().manual_seed(0)``):
+
+    - ``"uniform"``: all control points uniform over the canvas (long strokes across it);
+    - ``"clipasso"``: a random start, then three steps of +-2.5% of the canvas (CLIPasso's
+      initial layout: strokes a few pixels long).
+
+    The coordinates follow diffvg's convention (pixel (i, j) spans [i, i + 1)); subtract 0.5
+    for dmt's (pixel centres at integers).
+    """
+    import torch
+
+    generator = torch.Generator().manual_seed(0)
+    if kind == "uniform":
+        return torch.rand(strokes, 4, 2, generator=generator) * size
+    if kind != "clipasso":
+        raise ValueError(f"unknown scene kind {kind!r}; known: uniform, clipasso")
+    result = []
+    for _ in range(strokes):
+        point = torch.rand(2, generator=generator)
+        stroke = [point]
+        for _ in range(3):
+            point = point + 0.05 * (torch.rand(2, generator=generator) - 0.5)
+            stroke.append(point)
+        result.append(torch.stack(stroke))
+    return torch.stack(result) * size

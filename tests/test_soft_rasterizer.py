@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from dmt_core import DmtError, ShapeError
+from dmt_core.samples import stroke_scene
 from dmt_core.testing import RasterizerContract
 from dmt_plugins.rasterizers.geometry import flatten
 from dmt_plugins.rasterizers.soft import SoftRasterizer, transmittance
@@ -19,19 +20,8 @@ class TestSoftRasterizer(RasterizerContract):
 
 
 def scene(kind: str, strokes: int, size: int) -> torch.Tensor:
-    """The reference scenes' recipe (diffvg's): long `uniform` strokes or short `clipasso` ones."""
-    generator = torch.Generator().manual_seed(0)
-    if kind == "uniform":
-        return torch.rand(strokes, 4, 2, generator=generator) * size
-    points = []
-    for _ in range(strokes):
-        p = torch.rand(2, generator=generator)
-        stroke = [p]
-        for _ in range(3):
-            p = p + 0.05 * (torch.rand(2, generator=generator) - 0.5)
-            stroke.append(p)
-        points.append(torch.stack(stroke))
-    return torch.stack(points) * size
+    """A reference-recipe scene in dmt's coordinates (pixel centres at integers)."""
+    return stroke_scene(kind, strokes, size) - 0.5
 
 
 def skia_render(points: np.ndarray, width: float, size: int) -> np.ndarray:
