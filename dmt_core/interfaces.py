@@ -142,12 +142,14 @@ class Rasterizer(Protocol):
         """Render strokes onto white paper.
 
         Args:
-            control_points: (B, S, P, 2) control points in pixels (P = 3k + 1).
-            widths: (B, S) full stroke widths in pixels.
+            control_points: (B, S, P, 2) control points in pixels (P = 3k + 1), dmt's
+                coordinates (pixel centres at integers).
+            widths: (B, S) full stroke widths in pixels (diffvg's stroke_width is half of it).
             size: (H, W) of the output.
 
         Returns:
-            (B, 1, H, W) images in [0, 1], 1 = paper, 0 = ink.
+            (B, C, H, W) images in [0, 1] (C = 1, or 3 on request), 1 = paper, 0 = ink.
+            Rasterizers may also accept ``opacity`` (B, S) as a keyword.
         """
         ...
 
