@@ -1,0 +1,219 @@
+"""The ``vertices`` tracker: exact tracks of a 3D animation, from its projected vertices.
+
+For a rendered 3D animation (paper 4.4) there is nothing to estimate: the renderer knows where
+every vertex lands in every frame. This tracker reads that record (``-O tracker.file=PATH``) and
+returns it as :class:`Tracks` for the rendered frames given as the video. Formats (details in
+docs/formats.md):
+
+- ``.npz``: ``positions`` (T, N, 2) pixels and optional ``visible`` (T, N); or ``world``
+  (T, N, 3) with a 3 x 4 ``camera`` projection matrix, projected here (points behind the camera
+  are invisible). Optional ``pixel_origin`` ("centre" or "corner"), ``size`` (W, H) and ``fps``.
+- ``.csv``: a header and one row per (frame, point): ``frame,point,x,y[,visible]``.
+- ``.json``: an object with the npz keys as nested lists.
+
+``pixel_origin = "corner"`` means pixel (i, j) spans [i, i + 1) (renderers, SVG); dmt puts pixel
+centres at integers, so such files are shifted by -0.5 on reading. The shared render files say
+so in their ``coord_convention`` text, which is recognised.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from dmt_core.errors import FormatError, InputError
+from dmt_core.interfaces import BaseTracker
+from dmt_core.options import option
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.tracks import Tracks
+from dmt_core.video import Video
+from dmt_plugins.trackers.common import inside
+
+
+@dataclass(frozen=True)
+class VertexOptions:
+    file: Path | None = option(None, "vertex projection file (.npz, .csv or .json)")
+    pixel_origin: Literal["auto", "centre", "corner"] = option(
+        "auto", "where the file puts pixel (0, 0): at its centre or its top-left corner"
+    )
+    points: int = option(0, "keep this many vertices, chosen at random (0: all)", minimum=0)
+    first_frame: int = option(0, "first frame of the file and video to use", minimum=0)
+    last_frame: int | None = option(None, "frame after the last one used (none: to the end)")
+    scale: float = option(
+        0.0, "factor from file pixels to video pixels (0: from the file's size)", minimum=0
+    )
+    seed: int = option(0, "seed of the vertex subsampling")
+
+
+@dataclass(frozen=True)
+class VertexRecord:
+    """What a vertex file holds, in its own pixels."""
+
+    positions: np.ndarray  # (T, N, 2)
+    visible: np.ndarray  # (T, N)
+    corner_origin: bool | None  # None: the file does not say
+    size: tuple[int, int] | None
+    fps: float | None
+
+
+def read_vertex_file(path: Path) -> VertexRecord:
+    """Parse a vertex projection file (see the module). Raises InputError / FormatError."""
+    if not path.is_file():
+        raise InputError(f"vertex file {str(path)!r} does not exist")
+    where = f"vertex file {str(path)!r}"
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                data = {key: archive[key] for key in archive.files}
+        elif suffix == ".json":
+            data = {k: np.asarray(v) for k, v in json.loads(path.read_text()).items()}
+        elif suffix == ".csv":
+            data = _read_csv(path)
+        else:
+            raise FormatError(f"{where}: unknown format {suffix!r}; use .npz, .csv or .json")
+    except (zipfile.BadZipFile, OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{where} cannot be read: {error}") from None
+    except ValueError as error:
+        raise FormatError(f"{where}: {error}") from None
+    return _record(data, where)
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    with open(path, newline="", encoding="utf-8") as stream:
+        rows = list(csv.DictReader(stream))
+    if not rows or not {"frame", "point", "x", "y"} <= set(rows[0]):
+        raise ValueError("needs a header with frame,point,x,y[,visible]")
+    frame = np.array([int(r["frame"]) for r in rows])
+    point = np.array([int(r["point"]) for r in rows])
+    if frame.min() < 0 or point.min() < 0:
+        raise ValueError("frame and point numbers must be >= 0")
+    positions = np.full((frame.max() + 1, point.max() + 1, 2), np.nan, np.float32)
+    positions[frame, point] = [[float(r["x"]), float(r["y"])] for r in rows]
+    data = {"positions": positions}
+    if "visible" in rows[0]:
+        visible = np.zeros(positions.shape[:2], bool)
+        visible[frame, point] = [r["visible"].strip().lower() in ("1", "true") for r in rows]
+        data["visible"] = visible
+    return data
+
+
+def _record(data: dict[str, np.ndarray], where: str) -> VertexRecord:
+    if "positions" in data:
+        positions = np.asarray(data["positions"], np.float64)
+        if positions.ndim != 3 or positions.shape[-1] != 2:
+            raise FormatError(f"{where}: positions must be (T, N, 2), got {positions.shape}")
+        front = np.ones(positions.shape[:2], bool)
+    elif "world" in data and "camera" in data:
+        world = np.asarray(data["world"], np.float64)
+        camera = np.asarray(data["camera"], np.float64)
+        if world.ndim != 3 or world.shape[-1] != 3 or camera.shape != (3, 4):
+            raise FormatError(
+                f"{where}: world must be (T, N, 3) and camera (3, 4), "
+                f"got {world.shape} and {camera.shape}"
+            )
+        homogeneous = np.concatenate([world, np.ones((*world.shape[:2], 1))], -1) @ camera.T
+        depth = homogeneous[..., 2]
+        front = depth > 0
+        positions = homogeneous[..., :2] / np.where(front, depth, 1.0)[..., None]
+    else:
+        raise FormatError(
+            f"{where} needs 'positions' (T, N, 2) or 'world' (T, N, 3) + 'camera' (3, 4)"
+        )
+    visible = front & np.isfinite(positions).all(-1)
+    if "visible" in data:
+        given = np.asarray(data["visible"])
+        if given.shape != visible.shape:
+            raise FormatError(f"{where}: visible must be {visible.shape}, got {given.shape}")
+        visible &= given.astype(bool)
+    corner = None
+    origin = data.get("pixel_origin")
+    if origin is not None:
+        text = str(np.asarray(origin).reshape(-1)[0])
+        if text not in ("centre", "corner"):
+            raise FormatError(f"{where}: pixel_origin must be 'centre' or 'corner', got {text!r}")
+        corner = text == "corner"
+    elif "coord_convention" in data and "[i,i+1)" in str(data["coord_convention"]):
+        corner = True
+    size = (
+        tuple(int(v) for v in np.asarray(data["size"]).reshape(-1))[:2] if "size" in data else None
+    )
+    fps = float(np.asarray(data["fps"])) if "fps" in data else None
+    return VertexRecord(positions, visible, corner, size, fps)  # type: ignore[arg-type]
+
+
+class VertexTracker(BaseTracker):
+    """Exact tracks from a 3D animation's vertex projections (see the module)."""
+
+    name: ClassVar[str] = "vertices"
+    summary: ClassVar[str] = (
+        "exact tracks from a 3D animation's projected vertices (npz, CSV or JSON file)"
+    )
+    Options: ClassVar[type] = VertexOptions
+
+    def track(
+        self,
+        video: Video,
+        queries: np.ndarray | None = None,
+        masks: np.ndarray | None = None,
+        progress: ProgressCallback | None = None,
+    ) -> Tracks:
+        o = self.options
+        if o.file is None:
+            raise InputError("tracker 'vertices' needs its file: -O tracker.file=PATH")
+        record = read_vertex_file(Path(o.file))
+        stop = len(video) if o.last_frame is None else min(o.last_frame, len(video))
+        if record.positions.shape[0] < stop:
+            raise InputError(
+                f"vertex file {str(o.file)!r} has {record.positions.shape[0]} frames; the video "
+                f"has {len(video)} (range [{o.first_frame}, {stop})): they must match"
+            )
+        if not 0 <= o.first_frame < stop:
+            raise InputError(f"frame range [{o.first_frame}, {stop}) is empty")
+        with ProgressStage(progress, "tracking", total=1) as stage:
+            positions = record.positions[o.first_frame : stop].copy()
+            visible = record.visible[o.first_frame : stop].copy()
+            corner = (
+                record.corner_origin if o.pixel_origin == "auto" else o.pixel_origin == "corner"
+            )
+            if corner:
+                positions -= 0.5
+            factor = o.scale or (video.size[0] / record.size[0] if record.size else 1.0)
+            positions = (positions + 0.5) * factor - 0.5
+            if queries is not None:
+                positions, visible = _select(positions, visible, queries, o.first_frame)
+            elif o.points and o.points < positions.shape[1]:
+                keep = np.sort(
+                    np.random.default_rng(o.seed).choice(
+                        positions.shape[1], o.points, replace=False
+                    )
+                )
+                positions, visible = positions[:, keep], visible[:, keep]
+            visible &= inside(positions, video.size)
+            stage.advance()
+        return Tracks(positions.astype(np.float32), visible, video.fps, video.size)
+
+
+def _select(
+    positions: np.ndarray, visible: np.ndarray, queries: np.ndarray, first: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The vertex nearest each query (t, x, y) on the query's frame, in query order."""
+    from scipy.spatial import cKDTree
+
+    query = np.asarray(queries, np.float64).reshape(-1, 3)
+    chosen = np.empty(len(query), int)
+    for frame in np.unique(query[:, 0].round().astype(int)):
+        rows = np.flatnonzero(query[:, 0].round() == frame)
+        local = frame - first
+        if not 0 <= local < positions.shape[0]:
+            raise InputError(f"query frame {frame} is outside the tracked range")
+        known = np.flatnonzero(np.isfinite(positions[local]).all(-1))
+        _, nearest = cKDTree(positions[local, known]).query(query[rows, 1:])
+        chosen[rows] = known[nearest]
+    return positions[:, chosen], visible[:, chosen]
