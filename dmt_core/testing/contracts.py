@@ -57,11 +57,12 @@ class TrackerContract(_VideoInput, PluginContract):
 
     plugin_type = "tracker"
 
-    def make_queries(self, video: Video) -> np.ndarray:
-        """(N, 3) queries (t, x, y) on corners of the sample square."""
-        x, y = samples.square_origin(0)
+    def make_queries(self, video: Video, frame: int = 0) -> np.ndarray:
+        """(N, 3) queries (t, x, y) on the corners of the sample square in ``frame``."""
+        x, y = samples.square_origin(frame)
         s = samples.SQUARE - 1
-        return np.array([[0, x, y], [0, x + s, y], [0, x, y + s], [0, x + s, y + s]], np.float32)
+        corners = [[x, y], [x + s, y], [x, y + s], [x + s, y + s]]
+        return np.array([[frame, cx, cy] for cx, cy in corners], np.float32)
 
     def test_tracks_cover_the_clip(self, instance: Any, video: Video) -> None:
         tracks = instance.track(video)
@@ -106,6 +107,29 @@ class TrackerContract(_VideoInput, PluginContract):
         instance.track(video, progress=recorder)
         assert recorder.updates, "no progress reported"
         assert recorder.updates[-1].done, "the last update must mark its stage done"
+
+    def test_frame_range(self, tmp_path: Path, video: Video) -> None:
+        """Options ``first_frame`` / ``last_frame`` (when the plugin has them) select frames."""
+        self._check_options(tmp_path, video, first_frame=2, last_frame=6)
+
+    def test_resize_factor_keeps_video_pixels(self, tmp_path: Path, video: Video) -> None:
+        """Option ``scale`` (when the plugin has it) resizes frames before tracking; tracks stay
+        in the video's own pixels."""
+        self._check_options(tmp_path, video, scale=0.5)
+
+    def _check_options(self, tmp_path: Path, video: Video, **values: Any) -> None:
+        import dataclasses
+
+        fields = {f.name for f in dataclasses.fields(self.plugin.Options)}
+        if not set(values) <= fields:
+            pytest.skip(f"the plugin has no {' / '.join(sorted(set(values) - fields))} option")
+        options = dataclasses.replace(self.make_options(tmp_path), **values)
+        first = values.get("first_frame", 0)
+        stop = values.get("last_frame", len(video))
+        queries = self.make_queries(video, first + 1)
+        tracks = self.plugin(options).track(video, queries=queries)
+        assert tracks.num_frames == stop - first and tracks.size == video.size
+        np.testing.assert_allclose(tracks.positions[1], queries[:, 1:], atol=0.5)
 
 
 class MaskerContract(_VideoInput, PluginContract):

@@ -178,6 +178,16 @@ def sample_queries(
             grid = grid[allowed[ij[:, 1], ij[:, 0]]]
         candidates.append(grid[rng.permutation(len(grid))])
         points = np.concatenate(candidates)[:wanted]
+        if len(points) < wanted:
+            # A small or ragged region holds fewer grid points than asked: top up at random.
+            ys, xs = (
+                np.nonzero(allowed)
+                if allowed is not None
+                else np.indices((height, width)).reshape(2, -1)
+            )
+            pick = rng.integers(0, len(xs), wanted - len(points))
+            extra = np.column_stack([xs[pick], ys[pick]]) + rng.uniform(-0.4, 0.4, (len(pick), 2))
+            points = np.concatenate([points, extra])
         rows.append(np.column_stack([np.full(len(points), local, np.float64), points]))
     if not rows:
         raise InputError("no query points could be placed (empty masks?)")

@@ -45,7 +45,7 @@ class VertexOptions:
     points: int = option(0, "keep this many vertices, chosen at random (0: all)", minimum=0)
     first_frame: int = option(0, "first frame of the file and video to use", minimum=0)
     last_frame: int | None = option(None, "frame after the last one used (none: to the end)")
-    scale: float = option(
+    file_scale: float = option(
         0.0, "factor from file pixels to video pixels (0: from the file's size)", minimum=0
     )
     seed: int = option(0, "seed of the vertex subsampling")
@@ -184,7 +184,7 @@ class VertexTracker(BaseTracker):
             )
             if corner:
                 positions -= 0.5
-            factor = o.scale or (video.size[0] / record.size[0] if record.size else 1.0)
+            factor = o.file_scale or (video.size[0] / record.size[0] if record.size else 1.0)
             positions = (positions + 0.5) * factor - 0.5
             if queries is not None:
                 positions, visible = _select(positions, visible, queries, o.first_frame)

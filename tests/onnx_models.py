@@ -1,0 +1,101 @@
+"""Small but real ONNX models the tests build and export themselves (no weights are fetched)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import torch
+
+
+class TemplateTracker(torch.nn.Module):
+    """Tracks each query by matching the grey patch around it on its own frame against every
+    frame, over displacements up to ``radius`` pixels from the query position (sum of squared
+    differences, soft arg-min). Follows the dmt ONNX tracker contract."""
+
+    def __init__(self, radius: int = 12, stride: int = 1, patch: int = 3) -> None:
+        super().__init__()
+        steps = torch.arange(-radius, radius + 1, stride, dtype=torch.float32)
+        dy, dx = torch.meshgrid(steps, steps, indexing="ij")
+        self.register_buffer("shifts", torch.stack([dx.reshape(-1), dy.reshape(-1)], -1))
+        around = torch.arange(-patch, patch + 1, dtype=torch.float32)
+        py, px = torch.meshgrid(around, around, indexing="ij")
+        self.register_buffer("patch", torch.stack([px.reshape(-1), py.reshape(-1)], -1))
+
+    def _sample(self, image: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """image (B, 1, H, W), points (B, M, 2) pixels -> (B, M)."""
+        height, width = image.shape[-2], image.shape[-1]
+        scale = torch.stack([(width - 1) / 2.0, (height - 1) / 2.0]).to(points)
+        grid = (points / scale - 1).unsqueeze(1)
+        return (
+            torch.nn.functional.grid_sample(image, grid, align_corners=True).squeeze(1).squeeze(1)
+        )
+
+    def forward(
+        self, video: torch.Tensor, queries: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        grey = video[0].mean(1, keepdim=True) / 255.0  # (T, 1, H, W)
+        frames = grey.shape[0]
+        t = queries[0, :, 0].round().long()  # (N,)
+        xy = queries[0, :, 1:]  # (N, 2)
+        count = xy.shape[0]
+        own = grey.index_select(0, t)  # (N, 1, H, W)
+        template = self._sample(own, xy.unsqueeze(1) + self.patch.unsqueeze(0))  # (N, P)
+        candidates = xy[:, None, None, :] + self.shifts[None, :, None, :] + self.patch[None, None]
+        flat = candidates.reshape(1, -1, 2).expand(frames, -1, -1)
+        seen = self._sample(grey, flat).reshape(frames, count, self.shifts.shape[0], -1)
+        cost = ((seen - template[None, :, None, :]) ** 2).mean(-1)  # (T, N, K)
+        weights = torch.softmax(-cost / 1e-4, dim=-1)
+        motion = (weights.unsqueeze(-1) * self.shifts[None, None]).sum(-2)
+        tracks = xy.unsqueeze(0) + motion
+        best = cost.min(-1).values
+        spread = template.var(-1).unsqueeze(0) + 1e-3
+        visibility = (best / spread) < 0.5
+        return tracks.unsqueeze(0), visibility.unsqueeze(0)
+
+
+def export_template_tracker(path: Path, frames: int = 4, size: tuple[int, int] = (64, 48)) -> Path:
+    """Export :class:`TemplateTracker` to ``path`` with dynamic window, size and query count."""
+    width, height = size
+    video = torch.rand(1, frames, 3, height, width) * 255
+    queries = torch.tensor([[[0.0, 20.0, 20.0], [1.0, 30.0, 25.0]]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            TemplateTracker(),
+            (video, queries),
+            str(path),
+            dynamo=False,
+            opset_version=17,
+            input_names=["video", "queries"],
+            output_names=["tracks", "visibility"],
+            dynamic_axes={
+                "video": {1: "T", 3: "H", 4: "W"},
+                "queries": {1: "N"},
+                "tracks": {1: "T", 2: "N"},
+                "visibility": {1: "T", 2: "N"},
+            },
+        )
+    return path
+
+
+class WrongTracker(torch.nn.Module):
+    """Takes a single image: violates the contract."""
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        return image.mean((2, 3))
+
+
+def export_wrong_model(path: Path) -> Path:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            WrongTracker(),
+            (torch.rand(1, 3, 8, 8),),
+            str(path),
+            dynamo=False,
+            opset_version=17,
+            input_names=["image"],
+            output_names=["features"],
+        )
+    return path

@@ -1,0 +1,182 @@
+"""The builtin track sources: contracts, accuracy on the sample clip, and their inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dmt_core import InputError, PluginError, Video, samples
+from dmt_core.testing import TrackerContract
+from dmt_plugins.trackers.common import Clip, sample_queries
+from dmt_plugins.trackers.flow import FlowTracker
+from dmt_plugins.trackers.lk import LucasKanadeTracker
+from dmt_plugins.trackers.onnx_tracker import OnnxTracker
+from dmt_plugins.trackers.vertices import VertexTracker
+from tests.onnx_models import export_template_tracker, export_wrong_model
+
+
+def square_tracks(frames: int = samples.SAMPLE_FRAMES) -> np.ndarray:
+    """Exact (T, 4, 2) tracks of the sample square's corners."""
+    rows = []
+    for t in range(frames):
+        x, y = samples.square_origin(t)
+        s = samples.SQUARE - 1
+        rows.append([[x, y], [x + s, y], [x, y + s], [x + s, y + s]])
+    return np.array(rows, np.float32)
+
+
+class TestLucasKanade(TrackerContract):
+    plugin = LucasKanadeTracker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        return LucasKanadeTracker.Options(points=40)
+
+
+class TestFlow(TrackerContract):
+    plugin = FlowTracker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        return FlowTracker.Options(points=40)
+
+
+class TestOnnx(TrackerContract):
+    plugin = OnnxTracker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        model = export_template_tracker(tmp_path / "tracker.onnx")
+        return OnnxTracker.Options(model=model, window=4, step=2, points=20)
+
+
+class TestVertices(TrackerContract):
+    plugin = VertexTracker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        file = tmp_path / "vertices.npz"
+        np.savez(file, positions=square_tracks(), fps=8.0, size=np.array(samples.SAMPLE_SIZE))
+        return VertexTracker.Options(file=file)
+
+
+@pytest.fixture
+def video(tmp_path: Path) -> Video:
+    return Video.open(samples.write_sample_video(tmp_path / "frames"), fps=samples.SAMPLE_FPS)
+
+
+def corner_queries(frame: int) -> np.ndarray:
+    truth = square_tracks()
+    return np.column_stack([np.full(4, frame), truth[frame]]).astype(np.float32)
+
+
+@pytest.mark.parametrize("tracker", [LucasKanadeTracker(), FlowTracker()])
+@pytest.mark.parametrize("frame", [0, 4, 7])
+def test_classical_trackers_follow_the_square_both_ways(
+    tracker: Any, frame: int, video: Video
+) -> None:
+    tracks = tracker.track(video, queries=corner_queries(frame))
+    error = np.linalg.norm(tracks.positions - square_tracks(), axis=-1)
+    assert error.max() < 0.75, error.max(axis=1)
+    assert tracks.visible.mean() > 0.9
+
+
+def test_onnx_tracker_runs_windows_both_ways(tmp_path: Path, video: Video) -> None:
+    model = export_template_tracker(tmp_path / "tracker.onnx")
+    for window, step in ((4, 2), (3, 1), (16, 8)):
+        tracker = OnnxTracker(OnnxTracker.Options(model=model, window=window, step=step))
+        tracks = tracker.track(video, queries=corner_queries(5))
+        np.testing.assert_allclose(tracks.positions, square_tracks(), atol=1e-3)
+        assert tracks.visible.all()
+
+
+def test_onnx_model_contract_is_checked(tmp_path: Path, video: Video) -> None:
+    wrong = export_wrong_model(tmp_path / "wrong.onnx")
+    with pytest.raises(PluginError, match=r"must take a video \(1, T, 3, H, W\) and queries"):
+        OnnxTracker(OnnxTracker.Options(model=wrong)).track(video)
+    text = tmp_path / "text.onnx"
+    text.write_text("not a model")
+    with pytest.raises(PluginError, match="cannot be loaded"):
+        OnnxTracker(OnnxTracker.Options(model=text)).track(video)
+    with pytest.raises(InputError, match="needs its model"):
+        OnnxTracker().track(video)
+
+
+def test_sampled_queries_cover_seed_frames_and_respect_masks(video: Video) -> None:
+    masks = samples.sample_masks()
+    queries = sample_queries(Clip.of(video), 60, 3, "grid", masks, np.random.default_rng(0))
+    assert queries.shape == (60, 3)
+    assert set(np.unique(queries[:, 0]).astype(int)) == {0, 4, 7}
+    pixel = queries[:, 1:].round().astype(int)
+    assert masks[queries[:, 0].astype(int), pixel[:, 1], pixel[:, 0]].all()
+    corners = sample_queries(Clip.of(video), 12, 1, "corners", None, np.random.default_rng(0))
+    assert len(corners) == 12
+    tracks = LucasKanadeTracker(LucasKanadeTracker.Options(points=60)).track(video, masks=masks)
+    assert tracks.num_points == 60
+
+
+def test_queries_outside_the_range_are_refused(video: Video) -> None:
+    tracker = LucasKanadeTracker(LucasKanadeTracker.Options(first_frame=2, last_frame=5))
+    with pytest.raises(InputError, match=r"tracked range \[2, 5\)"):
+        tracker.track(video, queries=corner_queries(6))
+    with pytest.raises(InputError, match="selects no frame"):
+        LucasKanadeTracker(LucasKanadeTracker.Options(first_frame=9)).track(video)
+
+
+def test_backward_walk_streams_in_chunks(video: Video, monkeypatch: pytest.MonkeyPatch) -> None:
+    import dmt_plugins.trackers.common as common
+
+    monkeypatch.setattr(common, "REVERSE_CHUNK", 3)
+    clip = Clip.of(video)
+    walked = [(index, frame) for index, frame in clip.backward()]
+    assert [index for index, _ in walked] == list(range(7, -1, -1))
+    forward = dict(clip.forward())
+    assert all(np.array_equal(frame, forward[index]) for index, frame in walked)
+
+
+def test_vertex_files_in_every_format(tmp_path: Path, video: Video) -> None:
+    truth = square_tracks()
+    visible = np.ones(truth.shape[:2], bool)
+    visible[3, 1] = False
+    # npz with corner-origin pixels, as renderers write them.
+    npz = tmp_path / "corner.npz"
+    np.savez(npz, positions=truth + 0.5, visible=visible, pixel_origin="corner")
+    # world points and a camera that maps them to the same pixels (z = 2, focal 2).
+    world = np.concatenate([truth, np.ones((*truth.shape[:2], 1))], -1)
+    camera = np.array([[2.0, 0, 0, 0], [0, 2.0, 0, 0], [0, 0, 2.0, 0]])
+    projected = tmp_path / "world.npz"
+    np.savez(projected, world=world, camera=camera, visible=visible)
+    csv_file = tmp_path / "v.csv"
+    lines = ["frame,point,x,y,visible"] + [
+        f"{t},{n},{truth[t, n, 0]},{truth[t, n, 1]},{int(visible[t, n])}"
+        for t in range(truth.shape[0])
+        for n in range(4)
+    ]
+    csv_file.write_text("\n".join(lines))
+    json_file = tmp_path / "v.json"
+    json_file.write_text(json.dumps({"positions": truth.tolist(), "visible": visible.tolist()}))
+    for file in (npz, projected, csv_file, json_file):
+        tracks = VertexTracker(VertexTracker.Options(file=file)).track(video)
+        np.testing.assert_allclose(tracks.positions, truth, atol=1e-4, err_msg=str(file))
+        np.testing.assert_array_equal(tracks.visible, visible)
+    chosen = VertexTracker(VertexTracker.Options(file=npz)).track(
+        video, queries=corner_queries(2)[::-1]
+    )
+    np.testing.assert_allclose(chosen.positions, truth[:, ::-1], atol=1e-4)
+
+
+def test_vertex_file_errors(tmp_path: Path, video: Video) -> None:
+    short = tmp_path / "short.npz"
+    np.savez(short, positions=square_tracks()[:3])
+    with pytest.raises(InputError, match="has 3 frames; the video has 8"):
+        VertexTracker(VertexTracker.Options(file=short)).track(video)
+    odd = tmp_path / "odd.npz"
+    np.savez(odd, something=np.zeros(3))
+    with pytest.raises(Exception, match="needs 'positions'"):
+        VertexTracker(VertexTracker.Options(file=odd)).track(video)
+    with pytest.raises(InputError, match="needs its file"):
+        VertexTracker().track(video)
