@@ -37,7 +37,10 @@ def check_writable(path: str | os.PathLike[str], force: bool = False) -> Path:
 
 @contextlib.contextmanager
 def atomic_path(
-    path: str | os.PathLike[str], force: bool = True, directory: bool = False
+    path: str | os.PathLike[str],
+    force: bool = True,
+    directory: bool = False,
+    keep_suffix: bool = False,
 ) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path``.
 
@@ -46,6 +49,8 @@ def atomic_path(
         force: replace an existing ``path``; if false an existing path raises
             :class:`OutputExistsError` before anything is written.
         directory: yield an empty temporary folder instead of a file path.
+        keep_suffix: end the temporary name with the target's suffix (``.x8f2.part.mp4``), for
+            writers that pick the format from the file name.
 
     The temporary name starts with ``.`` and ends with ``.part`` and carries the final suffix
     before it (``.sketch.json.x8f2.part``), so tools that sniff suffixes still work on it.
@@ -55,7 +60,8 @@ def atomic_path(
     if directory:
         temp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=parent))
     else:
-        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=parent)
+        suffix = ".part" + (target.suffix if keep_suffix else "")
+        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=parent)
         os.close(handle)
         temp = Path(name)
     try:
@@ -67,6 +73,8 @@ def atomic_path(
         else:
             with open(temp, "rb+") as stream:
                 os.fsync(stream.fileno())
+            # mkstemp creates 0600 files; give the output the permissions a plain open() would.
+            os.chmod(temp, 0o666 & ~_umask())
             if target.is_dir():
                 shutil.rmtree(target)
         os.replace(temp, target)
@@ -74,6 +82,12 @@ def atomic_path(
     except BaseException:
         _remove(temp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _remove(path: Path) -> None:

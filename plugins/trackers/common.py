@@ -13,6 +13,8 @@ from dmt_core.video import Video
 #: Frames decoded at once when a clip has to be walked backwards (bounds memory; each chunk
 #: costs one seek).
 REVERSE_CHUNK = 32
+#: Grid queries need a structure-tensor eigenvalue of at least this share of the frame's largest.
+TEXTURE_FRACTION = 0.01
 
 
 @dataclass(frozen=True)
@@ -138,8 +140,9 @@ def sample_queries(
     """(N, 3) queries (t, x, y) in clip coordinates, spread over ``seed_frames`` frames.
 
     ``method`` is ``"grid"`` (a regular grid, jittered) or ``"corners"`` (Shi-Tomasi corners,
-    topped up from the grid where a frame has too few). With ``masks`` (T, H, W) in video
-    pixels, queries are kept on the object only.
+    topped up from the grid where a frame has too few). Either way only textured pixels are
+    used (a tracker cannot follow plain paper). With ``masks`` (T, H, W) in video pixels,
+    queries are kept on the object only.
     """
     import cv2
 
@@ -167,24 +170,26 @@ def sample_queries(
             )
             if found is not None:
                 candidates.append(found.reshape(-1, 2))
-        area = float(allowed.sum()) if allowed is not None else float(width * height)
+        # Only textured places can be tracked: keep grid points where the structure tensor's
+        # smaller eigenvalue is not negligible (plain background, flat paint are skipped).
+        texture = cv2.cornerMinEigenVal(clip.frame(int(local)), 5)
+        textured = texture > TEXTURE_FRACTION * max(float(texture.max()), 1e-12)
+        allowed = textured if allowed is None else allowed & textured
+        if not allowed.any():
+            continue
+        area = float(allowed.sum())
         step = max(1.0, np.sqrt(area / max(1, wanted)))
         xs, ys = np.meshgrid(np.arange(step / 2, width, step), np.arange(step / 2, height, step))
         grid = np.stack([xs.ravel(), ys.ravel()], -1)
         grid = grid + rng.uniform(-step / 4, step / 4, grid.shape)
         grid = grid[inside(grid, clip.size)]
-        if allowed is not None:
-            ij = np.clip(grid.round().astype(int), 0, [width - 1, height - 1])
-            grid = grid[allowed[ij[:, 1], ij[:, 0]]]
+        ij = np.clip(grid.round().astype(int), 0, [width - 1, height - 1])
+        grid = grid[allowed[ij[:, 1], ij[:, 0]]]
         candidates.append(grid[rng.permutation(len(grid))])
         points = np.concatenate(candidates)[:wanted]
         if len(points) < wanted:
             # A small or ragged region holds fewer grid points than asked: top up at random.
-            ys, xs = (
-                np.nonzero(allowed)
-                if allowed is not None
-                else np.indices((height, width)).reshape(2, -1)
-            )
+            ys, xs = np.nonzero(allowed)
             pick = rng.integers(0, len(xs), wanted - len(points))
             extra = np.column_stack([xs[pick], ys[pick]]) + rng.uniform(-0.4, 0.4, (len(pick), 2))
             points = np.concatenate([points, extra])

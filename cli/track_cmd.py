@@ -1,0 +1,116 @@
+"""``dmt track``: point tracks for a clip, from any tracker plugin."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dmt_cli.progress import RichProgress
+from dmt_cli.selection import PluginSelection, plugin_options
+
+DEFAULT_TRACKER = "lk"
+
+
+def read_queries(path: Path):
+    """(N, 3) float32 queries (t, x, y) from an npz (key ``queries``) or a CSV ``t,x,y``."""
+    import numpy as np
+
+    from dmt_core.errors import FormatError, InputError
+
+    if not path.is_file():
+        raise InputError(f"queries file {str(path)!r} does not exist")
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                if "queries" not in archive.files:
+                    raise FormatError(f"queries file {str(path)!r} has no 'queries' array")
+                queries = np.asarray(archive["queries"], np.float64)
+        else:
+            text = [line for line in path.read_text().splitlines() if line.strip()]
+            if text and not text[0].split(",")[0].strip().lstrip("-").replace(".", "").isdigit():
+                text = text[1:]  # a header row
+            queries = np.array([[float(v) for v in line.split(",")] for line in text])
+    except ValueError as error:
+        raise FormatError(f"queries file {str(path)!r}: {error}") from None
+    if queries.ndim != 2 or queries.shape[1] != 3 or len(queries) == 0:
+        raise FormatError(
+            f"queries file {str(path)!r} must hold rows t,x,y; got shape {queries.shape}"
+        )
+    if not np.isfinite(queries).all():
+        raise FormatError(f"queries file {str(path)!r} holds NaN or infinite values")
+    return queries.astype(np.float32)
+
+
+@click.command()
+@click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
+@plugin_options("tracker")
+@click.option(
+    "--masks",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder of object masks, one image per frame.",
+)
+@click.option(
+    "--queries",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Track exactly these points: npz 'queries' (N, 3) or CSV t,x,y.",
+)
+@click.option(
+    "--fps",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Frame rate (image folders; overrides a file's).",
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="Tracks file to write (.npz).",
+)
+@click.option(
+    "--preview",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write an mp4 with the tracks drawn over the video.",
+)
+@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+def track(
+    video_path: Path,
+    masks: Path | None,
+    queries: Path | None,
+    fps: float | None,
+    output: Path,
+    preview: Path | None,
+    force: bool,
+    quiet: bool,
+    **plugin_params: object,
+) -> None:
+    """Track points through VIDEO (a video file or a folder of frames) and write OUTPUT.npz."""
+    from dmt_core.atomic import check_writable
+    from dmt_core.preview import write_track_preview
+    from dmt_core.registry import default_registry
+    from dmt_core.video import Video
+
+    selection = PluginSelection.from_params(plugin_params, types=("tracker",))
+    tracker = selection.create_one("tracker", DEFAULT_TRACKER)
+    for path in (output, preview):
+        if path is not None:
+            check_writable(path, force)
+    video = Video.open(video_path, fps=fps)
+    query_rows = read_queries(queries) if queries is not None else None
+    with RichProgress(quiet) as progress:
+        object_masks = None
+        if masks is not None:
+            masker = default_registry().create("masker", "files", {"folder": masks})
+            object_masks = masker.masks(video, progress=progress)
+        tracks = tracker.track(video, queries=query_rows, masks=object_masks, progress=progress)
+        tracks.save(output, force=force)
+        if preview is not None:
+            first = getattr(tracker.options, "first_frame", 0)
+            write_track_preview(
+                video, tracks, preview, force=force, first_frame=first, progress=progress
+            )
+    shown = 100 * float(tracks.visible.mean()) if tracks.visible.size else 0.0
+    click.echo(
+        f"{output}: {tracks.num_points} points x {tracks.num_frames} frames, {shown:.1f}% visible"
+    )

@@ -1,0 +1,65 @@
+"""Drawing tracks over their video: a quick visual check people trust more than numbers."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from dmt_core.atomic import atomic_path
+from dmt_core.errors import DmtError
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.tracks import Tracks
+from dmt_core.video import Video
+
+TRAIL = 8  # frames of history drawn behind each point
+
+
+def write_track_preview(
+    video: Video,
+    tracks: Tracks,
+    path: str | os.PathLike[str],
+    force: bool = False,
+    first_frame: int = 0,
+    progress: ProgressCallback | None = None,
+) -> Path:
+    """Write an mp4 of ``video`` with each visible track drawn as a dot and a short trail.
+
+    Track t is drawn on video frame ``first_frame + t``. Colours follow the point's index, so
+    one point keeps its colour throughout.
+    """
+    import cv2
+
+    count = tracks.num_points
+    hues = (np.arange(count) * 179 / max(1, count)).astype(np.uint8)
+    palette = cv2.cvtColor(
+        np.stack([hues, np.full(count, 255, np.uint8), np.full(count, 255, np.uint8)], -1)[None],
+        cv2.COLOR_HSV2BGR,
+    )[0]
+    width, height = video.size
+    radius = max(1, round(min(width, height) / 200))
+    with atomic_path(path, force=force, keep_suffix=True) as temp:
+        writer = cv2.VideoWriter(
+            str(temp), cv2.VideoWriter_fourcc(*"mp4v"), video.fps, (width, height)
+        )
+        if not writer.isOpened():
+            raise DmtError(f"cannot write preview {str(path)!r}: OpenCV has no mp4v encoder here")
+        try:
+            with ProgressStage(progress, "preview", total=tracks.num_frames) as stage:
+                for t in range(tracks.num_frames):
+                    frame = cv2.cvtColor(video.frame(first_frame + t), cv2.COLOR_RGB2BGR)
+                    for back in range(max(0, t - TRAIL), t):
+                        both = tracks.visible[back] & tracks.visible[back + 1]
+                        for n in np.flatnonzero(both):
+                            a = tuple(np.round(tracks.positions[back, n]).astype(int))
+                            b = tuple(np.round(tracks.positions[back + 1, n]).astype(int))
+                            cv2.line(frame, a, b, palette[n].tolist(), 1, cv2.LINE_AA)
+                    for n in np.flatnonzero(tracks.visible[t]):
+                        centre = tuple(np.round(tracks.positions[t, n]).astype(int))
+                        cv2.circle(frame, centre, radius, palette[n].tolist(), -1, cv2.LINE_AA)
+                    writer.write(frame)
+                    stage.advance()
+        finally:
+            writer.release()
+    return Path(path)
