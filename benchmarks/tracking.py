@@ -133,10 +133,17 @@ def memory(tracker: str, points: int = 2000) -> dict[str, object]:
             check=True,
         )
         runs[frames] = json.loads(out.stdout.strip().splitlines()[-1])
+    # The track arrays themselves (float32 positions + bool visibility) must grow; report the
+    # ratio with and without them.
+    arrays = {f: f * points * 9 / 2**20 for f in runs}
     return {
         "points": points,
         "runs": runs,
+        "track_arrays_mib": {f: round(v, 1) for f, v in arrays.items()},
         "ratio_800_to_100": round(runs[800]["peak_rss_mib"] / runs[100]["peak_rss_mib"], 3),
+        "ratio_800_to_100_without_track_arrays": round(
+            (runs[800]["peak_rss_mib"] - arrays[800]) / (runs[100]["peak_rss_mib"] - arrays[100]), 3
+        ),
     }
 
 
@@ -151,22 +158,22 @@ def speed(tracker: str, points: int, frames: int = 30) -> dict[str, float]:
     start = time.perf_counter()
     tracks = plugin.track(video)
     ours = time.perf_counter() - start
-    # The bare loop: the same OpenCV calls on the same frames, both directions, nothing else.
+    # The bare loop: the same OpenCV calls on the same frames, nothing else. All queries start
+    # on frame 0, so the tracker's backward sweep has nothing to do: one sweep here too.
     grey = [
         normalise_contrast(cv2.cvtColor(video.frame(i), cv2.COLOR_RGB2GRAY)) for i in range(frames)
     ]
     queries = tracks.positions[0][tracks.visible[0]].reshape(-1, 1, 2).astype(np.float32)
     start = time.perf_counter()
-    for _ in range(2):  # forward and backward sweeps
-        for a, b in itertools.pairwise(grey):
-            if tracker == "lk":
-                settings = {"winSize": (15, 15), "maxLevel": 5}
-                moved, _, _ = cv2.calcOpticalFlowPyrLK(a, b, queries, None, **settings)
-                cv2.calcOpticalFlowPyrLK(b, a, moved, None, **settings)
-            else:
-                dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
-                dis.calc(a, b, None)
-                dis.calc(b, a, None)
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+    for a, b in itertools.pairwise(grey):
+        if tracker == "lk":
+            settings = {"winSize": (15, 15), "maxLevel": 5}
+            moved, _, _ = cv2.calcOpticalFlowPyrLK(a, b, queries, None, **settings)
+            cv2.calcOpticalFlowPyrLK(b, a, moved, None, **settings)
+        else:
+            dis.calc(a, b, None)
+            dis.calc(b, a, None)
     bare = time.perf_counter() - start
     return {
         "points": points,
@@ -174,7 +181,8 @@ def speed(tracker: str, points: int, frames: int = 30) -> dict[str, float]:
         "fps": round(frames / ours, 2),
         "bare_loop_fps": round(frames / bare, 2),
         "overhead_ratio": round(ours / bare, 2),
-        "note": "bare loop excludes decoding; ours includes decoding, sampling and checks",
+        "note": "the bare loop gets decoded, normalised frames; ours decodes, normalises, "
+        "samples queries, checks and carries lost points",
     }
 
 
