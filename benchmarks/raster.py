@@ -6,7 +6,7 @@ and "clipasso" short ones; regenerated from their recipe, so no file is needed),
 (diffvg's half-width 1.5); then the same recipes at 512 x 512 (6.9 px wide) and a batch of 8
 frames. Per scene, in one run: forward and forward+backward medians of `soft` and of the naive
 implementation (`naive_raster.py`: every pixel x every segment, plain autograd), the allocator
-peak of one forward+backward and the bytes autograd saves (`memory.py`; RSS is reported beside
+peak of one forward+backward and the bytes autograd saves (`measure.py`; RSS is reported beside
 them but overstates on CPU). Where `../shared/reference/diffvg/` is present, also ink IoU
 (pixels darker than 0.5) and mean absolute difference against diffvg's own renders.
 
@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -28,7 +26,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from memory import max_rss_bytes, peak_allocated_bytes, saved_bytes
+from measure import max_rss_bytes, median_ms, peak_allocated_bytes, saved_bytes
 from naive_raster import naive_render
 
 from dmt_core.samples import stroke_scene
@@ -46,20 +44,6 @@ DIFFVG_FORWARD_BACKWARD_MS = {
 NAIVE_LIMIT_ELEMENTS = 64 * 32 * 224 * 224  # the largest dense problem the yardstick is run on
 
 Renderer = Callable[[torch.Tensor, torch.Tensor, tuple[int, int]], torch.Tensor]
-
-
-def median_ms(function: Callable[[], object], repeat: int, device: str) -> float:
-    function()
-    samples = []
-    for _ in range(repeat):
-        if device == "cuda":
-            torch.cuda.synchronize()
-        start = time.perf_counter()
-        function()
-        if device == "cuda":
-            torch.cuda.synchronize()
-        samples.append(time.perf_counter() - start)
-    return round(1000 * statistics.median(samples), 2)
 
 
 def measure(
@@ -86,8 +70,8 @@ def measure(
         )
 
     return {
-        "forward_ms": median_ms(forward, repeat, device),
-        "forward_backward_ms": median_ms(forward_backward, repeat, device),
+        "forward_ms": round(median_ms(forward, repeat, device), 2),
+        "forward_backward_ms": round(median_ms(forward_backward, repeat, device), 2),
         "peak_mib": round(peak_allocated_bytes(forward_backward, device) / 2**20, 2),
         "saved_for_backward_mib": round(saved_bytes(graph) / 2**20, 2),
     }

@@ -12,31 +12,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
+import sys
 from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from measure import median_ms
 
 from dmt_core.bases import BASES, basis_matrix
 from dmt_core.trajectory import control_points
 
 STROKES, POINTS, DEGREE, FRAMES = 64, 4, 200, 400
-
-
-def median_ms(function, repeat: int, device: str) -> float:
-    for _ in range(3):
-        function()
-    samples = []
-    for _ in range(repeat):
-        if device == "cuda":
-            torch.cuda.synchronize()
-        start = time.perf_counter()
-        function()
-        if device == "cuda":
-            torch.cuda.synchronize()
-        samples.append(time.perf_counter() - start)
-    return 1000 * statistics.median(samples)
 
 
 def main() -> None:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from dmt_core.errors import InputError
+from dmt_core.options import option
 from dmt_core.video import Video
 
 #: Frames decoded at once when a clip has to be walked backwards (bounds memory; each chunk
@@ -15,6 +17,21 @@ from dmt_core.video import Video
 REVERSE_CHUNK = 32
 #: Grid queries need a structure-tensor eigenvalue of at least this share of the frame's largest.
 TEXTURE_FRACTION = 0.01
+
+
+@dataclass(frozen=True)
+class SamplingOptions:
+    """The options every image-based builtin tracker shares (their Options extend these)."""
+
+    points: int = option(
+        2000, "query points to sample when none are given", minimum=1, maximum=10000
+    )
+    sampling: Literal["grid", "corners"] = option("grid", "query layout: jittered grid or corners")
+    seed_frames: int = option(4, "frames the sampled queries are spread over", minimum=1)
+    first_frame: int = option(0, "first frame of the range to track", minimum=0)
+    last_frame: int | None = option(None, "frame after the last one tracked (none: to the end)")
+    scale: float = option(1.0, "resize factor applied before tracking", minimum=0.05, maximum=4)
+    seed: int = option(0, "seed of the query sampling")
 
 
 @dataclass(frozen=True)

@@ -17,31 +17,22 @@ import numpy as np
 from dmt_core.errors import PluginError
 from dmt_core.interfaces import BaseTracker
 from dmt_core.options import option
-from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
-from dmt_plugins.trackers.common import Clip
-from dmt_plugins.trackers.lk import prepare_queries, sweep_both_ways
+from dmt_plugins.trackers.common import SamplingOptions
+from dmt_plugins.trackers.lk import track_by_steps
 
 Method = Literal["dis-fast", "dis-medium", "dis-ultrafast", "farneback", "deepflow", "tvl1"]
 
 
 @dataclass(frozen=True)
-class FlowOptions:
+class FlowOptions(SamplingOptions):
     method: Method = option("dis-medium", "dense flow algorithm (DIS presets or cv2.optflow's)")
-    points: int = option(
-        2000, "query points to sample when none are given", minimum=1, maximum=10000
-    )
-    sampling: Literal["grid", "corners"] = option("grid", "query layout: jittered grid or corners")
-    seed_frames: int = option(4, "frames the sampled queries are spread over", minimum=1)
     fb_threshold: float = option(
         1.0, "forward-backward error allowed at rest, pixels", minimum=0.01
     )
-    first_frame: int = option(0, "first frame of the range to track", minimum=0)
-    last_frame: int | None = option(None, "frame after the last one tracked (none: to the end)")
-    scale: float = option(1.0, "resize factor applied before tracking", minimum=0.05, maximum=4)
     normalise: bool = option(True, "local contrast normalisation of frames (robust to shading)")
-    seed: int = option(0, "seed of the query sampling")
 
 
 def make_flow(method: str):
@@ -97,8 +88,6 @@ class FlowTracker(BaseTracker):
         progress: ProgressCallback | None = None,
     ) -> Tracks:
         o = self.options
-        clip = Clip.of(video, o.first_frame, o.last_frame, o.scale, o.normalise)
-        query = prepare_queries(clip, queries, masks, o.points, o.seed_frames, o.sampling, o.seed)
         flow = make_flow(o.method)
 
         def step(previous, current, points, guess):
@@ -111,6 +100,4 @@ class FlowTracker(BaseTracker):
             allowed = 0.01 * ((motion**2).sum(-1) + (home**2).sum(-1)) + o.fb_threshold**2
             return moved.astype(np.float32), mismatch < allowed
 
-        with ProgressStage(progress, "tracking", total=2 * (len(clip) - 1)) as stage:
-            positions, visible = sweep_both_ways(clip, query, step, stage)
-        return Tracks(clip.to_video(positions), visible, video.fps, video.size)
+        return track_by_steps(o, video, queries, masks, progress, step)

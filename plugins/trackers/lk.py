@@ -11,8 +11,9 @@ median motion of its nearest reliable neighbours. Frames are streamed: memory ho
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -21,27 +22,21 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
-from dmt_plugins.trackers.common import Clip, inside, sample_queries
+from dmt_plugins.trackers.common import Clip, SamplingOptions, inside, sample_queries
 from dmt_plugins.trackers.propagation import carry_with_neighbours
+
+#: step(previous_frame, current_frame, points (N, 2), guess (N, 2)) -> (moved (N, 2), good (N,))
+Step = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
-class LucasKanadeOptions:
-    points: int = option(
-        2000, "query points to sample when none are given", minimum=1, maximum=10000
-    )
-    sampling: Literal["grid", "corners"] = option("grid", "query layout: jittered grid or corners")
-    seed_frames: int = option(4, "frames the sampled queries are spread over", minimum=1)
+class LucasKanadeOptions(SamplingOptions):
     window: int = option(15, "Lucas-Kanade window side in pixels", minimum=5, maximum=101)
     levels: int = option(5, "pyramid levels above the full resolution", minimum=0, maximum=8)
     fb_threshold: float = option(
         1.0, "forward-backward round-trip error allowed, pixels", minimum=0.01
     )
-    first_frame: int = option(0, "first frame of the range to track", minimum=0)
-    last_frame: int | None = option(None, "frame after the last one tracked (none: to the end)")
-    scale: float = option(1.0, "resize factor applied before tracking", minimum=0.05, maximum=4)
     normalise: bool = option(True, "local contrast normalisation of frames (robust to shading)")
-    seed: int = option(0, "seed of the query sampling")
 
 
 class LucasKanadeTracker(BaseTracker):
@@ -60,13 +55,7 @@ class LucasKanadeTracker(BaseTracker):
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
     ) -> Tracks:
-        o = self.options
-        clip = Clip.of(video, o.first_frame, o.last_frame, o.scale, o.normalise)
-        query = prepare_queries(clip, queries, masks, o.points, o.seed_frames, o.sampling, o.seed)
-        steps = len(clip) - 1
-        with ProgressStage(progress, "tracking", total=2 * steps) as stage:
-            positions, visible = sweep_both_ways(clip, query, self._step, stage)
-        return Tracks(clip.to_video(positions), visible, video.fps, video.size)
+        return track_by_steps(self.options, video, queries, masks, progress, self._step)
 
     def _step(
         self, previous: np.ndarray, current: np.ndarray, points: np.ndarray, guess: np.ndarray
@@ -91,6 +80,23 @@ class LucasKanadeTracker(BaseTracker):
         error = np.linalg.norm(back - points, axis=-1)
         good = ok.ravel().astype(bool) & ok_back.ravel().astype(bool) & (error < o.fb_threshold)
         return moved, good
+
+
+def track_by_steps(
+    options: Any,
+    video: Video,
+    queries: np.ndarray | None,
+    masks: np.ndarray | None,
+    progress: ProgressCallback | None,
+    step: Step,
+) -> Tracks:
+    """The frame-to-frame trackers' common body: clip, queries, both sweeps with ``step``."""
+    o = options
+    clip = Clip.of(video, o.first_frame, o.last_frame, o.scale, o.normalise)
+    query = prepare_queries(clip, queries, masks, o.points, o.seed_frames, o.sampling, o.seed)
+    with ProgressStage(progress, "tracking", total=2 * (len(clip) - 1)) as stage:
+        positions, visible = sweep_both_ways(clip, query, step, stage)
+    return Tracks(clip.to_video(positions), visible, video.fps, video.size)
 
 
 def prepare_queries(

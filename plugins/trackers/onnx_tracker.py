@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -33,12 +33,12 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
-from dmt_plugins.trackers.common import Clip, inside
+from dmt_plugins.trackers.common import Clip, SamplingOptions, inside
 from dmt_plugins.trackers.lk import prepare_queries
 
 
 @dataclass(frozen=True)
-class OnnxTrackerOptions:
+class OnnxTrackerOptions(SamplingOptions):
     model: Path | None = option(
         None, "the ONNX tracker file (see docs/trackers.md for its contract)"
     )
@@ -47,16 +47,7 @@ class OnnxTrackerOptions:
     input_size: tuple[int, int] | None = option(
         None, "model input W,H when the file leaves it open (none: the video's)"
     )
-    points: int = option(
-        2000, "query points to sample when none are given", minimum=1, maximum=10000
-    )
-    sampling: Literal["grid", "corners"] = option("grid", "query layout: jittered grid or corners")
-    seed_frames: int = option(4, "frames the sampled queries are spread over", minimum=1)
-    first_frame: int = option(0, "first frame of the range to track", minimum=0)
-    last_frame: int | None = option(None, "frame after the last one tracked (none: to the end)")
-    scale: float = option(1.0, "resize factor applied before tracking", minimum=0.05, maximum=4)
     threads: int = option(0, "onnxruntime intra-op threads (0: its default)", minimum=0)
-    seed: int = option(0, "seed of the query sampling")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Memory measurement for benchmarks: allocator peaks, not process RSS.
+"""Measuring for benchmarks: median times, and allocator peaks rather than process RSS.
 
 On CPU, process RSS overstates what torch holds (glibc keeps freed arenas), so the peak is
 reconstructed from the profiler's allocation events; on CUDA the allocator's own statistics are
@@ -8,6 +8,8 @@ used. ``saved_bytes`` counts what autograd keeps for the backward pass.
 from __future__ import annotations
 
 import resource
+import statistics
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -57,3 +59,22 @@ def saved_bytes(function: Callable[[], Any]) -> int:
 def max_rss_bytes() -> int:
     """The process's peak resident set size so far (Linux reports kilobytes)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def median_ms(
+    function: Callable[[], object], repeat: int, device: str = "cpu", warmup: int = 1
+) -> float:
+    """Median wall time of ``function`` in milliseconds over ``repeat`` calls, after ``warmup``;
+    synchronises CUDA around each call."""
+    for _ in range(warmup):
+        function()
+    samples = []
+    for _ in range(repeat):
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        start = time.perf_counter()
+        function()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        samples.append(time.perf_counter() - start)
+    return 1000 * statistics.median(samples)
