@@ -117,3 +117,58 @@ def stroke_scene(kind: str, strokes: int, size: int) -> Any:
             stroke.append(point)
         result.append(torch.stack(stroke))
     return torch.stack(result) * size
+
+
+def contour_sketch(image: np.ndarray, contours: int = 12) -> np.ndarray:
+    """A sparse line drawing of an RGB uint8 image: its ``contours`` longest Canny edge contours
+    drawn 1 px wide in black on white (uint8 RGB, same size)."""
+    import cv2
+
+    grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    edges = cv2.Canny(cv2.GaussianBlur(grey, (5, 5), 1.2), 50, 150)
+    found, _ = cv2.findContours(edges, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    longest = sorted(found, key=lambda c: cv2.arcLength(c, False), reverse=True)[:contours]
+    canvas = np.full_like(image, 255)
+    cv2.polylines(canvas, longest, False, (0, 0, 0), 1, cv2.LINE_AA)
+    return canvas
+
+
+def hand_misalign(
+    image: np.ndarray,
+    rng: np.random.Generator,
+    shift: float = 8.0,
+    turn_degrees: float = 4.0,
+    scale: tuple[float, float] = (0.93, 1.0),
+) -> np.ndarray:
+    """``image`` moved as a hand would misplace a drawing: shifted up to ``shift`` px, turned up
+    to ``turn_degrees`` and scaled within ``scale``, on a white ground."""
+    import cv2
+
+    height, width = image.shape[:2]
+    matrix = cv2.getRotationMatrix2D(
+        (width / 2, height / 2), rng.uniform(-turn_degrees, turn_degrees), rng.uniform(*scale)
+    )
+    matrix[:, 2] += rng.uniform(-shift, shift, 2)
+    return cv2.warpAffine(image, matrix, (width, height), borderValue=(255, 255, 255))
+
+
+def object_crop(
+    frame: np.ndarray, mask: np.ndarray, size: int = 224, margin: float = 0.1
+) -> np.ndarray:
+    """The object of ``frame`` on white: mask applied, a square around it (``margin`` of its
+    side added), resized to ``size``."""
+    import cv2
+
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        raise ValueError("empty mask")
+    on_white = np.where(mask[..., None], frame, 255).astype(np.uint8)
+    side = int(max(np.ptp(xs), np.ptp(ys)) * (1 + 2 * margin)) + 1
+    cx, cy = (xs.min() + xs.max()) // 2, (ys.min() + ys.max()) // 2
+    padded = cv2.copyMakeBorder(
+        on_white, side, side, side, side, cv2.BORDER_CONSTANT, value=(255, 255, 255)
+    )
+    x0, y0 = cx - side // 2 + side, cy - side // 2 + side
+    return cv2.resize(
+        padded[y0 : y0 + side, x0 : x0 + side], (size, size), interpolation=cv2.INTER_AREA
+    )

@@ -1,0 +1,15 @@
+"""Builtin encoders."""
+
+from __future__ import annotations
+
+from dmt_core import hookimpl
+from dmt_core.hookspecs import Register
+
+
+@hookimpl
+def dmt_register_encoders(register: Register) -> None:
+    register(
+        "dmt_plugins.encoders.structure:StructureEncoder",
+        name="kornia",
+        summary="offline structure encoder: multi-scale oriented edge energy (kornia), no weights",
+    )

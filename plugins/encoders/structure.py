@@ -1,0 +1,120 @@
+"""The ``kornia`` encoder: what a sketch and a photo of one object share, without any weights.
+
+A sketch shares an object's structure, not its pixels: where its contours run and which way.
+The encoder turns an image into a line drawing first (a difference of Gaussians, soft-
+thresholded, as XDoG does), so photo edges and drawn strokes look alike, then measures oriented
+line energy at several scales (unsigned orientation, 8 bins, smooth assignment), normalised by
+its local mean so that a faint photo edge and a bold stroke weigh alike:
+
+- ``layers``: the oriented energy maps at 1/4 and 1/8 of the input size, (B, 8 x scales, h, w),
+  kept spatial for the geometric loss;
+- ``embedding``: the same energy pooled over a spatial pyramid (1 x 1, 2 x 2, 4 x 4, 8 x 8
+  cells), each level square-rooted (a Hellinger map, so dominant cells do not drown the rest)
+  and L2-normalised, then concatenated and normalised, for the semantic loss's cosine distance.
+  The coarse levels tolerate a hand's misalignment, the fine ones tell poses apart.
+
+Everything is differentiable torch (kornia filters) and runs on the input's device.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import torch
+
+from dmt_core.checks import check_shape
+from dmt_core.interfaces import BaseEncoder, Encoding
+from dmt_core.options import option
+
+
+@dataclass(frozen=True)
+class StructureOptions:
+    size: int = option(224, "input size the images are resized to (square)", minimum=32)
+    scales: tuple[float, ...] = option((1.0, 2.0, 4.0), "Gaussian scales of the line detector, px")
+    orientations: int = option(8, "orientation bins (unsigned, over 180 degrees)", minimum=2)
+    pyramid: tuple[int, ...] = option((1, 2, 4, 8), "pooling grids of the embedding, cells a side")
+    sharpness: float = option(8.0, "XDoG soft-threshold steepness", minimum=0.1)
+
+
+class StructureEncoder(BaseEncoder):
+    """Multi-scale oriented line energy; see the module."""
+
+    name: ClassVar[str] = "kornia"
+    summary: ClassVar[str] = (
+        "offline structure encoder: multi-scale oriented edge energy (kornia), no weights"
+    )
+    Options: ClassVar[type] = StructureOptions
+
+    @property
+    def input_size(self) -> tuple[int, int]:
+        """(H, W) the encoder works at."""
+        return (self.options.size, self.options.size)
+
+    def encode(self, images: torch.Tensor) -> Encoding:
+        """(B, 3, H, W) in [0, 1] -> Encoding; differentiable with respect to ``images``."""
+        import kornia
+
+        check_shape(images, ("B", 3, "H", "W"), "images")
+        o = self.options
+        if tuple(images.shape[-2:]) != self.input_size:
+            images = torch.nn.functional.interpolate(
+                images, size=self.input_size, mode="bilinear", align_corners=False, antialias=True
+            )
+        grey = kornia.color.rgb_to_grayscale(images)
+        maps = []
+        for sigma in o.scales:
+            maps.append(self._oriented_lines(grey, sigma))
+        energy = torch.cat(maps, dim=1)  # (B, K * scales, H, W)
+        quarter = torch.nn.functional.avg_pool2d(energy, 4)
+        eighth = torch.nn.functional.avg_pool2d(quarter, 2)
+        levels = [
+            torch.nn.functional.normalize(
+                torch.sqrt(
+                    torch.nn.functional.adaptive_avg_pool2d(energy, cells).flatten(1) + 1e-8
+                ),
+                dim=1,
+            )
+            for cells in o.pyramid
+        ]
+        embedding = torch.nn.functional.normalize(torch.cat(levels, dim=1), dim=1)
+        return Encoding(embedding, (quarter, eighth))
+
+    def _oriented_lines(self, grey: torch.Tensor, sigma: float) -> torch.Tensor:
+        import kornia
+
+        o = self.options
+        kernel = 2 * math.ceil(3 * sigma * 1.6) + 1
+        fine = kornia.filters.gaussian_blur2d(grey, (kernel, kernel), (sigma, sigma))
+        coarse = kornia.filters.gaussian_blur2d(grey, (kernel, kernel), (1.6 * sigma, 1.6 * sigma))
+        # Dark lines on light ground respond positively; the soft threshold makes a line drawing.
+        lines = torch.sigmoid(o.sharpness * (coarse - fine) / (0.02 + coarse.detach() * 0.05) - 2)
+        gradient = kornia.filters.spatial_gradient(
+            lines, mode="sobel", normalized=True
+        )  # (B,1,2,H,W)
+        gx, gy = gradient[:, :, 0], gradient[:, :, 1]
+        magnitude = torch.sqrt(gx * gx + gy * gy + 1e-12)
+        angle = torch.atan2(gy, gx)  # the line runs across the gradient; unsigned below
+        bins = torch.arange(o.orientations, device=grey.device, dtype=grey.dtype)
+        centres = bins * math.pi / o.orientations
+        # cos^2 of the doubled angle difference: smooth, unsigned (period pi) orientation votes.
+        votes = torch.cos(angle - centres.view(1, -1, 1, 1)) ** 2
+        votes = votes ** (o.orientations / 2)
+        energy = magnitude * votes  # (B, K, H, W)
+        local = kornia.filters.box_blur(energy.sum(1, keepdim=True), (15, 15))
+        return energy / (local + 0.05)
+
+    def saliency(self, image: np.ndarray) -> np.ndarray:
+        """(H, W) saliency in [0, 1] of an RGB uint8 (H, W, 3) image: OpenCV's spectral residual
+        (opencv-contrib), smoothed and rescaled."""
+        import cv2
+
+        detector = cv2.saliency.StaticSaliencySpectralResidual_create()
+        ok, result = detector.computeSaliency(cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        if not ok:
+            return np.full(image.shape[:2], 0.5, np.float32)
+        result = cv2.GaussianBlur(result.astype(np.float32), (0, 0), 3)
+        low, high = float(result.min()), float(result.max())
+        return ((result - low) / (high - low + 1e-12)).astype(np.float32)
