@@ -13,3 +13,8 @@ def dmt_register_encoders(register: Register) -> None:
         name="kornia",
         summary="offline structure encoder: multi-scale oriented edge energy (kornia), no weights",
     )
+    register(
+        "dmt_plugins.encoders.clip_onnx:ClipOnnxEncoder",
+        name="clip-onnx",
+        summary="CLIP visual tower from a user's ONNX file, differentiable (torch) and fast (ORT)",
+    )
