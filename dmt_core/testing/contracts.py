@@ -280,6 +280,18 @@ class EncoderContract(PluginContract):
             single = instance.encode(images[1:2]).embedding
         torch.testing.assert_close(batch[1:2], single, atol=self.batch_tolerance, rtol=0)
 
+    def test_needs_no_network(self, instance: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+        """Encoding works with every socket refused (weights come from files, never a hub)."""
+        import socket
+
+        def refuse(*args: Any, **kwargs: Any) -> Any:
+            raise AssertionError("the encoder tried to open a network connection")
+
+        monkeypatch.setattr(socket, "socket", refuse)
+        monkeypatch.setattr(socket, "create_connection", refuse)
+        encoding = instance.encode(self.make_images(instance))
+        assert encoding.embedding.shape[0] == 2
+
     def test_is_deterministic(self, instance: Any) -> None:
         import torch
 
