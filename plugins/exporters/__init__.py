@@ -5,11 +5,30 @@ from __future__ import annotations
 from dmt_core import hookimpl
 from dmt_core.hookspecs import Register
 
+_EXPORTERS = (
+    (
+        "native:NativeExporter",
+        "dmt",
+        "dmt's native editable master (.dmt): trajectories, widths, canvas, metadata",
+    ),
+    (
+        "svg:AnimatedSvgExporter",
+        "svg",
+        "one SMIL-animated SVG (plays in browsers), cubic paths, round caps",
+    ),
+    ("svg:SvgFramesExporter", "svg-frames", "a folder of static SVG files, one per output frame"),
+    (
+        "lottie:LottieExporter",
+        "lottie",
+        "Lottie JSON animation (lottie-web, Bodymovin), keyframes every frame",
+    ),
+    ("raster:GifExporter", "gif", "animated GIF, looping, exact frame timing, compact palette"),
+    ("raster:PngFramesExporter", "png", "a folder of anti-aliased PNG frames"),
+    ("raster:Mp4Exporter", "mp4", "MP4 video of the sketch (OpenCV, mp4v)"),
+)
+
 
 @hookimpl
 def dmt_register_exporters(register: Register) -> None:
-    register(
-        "dmt_plugins.exporters.native:NativeExporter",
-        name="dmt",
-        summary="dmt's native editable master (.dmt): trajectories, widths, canvas, metadata",
-    )
+    for target, name, summary in _EXPORTERS:
+        register(f"dmt_plugins.exporters.{target}", name=name, summary=summary)
