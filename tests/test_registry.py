@@ -115,7 +115,8 @@ def test_same_name_from_two_distributions_is_an_error_naming_both(site: Path) ->
     only_b = Registry(environ={"DMT_LOAD_PLUGINS": "tmpdist_b"})
     assert [r.distribution for r in only_b.records("exporter") if r.name == "dup"] == ["tmpdist-b"]
     assert "dmt" in only_b.names("exporter")
-    assert Registry(environ={"DMT_LOAD_PLUGINS": ""}).names("exporter") == ["dmt"]
+    builtin_only = Registry(environ={"DMT_LOAD_PLUGINS": ""}).records("exporter")
+    assert builtin_only and {r.distribution for r in builtin_only} == {"dmt-sketch"}
 
 
 def test_lazy_registration_imports_on_first_use(site: Path) -> None:
