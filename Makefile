@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 DEMO_OUT ?= out/demo
 
-.PHONY: install test lint demo clean
+.PHONY: install test lint demo clean web-tools
 
 $(STAMP): pyproject.toml constraints.txt examples/dmt-plugin-example/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,7 +21,17 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-test: lint
+# Real clients for the exporter tests (Debian's chromium, npm's lottie-web + playwright-core).
+# Best effort: where they cannot be installed the browser tests skip and say why.
+web-tools:
+	-@command -v chromium >/dev/null 2>&1 || { command -v apt-get >/dev/null 2>&1 && \
+		apt-get update -qq >/dev/null && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
+		echo "chromium could not be installed: browser tests will skip"
+	-@command -v npm >/dev/null 2>&1 && (cd tests/web && npm install --no-audit --no-fund --silent) || \
+		echo "npm packages could not be installed: browser tests will skip"
+
+test: lint web-tools
 	$(BIN)/python -m pytest tests examples/dmt-plugin-example/tests
 
 demo: $(STAMP)
@@ -32,4 +42,4 @@ demo: $(STAMP)
 		-o $(DEMO_OUT)/exports --force
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .ruff_cache
+	rm -rf $(VENV) out .pytest_cache .ruff_cache tests/web/node_modules

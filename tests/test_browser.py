@@ -1,0 +1,115 @@
+"""Exports played by real clients: Lottie in lottie-web, animated SVG in Chromium's SMIL.
+
+Needs Debian's ``chromium`` and the npm packages in tests/web (``make test`` installs them where
+it can); without them these tests skip and say why.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import http.server
+import json
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from dmt_core import samples
+from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.lottie import LottieExporter
+from dmt_plugins.exporters.svg import AnimatedSvgExporter
+from tests.test_exporters import iou, skia_frame
+
+WEB = Path(__file__).parent / "web"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+LOTTIE_JS = WEB / "node_modules/lottie-web/build/player/lottie.min.js"
+READY = (
+    CHROMIUM
+    and shutil.which("node")
+    and LOTTIE_JS.exists()
+    and (WEB / "node_modules/playwright-core").exists()
+)
+pytestmark = pytest.mark.skipif(
+    not READY, reason="needs Debian chromium and `npm install` in tests/web (make test does both)"
+)
+FPS = 10
+FRAMES = (2, 6, 9)
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory: pytest.TempPathFactory):
+    root = tmp_path_factory.mktemp("web")
+    thin = samples.sample_animation(
+        strokes=8, degree=6, canvas_size=(200, 160), duration=1.0, fps=6
+    )
+    animation = dataclasses.replace(thin, widths=thin.widths * 2)
+    LottieExporter().export(animation, root / "a.json", FPS)
+    AnimatedSvgExporter(AnimatedSvgExporter.Options(precision=3)).export(
+        animation, root / "a.svg", FPS
+    )
+    shutil.copy(LOTTIE_JS, root / "lottie.min.js")
+    shutil.copy(WEB / "player.html", root / "player.html")
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
+    handler.log_message = lambda *args: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield root, f"http://127.0.0.1:{server.server_address[1]}", animation
+    server.shutdown()
+
+
+def shoot(root: Path, width: int, height: int, shots: list[dict]) -> None:
+    spec = root / "spec.json"
+    spec.write_text(
+        json.dumps({"chromium": CHROMIUM, "width": width, "height": height, "shots": shots})
+    )
+    result = subprocess.run(
+        ["node", str(WEB / "shoot.js"), str(spec)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=WEB,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+
+
+def check(path: Path, animation, k: int) -> None:
+    sampled = sample(animation, FPS)
+    shot = np.asarray(Image.open(path).convert("L"), dtype=np.float64)
+    truth = skia_frame(sampled.points[k], sampled.widths[k], animation.canvas_size)
+    neighbour = skia_frame(sampled.points[k - 1], sampled.widths[k - 1], animation.canvas_size)
+    same, other = iou(shot, truth), iou(shot, neighbour)
+    assert same >= 0.95, (path.name, same)
+    assert other < same - 0.1, (path.name, same, other)  # the right frame, not a neighbour
+
+
+def test_lottie_plays_in_lottie_web(served) -> None:
+    root, url, animation = served
+    width, height = animation.canvas_size
+    shots = [
+        {
+            "url": f"{url}/player.html?src=a.json&frame={k}&w={width}&h={height}",
+            "out": str(root / f"lottie{k}.png"),
+        }
+        for k in FRAMES
+    ]
+    shoot(root, width, height, shots)
+    for k in FRAMES:
+        check(root / f"lottie{k}.png", animation, k)
+
+
+def test_animated_svg_plays_in_chromium(served) -> None:
+    root, url, animation = served
+    width, height = animation.canvas_size
+    # Seek to the middle of a frame: in discrete mode the exact start can show the frame before.
+    shots = [
+        {"url": f"{url}/a.svg", "seek": (k + 0.5) / FPS, "out": str(root / f"svg{k}.png")}
+        for k in FRAMES
+    ]
+    shoot(root, width, height, shots)
+    for k in FRAMES:
+        check(root / f"svg{k}.png", animation, k)
