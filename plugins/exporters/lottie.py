@@ -46,9 +46,16 @@ def bezier_shape(points: np.ndarray, precision: int) -> dict[str, Any]:
             outs[j] = points[3 * j + 1] - points[3 * j]
 
     def r(a: np.ndarray) -> list[list[float]]:
-        return np.round(a, precision).tolist()
+        # Round in float64: float32 values would print as 12.350000381469727.
+        return [[_number(v) for v in row] for row in np.round(a.astype(np.float64), precision)]
 
     return {"c": False, "v": r(anchors), "i": r(ins), "o": r(outs)}
+
+
+def _number(value: float) -> float | int:
+    """A JSON-compact number: integral values without the '.0'."""
+    value = float(value)
+    return int(value) if value.is_integer() else value
 
 
 def keyframes(values: list[Any], hold: bool, scalar: bool) -> list[dict[str, Any]]:
@@ -76,7 +83,13 @@ def lottie_document(
     groups = []
     for s in range(points.shape[1]):
         shapes = [[bezier_shape(points[k, s], precision)] for k in range(count)]
-        widths = [[round(float(sampled.widths[k, s]), precision)] for k in range(count)]
+        widths = [[_number(round(float(sampled.widths[k, s]), precision))] for k in range(count)]
+        # A width that never changes needs no keyframes.
+        width_property = (
+            {"a": 0, "k": widths[0][0]}
+            if all(w == widths[0] for w in widths)
+            else {"a": 1, "k": keyframes(widths, hold, True)}
+        )
         groups.append(
             {
                 "ty": "gr",
@@ -88,7 +101,7 @@ def lottie_document(
                         "nm": "ink",
                         "c": {"a": 0, "k": [0, 0, 0, 1]},
                         "o": {"a": 0, "k": 100},
-                        "w": {"a": 1, "k": keyframes(widths, hold, True)},
+                        "w": width_property,
                         "lc": 2,
                         "lj": 2,
                     },
