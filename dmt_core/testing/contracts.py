@@ -210,6 +210,19 @@ class ExporterContract(PluginContract):
         assert second == first and _snapshot(second) == before
         assert sorted(p.name for p in first.parent.iterdir()) == [first.name]
 
+    def test_refuses_to_overwrite_without_force(self, instance: Any, tmp_path: Path) -> None:
+        """Through the core's export (as the CLI calls it), an existing output is kept."""
+        from dmt_core.errors import OutputExistsError
+        from dmt_core.export import export_animation
+
+        path = self._export(instance, tmp_path / "a")
+        before = _snapshot(path)
+        with pytest.raises(OutputExistsError):
+            export_animation(self.make_animation(), [instance], [path], fps=self.export_fps)
+        assert _snapshot(path) == before
+        export_animation(self.make_animation(), [instance], [path], fps=self.export_fps, force=True)
+        assert path.exists()
+
     def test_is_deterministic(self, instance: Any, tmp_path: Path) -> None:
         first = self._export(instance, tmp_path / "a")
         second = self._export(instance, tmp_path / "b")
