@@ -35,11 +35,7 @@ test: lint web-tools
 	$(BIN)/python -m pytest tests examples/dmt-plugin-example/tests
 
 demo: $(STAMP)
-	$(BIN)/dmt plugins
-	mkdir -p $(DEMO_OUT)
-	$(BIN)/python examples/make_sample_animation.py $(DEMO_OUT)/sample.dmt
-	$(BIN)/dmt export $(DEMO_OUT)/sample.dmt --exporter dmt --exporter csv --fps 24 \
-		-o $(DEMO_OUT)/exports --force
+	$(BIN)/dmt demo -o $(DEMO_OUT)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache tests/web/node_modules

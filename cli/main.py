@@ -57,9 +57,12 @@ def cli(ctx: click.Context, debug: bool) -> None:
 def _register_commands() -> None:
     from dmt_cli.export_cmd import export
     from dmt_cli.plugins_cmd import plugins
+    from dmt_cli.run_cmd import demo, run_command
     from dmt_cli.track_cmd import track
 
     cli.add_command(plugins)
+    cli.add_command(run_command)
+    cli.add_command(demo)
     cli.add_command(track)
     cli.add_command(export)
 

@@ -172,3 +172,43 @@ def object_crop(
     return cv2.resize(
         padded[y0 : y0 + side, x0 : x0 + side], (size, size), interpolation=cv2.INTER_AREA
     )
+
+
+def write_demo_clip(folder: Path, frames: int = 24, size: int = 256) -> tuple[Path, Path]:
+    """Write a generated clip (a textured fish swimming across, its tail beating) as
+    ``folder/frames/*.png`` and its exact masks as ``folder/masks/*.png``; returns both folders.
+
+    Made in code, so the demo needs no data file and no licence."""
+    import cv2
+
+    frame_dir, mask_dir = folder / "frames", folder / "masks"
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    mask_dir.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(7)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (size, size)).astype(np.float32), (0, 0), 2.5)
+    texture = (texture - texture.min()) / (np.ptp(texture) + 1e-6)
+    for t in range(frames):
+        phase = 2 * np.pi * t / frames
+        cx = size * (0.3 + 0.4 * t / max(1, frames - 1))
+        cy = size * (0.5 + 0.06 * np.sin(phase))
+        mask = np.zeros((size, size), np.uint8)
+        body = cv2.ellipse2Poly(
+            (int(cx), int(cy)), (int(size * 0.2), int(size * 0.1)), 0, 0, 360, 5
+        )
+        wag = size * 0.08 * np.sin(2 * phase)
+        tail = np.array(
+            [
+                [cx - size * 0.17, cy],
+                [cx - size * 0.33, cy - size * 0.1 + wag],
+                [cx - size * 0.33, cy + size * 0.1 + wag],
+            ]
+        ).astype(np.int32)
+        cv2.fillPoly(mask, [body, tail], 1)
+        eye = (int(cx + size * 0.12), int(cy - size * 0.02))
+        shade = (60 + 140 * np.roll(texture, t * 2, axis=1))[..., None] * np.array([0.9, 0.6, 0.3])
+        image = np.where(mask[..., None] > 0, shade, 255).astype(np.uint8)
+        cv2.polylines(image, [body, tail], True, (40, 30, 20), 2, cv2.LINE_AA)
+        cv2.circle(image, eye, max(2, size // 60), (10, 10, 10), -1, cv2.LINE_AA)
+        cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(mask_dir / f"{t:05d}.png"), mask * 255)
+    return frame_dir, mask_dir

@@ -109,12 +109,6 @@ class StructureEncoder(BaseEncoder):
     def saliency(self, image: np.ndarray) -> np.ndarray:
         """(H, W) saliency in [0, 1] of an RGB uint8 (H, W, 3) image: OpenCV's spectral residual
         (opencv-contrib), smoothed and rescaled."""
-        import cv2
+        from dmt_core.saliency import spectral_residual
 
-        detector = cv2.saliency.StaticSaliencySpectralResidual_create()
-        ok, result = detector.computeSaliency(cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-        if not ok:
-            return np.full(image.shape[:2], 0.5, np.float32)
-        result = cv2.GaussianBlur(result.astype(np.float32), (0, 0), 3)
-        low, high = float(result.min()), float(result.max())
-        return ((result - low) / (high - low + 1e-12)).astype(np.float32)
+        return spectral_residual(image)

@@ -1,0 +1,121 @@
+"""The optimisation (paper 4.5): Adam on trajectory coefficients, frame chunks backpropagated
+one at a time so that memory does not grow with the number of frames."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from dmt_core.interfaces import Encoding, LossContext
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.trajectory import control_points
+
+
+def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
+    """(T, S, S, 3) uint8 -> (T, 3, S, S) float in [0, 1]."""
+    return torch.from_numpy(frames).permute(0, 3, 1, 2).float().div(255).to(device)
+
+
+def target_encodings(encoder: Any, images: torch.Tensor, chunk: int) -> list[Encoding]:
+    """Each frame's encoding, computed once without gradients (onnxruntime where offered)."""
+    encode = getattr(encoder, "encode_targets", None) or encoder.encode
+    encodings = []
+    with torch.no_grad():
+        for first in range(0, len(images), chunk):
+            batch = encode(images[first : first + chunk])
+            for row in range(batch.embedding.shape[0]):
+                encodings.append(
+                    Encoding(
+                        batch.embedding[row : row + 1],
+                        tuple(layer[row : row + 1] for layer in batch.layers),
+                    )
+                )
+    return encodings
+
+
+def stack(encodings: list[Encoding]) -> Encoding:
+    return Encoding(
+        torch.cat([e.embedding for e in encodings]),
+        tuple(torch.cat(parts) for parts in zip(*(e.layers for e in encodings), strict=True)),
+    )
+
+
+def optimise(
+    coefficients: np.ndarray,
+    widths: np.ndarray,
+    images: torch.Tensor,
+    tracks_positions: np.ndarray,
+    tracks_visible: np.ndarray,
+    rasterizer: Any,
+    encoder: Any,
+    losses: Mapping[str, Any],
+    weights: Mapping[str, float],
+    config: Any,
+    progress: ProgressCallback | None = None,
+) -> tuple[np.ndarray, list[dict[str, float]]]:
+    """Run ``config.iterations`` Adam steps; returns the coefficients and per-iteration losses."""
+    device = config.device
+    generator = np.random.default_rng(config.seed)
+    torch.manual_seed(config.seed)
+    frames = images.shape[0]
+    size = images.shape[-1]
+    times = torch.linspace(0, 1, frames, device=device)
+    parameters = torch.tensor(coefficients, dtype=torch.float32, device=device, requires_grad=True)
+    width_tensor = torch.from_numpy(np.array(widths)).to(device)
+    optimiser = torch.optim.Adam([parameters], lr=config.learning_rate)
+    targets = target_encodings(encoder, images, max(1, config.chunk_frames))
+    positions = torch.from_numpy(np.nan_to_num(tracks_positions)).to(device)
+    visible = torch.from_numpy(np.array(tracks_visible)).to(device)
+
+    def points_at(t: torch.Tensor) -> torch.Tensor:
+        return control_points(parameters, t, config.basis)
+
+    history: list[dict[str, float]] = []
+    with ProgressStage(progress, "optimising", total=config.iterations) as stage:
+        for _ in range(config.iterations):
+            began = time.perf_counter()
+            batch = np.sort(
+                generator.choice(frames, size=min(config.batch_frames, frames), replace=False)
+            )
+            optimiser.zero_grad(set_to_none=True)
+            record = {name: 0.0 for name in losses}
+            record["total"] = 0.0
+            for first in range(0, len(batch), config.chunk_frames):
+                chunk = batch[first : first + config.chunk_frames]
+                index = torch.from_numpy(chunk).to(device)
+                points = points_at(times[index])
+                sketch = rasterizer.render(points, width_tensor[index], (size, size))
+                if sketch.shape[1] == 1:
+                    sketch = sketch.expand(-1, 3, -1, -1)
+                context = LossContext(
+                    sketch=sketch,
+                    target=images[index],
+                    sketch_encoding=encoder.encode(sketch),
+                    target_encoding=stack([targets[i] for i in chunk]),
+                    control_points=points,
+                    times=times[index],
+                    extras={
+                        "points_at": points_at,
+                        "track_positions": positions,
+                        "track_visible": visible,
+                        "frame_times": times,
+                        "frame_indices": [int(i) for i in chunk],
+                    },
+                )
+                share = len(chunk) / len(batch)
+                total = 0.0
+                for name, loss in losses.items():
+                    value = loss(context)
+                    record[name] += float(value.detach()) * share
+                    total = total + weights[name] * value * share
+                total.backward()  # frees this chunk's graph before the next one is built
+                record["total"] += float(total.detach())
+            optimiser.step()
+            record["seconds"] = time.perf_counter() - began
+            history.append(record)
+            stage.advance(loss=round(record["total"], 5))
+    return parameters.detach().cpu().numpy(), history

@@ -1,0 +1,125 @@
+"""The pipeline end to end on a small generated clip: outputs, records, determinism, errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from dmt_cli.main import cli
+from dmt_core import SketchAnimation, Tracks, samples
+from dmt_core.pipeline.initialise import motion_weights, stroke_widths, xdog
+
+FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "-q"]
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    return samples.write_demo_clip(tmp_path_factory.mktemp("clip"), frames=8, size=96)
+
+
+def run(*args: object):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def test_run_writes_every_output(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    out = tmp_path / "out"
+    result = run("run", frames, "--fps", 8, "--masks", masks, "-o", out, *FAST, "--fps-out", 16)
+    assert result.exit_code == 0, result.output
+    assert {p.name for p in out.iterdir()} >= {
+        "animation.dmt",
+        "sketch.svg",
+        "sketch.json",
+        "sketch.gif",
+        "tracks.npz",
+        "run.json",
+    }
+    animation = SketchAnimation.load(out / "animation.dmt")
+    assert animation.num_strokes == 5 and animation.canvas_size == (64, 64)
+    assert animation.degree == 2  # 8 frames / 4
+    record = json.loads((out / "run.json").read_text())
+    assert len(record["losses"]) == 4
+    assert set(record["losses"][0]) >= {"semantic", "geometric", "consistency", "total"}
+    assert record["config"]["seed"] == 0 and record["plugins"]["tracker"]["name"] == "lk"
+    lottie = json.loads((out / "sketch.json").read_text())
+    assert lottie["op"] == animation.num_frames_at(16)
+    tracks = Tracks.load(out / "tracks.npz")
+    assert tracks.size == (64, 64) and tracks.num_frames == 8
+
+
+def test_same_seed_same_result(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    for name in ("a", "b"):
+        assert run("run", frames, "--masks", masks, "-o", tmp_path / name, *FAST).exit_code == 0
+    a = SketchAnimation.load(tmp_path / "a" / "animation.dmt")
+    b = SketchAnimation.load(tmp_path / "b" / "animation.dmt")
+    np.testing.assert_array_equal(a.coefficients, b.coefficients)
+
+
+def test_optimisation_lowers_the_loss(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    out = tmp_path / "long"
+    result = run(
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "-o",
+        out,
+        "--iterations",
+        "30",
+        "--strokes",
+        "6",
+        "--size",
+        "64",
+        "-q",
+        "--weight",
+        "consistency=0",
+    )
+    assert result.exit_code == 0, result.output
+    losses = [r["total"] for r in json.loads((out / "run.json").read_text())["losses"]]
+    assert np.mean(losses[-5:]) < np.mean(losses[:5])
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--frames", "3:4"], 1, "at least 2"),
+        (["--weight", "style=1"], 2, "unknown loss style"),
+        (["--weight", "oops"], 2, "is not NAME=W"),
+        (["--strokes", "0"], 2, "--strokes"),
+        (["--tracker", "cotracker"], 2, "unknown tracker 'cotracker'"),
+    ],
+)
+def test_usage_and_input_errors(clip, tmp_path: Path, args, code, message) -> None:
+    frames, masks = clip
+    result = run("run", frames, "--masks", masks, "-o", tmp_path / "x", *FAST, *args)
+    assert result.exit_code == code, result.output
+    assert message in result.output and "Traceback" not in result.output
+
+
+def test_refuses_to_overwrite_a_previous_run(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    out = tmp_path / "out"
+    assert run("run", frames, "--masks", masks, "-o", out, *FAST).exit_code == 0
+    again = run("run", frames, "--masks", masks, "-o", out, *FAST)
+    assert again.exit_code == 1 and "already exists" in again.output
+    assert run("run", frames, "--masks", masks, "-o", out, *FAST, "--force").exit_code == 0
+
+
+def test_initialisation_pieces() -> None:
+    frame = np.full((32, 32, 3), 255, np.uint8)
+    frame[8:24, 8:24] = 0
+    edges = xdog(frame)
+    assert edges[16, 8] > 0.5 and edges[16, 16] < 0.1 and edges[2, 2] < 0.1
+    positions = np.zeros((3, 2, 2), np.float32)
+    positions[:, 1, 0] = [0, 3, 7]  # point 1 moves 3 then 4 px
+    tracks = Tracks(positions, np.ones((3, 2), bool), 10, (32, 32))
+    np.testing.assert_allclose(motion_weights(tracks), [0, np.sqrt(7)])
+    masks = np.zeros((2, 224, 224), bool)
+    masks[:, :112, :112] = True  # a quarter of the frame
+    np.testing.assert_allclose(stroke_widths(masks, 3.0, 2), 3.0)  # CLIPasso's 1.5 half-width
