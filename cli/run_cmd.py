@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +15,20 @@ from dmt_cli.selection import PluginSelection, plugin_options
 DEFAULT_EXPORTERS = ("svg", "lottie", "gif")
 DEFAULTS = {"tracker": "lk", "masker": "none", "encoder": "kornia", "rasterizer": "soft"}
 TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """Treat SIGTERM like Ctrl-C while a run is going, so it checkpoints and exits cleanly."""
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def parse_range(text: str | None) -> tuple[int, int | None]:
@@ -106,6 +122,16 @@ def run_options(function: Any) -> Any:
         click.option("--seed", type=int, default=0, show_default=True),
         click.option("--device", default="cpu", show_default=True, help="cpu or cuda."),
         click.option("--force", is_flag=True, help="Overwrite existing outputs."),
+        click.option(
+            "--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.npz (same options)."
+        ),
+        click.option(
+            "--checkpoint-every",
+            type=click.IntRange(min=1),
+            default=50,
+            show_default=True,
+            help="Iterations between checkpoints.",
+        ),
         click.option("-q", "--quiet", is_flag=True, help="No progress display."),
     ]
     for decorate in reversed(options):
@@ -167,7 +193,7 @@ def execute(
     }
     video = Video.open(video_path, fps=fps)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
-    with RichProgress(params["quiet"]) as progress:
+    with RichProgress(params["quiet"]) as progress, _sigterm_as_interrupt():
         result = run(
             video,
             output,
@@ -177,6 +203,8 @@ def execute(
             fps_out=params.get("fps_out"),
             force=params["force"],
             progress=progress,
+            resume=params.get("resume", False),
+            checkpoint_every=params.get("checkpoint_every", 50),
         )
     last = result.record["losses"][-1]["total"] if result.record["losses"] else float("nan")
     frames_used = len(result.record["frames"]["video_indices"])

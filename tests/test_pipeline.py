@@ -123,3 +123,75 @@ def test_initialisation_pieces() -> None:
     masks = np.zeros((2, 224, 224), bool)
     masks[:, :112, :112] = True  # a quarter of the frame
     np.testing.assert_allclose(stroke_widths(masks, 3.0, 2), 3.0)  # CLIPasso's 1.5 half-width
+
+
+def test_resume_continues_to_the_uninterrupted_result(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    common = ["--masks", masks, "--strokes", "4", "--size", "48", "-q", "--checkpoint-every", "3"]
+    assert run("run", frames, "-o", tmp_path / "whole", "--iterations", "7", *common).exit_code == 0
+    # Stop after 6 iterations (the checkpoint at 6 is the last one), then ask for 7 with --resume.
+    assert run("run", frames, "-o", tmp_path / "parts", "--iterations", "6", *common).exit_code == 0
+    resumed = run("run", frames, "-o", tmp_path / "parts", "--iterations", "7", *common, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    whole = SketchAnimation.load(tmp_path / "whole" / "animation.dmt")
+    parts = SketchAnimation.load(tmp_path / "parts" / "animation.dmt")
+    np.testing.assert_array_equal(whole.coefficients, parts.coefficients)
+    record = json.loads((tmp_path / "parts" / "run.json").read_text())
+    assert len(record["losses"]) == 7
+    changed = run(
+        "run",
+        frames,
+        "-o",
+        tmp_path / "parts",
+        "--iterations",
+        "9",
+        *common[:-2],
+        "--resume",
+        "--seed",
+        "5",
+    )
+    assert changed.exit_code == 1 and "other settings" in changed.output
+
+
+def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    frames, masks = clip
+    out = tmp_path / "stopped"
+    command = [
+        sys.executable,
+        "-m",
+        "dmt_cli",
+        "run",
+        str(frames),
+        "--masks",
+        str(masks),
+        "-o",
+        str(out),
+        "--iterations",
+        "100000",
+        "--strokes",
+        "4",
+        "--size",
+        "48",
+        "-q",
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while (
+        not (out / "tracks.npz").exists()
+        and not (out / "checkpoint.npz").exists()
+        and time.time() < deadline
+    ):
+        time.sleep(0.5)
+    time.sleep(3)  # some iterations
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 1, stderr
+    assert "--resume" in stderr and "Traceback" not in stderr
+    assert (out / "checkpoint.npz").exists()
+    assert os.path.getsize(out / "checkpoint.npz") > 0

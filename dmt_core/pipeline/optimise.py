@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from dmt_core.errors import DmtError
 from dmt_core.interfaces import Encoding, LossContext
+from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.trajectory import control_points
 
@@ -28,12 +31,8 @@ def target_encodings(encoder: Any, images: torch.Tensor, chunk: int) -> list[Enc
         for first in range(0, len(images), chunk):
             batch = encode(images[first : first + chunk])
             for row in range(batch.embedding.shape[0]):
-                encodings.append(
-                    Encoding(
-                        batch.embedding[row : row + 1],
-                        tuple(layer[row : row + 1] for layer in batch.layers),
-                    )
-                )
+                layers = tuple(layer[row : row + 1] for layer in batch.layers)
+                encodings.append(Encoding(batch.embedding[row : row + 1], layers))
     return encodings
 
 
@@ -42,6 +41,17 @@ def stack(encodings: list[Encoding]) -> Encoding:
         torch.cat([e.embedding for e in encodings]),
         tuple(torch.cat(parts) for parts in zip(*(e.layers for e in encodings), strict=True)),
     )
+
+
+class Interrupted(DmtError):
+    """The run was stopped; its state is in the checkpoint."""
+
+    def __init__(self, iteration: int, checkpoint: Path) -> None:
+        self.iteration = iteration
+        super().__init__(
+            f"interrupted after iteration {iteration}; state saved in {str(checkpoint)!r}: "
+            "run the same command with --resume to continue"
+        )
 
 
 def optimise(
@@ -56,8 +66,16 @@ def optimise(
     weights: Mapping[str, float],
     config: Any,
     progress: ProgressCallback | None = None,
+    checkpoint: Path | None = None,
+    checkpoint_every: int = 50,
+    resume: bool = False,
 ) -> tuple[np.ndarray, list[dict[str, float]]]:
-    """Run ``config.iterations`` Adam steps; returns the coefficients and per-iteration losses."""
+    """Run ``config.iterations`` Adam steps; returns the coefficients and per-iteration losses.
+
+    With ``checkpoint``, the loop state is saved there every ``checkpoint_every`` iterations and
+    when the run is interrupted (Ctrl-C, or SIGTERM turned into KeyboardInterrupt by the CLI),
+    which then raises :class:`Interrupted`; ``resume`` continues from the saved state.
+    """
     device = config.device
     generator = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
@@ -74,48 +92,71 @@ def optimise(
     def points_at(t: torch.Tensor) -> torch.Tensor:
         return control_points(parameters, t, config.basis)
 
-    history: list[dict[str, float]] = []
-    with ProgressStage(progress, "optimising", total=config.iterations) as stage:
-        for _ in range(config.iterations):
-            began = time.perf_counter()
-            batch = np.sort(
-                generator.choice(frames, size=min(config.batch_frames, frames), replace=False)
+    def step() -> dict[str, float]:
+        began = time.perf_counter()
+        count = min(config.batch_frames, frames)
+        batch = np.sort(generator.choice(frames, size=count, replace=False))
+        optimiser.zero_grad(set_to_none=True)
+        record = {name: 0.0 for name in losses}
+        record["total"] = 0.0
+        for first in range(0, len(batch), config.chunk_frames):
+            chunk = batch[first : first + config.chunk_frames]
+            index = torch.from_numpy(chunk).to(device)
+            points = points_at(times[index])
+            sketch = rasterizer.render(points, width_tensor[index], (size, size))
+            if sketch.shape[1] == 1:
+                sketch = sketch.expand(-1, 3, -1, -1)
+            context = LossContext(
+                sketch=sketch,
+                target=images[index],
+                sketch_encoding=encoder.encode(sketch),
+                target_encoding=stack([targets[i] for i in chunk]),
+                control_points=points,
+                times=times[index],
+                extras={
+                    "points_at": points_at,
+                    "track_positions": positions,
+                    "track_visible": visible,
+                    "frame_times": times,
+                    "frame_indices": [int(i) for i in chunk],
+                },
             )
-            optimiser.zero_grad(set_to_none=True)
-            record = {name: 0.0 for name in losses}
-            record["total"] = 0.0
-            for first in range(0, len(batch), config.chunk_frames):
-                chunk = batch[first : first + config.chunk_frames]
-                index = torch.from_numpy(chunk).to(device)
-                points = points_at(times[index])
-                sketch = rasterizer.render(points, width_tensor[index], (size, size))
-                if sketch.shape[1] == 1:
-                    sketch = sketch.expand(-1, 3, -1, -1)
-                context = LossContext(
-                    sketch=sketch,
-                    target=images[index],
-                    sketch_encoding=encoder.encode(sketch),
-                    target_encoding=stack([targets[i] for i in chunk]),
-                    control_points=points,
-                    times=times[index],
-                    extras={
-                        "points_at": points_at,
-                        "track_positions": positions,
-                        "track_visible": visible,
-                        "frame_times": times,
-                        "frame_indices": [int(i) for i in chunk],
-                    },
-                )
-                share = len(chunk) / len(batch)
-                total = 0.0
-                for name, loss in losses.items():
-                    value = loss(context)
-                    record[name] += float(value.detach()) * share
-                    total = total + weights[name] * value * share
-                total.backward()  # frees this chunk's graph before the next one is built
-                record["total"] += float(total.detach())
-            optimiser.step()
-            record["seconds"] = time.perf_counter() - began
-            history.append(record)
-            stage.advance(loss=round(record["total"], 5))
+            share = len(chunk) / len(batch)
+            total = 0.0
+            for name, loss in losses.items():
+                value = loss(context)
+                record[name] += float(value.detach()) * share
+                total = total + weights[name] * value * share
+            total.backward()  # frees this chunk's graph before the next one is built
+            record["total"] += float(total.detach())
+        optimiser.step()
+        record["seconds"] = time.perf_counter() - began
+        return record
+
+    history: list[dict[str, float]] = []
+    iteration = 0
+    settings = config.as_dict()
+    if resume and checkpoint is not None:
+        saved = load_checkpoint(checkpoint, settings)
+        iteration, history = restore(saved, parameters, optimiser, generator)
+
+    def state() -> LoopState:
+        return LoopState(iteration, parameters, optimiser, generator, history)
+
+    with ProgressStage(progress, "optimising", total=config.iterations) as stage:
+        if iteration:
+            stage.advance(iteration)
+        try:
+            while iteration < config.iterations:
+                record = step()
+                history.append(record)
+                iteration += 1
+                stage.advance(loss=round(record["total"], 5))
+                if checkpoint is not None and iteration % checkpoint_every == 0:
+                    save_checkpoint(checkpoint, state(), settings)
+        except KeyboardInterrupt:
+            if checkpoint is None:
+                raise
+            save_checkpoint(checkpoint, state(), settings)
+            raise Interrupted(iteration, checkpoint) from None
     return parameters.detach().cpu().numpy(), history

@@ -15,6 +15,7 @@ import numpy as np
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.export import export_animation, output_paths
+from dmt_core.pipeline.checkpoint import CHECKPOINT_NAME
 from dmt_core.pipeline.config import RunConfig
 from dmt_core.pipeline.initialise import (
     density_map,
@@ -48,6 +49,8 @@ def run(
     fps_out: float | None = None,
     force: bool = False,
     progress: ProgressCallback | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 50,
 ) -> RunResult:
     """Run the method on ``video`` and write everything into the folder ``output``.
 
@@ -55,6 +58,8 @@ def run(
         plugins: ``tracker``, ``masker``, ``encoder``, ``rasterizer`` instances, ``exporters``
             (a list) and ``losses`` (name -> instance, weighted by ``config.weights``).
         tracks: use these instead of running the tracker.
+        resume: continue from ``output/checkpoint.npz`` (same settings; outputs may be replaced).
+        checkpoint_every: iterations between checkpoints (also written on interruption).
     """
     started = time.perf_counter()
     timings: dict[str, float] = {}
@@ -69,7 +74,7 @@ def run(
         output / "run.json",
         *export_targets,
     ]:
-        check_writable(path, force)
+        check_writable(path, force or resume)
     canvas = prepare(video, plugins["masker"], plugins["tracker"], tracks, config, progress)
     timings["prepare_s"] = time.perf_counter() - started
     rng = np.random.default_rng(config.seed)
@@ -100,6 +105,9 @@ def run(
         config.weights,
         config,
         progress,
+        checkpoint=output / CHECKPOINT_NAME,
+        checkpoint_every=checkpoint_every,
+        resume=resume,
     )
     timings["optimise_s"] = sum(h["seconds"] for h in history)
     versions = {
@@ -119,7 +127,7 @@ def run(
     animation.save(output / "animation.dmt", force=True)
     canvas.tracks.save(output / "tracks.npz", force=True)
     written = export_animation(
-        animation, exporters, export_targets, fps=fps_out, force=force, progress=progress
+        animation, exporters, export_targets, fps=fps_out, force=force or resume, progress=progress
     )
     timings["total_s"] = time.perf_counter() - started
     record = {

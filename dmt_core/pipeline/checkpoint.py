@@ -1,0 +1,94 @@
+"""Saving and restoring an optimisation mid-run, so that a long run is never lost.
+
+A checkpoint holds everything the loop's future depends on: the coefficients, Adam's moments
+and step counts, both random generators' states, the iteration reached and the loss history.
+Resuming from it on CPU continues to exactly the result of an uninterrupted run (tested).
+Written atomically as ``.npz`` plus a JSON member; read without unpickling.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dmt_core.atomic import atomic_path
+from dmt_core.errors import FormatError, InputError
+
+CHECKPOINT_NAME = "checkpoint.npz"
+
+
+@dataclass
+class LoopState:
+    """The optimisation loop's whole state between two iterations."""
+
+    iteration: int
+    coefficients: torch.Tensor
+    optimiser: torch.optim.Adam
+    generator: np.random.Generator
+    history: list[dict[str, float]]
+
+
+def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
+    adam = state.optimiser.state[state.optimiser.param_groups[0]["params"][0]]
+    arrays = {"coefficients": state.coefficients.detach().cpu().numpy()}
+    if adam:
+        arrays["exp_avg"] = adam["exp_avg"].cpu().numpy()
+        arrays["exp_avg_sq"] = adam["exp_avg_sq"].cpu().numpy()
+        arrays["adam_step"] = np.asarray(float(adam["step"]))
+    arrays["torch_rng"] = torch.get_rng_state().numpy()
+    header = {
+        "iteration": state.iteration,
+        "numpy_rng": state.generator.bit_generator.state,
+        "history": state.history,
+        "config": config,
+    }
+    arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    with atomic_path(path, force=True) as temp, open(temp, "wb") as stream:
+        np.savez(stream, **arrays)
+
+
+def load_checkpoint(path: Path, config: dict[str, Any]) -> dict[str, Any]:
+    """The saved state, checked against the run's configuration (iterations may differ)."""
+    if not path.is_file():
+        raise InputError(f"no checkpoint at {str(path)!r} to resume from; run without --resume")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            data = {key: archive[key] for key in archive.files}
+        header = json.loads(data.pop("header").tobytes())
+    except (OSError, ValueError, KeyError) as error:
+        raise FormatError(f"checkpoint {str(path)!r} is damaged: {error}") from None
+    saved = {k: v for k, v in header["config"].items() if k != "iterations"}
+    current = {k: v for k, v in config.items() if k != "iterations"}
+    if json.loads(json.dumps(saved)) != json.loads(json.dumps(current)):
+        changed = sorted(k for k in set(saved) | set(current) if saved.get(k) != current.get(k))
+        raise InputError(
+            f"checkpoint {str(path)!r} was made with other settings ({', '.join(changed)}); "
+            "resume with the same options or start afresh"
+        )
+    return {**data, **header}
+
+
+def restore(
+    saved: dict[str, Any],
+    coefficients: torch.Tensor,
+    optimiser: torch.optim.Adam,
+    generator: np.random.Generator,
+) -> tuple[int, list[dict[str, float]]]:
+    """Put ``saved`` back into the live objects; returns (iteration, history)."""
+    with torch.no_grad():
+        coefficients.copy_(torch.from_numpy(saved["coefficients"]))
+    if "exp_avg" in saved:
+        device = coefficients.device
+        optimiser.state[coefficients] = {
+            "step": torch.tensor(float(saved["adam_step"])),
+            "exp_avg": torch.from_numpy(saved["exp_avg"]).to(device),
+            "exp_avg_sq": torch.from_numpy(saved["exp_avg_sq"]).to(device),
+        }
+    generator.bit_generator.state = saved["numpy_rng"]
+    torch.set_rng_state(torch.from_numpy(saved["torch_rng"]))
+    return int(saved["iteration"]), list(saved["history"])
