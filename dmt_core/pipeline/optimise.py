@@ -57,7 +57,7 @@ class Interrupted(DmtError):
 def optimise(
     coefficients: np.ndarray,
     widths: np.ndarray,
-    images: torch.Tensor,
+    frames_rgb: np.ndarray,
     tracks_positions: np.ndarray,
     tracks_visible: np.ndarray,
     rasterizer: Any,
@@ -79,13 +79,25 @@ def optimise(
     device = config.device
     generator = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
-    frames = images.shape[0]
-    size = images.shape[-1]
+    frames = frames_rgb.shape[0]
+    size = frames_rgb.shape[1]
     times = torch.linspace(0, 1, frames, device=device)
     parameters = torch.tensor(coefficients, dtype=torch.float32, device=device, requires_grad=True)
     width_tensor = torch.from_numpy(np.array(widths)).to(device)
     optimiser = torch.optim.Adam([parameters], lr=config.learning_rate)
-    targets = target_encodings(encoder, images, max(1, config.chunk_frames))
+    # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
+    # recomputed per chunk unless cached, so nothing on the device grows with the clip.
+    cached = (
+        target_encodings(encoder, to_images(frames_rgb, device), max(1, config.chunk_frames))
+        if config.cache_targets
+        else None
+    )
+
+    def targets_of(chunk: np.ndarray, images: torch.Tensor) -> Encoding:
+        if cached is not None:
+            return stack([cached[i] for i in chunk])
+        return stack(target_encodings(encoder, images, len(chunk)))
+
     positions = torch.from_numpy(np.nan_to_num(tracks_positions)).to(device)
     visible = torch.from_numpy(np.array(tracks_visible)).to(device)
 
@@ -99,18 +111,27 @@ def optimise(
         optimiser.zero_grad(set_to_none=True)
         record = {name: 0.0 for name in losses}
         record["total"] = 0.0
+        split = {"render_s": 0.0, "encode_s": 0.0, "loss_s": 0.0, "backward_s": 0.0}
         for first in range(0, len(batch), config.chunk_frames):
             chunk = batch[first : first + config.chunk_frames]
             index = torch.from_numpy(chunk).to(device)
+            images = to_images(frames_rgb[chunk], device)
+            clock = time.perf_counter()
             points = points_at(times[index])
             sketch = rasterizer.render(points, width_tensor[index], (size, size))
             if sketch.shape[1] == 1:
                 sketch = sketch.expand(-1, 3, -1, -1)
+            split["render_s"] += time.perf_counter() - clock
+            clock = time.perf_counter()
+            sketch_encoding = encoder.encode(sketch)
+            target_encoding = targets_of(chunk, images)
+            split["encode_s"] += time.perf_counter() - clock
+            clock = time.perf_counter()
             context = LossContext(
                 sketch=sketch,
-                target=images[index],
-                sketch_encoding=encoder.encode(sketch),
-                target_encoding=stack([targets[i] for i in chunk]),
+                target=images,
+                sketch_encoding=sketch_encoding,
+                target_encoding=target_encoding,
                 control_points=points,
                 times=times[index],
                 extras={
@@ -127,10 +148,14 @@ def optimise(
                 value = loss(context)
                 record[name] += float(value.detach()) * share
                 total = total + weights[name] * value * share
+            split["loss_s"] += time.perf_counter() - clock
+            clock = time.perf_counter()
             total.backward()  # frees this chunk's graph before the next one is built
+            split["backward_s"] += time.perf_counter() - clock
             record["total"] += float(total.detach())
         optimiser.step()
         record["seconds"] = time.perf_counter() - began
+        record.update(split)
         return record
 
     history: list[dict[str, float]] = []

@@ -24,7 +24,7 @@ from dmt_core.pipeline.initialise import (
     motion_heatmap,
     stroke_widths,
 )
-from dmt_core.pipeline.optimise import optimise, to_images
+from dmt_core.pipeline.optimise import optimise
 from dmt_core.pipeline.prepare import prepare
 from dmt_core.progress import ProgressCallback
 from dmt_core.saliency import spectral_residual
@@ -96,7 +96,7 @@ def run(
     optimised, history = optimise(
         coefficients,
         widths,
-        to_images(canvas.frames, config.device),
+        canvas.frames,
         canvas.tracks.positions,
         canvas.tracks.visible,
         plugins["rasterizer"],
