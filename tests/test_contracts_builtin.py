@@ -9,6 +9,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.testing import ExporterContract, MaskerContract, ReadBack, samples
 from dmt_plugins.exporters.native import NativeExporter
 from dmt_plugins.maskers.files import FileMasker
+from dmt_plugins.maskers.motion import MotionMasker
 from dmt_plugins.maskers.whole import WholeFrameMasker
 
 
@@ -39,3 +40,17 @@ class TestFileMasker(MaskerContract):
         import numpy as np
 
         np.testing.assert_array_equal(instance.masks(video), samples.sample_masks())
+
+
+class TestMotionMasker(MaskerContract):
+    plugin = MotionMasker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        return MotionMasker.Options(points=200, radius=0.06)
+
+    def test_finds_the_moving_square(self, instance: Any, video: Any) -> None:
+
+        found, truth = instance.masks(video), samples.sample_masks()
+        overlap = (found & truth).sum() / (found | truth).sum()
+        assert overlap > 0.5, overlap

@@ -14,6 +14,11 @@ def dmt_register_maskers(register: Register) -> None:
         summary="no object mask: the whole frame is the object",
     )
     register(
+        "dmt_plugins.maskers.motion:MotionMasker",
+        name="tracks",
+        summary="object masks from the region covered by moving tracked points",
+    )
+    register(
         "dmt_plugins.maskers.files:FileMasker",
         name="files",
         summary="object masks read from a folder of images, one per frame",

@@ -1,0 +1,80 @@
+"""The ``tracks`` masker: the object is what moves.
+
+Tracks points through the clip (any tracker plugin, ``lk`` by default), keeps in each frame the
+visible points whose motion over the neighbouring frames exceeds ``min_motion``, and turns them
+into a region: a disc around each, a morphological closing, holes filled, the largest part kept,
+the discs' margin eroded away.
+For clips with a moving object on a still background and no mask at hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from dmt_core.interfaces import BaseMasker
+from dmt_core.options import option
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.video import Video
+
+
+@dataclass(frozen=True)
+class MotionMaskerOptions:
+    tracker: str = option("lk", "tracker plugin that finds the moving points")
+    points: int = option(2000, "points to track", minimum=10, maximum=10000)
+    min_motion: float = option(0.5, "pixels per frame above which a point is moving", minimum=0)
+    radius: float = option(
+        0.03, "disc radius around moving points, share of the frame's side", minimum=0.001
+    )
+
+
+class MotionMasker(BaseMasker):
+    """Masks from moving tracked points; see the module."""
+
+    name: ClassVar[str] = "tracks"
+    summary: ClassVar[str] = "object masks from the region covered by moving tracked points"
+    Options: ClassVar[type] = MotionMaskerOptions
+
+    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+        import cv2
+
+        from dmt_core.registry import default_registry
+
+        o = self.options
+        tracker = default_registry().create("tracker", o.tracker, {"points": o.points})
+        tracks = tracker.track(video, progress=progress)
+        positions, visible = tracks.positions, tracks.visible
+        step = np.linalg.norm(np.diff(positions, axis=0), axis=-1)
+        step = np.where(visible[1:] & visible[:-1], np.nan_to_num(step), 0.0)
+        speed = np.zeros(visible.shape)
+        speed[1:] += step
+        speed[:-1] += step
+        speed[1:-1] /= 2
+        width, height = video.size
+        radius = max(1, round(o.radius * max(width, height)))
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        result = np.zeros((len(video), height, width), bool)
+        with ProgressStage(progress, "masking", total=len(video)) as stage:
+            for t in range(len(video)):
+                canvas = np.zeros((height, width), np.uint8)
+                for x, y in positions[t][visible[t] & (speed[t] > o.min_motion)]:
+                    cv2.circle(canvas, (round(float(x)), round(float(y))), radius, 1, -1)
+                canvas = cv2.morphologyEx(canvas, cv2.MORPH_CLOSE, kernel)
+                # The discs reach past the points: fill, then take their margin off again.
+                filled = _largest_filled(canvas).astype(np.uint8)
+                result[t] = cv2.erode(filled, kernel) > 0
+                stage.advance()
+        return result
+
+
+def _largest_filled(mask: np.ndarray) -> np.ndarray:
+    """The largest connected region of ``mask`` with its holes filled."""
+    import cv2
+
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    filled = np.zeros_like(mask)
+    if contours:
+        cv2.drawContours(filled, [max(contours, key=cv2.contourArea)], -1, 1, -1)
+    return filled.astype(bool)
