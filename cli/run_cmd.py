@@ -115,6 +115,13 @@ def run_options(function: Any) -> Any:
             "--no-motion-map", is_flag=True, help="Density without the motion heatmap (ablation)."
         ),
         click.option(
+            "--representation",
+            type=click.Choice(["dmt", "per-frame"]),
+            default="dmt",
+            show_default=True,
+            help="per-frame: independent strokes per frame (CLIPasso-style ablation).",
+        ),
+        click.option(
             "--fps-out",
             type=click.FloatRange(min=0, min_open=True),
             help="Frame rate of the exports.",
@@ -176,6 +183,7 @@ def execute(
             weights=weights,
             motion_weight=0.0 if params.get("no_motion_map") else 0.5,
             seed=params["seed"],
+            representation=params.get("representation", "dmt"),
             device=params["device"],
         )
     except ValueError as error:

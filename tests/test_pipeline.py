@@ -195,3 +195,31 @@ def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> Non
     assert "--resume" in stderr and "Traceback" not in stderr
     assert (out / "checkpoint.npz").exists()
     assert os.path.getsize(out / "checkpoint.npz") > 0
+
+
+def test_per_frame_ablation_runs_with_the_same_budget(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    out = tmp_path / "pf"
+    result = run(
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "-o",
+        out,
+        "--representation",
+        "per-frame",
+        "--iterations",
+        "4",
+        "--strokes",
+        "3",
+        "--size",
+        "48",
+        "-q",
+    )
+    assert result.exit_code == 0, result.output
+    animation = SketchAnimation.load(out / "animation.dmt")
+    assert animation.basis == "bspline" and animation.degree == 7  # one coefficient per frame
+    record = json.loads((out / "run.json").read_text())
+    assert {r["frame"] for r in record["losses"]} == set(range(8))
+    assert len(record["losses"]) == 8 * 2  # 4 iterations x 4 frames / 8 frames = 2 steps a frame

@@ -26,6 +26,8 @@ class RunConfig:
         motion_weight: b in M = XDoG x ((1 - b) saliency + b motion).
         width_max: the paper's W_max in its (half-width) convention at 224 px; full stroke widths
             here are 2 * W_max * sqrt(mask area share) * size / 224.
+        representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
+            independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
         cache_targets: keep every frame's encoding (faster; memory grows with the clip) instead
             of recomputing each chunk's (memory independent of the clip's length).
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
@@ -50,6 +52,7 @@ class RunConfig:
     motion_weight: float = 0.5
     width_max: float = 3.0
     cache_targets: bool = False
+    representation: Literal["dmt", "per-frame"] = "dmt"
     seed: int = 0
     device: str = "cpu"
 

@@ -25,6 +25,7 @@ from dmt_core.pipeline.initialise import (
     stroke_widths,
 )
 from dmt_core.pipeline.optimise import optimise
+from dmt_core.pipeline.per_frame import optimise_per_frame
 from dmt_core.pipeline.prepare import prepare
 from dmt_core.progress import ProgressCallback
 from dmt_core.saliency import spectral_residual
@@ -93,22 +94,25 @@ def run(
     widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     losses = {name: plugins["losses"][name] for name, w in config.weights.items() if w != 0}
-    optimised, history = optimise(
-        coefficients,
-        widths,
-        canvas.frames,
-        canvas.tracks.positions,
-        canvas.tracks.visible,
-        plugins["rasterizer"],
-        plugins["encoder"],
-        losses,
-        config.weights,
-        config,
-        progress,
-        checkpoint=output / CHECKPOINT_NAME,
-        checkpoint_every=checkpoint_every,
-        resume=resume,
-    )
+    if config.representation == "per-frame":
+        optimised, history = optimise_per_frame(
+            coefficients, widths, canvas.frames, plugins, losses, config, progress
+        )
+        basis = "bspline"
+    else:
+        optimised, history = _optimise_dmt(
+            coefficients,
+            widths,
+            canvas,
+            plugins,
+            losses,
+            config,
+            progress,
+            output,
+            checkpoint_every,
+            resume,
+        )
+        basis = config.basis
     timings["optimise_s"] = sum(h["seconds"] for h in history)
     versions = {
         kind: _describe(plugin)
@@ -121,7 +125,7 @@ def run(
         (config.size, config.size),
         len(canvas.frames) / canvas.fps,
         canvas.fps,
-        config.basis,
+        basis,
         metadata={"seed": config.seed, "source": str(video.path), "plugins": versions},
     )
     animation.save(output / "animation.dmt", force=True)
@@ -149,6 +153,36 @@ def run(
     with atomic_path(output / "run.json", force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
     return RunResult(animation, [output / "animation.dmt", *written], record)
+
+
+def _optimise_dmt(
+    coefficients: np.ndarray,
+    widths: np.ndarray,
+    canvas: Any,
+    plugins: dict[str, Any],
+    losses: dict[str, Any],
+    config: RunConfig,
+    progress: ProgressCallback | None,
+    output: Path,
+    checkpoint_every: int,
+    resume: bool,
+) -> tuple[np.ndarray, list[dict[str, float]]]:
+    return optimise(
+        coefficients,
+        widths,
+        canvas.frames,
+        canvas.tracks.positions,
+        canvas.tracks.visible,
+        plugins["rasterizer"],
+        plugins["encoder"],
+        losses,
+        config.weights,
+        config,
+        progress,
+        checkpoint=output / CHECKPOINT_NAME,
+        checkpoint_every=checkpoint_every,
+        resume=resume,
+    )
 
 
 def _describe(plugin: Any) -> dict[str, Any]:

@@ -1,0 +1,65 @@
+"""The per-frame ablation (``--representation per-frame``): CLIPasso applied frame by frame.
+
+Each frame gets its own control points, initialised from the previous frame's result (the first
+from the same initial strokes as DMT), optimised alone with the same losses but consistency (it
+needs trajectories), for the same total budget of frame renders as the DMT run:
+``iterations x batch_frames / frames`` steps per frame. The result is stored as a clamped cubic
+B-spline with one coefficient per frame that interpolates the per-frame control points, so it
+plays, exports and is measured like any animation, showing exactly what each frame optimised.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from dmt_core.pipeline.optimise import optimise
+from dmt_core.progress import ProgressCallback
+from dmt_core.trajectory import evaluate, fit
+
+
+def optimise_per_frame(
+    coefficients: np.ndarray,
+    widths: np.ndarray,
+    frames_rgb: np.ndarray,
+    plugins: Mapping[str, Any],
+    losses: Mapping[str, Any],
+    config: Any,
+    progress: ProgressCallback | None = None,
+) -> tuple[np.ndarray, list[dict[str, float]]]:
+    """Returns B-spline coefficients (S, P, T, 2) through the per-frame results, and the losses."""
+    frames = len(frames_rgb)
+    times = torch.linspace(0, 1, frames, dtype=torch.float64)
+    start = evaluate(torch.from_numpy(coefficients).double(), times[:1], config.basis)[..., 0, :]
+    steps = max(1, round(config.iterations * min(config.batch_frames, frames) / frames))
+    single = dataclasses.replace(
+        config, iterations=steps, batch_frames=1, chunk_frames=1, basis="bernstein"
+    )
+    kept = {name: loss for name, loss in losses.items() if name != "consistency"}
+    current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"
+    per_frame, history = [], []
+    empty_tracks = np.zeros((1, 0, 2), np.float32)
+    for index in range(frames):
+        result, record = optimise(
+            current,
+            widths[index : index + 1],
+            frames_rgb[index : index + 1],
+            empty_tracks,
+            np.zeros((1, 0), bool),
+            plugins["rasterizer"],
+            plugins["encoder"],
+            kept,
+            config.weights,
+            single,
+            progress,
+        )
+        per_frame.append(result[:, :, 0])
+        history.extend({**r, "frame": index} for r in record)
+        current = result
+    points = torch.from_numpy(np.stack(per_frame, axis=2).astype(np.float64))  # (S, P, T, 2)
+    spline = fit(times, points, frames - 1, method="interp", basis="bspline")
+    return spline.float().numpy(), history
