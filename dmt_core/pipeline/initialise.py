@@ -108,24 +108,42 @@ def initial_strokes(
     return chosen, offsets
 
 
+#: Weight of a filled-in sample (where the track is lost) against a tracked one in the fit.
+FILLED_WEIGHT = 0.05
+
+
+def filled_paths(tracks: Tracks, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The chosen tracks with their lost stretches filled (linearly between tracked frames,
+    held before the first and after the last) and per-sample weights: 1 where tracked,
+    ``FILLED_WEIGHT`` where filled. Without the fill, a high-degree fit swings far outside the
+    canvas over the stretches where a track is lost (seen: -4e4 px on DAVIS dog)."""
+    frames = np.arange(tracks.num_frames)
+    path = np.empty((tracks.num_frames, len(chosen), 2))
+    for column, track in enumerate(chosen):
+        seen = tracks.visible[:, track]
+        for axis in range(2):
+            path[:, column, axis] = np.interp(
+                frames, frames[seen], tracks.positions[seen, track, axis]
+            )
+    trust = np.where(tracks.visible[:, chosen], 1.0, FILLED_WEIGHT)
+    return path, trust
+
+
 def initial_coefficients(
     tracks: Tracks, chosen: np.ndarray, offsets: np.ndarray, degree: int, basis: str
 ) -> np.ndarray:
     """Trajectory coefficients (S, P, n + 1, 2): each control point follows its stroke's track
-    plus its offset, fitted with the default fitter (invisible samples weigh 0)."""
+    (lost stretches filled, see :func:`filled_paths`) plus its offset, by the default fitter."""
     import torch
 
     from dmt_core.trajectory import fit
 
-    frames = tracks.num_frames
-    t = torch.linspace(0, 1, frames, dtype=torch.float64)
-    path = np.nan_to_num(tracks.positions[:, chosen].astype(np.float64))  # (T, S, 2)
+    t = torch.linspace(0, 1, tracks.num_frames, dtype=torch.float64)
+    path, trust = filled_paths(tracks, chosen)  # (T, S, 2), (T, S)
     samples = path.transpose(1, 0, 2)[:, None] + offsets[:, :, None]  # (S, P, T, 2)
-    weights = np.broadcast_to(tracks.visible[:, chosen].T[:, None], samples.shape[:3]).astype(
-        np.float64
-    )
+    weights = np.broadcast_to(trust.T[:, None], samples.shape[:3]).copy()
     coefficients = fit(
-        t, torch.from_numpy(samples), degree, weights=torch.from_numpy(weights.copy()), basis=basis
+        t, torch.from_numpy(samples), degree, weights=torch.from_numpy(weights), basis=basis
     )
     return coefficients.numpy()
 
