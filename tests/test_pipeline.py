@@ -155,10 +155,8 @@ def test_resume_continues_to_the_uninterrupted_result(clip, tmp_path: Path) -> N
 
 def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> None:
     import os
-    import signal
     import subprocess
     import sys
-    import time
 
     frames, masks = clip
     out = tmp_path / "stopped"
@@ -181,6 +179,22 @@ def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> Non
         "-q",
     ]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _stop_after_a_while(process, out)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:  # never leave a 100000-iteration run behind
+            process.kill()
+    assert process.returncode == 1, stderr
+    assert "--resume" in stderr and "Traceback" not in stderr
+    assert (out / "checkpoint.npz").exists()
+    assert os.path.getsize(out / "checkpoint.npz") > 0
+
+
+def _stop_after_a_while(process, out: Path) -> None:
+    import signal
+    import time
+
     deadline = time.time() + 120
     while (
         not (out / "tracks.npz").exists()
@@ -190,11 +204,6 @@ def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> Non
         time.sleep(0.5)
     time.sleep(3)  # some iterations
     process.send_signal(signal.SIGTERM)
-    _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 1, stderr
-    assert "--resume" in stderr and "Traceback" not in stderr
-    assert (out / "checkpoint.npz").exists()
-    assert os.path.getsize(out / "checkpoint.npz") > 0
 
 
 def test_per_frame_ablation_runs_with_the_same_budget(clip, tmp_path: Path) -> None:
