@@ -99,3 +99,32 @@ def export_wrong_model(path: Path) -> Path:
             output_names=["features"],
         )
     return path
+
+
+class BorderContrast(torch.nn.Module):
+    """A salient-object model of the dmt masker contract: the object is what differs from the
+    image's border colour (logits)."""
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        border = torch.cat(
+            [image[..., 0, :], image[..., -1, :], image[..., :, 0], image[..., :, -1]], dim=-1
+        )
+        ground = border.mean(dim=-1, keepdim=True).unsqueeze(-1)  # (B, 3, 1, 1)
+        difference = (image - ground).abs().sum(dim=1, keepdim=True)
+        smooth = torch.nn.functional.avg_pool2d(difference, 5, stride=1, padding=2)
+        return 40 * (smooth - 0.1)
+
+
+def export_border_contrast(path: Path, size: int = 32) -> Path:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            BorderContrast(),
+            (torch.rand(1, 3, size, size),),
+            str(path),
+            dynamo=False,
+            opset_version=17,
+            input_names=["image"],
+            output_names=["logits"],
+        )
+    return path

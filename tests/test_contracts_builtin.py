@@ -10,6 +10,7 @@ from dmt_core.testing import ExporterContract, MaskerContract, ReadBack, samples
 from dmt_plugins.exporters.native import NativeExporter
 from dmt_plugins.maskers.files import FileMasker
 from dmt_plugins.maskers.motion import MotionMasker
+from dmt_plugins.maskers.onnx_masker import OnnxMasker
 from dmt_plugins.maskers.whole import WholeFrameMasker
 
 
@@ -54,3 +55,31 @@ class TestMotionMasker(MaskerContract):
         found, truth = instance.masks(video), samples.sample_masks()
         overlap = (found & truth).sum() / (found | truth).sum()
         assert overlap > 0.5, overlap
+
+
+class TestOnnxMasker(MaskerContract):
+    plugin = OnnxMasker
+    distribution = "dmt-sketch"
+
+    def make_options(self, tmp_path: Path) -> Any:
+        from tests.onnx_models import export_border_contrast
+
+        model = export_border_contrast(tmp_path / "saliency.onnx", size=64)
+        return OnnxMasker.Options(model=model, size=64, normalise="none", activation="sigmoid")
+
+    def test_finds_the_square(self, instance: Any, video: Any) -> None:
+        found, truth = instance.masks(video), samples.sample_masks()
+        overlap = (found & truth).sum() / (found | truth).sum()
+        assert overlap > 0.6, overlap
+
+    def test_wrong_models_are_refused(self, tmp_path: Path, video: Any) -> None:
+        import pytest
+
+        from dmt_core.errors import InputError, PluginError
+        from tests.onnx_models import export_wrong_model
+
+        wrong = export_wrong_model(tmp_path / "wrong.onnx")
+        with pytest.raises(PluginError, match=r"must return \(B, 1, h, w\)"):
+            OnnxMasker(OnnxMasker.Options(model=wrong)).masks(video)
+        with pytest.raises(InputError, match="needs its model"):
+            OnnxMasker().masks(video)

@@ -19,6 +19,11 @@ def dmt_register_maskers(register: Register) -> None:
         summary="object masks from the region covered by moving tracked points",
     )
     register(
+        "dmt_plugins.maskers.onnx_masker:OnnxMasker",
+        name="onnx",
+        summary="object masks from a user's salient-object ONNX model (U2Net-style)",
+    )
+    register(
         "dmt_plugins.maskers.files:FileMasker",
         name="files",
         summary="object masks read from a folder of images, one per frame",

@@ -1,0 +1,102 @@
+"""The ``onnx`` masker: object masks from a user's salient-object model (a U2Net export, say).
+
+Model contract: input images (B, 3, H, W) float32 RGB, in [0, 1] or ImageNet-normalised
+(``normalise``), at ``size`` x ``size``; output (B, 1, h, w) or (B, h, w): per-pixel object
+probability (``activation = "none"``) or logits (``"sigmoid"``). The output is resized to the
+frame and thresholded. The file's declared input and output ranks are checked on load.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from dmt_core.errors import InputError, PluginError
+from dmt_core.interfaces import BaseMasker
+from dmt_core.options import option
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.video import Video
+
+IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
+IMAGENET_STD = np.array([0.229, 0.224, 0.225], np.float32)
+
+
+@dataclass(frozen=True)
+class OnnxMaskerOptions:
+    model: Path | None = option(None, "the salient-object ONNX file (see docs/pipeline.md)")
+    size: int = option(320, "side the model's input is resized to", minimum=8)
+    normalise: Literal["none", "imagenet"] = option(
+        "imagenet", "input normalisation the model expects"
+    )
+    activation: Literal["none", "sigmoid"] = option(
+        "none", "what turns the output into probability"
+    )
+    threshold: float = option(
+        0.5, "probability above which a pixel is the object", minimum=0, maximum=1
+    )
+
+
+class OnnxMasker(BaseMasker):
+    """Masks from a user's ONNX salient-object model; see the module."""
+
+    name: ClassVar[str] = "onnx"
+    summary: ClassVar[str] = "object masks from a user's salient-object ONNX model (U2Net-style)"
+    Options: ClassVar[type] = OnnxMaskerOptions
+
+    def _session(self) -> tuple[Any, str, str]:
+        import onnxruntime
+
+        path = self.options.model
+        if path is None:
+            raise InputError("masker 'onnx' needs its model: -O masker.model=PATH.onnx")
+        if not Path(path).is_file():
+            raise InputError(f"mask model {str(path)!r} does not exist")
+        settings = onnxruntime.SessionOptions()
+        settings.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        try:
+            session = onnxruntime.InferenceSession(
+                str(path), settings, providers=["CPUExecutionProvider"]
+            )
+        except Exception as error:  # onnxruntime raises its own types
+            raise PluginError(f"mask model {str(path)!r} cannot be loaded: {error}") from None
+        inputs, outputs = session.get_inputs(), session.get_outputs()
+        if len(inputs) != 1 or len(inputs[0].shape) != 4:
+            raise PluginError(
+                f"mask model {str(path)!r} must take one image batch (B, 3, H, W); it takes "
+                + ", ".join(f"{i.name} {i.shape}" for i in inputs)
+            )
+        if len(outputs[0].shape) not in (3, 4):
+            raise PluginError(
+                f"mask model {str(path)!r} must return (B, 1, h, w) or (B, h, w) first; it returns "
+                + ", ".join(f"{o.name} {o.shape}" for o in outputs)
+            )
+        return session, inputs[0].name, outputs[0].name
+
+    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+        import cv2
+
+        session, input_name, output_name = self._session()
+        o = self.options
+        width, height = video.size
+        result = np.zeros((len(video), height, width), bool)
+        with ProgressStage(progress, "masking", total=len(video)) as stage:
+            for index, frame in enumerate(video):
+                image = (
+                    cv2.resize(frame, (o.size, o.size), interpolation=cv2.INTER_AREA).astype(
+                        np.float32
+                    )
+                    / 255
+                )
+                if o.normalise == "imagenet":
+                    image = (image - IMAGENET_MEAN) / IMAGENET_STD
+                output = session.run([output_name], {input_name: image.transpose(2, 0, 1)[None]})[0]
+                probability = np.asarray(output, np.float32).reshape(output.shape[-2:])
+                if o.activation == "sigmoid":
+                    probability = 1 / (1 + np.exp(-probability))
+                full = cv2.resize(probability, (width, height), interpolation=cv2.INTER_LINEAR)
+                result[index] = full > o.threshold
+                stage.advance()
+        return result
