@@ -232,3 +232,16 @@ def test_per_frame_ablation_runs_with_the_same_budget(clip, tmp_path: Path) -> N
     record = json.loads((out / "run.json").read_text())
     assert {r["frame"] for r in record["losses"]} == set(range(8))
     assert len(record["losses"]) == 8 * 2  # 4 iterations x 4 frames / 8 frames = 2 steps a frame
+
+
+def test_tracks_file_skips_tracking(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    tracks = tmp_path / "tracks.npz"
+    made = run("track", frames, "-O", "tracker.points=300", "-o", tracks, "-q")
+    assert made.exit_code == 0, made.output
+    out = tmp_path / "out"
+    result = run("run", frames, "--masks", masks, "--tracks", tracks, "-o", out, *FAST)
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "run.json").read_text())
+    assert record["dmt_version"] and record["torch_version"]
+    assert Tracks.load(out / "tracks.npz").num_points == 300

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from dmt_core import __version__
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.export import export_animation, output_paths
@@ -148,6 +149,8 @@ def run(
         "timings": {k: round(v, 3) for k, v in timings.items()},
         "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "python": platform.python_version(),
+        "dmt_version": __version__,
+        "torch_version": torch_version(),
         "losses": [{k: round(v, 6) for k, v in h.items()} for h in history],
     }
     with atomic_path(output / "run.json", force=True) as temp:
@@ -183,6 +186,12 @@ def _optimise_dmt(
         checkpoint_every=checkpoint_every,
         resume=resume,
     )
+
+
+def torch_version() -> str:
+    import torch
+
+    return str(torch.__version__)
 
 
 def _describe(plugin: Any) -> dict[str, Any]:
