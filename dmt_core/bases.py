@@ -155,18 +155,24 @@ def bspline_derivative(t: torch.Tensor, count: int) -> torch.Tensor:
     return (first - second).to(t.dtype)
 
 
+def check_basis(basis: str) -> str:
+    """Return ``basis`` if dmt knows it, else raise a :class:`DmtError` listing the known ones."""
+    from dmt_core.errors import DmtError
+
+    if basis not in BASES:
+        raise DmtError(f"unknown trajectory basis {basis!r}; known: {', '.join(BASES)}")
+    return basis
+
+
 def basis_matrix(
     t: torch.Tensor, count: int, basis: str = "bernstein", derivative: bool = False
 ) -> torch.Tensor:
     """The (..., count) values (or time derivatives) of ``count`` basis functions at ``t``."""
-    from dmt_core.errors import DmtError
-
+    check_basis(basis)
     if count < 1:
         raise ValueError(f"need at least one coefficient, got {count}")
     if basis == "bernstein":
         return (bernstein_derivative if derivative else bernstein)(t, count - 1)
     if basis == "power":
         return (power_derivative if derivative else power)(t, count - 1)
-    if basis == "bspline":
-        return (bspline_derivative if derivative else bspline)(t, count)
-    raise DmtError(f"unknown trajectory basis {basis!r}; known: {', '.join(BASES)}")
+    return (bspline_derivative if derivative else bspline)(t, count)

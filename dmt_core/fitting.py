@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from dmt_core.bases import BASES, basis_matrix
+from dmt_core.bases import basis_matrix, check_basis
 from dmt_core.errors import DmtError, ShapeError
 
 if TYPE_CHECKING:
@@ -72,8 +72,7 @@ def fit(
 
     if method not in METHODS:
         raise DmtError(f"unknown fitting method {method!r}; known: {', '.join(METHODS)}")
-    if basis not in BASES:
-        raise DmtError(f"unknown trajectory basis {basis!r}; known: {', '.join(BASES)}")
+    check_basis(basis)
     if degree < 0:
         raise ValueError(f"degree must be >= 0, got {degree}")
     samples = torch.as_tensor(samples)

@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from dmt_core.bases import BASES, basis_matrix, bernstein
-from dmt_core.errors import DmtError, ShapeError
+from dmt_core.bases import BASES, basis_matrix, bernstein, check_basis
+from dmt_core.errors import ShapeError
 from dmt_core.fitting import fit
 
 if TYPE_CHECKING:
@@ -35,13 +35,6 @@ __all__ = [
     "spline_degree_for_spacing",
     "velocity",
 ]
-
-
-def check_basis(basis: str) -> str:
-    """Return ``basis`` if dmt knows it, else raise a :class:`DmtError` listing the known ones."""
-    if basis not in BASES:
-        raise DmtError(f"unknown trajectory basis {basis!r}; known: {', '.join(BASES)}")
-    return basis
 
 
 def _check(coefficients: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
@@ -69,7 +62,7 @@ def evaluate(coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstei
     import torch
 
     t = _check(coefficients, t)
-    matrix = basis_matrix(t, coefficients.shape[-2], check_basis(basis))
+    matrix = basis_matrix(t, coefficients.shape[-2], basis)
     return torch.einsum("ti,...ic->...tc", matrix, coefficients)
 
 
@@ -81,7 +74,7 @@ def velocity(coefficients: torch.Tensor, t: torch.Tensor, basis: str = "bernstei
     import torch
 
     t = _check(coefficients, t)
-    matrix = basis_matrix(t, coefficients.shape[-2], check_basis(basis), derivative=True)
+    matrix = basis_matrix(t, coefficients.shape[-2], basis, derivative=True)
     return torch.einsum("ti,...ic->...tc", matrix, coefficients)
 
 
