@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from dmt_core.atomic import atomic_path
+from dmt_core.bases import check_basis
 from dmt_core.checks import check_shape
 from dmt_core.errors import FormatError, InputError, ShapeError
-from dmt_core.bases import check_basis
 
 FORMAT_NAME = "dmt-sketch-animation"
 FORMAT_VERSION = 1
