@@ -23,16 +23,21 @@ def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
     return torch.from_numpy(frames).permute(0, 3, 1, 2).float().div(255).to(device)
 
 
-def target_encodings(encoder: Any, images: torch.Tensor, chunk: int) -> list[Encoding]:
-    """Each frame's encoding, computed once without gradients (onnxruntime where offered)."""
+def encode_targets(encoder: Any, images: torch.Tensor) -> Encoding:
+    """Frames' encoding without gradients (through onnxruntime where the encoder offers it)."""
     encode = getattr(encoder, "encode_targets", None) or encoder.encode
-    encodings = []
     with torch.no_grad():
-        for first in range(0, len(images), chunk):
-            batch = encode(images[first : first + chunk])
-            for row in range(batch.embedding.shape[0]):
-                layers = tuple(layer[row : row + 1] for layer in batch.layers)
-                encodings.append(Encoding(batch.embedding[row : row + 1], layers))
+        return encode(images)
+
+
+def target_encodings(encoder: Any, images: torch.Tensor, chunk: int) -> list[Encoding]:
+    """Each frame's encoding, one per frame, computed in chunks without gradients."""
+    encodings = []
+    for first in range(0, len(images), chunk):
+        batch = encode_targets(encoder, images[first : first + chunk])
+        for row in range(batch.embedding.shape[0]):
+            layers = tuple(layer[row : row + 1] for layer in batch.layers)
+            encodings.append(Encoding(batch.embedding[row : row + 1], layers))
     return encodings
 
 
@@ -96,7 +101,7 @@ def optimise(
     def targets_of(chunk: np.ndarray, images: torch.Tensor) -> Encoding:
         if cached is not None:
             return stack([cached[i] for i in chunk])
-        return stack(target_encodings(encoder, images, len(chunk)))
+        return encode_targets(encoder, images)
 
     positions = torch.from_numpy(np.nan_to_num(tracks_positions)).to(device)
     visible = torch.from_numpy(np.array(tracks_visible)).to(device)
