@@ -25,6 +25,7 @@ from dmt_core.checks import check_shape
 from dmt_core.errors import InputError, PluginError
 from dmt_core.interfaces import BaseEncoder, Encoding
 from dmt_core.options import option
+from dmt_plugins.onnx_session import cpu_session
 
 CLIP_MEAN = (0.48145466, 0.4578275, 0.40821073)
 CLIP_STD = (0.26862954, 0.26130258, 0.27577711)
@@ -127,14 +128,10 @@ class ClipOnnxEncoder(BaseEncoder):
 
     def encode_targets(self, images: torch.Tensor) -> Encoding:
         """The same encoding through onnxruntime, without gradients (video frames)."""
-        import onnxruntime
-
         self._load()
         if self._session is None:
-            settings = onnxruntime.SessionOptions()
-            settings.add_session_config_entry("session.intra_op.allow_spinning", "0")
-            self._session = onnxruntime.InferenceSession(
-                str(self.options.model), settings, providers=["CPUExecutionProvider"]
+            self._session = cpu_session(
+                self.options.model, f"CLIP file {str(self.options.model)!r}"
             )
         with torch.no_grad():
             feed = self._preprocess(images.float()).cpu().numpy()

@@ -19,6 +19,7 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
+from dmt_plugins.onnx_session import cpu_session
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], np.float32)
@@ -47,21 +48,12 @@ class OnnxMasker(BaseMasker):
     Options: ClassVar[type] = OnnxMaskerOptions
 
     def _session(self) -> tuple[Any, str, str]:
-        import onnxruntime
-
         path = self.options.model
         if path is None:
             raise InputError("masker 'onnx' needs its model: -O masker.model=PATH.onnx")
         if not Path(path).is_file():
             raise InputError(f"mask model {str(path)!r} does not exist")
-        settings = onnxruntime.SessionOptions()
-        settings.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        try:
-            session = onnxruntime.InferenceSession(
-                str(path), settings, providers=["CPUExecutionProvider"]
-            )
-        except Exception as error:  # onnxruntime raises its own types
-            raise PluginError(f"mask model {str(path)!r} cannot be loaded: {error}") from None
+        session = cpu_session(path, f"mask model {str(path)!r}")
         inputs, outputs = session.get_inputs(), session.get_outputs()
         if len(inputs) != 1 or len(inputs[0].shape) != 4:
             raise PluginError(

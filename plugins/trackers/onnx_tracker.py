@@ -33,6 +33,7 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
+from dmt_plugins.onnx_session import cpu_session
 from dmt_plugins.trackers.common import Clip, SamplingOptions, inside
 from dmt_plugins.trackers.lk import prepare_queries
 
@@ -122,24 +123,12 @@ class OnnxTracker(BaseTracker):
     Options: ClassVar[type] = OnnxTrackerOptions
 
     def _session(self) -> tuple[Any, ModelSignature]:
-        import onnxruntime
-
         path = self.options.model
         if path is None:
             raise InputError("tracker 'onnx' needs its model: -O tracker.model=PATH.onnx")
         if not Path(path).is_file():
             raise InputError(f"ONNX tracker {str(path)!r} does not exist")
-        settings = onnxruntime.SessionOptions()
-        if self.options.threads:
-            settings.intra_op_num_threads = self.options.threads
-        # Spinning worker threads would steal the CPU from everything that runs between windows.
-        settings.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        try:
-            session = onnxruntime.InferenceSession(
-                str(path), settings, providers=["CPUExecutionProvider"]
-            )
-        except Exception as error:  # onnxruntime raises its own exception types
-            raise PluginError(f"ONNX tracker {str(path)!r} cannot be loaded: {error}") from None
+        session = cpu_session(path, f"ONNX tracker {str(path)!r}", self.options.threads)
         return session, inspect_model(session, Path(path))
 
     def track(
