@@ -24,6 +24,7 @@ from dmt_core import get_plugin, samples
 
 DAVIS = Path(__file__).resolve().parents[2] / "shared/data/davis"
 FRAMES = (0, 3, 6, 9)
+SEEDS = 5
 
 
 def load_crops() -> tuple[list[str], list[np.ndarray]]:
@@ -113,19 +114,27 @@ def main() -> None:
     )
     args = parser.parse_args()
     names, crops = load_crops()
-    rng = np.random.default_rng(0)
-    sketches = [samples.hand_misalign(samples.contour_sketch(c), rng) for c in crops]
     encoder = get_plugin("encoder", args.encoder)
-    with torch.no_grad():
-        frames_e = encoder.encode(to_tensor(crops)).embedding
-        sketches_e = encoder.encode(to_tensor(sketches)).embedding
-        base = top1(sobel_baseline(to_tensor(sketches)), sobel_baseline(to_tensor(crops)))
+    ours, baseline = [], []
+    # One draw of 20 misalignments moves top-1 by 0.1; report several.
+    for seed in range(SEEDS):
+        rng = np.random.default_rng(seed)
+        sketches = [samples.hand_misalign(samples.contour_sketch(c), rng) for c in crops]
+        with torch.no_grad():
+            frames_e = encoder.encode(to_tensor(crops)).embedding
+            ours.append(top1(encoder.encode(to_tensor(sketches)).embedding, frames_e))
+            baseline.append(
+                top1(sobel_baseline(to_tensor(sketches)), sobel_baseline(to_tensor(crops)))
+            )
     result = {
         "benchmark": "encoder_retrieval",
         "encoder": args.encoder,
         "pairs": len(names),
-        "top1": top1(sketches_e, frames_e),
-        "top1_blurred_sobel_baseline": base,
+        "misalignment_seeds": SEEDS,
+        "top1": round(float(np.mean(ours)), 3),
+        "top1_per_seed": [round(v, 3) for v in ours],
+        "top1_blurred_sobel_baseline": round(float(np.mean(baseline)), 3),
+        "top1_baseline_per_seed": [round(v, 3) for v in baseline],
         "optimisation": [optimise_strokes(encoder, crops[i]) for i in (0, 8, 16)],
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)

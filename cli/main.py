@@ -55,6 +55,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
 
 def _register_commands() -> None:
+    from dmt_cli.encoder_cmd import encoder
     from dmt_cli.export_cmd import export
     from dmt_cli.plugins_cmd import plugins
     from dmt_cli.run_cmd import demo, run_command
@@ -65,6 +66,7 @@ def _register_commands() -> None:
     cli.add_command(demo)
     cli.add_command(track)
     cli.add_command(export)
+    cli.add_command(encoder)
 
 
 _register_commands()

@@ -1,0 +1,107 @@
+"""Does `dmt encoder export-clip` reproduce open_clip's own ViT? (random weights, no download)
+
+open_clip cannot be installed beside torch builds whose torchvision does not load, so this
+script imports open_clip's model code from an unpacked source tree (``pip download
+open_clip_torch --no-deps`` and unzip), with a stand-in for the one torchvision class its
+``utils`` module imports but a ViT never uses. It builds open_clip's ViT-B/32 visual tower with
+random weights, loads its state dict into :class:`ClipVisionTransformer` (strictly: every name
+must match) and compares the outputs, then exports to ONNX with both exporters and compares
+the clip-onnx encoder (torch runner and onnxruntime) with open_clip.
+
+    python benchmarks/clip_export_parity.py --open-clip-src DIR/open_clip [--output FILE.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import types
+from pathlib import Path
+
+import torch
+
+
+def import_open_clip(source: Path):
+    package = types.ModuleType("open_clip")
+    package.__path__ = [str(source)]
+    misc = types.ModuleType("torchvision.ops.misc")
+    misc.FrozenBatchNorm2d = object  # only ResNet towers use it
+    sys.modules.update(
+        {
+            "open_clip": package,
+            "torchvision": types.ModuleType("torchvision"),
+            "torchvision.ops": types.ModuleType("torchvision.ops"),
+            "torchvision.ops.misc": misc,
+        }
+    )
+    from open_clip.layers import QuickGELU
+    from open_clip.transformer import VisionTransformer
+
+    return VisionTransformer, QuickGELU
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--open-clip-src", type=Path, required=True)
+    parser.add_argument(
+        "--output", type=Path, default=Path("benchmarks/results/clip_export_parity.json")
+    )
+    args = parser.parse_args()
+    from safetensors.torch import save_file
+
+    from dmt_plugins.encoders.clip_export import ClipVisionTransformer, config_from_state_dict
+    from dmt_plugins.encoders.clip_onnx import ClipOnnxEncoder
+
+    VisionTransformer, QuickGELU = import_open_clip(args.open_clip_src)
+    torch.manual_seed(0)
+    reference = VisionTransformer(
+        image_size=224, patch_size=32, width=768, layers=12, heads=12, mlp_ratio=4.0,
+        output_dim=512, act_layer=QuickGELU,
+    ).eval()  # fmt: skip
+    with torch.no_grad():
+        for parameter in reference.parameters():
+            parameter.add_(0.02 * torch.randn_like(parameter))
+    state = reference.state_dict()
+    ours = ClipVisionTransformer(config_from_state_dict(state), (4, 8)).eval()
+    ours.load_state_dict(state, strict=True)
+    images = torch.randn(4, 3, 224, 224)
+    with torch.no_grad():
+        expected = reference(images)
+        tower_error = float((ours(images)[0] - expected).abs().max())
+    result = {
+        "benchmark": "clip_export_parity",
+        "model": "open_clip VisionTransformer, ViT-B/32 sizes, QuickGELU, random weights",
+        "tower_max_abs_error": tower_error,
+        "embedding_max_abs": float(expected.abs().max()),
+        "exports": {},
+    }
+    pixels = torch.rand(2, 3, 224, 224)
+    with tempfile.TemporaryDirectory() as folder:
+        weights = Path(folder) / "clip.safetensors"
+        save_file({f"visual.{k}": v.contiguous() for k, v in state.items()}, str(weights))
+        for exporter in ("classic", "dynamo"):
+            output = Path(folder) / f"{exporter}.onnx"
+            command = [sys.executable, "-m", "dmt_cli", "encoder", "export-clip", str(weights)]
+            command += ["-o", str(output)] + (["--dynamo"] if exporter == "dynamo" else [])
+            subprocess.run(command, check=True, capture_output=True)
+            encoder = ClipOnnxEncoder(ClipOnnxEncoder.Options(model=output))
+            with torch.no_grad():
+                truth = torch.nn.functional.normalize(
+                    reference(encoder._preprocess(pixels)), dim=-1
+                )
+                runner = encoder.encode(pixels).embedding
+            session = encoder.encode_targets(pixels).embedding
+            result["exports"][exporter] = {
+                "torch_runner_max_abs_error": float((runner - truth).abs().max()),
+                "onnxruntime_max_abs_error": float((session - truth).abs().max()),
+            }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
