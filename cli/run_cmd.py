@@ -115,6 +115,13 @@ def run_options(function: Any) -> Any:
             "--no-motion-map", is_flag=True, help="Density without the motion heatmap (ablation)."
         ),
         click.option(
+            "--augmentations",
+            type=click.IntRange(min=0),
+            default=0,
+            show_default=True,
+            help="Random views (CLIPasso perspective + crop) compared besides the original.",
+        ),
+        click.option(
             "--representation",
             type=click.Choice(["dmt", "per-frame"]),
             default="dmt",
@@ -184,6 +191,7 @@ def execute(
             motion_weight=0.0 if params.get("no_motion_map") else 0.5,
             seed=params["seed"],
             representation=params.get("representation", "dmt"),
+            augmentations=params.get("augmentations", 0),
             device=params["device"],
         )
     except ValueError as error:

@@ -28,6 +28,9 @@ class RunConfig:
             here are 2 * W_max * sqrt(mask area share) * size / 224.
         representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
             independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
+        augmentations: random views (CLIPasso's perspective + crop, the same for sketch and
+            frame) the encoder compares besides the original; 0 (default) compares the original
+            only. Views make every target encoding be recomputed per iteration.
         cache_targets: keep every frame's encoding (faster; memory grows with the clip) instead
             of recomputing each chunk's (memory independent of the clip's length).
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
@@ -51,6 +54,7 @@ class RunConfig:
     )
     motion_weight: float = 0.5
     width_max: float = 3.0
+    augmentations: int = 0
     cache_targets: bool = False
     representation: Literal["dmt", "per-frame"] = "dmt"
     seed: int = 0
@@ -64,6 +68,8 @@ class RunConfig:
             problems.append(f"iterations must be >= 0, got {self.iterations}")
         if self.size < 16:
             problems.append(f"size must be >= 16, got {self.size}")
+        if self.augmentations < 0:
+            problems.append(f"augmentations must be >= 0, got {self.augmentations}")
         if self.stride < 1:
             problems.append(f"stride must be >= 1, got {self.stride}")
         if not 0 <= self.motion_weight <= 1:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from dmt_core.augment import ViewSettings, random_homographies, with_views
 from dmt_core.errors import DmtError
 from dmt_core.interfaces import Encoding, LossContext
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
@@ -92,9 +93,10 @@ def optimise(
     optimiser = torch.optim.Adam([parameters], lr=config.learning_rate)
     # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
     # recomputed per chunk unless cached, so nothing on the device grows with the clip.
+    views = ViewSettings(views=config.augmentations)
     cached = (
         target_encodings(encoder, to_images(frames_rgb, device), max(1, config.chunk_frames))
-        if config.cache_targets
+        if config.cache_targets and not views.views
         else None
     )
 
@@ -117,6 +119,12 @@ def optimise(
         record = {name: 0.0 for name in losses}
         record["total"] = 0.0
         split = {"render_s": 0.0, "encode_s": 0.0, "loss_s": 0.0, "backward_s": 0.0}
+        if views.views:
+            # Drawn from the loop's generator so that a resumed run sees the same views.
+            seed = int(generator.integers(2**62))
+            homographies = random_homographies(
+                views.views, (size, size), views, torch.Generator().manual_seed(seed)
+            )
         for first in range(0, len(batch), config.chunk_frames):
             chunk = batch[first : first + config.chunk_frames]
             index = torch.from_numpy(chunk).to(device)
@@ -128,8 +136,12 @@ def optimise(
                 sketch = sketch.expand(-1, 3, -1, -1)
             split["render_s"] += time.perf_counter() - clock
             clock = time.perf_counter()
-            sketch_encoding = encoder.encode(sketch)
-            target_encoding = targets_of(chunk, images)
+            if views.views:
+                sketch_encoding = encoder.encode(with_views(sketch, homographies))
+                target_encoding = encode_targets(encoder, with_views(images, homographies))
+            else:
+                sketch_encoding = encoder.encode(sketch)
+                target_encoding = targets_of(chunk, images)
             split["encode_s"] += time.perf_counter() - clock
             clock = time.perf_counter()
             context = LossContext(
