@@ -56,6 +56,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
 def _register_commands() -> None:
     from dmt_cli.encoder_cmd import encoder
+    from dmt_cli.eval_cmd import eval_command
     from dmt_cli.export_cmd import export
     from dmt_cli.plugins_cmd import plugins
     from dmt_cli.run_cmd import demo, run_command
@@ -67,6 +68,7 @@ def _register_commands() -> None:
     cli.add_command(track)
     cli.add_command(export)
     cli.add_command(encoder)
+    cli.add_command(eval_command)
 
 
 _register_commands()

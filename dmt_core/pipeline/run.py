@@ -127,7 +127,13 @@ def run(
         len(canvas.frames) / canvas.fps,
         canvas.fps,
         basis,
-        metadata={"seed": config.seed, "source": str(video.path), "plugins": versions},
+        metadata={
+            "seed": config.seed,
+            "source": str(video.path),
+            "plugins": versions,
+            # Where the canvas lies in the video, so the animation alone can be evaluated.
+            "canvas": {"video_indices": canvas.indices.tolist(), "box": list(canvas.box)},
+        },
     )
     animation.save(output / "animation.dmt", force=True)
     canvas.tracks.save(output / "tracks.npz", force=True)

@@ -1,0 +1,106 @@
+"""``dmt eval``: how good is a sketch animation? The measures of docs/metrics.md."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from dmt_cli.progress import RichProgress
+from dmt_cli.selection import PluginSelection, plugin_options
+
+#: Rows of the table: JSON key, label, unit.
+ROWS = (
+    ("jitter", "temporal jitter (mean)", "px/frame^2"),
+    ("jitter_p95", "temporal jitter (95th percentile)", "px/frame^2"),
+    ("popping", "popping (largest jump)", "px"),
+    ("flicker", "flicker", "mean |dI|"),
+    ("flicker_compensated", "flicker, motion-compensated", "mean |dI|"),
+    ("track_error", "track adherence error", "px"),
+    ("edge_chamfer", "edge chamfer distance", "px"),
+    ("edge_precision", "ink within 3 px of an edge", "share"),
+    ("encoder_similarity", "encoder cosine similarity", ""),
+)
+
+
+@click.command(name="eval")
+@click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--video",
+    "video_path",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="The clip the animation was made from (file or image folder).",
+)
+@click.option(
+    "--tracks",
+    "tracks_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Tracks of the whole video (held-out ones): track error, compensated flicker.",
+)
+@click.option(
+    "--masks",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Object masks (a folder, one image per frame): edges inside the object only.",
+)
+@click.option(
+    "--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an image folder."
+)
+@click.option("--no-encoder", is_flag=True, help="Skip encoder_similarity.")
+@click.option("--device", default="cpu", show_default=True)
+@plugin_options("encoder", "rasterizer")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+def eval_command(
+    animation: Path,
+    video_path: Path,
+    tracks_file: Path | None,
+    masks: Path | None,
+    fps: float | None,
+    no_encoder: bool,
+    device: str,
+    as_json: bool,
+    quiet: bool,
+    **plugin_params: object,
+) -> None:
+    """Score ANIMATION (a .dmt file) against VIDEO: jitter, popping, flicker, track adherence,
+    edge fidelity, encoder similarity (definitions: docs/metrics.md)."""
+    from dmt_core.animation import SketchAnimation
+    from dmt_core.evaluation import evaluate, read_record
+    from dmt_core.registry import get_plugin
+    from dmt_core.tracks import Tracks
+    from dmt_core.video import Video
+
+    selection = PluginSelection.from_params(plugin_params, types=("encoder", "rasterizer"))
+    rasterizer = selection.create_one("rasterizer", "soft")
+    encoder = None if no_encoder else selection.create_one("encoder", "kornia")
+    loaded = SketchAnimation.load(animation)
+    video = Video.open(video_path, fps=fps)
+    tracks = Tracks.load(tracks_file) if tracks_file is not None else None
+    with RichProgress(quiet or as_json) as progress:
+        object_masks = None
+        if masks is not None:
+            object_masks = get_plugin("masker", "files", folder=str(masks)).masks(
+                video, progress=progress
+            )
+        result = evaluate(
+            loaded, video, rasterizer, encoder, object_masks, tracks, read_record(animation),
+            progress, device,
+        )  # fmt: skip
+    values = result.as_dict()
+    if as_json:
+        click.echo(json.dumps(values, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{animation} ({result.frames} frames)")
+    for column in ("measure", "value", "unit"):
+        table.add_column(column)
+    for key, label, unit in ROWS:
+        value = values[key]
+        table.add_row(label, "-" if value is None else f"{value:.4g}", unit)
+    for key, value in values["cost"].items():
+        table.add_row(key.replace("_", " "), "-" if value is None else f"{value:.4g}", "")
+    Console().print(table)

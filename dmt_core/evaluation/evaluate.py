@@ -1,0 +1,270 @@
+"""Scoring one sketch animation against its video: placement, rendering and the metrics."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmt_core.animation import SketchAnimation
+from dmt_core.errors import InputError
+from dmt_core.evaluation import metrics
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.tracks import Tracks
+from dmt_core.video import Video
+
+#: Frames scored by the per-frame measures (edges, encoder, track error) at most.
+SCORED_FRAMES = 24
+RENDER_CHUNK = 8
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the animation's canvas lies in the video.
+
+    Attributes:
+        video_indices: (F,) the video frame under each source frame of the animation.
+        box: (x0, y0, side) of the square of the video the canvas shows, video pixels.
+        size: the canvas side in pixels.
+    """
+
+    video_indices: np.ndarray
+    box: tuple[float, float, float]
+    size: int
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The measures of docs/metrics.md; None where an input they need was not given."""
+
+    jitter: float
+    jitter_p95: float
+    popping: float
+    flicker: float
+    flicker_compensated: float | None
+    track_error: float | None
+    edge_chamfer: float
+    edge_precision: float
+    encoder_similarity: float | None
+    frames: int
+    cost: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: _plain(v) for k, v in asdict(self).items()}
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, float):
+        return None if not np.isfinite(value) else round(value, 6)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def read_record(animation_path: Path) -> dict[str, Any] | None:
+    """The run.json written beside an animation by ``dmt run``, if there is one."""
+    path = Path(animation_path).with_name("run.json")
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise InputError(f"{str(path)!r} is not a readable run record: {error}") from None
+
+
+def placement(
+    animation: SketchAnimation, video: Video, record: dict[str, Any] | None = None
+) -> Placement:
+    """From the animation's metadata or its run record; without either, the animation is taken
+    to cover the video's first frames, letterboxed (as ``--crop none``)."""
+    from dmt_core.pipeline.prepare import square_box
+
+    count = animation.num_frames_at(animation.fps)
+    size = int(animation.canvas_size[0])
+    canvas = dict(animation.metadata).get("canvas") or (record or {}).get("frames")
+    if canvas and "video_indices" in canvas:
+        indices = np.asarray(canvas["video_indices"], int)
+        box = tuple(float(v) for v in canvas.get("box", canvas.get("crop_box")))
+    else:
+        indices = np.arange(count)
+        box = square_box(np.zeros((1, 1, 1), bool), video.size, "none")
+    if len(indices) != count:
+        raise InputError(
+            f"the animation has {count} source frames but its record places {len(indices)}"
+        )
+    if indices.max() >= len(video):
+        raise InputError(
+            f"the animation needs video frame {indices.max()} but {str(video.path)!r} has "
+            f"{len(video)} frames; give the video the animation was made from"
+        )
+    return Placement(indices, box, size)  # type: ignore[arg-type]
+
+
+def render_ink(
+    animation: SketchAnimation, times: np.ndarray, rasterizer: Any, device: str = "cpu"
+) -> np.ndarray:
+    """(T, H, W) float ink in [0, 1] (1 = paper) of the animation at ``times``."""
+    import torch
+
+    size = tuple(int(v) for v in animation.canvas_size[::-1])
+    frames = []
+    for first in range(0, len(times), RENDER_CHUNK):
+        chunk = times[first : first + RENDER_CHUNK]
+        points = torch.from_numpy(animation.control_points(chunk)).float().to(device)
+        widths = torch.from_numpy(animation.widths_at(chunk)).float().to(device)
+        with torch.no_grad():
+            image = rasterizer.render(points, widths, size)
+        frames.append(image.mean(1).cpu().numpy())
+    return np.concatenate(frames)
+
+
+def canvas_frames(
+    video: Video, where: Placement, masks: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The video under the canvas: (F, S, S, 3) uint8 frames and (F, S, S) masks or None."""
+    from dmt_core.pipeline.prepare import warp
+
+    frames = np.stack(
+        [warp(video.frame(int(i)), where.box, where.size) for i in where.video_indices]
+    )
+    if masks is None:
+        return frames, None
+    if masks.shape[0] != len(video) or masks.shape[1:] != video.size[::-1]:
+        raise InputError(
+            f"masks are {masks.shape[0]} x {masks.shape[2]} x {masks.shape[1]} (frames x width x "
+            f"height) but the video is {len(video)} x {video.size[0]} x {video.size[1]}"
+        )
+    placed = np.stack(
+        [
+            warp(masks[i].astype(np.uint8), where.box, where.size, nearest=True) > 0
+            for i in where.video_indices
+        ]
+    )
+    return frames, placed
+
+
+def canvas_tracks(tracks: Tracks, video: Video, where: Placement) -> tuple[np.ndarray, np.ndarray]:
+    """Video-pixel tracks of the whole clip -> canvas positions (F, N, 2) and visibility."""
+    from dmt_core.pipeline.prepare import to_canvas
+
+    if tracks.num_frames != len(video):
+        raise InputError(
+            f"tracks cover {tracks.num_frames} frames but the video has {len(video)}; give "
+            "tracks of the whole video"
+        )
+    positions = to_canvas(tracks.positions[where.video_indices].astype(np.float64), where.box,
+                          where.size)  # fmt: skip
+    inside = ((positions >= -0.5) & (positions <= where.size - 0.5)).all(-1)
+    visible = tracks.visible[where.video_indices] & inside
+    return np.nan_to_num(positions), visible
+
+
+def cost_of(record: dict[str, Any] | None) -> dict[str, Any]:
+    if not record:
+        return {}
+    timings = record.get("timings", {})
+    return {
+        "iterations": len(record.get("losses", [])),
+        "wall_s": timings.get("total_s"),
+        "optimise_s": timings.get("optimise_s"),
+        "peak_rss_mib": record.get("peak_rss_mib"),
+    }
+
+
+def evaluate(
+    animation: SketchAnimation,
+    video: Video,
+    rasterizer: Any,
+    encoder: Any = None,
+    masks: np.ndarray | None = None,
+    tracks: Tracks | None = None,
+    record: dict[str, Any] | None = None,
+    progress: ProgressCallback | None = None,
+    device: str = "cpu",
+) -> Evaluation:
+    """Every measure of docs/metrics.md at the animation's source frame rate.
+
+    Args:
+        animation: the sketch animation (canvas pixels).
+        video: the clip it was made from.
+        rasterizer: renders the strokes (the optimisation's, normally ``soft``).
+        encoder: for ``encoder_similarity``; None skips it.
+        masks: (T, H, W) bool object masks of the whole video, or None (edges everywhere).
+        tracks: tracks of the whole video in video pixels (held-out ones, for
+            ``track_error`` and ``flicker_compensated``), or None.
+        record: the run's run.json (placement and cost), or None.
+    """
+    where = placement(animation, video, record)
+    times = animation.frame_times()
+    with ProgressStage(progress, "evaluating", total=4) as stage:
+        points = metrics.stroke_samples(animation.control_points(times))
+        mean_jitter, p95_jitter = metrics.jitter(points)
+        ink = render_ink(animation, times, rasterizer, device)
+        stage.advance()
+        frames, placed_masks = canvas_frames(video, where, masks)
+        scored = np.unique(np.linspace(0, len(times) - 1, min(SCORED_FRAMES, len(times))).round())
+        scored = scored.astype(int)
+        compensated = error = None
+        if tracks is not None:
+            positions, visible = canvas_tracks(tracks, video, where)
+            compensated = metrics.compensated_flicker(ink, positions, visible)
+            error = metrics.track_error(points, positions, visible, scored)
+        stage.advance()
+        fidelity = [
+            metrics.edge_fidelity(
+                ink[i] < 0.5,
+                metrics.frame_edges(frames[i], None if placed_masks is None else placed_masks[i]),
+            )
+            for i in scored
+        ]
+        stage.advance()
+        similarity = None
+        if encoder is not None:
+            similarity = encoder_similarity(encoder, ink[scored], frames[scored], placed_masks,
+                                            scored, device)  # fmt: skip
+        stage.advance()
+    chamfers = [c for c, _ in fidelity if np.isfinite(c)]
+    precisions = [p for _, p in fidelity if np.isfinite(p)]
+    return Evaluation(
+        jitter=mean_jitter,
+        jitter_p95=p95_jitter,
+        popping=metrics.popping(points),
+        flicker=metrics.flicker(ink),
+        flicker_compensated=compensated,
+        track_error=error,
+        edge_chamfer=float(np.mean(chamfers)) if chamfers else float("nan"),
+        edge_precision=float(np.mean(precisions)) if precisions else float("nan"),
+        encoder_similarity=similarity,
+        frames=len(times),
+        cost=cost_of(record),
+    )
+
+
+def encoder_similarity(
+    encoder: Any,
+    ink: np.ndarray,
+    frames: np.ndarray,
+    masks: np.ndarray | None,
+    rows: np.ndarray,
+    device: str,
+) -> float:
+    """Mean cosine similarity of sketch and frame (object on white where masks are given)."""
+    import torch
+
+    from dmt_core.pipeline.optimise import encode_targets
+
+    if masks is not None:
+        frames = np.where(masks[rows][..., None], frames, 255).astype(np.uint8)
+    targets = torch.from_numpy(frames).permute(0, 3, 1, 2).float().div(255).to(device)
+    sketches = torch.from_numpy(ink).float().to(device)[:, None].expand(-1, 3, -1, -1)
+    similarities = []
+    for first in range(0, len(rows), RENDER_CHUNK):
+        part = slice(first, first + RENDER_CHUNK)
+        with torch.no_grad():
+            a = encoder.encode(sketches[part]).embedding
+            b = encode_targets(encoder, targets[part]).embedding
+        similarities.append(torch.nn.functional.cosine_similarity(a, b, dim=-1).cpu().numpy())
+    return float(np.concatenate(similarities).mean())
