@@ -10,19 +10,6 @@ import click
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
 
-#: Rows of the table: JSON key, label, unit.
-ROWS = (
-    ("jitter", "temporal jitter (mean)", "px/frame^2"),
-    ("jitter_p95", "temporal jitter (95th percentile)", "px/frame^2"),
-    ("popping", "popping (largest jump)", "px"),
-    ("flicker", "flicker", "mean |dI|"),
-    ("flicker_compensated", "flicker, motion-compensated", "mean |dI|"),
-    ("track_error", "track adherence error", "px"),
-    ("edge_chamfer", "edge chamfer distance", "px"),
-    ("edge_precision", "ink within 3 px of an edge", "share"),
-    ("encoder_similarity", "encoder cosine similarity", ""),
-)
-
 
 @click.command(name="eval")
 @click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
@@ -68,6 +55,7 @@ def eval_command(
     edge fidelity, encoder similarity (definitions: docs/metrics.md)."""
     from dmt_core.animation import SketchAnimation
     from dmt_core.evaluation import evaluate, read_record
+    from dmt_core.evaluation.evaluate import MEASURES
     from dmt_core.registry import get_plugin
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
@@ -98,7 +86,7 @@ def eval_command(
     table = Table(title=f"{animation} ({result.frames} frames)")
     for column in ("measure", "value", "unit"):
         table.add_column(column)
-    for key, label, unit in ROWS:
+    for key, label, unit in MEASURES:
         value = values[key]
         table.add_row(label, "-" if value is None else f"{value:.4g}", unit)
     for key, value in values["cost"].items():

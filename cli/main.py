@@ -59,6 +59,7 @@ def _register_commands() -> None:
     from dmt_cli.eval_cmd import eval_command
     from dmt_cli.export_cmd import export
     from dmt_cli.plugins_cmd import plugins
+    from dmt_cli.report_cmd import report
     from dmt_cli.run_cmd import demo, run_command
     from dmt_cli.track_cmd import track
 
@@ -69,6 +70,7 @@ def _register_commands() -> None:
     cli.add_command(export)
     cli.add_command(encoder)
     cli.add_command(eval_command)
+    cli.add_command(report)
 
 
 _register_commands()

@@ -20,6 +20,19 @@ from dmt_core.video import Video
 SCORED_FRAMES = 24
 RENDER_CHUNK = 8
 
+#: The measures as tables show them: (key, label, unit).
+MEASURES = (
+    ("jitter", "temporal jitter (mean)", "px/frame^2"),
+    ("jitter_p95", "temporal jitter (95th percentile)", "px/frame^2"),
+    ("popping", "popping (largest jump)", "px"),
+    ("flicker", "flicker", "mean |dI|"),
+    ("flicker_compensated", "flicker, motion-compensated", "mean |dI|"),
+    ("track_error", "track adherence error", "px"),
+    ("edge_chamfer", "edge chamfer distance", "px"),
+    ("edge_precision", "ink within 3 px of an edge", "share"),
+    ("encoder_similarity", "encoder cosine similarity", ""),
+)
+
 
 @dataclass(frozen=True)
 class Placement:

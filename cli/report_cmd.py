@@ -1,0 +1,96 @@
+"""``dmt report``: a self-contained HTML page about a run (clip, sketch, trajectories, losses,
+metrics)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dmt_cli.progress import RichProgress
+
+
+@click.command()
+@click.argument("outdir", type=click.Path(file_okay=False, path_type=Path))
+@click.option(
+    "--video",
+    "video_path",
+    type=click.Path(path_type=Path),
+    help="The clip the run used (default: the source recorded in the animation).",
+)
+@click.option(
+    "--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an image folder."
+)
+@click.option(
+    "--tracks",
+    "tracks_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Held-out tracks of the whole video for the track metrics.",
+)
+@click.option("--no-metrics", is_flag=True, help="Leave the metrics table out (faster).")
+@click.option("--force", is_flag=True, help="Overwrite an existing report.html.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+def report(
+    outdir: Path,
+    video_path: Path | None,
+    fps: float | None,
+    tracks_file: Path | None,
+    no_metrics: bool,
+    force: bool,
+    quiet: bool,
+) -> None:
+    """Write OUTDIR/report.html for the run in OUTDIR (animation.dmt, run.json)."""
+    from dmt_core.animation import SketchAnimation
+    from dmt_core.atomic import atomic_path, check_writable
+    from dmt_core.errors import InputError
+    from dmt_core.evaluation import evaluate, placement, read_record
+    from dmt_core.evaluation.evaluate import canvas_frames, render_ink
+    from dmt_core.evaluation.report import build_page
+    from dmt_core.registry import get_plugin
+    from dmt_core.tracks import Tracks
+    from dmt_core.video import Video
+
+    animation_path = outdir / "animation.dmt"
+    if not animation_path.is_file():
+        raise InputError(f"{str(outdir)!r} holds no animation.dmt; give the folder `dmt run` wrote")
+    target = check_writable(outdir / "report.html", force)
+    animation = SketchAnimation.load(animation_path)
+    record = read_record(animation_path)
+    if video_path is None:
+        source = dict(animation.metadata).get("source")
+        if not source or not Path(source).exists():
+            raise InputError(
+                f"the run's source video {source!r} is not there; give it with --video"
+            )
+        video_path = Path(source)
+    if fps is None and record:
+        fps = record.get("config", {}).get("fps") or record.get("frames", {}).get("fps")
+    video = Video.open(video_path, fps=fps)
+    rasterizer = get_plugin("rasterizer", "soft")
+    with RichProgress(quiet) as progress:
+        where = placement(animation, video, record)
+        frames, _ = canvas_frames(video, where, None)
+        ink = render_ink(animation, animation.frame_times(), rasterizer)
+        evaluation = None
+        if not no_metrics:
+            masks = _recorded_masks(record, video, progress)
+            tracks = Tracks.load(tracks_file) if tracks_file else None
+            evaluation = evaluate(
+                animation, video, rasterizer, get_plugin("encoder", "kornia"), masks, tracks,
+                record, progress,
+            )  # fmt: skip
+    page = build_page(animation, frames, ink, record, evaluation, f"dmt report: {outdir.name}")
+    with atomic_path(target, force=force) as temporary:
+        temporary.write_text(page, encoding="utf-8")
+    click.echo(str(target))
+
+
+def _recorded_masks(record, video, progress):
+    """The run's masks when it read them from files (the masker's recorded folder)."""
+    from dmt_core.registry import get_plugin
+
+    masker = (record or {}).get("plugins", {}).get("masker", {})
+    folder = masker.get("options", {}).get("folder")
+    if masker.get("name") != "files" or not folder or not Path(folder).is_dir():
+        return None
+    return get_plugin("masker", "files", folder=folder).masks(video, progress=progress)

@@ -1,0 +1,148 @@
+"""``dmt report``: one self-contained HTML page about a run.
+
+The page shows the input clip and the sketch side by side, playing in sync under one scrubber,
+the control-point trajectories of a chosen stroke over the frame (as the paper's teaser), the
+loss curves of run.json and the metrics table of ``dmt eval``. Everything is inline (frames as
+data URIs, charts as inline SVG, no script or style from elsewhere) and a Content-Security-Policy
+forbids the page to load anything else, so it opens offline and from a stranger safely.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import string
+from typing import Any
+
+import numpy as np
+
+from dmt_core.animation import SketchAnimation
+from dmt_core.evaluation.evaluate import MEASURES, Evaluation
+
+TERM_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
+CHART = (520, 200)
+
+
+def template() -> string.Template:
+    """The page (report.html beside this module), with $-placeholders."""
+    from importlib.resources import files
+
+    return string.Template(files("dmt_core.evaluation").joinpath("report.html").read_text())
+
+
+def data_uri(image: np.ndarray, kind: str = "PNG") -> str:
+    """An (H, W) or (H, W, 3) uint8 image as a data: URI."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format=kind, **({"quality": 85} if kind == "JPEG" else {}))
+    mime = "jpeg" if kind == "JPEG" else "png"
+    return f"data:image/{mime};base64," + base64.b64encode(buffer.getvalue()).decode()
+
+
+def loss_chart(losses: list[dict[str, float]], terms: list[str]) -> str:
+    """Inline SVG: each term's loss per iteration, log scale."""
+    width, height = CHART
+    if not losses:
+        return "<p>No iterations were run.</p>"
+    names = [n for n in ["total", *terms] if all(n in row for row in losses)]
+    values = {n: np.array([max(row[n], 1e-12) for row in losses]) for n in names}
+    positive = np.concatenate([v[v > 1e-12] for v in values.values()] or [np.ones(1)])
+    low, high = np.log10(positive.min()), np.log10(positive.max())
+    high = high if high > low else low + 1
+    lines, legend = [], []
+    for k, name in enumerate(names):
+        series = np.log10(values[name])
+        x = 40 + (width - 50) * np.arange(len(series)) / max(1, len(series) - 1)
+        y = 10 + (height - 40) * (high - np.clip(series, low, high)) / (high - low)
+        points = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(x, y, strict=True))
+        colour = TERM_COLOURS[k % len(TERM_COLOURS)]
+        lines.append(
+            f'<polyline class="loss" data-term="{html.escape(name)}" fill="none" '
+            f'stroke="{colour}" stroke-width="1.5" points="{points}"/>'
+        )
+        legend.append(f'<span style="color:{colour}">&#9632; {html.escape(name)}</span>')
+    axis = (
+        f'<text x="2" y="16" font-size="10">1e{high:.1f}</text>'
+        f'<text x="2" y="{height - 30}" font-size="10">1e{low:.1f}</text>'
+        f'<text x="{width - 60}" y="{height - 5}" font-size="10">{len(losses)} it.</text>'
+    )
+    return (
+        f'<svg id="losses" width="{width}" height="{height}" viewBox="0 0 {width} {height}">'
+        f'<rect x="40" y="10" width="{width - 50}" height="{height - 40}" fill="#fafafa" '
+        f'stroke="#ccc"/>{"".join(lines)}{axis}</svg><div>{" ".join(legend)}</div>'
+    )
+
+
+def metrics_table(evaluation: Evaluation | None) -> str:
+    if evaluation is None:
+        return "<p>Metrics were not computed.</p>"
+    values = evaluation.as_dict()
+    body = []
+    for key, label, unit in MEASURES:
+        value = values.get(key)
+        shown = "&ndash;" if value is None else f"{value:.4g}"
+        body.append(f"<tr><td>{html.escape(label)}</td><td>{shown}</td><td>{unit}</td></tr>")
+    for key, value in values.get("cost", {}).items():
+        shown = "&ndash;" if value is None else f"{value:.4g}"
+        body.append(
+            f"<tr><td>{html.escape(key.replace('_', ' '))}</td><td>{shown}</td><td></td></tr>"
+        )
+    return (
+        '<table id="metrics"><tr><th>measure</th><th>value</th><th>unit</th></tr>'
+        + "".join(body)
+        + "</table>"
+    )
+
+
+def build_page(
+    animation: SketchAnimation,
+    video_frames: np.ndarray,
+    sketch_ink: np.ndarray,
+    record: dict[str, Any] | None,
+    evaluation: Evaluation | None,
+    title: str,
+) -> str:
+    """The report page.
+
+    Args:
+        animation: the run's animation.
+        video_frames: (F, S, S, 3) uint8, the video under the canvas at the source frames.
+        sketch_ink: (F, S, S) float ink in [0, 1] of the animation at the same frames.
+        record: run.json, for the loss curves, or None.
+        evaluation: the metrics, or None.
+        title: the page title.
+    """
+    times = animation.frame_times()
+    trajectories = animation.control_points(times)  # (F, S, P, 2)
+    payload = {
+        "fps": animation.fps,
+        "size": list(animation.canvas_size),
+        "video": [data_uri(f, "JPEG") for f in video_frames],
+        "sketch": [data_uri((np.clip(i, 0, 1) * 255).astype(np.uint8)) for i in sketch_ink],
+        "trajectories": np.round(trajectories, 2).transpose(1, 2, 0, 3).tolist(),  # (S, P, F, 2)
+    }
+    losses = (record or {}).get("losses", [])
+    terms = list((record or {}).get("losses_used", []))
+    config = (record or {}).get("config", {})
+    settings = ", ".join(
+        f"{k} {config[k]}"
+        for k in ("strokes", "iterations", "basis", "size", "seed")
+        if k in config
+    )
+    return template().substitute(
+        title=html.escape(title),
+        settings=html.escape(settings),
+        strokes=animation.num_strokes,
+        options="".join(
+            f'<option value="{s}">stroke {s}</option>' for s in range(animation.num_strokes)
+        ),
+        side=animation.canvas_size[0],
+        # Small canvases are shown enlarged (crisp pixels are not the point; the drawing is).
+        display=max(256, animation.canvas_size[0]),
+        losses=loss_chart(losses, terms),
+        metrics=metrics_table(evaluation),
+        payload=json.dumps(payload, separators=(",", ":")).replace("</", "<\\/"),
+    )

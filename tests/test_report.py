@@ -1,0 +1,96 @@
+"""`dmt report`: one self-contained page per run, checked as text and in headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+from dmt_cli.main import cli
+from dmt_core import SketchAnimation, get_plugin, samples
+from dmt_core.evaluation.evaluate import render_ink
+
+WEB = Path(__file__).parent / "web"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+BROWSER = CHROMIUM and shutil.which("node") and (WEB / "node_modules/playwright-core").exists()
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    clip = tmp_path_factory.mktemp("clip")
+    frames, masks = samples.write_demo_clip(clip, frames=8, size=96)
+    out = clip / "out"
+    args = ["run", frames, "--masks", masks, "--fps", 8, "-o", out, "--iterations", 5,
+            "--strokes", 4, "--size", 64, "--exporter", "dmt", "-q"]  # fmt: skip
+    result = CliRunner().invoke(cli, [str(a) for a in args])
+    assert result.exit_code == 0, result.output
+    report = CliRunner().invoke(cli, ["report", str(out), "-q"])
+    assert report.exit_code == 0, report.output
+    return out
+
+
+def payload(page: str) -> dict:
+    found = re.search(r'<script id="data" type="application/json">(.*?)</script>', page, re.S)
+    assert found is not None
+    return json.loads(found.group(1))
+
+
+def test_page_holds_everything_inline(run_folder: Path) -> None:
+    page = (run_folder / "report.html").read_text()
+    data = payload(page)
+    animation = SketchAnimation.load(run_folder / "animation.dmt")
+    assert len(data["video"]) == len(data["sketch"]) == 8
+    assert np.array(data["trajectories"]).shape == (4, 4, 8, 2)  # (S, P, F, 2)
+    assert all(uri.startswith("data:image/") for uri in data["video"] + data["sketch"])
+    # Nothing to fetch: no src/href other than data: URIs or set by the script, no links.
+    assert not re.search(r'(src|href)="(?!data:)', page)
+    assert "<link" not in page and "default-src 'none'" in page
+    record = json.loads((run_folder / "run.json").read_text())
+    curves = re.findall(r'<polyline class="loss" data-term="(\w+)"', page)
+    assert curves == ["total", *record["losses_used"]]
+    assert '<table id="metrics">' in page and "temporal jitter" in page
+    assert animation.num_strokes == 4
+
+
+def test_refuses_to_overwrite_and_needs_a_run(run_folder: Path, tmp_path: Path) -> None:
+    again = CliRunner().invoke(cli, ["report", str(run_folder), "-q"])
+    assert again.exit_code == 1 and "--force" in again.output
+    empty = CliRunner().invoke(cli, ["report", str(tmp_path), "-q"])
+    assert empty.exit_code == 1 and "no animation.dmt" in empty.output
+
+
+@pytest.mark.skipif(not BROWSER, reason="needs Debian chromium and `npm install` in tests/web")
+def test_chromium_plays_the_chosen_frame_offline(run_folder: Path, tmp_path: Path) -> None:
+    frame = 5
+    page = run_folder / "report.html"
+    spec = tmp_path / "spec.json"
+    shot = tmp_path / "shot.png"
+    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": page.as_uri(), "out": str(shot),
+                                "frame": frame, "width": 1200, "height": 900}))  # fmt: skip
+    done = subprocess.run(["node", str(WEB / "report.js"), str(spec)], capture_output=True,
+                          text=True, timeout=180, cwd=WEB)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    state = json.loads(done.stdout.strip().splitlines()[-1])
+    assert state["requests"] == [page.as_uri()]  # the page itself and nothing else
+    assert state["errors"] == [] and state["frame"] == frame and state["count"] == 8
+    x, y, width, height = (round(v) for v in state["sketch"])
+    panel = Image.open(shot).convert("L").crop((x + 1, y + 1, x + width - 1, y + height - 1))
+    shown = np.asarray(panel.resize((64, 64), Image.Resampling.BOX)) < 200
+    animation = SketchAnimation.load(run_folder / "animation.dmt")
+    times = animation.frame_times()
+    ink = render_ink(animation, times, get_plugin("rasterizer", "soft"))
+    expected = ink[frame] < 0.8
+    other = ink[0] < 0.8
+
+    def iou(a: np.ndarray, b: np.ndarray) -> float:
+        return float((a & b).sum() / max(1, (a | b).sum()))
+
+    assert iou(shown, expected) > 0.5
+    assert iou(shown, expected) > iou(shown, other)
