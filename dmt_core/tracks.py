@@ -151,7 +151,15 @@ class Tracks:
             if visible.dtype != np.bool_ and np.isin(visible, (0, 1)).all():
                 visible = visible.astype(bool)
             if np.asarray(positions).ndim == 3:
-                visible = visible & np.isfinite(positions).all(axis=-1)
+                finite = np.isfinite(np.asarray(positions, np.float64)).all(axis=-1)
+                if "tracks" in arrays and "visible" in arrays and finite.shape == visible.shape:
+                    broken = visible & ~finite
+                    if broken.any():
+                        raise FormatError(
+                            f"{where}: {int(broken.sum())} positions marked visible are not "
+                            "finite (NaN or Inf); mark those points invisible"
+                        )
+                visible = visible & finite
             file_fps = float(arrays["fps"]) if "fps" in arrays else None
             file_size = tuple(arrays["size"].tolist()) if "size" in arrays else None
             use_fps = fps if fps is not None else file_fps
@@ -161,7 +169,9 @@ class Tracks:
                     k for k, v in (("fps", use_fps), ("size", use_size)) if v is None
                 )
                 raise FormatError(f"{where} does not store {missing}; pass it explicitly")
-            return cls(positions, visible, use_fps, use_size)  # type: ignore[arg-type]
+            tracks = cls(positions, visible, use_fps, use_size)  # type: ignore[arg-type]
+            _check_in_frame(tracks, where)
+            return tracks
         except (ShapeError, FormatError) as error:
             if where in str(error):
                 raise
@@ -170,9 +180,28 @@ class Tracks:
             raise FormatError(f"{where}: {error}") from None
 
 
+def _check_in_frame(tracks: Tracks, where: str) -> None:
+    """Visible points more than a frame outside the frame are tracks of another video or size."""
+    size = np.asarray(tracks.size, np.float64)
+    seen = tracks.positions[tracks.visible].astype(np.float64)
+    far = ((seen < -size) | (seen > 2 * size)).any(-1)
+    if far.any():
+        x, y = seen[far][0]
+        raise FormatError(
+            f"{where}: {int(far.sum())} visible points lie far outside the {tracks.size[0]} x "
+            f"{tracks.size[1]} frame (e.g. at ({x:.0f}, {y:.0f})); are these tracks of this video, "
+            "at its size?"
+        )
+
+
 def _read_npz(file: Path) -> dict[str, np.ndarray]:
     if not file.is_file():
         raise InputError(f"tracks file {str(file)!r} does not exist")
+    if not zipfile.is_zipfile(file):
+        # np.load would take anything else for a pickle (or a bare .npy).
+        raise InputError(
+            f"tracks file {str(file)!r} is not an .npz archive; save tracks with numpy.savez"
+        )
     try:
         with np.load(file, allow_pickle=False) as archive:
             return {key: archive[key] for key in archive.files}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,6 +16,19 @@ from dmt_core.errors import InputError
 VIDEO_SUFFIXES = frozenset({".mp4", ".avi", ".mov", ".webm", ".mkv", ".m4v", ".gif"})
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"})
 DEFAULT_FOLDER_FPS = 24.0
+#: Largest frame dmt decodes (pixels): 8K UHD is 33 Mpx; beyond 64 Mpx a frame alone needs
+#: 192 MiB and the optimisation works at a few hundred pixels anyway.
+MAX_FRAME_PIXELS = 64_000_000
+
+
+def check_frame_size(width: int, height: int, where: str) -> None:
+    """Refuse frames too large to decode safely, before decoding them."""
+    if width * height > MAX_FRAME_PIXELS:
+        raise InputError(
+            f"{where} has {width} x {height} frames ({width * height / 1e6:.0f} Mpx); dmt reads "
+            f"frames up to {MAX_FRAME_PIXELS / 1e6:.0f} Mpx: downscale the video first (for "
+            "example ffmpeg -i IN -vf scale=1920:-2 OUT)"
+        )
 
 
 class Video(ABC):
@@ -106,6 +120,7 @@ class VideoFile(Video):
             )
         width = int(self._capture.get(cv2.CAP_PROP_FRAME_WIDTH))
         height = int(self._capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        check_frame_size(width, height, f"video {str(path)!r}")
         count = int(self._capture.get(cv2.CAP_PROP_FRAME_COUNT))
         self._next = 0
         first = self._read()
@@ -181,6 +196,7 @@ class ImageFolder(Video):
                 f"folder {str(path)!r} holds no images "
                 f"({', '.join(sorted(IMAGE_SUFFIXES))}); give a video file or a folder of frames"
             )
+        check_frame_size(*_image_size(self._files[0]), f"folder {str(path)!r}")
         first = self._decode(self._files[0])
         self.size = (int(first.shape[1]), int(first.shape[0]))
         self.fps = float(fps) if fps is not None else DEFAULT_FOLDER_FPS
@@ -204,14 +220,38 @@ class ImageFolder(Video):
             )
         return image
 
-    @staticmethod
-    def _decode(file: Path) -> np.ndarray:
+    def _decode(self, file: Path) -> np.ndarray:
         import cv2
 
+        if file != self._files[0]:
+            # Each file may differ: read its header, never a bomb's pixels.
+            width, height = _image_size(file)
+            if hasattr(self, "size") and (width, height) != self.size:
+                raise InputError(
+                    f"image {str(file)!r} is {width}x{height} but the first frame of "
+                    f"{str(self.path)!r} is {self.size[0]}x{self.size[1]}; all frames must match"
+                )
         image = cv2.imread(str(file), cv2.IMREAD_COLOR)
         if image is None:
             raise InputError(f"cannot decode image {str(file)!r}")
         return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+def _image_size(file: Path) -> tuple[int, int]:
+    """(width, height) from the image's header (Pillow reads no pixels for this)."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(file) as image:
+                return image.size
+    except Image.DecompressionBombError as error:
+        raise InputError(
+            f"image {str(file)!r} is too large to decode safely ({error}); downscale it first"
+        ) from None
+    except (UnidentifiedImageError, OSError, ValueError):
+        raise InputError(f"cannot decode image {str(file)!r}") from None
 
 
 def list_images(folder: Path) -> list[Path]:

@@ -41,7 +41,8 @@ def select_frames(video: Video, start: int, stop: int | None, stride: int) -> np
     indices = np.arange(start, end, stride)
     if len(indices) < 2:
         raise InputError(
-            f"frames {start}:{stop} with stride {stride} select {len(indices)} frame(s) of "
+            f"frames {start}:{'' if stop is None else stop} with stride {stride} select "
+            f"{len(indices)} frame(s) of "
             f"{str(video.path)!r}; a sketch animation needs at least 2"
         )
     return indices

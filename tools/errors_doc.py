@@ -1,0 +1,71 @@
+"""Regenerate docs/errors.md from the bad-input table and the messages the commands give.
+
+DMT_ERRORS_LOG=/tmp/errors.jsonl pytest tests/test_bad_input.py -k one_line
+python tools/errors_doc.py /tmp/errors.jsonl
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.test_bad_input import CASES  # noqa: E402
+
+HEAD = """# Errors: what bad input gets
+
+Every command answers a mistake with one line on stderr, `Error: ...`, naming the file or option
+and what to do, and exits with **2** for usage mistakes (unknown plugin names and option keys,
+values of the wrong type or out of range) or **1** for problems with files and runtime failures.
+No traceback is shown unless `dmt --debug ...` (or `DMT_DEBUG=1`); outputs are written to a
+temporary file in the same folder and renamed when complete, so a failure leaves nothing behind.
+
+The table is `tests/test_bad_input.py::CASES` (each row is a test, and a test checks that every
+case is listed here); regenerate it with `tools/errors_doc.py`. Paths are shortened; `OUT` is the
+output the command was given.
+
+| case | command | exit | message |
+|---|---|---|---|
+"""
+
+TAIL = """
+Also tested there: a disk that fills up while an exporter writes (`ENOSPC` half way through the
+SVG): one line, exit 1, neither the file nor its temporary left; and `--debug`, which re-raises
+the error with its traceback.
+
+Limits worth knowing: frames larger than 64 Mpx are refused before they are decoded (image
+headers are read with Pillow, video sizes from the container); tracks files are read without
+unpickling (`allow_pickle=False`, and only real .npz archives), positions marked visible must be
+finite, and visible points more than a frame outside the frame are refused as tracks of another
+video or size.
+"""
+
+
+def shorten(text: str) -> str:
+    return re.sub(r"/tmp/pytest-of-[^/]+/pytest-\d+/[^/' ]+/", "", text)
+
+
+def placeholder(match: re.Match[str]) -> str:
+    name = match.group(1)
+    stem, _, suffix = name.rpartition("_")
+    return f"{stem}.{suffix}" if suffix in ("mp4", "npz", "dmt", "onnx", "toml", "svg") else name
+
+
+def main(log: Path) -> None:
+    case_of = {command: case for case, command, *_ in CASES}
+    rows = []
+    for line in log.read_text().splitlines():
+        command, code, message = json.loads(line)
+        shown = re.sub(r"\{(\w+)\}", placeholder, command.replace("{root}/", "").replace(
+            "{out}", "OUT"))  # fmt: skip
+        message = shorten(message).replace("|", "\\|")
+        rows.append(f"| `{case_of[command]}` | `dmt {shown}` | {code} | {message} |")
+    (ROOT / "docs" / "errors.md").write_text(HEAD + "\n".join(rows) + "\n" + TAIL)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]))
