@@ -9,7 +9,7 @@ Written atomically as ``.npz`` plus a JSON member; read without unpickling.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ class LoopState:
     optimiser: torch.optim.Adam
     generator: np.random.Generator
     history: list[dict[str, float]]
+    events: list[dict[str, Any]] = field(default_factory=list)
 
 
 def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
@@ -45,6 +46,9 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         "iteration": state.iteration,
         "numpy_rng": state.generator.bit_generator.state,
         "history": state.history,
+        "events": state.events,
+        # Lowered after non-finite steps; the rest of Adam's settings come from the config.
+        "learning_rate": state.optimiser.param_groups[0]["lr"],
         "config": config,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
@@ -79,7 +83,8 @@ def restore(
     optimiser: torch.optim.Adam,
     generator: np.random.Generator,
 ) -> tuple[int, list[dict[str, float]]]:
-    """Put ``saved`` back into the live objects; returns (iteration, history)."""
+    """Put ``saved`` back into the live objects; returns (iteration, history); the events are
+    ``saved.get("events", [])``."""
     with torch.no_grad():
         coefficients.copy_(torch.from_numpy(saved["coefficients"]))
     if "exp_avg" in saved:
@@ -89,6 +94,9 @@ def restore(
             "exp_avg": torch.from_numpy(saved["exp_avg"]).to(device),
             "exp_avg_sq": torch.from_numpy(saved["exp_avg_sq"]).to(device),
         }
+    if "learning_rate" in saved:
+        for group in optimiser.param_groups:
+            group["lr"] = float(saved["learning_rate"])
     generator.bit_generator.state = saved["numpy_rng"]
     torch.set_rng_state(torch.from_numpy(saved["torch_rng"]))
     return int(saved["iteration"]), list(saved["history"])

@@ -3,8 +3,10 @@ one at a time so that memory does not grow with the number of frames."""
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +19,9 @@ from dmt_core.interfaces import Encoding, LossContext
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.trajectory import control_points
+
+#: Non-finite steps in a row after which the optimisation stops (each halves the step size).
+MAX_FAILED_STEPS = 5
 
 
 def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
@@ -75,8 +80,13 @@ def optimise(
     checkpoint: Path | None = None,
     checkpoint_every: int = 50,
     resume: bool = False,
-) -> tuple[np.ndarray, list[dict[str, float]]]:
-    """Run ``config.iterations`` Adam steps; returns the coefficients and per-iteration losses.
+) -> tuple[np.ndarray, list[dict[str, float]], Outcome]:
+    """Run ``config.iterations`` Adam steps; returns the coefficients, the per-iteration losses
+    and the :class:`Outcome`.
+
+    A step whose loss or gradient is not finite is undone: the last good coefficients and Adam
+    state come back, the learning rate halves, and the step is tried again on new frames; after
+    ``MAX_FAILED_STEPS`` such steps in a row the loop stops and keeps the last good state.
 
     With ``checkpoint``, the loop state is saved there every ``checkpoint_every`` iterations and
     when the run is interrupted (Ctrl-C, or SIGTERM turned into KeyboardInterrupt by the CLI),
@@ -170,27 +180,58 @@ def optimise(
             total.backward()  # frees this chunk's graph before the next one is built
             split["backward_s"] += time.perf_counter() - clock
             record["total"] += float(total.detach())
-        optimiser.step()
+        record["finite"] = bool(
+            np.isfinite(record["total"])
+            and parameters.grad is not None
+            and torch.isfinite(parameters.grad).all()
+        )
+        if record["finite"]:
+            optimiser.step()
+            record["finite"] = bool(torch.isfinite(parameters).all())
         record["seconds"] = time.perf_counter() - began
         record.update(split)
         return record
 
     history: list[dict[str, float]] = []
+    outcome = Outcome()
     iteration = 0
     settings = config.as_dict()
     if resume and checkpoint is not None:
         saved = load_checkpoint(checkpoint, settings)
         iteration, history = restore(saved, parameters, optimiser, generator)
+        outcome.events.extend(saved.get("events", []))
 
     def state() -> LoopState:
-        return LoopState(iteration, parameters, optimiser, generator, history)
+        return LoopState(iteration, parameters, optimiser, generator, history, outcome.events)
 
+    good = _snapshot(parameters, optimiser)
+    failures = 0
     with ProgressStage(progress, "optimising", total=config.iterations) as stage:
         if iteration:
             stage.advance(iteration)
         try:
             while iteration < config.iterations:
                 record = step()
+                if not record.pop("finite"):
+                    # Back to the last good state, with half the step size; give up after a few.
+                    failures += 1
+                    _restore_snapshot(good, parameters, optimiser)
+                    for group in optimiser.param_groups:
+                        group["lr"] *= 0.5
+                    rate = optimiser.param_groups[0]["lr"]
+                    outcome.events.append(
+                        {"iteration": iteration, "event": "non-finite loss or gradient",
+                         "learning_rate": rate}
+                    )  # fmt: skip
+                    if failures >= MAX_FAILED_STEPS:
+                        outcome.stopped = (
+                            f"{failures} non-finite steps in a row at iteration {iteration} "
+                            f"(learning rate down to {rate:.3g}); kept the last good state"
+                        )
+                        break
+                    continue
+                failures = 0
+                good = _snapshot(parameters, optimiser)
                 history.append(record)
                 iteration += 1
                 stage.advance(loss=round(record["total"], 5))
@@ -201,4 +242,26 @@ def optimise(
                 raise
             save_checkpoint(checkpoint, state(), settings)
             raise Interrupted(iteration, checkpoint) from None
-    return parameters.detach().cpu().numpy(), history
+    return parameters.detach().cpu().numpy(), history, outcome
+
+
+@dataclass
+class Outcome:
+    """How the loop ended: ``events`` (non-finite steps recovered from, with the iteration and
+    the reduced learning rate) and ``stopped`` (why it gave up early, or None)."""
+
+    events: list[dict[str, Any]] = field(default_factory=list)
+    stopped: str | None = None
+
+
+def _snapshot(parameters: torch.Tensor, optimiser: torch.optim.Adam) -> tuple[Any, Any]:
+    return parameters.detach().clone(), copy.deepcopy(optimiser.state_dict())
+
+
+def _restore_snapshot(
+    snapshot: tuple[Any, Any], parameters: torch.Tensor, optimiser: torch.optim.Adam
+) -> None:
+    values, state = snapshot
+    with torch.no_grad():
+        parameters.copy_(values)
+    optimiser.load_state_dict(copy.deepcopy(state))

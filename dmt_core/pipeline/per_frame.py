@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dmt_core.pipeline.optimise import optimise
+from dmt_core.pipeline.optimise import Outcome, optimise
 from dmt_core.progress import ProgressCallback
 from dmt_core.trajectory import evaluate, fit
 
@@ -30,8 +30,9 @@ def optimise_per_frame(
     losses: Mapping[str, Any],
     config: Any,
     progress: ProgressCallback | None = None,
-) -> tuple[np.ndarray, list[dict[str, float]]]:
-    """Returns B-spline coefficients (S, P, T, 2) through the per-frame results, and the losses."""
+) -> tuple[np.ndarray, list[dict[str, float]], Outcome]:
+    """Returns B-spline coefficients (S, P, T, 2) through the per-frame results, the losses and
+    the frames' outcomes combined."""
     frames = len(frames_rgb)
     times = torch.linspace(0, 1, frames, dtype=torch.float64)
     start = evaluate(torch.from_numpy(coefficients).double(), times[:1], config.basis)[..., 0, :]
@@ -42,9 +43,10 @@ def optimise_per_frame(
     kept = {name: loss for name, loss in losses.items() if name != "consistency"}
     current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"
     per_frame, history = [], []
+    outcome = Outcome()
     empty_tracks = np.zeros((1, 0, 2), np.float32)
     for index in range(frames):
-        result, record = optimise(
+        result, record, frame_outcome = optimise(
             current,
             widths[index : index + 1],
             frames_rgb[index : index + 1],
@@ -57,9 +59,12 @@ def optimise_per_frame(
             single,
             progress,
         )
+        outcome.events.extend({**e, "frame": index} for e in frame_outcome.events)
+        if frame_outcome.stopped:
+            outcome.stopped = f"frame {index}: {frame_outcome.stopped}"
         per_frame.append(result[:, :, 0])
         history.extend({**r, "frame": index} for r in record)
         current = result
     points = torch.from_numpy(np.stack(per_frame, axis=2).astype(np.float64))  # (S, P, T, 2)
     spline = fit(times, points, frames - 1, method="interp", basis="bspline")
-    return spline.float().numpy(), history
+    return spline.float().numpy(), history, outcome

@@ -15,6 +15,7 @@ import numpy as np
 from dmt_core import __version__
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
+from dmt_core.errors import DmtError
 from dmt_core.export import export_animation, output_paths
 from dmt_core.pipeline.checkpoint import CHECKPOINT_NAME
 from dmt_core.pipeline.config import RunConfig
@@ -62,6 +63,10 @@ def run(
         tracks: use these instead of running the tracker.
         resume: continue from ``output/checkpoint.npz`` (same settings; outputs may be replaced).
         checkpoint_every: iterations between checkpoints (also written on interruption).
+
+    Raises:
+        OptimisationStopped: after repeated non-finite steps; the outputs were written from the
+            last good state first, and run.json says why (``stopped``, ``events``).
     """
     started = time.perf_counter()
     timings: dict[str, float] = {}
@@ -96,12 +101,12 @@ def run(
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     losses = {name: plugins["losses"][name] for name, w in config.weights.items() if w != 0}
     if config.representation == "per-frame":
-        optimised, history = optimise_per_frame(
+        optimised, history, outcome = optimise_per_frame(
             coefficients, widths, canvas.frames, plugins, losses, config, progress
         )
         basis = "bspline"
     else:
-        optimised, history = _optimise_dmt(
+        optimised, history, outcome = _optimise_dmt(
             coefficients,
             widths,
             canvas,
@@ -158,10 +163,22 @@ def run(
         "dmt_version": __version__,
         "torch_version": torch_version(),
         "losses": [{k: round(v, 6) for k, v in h.items()} for h in history],
+        "events": outcome.events,
+        "stopped": outcome.stopped,
     }
     with atomic_path(output / "run.json", force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
+    if outcome.stopped:
+        raise OptimisationStopped(
+            f"optimisation stopped: {outcome.stopped}; the last good animation is saved in "
+            f"{str(output)!r} (run.json has the details); try a lower --lr"
+        )
     return RunResult(animation, [output / "animation.dmt", *written], record)
+
+
+class OptimisationStopped(DmtError):
+    """The optimisation gave up (repeated non-finite steps); the outputs hold its last good
+    state."""
 
 
 def _optimise_dmt(
@@ -175,7 +192,7 @@ def _optimise_dmt(
     output: Path,
     checkpoint_every: int,
     resume: bool,
-) -> tuple[np.ndarray, list[dict[str, float]]]:
+) -> tuple[np.ndarray, list[dict[str, float]], Any]:
     return optimise(
         coefficients,
         widths,
