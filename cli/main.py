@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 from typing import Any
 
 import click
@@ -20,7 +24,12 @@ class DmtGroup(click.Group):
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
-            return super().invoke(ctx)
+            with _sigterm_as_interrupt():
+                return super().invoke(ctx)
+        except KeyboardInterrupt:
+            if _debug(ctx):
+                raise
+            raise InterruptedByUser() from None
         except (UnknownPluginError, OptionError) as error:
             if _debug(ctx):
                 raise
@@ -33,6 +42,36 @@ class DmtGroup(click.Group):
             if _debug(ctx):
                 raise
             raise click.ClickException(_os_message(error)) from None
+
+
+class InterruptedByUser(click.ClickException):
+    """Ctrl-C or SIGTERM outside the optimisation (which checkpoints and says how to resume)."""
+
+    exit_code = 130
+
+    def __init__(self) -> None:
+        super().__init__(
+            "interrupted; nothing was written (outputs appear only when complete): run the "
+            "command again"
+        )
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM is handled like Ctrl-C while a command runs: a run checkpoints, others stop
+    without leaving partial files."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _debug(ctx: click.Context) -> bool:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import signal
 from pathlib import Path
 from typing import Any
 
@@ -15,20 +13,6 @@ from dmt_cli.selection import PluginSelection, plugin_options
 DEFAULT_EXPORTERS = ("svg", "lottie", "gif")
 DEFAULTS = {"tracker": "lk", "masker": "none", "encoder": "kornia", "rasterizer": "soft"}
 TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """Treat SIGTERM like Ctrl-C while a run is going, so it checkpoints and exits cleanly."""
-
-    def handler(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def parse_range(text: str | None) -> tuple[int, int | None]:
@@ -209,7 +193,7 @@ def execute(
     }
     video = Video.open(video_path, fps=fps)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
-    with RichProgress(params["quiet"]) as progress, _sigterm_as_interrupt():
+    with RichProgress(params["quiet"]) as progress:
         result = run(
             video,
             output,
