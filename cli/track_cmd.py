@@ -39,6 +39,10 @@ def read_queries(path: Path):
         )
     if not np.isfinite(queries).all():
         raise FormatError(f"queries file {str(path)!r} holds NaN or infinite values")
+    if np.abs(queries).max() > 1e7:
+        raise FormatError(
+            f"queries file {str(path)!r} holds values beyond 1e7; rows are frame, x, y in pixels"
+        )
     return queries.astype(np.float32)
 
 

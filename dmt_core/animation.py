@@ -220,7 +220,8 @@ class SketchAnimation:
                 }
         except zipfile.BadZipFile:
             raise InputError(f"{where} is not a .dmt archive (not a zip file)") from None
-        except (ValueError, json.JSONDecodeError) as error:
+        except (ValueError, json.JSONDecodeError, EOFError, OSError, RuntimeError) as error:
+            # RuntimeError: zipfile's answer to encrypted members; EOFError: empty arrays.
             raise FormatError(f"{where} is damaged: {error}") from None
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise FormatError(f"{where} is not a dmt sketch animation (header format field)")

@@ -80,7 +80,7 @@ def test_preprocessing_resizes_and_crops() -> None:
 def test_bad_files_are_refused_with_reasons(tmp_path: Path) -> None:
     text = tmp_path / "text.onnx"
     text.write_text("not onnx")
-    with pytest.raises(PluginError, match="not a readable ONNX model"):
+    with pytest.raises(PluginError, match="not an ONNX model"):
         ClipOnnxEncoder(ClipOnnxEncoder.Options(model=text)).encode(torch.rand(1, 3, 16, 16))
     exotic = tmp_path / "exotic.onnx"
     node = helper.make_node("Hardmax", ["x"], ["y"])

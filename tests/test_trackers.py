@@ -100,7 +100,7 @@ def test_onnx_model_contract_is_checked(tmp_path: Path, video: Video) -> None:
         OnnxTracker(OnnxTracker.Options(model=wrong)).track(video)
     text = tmp_path / "text.onnx"
     text.write_text("not a model")
-    with pytest.raises(PluginError, match="cannot be loaded"):
+    with pytest.raises(PluginError, match="not an ONNX model"):
         OnnxTracker(OnnxTracker.Options(model=text)).track(video)
     with pytest.raises(InputError, match="needs its model"):
         OnnxTracker().track(video)

@@ -248,6 +248,8 @@ def export_tower(model: ClipVisionTransformer, output: Path, dynamo: bool = Fals
                 (example,),
                 str(output),
                 dynamo=True,
+                # One self-contained file: a sidecar would be named after the temporary file.
+                external_data=False,
                 input_names=["image"],
                 output_names=names,
                 dynamic_shapes={"images": {0: torch.export.Dim("batch", min=1, max=1024)}},

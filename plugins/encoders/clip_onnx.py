@@ -77,6 +77,8 @@ class ClipOnnxEncoder(BaseEncoder):
                 f"{where}: {error}; export with torch.onnx.export(..., opset_version=17) or report "
                 "the operators"
             ) from None
+        except PluginError:
+            raise
         except Exception as error:  # onnx's parser raises its own types
             raise PluginError(f"{where} is not a readable ONNX model: {error}") from None
         shapes = {o.name: len(o.type.tensor_type.shape.dim) for o in graph.graph.output}

@@ -23,6 +23,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from dmt_plugins.onnx_session import parse_model
+
 Op = Callable[[list[Any], dict[str, Any]], list[torch.Tensor]]
 
 _ONNX_TO_TORCH = {
@@ -377,13 +379,18 @@ class OnnxGraph:
     Raises:
         ValueError: the graph uses operators listed by :func:`unsupported_ops`, or has domains
             other than the default one.
+        PluginError: the file is not ONNX, or keeps tensors in files outside its folder.
     """
 
     def __init__(self, path: str | Path) -> None:
-        import onnx
         from onnx import numpy_helper
 
-        model = onnx.load(str(path))
+        # Tensors in other files are read only from beside the model (checked first).
+        model, external = parse_model(path, f"ONNX file {str(path)!r}")
+        if external:
+            from onnx.external_data_helper import load_external_data_for_model
+
+            load_external_data_for_model(model, str(Path(path).resolve().parent))
         missing = unsupported_ops(model)
         if missing:
             raise ValueError(f"operators not supported by dmt's ONNX runner: {', '.join(missing)}")

@@ -62,6 +62,10 @@ class VertexRecord:
     fps: float | None
 
 
+#: Most (frame, point) cells a CSV vertex table may span (a 1.6 GB position array).
+MAX_TABLE = 200_000_000
+
+
 def read_vertex_file(path: Path) -> VertexRecord:
     """Parse a vertex projection file (see the module). Raises InputError / FormatError."""
     if not path.is_file():
@@ -73,16 +77,26 @@ def read_vertex_file(path: Path) -> VertexRecord:
             with np.load(path, allow_pickle=False) as archive:
                 data = {key: archive[key] for key in archive.files}
         elif suffix == ".json":
-            data = {k: np.asarray(v) for k, v in json.loads(path.read_text()).items()}
+            loaded = json.loads(path.read_text())
+            if not isinstance(loaded, dict):
+                raise FormatError(f"{where}: the JSON must be an object of named arrays")
+            data = {k: np.asarray(v) for k, v in loaded.items()}
         elif suffix == ".csv":
             data = _read_csv(path)
         else:
             raise FormatError(f"{where}: unknown format {suffix!r}; use .npz, .csv or .json")
     except (zipfile.BadZipFile, OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"{where} cannot be read: {error}") from None
-    except ValueError as error:
+    except (ValueError, TypeError, KeyError) as error:  # rows with missing or odd fields
+        if isinstance(error, FormatError):
+            raise
         raise FormatError(f"{where}: {error}") from None
-    return _record(data, where)
+    try:
+        return _record(data, where)
+    except (ValueError, TypeError, IndexError, OverflowError) as error:
+        if isinstance(error, FormatError):
+            raise
+        raise FormatError(f"{where}: {error}") from None
 
 
 def _read_csv(path: Path) -> dict[str, np.ndarray]:
@@ -94,6 +108,11 @@ def _read_csv(path: Path) -> dict[str, np.ndarray]:
     point = np.array([int(r["point"]) for r in rows])
     if frame.min() < 0 or point.min() < 0:
         raise ValueError("frame and point numbers must be >= 0")
+    if (frame.max() + 1) * (point.max() + 1) > MAX_TABLE:
+        raise ValueError(
+            f"frame {frame.max()} x point {point.max()} would need more than {MAX_TABLE:.0e} "
+            "positions; number frames and points from 0"
+        )
     positions = np.full((frame.max() + 1, point.max() + 1, 2), np.nan, np.float32)
     positions[frame, point] = [[float(r["x"]), float(r["y"])] for r in rows]
     data = {"positions": positions}
@@ -141,10 +160,14 @@ def _record(data: dict[str, np.ndarray], where: str) -> VertexRecord:
         corner = text == "corner"
     elif "coord_convention" in data and "[i,i+1)" in str(data["coord_convention"]):
         corner = True
-    size = (
-        tuple(int(v) for v in np.asarray(data["size"]).reshape(-1))[:2] if "size" in data else None
-    )
-    fps = float(np.asarray(data["fps"])) if "fps" in data else None
+    size = None
+    if "size" in data:
+        size = tuple(int(v) for v in np.asarray(data["size"]).reshape(-1))[:2]
+        if len(size) != 2 or min(size) < 1:
+            raise FormatError(f"{where}: size must be (width, height), got {size}")
+    fps = float(np.asarray(data["fps"]).reshape(-1)[0]) if "fps" in data else None
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise FormatError(f"{where}: fps must be positive, got {fps}")
     return VertexRecord(positions, visible, corner, size, fps)  # type: ignore[arg-type]
 
 
