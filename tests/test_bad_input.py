@@ -85,9 +85,10 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         for name, content in members.items():
             archive.writestr(name, content)
     (root / "not.onnx").write_text("not a model")
-    from tests.onnx_models import export_wrong_model
+    from tests.onnx_models import export_template_tracker, export_wrong_model
 
     export_wrong_model(root / "wrong.onnx")
+    export_template_tracker(root / "tracker.onnx")  # GridSample & co: not in clip-onnx's runner
     (root / "existing").mkdir()
     (root / "existing" / "animation.dmt").write_bytes((root / "good.dmt").read_bytes())
     (root / "existing.svg").write_text("<svg/>")
@@ -139,6 +140,8 @@ CASES = [
      + FAST, 1, "wrong.onnx"),
     ("run-clip-not-onnx", "run {frames} --encoder clip-onnx -O encoder.model={not_onnx} "
      "-o {out} " + FAST, 1, "not.onnx"),
+    ("run-clip-unsupported-ops", "run {frames} --encoder clip-onnx -O encoder.model="
+     "{tracker_onnx} -o {out} " + FAST, 1, "GridSample"),
     ("run-masker-not-onnx", "run {frames} --masker onnx -O masker.model={not_onnx} -o {out} "
      + FAST, 1, "not.onnx"),
     ("export-newer-version", "export {newer_dmt} --exporter svg -o {out}.svg", 1, "version"),
@@ -155,7 +158,8 @@ CASES = [
     ("eval-tracks-pickle", "eval {good_dmt} --video {frames} --tracks {tracks_pickle_npz}", 1,
      "tracks_pickle.npz"),
     ("report-no-run", "report {empty_dir}", 1, "no animation.dmt"),
-    ("export-clip-not-weights", "encoder export-clip {text_mp4} -o {out}.onnx", 1, "text.mp4"),
+    ("export-clip-not-weights", "encoder export-clip {text_mp4} -o {out}.onnx", 1,
+     "neither a torch file"),
     ("plugins-unknown", "plugins nope", 2, "nope"),
 ]  # fmt: skip
 

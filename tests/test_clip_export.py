@@ -120,7 +120,7 @@ def test_chosen_blocks_and_existing_output(weights: Path, tmp_path: Path) -> Non
     ("make", "args", "code", "message"),
     [
         (None, [], 1, "does not exist"),
-        (lambda p: p.write_bytes(b"not a checkpoint"), [], 1, "is not a torch state dict"),
+        (lambda p: p.write_bytes(b"not a checkpoint"), [], 1, "neither a torch file"),
         (lambda p: torch.save({"fc.weight": torch.zeros(2, 2)}, p), [], 1, "no CLIP ViT"),
         (
             lambda p: torch.save({"visual.attnpool.c_proj.weight": torch.zeros(2, 2)}, p),

@@ -37,6 +37,32 @@ Also tested there: a disk that fills up while an exporter writes (`ENOSPC` half 
 SVG): one line, exit 1, neither the file nor its temporary left; and `--debug`, which re-raises
 the error with its traceback.
 
+Interruption: Ctrl-C or SIGTERM during `dmt run`'s optimisation saves `OUT/checkpoint.npz` and
+exits 1 with `interrupted after iteration N; state saved in ...: run the same command with
+--resume to continue`; `--resume` continues to exactly the result of an uninterrupted run on CPU
+(`tests/test_pipeline.py`, with a real SIGTERM to a subprocess). Anywhere else (tracking,
+exporting, evaluating) the command exits 130 with `interrupted; nothing was written (outputs
+appear only when complete): run the command again` (`tests/test_interrupt.py`, a real SIGTERM
+during tracking).
+
+Numerical trouble: a non-finite loss or gradient undoes the step (the last good coefficients and
+Adam state come back), halves the learning rate and tries again; after 5 in a row the run stops,
+writes its outputs from the last good state, records `stopped` and `events` in `run.json` and
+exits 1 with `optimisation stopped: ...; try a lower --lr` (`tests/test_recovery.py`).
+
+Untrusted files: nothing dmt reads can run code. Arrays are read with `allow_pickle=False` (and a
+tracks file must be a real zip archive); CLIP checkpoints with `torch.load(weights_only=True)` or
+safetensors; ONNX models are only parsed and run, and their "external data" (tensors in other
+files) is read only from plain file names beside the model, checked before onnx or onnxruntime
+opens anything; a self-contained model is handed to onnxruntime as bytes. Exporters build no
+path from file content (`tests/test_untrusted.py`), and the report page loads nothing (its
+Content-Security-Policy forbids it; `tests/test_report.py` records every request Chromium makes).
+
+Fuzzing: `tests/test_fuzz.py` feeds generated garbage to every reader (tracks npz and raw bytes,
+vertex npz / JSON / CSV, query CSV, damaged `.dmt` archives, TOML configs, `-O` strings): only
+dmt's own errors (or click's usage errors) may come out. 30 cases each run in the default suite,
+2000 each with `pytest -m fuzz` (about a minute).
+
 Limits worth knowing: frames larger than 64 Mpx are refused before they are decoded (image
 headers are read with Pillow, video sizes from the container); tracks files are read without
 unpickling (`allow_pickle=False`, and only real .npz archives), positions marked visible must be

@@ -195,6 +195,15 @@ def read_weights(path: Path) -> dict[str, torch.Tensor]:
             return load_file(str(path))
         except (SafetensorError, OSError, ValueError) as error:
             raise InputError(f"{where} is not a readable safetensors file: {error}") from None
+    import zipfile
+
+    with open(path, "rb") as stream:
+        legacy = stream.read(1) == b"\x80"  # a pickle protocol byte: torch's pre-1.6 format
+    if not zipfile.is_zipfile(path) and not legacy:
+        raise InputError(
+            f"{where} is neither a torch file nor .safetensors; give an open_clip / OpenAI "
+            "checkpoint (.safetensors, .bin or .pt)"
+        )
     try:
         loaded = torch.load(path, map_location="cpu", weights_only=True)
     except RuntimeError as error:
