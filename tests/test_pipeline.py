@@ -58,6 +58,9 @@ def test_same_seed_same_result(clip, tmp_path: Path) -> None:
     a = SketchAnimation.load(tmp_path / "a" / "animation.dmt")
     b = SketchAnimation.load(tmp_path / "b" / "animation.dmt")
     np.testing.assert_array_equal(a.coefficients, b.coefficients)
+    # Every output but the timing record is byte-identical.
+    for name in ("animation.dmt", "sketch.svg", "sketch.json", "sketch.gif", "tracks.npz"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
 def test_optimisation_lowers_the_loss(clip, tmp_path: Path) -> None:
