@@ -269,6 +269,77 @@ def long(args, scratch: Path) -> dict:
 PARTS = {"representation": representation, "basis": basis, "ablation": ablation, "long": long}
 
 
+def _f(value: float | None, digits: int = 3) -> str:
+    return "-" if value is None else f"{value:.{digits}g}"
+
+
+def markdown() -> str:
+    """Tables of every claims_<part>.json present in the results folder."""
+    out = []
+    part = RESULTS / "claims_representation.json"
+    if part.exists():
+        data = json.loads(part.read_text())
+        out += ["## DMT vs per-frame (same budget)", "",
+                "| clip | strokes | jitter dmt / per-frame | popping dmt / per-frame | chamfer "
+                "dmt / per-frame | ink on edges dmt / per-frame | jitter ratio | popping ratio |",
+                "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in data["rows"]:
+            d, p = r["dmt"], r["per-frame"]
+            out.append(
+                f"| {r['clip']} | {r['strokes']} | {_f(d['jitter'])} / {_f(p['jitter'])} | "
+                f"{_f(d['popping'])} / {_f(p['popping'])} | {_f(d['edge_chamfer'])} / "
+                f"{_f(p['edge_chamfer'])} | {_f(d['edge_precision'])} / {_f(p['edge_precision'])} "
+                f"| {_f(r['jitter_ratio'], 2)} | {_f(r['popping_ratio'], 2)} |"
+            )
+        out += ["", f"Median ratios: {json.dumps(data['median_ratios'])}; claim holds on every "
+                f"row: {json.dumps(data['claim_holds_everywhere'])}", ""]  # fmt: skip
+    part = RESULTS / "claims_basis.json"
+    if part.exists():
+        data = json.loads(part.read_text())
+        out += [f"## Bernstein vs power basis ({data['clip']}, {data['frames']} frames)", "",
+                "| basis | iterations | loss | chamfer first third | chamfer last third | "
+                "track error first third | track error last third |",
+                "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for basis, stages in data["stages"].items():
+            for iterations, row in stages.items():
+                first, last = row["first_third"], row["last_third"]
+                out.append(
+                    f"| {basis} | {iterations} | {_f(row['loss'])} | {_f(first['edge_chamfer'])} "
+                    f"| {_f(last['edge_chamfer'])} | {_f(first['track_error'])} | "
+                    f"{_f(last['track_error'])} |"
+                )
+        out.append("")
+    part = RESULTS / "claims_ablation.json"
+    if part.exists():
+        data = json.loads(part.read_text())
+        out += ["## Motion heatmap and consistency ablations (lk tracks, scored against exact "
+                "vertex tracks)", "",
+                "| clip | variant | track error px | strokes on moving parts | jitter | chamfer |",
+                "|---|---|---|---|---|---|"]  # fmt: skip
+        for r in data["rows"]:
+            out.append(
+                f"| {r['clip']} | {r['variant']} | {_f(r['track_error_vs_truth'])} | "
+                f"{_f(r['moving_stroke_share'], 2)} | {_f(r['jitter'])} | {_f(r['edge_chamfer'])} |"
+            )
+        out.append("")
+    part = RESULTS / "claims_long.json"
+    if part.exists():
+        data = json.loads(part.read_text())
+        out += ["## Long clips", "",
+                "| clip | frames | allocator peak MiB (first 50 / whole) | ratio | peak RSS MiB "
+                "(first 50 / whole) | ratio | wall s (whole) |",
+                "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for name, r in data["clips"].items():
+            a, b = r["first_50"], r["whole"]
+            out.append(
+                f"| {name} | {b['frames']} | {a['allocator_peak_mib']} / {b['allocator_peak_mib']} "
+                f"| {r['allocator_ratio']:.3f} | {a['peak_rss_mib']} / {b['peak_rss_mib']} | "
+                f"{r['rss_ratio']:.3f} | {b['wall_s']:.0f} |"
+            )
+        out.append("")
+    return "\n".join(out)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parts", default=",".join(PARTS))
@@ -277,7 +348,11 @@ def main() -> None:
     parser.add_argument("--long-iterations", type=int, default=10)
     parser.add_argument("--strokes", default="4,8,16,32")
     parser.add_argument("--clips", default="", help="representation part: these clips only")
+    parser.add_argument("--markdown-only", action="store_true", help="rewrite claims.md only")
     args = parser.parse_args()
+    if args.markdown_only:
+        (RESULTS / "claims.md").write_text(markdown())
+        return
     args.strokes = [int(s) for s in args.strokes.split(",")]
     args.clips = [c for c in args.clips.split(",") if c]
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -290,6 +365,7 @@ def main() -> None:
                 **PARTS[part](args, Path(folder)),
             }
             (RESULTS / f"claims_{part}.json").write_text(json.dumps(result, indent=2) + "\n")
+            (RESULTS / "claims.md").write_text(markdown())
 
 
 if __name__ == "__main__":

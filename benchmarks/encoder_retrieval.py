@@ -106,13 +106,50 @@ def optimise_strokes(
     return {"chamfer_before_px": round(before, 2), "chamfer_after_px": round(distance(), 2)}
 
 
+def separability(names: list[str], crops: list[np.ndarray]) -> dict[str, dict[str, float]]:
+    """Per clip, in chamfer px to a frame's Canny edges: its own sketch as misaligned, its own
+    sketch aligned, and the aligned sketches of the clip's other frames. Where the last is below
+    the first, a correct sketch of another frame fits better than the hand-drawn one: no
+    descriptor that forgives the misalignment can tell those frames apart reliably."""
+    import cv2
+
+    from dmt_core.evaluation.metrics import edge_fidelity
+
+    def edges(crop: np.ndarray) -> np.ndarray:
+        grey = cv2.GaussianBlur(cv2.cvtColor(crop, cv2.COLOR_RGB2GRAY), (5, 5), 1.2)
+        return cv2.Canny(grey, 50, 150) > 0
+
+    rng = np.random.default_rng(0)
+    frame_edges = [edges(c) for c in crops]
+    aligned = [samples.contour_sketch(c)[..., 0] < 128 for c in crops]
+    misaligned = [
+        samples.hand_misalign(samples.contour_sketch(c), rng)[..., 0] < 128 for c in crops
+    ]
+    result = {}
+    for first in range(0, len(crops), len(FRAMES)):
+        block = range(first, first + len(FRAMES))
+        result[names[first].split("/")[0]] = {
+            "own_misaligned_px": round(float(np.mean(
+                [edge_fidelity(misaligned[i], frame_edges[i])[0] for i in block])), 2),
+            "own_aligned_px": round(float(np.mean(
+                [edge_fidelity(aligned[i], frame_edges[i])[0] for i in block])), 2),
+            "other_frames_aligned_px": round(float(np.mean(
+                [edge_fidelity(aligned[i], frame_edges[j])[0]
+                 for i in block for j in block if i != j])), 2),
+        }  # fmt: skip
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--encoder", default="kornia")
     parser.add_argument(
         "--output", type=Path, default=Path("benchmarks/results/encoder_retrieval.json")
     )
+    parser.add_argument("--frames", default="0,3,6,9", help="frames of each clip, e.g. 0,12,24,36")
     args = parser.parse_args()
+    global FRAMES
+    FRAMES = tuple(int(f) for f in args.frames.split(","))
     names, crops = load_crops()
     encoder = get_plugin("encoder", args.encoder)
     ours, baseline = [], []
@@ -135,6 +172,8 @@ def main() -> None:
         "top1_per_seed": [round(v, 3) for v in ours],
         "top1_blurred_sobel_baseline": round(float(np.mean(baseline)), 3),
         "top1_baseline_per_seed": [round(v, 3) for v in baseline],
+        "frames": list(FRAMES),
+        "separability": separability(names, crops),
         "optimisation": [optimise_strokes(encoder, crops[i]) for i in (0, 8, 16)],
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
