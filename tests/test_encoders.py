@@ -128,3 +128,18 @@ def test_saliency_is_a_map_in_unit_range() -> None:
     assert saliency.min() >= 0 and saliency.max() <= 1
     inside = saliency[60:100, 60:100].mean()
     assert inside > saliency[:10, :10].mean()
+
+
+def test_gradients_stay_finite_on_dense_ink() -> None:
+    """A 24 x 24 patch of a real 32-stroke sketch (tests/data) whose saturated line drawing left
+    gradients of ~1e-20: atan2's backward overflowed there and stopped a real run with NaN."""
+    from pathlib import Path
+
+    with np.load(Path(__file__).parent / "data" / "encoder_nan_patch.npz") as data:
+        patch, box = data["patch"], data["box"]
+    image = torch.ones(1, 3, 128, 128)
+    image[..., box[0] : box[1], box[2] : box[3]] = torch.from_numpy(patch)
+    image.requires_grad_(True)
+    encoding = StructureEncoder().encode(image)
+    (encoding.embedding.sum() + sum(layer.sum() for layer in encoding.layers)).backward()
+    assert torch.isfinite(image.grad).all()

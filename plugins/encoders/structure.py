@@ -95,12 +95,15 @@ class StructureEncoder(BaseEncoder):
             lines, mode="sobel", normalized=True
         )  # (B,1,2,H,W)
         gx, gy = gradient[:, :, 0], gradient[:, :, 1]
-        magnitude = torch.sqrt(gx * gx + gy * gy + 1e-12)
-        angle = torch.atan2(gy, gx)  # the line runs across the gradient; unsigned below
+        squared = gx * gx + gy * gy + 1e-12
+        magnitude = torch.sqrt(squared)
         bins = torch.arange(o.orientations, device=grey.device, dtype=grey.dtype)
-        centres = bins * math.pi / o.orientations
-        # cos^2 of the doubled angle difference: smooth, unsigned (period pi) orientation votes.
-        votes = torch.cos(angle - centres.view(1, -1, 1, 1)) ** 2
+        centres = (bins * math.pi / o.orientations).view(1, -1, 1, 1)
+        # cos^2 of the angle between the gradient and each bin: smooth, unsigned (period pi)
+        # orientation votes. Written with the gradient's components, not atan2, whose backward
+        # divides by gx^2 + gy^2 and overflows where a saturated line drawing leaves tiny
+        # gradients (a NaN that stopped real runs).
+        votes = (gx * torch.cos(centres) + gy * torch.sin(centres)) ** 2 / squared
         votes = votes ** (o.orientations / 2)
         energy = magnitude * votes  # (B, K, H, W)
         local = kornia.filters.box_blur(energy.sum(1, keepdim=True), (15, 15))
