@@ -38,9 +38,59 @@ def import_open_clip(source: Path):
         }
     )
     from open_clip.layers import QuickGELU
+    from open_clip.modified_resnet import ModifiedResNet
     from open_clip.transformer import VisionTransformer
 
-    return VisionTransformer, QuickGELU
+    return VisionTransformer, QuickGELU, ModifiedResNet
+
+
+def resnet_parity(ModifiedResNet) -> dict:
+    """open_clip's RN101 (random weights, random BatchNorm statistics) against ours, and
+    through the export, with the stage maps the geometric loss uses."""
+    from dmt_plugins.encoders.clip_export import (
+        ClipResNet,
+        export_tower,
+        resnet_config_from_state_dict,
+    )
+    from dmt_plugins.encoders.clip_onnx import ClipOnnxEncoder
+
+    torch.manual_seed(0)
+    reference = ModifiedResNet(layers=[3, 4, 23, 3], output_dim=512, heads=32, image_size=224,
+                               width=64).eval()  # fmt: skip
+    with torch.no_grad():
+        for name, buffer in reference.named_buffers():
+            if name.endswith("running_var"):
+                buffer.uniform_(0.5, 1.5)
+            elif name.endswith("running_mean"):
+                buffer.normal_(0, 0.1)
+        for name, parameter in reference.named_parameters():
+            if name.endswith("bn3.weight"):
+                parameter.normal_(0.2, 0.05)  # open_clip starts them at 0
+    state = {k: v for k, v in reference.state_dict().items() if "num_batches" not in k}
+    ours = ClipResNet(resnet_config_from_state_dict(state), (2, 3)).eval()
+    ours.load_state_dict(state, strict=True)
+    images = torch.randn(2, 3, 224, 224)
+    with torch.no_grad():
+        expected = reference(images)
+        got = ours(images)
+    row = {
+        "model": "open_clip ModifiedResNet, RN101 sizes, random weights",
+        "tower_max_abs_error": float((got[0] - expected).abs().max()),
+        "embedding_max_abs": float(expected.abs().max()),
+    }
+    with tempfile.TemporaryDirectory() as folder:
+        output = Path(folder) / "rn101.onnx"
+        export_tower(ours, output)
+        encoder = ClipOnnxEncoder(ClipOnnxEncoder.Options(model=output))
+        pixels = torch.rand(2, 3, 224, 224)
+        with torch.no_grad():
+            truth = torch.nn.functional.normalize(reference(encoder._preprocess(pixels)), dim=-1)
+            runner = encoder.encode(pixels)
+        session = encoder.encode_targets(pixels)
+        row["torch_runner_max_abs_error"] = float((runner.embedding - truth).abs().max())
+        row["onnxruntime_max_abs_error"] = float((session.embedding - truth).abs().max())
+        row["layer_shapes"] = [list(m.shape) for m in runner.layers]
+    return row
 
 
 def main() -> None:
@@ -55,7 +105,7 @@ def main() -> None:
     from dmt_plugins.encoders.clip_export import ClipVisionTransformer, config_from_state_dict
     from dmt_plugins.encoders.clip_onnx import ClipOnnxEncoder
 
-    VisionTransformer, QuickGELU = import_open_clip(args.open_clip_src)
+    VisionTransformer, QuickGELU, ModifiedResNet = import_open_clip(args.open_clip_src)
     torch.manual_seed(0)
     reference = VisionTransformer(
         image_size=224, patch_size=32, width=768, layers=12, heads=12, mlp_ratio=4.0,
@@ -98,6 +148,7 @@ def main() -> None:
                 "torch_runner_max_abs_error": float((runner - truth).abs().max()),
                 "onnxruntime_max_abs_error": float((session - truth).abs().max()),
             }
+    result["resnet"] = resnet_parity(ModifiedResNet)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -40,7 +40,8 @@ def _blocks(_ctx: click.Context, _param: click.Parameter, value: str | None):
     callback=_blocks,
     default=None,
     metavar="I,J",
-    help="Transformer blocks whose tokens feed the geometric loss (default: depth/3, 2 depth/3).",
+    help="ViT blocks (default depth/3, 2 depth/3) or ResNet stages (default 2,3) whose "
+    "outputs feed the geometric loss.",
 )
 @click.option(
     "--activation",
@@ -70,8 +71,8 @@ def export_clip(
     dynamo: bool,
     force: bool,
 ) -> None:
-    """Export the ViT visual tower of a CLIP checkpoint (WEIGHTS: open_clip / OpenAI state dict
-    as .safetensors, .bin or .pt) to an ONNX file the clip-onnx encoder reads."""
+    """Export the visual tower (ViT or ResNet) of a CLIP checkpoint (WEIGHTS: open_clip / OpenAI
+    state dict as .safetensors, .bin or .pt) to an ONNX file the clip-onnx encoder reads."""
     from dmt_core.atomic import atomic_path, check_writable
     from dmt_plugins.encoders.clip_export import export_tower, load_tower
 
@@ -80,7 +81,11 @@ def export_clip(
     with atomic_path(output, force=force, keep_suffix=True) as temporary:
         names = export_tower(model, temporary, dynamo=dynamo)
     c = model.config
+    if hasattr(c, "depth"):
+        sizes = f"ViT width {c.width}, {c.depth} blocks, patch {c.patch}"
+    else:
+        sizes = f"ResNet width {c.width}, stages of {'/'.join(map(str, c.layers))} blocks"
     click.echo(
-        f"{output}: ViT width {c.width}, {c.depth} blocks, patch {c.patch}, input {c.image_size}, "
-        f"embedding {c.embedding_dim}; outputs {', '.join(names)}"
+        f"{output}: {sizes}, input {c.image_size}, embedding {c.embedding_dim}; outputs "
+        f"{', '.join(names)}"
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -10,10 +11,13 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_plugins.encoders.clip_export import (
+    ClipResNet,
+    ClipResNetConfig,
     ClipVisionConfig,
     ClipVisionTransformer,
     config_from_state_dict,
     load_tower,
+    resnet_config_from_state_dict,
 )
 from dmt_plugins.encoders.clip_onnx import ClipOnnxEncoder
 from tests.clip_models import TinyClipVisual
@@ -121,12 +125,14 @@ def test_chosen_blocks_and_existing_output(weights: Path, tmp_path: Path) -> Non
     [
         (None, [], 1, "does not exist"),
         (lambda p: p.write_bytes(b"not a checkpoint"), [], 1, "neither a torch file"),
-        (lambda p: torch.save({"fc.weight": torch.zeros(2, 2)}, p), [], 1, "no CLIP ViT"),
+        (lambda p: torch.save({"fc.weight": torch.zeros(2, 2)}, p), [], 1, "no CLIP visual tower"),
         (
-            lambda p: torch.save({"visual.attnpool.c_proj.weight": torch.zeros(2, 2)}, p),
+            lambda p: torch.save(
+                {"visual.conv1.weight": torch.zeros(8, 3, 3, 3),
+                 "visual.attnpool.c_proj.weight": torch.zeros(2, 2)}, p),
             [],
             1,
-            "ResNet tower",
+            "not a CLIP ResNet tower",
         ),
         (lambda p: torch.save({"x": [1, 2]}, p), [], 1, "state dict of tensors"),
         (
@@ -163,3 +169,47 @@ def test_bad_weights_get_one_line_errors(tmp_path: Path, make, args, code, messa
     assert message in result.output
     assert "Traceback" not in result.output
     assert not output.exists()
+
+
+def random_resnet() -> ClipResNet:
+    torch.manual_seed(1)
+    config = ClipResNetConfig(width=8, layers=(1, 2, 1, 1), image_size=64, embedding_dim=16,
+                              heads=4)  # fmt: skip
+    model = ClipResNet(config)
+    with torch.no_grad():
+        for name, parameter in model.named_parameters():
+            parameter.normal_(1.0 if name.endswith("bn3.weight") else 0, 0.1)
+        for name, buffer in model.named_buffers():
+            if name.endswith("running_var"):
+                buffer.uniform_(0.5, 1.5)
+            elif name.endswith("running_mean"):
+                buffer.normal_(0, 0.1)
+    return model.eval()
+
+
+def test_resnet_towers_export_with_their_stage_maps(tmp_path: Path) -> None:
+    model = random_resnet()
+    state = {f"visual.{k}": v for k, v in model.state_dict().items()}
+    assert resnet_config_from_state_dict(
+        {k[7:]: v for k, v in state.items()}
+    ) == dataclasses.replace(model.config, heads=8 * 32 // 64)
+    weights = tmp_path / "rn.bin"
+    torch.save(state, weights)
+    output = tmp_path / "rn.onnx"
+    result = CliRunner().invoke(cli, ["encoder", "export-clip", str(weights), "-o", str(output)])
+    assert result.exit_code == 0, result.output
+    assert "ResNet width 8, stages of 1/2/1/1 blocks" in result.output
+    assert "layer2, layer3" in result.output
+    encoder = ClipOnnxEncoder(ClipOnnxEncoder.Options(model=output, size=64))
+    images = torch.rand(2, 3, 64, 64, requires_grad=True)
+    encoding = encoder.encode(images)
+    loaded = load_tower(weights)
+    with torch.no_grad():
+        expected = loaded(encoder._preprocess(images.detach()))
+    torch.testing.assert_close(
+        encoding.embedding, torch.nn.functional.normalize(expected[0], dim=-1), atol=1e-5, rtol=0
+    )
+    # layer2 is 1/8 of the input with 2 x 4 x width channels, layer3 1/16 with 4 x 4 x width.
+    assert [tuple(m.shape) for m in encoding.layers] == [(2, 64, 8, 8), (2, 128, 4, 4)]
+    encoding.layers[0].sum().backward()
+    assert images.grad is not None and images.grad.abs().sum() > 0

@@ -1,18 +1,14 @@
-"""Exporting a CLIP ViT visual tower from its weights to the ``clip-onnx`` file contract.
+"""Exporting a CLIP visual tower from its weights to the ``clip-onnx`` file contract.
 
-CLIP's vision transformer is small enough to state here, so exporting needs neither open_clip
-(whose import pulls in torchvision, which does not load beside every torch build) nor OpenAI's
-package: :class:`ClipVisionTransformer` is the published architecture (patch convolution, class
-token, learned positions, pre-norm residual attention blocks, class-token readout and
-projection) with the parameter names of OpenAI's and open_clip's checkpoints, so their state
-dicts load as they are. Every size (width, depth, patch, input side, embedding dimension) is
-read from the weights; only the head count (width / 64 in every released CLIP ViT) and the
-activation (QuickGELU for OpenAI's weights, GELU for most open_clip trainings) are conventions
-the caller may override.
+The towers are ours (:mod:`dmt_plugins.encoders.clip_towers`, with the checkpoints' parameter
+names); every size is read from the weights, and only the ViT head count (width / 64 in every
+released CLIP ViT) and its activation (QuickGELU for OpenAI's weights, GELU for most open_clip
+trainings) are conventions the caller may override.
 
-The exported graph takes (B, 3, S, S) CLIP-normalised images and returns ``embedding`` (B, D)
-and ``block<i>`` token maps (B, 1 + h * w, C) after the chosen blocks, which ``clip-onnx`` uses
-for the geometric loss.
+The exported graph takes (B, 3, S, S) CLIP-normalised images and returns ``embedding`` (B, D) and
+the maps the geometric loss compares: ``block<i>`` token maps (B, 1 + h * w, C) after ViT blocks,
+or ``layer<i>`` feature maps (B, C, h, w) after ResNet stages (default layer2 and layer3, the
+"layers 3 and 4" of CLIPasso and the paper, which count the stem as the first).
 """
 
 from __future__ import annotations
@@ -20,142 +16,53 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from dmt_core.errors import InputError
-
-#: Width of one attention head in every released CLIP ViT (ViT-B/32 768 / 12, ViT-L/14 1024 / 16).
-HEAD_WIDTH = 64
-ACTIVATIONS = ("quick-gelu", "gelu")
-
-
-@dataclass(frozen=True)
-class ClipVisionConfig:
-    """The sizes of a CLIP ViT visual tower (all but ``heads`` and ``activation`` are read from
-    its weights by :func:`config_from_state_dict`)."""
-
-    width: int
-    depth: int
-    patch: int
-    image_size: int
-    embedding_dim: int
-    heads: int
-    activation: str = "quick-gelu"
+from dmt_plugins.encoders.clip_towers import (
+    ACTIVATIONS,
+    HEAD_WIDTH,
+    ClipResNet,
+    ClipResNetConfig,
+    ClipVisionConfig,
+    ClipVisionTransformer,
+)
 
 
-class QuickGelu(torch.nn.Module):
-    """x * sigmoid(1.702 x): the GELU approximation OpenAI's CLIP weights were trained with."""
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x * torch.sigmoid(1.702 * x)
-
-
-class SelfAttention(torch.nn.Module):
-    """Multi-head self-attention with nn.MultiheadAttention's parameter names (``in_proj_weight``
-    (3C, C), ``in_proj_bias``, ``out_proj``), written out so that it exports to plain ONNX ops
-    (nn.MultiheadAttention's inference fast path has no ONNX form)."""
-
-    def __init__(self, width: int, heads: int) -> None:
-        super().__init__()
-        self.heads = heads
-        self.in_proj_weight = torch.nn.Parameter(torch.zeros(3 * width, width))
-        self.in_proj_bias = torch.nn.Parameter(torch.zeros(3 * width))
-        self.out_proj = torch.nn.Linear(width, width)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, L, C) -> (B, L, C)."""
-        batch, length, width = x.shape
-        qkv = torch.nn.functional.linear(x, self.in_proj_weight, self.in_proj_bias)
-        qkv = qkv.reshape(batch, length, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
-        q, k, v = qkv[0], qkv[1], qkv[2]  # (B, heads, L, C / heads)
-        weights = torch.softmax(q @ k.transpose(-1, -2) * (width // self.heads) ** -0.5, dim=-1)
-        mixed = (weights @ v).transpose(1, 2).reshape(batch, length, width)
-        return self.out_proj(mixed)
-
-
-class ResidualAttentionBlock(torch.nn.Module):
-    """Pre-norm block: x + attn(ln_1(x)), then x + mlp(ln_2(x)); x is (B, L, C)."""
-
-    def __init__(self, width: int, heads: int, activation: str) -> None:
-        super().__init__()
-        self.ln_1 = torch.nn.LayerNorm(width)
-        self.attn = SelfAttention(width, heads)
-        self.ln_2 = torch.nn.LayerNorm(width)
-        self.mlp = torch.nn.Sequential()
-        self.mlp.add_module("c_fc", torch.nn.Linear(width, 4 * width))
-        self.mlp.add_module("gelu", QuickGelu() if activation == "quick-gelu" else torch.nn.GELU())
-        self.mlp.add_module("c_proj", torch.nn.Linear(4 * width, width))
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.ln_1(x)
-        x = x + self.attn(y)
-        return x + self.mlp(self.ln_2(x))
-
-
-class Blocks(torch.nn.Module):
-    """Holds the blocks under ``resblocks`` so checkpoint names (transformer.resblocks.i) match."""
-
-    def __init__(self, config: ClipVisionConfig) -> None:
-        super().__init__()
-        self.resblocks = torch.nn.ModuleList(
-            ResidualAttentionBlock(config.width, config.heads, config.activation)
-            for _ in range(config.depth)
-        )
-
-
-class ClipVisionTransformer(torch.nn.Module):
-    """CLIP's ViT visual tower; ``forward`` returns the embedding (B, D) and the token maps
-    (B, 1 + h * w, C) after each block listed in ``outputs`` (1-based block numbers)."""
-
-    def __init__(self, config: ClipVisionConfig, outputs: Sequence[int] = ()) -> None:
-        super().__init__()
-        self.config = config
-        bad = [b for b in outputs if not 1 <= b <= config.depth]
-        if bad:
-            raise InputError(f"blocks {bad} do not exist: this tower has blocks 1..{config.depth}")
-        self.outputs = tuple(outputs)
-        width, grid = config.width, config.image_size // config.patch
-        self.conv1 = torch.nn.Conv2d(3, width, config.patch, config.patch, bias=False)
-        self.class_embedding = torch.nn.Parameter(torch.zeros(width))
-        self.positional_embedding = torch.nn.Parameter(torch.zeros(grid * grid + 1, width))
-        self.ln_pre = torch.nn.LayerNorm(width)
-        self.transformer = Blocks(config)
-        self.ln_post = torch.nn.LayerNorm(width)
-        self.proj = torch.nn.Parameter(torch.zeros(width, config.embedding_dim))
-
-    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """(B, 3, S, S) CLIP-normalised -> (embedding (B, D), *token maps (B, 1 + h * w, C))."""
-        x = self.conv1(images).flatten(2).transpose(1, 2)  # (B, h * w, C)
-        token = self.class_embedding.to(x.dtype).expand(x.shape[0], 1, -1)
-        x = self.ln_pre(torch.cat([token, x], dim=1) + self.positional_embedding)
-        maps = []
-        for number, block in enumerate(self.transformer.resblocks, start=1):
-            x = block(x)
-            if number in self.outputs:
-                maps.append(x)
-        embedding = self.ln_post(x[:, 0]) @ self.proj
-        return (embedding, *maps)
-
-
-def visual_state_dict(state: Mapping[str, torch.Tensor], where: str) -> dict[str, torch.Tensor]:
-    """The visual tower's parameters from a full CLIP or visual-only state dict, prefixes
-    (``visual.``, ``module.``, ...) removed."""
-    if any("attnpool." in k for k in state):
-        raise InputError(
-            f"{where} is a CLIP ResNet tower; export-clip supports ViT towers (export a "
-            "ResNet yourself to the contract in docs/encoders.md)"
-        )
+def visual_state_dict(
+    state: Mapping[str, torch.Tensor], where: str
+) -> tuple[str, dict[str, torch.Tensor]]:
+    """(``"vit"`` or ``"resnet"``, the visual tower's parameters) from a full CLIP or
+    visual-only state dict, prefixes (``visual.``, ``module.``, ...) removed."""
     anchors = [k for k in state if k.endswith("conv1.weight") and "layer" not in k]
     if not anchors:
         raise InputError(
-            f"{where} has no CLIP ViT visual tower (no 'visual.conv1.weight'); give an "
-            "OpenAI or open_clip checkpoint"
+            f"{where} has no CLIP visual tower (no 'visual.conv1.weight'); give an OpenAI or "
+            "open_clip checkpoint"
         )
     prefix = min(anchors, key=len)[: -len("conv1.weight")]
-    return {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+    tower = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+    return ("resnet" if "attnpool.c_proj.weight" in tower else "vit"), tower
+
+
+def resnet_config_from_state_dict(state: Mapping[str, torch.Tensor]) -> ClipResNetConfig:
+    """Sizes of a CLIP ResNet from the weights' shapes; heads = width * 32 / 64 as in CLIP."""
+    try:
+        width = state["conv1.weight"].shape[0] * 2
+        tokens = state["attnpool.positional_embedding"].shape[0]
+        embedding_dim = state["attnpool.c_proj.weight"].shape[0]
+    except (KeyError, ValueError, IndexError) as error:
+        raise InputError(f"not a CLIP ResNet tower: missing or mis-shaped {error}") from None
+    layers = tuple(
+        len({k.split(".")[1] for k in state if k.startswith(f"layer{stage}.")})
+        for stage in range(1, 5)
+    )
+    grid = math.isqrt(tokens - 1)
+    if grid * grid != tokens - 1 or 0 in layers:
+        raise InputError(f"not a CLIP ResNet tower: {tokens} positions, stages of {layers} blocks")
+    return ClipResNetConfig(width, layers, grid * 32, embedding_dim, width * 32 // HEAD_WIDTH)  # type: ignore[arg-type]
 
 
 def config_from_state_dict(
@@ -227,27 +134,38 @@ def load_tower(
     blocks: Sequence[int] | None = None,
     heads: int | None = None,
     activation: str = "quick-gelu",
-) -> ClipVisionTransformer:
-    """The tower of a weights file, in eval mode; ``blocks`` default to depth/3 and 2 depth/3."""
+) -> ClipVisionTransformer | ClipResNet:
+    """The tower of a weights file, in eval mode. ``blocks``: ViT blocks (default depth/3 and
+    2 depth/3) or ResNet stages (default 2 and 3) whose outputs the file will carry."""
     where = f"weights file {str(path)!r}"
-    state = visual_state_dict(read_weights(path), where)
-    config = config_from_state_dict(state, heads, activation)
-    if blocks is None:
-        blocks = sorted({max(1, config.depth // 3), max(1, 2 * config.depth // 3)})
-    model = ClipVisionTransformer(config, blocks)
+    kind, state = visual_state_dict(read_weights(path), where)
+    model: ClipVisionTransformer | ClipResNet
+    if kind == "resnet":
+        model = ClipResNet(resnet_config_from_state_dict(state), blocks or (2, 3))
+    else:
+        config = config_from_state_dict(state, heads, activation)
+        if blocks is None:
+            blocks = sorted({max(1, config.depth // 3), max(1, 2 * config.depth // 3)})
+        model = ClipVisionTransformer(config, blocks)
+    # BatchNorm's counters are bookkeeping of training, not part of the model.
+    state = {k: v for k, v in state.items() if not k.endswith("num_batches_tracked")}
     missing, unexpected = model.load_state_dict(state, strict=False)
+    missing = [k for k in missing if not k.endswith("num_batches_tracked")]
     if missing or unexpected:
         raise InputError(
-            f"{where} does not match a CLIP ViT: missing {sorted(missing)[:4]}, unexpected "
-            f"{sorted(unexpected)[:4]}"
+            f"{where} does not match a CLIP {'ResNet' if kind == 'resnet' else 'ViT'}: missing "
+            f"{sorted(missing)[:4]}, unexpected {sorted(unexpected)[:4]}"
         )
     return model.float().eval()
 
 
-def export_tower(model: ClipVisionTransformer, output: Path, dynamo: bool = False) -> list[str]:
+def export_tower(
+    model: ClipVisionTransformer | ClipResNet, output: Path, dynamo: bool = False
+) -> list[str]:
     """Write ``model`` as an ONNX file in the clip-onnx contract; returns its output names."""
     size = model.config.image_size
-    names = ["embedding", *(f"block{b}" for b in model.outputs)]
+    label = "layer" if isinstance(model, ClipResNet) else "block"
+    names = ["embedding", *(f"{label}{b}" for b in model.outputs)]
     example = torch.zeros(2, 3, size, size)
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")
