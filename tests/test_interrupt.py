@@ -31,3 +31,38 @@ def test_sigterm_while_tracking_leaves_nothing(tmp_path: Path) -> None:
     assert lines[-1].startswith("Error: interrupted; nothing was written"), stderr
     assert "Traceback" not in stderr
     assert list(out.iterdir()) == []
+
+
+def test_a_real_sigterm_then_resume_gives_the_uninterrupted_result(tmp_path: Path) -> None:
+    import numpy as np
+
+    from dmt_core import SketchAnimation
+
+    frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
+    common = [str(frames), "--masks", str(masks), "--iterations", "60", "--strokes", "3",
+              "--size", "32", "--checkpoint-every", "5", "--exporter", "dmt", "-q"]  # fmt: skip
+    base = [sys.executable, "-m", "dmt_cli", "run"]
+    whole = subprocess.run([*base, *common, "-o", str(tmp_path / "whole")], capture_output=True,
+                           text=True, timeout=600)  # fmt: skip
+    assert whole.returncode == 0, whole.stderr
+    out = tmp_path / "parts"
+    process = subprocess.Popen([*base, *common, "-o", str(out)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.time() + 120
+        while not (out / "checkpoint.npz").exists() and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)  # part-way through some later iteration
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 1, f"not interrupted (rc {process.returncode}): {stderr}"
+    assert "--resume" in stderr and "Traceback" not in stderr
+    resumed = subprocess.run([*base, *common, "-o", str(out), "--resume"], capture_output=True,
+                             text=True, timeout=600)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    a = SketchAnimation.load(tmp_path / "whole" / "animation.dmt")
+    b = SketchAnimation.load(out / "animation.dmt")
+    np.testing.assert_array_equal(a.coefficients, b.coefficients)

@@ -205,12 +205,16 @@ def optimise(
         return LoopState(iteration, parameters, optimiser, generator, history, outcome.events)
 
     good = _snapshot(parameters, optimiser)
+    start = (generator.bit_generator.state, torch.get_rng_state())
     failures = 0
     with ProgressStage(progress, "optimising", total=config.iterations) as stage:
         if iteration:
             stage.advance(iteration)
         try:
             while iteration < config.iterations:
+                # Where this iteration starts from, so that an interruption part-way through it
+                # saves a state that resumes exactly as if it had never begun.
+                start = (generator.bit_generator.state, torch.get_rng_state())
                 record = step()
                 if not record.pop("finite"):
                     # Back to the last good state, with half the step size; give up after a few.
@@ -231,15 +235,18 @@ def optimise(
                         break
                     continue
                 failures = 0
-                good = _snapshot(parameters, optimiser)
                 history.append(record)
-                iteration += 1
+                iteration, good = iteration + 1, _snapshot(parameters, optimiser)
                 stage.advance(loss=round(record["total"], 5))
                 if checkpoint is not None and iteration % checkpoint_every == 0:
                     save_checkpoint(checkpoint, state(), settings)
         except KeyboardInterrupt:
             if checkpoint is None:
                 raise
+            _restore_snapshot(good, parameters, optimiser)
+            generator.bit_generator.state, rng = start
+            torch.set_rng_state(rng)
+            del history[iteration:]
             save_checkpoint(checkpoint, state(), settings)
             raise Interrupted(iteration, checkpoint) from None
     return parameters.detach().cpu().numpy(), history, outcome

@@ -103,7 +103,10 @@ class StructureEncoder(BaseEncoder):
         # orientation votes. Written with the gradient's components, not atan2, whose backward
         # divides by gx^2 + gy^2 and overflows where a saturated line drawing leaves tiny
         # gradients (a NaN that stopped real runs).
-        votes = (gx * torch.cos(centres) + gy * torch.sin(centres)) ** 2 / squared
+        # (Unit components first: products of raw ~1e-20 gradients are subnormal floats, which
+        # CPUs handle many times slower, across all K orientation channels.)
+        ux, uy = gx / magnitude, gy / magnitude
+        votes = (ux * torch.cos(centres) + uy * torch.sin(centres)) ** 2
         votes = votes ** (o.orientations / 2)
         energy = magnitude * votes  # (B, K, H, W)
         local = kornia.filters.box_blur(energy.sum(1, keepdim=True), (15, 15))
