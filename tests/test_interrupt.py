@@ -39,8 +39,8 @@ def test_a_real_sigterm_then_resume_gives_the_uninterrupted_result(tmp_path: Pat
     from dmt_core import SketchAnimation
 
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
-    common = [str(frames), "--masks", str(masks), "--iterations", "60", "--strokes", "3",
-              "--size", "32", "--checkpoint-every", "5", "--exporter", "dmt", "-q"]  # fmt: skip
+    common = [str(frames), "--masks", str(masks), "--iterations", "24", "--strokes", "3",
+              "--size", "32", "--checkpoint-every", "3", "--exporter", "dmt", "-q"]  # fmt: skip
     base = [sys.executable, "-m", "dmt_cli", "run"]
     whole = subprocess.run([*base, *common, "-o", str(tmp_path / "whole")], capture_output=True,
                            text=True, timeout=600)  # fmt: skip

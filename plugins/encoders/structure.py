@@ -90,7 +90,10 @@ class StructureEncoder(BaseEncoder):
         fine = kornia.filters.gaussian_blur2d(grey, (kernel, kernel), (sigma, sigma))
         coarse = kornia.filters.gaussian_blur2d(grey, (kernel, kernel), (1.6 * sigma, 1.6 * sigma))
         # Dark lines on light ground respond positively; the soft threshold makes a line drawing.
-        lines = torch.sigmoid(o.sharpness * (coarse - fine) / (0.02 + coarse.detach() * 0.05) - 2)
+        response = o.sharpness * (coarse - fine) / (0.02 + coarse.detach() * 0.05) - 2
+        # Clamped before the sigmoid: beyond +-20 it is flat to 2e-9 anyway, and its tails of
+        # 1e-23 made the gradients below subnormal floats (slow on CPUs, and overflowing).
+        lines = torch.sigmoid(response.clamp(-20, 20))
         gradient = kornia.filters.spatial_gradient(
             lines, mode="sobel", normalized=True
         )  # (B,1,2,H,W)
