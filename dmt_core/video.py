@@ -196,7 +196,6 @@ class ImageFolder(Video):
                 f"folder {str(path)!r} holds no images "
                 f"({', '.join(sorted(IMAGE_SUFFIXES))}); give a video file or a folder of frames"
             )
-        check_frame_size(*_image_size(self._files[0]), f"folder {str(path)!r}")
         first = self._decode(self._files[0])
         self.size = (int(first.shape[1]), int(first.shape[0]))
         self.fps = float(fps) if fps is not None else DEFAULT_FOLDER_FPS
@@ -223,14 +222,9 @@ class ImageFolder(Video):
     def _decode(self, file: Path) -> np.ndarray:
         import cv2
 
-        if file != self._files[0]:
-            # Each file may differ: read its header, never a bomb's pixels.
-            width, height = _image_size(file)
-            if hasattr(self, "size") and (width, height) != self.size:
-                raise InputError(
-                    f"image {str(file)!r} is {width}x{height} but the first frame of "
-                    f"{str(self.path)!r} is {self.size[0]}x{self.size[1]}; all frames must match"
-                )
+        # Every file is its own input: its header's size is checked before its pixels are
+        # decoded (a pixel count, so EXIF rotation does not matter; frame() checks the shape).
+        check_frame_size(*_image_size(file), f"folder {str(self.path)!r}")
         image = cv2.imread(str(file), cv2.IMREAD_COLOR)
         if image is None:
             raise InputError(f"cannot decode image {str(file)!r}")

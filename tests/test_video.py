@@ -80,3 +80,15 @@ def test_bad_inputs(tmp_path: Path, make, message) -> None:
 def test_bad_fps(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="must be positive"):
         Video.open(samples.write_sample_video(tmp_path / "f"), fps=0)
+
+
+def test_rotated_jpegs_read_as_their_decoded_size(tmp_path: Path) -> None:
+    """EXIF-rotated photos: the header says 40 x 20, OpenCV decodes them turned, 20 x 40; every
+    frame of such a folder must read (the size check before decoding counts pixels only)."""
+    exif = Image.Exif()
+    exif[274] = 6  # orientation: rotate 90 degrees
+    for k in range(2):
+        Image.new("RGB", (40, 20), (10 * k, 0, 0)).save(tmp_path / f"{k}.jpg", exif=exif)
+    video = Video.open(tmp_path)
+    assert video.size == (20, 40)
+    assert video.frame(1).shape == (40, 20, 3)
