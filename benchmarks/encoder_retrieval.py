@@ -111,16 +111,10 @@ def separability(names: list[str], crops: list[np.ndarray]) -> dict[str, dict[st
     sketch aligned, and the aligned sketches of the clip's other frames. Where the last is below
     the first, a correct sketch of another frame fits better than the hand-drawn one: no
     descriptor that forgives the misalignment can tell those frames apart reliably."""
-    import cv2
-
-    from dmt_core.evaluation.metrics import edge_fidelity
-
-    def edges(crop: np.ndarray) -> np.ndarray:
-        grey = cv2.GaussianBlur(cv2.cvtColor(crop, cv2.COLOR_RGB2GRAY), (5, 5), 1.2)
-        return cv2.Canny(grey, 50, 150) > 0
+    from dmt_core.evaluation.metrics import edge_fidelity, frame_edges
 
     rng = np.random.default_rng(0)
-    frame_edges = [edges(c) for c in crops]
+    edges = [frame_edges(c) for c in crops]
     aligned = [samples.contour_sketch(c)[..., 0] < 128 for c in crops]
     misaligned = [
         samples.hand_misalign(samples.contour_sketch(c), rng)[..., 0] < 128 for c in crops
@@ -130,11 +124,11 @@ def separability(names: list[str], crops: list[np.ndarray]) -> dict[str, dict[st
         block = range(first, first + len(FRAMES))
         result[names[first].split("/")[0]] = {
             "own_misaligned_px": round(float(np.mean(
-                [edge_fidelity(misaligned[i], frame_edges[i])[0] for i in block])), 2),
+                [edge_fidelity(misaligned[i], edges[i])[0] for i in block])), 2),
             "own_aligned_px": round(float(np.mean(
-                [edge_fidelity(aligned[i], frame_edges[i])[0] for i in block])), 2),
+                [edge_fidelity(aligned[i], edges[i])[0] for i in block])), 2),
             "other_frames_aligned_px": round(float(np.mean(
-                [edge_fidelity(aligned[i], frame_edges[j])[0]
+                [edge_fidelity(aligned[i], edges[j])[0]
                  for i in block for j in block if i != j])), 2),
         }  # fmt: skip
     return result

@@ -161,17 +161,14 @@ def canvas_frames(
 
 def canvas_tracks(tracks: Tracks, video: Video, where: Placement) -> tuple[np.ndarray, np.ndarray]:
     """Video-pixel tracks of the whole clip -> canvas positions (F, N, 2) and visibility."""
-    from dmt_core.pipeline.prepare import to_canvas
+    from dmt_core.pipeline.prepare import tracks_on_canvas
 
     if tracks.num_frames != len(video):
         raise InputError(
             f"tracks cover {tracks.num_frames} frames but the video has {len(video)}; give "
             "tracks of the whole video"
         )
-    positions = to_canvas(tracks.positions[where.video_indices].astype(np.float64), where.box,
-                          where.size)  # fmt: skip
-    inside = ((positions >= -0.5) & (positions <= where.size - 0.5)).all(-1)
-    visible = tracks.visible[where.video_indices] & inside
+    positions, visible = tracks_on_canvas(tracks, where.video_indices, where.box, where.size)
     return np.nan_to_num(positions), visible
 
 

@@ -86,6 +86,18 @@ def to_canvas(points: np.ndarray, box: tuple[float, float, float], size: int) ->
     return (points - np.array([x0, y0]) + 0.5) * scale - 0.5
 
 
+def tracks_on_canvas(
+    tracks: Tracks, indices: np.ndarray, box: tuple[float, float, float], size: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Video-pixel tracks at the video frames ``indices`` -> canvas positions (F, N, 2) float32
+    and visibility (F, N): visible where the tracks say so and on the canvas."""
+    positions = to_canvas(tracks.positions[indices].astype(np.float64), box, size).astype(
+        np.float32
+    )
+    inside = ((positions >= -0.5) & (positions <= size - 0.5)).all(-1)
+    return positions, tracks.visible[indices] & inside
+
+
 def prepare(
     video: Video,
     masker: Any,
@@ -113,10 +125,7 @@ def prepare(
         frame = np.where(all_masks[index][..., None], video.frame(int(index)), 255).astype(np.uint8)
         frames[k] = warp(frame, box, size)
         canvas_masks[k] = warp(all_masks[index].astype(np.uint8), box, size, nearest=True) > 0
-    positions = to_canvas(tracks.positions[indices].astype(np.float64), box, size).astype(
-        np.float32
-    )
-    visible = tracks.visible[indices] & ((positions >= -0.5) & (positions <= size - 0.5)).all(-1)
+    positions, visible = tracks_on_canvas(tracks, indices, box, size)
     fps = (config.fps or video.fps) / config.stride
     canvas_tracks = Tracks(
         np.where(visible[..., None], positions, np.nan), visible, fps, (size, size)
