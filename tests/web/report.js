@@ -4,16 +4,11 @@
 // JSON {requests: [every URL the page asked for], frame, count, errors, sketch and video boxes
 // [x, y, width, height] in page pixels}.
 const fs = require("fs");
-const { chromium } = require("playwright-core");
+const { open } = require("./browser");
 
 (async () => {
   const spec = JSON.parse(fs.readFileSync(process.argv[2], "utf8"));
-  const browser = await chromium.launch({
-    executablePath: spec.chromium,
-    args: ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync", "--no-first-run"],
-  });
-  const page = await browser.newPage({ viewport: { width: spec.width, height: spec.height } });
+  const { browser, page } = await open(spec);
   const requests = [], errors = [];
   page.on("request", (request) => requests.push(request.url().slice(0, 80)));
   page.on("pageerror", (error) => errors.push(String(error)));

@@ -3,16 +3,11 @@
 // and each shot is {url, out, seek?}: load url, wait for window.__ready (the Lottie player
 // page sets it) or, with seek (seconds), pause the SVG's SMIL clock there; then screenshot.
 const fs = require("fs");
-const { chromium } = require("playwright-core");
+const { open } = require("./browser");
 
 (async () => {
   const spec = JSON.parse(fs.readFileSync(process.argv[2], "utf8"));
-  const browser = await chromium.launch({
-    executablePath: spec.chromium,
-    args: ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync", "--no-first-run"],
-  });
-  const page = await browser.newPage({ viewport: { width: spec.width, height: spec.height } });
+  const { browser, page } = await open(spec);
   for (const shot of spec.shots) {
     await page.goto(shot.url);
     if (shot.seek === undefined) {
