@@ -123,13 +123,19 @@ def thirds(animation_path: Path, name: str, truth: Path) -> dict:
     """Edge chamfer and track error over the first and the last third of the frames."""
     from dmt_core import SketchAnimation, Tracks, Video, get_plugin
     from dmt_core.evaluation import metrics
-    from dmt_core.evaluation.evaluate import canvas_frames, canvas_tracks, placement, render_ink
+    from dmt_core.evaluation.evaluate import (
+        canvas_frames,
+        canvas_tracks,
+        masks_under,
+        placement,
+        render_ink,
+    )
 
     animation = SketchAnimation.load(animation_path)
     folder = DATA / "render3d" / name
     video = Video.open(folder / "frames", fps=30)
-    masks = get_plugin("masker", "files", folder=str(folder / "mask")).masks(video)
     where = placement(animation, video)
+    masks = masks_under(get_plugin("masker", "files", folder=str(folder / "mask")), video, where)
     times = animation.frame_times()
     ink = render_ink(animation, times, get_plugin("rasterizer", "soft"))
     frames, placed = canvas_frames(video, where, masks)

@@ -26,21 +26,22 @@ import numpy as np
 RENDER = Path(__file__).resolve().parents[2] / "shared/data/render3d/Fox_Survey_long"
 
 CHILD = r"""
-import json, sys, resource
+import json, sys
 from pathlib import Path
 sys.path.insert(0, {bench!r})
 from measure import peak_allocated_bytes
 from dmt_core import Video, get_plugin
-from dmt_core.pipeline import RunConfig, run
+from dmt_core.memory import peak_rss_mib
+from dmt_core.pipeline import Plugins, RunConfig, run
 folder, out, iterations = Path({folder!r}), Path({out!r}), {iterations}
-plugins = {{
-    "tracker": get_plugin("tracker", "vertices", file=str(folder / "tracks.npz")),
-    "masker": get_plugin("masker", "files", folder=str(folder / "mask")),
-    "encoder": get_plugin("encoder", "kornia"),
-    "rasterizer": get_plugin("rasterizer", "soft"),
-    "exporters": [get_plugin("exporter", "dmt")],
-    "losses": {{n: get_plugin("loss", n) for n in ("semantic", "geometric", "consistency")}},
-}}
+plugins = Plugins(
+    tracker=get_plugin("tracker", "vertices", file=str(folder / "tracks.npz")),
+    masker=get_plugin("masker", "files", folder=str(folder / "mask")),
+    encoder=get_plugin("encoder", "kornia"),
+    rasterizer=get_plugin("rasterizer", "soft"),
+    exporters=(get_plugin("exporter", "dmt"),),
+    losses={{n: get_plugin("loss", n) for n in ("semantic", "geometric", "consistency")}},
+)
 config = RunConfig(iterations=iterations, strokes=16)
 video = Video.open(folder / "frames", fps=30)
 result = {{}}
@@ -48,7 +49,7 @@ def job():
     result["run"] = run(video, out, plugins, config, force=True)
 peak = peak_allocated_bytes(job)
 record = result["run"].record
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+rss = peak_rss_mib()
 print(json.dumps({{"allocator_peak_mib": round(peak / 2**20, 1), "peak_rss_mib": round(rss, 1),
                   "losses": record["losses"], "frames": len(record["frames"]["video_indices"])}}))
 """

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from dmt_core import Video, get_plugin
+from dmt_core.frames import FrameRange
 from dmt_core.video import ImageFolder
 
 DATA = Path(__file__).resolve().parents[2] / "shared/data"
@@ -154,9 +155,9 @@ def speed(tracker: str, points: int, frames: int = 30) -> dict[str, float]:
 
     folder = DATA / "davis/dog/frames"
     video = Video.open(folder, fps=24)
-    plugin = get_plugin("tracker", tracker, points=points, seed_frames=1, last_frame=frames)
+    plugin = get_plugin("tracker", tracker, points=points, seed_frames=1)
     start = time.perf_counter()
-    tracks = plugin.track(video)
+    tracks = plugin.track(video, FrameRange(0, frames))
     ours = time.perf_counter() - start
     # The bare loop: the same OpenCV calls on the same frames, nothing else. All queries start
     # on frame 0, so the tracker's backward sweep has nothing to do: one sweep here too.

@@ -24,7 +24,8 @@ from dmt_cli.selection import PluginSelection, plugin_options
     "--tracks",
     "tracks_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Tracks of the whole video (held-out ones): track error, compensated flicker.",
+    help="Tracks covering the animation's frames (held-out ones, or the run's own "
+    "tracks.npz): track error, compensated flicker.",
 )
 @click.option(
     "--masks",
@@ -36,7 +37,7 @@ from dmt_cli.selection import PluginSelection, plugin_options
 )
 @click.option("--no-encoder", is_flag=True, help="Skip encoder_similarity.")
 @click.option("--device", default="cpu", show_default=True)
-@plugin_options("encoder", "rasterizer")
+@plugin_options("encoder", "rasterizer", "masker")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 def eval_command(
@@ -56,24 +57,22 @@ def eval_command(
     from dmt_core.animation import SketchAnimation
     from dmt_core.evaluation import evaluate, read_record
     from dmt_core.evaluation.evaluate import MEASURES
-    from dmt_core.registry import get_plugin
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
 
-    selection = PluginSelection.from_params(plugin_params, types=("encoder", "rasterizer"))
-    rasterizer = selection.create_one("rasterizer", "soft")
-    encoder = None if no_encoder else selection.create_one("encoder", "kornia")
+    selection = PluginSelection.from_params(
+        plugin_params, types=("encoder", "rasterizer", "masker")
+    )
+    selection.use_mask_folder(masks)
+    rasterizer = selection.create_one("rasterizer")
+    encoder = None if no_encoder else selection.create_one("encoder")
+    masker = selection.create_one("masker") if "masker" in selection.names else None
     loaded = SketchAnimation.load(animation)
     video = Video.open(video_path, fps=fps)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(quiet or as_json) as progress:
-        object_masks = None
-        if masks is not None:
-            object_masks = get_plugin("masker", "files", folder=str(masks)).masks(
-                video, progress=progress
-            )
         result = evaluate(
-            loaded, video, rasterizer, encoder, object_masks, tracks, read_record(animation),
+            loaded, video, rasterizer, encoder, masker, tracks, read_record(animation),
             progress, device,
         )  # fmt: skip
     values = result.as_dict()

@@ -25,7 +25,7 @@ from dmt_cli.progress import RichProgress
     "--tracks",
     "tracks_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Held-out tracks of the whole video for the track metrics.",
+    help="Tracks covering the run's frames (held-out ones) for the track metrics.",
 )
 @click.option("--no-metrics", is_flag=True, help="Leave the metrics table out (faster).")
 @click.option("--force", is_flag=True, help="Overwrite an existing report.html.")
@@ -46,6 +46,7 @@ def report(
     from dmt_core.evaluation import evaluate, placement, read_record
     from dmt_core.evaluation.evaluate import canvas_frames, render_ink
     from dmt_core.evaluation.report import build_page
+    from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
     from dmt_core.registry import get_plugin
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
@@ -66,17 +67,17 @@ def report(
     if fps is None and record:
         fps = record.get("config", {}).get("fps") or record.get("frames", {}).get("fps")
     video = Video.open(video_path, fps=fps)
-    rasterizer = get_plugin("rasterizer", "soft")
+    rasterizer = get_plugin("rasterizer", DEFAULT_PLUGINS["rasterizer"])
     with RichProgress(quiet) as progress:
         where = placement(animation, video, record)
         frames, _ = canvas_frames(video, where, None)
         ink = render_ink(animation, animation.frame_times(), rasterizer)
         evaluation = None
         if not no_metrics:
-            masks = _recorded_masks(record, video, progress)
             tracks = Tracks.load(tracks_file) if tracks_file else None
+            encoder = get_plugin("encoder", DEFAULT_PLUGINS["encoder"])
             evaluation = evaluate(
-                animation, video, rasterizer, get_plugin("encoder", "kornia"), masks, tracks,
+                animation, video, rasterizer, encoder, _recorded_masker(record), tracks,
                 record, progress,
             )  # fmt: skip
     page = build_page(animation, frames, ink, record, evaluation, f"dmt report: {outdir.name}")
@@ -85,12 +86,12 @@ def report(
     click.echo(str(target))
 
 
-def _recorded_masks(record, video, progress):
-    """The run's masks when it read them from files (the masker's recorded folder)."""
+def _recorded_masker(record):
+    """The run's masker when it read masks from files (the masker's recorded folder)."""
     from dmt_core.registry import get_plugin
 
     masker = (record or {}).get("plugins", {}).get("masker", {})
     folder = masker.get("options", {}).get("folder")
     if masker.get("name") != "files" or not folder or not Path(folder).is_dir():
         return None
-    return get_plugin("masker", "files", folder=folder).masks(video, progress=progress)
+    return get_plugin("masker", "files", folder=folder)

@@ -1,4 +1,8 @@
-"""``dmt run`` (a clip to a sketch animation) and ``dmt demo`` (the same on a generated clip)."""
+"""``dmt run`` (a clip to a sketch animation) and ``dmt demo`` (the same on a generated clip).
+
+Their settings are :class:`dmt_core.pipeline.RunConfig`'s fields, one option each (derived in
+:mod:`dmt_cli.config_options`), and the ``[run]`` table of ``--config``.
+"""
 
 from __future__ import annotations
 
@@ -7,118 +11,26 @@ from typing import Any
 
 import click
 
+from dmt_cli.config_options import dataclass_options, given_values, option_names
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
+from dmt_core.pipeline.config import RunConfig
 
-DEFAULT_EXPORTERS = ("svg", "lottie", "gif")
-DEFAULTS = {"tracker": "lk", "masker": "none", "encoder": "kornia", "rasterizer": "soft"}
 TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
 
 
-def parse_range(text: str | None) -> tuple[int, int | None]:
-    if not text:
-        return (0, None)
-    start, _, stop = text.partition(":")
-    try:
-        return (int(start or 0), int(stop) if stop else None)
-    except ValueError:
-        raise click.BadParameter(
-            f"{text!r} is not START:END (e.g. 0:120)", param_hint="--frames"
-        ) from None
-
-
-def parse_weights(items: tuple[str, ...]) -> dict[str, float]:
-    from dmt_core.pipeline import RunConfig
-
-    weights = dict(RunConfig().weights)
-    for item in items:
-        name, sep, value = item.partition("=")
-        try:
-            weights[name.strip()] = float(value)
-        except ValueError:
-            raise click.BadParameter(f"{item!r} is not NAME=W", param_hint="--weight") from None
-        if not sep:
-            raise click.BadParameter(f"{item!r} is not NAME=W", param_hint="--weight")
-    return weights
-
-
 def run_options(function: Any) -> Any:
+    """Every RunConfig field, the ablation shortcuts and the run's own switches."""
     options = [
         click.option(
-            "--strokes",
-            type=click.IntRange(min=1),
-            default=16,
-            show_default=True,
-            help="Number of strokes.",
+            "--no-consistency", is_flag=True, help="Shorthand for --weight consistency=0."
         ),
-        click.option(
-            "--iterations",
-            type=click.IntRange(min=0),
-            default=300,
-            show_default=True,
-            help="Optimisation steps.",
-        ),
-        click.option(
-            "--lr",
-            "learning_rate",
-            type=click.FloatRange(min=0, min_open=True),
-            default=1.0,
-            show_default=True,
-            help="Adam learning rate (pixels).",
-        ),
-        click.option(
-            "--degree", type=click.IntRange(min=1), help="Trajectory degree (default: frames / 4)."
-        ),
-        click.option(
-            "--basis",
-            type=click.Choice(["bernstein", "power", "bspline"]),
-            default="bernstein",
-            show_default=True,
-        ),
-        click.option(
-            "--size",
-            type=click.IntRange(min=16),
-            default=224,
-            show_default=True,
-            help="Square canvas side.",
-        ),
-        click.option(
-            "--crop", type=click.Choice(["object", "none"]), default="object", show_default=True
-        ),
-        click.option(
-            "--weight",
-            "weight",
-            multiple=True,
-            metavar="NAME=W",
-            help="Loss weight, e.g. consistency=0 (repeatable).",
-        ),
-        click.option(
-            "--no-consistency", is_flag=True, help="Drop the consistency loss (ablation)."
-        ),
-        click.option(
-            "--no-motion-map", is_flag=True, help="Density without the motion heatmap (ablation)."
-        ),
-        click.option(
-            "--augmentations",
-            type=click.IntRange(min=0),
-            default=0,
-            show_default=True,
-            help="Random views (CLIPasso perspective + crop) compared besides the original.",
-        ),
-        click.option(
-            "--representation",
-            type=click.Choice(["dmt", "per-frame"]),
-            default="dmt",
-            show_default=True,
-            help="per-frame: independent strokes per frame (CLIPasso-style ablation).",
-        ),
+        click.option("--no-motion-map", is_flag=True, help="Shorthand for --motion-weight 0."),
         click.option(
             "--fps-out",
             type=click.FloatRange(min=0, min_open=True),
             help="Frame rate of the exports.",
         ),
-        click.option("--seed", type=int, default=0, show_default=True),
-        click.option("--device", default="cpu", show_default=True, help="cpu or cuda."),
         click.option("--force", is_flag=True, help="Overwrite existing outputs."),
         click.option(
             "--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.npz (same options)."
@@ -134,7 +46,46 @@ def run_options(function: Any) -> Any:
     ]
     for decorate in reversed(options):
         function = decorate(function)
-    return function
+    return dataclass_options(RunConfig)(function)
+
+
+def run_config(selection: PluginSelection, params: dict[str, Any]) -> RunConfig:
+    """The configuration: declared defaults < the ``[run]`` table < the command line."""
+    given = given_values(RunConfig, params)
+    if params.pop("no_consistency", False):
+        given["weights"] = ",".join(filter(None, [given.get("weights"), "consistency=0"]))
+    if params.pop("no_motion_map", False):
+        given["motion_weight"] = 0.0
+    from dmt_core.errors import OptionError
+
+    try:
+        return RunConfig.from_values(selection.run_values, given)
+    except OptionError as error:
+        # Name the flag the user typed, or the [run] table the value came from.
+        if error.key in given:
+            message = str(error).replace(f"run option {error.key!r}", "", 1).lstrip(": ")
+            flag = option_names(RunConfig)[error.key]
+            raise click.BadParameter(message, param_hint=flag) from None
+        raise click.UsageError(f"--config [run]: {error}") from None
+
+
+def create_plugins(selection: PluginSelection, config: RunConfig) -> Any:
+    """The chosen plugins (defaults from :data:`DEFAULT_PLUGINS`) and one loss per weight."""
+    from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins
+    from dmt_core.registry import default_registry
+
+    registry = default_registry()
+    unknown = [name for name in config.weights if name not in registry.names("loss")]
+    if unknown:
+        raise click.UsageError(
+            f"unknown loss {', '.join(unknown)}; losses: {', '.join(registry.names('loss'))}"
+        )
+    singles = {kind: selection.create_one(kind) for kind in DEFAULT_PLUGINS}
+    return Plugins(
+        **singles,
+        exporters=tuple(selection.create("exporter", list(DEFAULT_EXPORTERS))),
+        losses={name: registry.create("loss", name) for name, w in config.weights.items() if w},
+    )
 
 
 def execute(
@@ -142,56 +93,18 @@ def execute(
     output: Path,
     masks: Path | None,
     tracks_file: Path | None,
-    fps: float | None,
-    frames: str | None,
-    stride: int,
     params: dict[str, Any],
 ) -> None:
-    from dmt_core.pipeline import RunConfig, run
-    from dmt_core.registry import default_registry
+    from dmt_core.pipeline import run
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
 
     selection = PluginSelection.from_params(params, types=TYPES)
-    if masks is not None:
-        selection.names.setdefault("masker", ["files"])
-        selection.cli_options.setdefault("masker", {}).setdefault("folder", str(masks))
-    weights = parse_weights(params.pop("weight", ()))
-    if params.get("no_consistency"):
-        weights["consistency"] = 0.0
-    try:
-        config = RunConfig(
-            strokes=params["strokes"],
-            iterations=params["iterations"],
-            learning_rate=params["learning_rate"],
-            degree=params["degree"],
-            basis=params["basis"],
-            size=params["size"],
-            crop=params["crop"],
-            frames=parse_range(frames),
-            stride=stride,
-            fps=fps,
-            weights=weights,
-            motion_weight=0.0 if params.get("no_motion_map") else 0.5,
-            seed=params["seed"],
-            representation=params.get("representation", "dmt"),
-            augmentations=params.get("augmentations", 0),
-            device=params["device"],
-        )
-    except ValueError as error:
-        raise click.UsageError(str(error)) from None
-    registry = default_registry()
-    plugins = {kind: selection.create_one(kind, DEFAULTS[kind]) for kind in DEFAULTS}
-    plugins["exporters"] = selection.create("exporter", list(DEFAULT_EXPORTERS))
-    unknown = [name for name in weights if name not in registry.names("loss")]
-    if unknown:
-        raise click.UsageError(
-            f"unknown loss {', '.join(unknown)}; losses: {', '.join(registry.names('loss'))}"
-        )
-    plugins["losses"] = {
-        name: registry.create("loss", name) for name, w in weights.items() if w != 0
-    }
-    video = Video.open(video_path, fps=fps)
+    selection.use_mask_folder(masks)
+    config = run_config(selection, params)
+    plugins = create_plugins(selection, config)
+    plugins.validate()
+    video = Video.open(video_path, fps=config.fps)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(params["quiet"]) as progress:
         result = run(
@@ -231,20 +144,7 @@ def execute(
     "--tracks",
     "tracks_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Use this tracks file instead of tracking.",
-)
-@click.option(
-    "--fps",
-    type=click.FloatRange(min=0, min_open=True),
-    help="Frame rate (image folders; overrides a file's).",
-)
-@click.option("--frames", metavar="START:END", help="Frame range of the video to use.")
-@click.option(
-    "--stride",
-    type=click.IntRange(min=1),
-    default=1,
-    show_default=True,
-    help="Use every k-th frame.",
+    help="Use this tracks file (any dmt wrote, covering the frames used) instead of tracking.",
 )
 @plugin_options(*TYPES)
 @run_options
@@ -253,13 +153,14 @@ def run_command(
     output: Path,
     masks: Path | None,
     tracks_file: Path | None,
-    fps: float | None,
-    frames: str | None,
-    stride: int,
     **params: Any,
 ) -> None:
     """Turn VIDEO (a file or a folder of frames) into a vector sketch animation in OUTPUT."""
-    execute(video_path, output, masks, tracks_file, fps, frames, stride, params)
+    execute(video_path, output, masks, tracks_file, params)
+
+
+#: The demo clip's frame rate (a generated folder of frames has none of its own).
+DEMO_FPS = 12.0
 
 
 @click.command()
@@ -279,4 +180,6 @@ def demo(output: Path, **params: Any) -> None:
 
     frames, masks = write_demo_clip(output / "clip")
     params["force"] = True
-    execute(frames, output, masks, None, 12.0, None, 1, params)
+    if params.get("fps") is None:
+        params["fps"] = DEMO_FPS
+    execute(frames, output, masks, None, params)

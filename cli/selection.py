@@ -13,7 +13,12 @@ picks a plugin; ``-O TYPE.KEY=VALUE`` or ``-O TYPE.NAME.KEY=VALUE`` sets one of 
     [exporter.lottie]    # options for one exporter of several
     precision = 2
 
-Later sources win: defaults < config file < ``-O``.
+    [run]                # dmt run / dmt demo settings: any RunConfig field
+    strokes = 32
+    weights = { consistency = 0 }
+
+Later sources win: defaults < config file < ``-O`` (or the command's own options). Plugins
+not chosen anywhere are :data:`dmt_core.pipeline.plugins.DEFAULT_PLUGINS`.
 """
 
 from __future__ import annotations
@@ -33,6 +38,8 @@ from dmt_core.registry import default_registry
 F = TypeVar("F", bound=Callable[..., Any])
 
 SINGLE_TYPES = ("tracker", "encoder", "rasterizer", "masker")
+#: Config-file tables that are not plugin types: settings of a command.
+SETTINGS_TABLES = ("run",)
 
 
 def plugin_options(*types: str) -> Callable[[F], F]:
@@ -86,6 +93,8 @@ class PluginSelection:
     config_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     cli_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     types: tuple[str, ...] = PLUGIN_TYPES
+    #: The config file's ``[run]`` table (RunConfig fields), for the commands that take it.
+    run_values: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_params(
@@ -123,16 +132,19 @@ class PluginSelection:
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
             raise click.BadParameter(f"{str(path)!r}: {error}", param_hint="--config") from None
         for plugin_type, table in data.items():
-            if plugin_type not in PLUGIN_TYPES:
+            if plugin_type not in (*PLUGIN_TYPES, *SETTINGS_TABLES):
                 raise click.BadParameter(
                     f"{str(path)!r}: unknown table [{plugin_type}]; "
-                    f"tables: {', '.join(PLUGIN_TYPES)}",
+                    f"tables: {', '.join((*PLUGIN_TYPES, *SETTINGS_TABLES))}",
                     param_hint="--config",
                 )
             if not isinstance(table, dict):
                 raise click.BadParameter(
                     f"{str(path)!r}: {plugin_type} must be a table", param_hint="--config"
                 )
+            if plugin_type == "run":
+                self.run_values.update(table)
+                continue
             named = table.get("name")
             # Scalars beside `name` configure that plugin only, so choosing another one on the
             # command line does not inherit options it may not have.
@@ -168,6 +180,23 @@ class PluginSelection:
             )
         scope = ".".join(parts[:-1])
         self.cli_options.setdefault(scope, {})[parts[-1]] = value
+
+    def use_mask_folder(self, folder: Path | None) -> None:
+        """``--masks DIR``: the ``files`` masker reading ``DIR`` (every command's meaning).
+
+        Raises:
+            click.UsageError: another masker was chosen as well.
+        """
+        if folder is None:
+            return
+        chosen = self.names.get("masker", ["files"])
+        if chosen != ["files"]:
+            raise click.UsageError(
+                f"--masks reads masks from a folder (masker 'files'); it cannot be combined "
+                f"with --masker {chosen[0]}"
+            )
+        self.names["masker"] = ["files"]
+        self.cli_options.setdefault("masker.files", {}).setdefault("folder", str(folder))
 
     def chosen(self, plugin_type: str, default: str | Sequence[str] | None) -> list[str]:
         """The names chosen for ``plugin_type``, else ``default``."""
@@ -221,7 +250,10 @@ class PluginSelection:
                 )
         return instances
 
-    def create_one(self, plugin_type: str, default: str | None) -> Any:
-        """Instantiate the single plugin of ``plugin_type`` (``None`` if none chosen)."""
-        instances = self.create(plugin_type, default)
-        return instances[0] if instances else None
+    def create_one(self, plugin_type: str, default: str | None = None) -> Any:
+        """Instantiate the single plugin of ``plugin_type``: the chosen one, else ``default``,
+        else the type's entry in :data:`DEFAULT_PLUGINS`."""
+        from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
+
+        instances = self.create(plugin_type, default or DEFAULT_PLUGINS[plugin_type])
+        return instances[0]

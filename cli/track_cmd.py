@@ -9,8 +9,6 @@ import click
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
 
-DEFAULT_TRACKER = "lk"
-
 
 def read_queries(path: Path):
     """(N, 3) float32 queries (t, x, y) from an npz (key ``queries``) or a CSV ``t,x,y``."""
@@ -48,11 +46,17 @@ def read_queries(path: Path):
 
 @click.command()
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
-@plugin_options("tracker")
+@plugin_options("tracker", "masker")
 @click.option(
     "--masks",
     type=click.Path(file_okay=False, path_type=Path),
-    help="Folder of object masks, one image per frame.",
+    help="Folder of object masks, one image per frame (selects the files masker).",
+)
+@click.option(
+    "--frames",
+    "frame_range",
+    metavar="START:END",
+    help="Track only these frames (END exclusive); the tracks file records where they start.",
 )
 @click.option(
     "--queries",
@@ -81,6 +85,7 @@ def read_queries(path: Path):
 def track(
     video_path: Path,
     masks: Path | None,
+    frame_range: str | None,
     queries: Path | None,
     fps: float | None,
     output: Path,
@@ -91,29 +96,30 @@ def track(
 ) -> None:
     """Track points through VIDEO (a video file or a folder of frames) and write OUTPUT.npz."""
     from dmt_core.atomic import check_writable
+    from dmt_core.frames import FrameRange
+    from dmt_core.pipeline.prepare import object_masks
     from dmt_core.preview import write_track_preview
-    from dmt_core.registry import default_registry
     from dmt_core.video import Video
 
-    selection = PluginSelection.from_params(plugin_params, types=("tracker",))
-    tracker = selection.create_one("tracker", DEFAULT_TRACKER)
+    try:
+        span = FrameRange.parse(frame_range)
+    except ValueError as error:
+        raise click.BadParameter(str(error), param_hint="--frames") from None
+    selection = PluginSelection.from_params(plugin_params, types=("tracker", "masker"))
+    selection.use_mask_folder(masks)
+    tracker = selection.create_one("tracker")
+    masker = selection.create_one("masker") if "masker" in selection.names else None
     for path in (output, preview):
         if path is not None:
             check_writable(path, force)
     video = Video.open(video_path, fps=fps)
     query_rows = read_queries(queries) if queries is not None else None
     with RichProgress(quiet) as progress:
-        object_masks = None
-        if masks is not None:
-            masker = default_registry().create("masker", "files", {"folder": masks})
-            object_masks = masker.masks(video, progress=progress)
-        tracks = tracker.track(video, queries=query_rows, masks=object_masks, progress=progress)
+        found = None if masker is None else object_masks(masker, video, span, progress)
+        tracks = tracker.track(video, span, queries=query_rows, masks=found, progress=progress)
         tracks.save(output, force=force)
         if preview is not None:
-            first = getattr(tracker.options, "first_frame", 0)
-            write_track_preview(
-                video, tracks, preview, force=force, first_frame=first, progress=progress
-            )
+            write_track_preview(video, tracks, preview, force=force, progress=progress)
     shown = 100 * float(tracks.visible.mean()) if tracks.visible.size else 0.0
     click.echo(
         f"{output}: {tracks.num_points} points x {tracks.num_frames} frames, {shown:.1f}% visible"

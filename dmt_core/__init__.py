@@ -16,6 +16,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "Tracks": "dmt_core.tracks",
     "Video": "dmt_core.video",
+    "FrameRange": "dmt_core.frames",
     "SketchAnimation": "dmt_core.animation",
     "list_plugins": "dmt_core.registry",
     "get_plugin": "dmt_core.registry",

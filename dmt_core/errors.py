@@ -69,7 +69,15 @@ class PluginConflictError(PluginError):
 
 
 class OptionError(PluginError, ValueError):
-    """A plugin option key is unknown or its value cannot be used."""
+    """A plugin option key is unknown or its value cannot be used.
+
+    Attributes:
+        key: the option concerned, where one is (so a command can name its own flag).
+    """
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
 
 
 class OutputExistsError(DmtError, FileExistsError):

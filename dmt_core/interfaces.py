@@ -19,9 +19,11 @@ from __future__ import annotations
 import os
 import re
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.options import NoOptions
 from dmt_core.progress import ProgressCallback
 
@@ -36,14 +38,17 @@ if TYPE_CHECKING:
 PLUGIN_TYPES: tuple[str, ...] = ("tracker", "encoder", "rasterizer", "exporter", "loss", "masker")
 NAME_PATTERN = re.compile(r"^[a-z][a-z0-9-]*$")
 
-#: The method each plugin type must implement (what the registry checks on load).
-REQUIRED_METHOD: dict[str, str] = {
-    "tracker": "track",
-    "encoder": "encode",
-    "rasterizer": "render",
-    "exporter": "export",
-    "loss": "__call__",
-    "masker": "masks",
+#: What every plugin class provides, whatever its type (the base classes supply ``validate``).
+COMMON_MEMBERS: tuple[str, ...] = ("validate",)
+#: The members of each type's protocol the core calls (what the registry checks on load, with
+#: :data:`COMMON_MEMBERS`); the base classes give the optional ones a documented default.
+REQUIRED_MEMBERS: dict[str, tuple[str, ...]] = {
+    "tracker": ("track",),
+    "encoder": ("encode", "encode_targets", "saliency", "input_size"),
+    "rasterizer": ("render",),
+    "exporter": ("export", "suffix"),
+    "loss": ("__call__",),
+    "masker": ("masks",),
 }
 
 
@@ -62,7 +67,7 @@ class Encoding:
 
 @dataclass(frozen=True)
 class LossContext:
-    """Everything a loss may look at for one batch of B frames.
+    """Everything a loss may look at for one batch of B frames of a clip of F frames.
 
     Attributes:
         sketch: (B, 3, H, W) rendered sketch frames in [0, 1], differentiable.
@@ -71,7 +76,13 @@ class LossContext:
         target_encoding: the encoder's view of ``target`` (computed without gradients).
         control_points: (B, S, P, 2) the strokes' control points at these frames, in pixels.
         times: (B,) the frames' normalised times in [0, 1].
-        tracks: the sparse point tracks of the clip, if any.
+        frame_indices: (B,) which of the clip's F frames each row is.
+        frame_times: (F,) the normalised times of all F frames.
+        points_at: times (K,) -> (K, S, P, 2) control points at any times, differentiable (the
+            trajectories themselves; None where the strokes have none, e.g. per-frame).
+        track_positions: (F, N, 2) the clip's tracked points on the canvas, pixels (0 where
+            not visible).
+        track_visible: (F, N) bool, where ``track_positions`` hold.
         extras: anything else a pipeline passes on to third-party losses.
     """
 
@@ -81,63 +92,102 @@ class LossContext:
     target_encoding: Encoding | None = None
     control_points: torch.Tensor | None = None
     times: torch.Tensor | None = None
-    tracks: Tracks | None = None
+    frame_indices: tuple[int, ...] | None = None
+    frame_times: torch.Tensor | None = None
+    points_at: Callable[[torch.Tensor], torch.Tensor] | None = None
+    track_positions: torch.Tensor | None = None
+    track_visible: torch.Tensor | None = None
     extras: dict[str, Any] = field(default_factory=dict)
 
 
-@runtime_checkable
-class Tracker(Protocol):
-    """Estimates sparse point tracks over a clip."""
+class PluginProtocol(Protocol):
+    """What every plugin has: ``name``, ``summary``, ``Options`` and :meth:`validate`."""
 
     name: ClassVar[str]
     summary: ClassVar[str]
     Options: ClassVar[type]
 
+    def validate(self) -> None:
+        """Check the plugin's own files and settings (a model file, a folder), cheaply, before
+        a command creates any output; raise a :class:`~dmt_core.errors.DmtError` with a
+        one-line reason. Called once per command, after construction. Default: nothing."""
+        ...
+
+
+@runtime_checkable
+class Tracker(PluginProtocol, Protocol):
+    """Estimates sparse point tracks over a clip."""
+
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
     ) -> Tracks:
-        """Track points through ``video``.
+        """Track points through the frames ``frames`` of ``video``, decoding only those.
 
         Args:
             video: the clip; frames are streamed from it.
-            queries: (N, 3) float rows (t, x, y): track exactly these points, in this order,
-                starting from frame t. ``None`` lets the tracker choose its own points.
-            masks: (T, H, W) bool object masks, if known (trackers may restrict queries to them).
-            progress: called as work advances.
+            frames: the frame range to track (:class:`dmt_core.frames.FrameRange`; resolve it
+                with ``frames.bounds(len(video))``, which refuses an empty range).
+            queries: (N, 3) float rows (t, x, y), t a video frame number inside ``frames``,
+                (x, y) video pixels: track exactly these points, in this order, starting from
+                frame t. ``None`` lets the tracker choose its own points.
+            masks: (T, H, W) bool object masks of the range's T frames, if known (trackers may
+                restrict queries to them).
+            progress: called as work advances; the last update has ``done`` = ``total``.
 
         Returns:
-            Tracks with T = ``len(video)`` frames and ``size`` = ``video.size``.
+            Tracks of the range in video pixels: T frames, ``first_frame`` = the range's start,
+            ``frame_step`` 1, ``size`` = ``video.size``, ``box`` None.
         """
         ...
 
 
 @runtime_checkable
-class Encoder(Protocol):
-    """Maps images to embeddings and feature maps, differentiably."""
+class Encoder(PluginProtocol, Protocol):
+    """Maps images to embeddings and feature maps, differentiably.
 
-    name: ClassVar[str]
-    summary: ClassVar[str]
-    Options: ClassVar[type]
+    Besides :meth:`encode`, the core calls :meth:`encode_targets` (video frames, no gradient
+    needed), :meth:`saliency` (the initial density map) and reads :attr:`input_size`;
+    :class:`BaseEncoder` supplies defaults for all three.
+    """
 
     def encode(self, images: torch.Tensor) -> Encoding:
         """Encode (B, 3, H, W) images in [0, 1]; gradients flow back to ``images``."""
         ...
 
+    def encode_targets(self, images: torch.Tensor) -> Encoding:
+        """Encode (B, 3, H, W) video frames, called under ``torch.no_grad()``: may take a
+        faster path (e.g. onnxruntime) but must equal :meth:`encode` within the tolerance the
+        contract kit states (``EncoderContract.target_tolerance``). Default: :meth:`encode`."""
+        ...
+
+    def saliency(self, image: np.ndarray) -> np.ndarray:
+        """(H, W) float saliency in [0, 1] of an (H, W, 3) uint8 RGB frame, for the initial
+        stroke density. Default: OpenCV's spectral residual
+        (:func:`dmt_core.saliency.spectral_residual`)."""
+        ...
+
+    @property
+    def input_size(self) -> tuple[int, int] | None:
+        """(H, W) the encoder resizes its input to, or None where it takes any size (the
+        contract kit feeds it images of this size). Default: None."""
+        ...
+
 
 @runtime_checkable
-class Rasterizer(Protocol):
+class Rasterizer(PluginProtocol, Protocol):
     """Draws cubic Bezier strokes, differentiably."""
 
-    name: ClassVar[str]
-    summary: ClassVar[str]
-    Options: ClassVar[type]
-
     def render(
-        self, control_points: torch.Tensor, widths: torch.Tensor, size: tuple[int, int]
+        self,
+        control_points: torch.Tensor,
+        widths: torch.Tensor,
+        size: tuple[int, int],
+        opacity: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Render strokes onto white paper.
 
@@ -146,21 +196,19 @@ class Rasterizer(Protocol):
                 coordinates (pixel centres at integers).
             widths: (B, S) full stroke widths in pixels (diffvg's stroke_width is half of it).
             size: (H, W) of the output.
+            opacity: (B, S) stroke opacities in [0, 1], or None for opaque strokes.
 
         Returns:
-            (B, C, H, W) images in [0, 1] (C = 1, or 3 on request), 1 = paper, 0 = ink.
-            Rasterizers may also accept ``opacity`` (B, S) as a keyword.
+            (B, C, H, W) images in [0, 1], 1 = paper, 0 = ink, with C = 1 (grey) or 3 (RGB);
+            callers that need RGB expand a grey result.
         """
         ...
 
 
 @runtime_checkable
-class Exporter(Protocol):
+class Exporter(PluginProtocol, Protocol):
     """Writes a sketch animation to a file format."""
 
-    name: ClassVar[str]
-    summary: ClassVar[str]
-    Options: ClassVar[type]
     #: The file name suffix the exporter writes by default, e.g. ``".json"``; ``""`` for a folder.
     suffix: ClassVar[str]
 
@@ -174,12 +222,8 @@ class Exporter(Protocol):
 
 
 @runtime_checkable
-class Loss(Protocol):
+class Loss(PluginProtocol, Protocol):
     """One term of the optimisation objective."""
-
-    name: ClassVar[str]
-    summary: ClassVar[str]
-    Options: ClassVar[type]
 
     def __call__(self, context: LossContext) -> torch.Tensor:
         """Return a scalar tensor (lower is better), differentiable with respect to the sketch."""
@@ -187,15 +231,17 @@ class Loss(Protocol):
 
 
 @runtime_checkable
-class Masker(Protocol):
+class Masker(PluginProtocol, Protocol):
     """Finds the object in each frame."""
 
-    name: ClassVar[str]
-    summary: ClassVar[str]
-    Options: ClassVar[type]
-
-    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
-        """Return (T, H, W) bool masks, True on the object, for every frame of ``video``."""
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
+        """Return (T, H, W) bool masks, True on the object, for the T frames of ``frames``
+        (decoding only those; ``frames.bounds(len(video))`` resolves the range)."""
         ...
 
 
@@ -224,6 +270,9 @@ class BasePlugin(ABC):
                 f"got {type(self.options).__name__}"
             )
 
+    def validate(self) -> None:  # noqa: B027 - an optional hook with a do-nothing default
+        """See :meth:`PluginProtocol.validate`; the default checks nothing."""
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.options!r})"
 
@@ -235,6 +284,7 @@ class BaseTracker(BasePlugin):
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
@@ -242,10 +292,22 @@ class BaseTracker(BasePlugin):
 
 
 class BaseEncoder(BasePlugin):
-    """Base class for encoders; see :class:`Encoder`."""
+    """Base class for encoders; see :class:`Encoder` (defaults for its optional members)."""
 
     @abstractmethod
     def encode(self, images: torch.Tensor) -> Encoding: ...
+
+    def encode_targets(self, images: torch.Tensor) -> Encoding:
+        return self.encode(images)
+
+    def saliency(self, image: np.ndarray) -> np.ndarray:
+        from dmt_core.saliency import spectral_residual
+
+        return spectral_residual(image)
+
+    @property
+    def input_size(self) -> tuple[int, int] | None:
+        return None
 
 
 class BaseRasterizer(BasePlugin):
@@ -253,7 +315,11 @@ class BaseRasterizer(BasePlugin):
 
     @abstractmethod
     def render(
-        self, control_points: torch.Tensor, widths: torch.Tensor, size: tuple[int, int]
+        self,
+        control_points: torch.Tensor,
+        widths: torch.Tensor,
+        size: tuple[int, int],
+        opacity: torch.Tensor | None = None,
     ) -> torch.Tensor: ...
 
 
@@ -277,4 +343,9 @@ class BaseMasker(BasePlugin):
     """Base class for maskers; see :class:`Masker`."""
 
     @abstractmethod
-    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray: ...
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray: ...

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin
 
 from dmt_core.errors import OptionError
+from dmt_core.frames import FrameRange
 
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
@@ -37,11 +38,26 @@ def option(
     *,
     minimum: float | None = None,
     maximum: float | None = None,
+    above: float | None = None,
+    flag: str | None = None,
 ) -> Any:
-    """Declare an Options field with its default, help text and optional numeric bounds."""
-    metadata = {"help": help, "minimum": minimum, "maximum": maximum}
-    if isinstance(default, list | dict | set):
+    """Declare an Options field with its default, help text and optional numeric bounds.
+
+    Args:
+        default: the value when none is given; a mutable default (a dict) is copied for
+            each instance.
+        minimum, maximum: inclusive bounds; ``above``: an exclusive lower bound.
+        flag: the command-line name where a command derives options from the fields
+            (default ``--field-name``).
+    """
+    metadata = {
+        "help": help, "minimum": minimum, "maximum": maximum, "above": above, "flag": flag
+    }  # fmt: skip
+    if isinstance(default, list | set):
         raise TypeError("option defaults must be immutable (use a tuple)")
+    if isinstance(default, dict):
+        frozen = dict(default)
+        return dataclasses.field(default_factory=lambda: dict(frozen), metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
 
 
@@ -97,7 +113,7 @@ def build_options(
             value = convert(raw, hints[key])
         except (TypeError, ValueError) as error:
             raise OptionError(
-                f"{owner} option {key!r}: {error} (expected {type_name(hints[key])})"
+                f"{owner} option {key!r}: {error} (expected {type_name(hints[key])})", key
             ) from None
         _check_bounds(value, fields[key], owner)
         converted[key] = value
@@ -114,6 +130,10 @@ def format_value(value: Any) -> str:
     """The string that :func:`convert` turns back into ``value`` (used by ``-O`` round trips)."""
     if value is None:
         return "none"
+    if isinstance(value, FrameRange):
+        return str(value)
+    if isinstance(value, dict):
+        return ",".join(f"{k}={format_value(v)}" for k, v in value.items())
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, enum.Enum):
@@ -141,6 +161,14 @@ def convert(value: Any, annotation: Any) -> Any:
             except (TypeError, ValueError) as error:
                 errors.append(str(error))
         raise ValueError("; ".join(errors))
+    if annotation is FrameRange:
+        if isinstance(value, FrameRange):
+            return value
+        if isinstance(value, str):
+            return FrameRange.parse(value)
+        raise ValueError(f"{value!r} is not a frame range START:END")
+    if origin is dict:
+        return _convert_mapping(value, *get_args(annotation))
     if origin is Literal:
         choices = get_args(annotation)
         for choice in choices:
@@ -212,6 +240,11 @@ def type_name(annotation: Any) -> str:
         return " | ".join("none" if a is type(None) else type_name(a) for a in get_args(annotation))
     if origin is Literal:
         return "|".join(format_value(c) for c in get_args(annotation))
+    if annotation is FrameRange:
+        return "START:END"
+    if origin is dict:
+        key, value = get_args(annotation)
+        return f"{type_name(key)}={type_name(value)},..."
     if origin is tuple:
         args = get_args(annotation)
         if len(args) == 2 and args[1] is Ellipsis:
@@ -222,6 +255,22 @@ def type_name(annotation: Any) -> str:
     if annotation is Path:
         return "path"
     return getattr(annotation, "__name__", str(annotation))
+
+
+def _convert_mapping(value: Any, key_type: Any, value_type: Any) -> dict[Any, Any]:
+    """A mapping from a mapping (TOML table, API) or from ``"a=1,b=2"``."""
+    if isinstance(value, str):
+        pairs = []
+        for item in _split(value):
+            key, sep, text = item.partition("=")
+            if not sep or not key.strip():
+                raise ValueError(f"{item!r} is not KEY=VALUE")
+            pairs.append((key.strip(), text))
+    elif isinstance(value, Mapping):
+        pairs = list(value.items())
+    else:
+        raise ValueError(f"{value!r} is not a table of KEY=VALUE")
+    return {convert(k, key_type): convert(v, value_type) for k, v in pairs}
 
 
 def _split(value: Any) -> list[Any]:
@@ -241,12 +290,23 @@ def _default_of(f: dataclasses.Field[Any]) -> Any:
 
 
 def _check_bounds(value: Any, f: dataclasses.Field[Any], owner: str) -> None:
+    problem = bounds_problem(value, f)
+    if problem:
+        raise OptionError(f"{owner} option {problem}", f.name)
+
+
+def bounds_problem(value: Any, f: dataclasses.Field[Any]) -> str | None:
+    """``"'name' must be >= 1, got 0"`` where ``value`` breaks the field's declared bounds."""
     low, high = f.metadata.get("minimum"), f.metadata.get("maximum")
+    above = f.metadata.get("above")
     values = value if isinstance(value, tuple) else (value,)
     for item in values:
         if not isinstance(item, int | float) or isinstance(item, bool):
             continue
         if low is not None and item < low:
-            raise OptionError(f"{owner} option {f.name!r} must be >= {low}, got {item}")
+            return f"{f.name!r} must be >= {low}, got {item}"
+        if above is not None and not item > above:
+            return f"{f.name!r} must be > {above}, got {item}"
         if high is not None and item > high:
-            raise OptionError(f"{owner} option {f.name!r} must be <= {high}, got {item}")
+            return f"{f.name!r} must be <= {high}, got {item}"
+    return None

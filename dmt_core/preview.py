@@ -21,15 +21,18 @@ def write_track_preview(
     tracks: Tracks,
     path: str | os.PathLike[str],
     force: bool = False,
-    first_frame: int = 0,
     progress: ProgressCallback | None = None,
 ) -> Path:
     """Write an mp4 of ``video`` with each visible track drawn as a dot and a short trail.
 
-    Track t is drawn on video frame ``first_frame + t``. Colours follow the point's index, so
-    one point keeps its colour throughout.
+    Row t of the tracks is drawn on its own video frame (``tracks.video_frames[t]``), in video
+    pixels whatever frame the tracks are stored in. Colours follow the point's index, so one
+    point keeps its colour throughout.
     """
     import cv2
+
+    frames = tracks.video_frames
+    positions, visible = tracks.video_positions(frames, video.size)
 
     count = tracks.num_points
     hues = (np.arange(count) * 179 / max(1, count)).astype(np.uint8)
@@ -48,15 +51,15 @@ def write_track_preview(
         try:
             with ProgressStage(progress, "preview", total=tracks.num_frames) as stage:
                 for t in range(tracks.num_frames):
-                    frame = cv2.cvtColor(video.frame(first_frame + t), cv2.COLOR_RGB2BGR)
+                    frame = cv2.cvtColor(video.frame(int(frames[t])), cv2.COLOR_RGB2BGR)
                     for back in range(max(0, t - TRAIL), t):
-                        both = tracks.visible[back] & tracks.visible[back + 1]
+                        both = visible[back] & visible[back + 1]
                         for n in np.flatnonzero(both):
-                            a = tuple(np.round(tracks.positions[back, n]).astype(int))
-                            b = tuple(np.round(tracks.positions[back + 1, n]).astype(int))
+                            a = tuple(np.round(positions[back, n]).astype(int))
+                            b = tuple(np.round(positions[back + 1, n]).astype(int))
                             cv2.line(frame, a, b, palette[n].tolist(), 1, cv2.LINE_AA)
-                    for n in np.flatnonzero(tracks.visible[t]):
-                        centre = tuple(np.round(tracks.positions[t, n]).astype(int))
+                    for n in np.flatnonzero(visible[t]):
+                        centre = tuple(np.round(positions[t, n]).astype(int))
                         cv2.circle(frame, centre, radius, palette[n].tolist(), -1, cv2.LINE_AA)
                     writer.write(frame)
                     stage.advance()

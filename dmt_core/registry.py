@@ -25,7 +25,7 @@ import pluggy
 
 from dmt_core import hookspecs
 from dmt_core.errors import PluginConflictError, PluginError, UnknownPluginError
-from dmt_core.interfaces import NAME_PATTERN, PLUGIN_TYPES, REQUIRED_METHOD
+from dmt_core.interfaces import COMMON_MEMBERS, NAME_PATTERN, PLUGIN_TYPES, REQUIRED_MEMBERS
 from dmt_core.options import build_options
 
 BUILTIN_DISTRIBUTION = "dmt-sketch"
@@ -381,11 +381,15 @@ def validate_plugin_class(cls: Any, plugin_type: str) -> list[str]:
         problems.append(f"{cls.__qualname__}.Options must be a dataclass")
     elif not options.__dataclass_params__.frozen:  # type: ignore[attr-defined]
         problems.append(f"{cls.__qualname__}.Options must be a frozen dataclass")
-    method = REQUIRED_METHOD[plugin_type]
-    if not callable(getattr(cls, method, None)) or (
-        method == "__call__" and cls.__call__ is type.__call__
-    ):
-        problems.append(f"{cls.__qualname__} lacks the {plugin_type} method {method}()")
+    if cls.__call__ is type.__call__ and plugin_type == "loss":
+        problems.append(f"{cls.__qualname__} lacks the loss method __call__()")
+    missing = [m for m in (*REQUIRED_MEMBERS[plugin_type], *COMMON_MEMBERS) if not hasattr(cls, m)]
+    if missing:
+        problems.append(
+            f"{cls.__qualname__} lacks the {plugin_type} member(s) {', '.join(missing)} "
+            f"(see dmt_core.interfaces; the Base{plugin_type.capitalize()} class supplies "
+            "defaults for the optional ones)"
+        )
     if getattr(cls, "__abstractmethods__", None):
         missing = ", ".join(sorted(cls.__abstractmethods__))
         problems.append(f"{cls.__qualname__} leaves abstract methods unimplemented: {missing}")

@@ -12,6 +12,7 @@ import numpy as np
 from dmt_core.atomic import atomic_path
 from dmt_core.checks import check_shape
 from dmt_core.errors import FormatError, InputError, ShapeError
+from dmt_core.placement import Box, CanvasBox
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,13 +27,20 @@ class Tracks:
             visible carry no meaning (they may be NaN); visible entries are finite.
         visible: bool (T, N), True where the point was tracked reliably in that frame.
         fps: frames per second of the clip the tracks belong to (> 0).
-        size: (W, H) of the frames in pixels.
+        size: (W, H) of the frames in pixels: the video's, or the canvas's (S, S).
+        first_frame: the video frame of row 0 (tracks of a frame range start there).
+        frame_step: video frames between two rows (a run with ``--stride k`` uses every k-th).
+        box: None for video pixels; else the tracks are in canvas pixels and ``box`` is the
+            square (x0, y0, side) of the video the canvas shows (:mod:`dmt_core.placement`).
     """
 
     positions: np.ndarray
     visible: np.ndarray
     fps: float
     size: tuple[int, int]
+    first_frame: int = 0
+    frame_step: int = 1
+    box: Box | None = None
 
     def __post_init__(self) -> None:
         positions = np.asarray(self.positions)
@@ -68,12 +76,17 @@ class Tracks:
         size = tuple(int(s) for s in np.asarray(self.size).reshape(-1))
         if len(size) != 2 or min(size) <= 0:
             raise FormatError(f"Tracks.size must be (W, H) with positive sizes, got {self.size!r}")
+        _check_placement(self.first_frame, self.frame_step, self.box, size)
         positions.setflags(write=False)
         visible.setflags(write=False)
         object.__setattr__(self, "positions", positions)
         object.__setattr__(self, "visible", visible)
         object.__setattr__(self, "fps", fps)
         object.__setattr__(self, "size", size)
+        object.__setattr__(self, "first_frame", int(self.first_frame))
+        object.__setattr__(self, "frame_step", int(self.frame_step))
+        if self.box is not None:
+            object.__setattr__(self, "box", tuple(float(v) for v in self.box))
 
     @property
     def num_frames(self) -> int:
@@ -88,12 +101,76 @@ class Tracks:
     def __len__(self) -> int:
         return self.num_frames
 
+    @property
+    def video_frames(self) -> np.ndarray:
+        """(T,) the video frame of each row."""
+        return self.first_frame + self.frame_step * np.arange(self.num_frames)
+
+    @property
+    def in_canvas(self) -> bool:
+        """True for canvas pixels (a run's own tracks), False for video pixels."""
+        return self.box is not None
+
+    def video_positions(
+        self, frames: np.ndarray, video_size: tuple[int, int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (F, N, 2) float64 in video pixels and visibility (F, N) at the video frames
+        ``frames``, whatever pixel frame and range the tracks are stored in.
+
+        Raises:
+            InputError: a frame is not covered by the tracks, or video-pixel tracks are of
+                another frame size; the message says which and what to do.
+        """
+        frames = np.asarray(frames, np.int64).reshape(-1)
+        rows = (frames - self.first_frame) // self.frame_step
+        covered = (
+            (frames >= self.first_frame)
+            & ((frames - self.first_frame) % self.frame_step == 0)
+            & (rows < self.num_frames)
+        )
+        if not covered.all():
+            missing = frames[~covered]
+            raise InputError(
+                f"the tracks cover video frames {self.describe_frames()} but frame "
+                f"{int(missing[0])} is needed ({int(missing.size)} frames missing); track the "
+                "frames used (same --frames and --stride, or the whole video)"
+            )
+        positions = self.positions[rows].astype(np.float64)
+        if self.box is not None:
+            positions = CanvasBox(self.box, self.size[0]).to_video(positions)
+        elif tuple(video_size) != self.size:
+            raise InputError(
+                f"the tracks are for {self.size[0]} x {self.size[1]} frames but the video is "
+                f"{video_size[0]} x {video_size[1]}; track this video"
+            )
+        return positions, self.visible[rows]
+
+    def digest(self) -> str:
+        """SHA-256 of the tracks' content and placement (what a checkpoint was made with)."""
+        import hashlib
+
+        digest = hashlib.sha256()
+        for array in (self.positions, self.visible):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        digest.update(
+            repr((self.fps, self.size, self.first_frame, self.frame_step, self.box)).encode()
+        )
+        return digest.hexdigest()
+
+    def describe_frames(self) -> str:
+        """The video frames covered, e.g. ``10-29`` or ``0-48 every 2nd``."""
+        last = self.first_frame + self.frame_step * (self.num_frames - 1)
+        step = f" every {self.frame_step}" if self.frame_step > 1 else ""
+        return f"{self.first_frame}-{last}{step}"
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Tracks):
             return NotImplemented
         return (
             self.fps == other.fps
             and self.size == other.size
+            and (self.first_frame, self.frame_step, self.box)
+            == (other.first_frame, other.frame_step, other.box)
             and np.array_equal(self.visible, other.visible)
             and np.array_equal(self.positions, other.positions, equal_nan=True)
         )
@@ -101,7 +178,9 @@ class Tracks:
     __hash__ = None  # type: ignore[assignment]
 
     def save(self, path: str | os.PathLike[str], force: bool = True) -> Path:
-        """Write the tracks atomically as ``.npz`` (``tracks``, ``visible``, ``fps``, ``size``)."""
+        """Write the tracks atomically as ``.npz``: ``tracks``, ``visible``, ``fps``, ``size``,
+        ``first_frame``, ``frame_step`` and, for canvas pixels, ``box`` (docs/formats.md)."""
+        placement = {"box": np.asarray(self.box, np.float64)} if self.box is not None else {}
         with atomic_path(path, force=force) as temp, open(temp, "wb") as stream:
             np.savez_compressed(
                 stream,
@@ -109,6 +188,9 @@ class Tracks:
                 visible=self.visible,
                 fps=np.float64(self.fps),
                 size=np.asarray(self.size, dtype=np.int64),
+                first_frame=np.int64(self.first_frame),
+                frame_step=np.int64(self.frame_step),
+                **placement,
             )
         return Path(path)
 
@@ -169,7 +251,13 @@ class Tracks:
                     k for k, v in (("fps", use_fps), ("size", use_size)) if v is None
                 )
                 raise FormatError(f"{where} does not store {missing}; pass it explicitly")
-            tracks = cls(positions, visible, use_fps, use_size)  # type: ignore[arg-type]
+            tracks = cls(
+                positions,
+                visible,
+                use_fps,
+                use_size,
+                **_placement_of(arrays),  # type: ignore[arg-type]
+            )
             _check_in_frame(tracks, where)
             return tracks
         except (ShapeError, FormatError) as error:
@@ -178,6 +266,35 @@ class Tracks:
             raise FormatError(f"{where}: {error}") from None
         except (TypeError, ValueError) as error:
             raise FormatError(f"{where}: {error}") from None
+
+
+def _check_placement(first_frame: int, frame_step: int, box: Box | None, size: tuple) -> None:
+    if int(first_frame) < 0 or int(frame_step) < 1:
+        raise FormatError(
+            f"Tracks: first_frame must be >= 0 and frame_step >= 1, got {first_frame} and "
+            f"{frame_step}"
+        )
+    if box is None:
+        return
+    values = np.asarray(box, np.float64).reshape(-1)
+    if values.shape != (3,) or not np.isfinite(values).all() or values[2] <= 0:
+        raise FormatError(f"Tracks.box must be (x0, y0, side) with side > 0, got {box!r}")
+    if size[0] != size[1]:
+        raise FormatError(f"canvas tracks have a square size, got {size[0]} x {size[1]}")
+
+
+def _placement_of(arrays: dict[str, np.ndarray]) -> dict[str, object]:
+    """first_frame, frame_step and box as a file stores them (older files: video pixels, 0, 1)."""
+    found: dict[str, object] = {}
+    for key in ("first_frame", "frame_step"):
+        if key in arrays:
+            value = np.asarray(arrays[key]).reshape(-1)
+            if value.shape != (1,) or not np.issubdtype(value.dtype, np.integer):
+                raise FormatError(f"{key} must be one integer, got {value.dtype} {value.shape}")
+            found[key] = int(value[0])
+    if "box" in arrays:
+        found["box"] = tuple(np.asarray(arrays["box"], np.float64).reshape(-1).tolist())
+    return found
 
 
 def _check_in_frame(tracks: Tracks, where: str) -> None:

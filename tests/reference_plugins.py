@@ -12,6 +12,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import (
     BaseEncoder,
     BaseLoss,
@@ -42,13 +43,15 @@ class ForwardLKTracker(BaseTracker):
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
     ) -> Tracks:
         import cv2
 
-        grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in video]
+        first, stop = frames.bounds(len(video))
+        grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in video.frames(first, stop)]
         if queries is None:
             mask = None if masks is None else masks[0].astype(np.uint8) * 255
             found = cv2.goodFeaturesToTrack(grey[0], self.options.points, 0.01, 3, mask=mask)
@@ -75,7 +78,7 @@ class ForwardLKTracker(BaseTracker):
                 )
                 visible[t] = visible[t - 1] & status.reshape(-1).astype(bool) & inside
                 stage.advance()
-        return Tracks(positions, visible, video.fps, video.size)
+        return Tracks(positions, visible, video.fps, video.size, first)
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,11 @@ class DenseRasterizer(BaseRasterizer):
     Options: ClassVar[type] = DenseOptions
 
     def render(
-        self, control_points: torch.Tensor, widths: torch.Tensor, size: tuple[int, int]
+        self,
+        control_points: torch.Tensor,
+        widths: torch.Tensor,
+        size: tuple[int, int],
+        opacity: torch.Tensor | None = None,
     ) -> torch.Tensor:
         height, width = size
         u = torch.linspace(0, 1, self.options.samples, dtype=control_points.dtype)
@@ -136,6 +143,8 @@ class DenseRasterizer(BaseRasterizer):
         pixels = torch.stack([xs, ys], dim=-1).reshape(1, 1, 1, -1, 2)
         distance = (curve.unsqueeze(3) - pixels).norm(dim=-1).amin(dim=2)  # (B, S, HW)
         alpha = torch.sigmoid((widths.unsqueeze(-1) / 2 - distance) / self.options.softness)
+        if opacity is not None:
+            alpha = alpha * opacity.unsqueeze(-1)
         ink = 1 - torch.prod(1 - alpha, dim=1)
         return (1 - ink).reshape(-1, 1, height, width)
 

@@ -120,7 +120,7 @@ CASES = [
     ("run-tracks-invisible", "run {frames} --tracks {tracks_invisible_npz} -o {out} " + FAST, 1,
      "no track is visible"),
     ("run-tracks-frames", "run {frames} --tracks {tracks_frames_npz} -o {out} " + FAST, 1,
-     "cover 4 frames"),
+     "the tracks cover video frames 0-3 but frame 4 is needed"),
     ("run-tracks-pickle", "run {frames} --tracks {tracks_pickle_npz} -o {out} " + FAST, 1,
      "tracks_pickle.npz"),
     ("run-tracks-text", "run {frames} --tracks {tracks_text_npz} -o {out} " + FAST, 1,
@@ -181,10 +181,9 @@ def test_bad_input_gets_one_line(files, tmp_path: Path, command: str, code: int,
         with open(os.environ["DMT_ERRORS_LOG"], "a") as log:
             log.write(json.dumps([command, code, message[-1].replace(str(tmp_path), "OUT")]) + "\n")
     assert len([m for m in message if m.startswith("Error")]) == 1, result.output
-    leftovers = [p.name for p in tmp_path.iterdir()]
-    assert leftovers in ([], ["out"]) and not any(
-        p.is_file() for p in (out.iterdir() if out.is_dir() else [])
-    ), leftovers
+    # Inputs are checked before any output path is created: not even an empty folder remains.
+    leftovers = sorted(p.name for p in tmp_path.iterdir())
+    assert leftovers == [], f"left behind: {leftovers}"
 
 
 def test_every_case_is_documented() -> None:

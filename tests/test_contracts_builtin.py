@@ -46,6 +46,7 @@ class TestFileMasker(MaskerContract):
 class TestMotionMasker(MaskerContract):
     plugin = MotionMasker
     distribution = "dmt-sketch"
+    masks_are_per_frame = False  # tracks of a range, so masks of a range
 
     def make_options(self, tmp_path: Path) -> Any:
         return MotionMasker.Options(points=200, radius=0.06)

@@ -58,13 +58,11 @@ class TestConsistency(LossContract):
             target=torch.ones(2, 3, 64, 64),
             control_points=points,
             times=times[frames],
-            extras={
-                "points_at": lambda t: control_points(coefficients, t),
-                "track_positions": positions,
-                "track_visible": torch.ones(positions.shape[:2], dtype=torch.bool),
-                "frame_times": times,
-                "frame_indices": frames,
-            },
+            frame_indices=tuple(frames),
+            frame_times=times,
+            points_at=lambda t: control_points(coefficients, t),
+            track_positions=positions,
+            track_visible=torch.ones(positions.shape[:2], dtype=torch.bool),
         )
 
     def make_context(self) -> LossContext:

@@ -93,7 +93,7 @@ def test_optimisation_lowers_the_loss(clip, tmp_path: Path) -> None:
     [
         (["--frames", "3:4"], 1, "at least 2"),
         (["--weight", "style=1"], 2, "unknown loss style"),
-        (["--weight", "oops"], 2, "is not NAME=W"),
+        (["--weight", "oops"], 2, "is not KEY=VALUE"),
         (["--strokes", "0"], 2, "--strokes"),
         (["--tracker", "cotracker"], 2, "unknown tracker 'cotracker'"),
     ],
@@ -153,7 +153,7 @@ def test_resume_continues_to_the_uninterrupted_result(clip, tmp_path: Path) -> N
         "--seed",
         "5",
     )
-    assert changed.exit_code == 1 and "other settings" in changed.output
+    assert changed.exit_code == 1 and "made otherwise (config.seed: 0 -> 5)" in changed.output
 
 
 def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> None:

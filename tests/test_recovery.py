@@ -11,17 +11,21 @@ import pytest
 import torch
 
 from dmt_core import get_plugin, samples
-from dmt_core.pipeline import RunConfig, run
+from dmt_core.interfaces import BaseLoss
+from dmt_core.pipeline import OptimisationStopped, Plugins, RunConfig, run
 from dmt_core.pipeline.optimise import MAX_FAILED_STEPS
-from dmt_core.pipeline.run import OptimisationStopped
 from dmt_core.video import Video
 
 
-class PoisonedLoss:
+class PoisonedLoss(BaseLoss):
     """The geometric loss, but NaN on the calls listed in ``bad`` (0-based), or from ``after``
     on."""
 
+    name = "poisoned"
+    summary = "the geometric loss, NaN on chosen calls (test)"
+
     def __init__(self, bad: set[int] = frozenset(), after: int | None = None) -> None:
+        super().__init__()
         self.inner = get_plugin("loss", "geometric")
         self.bad, self.after, self.calls = bad, after, 0
 
@@ -33,15 +37,15 @@ class PoisonedLoss:
         return value
 
 
-def plugins(loss: PoisonedLoss, tracks_file: Path) -> dict:
-    return {
-        "tracker": get_plugin("tracker", "lk"),
-        "masker": get_plugin("masker", "none"),
-        "encoder": get_plugin("encoder", "kornia"),
-        "rasterizer": get_plugin("rasterizer", "soft"),
-        "exporters": [get_plugin("exporter", "dmt")],
-        "losses": {"geometric": loss},
-    }
+def plugins(loss: PoisonedLoss, tracks_file: Path) -> Plugins:
+    return Plugins(
+        tracker=get_plugin("tracker", "lk"),
+        masker=get_plugin("masker", "none"),
+        encoder=get_plugin("encoder", "kornia"),
+        rasterizer=get_plugin("rasterizer", "soft"),
+        exporters=(get_plugin("exporter", "dmt"),),
+        losses={"geometric": loss},
+    )
 
 
 @pytest.fixture(scope="module")

@@ -170,7 +170,7 @@ def dmt_register_trackers(register):
     make_distribution(site, "tmpdist-bad", "0.1", {"bad": "tmpdist_bad"}, {"tmpdist_bad": source})
     records = Registry().records()
     bad = next(r for r in records if r.name == "Bad Name")
-    assert "does not match" in bad.status and "lacks the exporter method export()" in bad.status
+    assert "does not match" in bad.status and "lacks the exporter member(s) export" in bad.status
     assert "summary must be one non-empty line" in bad.status
     lazy = next(r for r in records if r.name == "lazy")
     assert "is not 'module:Class'" in lazy.status and "needs summary=" in lazy.status

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from dmt_core import InputError, PluginError, Video, samples
+from dmt_core.frames import FrameRange
 from dmt_core.testing import TrackerContract
 from dmt_plugins.trackers.common import Clip, sample_queries
 from dmt_plugins.trackers.flow import FlowTracker
@@ -120,11 +121,11 @@ def test_sampled_queries_cover_seed_frames_and_respect_masks(video: Video) -> No
 
 
 def test_queries_outside_the_range_are_refused(video: Video) -> None:
-    tracker = LucasKanadeTracker(LucasKanadeTracker.Options(first_frame=2, last_frame=5))
+    tracker = LucasKanadeTracker()
     with pytest.raises(InputError, match=r"tracked range \[2, 5\)"):
-        tracker.track(video, queries=corner_queries(6))
-    with pytest.raises(InputError, match="selects no frame"):
-        LucasKanadeTracker(LucasKanadeTracker.Options(first_frame=9)).track(video)
+        tracker.track(video, FrameRange(2, 5), queries=corner_queries(6))
+    with pytest.raises(InputError, match="select no frame"):
+        tracker.track(video, FrameRange(9))
 
 
 def test_backward_walk_streams_in_chunks(video: Video, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -21,7 +21,9 @@ def test_save_load_round_trip(tmp_path: Path) -> None:
     path = tracks.save(tmp_path / "t.npz")
     assert Tracks.load(path) == tracks
     with np.load(path, allow_pickle=False) as archive:
-        assert sorted(archive.files) == ["fps", "size", "tracks", "visible"]
+        assert sorted(archive.files) == [
+            "first_frame", "fps", "frame_step", "size", "tracks", "visible"
+        ]  # fmt: skip
 
 
 def test_arrays_are_read_only_float32() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,6 +15,9 @@ from dmt_core.evaluation import metrics
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
+
+if TYPE_CHECKING:
+    from dmt_core.interfaces import Masker
 
 #: Frames scored by the per-frame measures (edges, encoder, track error) at most.
 SCORED_FRAMES = 24
@@ -137,7 +140,11 @@ def render_ink(
 def canvas_frames(
     video: Video, where: Placement, masks: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """The video under the canvas: (F, S, S, 3) uint8 frames and (F, S, S) masks or None."""
+    """The video under the canvas: (F, S, S, 3) uint8 frames and (F, S, S) masks or None.
+
+    Args:
+        masks: (F, H, W) bool masks of the video frames ``where.video_indices``, or None.
+    """
     from dmt_core.pipeline.prepare import warp
 
     frames = np.stack(
@@ -145,30 +152,38 @@ def canvas_frames(
     )
     if masks is None:
         return frames, None
-    if masks.shape[0] != len(video) or masks.shape[1:] != video.size[::-1]:
+    expected = (len(where.video_indices), video.size[1], video.size[0])
+    if masks.shape != expected:
         raise InputError(
             f"masks are {masks.shape[0]} x {masks.shape[2]} x {masks.shape[1]} (frames x width x "
-            f"height) but the video is {len(video)} x {video.size[0]} x {video.size[1]}"
+            f"height) but the animation's {expected[0]} frames of the video are "
+            f"{video.size[0]} x {video.size[1]}"
         )
     placed = np.stack(
-        [
-            warp(masks[i].astype(np.uint8), where.box, where.size, nearest=True) > 0
-            for i in where.video_indices
-        ]
+        [warp(mask.astype(np.uint8), where.box, where.size, nearest=True) > 0 for mask in masks]
     )
     return frames, placed
 
 
+def masks_under(masker: Masker, video: Video, where: Placement) -> np.ndarray:
+    """The masker's (F, H, W) masks of the video frames under the animation (only the range
+    they span is masked)."""
+    from dmt_core.frames import FrameRange
+    from dmt_core.pipeline.prepare import object_masks
+
+    first, last = int(where.video_indices.min()), int(where.video_indices.max())
+    masks = object_masks(masker, video, FrameRange(first, last + 1), None)
+    return masks[where.video_indices - first]
+
+
 def canvas_tracks(tracks: Tracks, video: Video, where: Placement) -> tuple[np.ndarray, np.ndarray]:
-    """Video-pixel tracks of the whole clip -> canvas positions (F, N, 2) and visibility."""
+    """Tracks (any pixel frame and range dmt writes, covering the animation's frames) ->
+    canvas positions (F, N, 2) and visibility."""
     from dmt_core.pipeline.prepare import tracks_on_canvas
 
-    if tracks.num_frames != len(video):
-        raise InputError(
-            f"tracks cover {tracks.num_frames} frames but the video has {len(video)}; give "
-            "tracks of the whole video"
-        )
-    positions, visible = tracks_on_canvas(tracks, where.video_indices, where.box, where.size)
+    positions, visible = tracks_on_canvas(
+        tracks, where.video_indices, where.box, where.size, video.size
+    )
     return np.nan_to_num(positions), visible
 
 
@@ -189,7 +204,7 @@ def evaluate(
     video: Video,
     rasterizer: Any,
     encoder: Any = None,
-    masks: np.ndarray | None = None,
+    masker: Masker | None = None,
     tracks: Tracks | None = None,
     record: dict[str, Any] | None = None,
     progress: ProgressCallback | None = None,
@@ -202,9 +217,11 @@ def evaluate(
         video: the clip it was made from.
         rasterizer: renders the strokes (the optimisation's, normally ``soft``).
         encoder: for ``encoder_similarity``; None skips it.
-        masks: (T, H, W) bool object masks of the whole video, or None (edges everywhere).
-        tracks: tracks of the whole video in video pixels (held-out ones, for
-            ``track_error`` and ``flicker_compensated``), or None.
+        masker: gives the object masks (edges inside the object only), or None (edges
+            everywhere).
+        tracks: tracks covering the animation's frames (held-out ones, or a run's own
+            ``tracks.npz``; any pixel frame dmt writes), for ``track_error`` and
+            ``flicker_compensated``, or None.
         record: the run's run.json (placement and cost), or None.
     """
     where = placement(animation, video, record)
@@ -214,6 +231,7 @@ def evaluate(
         mean_jitter, p95_jitter = metrics.jitter(points)
         ink = render_ink(animation, times, rasterizer, device)
         stage.advance()
+        masks = None if masker is None else masks_under(masker, video, where)
         frames, placed_masks = canvas_frames(video, where, masks)
         scored = np.unique(np.linspace(0, len(times) - 1, min(SCORED_FRAMES, len(times))).round())
         scored = scored.astype(int)
@@ -264,8 +282,6 @@ def encoder_similarity(
     """Mean cosine similarity of sketch and frame (object on white where masks are given)."""
     import torch
 
-    from dmt_core.pipeline.optimise import encode_targets
-
     if masks is not None:
         frames = np.where(masks[rows][..., None], frames, 255).astype(np.uint8)
     targets = torch.from_numpy(frames).permute(0, 3, 1, 2).float().div(255).to(device)
@@ -275,6 +291,6 @@ def encoder_similarity(
         part = slice(first, first + RENDER_CHUNK)
         with torch.no_grad():
             a = encoder.encode(sketches[part]).embedding
-            b = encode_targets(encoder, targets[part]).embedding
+            b = encoder.encode_targets(targets[part]).embedding
         similarities.append(torch.nn.functional.cosine_similarity(a, b, dim=-1).cpu().numpy())
     return float(np.concatenate(similarities).mean())

@@ -56,8 +56,14 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         np.savez(stream, **arrays)
 
 
-def load_checkpoint(path: Path, config: dict[str, Any]) -> dict[str, Any]:
-    """The saved state, checked against the run's configuration (iterations may differ)."""
+def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
+    """The saved state, checked against what the run is made with: ``identity`` (its
+    configuration, plugins with their options, tracks; the iteration count may differ).
+
+    Raises:
+        InputError: no checkpoint, or one made otherwise (the message lists what differs).
+        FormatError: the file is damaged.
+    """
     if not path.is_file():
         raise InputError(f"no checkpoint at {str(path)!r} to resume from; run without --resume")
     try:
@@ -66,15 +72,34 @@ def load_checkpoint(path: Path, config: dict[str, Any]) -> dict[str, Any]:
         header = json.loads(data.pop("header").tobytes())
     except (OSError, ValueError, KeyError) as error:
         raise FormatError(f"checkpoint {str(path)!r} is damaged: {error}") from None
-    saved = {k: v for k, v in header["config"].items() if k != "iterations"}
-    current = {k: v for k, v in config.items() if k != "iterations"}
-    if json.loads(json.dumps(saved)) != json.loads(json.dumps(current)):
-        changed = sorted(k for k in set(saved) | set(current) if saved.get(k) != current.get(k))
+    changed = differences(_comparable(header.get("config", {})), _comparable(identity))
+    if changed:
+        shown = "; ".join(changed[:4]) + ("; ..." if len(changed) > 4 else "")
         raise InputError(
-            f"checkpoint {str(path)!r} was made with other settings ({', '.join(changed)}); "
-            "resume with the same options or start afresh"
+            f"checkpoint {str(path)!r} was made otherwise ({shown}); resume with the same "
+            "options, plugins and tracks, or start afresh"
         )
     return {**data, **header}
+
+
+def _comparable(identity: dict[str, Any]) -> Any:
+    """``identity`` as JSON sees it, without the iteration count (a resumed run may go on)."""
+    plain = json.loads(json.dumps(identity))
+    if isinstance(plain.get("config"), dict):
+        plain["config"].pop("iterations", None)
+    return plain
+
+
+def differences(saved: Any, current: Any, where: str = "") -> list[str]:
+    """``"path: saved -> current"`` for each leaf where two JSON values differ."""
+    if isinstance(saved, dict) and isinstance(current, dict):
+        found = []
+        for key in sorted(set(saved) | set(current), key=str):
+            found += differences(saved.get(key), current.get(key), f"{where}.{key}".lstrip("."))
+        return found
+    if saved == current:
+        return []
+    return [f"{where or 'settings'}: {saved!r} -> {current!r}"]
 
 
 def restore(

@@ -1,14 +1,28 @@
-"""Settings of one pipeline run, with the paper's defaults."""
+"""Settings of one pipeline run, with the paper's defaults.
+
+Each field is declared once, with its type, default, bounds and help (:func:`option`); the
+command line (``dmt run --strokes ...``) and the ``[run]`` table of a ``--config`` file are
+derived from these declarations, and :meth:`RunConfig.from_values` builds a configuration from
+either, converting and checking every value the way plugin options are.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
+
+from dmt_core.frames import FrameRange
+from dmt_core.options import bounds_problem, build_options, option
+
+#: The paper's loss weights (semantic 0.1, geometric 1, consistency 2).
+PAPER_WEIGHTS = {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything that decides a run's result (recorded in run.json).
+    """Everything that decides a run's result (recorded in run.json and the checkpoint).
 
     Attributes:
         strokes: number of strokes N_s.
@@ -18,7 +32,8 @@ class RunConfig:
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation) or ``"bspline"``.
         size: square canvas side in pixels.
         crop: ``"object"`` (a square around the masks' union) or ``"none"`` (letterbox).
-        frames: (start, stop) of the video to use (stop None: to the end); stride: every k-th.
+        frames: the frame range of the video to use (the masker and tracker see only it).
+        stride: use every k-th frame of the range.
         fps: frame rate override (image folders have none).
         batch_frames: frames per iteration (all when the clip is shorter).
         chunk_frames: frames rendered and backpropagated together (bounds memory).
@@ -26,58 +41,84 @@ class RunConfig:
         motion_weight: b in M = XDoG x ((1 - b) saliency + b motion).
         width_max: the paper's W_max in its (half-width) convention at 224 px; full stroke widths
             here are 2 * W_max * sqrt(mask area share) * size / 224.
-        representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
-            independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
         augmentations: random views (CLIPasso's perspective + crop, the same for sketch and
             frame) the encoder compares besides the original; 0 (default) compares the original
             only. Views make every target encoding be recomputed per iteration.
         cache_targets: keep every frame's encoding (faster; memory grows with the clip) instead
             of recomputing each chunk's (memory independent of the clip's length).
+        representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
+            independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
-        device: ``"cpu"`` or ``"cuda"``.
+        device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``.
     """
 
-    strokes: int = 16
-    iterations: int = 300
-    learning_rate: float = 1.0
-    degree: int | None = None
-    basis: Literal["bernstein", "power", "bspline"] = "bernstein"
-    size: int = 224
-    crop: Literal["object", "none"] = "object"
-    frames: tuple[int, int | None] = (0, None)
-    stride: int = 1
-    fps: float | None = None
-    batch_frames: int = 4
-    chunk_frames: int = 2
-    weights: dict[str, float] = field(
-        default_factory=lambda: {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
+    strokes: int = option(16, "number of strokes", minimum=1)
+    iterations: int = option(300, "optimisation steps", minimum=0)
+    learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
+    degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
+    basis: Literal["bernstein", "power", "bspline"] = option("bernstein", "trajectory basis")
+    size: int = option(224, "square canvas side in pixels", minimum=16)
+    crop: Literal["object", "none"] = option("object", "canvas: square around the object or all")
+    frames: FrameRange = option(FrameRange(), "frame range of the video to use (START:END)")
+    stride: int = option(1, "use every k-th frame", minimum=1)
+    fps: float | None = option(None, "frame rate (image folders; overrides a file's)", above=0)
+    batch_frames: int = option(4, "frames per iteration", minimum=1)
+    chunk_frames: int = option(2, "frames rendered and backpropagated together", minimum=1)
+    weights: dict[str, float] = option(
+        PAPER_WEIGHTS, "loss weights NAME=W (repeatable; merged over the defaults)", flag="--weight"
     )
-    motion_weight: float = 0.5
-    width_max: float = 3.0
-    augmentations: int = 0
-    cache_targets: bool = False
-    representation: Literal["dmt", "per-frame"] = "dmt"
-    seed: int = 0
-    device: str = "cpu"
+    motion_weight: float = option(
+        0.5, "share b of the motion heatmap in the density map", minimum=0, maximum=1
+    )
+    width_max: float = option(3.0, "W_max, the paper's largest half-width at 224 px", above=0)
+    augmentations: int = option(
+        0, "random views (CLIPasso perspective + crop) compared besides the original", minimum=0
+    )
+    cache_targets: bool = option(
+        False, "keep every frame's encoding (faster; memory grows with the clip)"
+    )
+    representation: Literal["dmt", "per-frame"] = option(
+        "dmt", "per-frame: independent strokes per frame (CLIPasso-style ablation)"
+    )
+    seed: int = option(0, "seed of sampling and optimisation")
+    device: str = option("cpu", "torch device: cpu, cuda or cuda:N")
 
     def __post_init__(self) -> None:
-        problems = []
-        if self.strokes < 1:
-            problems.append(f"strokes must be >= 1, got {self.strokes}")
-        if self.iterations < 0:
-            problems.append(f"iterations must be >= 0, got {self.iterations}")
-        if self.size < 16:
-            problems.append(f"size must be >= 16, got {self.size}")
-        if self.augmentations < 0:
-            problems.append(f"augmentations must be >= 0, got {self.augmentations}")
-        if self.stride < 1:
-            problems.append(f"stride must be >= 1, got {self.stride}")
-        if not 0 <= self.motion_weight <= 1:
-            problems.append(f"motion weight must be in [0, 1], got {self.motion_weight}")
-        if self.fps is not None and not self.fps > 0:
-            problems.append(f"fps must be positive, got {self.fps}")
-        if problems:
-            raise ValueError("; ".join(problems))
+        if isinstance(self.frames, tuple):  # (start, stop), as older callers wrote it
+            object.__setattr__(self, "frames", FrameRange(*self.frames))
+        elif isinstance(self.frames, str):  # "START:END", as as_dict() writes it
+            object.__setattr__(self, "frames", FrameRange.parse(self.frames))
+        problems = [bounds_problem(getattr(self, f.name), f) for f in dataclasses.fields(self)]
+        problems += [
+            f"weight {name!r} must be a finite number, got {value!r}"
+            for name, value in self.weights.items()
+            if not isinstance(value, int | float) or value != value or abs(value) == float("inf")
+        ]
+        if not self.device.startswith(("cpu", "cuda", "mps")):
+            problems.append(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
+        if any(problems):
+            raise ValueError("; ".join(p for p in problems if p))
+
+    @classmethod
+    def from_values(cls, *layers: Mapping[str, Any]) -> RunConfig:
+        """A configuration from layers of values (later layers win; ``weights`` merge over the
+        defaults and earlier layers). Strings are parsed by the field's type, as ``-O``
+        values are.
+
+        Raises:
+            OptionError: an unknown field, a value of the wrong type or out of its bounds.
+        """
+        merged: dict[str, Any] = {}
+        weights = dict(PAPER_WEIGHTS)
+        for layer in layers:
+            typed = build_options(cls, layer, "run").__dict__ if layer else {}
+            given = {k: typed[k] for k in layer}
+            if "weights" in given:
+                weights.update(given.pop("weights"))
+            merged.update(given)
+        return build_options(cls, {**merged, "weights": weights}, "run")
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        values = asdict(self)
+        values["frames"] = str(self.frames)
+        return values

@@ -1,5 +1,10 @@
 """The optimisation (paper 4.5): Adam on trajectory coefficients, frame chunks backpropagated
-one at a time so that memory does not grow with the number of frames."""
+one at a time so that memory does not grow with the number of frames.
+
+:class:`Optimisation` is the loop as an object: ``step`` tries one iteration, ``accept`` or
+``rollback`` settle it, ``state`` is everything a checkpoint needs, and ``run`` drives them with
+progress, checkpoints and interruption.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +20,9 @@ import torch
 
 from dmt_core.augment import ViewSettings, random_homographies, with_views
 from dmt_core.errors import DmtError
-from dmt_core.interfaces import Encoding, LossContext
+from dmt_core.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
+from dmt_core.pipeline.config import RunConfig
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.trajectory import control_points
 
@@ -29,14 +35,13 @@ def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
     return torch.from_numpy(frames).permute(0, 3, 1, 2).float().div(255).to(device)
 
 
-def encode_targets(encoder: Any, images: torch.Tensor) -> Encoding:
-    """Frames' encoding without gradients (through onnxruntime where the encoder offers it)."""
-    encode = getattr(encoder, "encode_targets", None) or encoder.encode
+def encode_targets(encoder: Encoder, images: torch.Tensor) -> Encoding:
+    """Frames' encoding without gradients (the encoder's ``encode_targets``)."""
     with torch.no_grad():
-        return encode(images)
+        return encoder.encode_targets(images)
 
 
-def target_encodings(encoder: Any, images: torch.Tensor, chunk: int) -> list[Encoding]:
+def target_encodings(encoder: Encoder, images: torch.Tensor, chunk: int) -> list[Encoding]:
     """Each frame's encoding, one per frame, computed in chunks without gradients."""
     encodings = []
     for first in range(0, len(images), chunk):
@@ -65,191 +70,29 @@ class Interrupted(DmtError):
         )
 
 
-def optimise(
-    coefficients: np.ndarray,
-    widths: np.ndarray,
-    frames_rgb: np.ndarray,
-    tracks_positions: np.ndarray,
-    tracks_visible: np.ndarray,
-    rasterizer: Any,
-    encoder: Any,
-    losses: Mapping[str, Any],
-    weights: Mapping[str, float],
-    config: Any,
-    progress: ProgressCallback | None = None,
-    checkpoint: Path | None = None,
-    checkpoint_every: int = 50,
-    resume: bool = False,
-) -> tuple[np.ndarray, list[dict[str, float]], Outcome]:
-    """Run ``config.iterations`` Adam steps; returns the coefficients, the per-iteration losses
-    and the :class:`Outcome`.
+@dataclass(frozen=True)
+class Problem:
+    """What the loop optimises, and against what.
 
-    A step whose loss or gradient is not finite is undone: the last good coefficients and Adam
-    state come back, the learning rate halves, and the step is tried again on new frames; after
-    ``MAX_FAILED_STEPS`` such steps in a row the loop stops and keeps the last good state.
-
-    With ``checkpoint``, the loop state is saved there every ``checkpoint_every`` iterations and
-    when the run is interrupted (Ctrl-C, or SIGTERM turned into KeyboardInterrupt by the CLI),
-    which then raises :class:`Interrupted`; ``resume`` continues from the saved state.
+    Attributes:
+        coefficients: (S, P, n + 1, 2) initial trajectory coefficients, canvas pixels.
+        widths: (T, S) full stroke widths per frame, pixels.
+        frames: (T, C, C, 3) uint8 canvas frames (kept on the host).
+        track_positions: (T, N, 2) canvas pixels of the tracked points (NaN where unseen).
+        track_visible: (T, N) bool.
+        rasterizer, encoder: the plugins.
+        losses: name -> loss, each weighted by ``weights[name]``.
     """
-    device = config.device
-    generator = np.random.default_rng(config.seed)
-    torch.manual_seed(config.seed)
-    frames = frames_rgb.shape[0]
-    size = frames_rgb.shape[1]
-    times = torch.linspace(0, 1, frames, device=device)
-    parameters = torch.tensor(coefficients, dtype=torch.float32, device=device, requires_grad=True)
-    width_tensor = torch.from_numpy(np.array(widths)).to(device)
-    optimiser = torch.optim.Adam([parameters], lr=config.learning_rate)
-    # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
-    # recomputed per chunk unless cached, so nothing on the device grows with the clip.
-    views = ViewSettings(views=config.augmentations)
-    cached = (
-        target_encodings(encoder, to_images(frames_rgb, device), max(1, config.chunk_frames))
-        if config.cache_targets and not views.views
-        else None
-    )
 
-    def targets_of(chunk: np.ndarray, images: torch.Tensor) -> Encoding:
-        if cached is not None:
-            return stack([cached[i] for i in chunk])
-        return encode_targets(encoder, images)
-
-    positions = torch.from_numpy(np.nan_to_num(tracks_positions)).to(device)
-    visible = torch.from_numpy(np.array(tracks_visible)).to(device)
-
-    def points_at(t: torch.Tensor) -> torch.Tensor:
-        return control_points(parameters, t, config.basis)
-
-    def step() -> dict[str, float]:
-        began = time.perf_counter()
-        count = min(config.batch_frames, frames)
-        batch = np.sort(generator.choice(frames, size=count, replace=False))
-        optimiser.zero_grad(set_to_none=True)
-        record = {name: 0.0 for name in losses}
-        record["total"] = 0.0
-        split = {"render_s": 0.0, "encode_s": 0.0, "loss_s": 0.0, "backward_s": 0.0}
-        if views.views:
-            # Drawn from the loop's generator so that a resumed run sees the same views.
-            seed = int(generator.integers(2**62))
-            homographies = random_homographies(
-                views.views, (size, size), views, torch.Generator().manual_seed(seed)
-            )
-        for first in range(0, len(batch), config.chunk_frames):
-            chunk = batch[first : first + config.chunk_frames]
-            index = torch.from_numpy(chunk).to(device)
-            images = to_images(frames_rgb[chunk], device)
-            clock = time.perf_counter()
-            points = points_at(times[index])
-            sketch = rasterizer.render(points, width_tensor[index], (size, size))
-            if sketch.shape[1] == 1:
-                sketch = sketch.expand(-1, 3, -1, -1)
-            split["render_s"] += time.perf_counter() - clock
-            clock = time.perf_counter()
-            if views.views:
-                sketch_encoding = encoder.encode(with_views(sketch, homographies))
-                target_encoding = encode_targets(encoder, with_views(images, homographies))
-            else:
-                sketch_encoding = encoder.encode(sketch)
-                target_encoding = targets_of(chunk, images)
-            split["encode_s"] += time.perf_counter() - clock
-            clock = time.perf_counter()
-            context = LossContext(
-                sketch=sketch,
-                target=images,
-                sketch_encoding=sketch_encoding,
-                target_encoding=target_encoding,
-                control_points=points,
-                times=times[index],
-                extras={
-                    "points_at": points_at,
-                    "track_positions": positions,
-                    "track_visible": visible,
-                    "frame_times": times,
-                    "frame_indices": [int(i) for i in chunk],
-                },
-            )
-            share = len(chunk) / len(batch)
-            total = 0.0
-            for name, loss in losses.items():
-                value = loss(context)
-                record[name] += float(value.detach()) * share
-                total = total + weights[name] * value * share
-            split["loss_s"] += time.perf_counter() - clock
-            clock = time.perf_counter()
-            total.backward()  # frees this chunk's graph before the next one is built
-            split["backward_s"] += time.perf_counter() - clock
-            record["total"] += float(total.detach())
-        record["finite"] = bool(
-            np.isfinite(record["total"])
-            and parameters.grad is not None
-            and torch.isfinite(parameters.grad).all()
-        )
-        if record["finite"]:
-            optimiser.step()
-            record["finite"] = bool(torch.isfinite(parameters).all())
-        record["seconds"] = time.perf_counter() - began
-        record.update(split)
-        return record
-
-    history: list[dict[str, float]] = []
-    outcome = Outcome()
-    iteration = 0
-    settings = config.as_dict()
-    if resume and checkpoint is not None:
-        saved = load_checkpoint(checkpoint, settings)
-        iteration, history = restore(saved, parameters, optimiser, generator)
-        outcome.events.extend(saved.get("events", []))
-
-    def state() -> LoopState:
-        return LoopState(iteration, parameters, optimiser, generator, history, outcome.events)
-
-    good = _snapshot(parameters, optimiser)
-    start = (generator.bit_generator.state, torch.get_rng_state())
-    failures = 0
-    with ProgressStage(progress, "optimising", total=config.iterations) as stage:
-        if iteration:
-            stage.advance(iteration)
-        try:
-            while iteration < config.iterations:
-                # Where this iteration starts from, so that an interruption part-way through it
-                # saves a state that resumes exactly as if it had never begun.
-                start = (generator.bit_generator.state, torch.get_rng_state())
-                record = step()
-                if not record.pop("finite"):
-                    # Back to the last good state, with half the step size; give up after a few.
-                    failures += 1
-                    _restore_snapshot(good, parameters, optimiser)
-                    for group in optimiser.param_groups:
-                        group["lr"] *= 0.5
-                    rate = optimiser.param_groups[0]["lr"]
-                    outcome.events.append(
-                        {"iteration": iteration, "event": "non-finite loss or gradient",
-                         "learning_rate": rate}
-                    )  # fmt: skip
-                    if failures >= MAX_FAILED_STEPS:
-                        outcome.stopped = (
-                            f"{failures} non-finite steps in a row at iteration {iteration} "
-                            f"(learning rate down to {rate:.3g}); kept the last good state"
-                        )
-                        break
-                    continue
-                failures = 0
-                history.append(record)
-                iteration, good = iteration + 1, _snapshot(parameters, optimiser)
-                stage.advance(loss=round(record["total"], 5))
-                if checkpoint is not None and iteration % checkpoint_every == 0:
-                    save_checkpoint(checkpoint, state(), settings)
-        except KeyboardInterrupt:
-            if checkpoint is None:
-                raise
-            _restore_snapshot(good, parameters, optimiser)
-            generator.bit_generator.state, rng = start
-            torch.set_rng_state(rng)
-            del history[iteration:]
-            save_checkpoint(checkpoint, state(), settings)
-            raise Interrupted(iteration, checkpoint) from None
-    return parameters.detach().cpu().numpy(), history, outcome
+    coefficients: np.ndarray
+    widths: np.ndarray
+    frames: np.ndarray
+    track_positions: np.ndarray
+    track_visible: np.ndarray
+    rasterizer: Rasterizer
+    encoder: Encoder
+    losses: Mapping[str, Loss]
+    weights: Mapping[str, float]
 
 
 @dataclass
@@ -261,14 +104,253 @@ class Outcome:
     stopped: str | None = None
 
 
-def _snapshot(parameters: torch.Tensor, optimiser: torch.optim.Adam) -> tuple[Any, Any]:
-    return parameters.detach().clone(), copy.deepcopy(optimiser.state_dict())
+@dataclass(frozen=True)
+class OptimisationResult:
+    """coefficients: (S, P, n + 1, 2) optimised; history: one record per accepted iteration
+    (each loss, ``total``, ``seconds`` and the time split); outcome: see :class:`Outcome`."""
+
+    coefficients: np.ndarray
+    history: list[dict[str, float]]
+    outcome: Outcome
 
 
-def _restore_snapshot(
-    snapshot: tuple[Any, Any], parameters: torch.Tensor, optimiser: torch.optim.Adam
-) -> None:
-    values, state = snapshot
-    with torch.no_grad():
-        parameters.copy_(values)
-    optimiser.load_state_dict(copy.deepcopy(state))
+class Optimisation:
+    """Adam on a :class:`Problem` for ``config.iterations`` steps.
+
+    A step whose loss or gradient is not finite is undone (:meth:`rollback`): the last good
+    coefficients and Adam state come back, the learning rate halves, and the step is tried again
+    on new frames; after ``MAX_FAILED_STEPS`` such steps in a row the loop stops and keeps the
+    last good state.
+
+    With ``checkpoint``, the state is saved there every ``checkpoint_every`` iterations and when
+    the run is interrupted (Ctrl-C, or SIGTERM turned into KeyboardInterrupt by the CLI), which
+    then raises :class:`Interrupted`. ``identity`` is what a checkpoint must match to be resumed
+    (default: the configuration); :meth:`resume` refuses one made otherwise.
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        config: RunConfig,
+        checkpoint: Path | None = None,
+        checkpoint_every: int = 50,
+        identity: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.problem, self.config = problem, config
+        self.checkpoint, self.checkpoint_every = checkpoint, checkpoint_every
+        self.identity = dict(identity) if identity is not None else config.as_dict()
+        device = self.device = config.device
+        self.generator = np.random.default_rng(config.seed)
+        torch.manual_seed(config.seed)
+        self.frame_count, self.size = problem.frames.shape[0], problem.frames.shape[1]
+        self.times = torch.linspace(0, 1, self.frame_count, device=device)
+        self.parameters = torch.tensor(
+            problem.coefficients, dtype=torch.float32, device=device, requires_grad=True
+        )
+        self.widths = torch.from_numpy(np.array(problem.widths)).to(device)
+        self.optimiser = torch.optim.Adam([self.parameters], lr=config.learning_rate)
+        # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
+        # recomputed per chunk unless cached, so nothing on the device grows with the clip.
+        self.views = ViewSettings(views=config.augmentations)
+        self.cached = (
+            target_encodings(
+                problem.encoder, to_images(problem.frames, device), max(1, config.chunk_frames)
+            )
+            if config.cache_targets and not self.views.views
+            else None
+        )
+        self.positions = torch.from_numpy(np.nan_to_num(problem.track_positions)).to(device)
+        self.visible = torch.from_numpy(np.array(problem.track_visible)).to(device)
+        self.iteration = 0
+        self.history: list[dict[str, float]] = []
+        self.outcome = Outcome()
+        self.failures = 0
+        self._good = self._snapshot()
+        self._start = self._rng_states()
+
+    def points_at(self, t: torch.Tensor) -> torch.Tensor:
+        """(K,) times -> (K, S, P, 2) control points, differentiable."""
+        return control_points(self.parameters, t, self.config.basis)
+
+    def step(self) -> dict[str, Any]:
+        """One iteration on a random batch of frames: losses, backward, Adam (if finite).
+        Returns its record; ``record["finite"]`` says whether to :meth:`accept` it."""
+        self._start = self._rng_states()
+        began = time.perf_counter()
+        count = min(self.config.batch_frames, self.frame_count)
+        batch = np.sort(self.generator.choice(self.frame_count, size=count, replace=False))
+        self.optimiser.zero_grad(set_to_none=True)
+        record: dict[str, Any] = {name: 0.0 for name in self.problem.losses}
+        record["total"] = 0.0
+        split = {"render_s": 0.0, "encode_s": 0.0, "loss_s": 0.0, "backward_s": 0.0}
+        homographies = None
+        if self.views.views:
+            # Drawn from the loop's generator so that a resumed run sees the same views.
+            seed = int(self.generator.integers(2**62))
+            homographies = random_homographies(
+                self.views.views, (self.size, self.size), self.views,
+                torch.Generator().manual_seed(seed),
+            )  # fmt: skip
+        chunk_size = self.config.chunk_frames
+        for first in range(0, len(batch), chunk_size):
+            chunk = batch[first : first + chunk_size]
+            self._chunk(chunk, len(chunk) / len(batch), homographies, record, split)
+        grad = self.parameters.grad
+        record["finite"] = bool(
+            np.isfinite(record["total"]) and grad is not None and torch.isfinite(grad).all()
+        )
+        if record["finite"]:
+            self.optimiser.step()
+            record["finite"] = bool(torch.isfinite(self.parameters).all())
+        record["seconds"] = time.perf_counter() - began
+        record.update(split)
+        return record
+
+    def _chunk(
+        self,
+        chunk: np.ndarray,
+        share: float,
+        homographies: torch.Tensor | None,
+        record: dict[str, Any],
+        split: dict[str, float],
+    ) -> None:
+        """Render, encode, weigh the losses of one chunk of frames and backpropagate it (which
+        frees its graph before the next chunk's is built)."""
+        problem, device = self.problem, self.device
+        index = torch.from_numpy(chunk).to(device)
+        images = to_images(problem.frames[chunk], device)
+        clock = time.perf_counter()
+        points = self.points_at(self.times[index])
+        sketch = problem.rasterizer.render(points, self.widths[index], (self.size, self.size))
+        if sketch.shape[1] == 1:
+            sketch = sketch.expand(-1, 3, -1, -1)
+        split["render_s"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        if homographies is not None:
+            sketch_encoding = problem.encoder.encode(with_views(sketch, homographies))
+            target_encoding = encode_targets(problem.encoder, with_views(images, homographies))
+        else:
+            sketch_encoding = problem.encoder.encode(sketch)
+            target_encoding = self._targets(chunk, images)
+        split["encode_s"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        context = LossContext(
+            sketch=sketch,
+            target=images,
+            sketch_encoding=sketch_encoding,
+            target_encoding=target_encoding,
+            control_points=points,
+            times=self.times[index],
+            frame_indices=tuple(int(i) for i in chunk),
+            frame_times=self.times,
+            points_at=self.points_at,
+            track_positions=self.positions,
+            track_visible=self.visible,
+        )
+        total: Any = 0.0
+        for name, loss in problem.losses.items():
+            value = loss(context)
+            record[name] += float(value.detach()) * share
+            total = total + problem.weights[name] * value * share
+        split["loss_s"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        total.backward()
+        split["backward_s"] += time.perf_counter() - clock
+        record["total"] += float(total.detach())
+
+    def _targets(self, chunk: np.ndarray, images: torch.Tensor) -> Encoding:
+        if self.cached is not None:
+            return stack([self.cached[i] for i in chunk])
+        return encode_targets(self.problem.encoder, images)
+
+    def accept(self, record: dict[str, Any]) -> None:
+        """Keep a finite step: it joins the history and becomes the last good state."""
+        record.pop("finite", None)
+        self.failures = 0
+        self.history.append(record)
+        self.iteration += 1
+        self._good = self._snapshot()
+
+    def rollback(self) -> bool:
+        """Undo a non-finite step: the last good state with half the learning rate. Returns
+        False (and sets ``outcome.stopped``) after ``MAX_FAILED_STEPS`` in a row."""
+        self.failures += 1
+        self._restore_snapshot(self._good)
+        for group in self.optimiser.param_groups:
+            group["lr"] *= 0.5
+        rate = self.optimiser.param_groups[0]["lr"]
+        self.outcome.events.append(
+            {"iteration": self.iteration, "event": "non-finite loss or gradient",
+             "learning_rate": rate}
+        )  # fmt: skip
+        if self.failures < MAX_FAILED_STEPS:
+            return True
+        self.outcome.stopped = (
+            f"{self.failures} non-finite steps in a row at iteration {self.iteration} "
+            f"(learning rate down to {rate:.3g}); kept the last good state"
+        )
+        return False
+
+    def state(self) -> LoopState:
+        """The loop's whole state between two iterations (what a checkpoint holds)."""
+        return LoopState(
+            self.iteration, self.parameters, self.optimiser, self.generator, self.history,
+            self.outcome.events,
+        )  # fmt: skip
+
+    def resume(self) -> None:
+        """Continue from the checkpoint (refused if it was made with another identity)."""
+        if self.checkpoint is None:
+            raise DmtError("resume needs a checkpoint path")
+        saved = load_checkpoint(self.checkpoint, self.identity)
+        self.iteration, self.history = restore(
+            saved, self.parameters, self.optimiser, self.generator
+        )
+        self.outcome.events.extend(saved.get("events", []))
+        self._good = self._snapshot()
+
+    def run(self, progress: ProgressCallback | None = None) -> OptimisationResult:
+        """Step until ``config.iterations`` are accepted or the loop gives up."""
+        with ProgressStage(progress, "optimising", total=self.config.iterations) as stage:
+            if self.iteration:
+                stage.advance(self.iteration)
+            try:
+                while self.iteration < self.config.iterations:
+                    record = self.step()
+                    if not record["finite"]:
+                        if not self.rollback():
+                            break
+                        continue
+                    self.accept(record)
+                    stage.advance(loss=round(record["total"], 5))
+                    if self.checkpoint is not None and self.iteration % self.checkpoint_every == 0:
+                        save_checkpoint(self.checkpoint, self.state(), self.identity)
+            except KeyboardInterrupt:
+                self._save_interrupted()
+        return OptimisationResult(
+            self.parameters.detach().cpu().numpy(), self.history, self.outcome
+        )
+
+    def _save_interrupted(self) -> None:
+        """Save the state from the start of the interrupted iteration, so that resuming gives
+        exactly the uninterrupted result; then raise :class:`Interrupted`."""
+        if self.checkpoint is None:
+            raise KeyboardInterrupt
+        self._restore_snapshot(self._good)
+        self.generator.bit_generator.state, rng = self._start
+        torch.set_rng_state(rng)
+        del self.history[self.iteration :]
+        save_checkpoint(self.checkpoint, self.state(), self.identity)
+        raise Interrupted(self.iteration, self.checkpoint) from None
+
+    def _rng_states(self) -> tuple[Any, torch.Tensor]:
+        return self.generator.bit_generator.state, torch.get_rng_state()
+
+    def _snapshot(self) -> tuple[torch.Tensor, Any]:
+        return self.parameters.detach().clone(), copy.deepcopy(self.optimiser.state_dict())
+
+    def _restore_snapshot(self, snapshot: tuple[torch.Tensor, Any]) -> None:
+        values, state = snapshot
+        with torch.no_grad():
+            self.parameters.copy_(values)
+        self.optimiser.load_state_dict(copy.deepcopy(state))

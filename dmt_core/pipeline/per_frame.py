@@ -11,28 +11,22 @@ plays, exports and is measured like any animation, showing exactly what each fra
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 import torch
 
-from dmt_core.pipeline.optimise import Outcome, optimise
+from dmt_core.pipeline.config import RunConfig
+from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Outcome, Problem
 from dmt_core.progress import ProgressCallback
 from dmt_core.trajectory import evaluate, fit
 
 
 def optimise_per_frame(
-    coefficients: np.ndarray,
-    widths: np.ndarray,
-    frames_rgb: np.ndarray,
-    plugins: Mapping[str, Any],
-    losses: Mapping[str, Any],
-    config: Any,
-    progress: ProgressCallback | None = None,
-) -> tuple[np.ndarray, list[dict[str, float]], Outcome]:
+    problem: Problem, config: RunConfig, progress: ProgressCallback | None = None
+) -> OptimisationResult:
     """Returns B-spline coefficients (S, P, T, 2) through the per-frame results, the losses and
-    the frames' outcomes combined."""
+    the frames' outcomes combined (the problem's tracks and consistency loss are not used)."""
+    coefficients, widths, frames_rgb = problem.coefficients, problem.widths, problem.frames
     frames = len(frames_rgb)
     times = torch.linspace(0, 1, frames, dtype=torch.float64)
     start = evaluate(torch.from_numpy(coefficients).double(), times[:1], config.basis)[..., 0, :]
@@ -40,31 +34,28 @@ def optimise_per_frame(
     single = dataclasses.replace(
         config, iterations=steps, batch_frames=1, chunk_frames=1, basis="bernstein"
     )
-    kept = {name: loss for name, loss in losses.items() if name != "consistency"}
+    kept = {name: loss for name, loss in problem.losses.items() if name != "consistency"}
     current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"
     per_frame, history = [], []
     outcome = Outcome()
     empty_tracks = np.zeros((1, 0, 2), np.float32)
     for index in range(frames):
-        result, record, frame_outcome = optimise(
-            current,
-            widths[index : index + 1],
-            frames_rgb[index : index + 1],
-            empty_tracks,
-            np.zeros((1, 0), bool),
-            plugins["rasterizer"],
-            plugins["encoder"],
-            kept,
-            config.weights,
-            single,
-            progress,
+        one_frame = dataclasses.replace(
+            problem,
+            coefficients=current,
+            widths=widths[index : index + 1],
+            frames=frames_rgb[index : index + 1],
+            track_positions=empty_tracks,
+            track_visible=np.zeros((1, 0), bool),
+            losses=kept,
         )
-        outcome.events.extend({**e, "frame": index} for e in frame_outcome.events)
-        if frame_outcome.stopped:
-            outcome.stopped = f"frame {index}: {frame_outcome.stopped}"
-        per_frame.append(result[:, :, 0])
-        history.extend({**r, "frame": index} for r in record)
-        current = result
+        result = Optimisation(one_frame, single).run(progress)
+        outcome.events.extend({**e, "frame": index} for e in result.outcome.events)
+        if result.outcome.stopped:
+            outcome.stopped = f"frame {index}: {result.outcome.stopped}"
+        per_frame.append(result.coefficients[:, :, 0])
+        history.extend({**r, "frame": index} for r in result.history)
+        current = result.coefficients
     points = torch.from_numpy(np.stack(per_frame, axis=2).astype(np.float64))  # (S, P, T, 2)
     spline = fit(times, points, frames - 1, method="interp", basis="bspline")
-    return spline.float().numpy(), history, outcome
+    return OptimisationResult(spline.float().numpy(), history, outcome)

@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dmt_core.errors import InputError
+from dmt_core.frames import FrameRange
+from dmt_core.placement import Box, CanvasBox
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
+
+if TYPE_CHECKING:
+    from dmt_core.interfaces import Masker, Tracker
+    from dmt_core.pipeline.config import RunConfig
 
 CROP_MARGIN = 0.1
 
@@ -36,13 +42,12 @@ class Canvas:
     indices: np.ndarray
 
 
-def select_frames(video: Video, start: int, stop: int | None, stride: int) -> np.ndarray:
-    end = len(video) if stop is None else min(stop, len(video))
-    indices = np.arange(start, end, stride)
+def select_frames(video: Video, span: FrameRange, stride: int) -> np.ndarray:
+    """The video frames a run uses: every ``stride``-th frame of ``span``, at least two."""
+    indices = np.asarray(span.indices(len(video), repr(str(video.path))))[::stride]
     if len(indices) < 2:
         raise InputError(
-            f"frames {start}:{'' if stop is None else stop} with stride {stride} select "
-            f"{len(indices)} frame(s) of "
+            f"frames {span} with stride {stride} select {len(indices)} frame(s) of "
             f"{str(video.path)!r}; a sketch animation needs at least 2"
         )
     return indices
@@ -79,55 +84,71 @@ def warp(
     return cv2.warpAffine(image, matrix, (size, size), flags=interpolation, borderValue=border)
 
 
-def to_canvas(points: np.ndarray, box: tuple[float, float, float], size: int) -> np.ndarray:
+def to_canvas(points: np.ndarray, box: Box, size: int) -> np.ndarray:
     """Video pixels -> canvas pixels (both with pixel centres at integers)."""
-    x0, y0, side = box
-    scale = size / side
-    return (points - np.array([x0, y0]) + 0.5) * scale - 0.5
+    return CanvasBox(box, size).to_canvas(points)
 
 
 def tracks_on_canvas(
-    tracks: Tracks, indices: np.ndarray, box: tuple[float, float, float], size: int
+    tracks: Tracks, indices: np.ndarray, box: Box, size: int, video_size: tuple[int, int]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Video-pixel tracks at the video frames ``indices`` -> canvas positions (F, N, 2) float32
-    and visibility (F, N): visible where the tracks say so and on the canvas."""
-    positions = to_canvas(tracks.positions[indices].astype(np.float64), box, size).astype(
-        np.float32
-    )
+    """Tracks (any pixel frame and range dmt writes) at the video frames ``indices`` -> canvas
+    positions (F, N, 2) float32 and visibility (F, N): visible where the tracks say so and on
+    the canvas. Refuses tracks that do not cover ``indices`` (see
+    :meth:`Tracks.video_positions`)."""
+    video_positions, visible = tracks.video_positions(indices, video_size)
+    positions = to_canvas(video_positions, box, size).astype(np.float32)
     inside = ((positions >= -0.5) & (positions <= size - 0.5)).all(-1)
-    return positions, tracks.visible[indices] & inside
+    return positions, visible & inside
+
+
+def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np.ndarray:
+    """The masker's (T, H, W) masks of ``span``, checked against the video."""
+    first, stop = span.bounds(len(video), repr(str(video.path)))
+    masks = np.asarray(masker.masks(video, span, progress=progress))
+    width, height = video.size
+    if masks.shape != (stop - first, height, width):
+        raise InputError(
+            f"masker {masker.name!r} returned masks of shape {masks.shape}; frames {span} of "
+            f"{str(video.path)!r} need ({stop - first}, {height}, {width})"
+        )
+    return masks.astype(bool, copy=False)
 
 
 def prepare(
     video: Video,
-    masker: Any,
-    tracker: Any,
+    masker: Masker,
+    tracker: Tracker,
     tracks: Tracks | None,
-    config: Any,
+    config: RunConfig,
     progress: ProgressCallback | None = None,
 ) -> Canvas:
-    """Masks, tracks and canvas frames for the configured frame range."""
-    indices = select_frames(video, config.frames[0], config.frames[1], config.stride)
-    all_masks = masker.masks(video, progress=progress)
-    masks = all_masks[indices]
+    """Masks, tracks and canvas frames for the configured frame range: the masker and the
+    tracker see only the frames of ``config.frames``."""
+    indices = select_frames(video, config.frames, config.stride)
+    first = config.frames.start
+    range_masks = object_masks(masker, video, config.frames, progress)
+    masks = range_masks[indices - first]
     if tracks is None:
-        tracks = tracker.track(video, masks=all_masks, progress=progress)
-    if tracks.num_frames != len(video):
-        raise InputError(
-            f"tracks cover {tracks.num_frames} frames but the video has {len(video)}; "
-            "give tracks of the whole clip"
-        )
+        tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
     box = square_box(masks, video.size, config.crop)
     size = config.size
     frames = np.empty((len(indices), size, size, 3), np.uint8)
-    canvas_masks = np.empty((len(indices), size, size), bool)
     for k, index in enumerate(indices):
-        frame = np.where(all_masks[index][..., None], video.frame(int(index)), 255).astype(np.uint8)
+        frame = np.where(masks[k][..., None], video.frame(int(index)), 255).astype(np.uint8)
         frames[k] = warp(frame, box, size)
-        canvas_masks[k] = warp(all_masks[index].astype(np.uint8), box, size, nearest=True) > 0
-    positions, visible = tracks_on_canvas(tracks, indices, box, size)
+    canvas_masks = np.stack(
+        [warp(mask.astype(np.uint8), box, size, nearest=True) > 0 for mask in masks]
+    )
+    positions, visible = tracks_on_canvas(tracks, indices, box, size, video.size)
     fps = (config.fps or video.fps) / config.stride
     canvas_tracks = Tracks(
-        np.where(visible[..., None], positions, np.nan), visible, fps, (size, size)
+        np.where(visible[..., None], positions, np.nan),
+        visible,
+        fps,
+        (size, size),
+        first_frame=int(indices[0]),
+        frame_step=config.stride,
+        box=box,
     )
     return Canvas(frames, canvas_masks, canvas_tracks, fps, box, indices)

@@ -22,6 +22,7 @@ import pytest
 
 from dmt_core import samples
 from dmt_core.animation import SketchAnimation
+from dmt_core.frames import FrameRange
 from dmt_core.interfaces import Encoding, LossContext
 from dmt_core.progress import ProgressUpdate
 from dmt_core.testing.base import PluginContract
@@ -36,6 +37,28 @@ class _Recorder:
     def __call__(self, update: ProgressUpdate) -> None:
         assert isinstance(update, ProgressUpdate)
         self.updates.append(update)
+
+
+class CountingVideo(Video):
+    """A video that records which frames were decoded (``decoded``), to check that a plugin
+    reads only the frames it was asked for."""
+
+    def __init__(self, video: Video) -> None:
+        self.inner = video
+        self.path, self.fps, self.size = video.path, video.fps, video.size
+        self.decoded: list[int] = []
+
+    @property
+    def num_frames(self) -> int:
+        return self.inner.num_frames
+
+    def frame(self, index: int) -> np.ndarray:
+        self.decoded.append(index % self.num_frames)
+        return self.inner.frame(index)
+
+
+#: The frame range the range checks use on the 8-frame sample clip.
+SAMPLE_RANGE = FrameRange(2, 6)
 
 
 class _VideoInput:
@@ -108,9 +131,26 @@ class TrackerContract(_VideoInput, PluginContract):
         assert recorder.updates, "no progress reported"
         assert recorder.updates[-1].done, "the last update must mark its stage done"
 
-    def test_frame_range(self, tmp_path: Path, video: Video) -> None:
-        """Options ``first_frame`` / ``last_frame`` (when the plugin has them) select frames."""
-        self._check_options(tmp_path, video, first_frame=2, last_frame=6)
+    def test_frame_range(self, instance: Any, video: Video) -> None:
+        """``frames`` selects the range: tracks of its frames only, starting at its first
+        frame, with queries given in video frame numbers; only those frames are decoded."""
+        counting = CountingVideo(video)
+        first, stop = SAMPLE_RANGE.bounds(len(video))
+        queries = self.make_queries(video, first)
+        tracks = instance.track(counting, SAMPLE_RANGE, queries=queries)
+        assert tracks.num_frames == stop - first, f"{tracks.num_frames} frames for {stop - first}"
+        assert tracks.first_frame == first, f"first_frame {tracks.first_frame}, expected {first}"
+        assert tracks.size == video.size and not tracks.in_canvas
+        np.testing.assert_allclose(tracks.positions[0], queries[:, 1:], atol=0.5)
+        outside = sorted(set(counting.decoded) - set(range(first, stop)))
+        assert not outside, f"decoded frames {outside} outside the range {SAMPLE_RANGE}"
+
+    def test_frame_range_masks(self, instance: Any, video: Video) -> None:
+        """Masks given with a range hold the range's frames only."""
+        first, stop = SAMPLE_RANGE.bounds(len(video))
+        masks = samples.sample_masks(len(video), video.size)[first:stop]
+        tracks = instance.track(video, SAMPLE_RANGE, masks=masks)
+        assert tracks.num_frames == stop - first
 
     def test_resize_factor_keeps_video_pixels(self, tmp_path: Path, video: Video) -> None:
         """Option ``scale`` (when the plugin has it) resizes frames before tracking; tracks stay
@@ -124,11 +164,9 @@ class TrackerContract(_VideoInput, PluginContract):
         if not set(values) <= fields:
             pytest.skip(f"the plugin has no {' / '.join(sorted(set(values) - fields))} option")
         options = dataclasses.replace(self.make_options(tmp_path), **values)
-        first = values.get("first_frame", 0)
-        stop = values.get("last_frame", len(video))
-        queries = self.make_queries(video, first + 1)
+        queries = self.make_queries(video, 1)
         tracks = self.plugin(options).track(video, queries=queries)
-        assert tracks.num_frames == stop - first and tracks.size == video.size
+        assert tracks.num_frames == len(video) and tracks.size == video.size
         np.testing.assert_allclose(tracks.positions[1], queries[:, 1:], atol=0.5)
 
 
@@ -136,6 +174,9 @@ class MaskerContract(_VideoInput, PluginContract):
     """Checks for ``masker`` plugins: one (H, W) bool mask per frame, deterministic."""
 
     plugin_type = "masker"
+    #: True when a frame's mask depends on that frame alone (False for maskers that reason over
+    #: the clip, such as motion-based ones, whose masks of a range may differ).
+    masks_are_per_frame: bool = True
 
     def test_one_bool_mask_per_frame(self, instance: Any, video: Video) -> None:
         masks = instance.masks(video)
@@ -146,6 +187,19 @@ class MaskerContract(_VideoInput, PluginContract):
 
     def test_is_deterministic(self, instance: Any, video: Video) -> None:
         np.testing.assert_array_equal(instance.masks(video), instance.masks(video))
+
+    def test_frame_range(self, instance: Any, video: Video) -> None:
+        """``frames`` selects the range: its masks, equal to the whole clip's on those frames;
+        only those frames are decoded."""
+        counting = CountingVideo(video)
+        first, stop = SAMPLE_RANGE.bounds(len(video))
+        masks = instance.masks(counting, SAMPLE_RANGE)
+        width, height = video.size
+        assert masks.shape == (stop - first, height, width), f"got {masks.shape}"
+        outside = sorted(set(counting.decoded) - set(range(first, stop)))
+        assert not outside, f"decoded frames {outside} outside the range {SAMPLE_RANGE}"
+        if self.masks_are_per_frame:
+            np.testing.assert_array_equal(masks, instance.masks(video)[first:stop])
 
     def test_reports_progress(self, instance: Any, video: Video) -> None:
         recorder = _Recorder()
@@ -253,13 +307,52 @@ class EncoderContract(PluginContract):
 
     plugin_type = "encoder"
     batch_tolerance: float = 1e-4
+    #: How far ``encode_targets`` may be from ``encode`` (largest absolute difference of the
+    #: embedding and of each layer); an ONNX-runtime path differs by float rounding.
+    target_tolerance: float = 1e-4
 
     def make_images(self, instance: Any) -> Any:
         import torch
 
-        height, width = getattr(instance, "input_size", (224, 224))
+        height, width = instance.input_size or (224, 224)
         generator = torch.Generator().manual_seed(0)
         return torch.rand(2, 3, height, width, generator=generator)
+
+    def test_declares_its_input_size(self, instance: Any) -> None:
+        size = instance.input_size
+        assert size is None or (
+            len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)
+        ), f"input_size must be None or (H, W) positive ints, got {size!r}"
+
+    def test_encode_targets_equals_encode(self, instance: Any) -> None:
+        """``encode_targets`` (the frames' path, without gradients) gives ``encode``'s result
+        within ``target_tolerance``."""
+        import torch
+
+        images = self.make_images(instance)
+        with torch.no_grad():
+            direct, targets = instance.encode(images), instance.encode_targets(images)
+        assert len(targets.layers) == len(direct.layers), "a different number of layers"
+        pairs = [("embedding", direct.embedding, targets.embedding)]
+        pairs += [(f"layer {i}", a, b) for i, (a, b) in
+                  enumerate(zip(direct.layers, targets.layers, strict=True))]  # fmt: skip
+        for what, a, b in pairs:
+            assert a.shape == b.shape, f"{what}: encode {tuple(a.shape)}, targets {tuple(b.shape)}"
+            gap = float((a - b).abs().max())
+            assert gap <= self.target_tolerance, (
+                f"{what}: encode_targets differs from encode by {gap:.3g} "
+                f"(tolerance {self.target_tolerance})"
+            )
+
+    def test_saliency_map(self, instance: Any) -> None:
+        """``saliency`` gives an (H, W) map in [0, 1] that is higher on the sample square than
+        on the empty paper around it."""
+        frame = samples.sample_frames(1)[0]
+        saliency = np.asarray(instance.saliency(frame))
+        assert saliency.shape == frame.shape[:2], f"got {saliency.shape}"
+        assert np.isfinite(saliency).all() and saliency.min() >= 0 and saliency.max() <= 1
+        square = samples.sample_masks(1)[0]
+        assert saliency[square].mean() > saliency[~square].mean()
 
     def test_encoding_shapes(self, instance: Any) -> None:
         import torch
@@ -348,6 +441,21 @@ class RasterizerContract(PluginContract):
         assert images.dtype == points.dtype
         assert torch.isfinite(images).all()
         assert images.min() >= 0 and images.max() <= 1
+
+    def test_opacity(self, instance: Any) -> None:
+        """``opacity`` 1 draws as no opacity; 0 draws nothing; 0.5 draws lighter ink."""
+        import torch
+
+        points, widths = self.make_scene()
+        plain = instance.render(points, widths, self.canvas)
+        ones = torch.ones(widths.shape, dtype=widths.dtype)
+        torch.testing.assert_close(
+            instance.render(points, widths, self.canvas, opacity=ones), plain
+        )
+        empty = instance.render(points, widths, self.canvas, opacity=0 * ones)
+        torch.testing.assert_close(empty, torch.ones_like(empty), atol=1e-4, rtol=0)
+        half = instance.render(points, widths, self.canvas, opacity=0.5 * ones)
+        assert half.min() > plain.min() + 0.1, "half opacity should draw lighter ink"
 
     def test_draws_ink_only_near_strokes(self, instance: Any) -> None:
         import torch

@@ -59,6 +59,10 @@ class ClipOnnxEncoder(BaseEncoder):
     def input_size(self) -> tuple[int, int]:
         return (self.options.size, self.options.size)
 
+    def validate(self) -> None:
+        """Read and check the model file (before a run creates its outputs)."""
+        self._load()
+
     def _load(self) -> None:
         if self._graph is not None:
             return

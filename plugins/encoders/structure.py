@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numpy as np
 import torch
 
 from dmt_core.checks import check_shape
@@ -114,10 +113,3 @@ class StructureEncoder(BaseEncoder):
         energy = magnitude * votes  # (B, K, H, W)
         local = kornia.filters.box_blur(energy.sum(1, keepdim=True), (15, 15))
         return energy / (local + 0.05)
-
-    def saliency(self, image: np.ndarray) -> np.ndarray:
-        """(H, W) saliency in [0, 1] of an RGB uint8 (H, W, 3) image: OpenCV's spectral residual
-        (opencv-contrib), smoothed and rescaled."""
-        from dmt_core.saliency import spectral_residual
-
-        return spectral_residual(image)

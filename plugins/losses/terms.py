@@ -61,9 +61,8 @@ class ConsistencyLoss(BaseLoss):
     squared distance, in canvas widths, between T and the stroke's own point at frame t, over
     sampled t where that track is visible.
 
-    Needs ``context.extras``: ``"points_at"`` (times (T,) -> (T, S, P, 2) control points,
-    differentiable), ``"track_positions"`` (F, N, 2) and ``"track_visible"`` (F, N) tensors on the
-    canvas, ``"frame_times"`` (F,) and ``"frame_indices"`` (B,) of the batch.
+    Needs the context's ``control_points``, ``points_at``, ``track_positions``,
+    ``track_visible``, ``frame_times`` and ``frame_indices`` (see :class:`LossContext`).
     """
 
     name: ClassVar[str] = "consistency"
@@ -71,24 +70,27 @@ class ConsistencyLoss(BaseLoss):
     Options: ClassVar[type] = ConsistencyOptions
 
     def __call__(self, context: LossContext) -> torch.Tensor:
-        extras = context.extras
-        needed = ("points_at", "track_positions", "track_visible", "frame_times", "frame_indices")
-        if context.control_points is None or any(k not in extras for k in needed):
-            raise DmtError(
-                f"the consistency loss needs control points and extras {', '.join(needed)}"
-            )
-        positions, visible = extras["track_positions"], extras["track_visible"]
+        needed = (
+            "control_points", "points_at", "track_positions", "track_visible", "frame_times",
+            "frame_indices",
+        )  # fmt: skip
+        missing = [k for k in needed if getattr(context, k) is None]
+        if missing:
+            raise DmtError(f"the consistency loss needs the context's {', '.join(missing)}")
+        positions, visible = context.track_positions, context.track_visible
+        points_at, frame_times = context.points_at, context.frame_times
+        indices = context.frame_indices
+        assert positions is not None and visible is not None and indices is not None
+        assert points_at is not None and frame_times is not None
         frames = positions.shape[0]
         scale = float(context.sketch.shape[-1])
-        generator = torch.Generator().manual_seed(
-            self.options.seed + int(extras["frame_indices"][0])
-        )
+        generator = torch.Generator().manual_seed(self.options.seed + int(indices[0]))
         u = torch.linspace(
             0, 1, self.options.points, dtype=context.control_points.dtype, device=positions.device
         )
         total = context.control_points.sum() * 0
         count = 0
-        for row, frame in enumerate(extras["frame_indices"]):
+        for row, frame in enumerate(indices):
             here = visible[frame]
             if not bool(here.any()):
                 continue
@@ -100,7 +102,7 @@ class ConsistencyLoss(BaseLoss):
             others = torch.randint(0, frames, (self.options.times,), generator=generator).to(
                 positions.device
             )
-            later = extras["points_at"](extras["frame_times"][others])  # (k, S, P, 2)
+            later = points_at(frame_times[others])  # (k, S, P, 2)
             for k, other in enumerate(others):
                 seen = visible[other, track_ids]
                 if not bool(seen.any()):

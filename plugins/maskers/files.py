@@ -9,6 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from dmt_core.errors import InputError
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -35,7 +36,12 @@ class FileMasker(BaseMasker):
     summary: ClassVar[str] = "object masks read from a folder of images, one per frame"
     Options: ClassVar[type] = FileMaskerOptions
 
-    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
         import cv2
 
         folder = self.options.folder
@@ -51,10 +57,11 @@ class FileMasker(BaseMasker):
                 f"mask folder {str(folder)!r} holds {len(files)} images but the clip has "
                 f"{len(video)} frames; give one mask per frame"
             )
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
         width, height = video.size
-        result = np.zeros((len(video), height, width), dtype=bool)
-        with ProgressStage(progress, "masking", total=len(files)) as stage:
-            for index, file in enumerate(files):
+        result = np.zeros((stop - first, height, width), dtype=bool)
+        with ProgressStage(progress, "masking", total=stop - first) as stage:
+            for index, file in enumerate(files[first:stop]):
                 image = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
                 if image is None:
                     raise InputError(f"cannot decode mask image {str(file)!r}")

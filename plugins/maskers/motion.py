@@ -14,6 +14,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -37,14 +38,19 @@ class MotionMasker(BaseMasker):
     summary: ClassVar[str] = "object masks from the region covered by moving tracked points"
     Options: ClassVar[type] = MotionMaskerOptions
 
-    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
         import cv2
 
         from dmt_core.registry import default_registry
 
         o = self.options
         tracker = default_registry().create("tracker", o.tracker, {"points": o.points})
-        tracks = tracker.track(video, progress=progress)
+        tracks = tracker.track(video, frames, progress=progress)
         positions, visible = tracks.positions, tracks.visible
         step = np.linalg.norm(np.diff(positions, axis=0), axis=-1)
         step = np.where(visible[1:] & visible[:-1], np.nan_to_num(step), 0.0)
@@ -55,9 +61,9 @@ class MotionMasker(BaseMasker):
         width, height = video.size
         radius = max(1, round(o.radius * max(width, height)))
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-        result = np.zeros((len(video), height, width), bool)
-        with ProgressStage(progress, "masking", total=len(video)) as stage:
-            for t in range(len(video)):
+        result = np.zeros((tracks.num_frames, height, width), bool)
+        with ProgressStage(progress, "masking", total=tracks.num_frames) as stage:
+            for t in range(tracks.num_frames):
                 canvas = np.zeros((height, width), np.uint8)
                 for x, y in positions[t][visible[t] & (speed[t] > o.min_motion)]:
                     cv2.circle(canvas, (round(float(x)), round(float(y))), radius, 1, -1)

@@ -15,6 +15,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from dmt_core.errors import InputError, PluginError
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -48,6 +49,12 @@ class OnnxMasker(BaseMasker):
     Options: ClassVar[type] = OnnxMaskerOptions
 
     def _session(self) -> tuple[Any, str, str]:
+        """The opened, checked model (opened once per instance)."""
+        if "_opened" not in self.__dict__:
+            self.__dict__["_opened"] = self._open()
+        return self.__dict__["_opened"]
+
+    def _open(self) -> tuple[Any, str, str]:
         path = self.options.model
         if path is None:
             raise InputError("masker 'onnx' needs its model: -O masker.model=PATH.onnx")
@@ -67,15 +74,25 @@ class OnnxMasker(BaseMasker):
             )
         return session, inputs[0].name, outputs[0].name
 
-    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+    def validate(self) -> None:
+        """Open and check the model (before a command creates its outputs)."""
+        self._session()
+
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
         import cv2
 
         session, input_name, output_name = self._session()
         o = self.options
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
         width, height = video.size
-        result = np.zeros((len(video), height, width), bool)
-        with ProgressStage(progress, "masking", total=len(video)) as stage:
-            for index, frame in enumerate(video):
+        result = np.zeros((stop - first, height, width), bool)
+        with ProgressStage(progress, "masking", total=stop - first) as stage:
+            for index, frame in enumerate(video.frames(first, stop)):
                 image = (
                     cv2.resize(frame, (o.size, o.size), interpolation=cv2.INTER_AREA).astype(
                         np.float32

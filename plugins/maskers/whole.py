@@ -6,6 +6,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
@@ -17,8 +18,14 @@ class WholeFrameMasker(BaseMasker):
     name: ClassVar[str] = "none"
     summary: ClassVar[str] = "no object mask: the whole frame is the object"
 
-    def masks(self, video: Video, progress: ProgressCallback | None = None) -> np.ndarray:
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
         width, height = video.size
-        with ProgressStage(progress, "masking", total=len(video)) as stage:
-            stage.advance(len(video))
-        return np.ones((len(video), height, width), dtype=bool)
+        with ProgressStage(progress, "masking", total=stop - first) as stage:
+            stage.advance(stop - first)
+        return np.ones((stop - first, height, width), dtype=bool)

@@ -9,6 +9,7 @@ from typing import Literal
 import numpy as np
 
 from dmt_core.errors import InputError
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.options import option
 from dmt_core.video import Video
 
@@ -28,8 +29,6 @@ class SamplingOptions:
     )
     sampling: Literal["grid", "corners"] = option("grid", "query layout: jittered grid or corners")
     seed_frames: int = option(4, "frames the sampled queries are spread over", minimum=1)
-    first_frame: int = option(0, "first frame of the range to track", minimum=0)
-    last_frame: int | None = option(None, "frame after the last one tracked (none: to the end)")
     scale: float = option(1.0, "resize factor applied before tracking", minimum=0.05, maximum=4)
     seed: int = option(0, "seed of the query sampling")
 
@@ -56,18 +55,11 @@ class Clip:
     def of(
         cls,
         video: Video,
-        first: int = 0,
-        stop: int | None = None,
+        frames: FrameRange = WHOLE,
         scale: float = 1.0,
         normalise: bool = False,
     ) -> Clip:
-        count = len(video)
-        end = count if stop is None else min(stop, count)
-        if not 0 <= first < end:
-            raise InputError(
-                f"frame range [{first}, {stop}) selects no frame of {str(video.path)!r} "
-                f"({count} frames)"
-            )
+        first, end = frames.bounds(len(video), repr(str(video.path)))
         if not scale > 0:
             raise InputError(f"resize factor must be positive, got {scale}")
         return cls(video, first, end, float(scale), normalise)
@@ -158,8 +150,8 @@ def sample_queries(
 
     ``method`` is ``"grid"`` (a regular grid, jittered) or ``"corners"`` (Shi-Tomasi corners,
     topped up from the grid where a frame has too few). Either way only textured pixels are
-    used (a tracker cannot follow plain paper). With ``masks`` (T, H, W) in video pixels,
-    queries are kept on the object only.
+    used (a tracker cannot follow plain paper). With ``masks`` (T, H, W) of the clip's frames in
+    video pixels, queries are kept on the object only.
     """
     import cv2
 
@@ -172,7 +164,7 @@ def sample_queries(
             continue
         allowed = None
         if masks is not None:
-            mask = masks[clip.first + local].astype(np.uint8)
+            mask = masks[local].astype(np.uint8)
             allowed = cv2.resize(mask, clip.size, interpolation=cv2.INTER_NEAREST) > 0
             if not allowed.any():
                 continue

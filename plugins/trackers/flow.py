@@ -15,6 +15,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from dmt_core.errors import PluginError
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseTracker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback
@@ -83,6 +84,7 @@ class FlowTracker(BaseTracker):
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
@@ -100,4 +102,4 @@ class FlowTracker(BaseTracker):
             allowed = 0.01 * ((motion**2).sum(-1) + (home**2).sum(-1)) + o.fb_threshold**2
             return moved.astype(np.float32), mismatch < allowed
 
-        return track_by_steps(o, video, queries, masks, progress, step)
+        return track_by_steps(o, video, frames, queries, masks, progress, step)

@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseTracker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -51,11 +52,12 @@ class LucasKanadeTracker(BaseTracker):
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
     ) -> Tracks:
-        return track_by_steps(self.options, video, queries, masks, progress, self._step)
+        return track_by_steps(self.options, video, frames, queries, masks, progress, self._step)
 
     def _step(
         self, previous: np.ndarray, current: np.ndarray, points: np.ndarray, guess: np.ndarray
@@ -85,6 +87,7 @@ class LucasKanadeTracker(BaseTracker):
 def track_by_steps(
     options: Any,
     video: Video,
+    frames: FrameRange,
     queries: np.ndarray | None,
     masks: np.ndarray | None,
     progress: ProgressCallback | None,
@@ -92,11 +95,11 @@ def track_by_steps(
 ) -> Tracks:
     """The frame-to-frame trackers' common body: clip, queries, both sweeps with ``step``."""
     o = options
-    clip = Clip.of(video, o.first_frame, o.last_frame, o.scale, o.normalise)
+    clip = Clip.of(video, frames, o.scale, o.normalise)
     query = prepare_queries(clip, queries, masks, o.points, o.seed_frames, o.sampling, o.seed)
     with ProgressStage(progress, "tracking", total=2 * (len(clip) - 1)) as stage:
         positions, visible = sweep_both_ways(clip, query, step, stage)
-    return Tracks(clip.to_video(positions), visible, video.fps, video.size)
+    return Tracks(clip.to_video(positions), visible, video.fps, video.size, clip.first)
 
 
 def prepare_queries(
@@ -112,6 +115,11 @@ def prepare_queries(
     numbers and pixels) or sampled."""
     from dmt_core.errors import InputError
 
+    if masks is not None and len(masks) != len(clip):
+        raise InputError(
+            f"{len(masks)} masks for the {len(clip)} tracked frames [{clip.first}, {clip.stop}); "
+            "give the masks of the tracked range"
+        )
     if queries is None:
         return sample_queries(
             clip, count, seed_frames, sampling, masks, np.random.default_rng(seed)

@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dmt_core.errors import InputError, PluginError
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseTracker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -122,7 +123,17 @@ class OnnxTracker(BaseTracker):
     )
     Options: ClassVar[type] = OnnxTrackerOptions
 
+    def validate(self) -> None:
+        """Open and check the model (before a command creates its outputs)."""
+        self._session()
+
     def _session(self) -> tuple[Any, ModelSignature]:
+        """The opened, checked model (opened once per instance)."""
+        if "_opened" not in self.__dict__:
+            self.__dict__["_opened"] = self._open()
+        return self.__dict__["_opened"]
+
+    def _open(self) -> tuple[Any, ModelSignature]:
         path = self.options.model
         if path is None:
             raise InputError("tracker 'onnx' needs its model: -O tracker.model=PATH.onnx")
@@ -134,13 +145,14 @@ class OnnxTracker(BaseTracker):
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
     ) -> Tracks:
         o = self.options
         session, signature = self._session()
-        clip = Clip.of(video, o.first_frame, o.last_frame, o.scale)
+        clip = Clip.of(video, frames, o.scale)
         query = prepare_queries(clip, queries, masks, o.points, o.seed_frames, o.sampling, o.seed)
         window = signature.window or o.window
         step = min(o.step, window - 1) if window > 1 else 1
@@ -182,7 +194,7 @@ class OnnxTracker(BaseTracker):
                 positions = np.where(mine[..., None], found, positions)
                 visible = np.where(mine, seen, visible)
         visible &= inside(positions, (width, height)) & np.isfinite(positions).all(-1)
-        return Tracks(clip.to_video(positions), visible, video.fps, video.size)
+        return Tracks(clip.to_video(positions), visible, video.fps, video.size, clip.first)
 
 
 def _window_starts(frames: int, window: int, step: int) -> list[int]:

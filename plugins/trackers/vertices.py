@@ -28,6 +28,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from dmt_core.errors import FormatError, InputError
+from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseTracker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -43,8 +44,6 @@ class VertexOptions:
         "auto", "where the file puts pixel (0, 0): at its centre or its top-left corner"
     )
     points: int = option(0, "keep this many vertices, chosen at random (0: all)", minimum=0)
-    first_frame: int = option(0, "first frame of the file and video to use", minimum=0)
-    last_frame: int | None = option(None, "frame after the last one used (none: to the end)")
     file_scale: float = option(
         0.0, "factor from file pixels to video pixels (0: from the file's size)", minimum=0
     )
@@ -183,6 +182,7 @@ class VertexTracker(BaseTracker):
     def track(
         self,
         video: Video,
+        frames: FrameRange = WHOLE,
         queries: np.ndarray | None = None,
         masks: np.ndarray | None = None,
         progress: ProgressCallback | None = None,
@@ -191,17 +191,15 @@ class VertexTracker(BaseTracker):
         if o.file is None:
             raise InputError("tracker 'vertices' needs its file: -O tracker.file=PATH")
         record = read_vertex_file(Path(o.file))
-        stop = len(video) if o.last_frame is None else min(o.last_frame, len(video))
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
         if record.positions.shape[0] < stop:
             raise InputError(
                 f"vertex file {str(o.file)!r} has {record.positions.shape[0]} frames; the video "
-                f"has {len(video)} (range [{o.first_frame}, {stop})): they must match"
+                f"has {len(video)} (frames {first}:{stop} used): they must match"
             )
-        if not 0 <= o.first_frame < stop:
-            raise InputError(f"frame range [{o.first_frame}, {stop}) is empty")
         with ProgressStage(progress, "tracking", total=1) as stage:
-            positions = record.positions[o.first_frame : stop].copy()
-            visible = record.visible[o.first_frame : stop].copy()
+            positions = record.positions[first:stop].copy()
+            visible = record.visible[first:stop].copy()
             corner = (
                 record.corner_origin if o.pixel_origin == "auto" else o.pixel_origin == "corner"
             )
@@ -210,7 +208,7 @@ class VertexTracker(BaseTracker):
             factor = o.file_scale or (video.size[0] / record.size[0] if record.size else 1.0)
             positions = (positions + 0.5) * factor - 0.5
             if queries is not None:
-                positions, visible = _select(positions, visible, queries, o.first_frame)
+                positions, visible = _select(positions, visible, queries, first)
             elif o.points and o.points < positions.shape[1]:
                 keep = np.sort(
                     np.random.default_rng(o.seed).choice(
@@ -220,7 +218,7 @@ class VertexTracker(BaseTracker):
                 positions, visible = positions[:, keep], visible[:, keep]
             visible &= inside(positions, video.size)
             stage.advance()
-        return Tracks(positions.astype(np.float32), visible, video.fps, video.size)
+        return Tracks(positions.astype(np.float32), visible, video.fps, video.size, first)
 
 
 def _select(

@@ -1,0 +1,274 @@
+"""One pipeline run from a clip to an output folder (animation.dmt, exports, tracks, run.json).
+
+Every input is checked (plugins' masks and tracks included) before the output folder is
+created, so a run refused for a bad input leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmt_core import __version__
+from dmt_core.animation import SketchAnimation
+from dmt_core.atomic import atomic_path, check_writable
+from dmt_core.errors import DmtError, InputError
+from dmt_core.export import export_animation, output_paths
+from dmt_core.memory import peak_rss_mib, torch_peak_mib
+from dmt_core.pipeline.checkpoint import CHECKPOINT_NAME
+from dmt_core.pipeline.config import RunConfig
+from dmt_core.pipeline.initialise import (
+    density_map,
+    initial_coefficients,
+    initial_strokes,
+    motion_heatmap,
+    stroke_widths,
+)
+from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
+from dmt_core.pipeline.per_frame import optimise_per_frame
+from dmt_core.pipeline.plugins import Plugins
+from dmt_core.pipeline.prepare import Canvas, prepare
+from dmt_core.progress import ProgressCallback
+from dmt_core.tracks import Tracks
+from dmt_core.trajectory import default_degree
+from dmt_core.video import Video
+
+#: What a run writes besides its exports.
+ANIMATION_NAME, TRACKS_NAME, RECORD_NAME = "animation.dmt", "tracks.npz", "run.json"
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """animation: the result; outputs: the files written (animation first); record: run.json."""
+
+    animation: SketchAnimation
+    outputs: list[Path]
+    record: dict[str, Any]
+
+
+class OptimisationStopped(DmtError):
+    """The optimisation gave up (repeated non-finite steps); the outputs hold its last good
+    state."""
+
+
+def run(
+    video: Video,
+    output: Path,
+    plugins: Plugins,
+    config: RunConfig,
+    tracks: Tracks | None = None,
+    fps_out: float | None = None,
+    force: bool = False,
+    progress: ProgressCallback | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 50,
+) -> RunResult:
+    """Run the method on ``video`` and write everything into the folder ``output``.
+
+    Args:
+        plugins: the plugin instances (:meth:`Plugins.create` builds the defaults); the losses
+            used are those with a non-zero weight in ``config.weights``.
+        tracks: use these (any tracks file dmt writes, covering the frames used) instead of
+            running the tracker.
+        fps_out: frame rate of the exports (default: the clip's).
+        force: replace existing outputs.
+        resume: continue from ``output/checkpoint.npz``; refused unless made with the same
+            configuration, plugins (and options) and tracks.
+        checkpoint_every: iterations between checkpoints (also written on interruption).
+
+    Raises:
+        InputError: a bad input (nothing is written then).
+        OptimisationStopped: after repeated non-finite steps; the outputs were written from the
+            last good state first, and run.json says why (``stopped``, ``events``).
+    """
+    started = time.perf_counter()
+    plugins.validate()
+    export_targets = output_paths(plugins.exporters, output)
+    _check_output(output, export_targets, force or resume)
+    canvas = prepare(video, plugins.masker, plugins.tracker, tracks, config, progress)
+    timings = {"prepare_s": time.perf_counter() - started}
+    problem, degree = initial_problem(canvas, plugins, config)
+    timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
+    output.mkdir(parents=True, exist_ok=True)
+    result, basis = _optimise(problem, canvas, plugins, config, output, checkpoint_every,
+                              resume, progress)  # fmt: skip
+    timings["optimise_s"] = sum(h["seconds"] for h in result.history)
+    animation = _animation(result, problem, canvas, config, video, plugins, basis)
+    animation.save(output / ANIMATION_NAME, force=True)
+    canvas.tracks.save(output / TRACKS_NAME, force=True)
+    written = export_animation(
+        animation, plugins.exporters, export_targets, fps=fps_out, force=force or resume,
+        progress=progress,
+    )  # fmt: skip
+    timings["total_s"] = time.perf_counter() - started
+    record = run_record(config, plugins, problem, canvas, degree, result, timings)
+    with atomic_path(output / RECORD_NAME, force=True) as temp:
+        temp.write_text(json.dumps(record, indent=2) + "\n")
+    if result.outcome.stopped:
+        raise OptimisationStopped(
+            f"optimisation stopped: {result.outcome.stopped}; the last good animation is saved "
+            f"in {str(output)!r} (run.json has the details); try a lower --lr"
+        )
+    return RunResult(animation, [output / ANIMATION_NAME, *written], record)
+
+
+def _check_output(output: Path, export_targets: list[Path], force: bool) -> None:
+    """Every file the run writes may be written, without creating anything yet."""
+    if output.exists() and not output.is_dir():
+        raise InputError(f"output {str(output)!r} is a file; give a folder (-o OUTDIR)")
+    if not output.is_dir():
+        existing = next(p for p in output.parents if p.exists())
+        check_writable(existing / output.name, force=False)
+        return
+    for path in [output / n for n in (ANIMATION_NAME, TRACKS_NAME, RECORD_NAME)]:
+        check_writable(path, force)
+    for path in export_targets:
+        check_writable(path, force)
+
+
+def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tuple[Problem, int]:
+    """The paper's initialisation (4.3-4.4) as the problem the optimisation starts from, and the
+    trajectory degree used."""
+    rng = np.random.default_rng(config.seed)
+    first = canvas.frames[0]
+    density = density_map(
+        first,
+        plugins.encoder.saliency(first),
+        motion_heatmap(canvas.tracks, config.size),
+        canvas.masks[0],
+        config.motion_weight,
+    )
+    chosen, offsets = initial_strokes(canvas.tracks, density, config.strokes, rng)
+    degree = config.degree or default_degree(len(canvas.frames))
+    coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis)
+    problem = Problem(
+        coefficients=coefficients,
+        widths=stroke_widths(canvas.masks, config.width_max, config.strokes),
+        frames=canvas.frames,
+        track_positions=canvas.tracks.positions,
+        track_visible=canvas.tracks.visible,
+        rasterizer=plugins.rasterizer,
+        encoder=plugins.encoder,
+        losses=used_losses(plugins, config),
+        weights=config.weights,
+    )
+    return problem, degree
+
+
+def used_losses(plugins: Plugins, config: RunConfig) -> dict[str, Any]:
+    """The losses with a non-zero weight, in the weights' order.
+
+    Raises:
+        InputError: a weighted loss has no instance in ``plugins.losses``.
+    """
+    weighted = [name for name, weight in config.weights.items() if weight != 0]
+    missing = [name for name in weighted if name not in plugins.losses]
+    if missing:
+        raise InputError(
+            f"no loss plugin for weighted loss {', '.join(missing)}; losses given: "
+            f"{', '.join(plugins.losses) or 'none'}"
+        )
+    return {name: plugins.losses[name] for name in weighted}
+
+
+def _optimise(
+    problem: Problem,
+    canvas: Canvas,
+    plugins: Plugins,
+    config: RunConfig,
+    output: Path,
+    checkpoint_every: int,
+    resume: bool,
+    progress: ProgressCallback | None,
+) -> tuple[OptimisationResult, str]:
+    """The configured representation's optimisation; returns its result and the basis the
+    coefficients are in."""
+    if config.representation == "per-frame":
+        return optimise_per_frame(problem, config, progress), "bspline"
+    identity = {
+        "config": config.as_dict(),
+        "plugins": plugins.describe(),
+        "tracks": canvas.tracks.digest(),
+    }
+    loop = Optimisation(problem, config, output / CHECKPOINT_NAME, checkpoint_every, identity)
+    if resume:
+        loop.resume()
+    return loop.run(progress), config.basis
+
+
+def _animation(
+    result: OptimisationResult,
+    problem: Problem,
+    canvas: Canvas,
+    config: RunConfig,
+    video: Video,
+    plugins: Plugins,
+    basis: str,
+) -> SketchAnimation:
+    return SketchAnimation(
+        result.coefficients,
+        problem.widths,
+        (config.size, config.size),
+        len(canvas.frames) / canvas.fps,
+        canvas.fps,
+        basis,
+        metadata={
+            "seed": config.seed,
+            "source": str(video.path),
+            "plugins": _single_plugins(plugins),
+            # Where the canvas lies in the video, so the animation alone can be evaluated.
+            "canvas": {"video_indices": canvas.indices.tolist(), "box": list(canvas.box)},
+        },
+    )
+
+
+def _single_plugins(plugins: Plugins) -> dict[str, Any]:
+    described = plugins.describe()
+    described.pop("losses")
+    return described
+
+
+def run_record(
+    config: RunConfig,
+    plugins: Plugins,
+    problem: Problem,
+    canvas: Canvas,
+    degree: int,
+    result: OptimisationResult,
+    timings: dict[str, float],
+) -> dict[str, Any]:
+    """What run.json holds (docs/pipeline.md)."""
+    return {
+        "config": config.as_dict(),
+        "plugins": _single_plugins(plugins),
+        "exporters": [e.name for e in plugins.exporters],
+        "losses_used": list(problem.losses),
+        "loss_plugins": plugins.describe()["losses"],
+        "frames": {
+            "video_indices": canvas.indices.tolist(),
+            "fps": canvas.fps,
+            "crop_box": canvas.box,
+        },
+        "degree": degree,
+        "timings": {k: round(v, 3) for k, v in timings.items()},
+        "peak_rss_mib": peak_rss_mib(),
+        "peak_torch_mib": torch_peak_mib(config.device),
+        "python": platform.python_version(),
+        "dmt_version": __version__,
+        "torch_version": torch_version(),
+        "losses": [{k: round(v, 6) for k, v in h.items()} for h in result.history],
+        "events": result.outcome.events,
+        "stopped": result.outcome.stopped,
+    }
+
+
+def torch_version() -> str:
+    import torch
+
+    return str(torch.__version__)
