@@ -17,10 +17,32 @@ from dmt_core.errors import DmtError, OptionError, UnknownPluginError
 
 
 class DmtGroup(click.Group):
-    """Turns dmt's own errors into one-line messages (``--debug`` shows the traceback).
+    """Turns dmt's own errors into one-line messages (``--debug`` shows the traceback), and
+    adds the commands plugins register (``dmt_register_commands``) beside the builtins.
 
     User mistakes about plugins or options exit with 2 (usage), runtime failures with 1.
     """
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*self.commands, *_plugin_commands()})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        """A builtin, or a stand-in for a plugin's command that knows only its summary (so
+        that ``dmt --help`` imports no plugin module)."""
+        if cmd_name in self.commands:
+            return self.commands[cmd_name]
+        summary = _plugin_commands().get(cmd_name)
+        if summary is None:
+            return None
+        return click.Command(cmd_name, short_help=summary, help=summary)
+
+    def resolve_command(
+        self, ctx: click.Context, args: list[str]
+    ) -> tuple[str | None, click.Command | None, list[str]]:
+        name, command, rest = super().resolve_command(ctx, args)
+        if name is not None and name not in self.commands:
+            command = _load_plugin_command(name)
+        return name, command, rest
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
@@ -93,8 +115,26 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj["debug"] = debug
 
 
+def _plugin_commands() -> dict[str, str]:
+    """Name -> summary of the commands plugins registered (not shadowing a builtin)."""
+    from dmt_core.registry import COMMAND, default_registry
+
+    records = default_registry().records(COMMAND)
+    return {r.name: r.summary for r in records if r.name not in cli.commands}
+
+
+def _load_plugin_command(name: str) -> click.Command:
+    """The plugin's real command, imported now; one line if it is broken."""
+    from dmt_core.errors import PluginError
+    from dmt_core.registry import default_registry
+
+    try:
+        return default_registry().command(name)  # type: ignore[no-any-return]
+    except PluginError as error:
+        raise click.ClickException(f"command {name!r}: {error}") from None
+
+
 def _register_commands() -> None:
-    from dmt_cli.encoder_cmd import encoder
     from dmt_cli.eval_cmd import eval_command
     from dmt_cli.export_cmd import export
     from dmt_cli.plugins_cmd import plugins
@@ -107,7 +147,6 @@ def _register_commands() -> None:
     cli.add_command(demo)
     cli.add_command(track)
     cli.add_command(export)
-    cli.add_command(encoder)
     cli.add_command(eval_command)
     cli.add_command(report)
 

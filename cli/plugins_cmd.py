@@ -9,14 +9,13 @@ import json
 import click
 
 from dmt_core.errors import PluginError
-from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.options import describe_options, format_value
-from dmt_core.registry import PluginRecord, default_registry
+from dmt_core.registry import COMMAND, REGISTERED_KINDS, PluginRecord, default_registry
 
 
 @click.command()
 @click.argument("name", required=False)
-@click.option("--type", "plugin_type", type=click.Choice(PLUGIN_TYPES), help="Only this type.")
+@click.option("--type", "plugin_type", type=click.Choice(REGISTERED_KINDS), help="Only this type.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list instead of a table.")
 @click.option(
     "--check", is_flag=True, help="Import every plugin now so that its status is verified."
@@ -50,7 +49,7 @@ def plugins(name: str | None, plugin_type: str | None, as_json: bool, check: boo
     console.print(_table(records))
     if name is not None:
         for record in records:
-            if record.ok:
+            if record.ok and record.type != COMMAND:
                 console.print(_options_table(record))
 
 

@@ -105,6 +105,23 @@ def dmt_register_maskers(register: Register) -> None:
     """
 
 
+@hookspec
+def dmt_register_commands(register: Register) -> None:
+    """Register ``dmt`` subcommands: :class:`click.Command` objects (a group for several).
+
+    :param register: call ``register(command)`` with a click command, or lazily
+        ``register("module:attribute", name=..., summary=...)`` (the module is imported only
+        when the command runs or shows its own help, so ``dmt --help`` stays fast and never
+        imports torch).
+
+    Called once, the first time the ``dmt`` command line is built. A command is run as
+    ``dmt NAME ...``; its name must not be a builtin command's. A command that fails to import
+    is listed by ``dmt plugins`` as failed and answers with one line when run; it never stops
+    the other commands. Commands raise :class:`dmt_core.errors.DmtError` (or click's
+    exceptions) for a one-line error, like the builtins.
+    """
+
+
 #: Hook name -> the plugin type it registers.
 HOOK_TYPES: dict[str, str] = {
     "dmt_register_trackers": "tracker",
@@ -113,4 +130,5 @@ HOOK_TYPES: dict[str, str] = {
     "dmt_register_exporters": "exporter",
     "dmt_register_losses": "loss",
     "dmt_register_maskers": "masker",
+    "dmt_register_commands": "command",
 }

@@ -29,6 +29,9 @@ from dmt_core.interfaces import COMMON_MEMBERS, NAME_PATTERN, PLUGIN_TYPES, REQU
 from dmt_core.options import build_options
 
 BUILTIN_DISTRIBUTION = "dmt-sketch"
+#: What the registry holds: the plugin types, and commands (``dmt_register_commands``).
+COMMAND = "command"
+REGISTERED_KINDS: tuple[str, ...] = (*PLUGIN_TYPES, COMMAND)
 LOCAL_DISTRIBUTION = "<local>"
 _TARGET_PATTERN = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
@@ -272,7 +275,11 @@ class Registry:
                 f"{getattr(target, '__module__', '?')}:{getattr(target, '__qualname__', '?')}",
                 cls=target if isinstance(target, type) else None,
             )
-            problems = validate_plugin_class(target, plugin_type)
+            if plugin_type == COMMAND:
+                entry.cls = target  # the command object itself
+                if hasattr(target, "get_short_help_str"):
+                    entry.summary = summary or target.get_short_help_str(limit=80)
+            problems = validate_target(target, plugin_type)
             if name and cls_name and name != cls_name:
                 problems.append(f"registered as {name!r} but the class declares name {cls_name!r}")
         if not NAME_PATTERN.match(entry.name):
@@ -293,7 +300,7 @@ class Registry:
         rows += self._failures
         if plugin_type is not None:
             rows = [r for r in rows if r.type == plugin_type]
-        order = {t: i for i, t in enumerate(PLUGIN_TYPES)}
+        order = {t: i for i, t in enumerate(REGISTERED_KINDS)}
         return sorted(rows, key=lambda r: (order.get(r.type, len(order)), r.name, r.distribution))
 
     def names(self, plugin_type: str) -> list[str]:
@@ -325,6 +332,11 @@ class Registry:
         assert entry.cls is not None
         return entry.cls
 
+    def command(self, name: str) -> Any:
+        """The click command ``name`` registered through ``dmt_register_commands``, imported on
+        first use (raises as :meth:`plugin_class` does)."""
+        return self.plugin_class(COMMAND, name)
+
     def create(self, plugin_type: str, name: str, options: Mapping[str, Any] | None = None) -> Any:
         """A configured instance of plugin ``name``, options converted and validated."""
         cls = self.plugin_class(plugin_type, name)
@@ -351,7 +363,7 @@ class Registry:
                 raise
             entry.failure = _failed(error)
             return
-        problems = validate_plugin_class(target, entry.type)
+        problems = validate_target(target, entry.type)
         declared = getattr(target, "name", None)
         if declared != entry.name:
             problems.append(
@@ -363,6 +375,24 @@ class Registry:
                 raise PluginError(f"{entry.type} {entry.name!r}: {entry.failure}")
             return
         entry.cls = target
+
+
+def validate_target(target: Any, kind: str) -> list[str]:
+    """Problems with a registered plugin class or command (empty if none)."""
+    if kind == COMMAND:
+        return validate_command(target)
+    return validate_plugin_class(target, kind)
+
+
+def validate_command(command: Any) -> list[str]:
+    """Problems that keep ``command`` from being a ``dmt`` subcommand (empty if none)."""
+    import click
+
+    if not isinstance(command, click.Command):
+        return [f"expected a click command, got {type(command).__name__}"]
+    if not command.name:
+        return ["the command has no name"]
+    return []
 
 
 def validate_plugin_class(cls: Any, plugin_type: str) -> list[str]:
@@ -397,8 +427,10 @@ def validate_plugin_class(cls: Any, plugin_type: str) -> list[str]:
 
 
 def _check_type(plugin_type: str | None) -> None:
-    if plugin_type is not None and plugin_type not in PLUGIN_TYPES:
-        raise PluginError(f"unknown plugin type {plugin_type!r}; types: {', '.join(PLUGIN_TYPES)}")
+    if plugin_type is not None and plugin_type not in REGISTERED_KINDS:
+        raise PluginError(
+            f"unknown plugin type {plugin_type!r}; types: {', '.join(REGISTERED_KINDS)}"
+        )
 
 
 def _failure(

@@ -18,3 +18,13 @@ def dmt_register_encoders(register: Register) -> None:
         name="clip-onnx",
         summary="CLIP visual tower from a user's ONNX file, differentiable (torch) and fast (ORT)",
     )
+
+
+@hookimpl
+def dmt_register_commands(register: Register) -> None:
+    # Through the same hook as any third-party command; imported only when it runs.
+    register(
+        "dmt_plugins.encoders.commands:encoder",
+        name="encoder",
+        summary="Prepare encoder files (export-clip: a CLIP checkpoint to clip-onnx).",
+    )

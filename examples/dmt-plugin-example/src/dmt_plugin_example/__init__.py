@@ -1,4 +1,5 @@
-"""An example dmt plugin package: one exporter, registered through the ``dmt`` entry points."""
+"""An example dmt plugin package: one exporter and one command, registered through the ``dmt``
+entry points."""
 
 from __future__ import annotations
 
@@ -13,4 +14,14 @@ def dmt_register_exporters(register: Register) -> None:
         "dmt_plugin_example.exporter:CsvTrajectoryExporter",
         name="csv",
         summary="control-point trajectories as CSV, one row per frame, stroke and point",
+    )
+
+
+@hookimpl
+def dmt_register_commands(register: Register) -> None:
+    # `dmt strokes ANIMATION`; the module (and numpy) load only when the command runs.
+    register(
+        "dmt_plugin_example.command:strokes",
+        name="strokes",
+        summary="per-stroke mean width and control-point travel of an animation, as CSV",
     )
