@@ -4,12 +4,18 @@ Why our own: the sketch side of the semantic loss needs gradients through the us
 export. onnxruntime gives none; onnx2torch converts only what torch's deprecated classic exporter
 writes (not the opset-18+ graphs of the current exporter: Reshape allowzero, ReduceL2-18, Gelu,
 ...), has had no release since 2024 and imports torchvision, which does not load beside torch
-2.13 CPU here. An interpreter over the few dozen operators vision towers use is short, has no
-dependency beyond ``onnx`` (to parse the file), and each operator is tested against onnxruntime.
+2.13 CPU here. An interpreter over the few dozen operators vision towers use is short and has no
+dependency beyond ``onnx`` (to parse the file).
+
+What it runs is stated in :data:`OPERATORS`: per operator, the ONNX operator versions it
+implements (an operator's meaning can change between opsets: Softmax-11 normalises over all
+trailing dimensions, Softmax-13 over one). A model's opset picks each node's version; a node of
+another domain, an unknown operator or a version not in the table is refused on load, naming
+operator, version and opset (:func:`unsupported_ops`). Every (operator, version) entry is tested
+against onnxruntime (tests/test_onnx_operators.py).
 
 ``OnnxGraph(path)`` parses the file, keeps its weights as torch tensors and runs the nodes in
-order; ``unsupported_ops(model)`` lists what it cannot run, so a file is refused on load with a
-precise message.
+order, each with the implementation of its version.
 """
 
 from __future__ import annotations
@@ -294,80 +300,192 @@ def _constant(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
     raise NotImplementedError("Constant without a supported value attribute")
 
 
-OPS: dict[str, Op] = {
-    "Abs": _unary(torch.abs),
-    "Add": _binary(torch.add),
-    "And": _binary(torch.logical_and),
-    "AveragePool": _pool("avg"),
-    "BatchNormalization": _batch_norm,
-    "Cast": lambda i, a: [i[0].to(_ONNX_TO_TORCH[a["to"]])],
-    "Clip": _clip,
-    "Concat": lambda i, a: [torch.cat(i, dim=a["axis"])],
-    "Constant": _constant,
-    "ConstantOfShape": lambda i, a: [
-        torch.full(
-            _ints(i[0]),
-            a["value"].reshape(-1)[0].item() if "value" in a else 0.0,
-            dtype=a["value"].dtype if "value" in a else torch.float32,
-        )
-    ],
-    "Conv": _conv,
-    "Div": _binary(_divide),
-    "Equal": _binary(torch.eq),
-    "Erf": _unary(torch.erf),
-    "Exp": _unary(torch.exp),
-    "Expand": _expand,
-    "Flatten": lambda i, a: [i[0].reshape(int(np.prod(i[0].shape[: a.get("axis", 1)])), -1)],
-    "Gather": _gather,
-    "Gelu": _gelu,
-    "Gemm": _gemm,
-    "GlobalAveragePool": lambda i, a: [i[0].mean(dim=tuple(range(2, i[0].ndim)), keepdim=True)],
-    "Greater": _binary(torch.gt),
-    "Identity": lambda i, a: [i[0]],
-    "LayerNormalization": _layer_norm,
-    "Less": _binary(torch.lt),
-    "Log": _unary(torch.log),
-    "MatMul": _binary(torch.matmul),
-    "Max": _variadic(torch.maximum),
-    "MaxPool": _pool("max"),
-    "Min": _variadic(torch.minimum),
-    "Mod": lambda i, a: [
-        torch.fmod(i[0], i[1]) if a.get("fmod", 0) else torch.remainder(i[0], i[1])
-    ],
-    "Mul": _binary(torch.mul),
-    "Neg": _unary(torch.neg),
-    "Not": _unary(torch.logical_not),
-    "Or": _binary(torch.logical_or),
-    "Pow": _binary(torch.pow),
-    "Range": lambda i, a: [torch.arange(i[0].item(), i[1].item(), i[2].item(), dtype=i[0].dtype)],
-    "Reciprocal": _unary(torch.reciprocal),
-    "ReduceL2": _reduce(lambda x, dim, keepdim: torch.sqrt((x * x).sum(dim=dim, keepdim=keepdim))),
-    "ReduceMax": _reduce(lambda x, dim, keepdim: torch.amax(x, dim=dim, keepdim=keepdim)),
-    "ReduceMean": _reduce(torch.mean),
-    "ReduceSum": _reduce(torch.sum),
-    "Relu": _unary(torch.relu),
-    "Reshape": _reshape,
-    "Shape": _shape,
-    "Sigmoid": _unary(torch.sigmoid),
-    "Size": lambda i, a: [torch.tensor(i[0].numel())],
-    "Slice": _slice,
-    "Softmax": lambda i, a: [torch.softmax(i[0], dim=a.get("axis", -1))],
-    "Sqrt": _unary(torch.sqrt),
-    "Squeeze": _squeeze,
-    "Sub": _binary(torch.sub),
-    "Tanh": _unary(torch.tanh),
-    "Tile": lambda i, a: [i[0].repeat(_ints(i[1]))],
-    "Transpose": lambda i, a: [i[0].permute(a.get("perm", list(range(i[0].ndim))[::-1]))],
-    "Unsqueeze": _unsqueeze,
-    "Where": lambda i, a: [torch.where(i[0], i[1], i[2])],
+def _softmax(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    """Softmax-13: along ``axis`` (default -1)."""
+    return [torch.softmax(inputs[0], dim=attrs.get("axis", -1))]
+
+
+def _softmax_2d(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    """Softmax-1/11: the input seen as 2-D, [dims before axis] x [axis and after] (default
+    axis 1), normalised over the second part as a whole."""
+    x = inputs[0]
+    axis = attrs.get("axis", 1) % max(1, x.ndim)
+    flat = x.reshape(int(np.prod(x.shape[:axis])), -1)
+    return [torch.softmax(flat, dim=1).reshape(x.shape)]
+
+
+def _versions(run: Op, versions: tuple[int, ...]) -> dict[int, Op]:
+    return dict.fromkeys(versions, run)
+
+
+def _cast(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    return [inputs[0].to(_ONNX_TO_TORCH[attrs["to"]])]
+
+
+def _constant_of_shape(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    value = attrs.get("value")
+    fill = value.reshape(-1)[0].item() if value is not None else 0.0
+    dtype = value.dtype if value is not None else torch.float32
+    return [torch.full(_ints(inputs[0]), fill, dtype=dtype)]
+
+
+def _flatten(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    x = inputs[0]
+    return [x.reshape(int(np.prod(x.shape[: attrs.get("axis", 1)])), -1)]
+
+
+def _global_average_pool(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    x = inputs[0]
+    return [x.mean(dim=tuple(range(2, x.ndim)), keepdim=True)]
+
+
+def _mod(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    a, b = inputs[0], inputs[1]
+    return [torch.fmod(a, b) if attrs.get("fmod", 0) else torch.remainder(a, b)]
+
+
+def _range(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    start, limit, delta = (v.item() for v in inputs[:3])
+    return [torch.arange(start, limit, delta, dtype=inputs[0].dtype)]
+
+
+def _l2(x: torch.Tensor, dim: tuple[int, ...], keepdim: bool) -> torch.Tensor:
+    return torch.sqrt((x * x).sum(dim=dim, keepdim=keepdim))
+
+
+def _amax(x: torch.Tensor, dim: tuple[int, ...], keepdim: bool) -> torch.Tensor:
+    return torch.amax(x, dim=dim, keepdim=keepdim)
+
+
+def _transpose(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
+    x = inputs[0]
+    return [x.permute(attrs.get("perm", list(range(x.ndim))[::-1]))]
+
+
+#: Operator -> {ONNX operator version (the schema's ``since_version``) -> implementation}. A
+#: node runs only if the version its model's opset selects is listed here: a version whose
+#: meaning differs from the implemented ones (or one newer than this table) is refused on load.
+#: Every (operator, version) pair is tested against onnxruntime (tests/test_onnx_operators.py).
+OPERATORS: dict[str, dict[int, Op]] = {
+    "Abs": _versions(_unary(torch.abs), (6, 13)),
+    "Add": _versions(_binary(torch.add), (7, 13, 14)),
+    "And": _versions(_binary(torch.logical_and), (7,)),
+    "AveragePool": _versions(_pool("avg"), (11, 19, 22)),
+    "BatchNormalization": _versions(_batch_norm, (9, 14, 15)),
+    "Cast": _versions(_cast, (6, 9, 13, 19, 21, 23, 24, 25)),
+    "Clip": _versions(_clip, (11, 12, 13)),
+    "Concat": _versions(lambda i, a: [torch.cat(i, dim=a["axis"])], (4, 11, 13)),
+    "Constant": _versions(_constant, (11, 12, 13, 19, 21, 23, 24, 25)),
+    "ConstantOfShape": _versions(_constant_of_shape, (9, 20, 21, 23, 24, 25)),
+    "Conv": _versions(_conv, (1, 11, 22)),
+    "Div": _versions(_binary(_divide), (7, 13, 14)),
+    "Equal": _versions(_binary(torch.eq), (7, 11, 13, 19)),
+    "Erf": _versions(_unary(torch.erf), (9, 13)),
+    "Exp": _versions(_unary(torch.exp), (6, 13)),
+    "Expand": _versions(_expand, (8, 13)),
+    "Flatten": _versions(_flatten, (9, 11, 13, 21, 23, 24, 25)),
+    "Gather": _versions(_gather, (11, 13)),
+    "Gelu": _versions(_gelu, (20,)),
+    "Gemm": _versions(_gemm, (9, 11, 13)),
+    "GlobalAveragePool": _versions(_global_average_pool, (1, 22)),
+    "Greater": _versions(_binary(torch.gt), (7, 9, 13)),
+    "Identity": _versions(lambda i, a: [i[0]], (1, 13, 14, 16, 19, 21, 23, 24, 25)),
+    "LayerNormalization": _versions(_layer_norm, (17,)),
+    "Less": _versions(_binary(torch.lt), (7, 9, 13)),
+    "Log": _versions(_unary(torch.log), (6, 13)),
+    "MatMul": _versions(_binary(torch.matmul), (9, 13)),
+    "Max": _versions(_variadic(torch.maximum), (8, 12, 13)),
+    "MaxPool": _versions(_pool("max"), (10, 11, 12, 22)),
+    "Min": _versions(_variadic(torch.minimum), (8, 12, 13)),
+    "Mod": _versions(_mod, (10, 13)),
+    "Mul": _versions(_binary(torch.mul), (7, 13, 14)),
+    "Neg": _versions(_unary(torch.neg), (6, 13)),
+    "Not": _versions(_unary(torch.logical_not), (1,)),
+    "Or": _versions(_binary(torch.logical_or), (7,)),
+    "Pow": _versions(_binary(torch.pow), (12, 13, 15)),
+    "Range": _versions(_range, (11,)),
+    "Reciprocal": _versions(_unary(torch.reciprocal), (6, 13)),
+    "ReduceL2": _versions(_reduce(_l2), (11, 13, 18)),
+    "ReduceMax": _versions(_reduce(_amax), (11, 12, 13, 18, 20)),
+    "ReduceMean": _versions(_reduce(torch.mean), (11, 13, 18)),
+    "ReduceSum": _versions(_reduce(torch.sum), (11, 13)),
+    "Relu": _versions(_unary(torch.relu), (6, 13, 14)),
+    "Reshape": _versions(_reshape, (5, 13, 14, 19, 21, 23, 24, 25)),
+    "Shape": _versions(_shape, (1, 13, 15, 19, 21, 23, 24, 25)),
+    "Sigmoid": _versions(_unary(torch.sigmoid), (6, 13)),
+    "Size": _versions(lambda i, a: [torch.tensor(i[0].numel())], (1, 13, 19, 21, 23, 24, 25)),
+    "Slice": _versions(_slice, (10, 11, 13)),
+    "Softmax": {1: _softmax_2d, 11: _softmax_2d, 13: _softmax},
+    "Sqrt": _versions(_unary(torch.sqrt), (6, 13)),
+    "Squeeze": _versions(_squeeze, (11, 13, 21, 23, 24, 25)),
+    "Sub": _versions(_binary(torch.sub), (7, 13, 14)),
+    "Tanh": _versions(_unary(torch.tanh), (6, 13)),
+    "Tile": _versions(lambda i, a: [i[0].repeat(_ints(i[1]))], (6, 13)),
+    "Transpose": _versions(_transpose, (1, 13, 21, 23, 24, 25)),
+    "Unsqueeze": _versions(_unsqueeze, (11, 13, 21, 23, 24, 25)),
+    "Where": _versions(lambda i, a: [torch.where(i[0], i[1], i[2])], (9, 16)),
 }
-MULTI_OUTPUT = {"Split": _split}
+#: Operators with several outputs: implementations also receive the node's output count.
+MULTI_OUTPUT: dict[str, dict[int, Callable[..., list[torch.Tensor]]]] = {
+    "Split": dict.fromkeys((11, 13, 18), _split),
+}
+#: The operator domains the runner implements (the default ONNX domain, by either name).
+DEFAULT_DOMAINS = ("", "ai.onnx")
+
+
+def default_opset(model: Any) -> int:
+    """The model's opset of the default domain.
+
+    Raises:
+        ValueError: the model imports other operator sets, or none of the default domain.
+    """
+    versions = {entry.domain: entry.version for entry in model.opset_import}
+    others = sorted(d for d in versions if d not in DEFAULT_DOMAINS)
+    if others:
+        raise ValueError(
+            f"the model imports operator domains {', '.join(others)}; dmt's runner implements "
+            "the default ONNX domain only"
+        )
+    found = [versions[d] for d in DEFAULT_DOMAINS if d in versions]
+    if not found:
+        raise ValueError("the model declares no opset of the default ONNX domain")
+    return int(max(found))
+
+
+def operator_version(op_type: str, opset: int) -> int | None:
+    """The version of ``op_type`` that opset ``opset`` selects (None: no such operator)."""
+    from onnx import defs
+
+    try:
+        return int(defs.get_schema(op_type, opset, "").since_version)
+    except defs.SchemaError:
+        return None
 
 
 def unsupported_ops(model: Any) -> list[str]:
-    """Operator types of ``model``'s graph this runner cannot execute (sorted, unique)."""
-    known = set(OPS) | set(MULTI_OUTPUT)
-    return sorted({node.op_type for node in model.graph.node if node.op_type not in known})
+    """What of ``model``'s graph this runner cannot execute, one entry per distinct problem:
+    an unknown operator (``"Foo"``), an operator version it does not implement (``"Softmax-11
+    (opset 12)"``) or a node of another domain (``"com.microsoft:FusedGemm"``); sorted.
+
+    Raises:
+        ValueError: as :func:`default_opset`.
+    """
+    opset = default_opset(model)
+    problems = set()
+    for node in model.graph.node:
+        if node.domain not in DEFAULT_DOMAINS:
+            problems.add(f"{node.domain}:{node.op_type}")
+            continue
+        table = OPERATORS.get(node.op_type) or MULTI_OUTPUT.get(node.op_type)
+        version = operator_version(node.op_type, opset)
+        if table is None or version is None:
+            problems.add(node.op_type)
+        elif version not in table:
+            implemented = ", ".join(str(v) for v in sorted(table))
+            problems.add(
+                f"{node.op_type}-{version} (opset {opset}; implemented versions {implemented})"
+            )
+    return sorted(problems)
 
 
 class OnnxGraph:
@@ -377,8 +495,8 @@ class OnnxGraph:
         path: the ``.onnx`` file.
 
     Raises:
-        ValueError: the graph uses operators listed by :func:`unsupported_ops`, or has domains
-            other than the default one.
+        ValueError: the graph uses operators, operator versions or domains listed by
+            :func:`unsupported_ops`, or defines local functions.
         PluginError: the file is not ONNX, or keeps tensors in files outside its folder.
     """
 
@@ -391,9 +509,12 @@ class OnnxGraph:
             from onnx.external_data_helper import load_external_data_for_model
 
             load_external_data_for_model(model, str(Path(path).resolve().parent))
+        if len(model.functions):
+            raise ValueError("the model defines local functions; dmt's runner runs plain graphs")
         missing = unsupported_ops(model)
         if missing:
             raise ValueError(f"operators not supported by dmt's ONNX runner: {', '.join(missing)}")
+        self.opset = default_opset(model)
         self.graph = model.graph
         self.weights = {
             init.name: torch.from_numpy(np.array(numpy_helper.to_array(init)))
@@ -401,7 +522,18 @@ class OnnxGraph:
         }
         self.input_names = [i.name for i in model.graph.input if i.name not in self.weights]
         self.output_names = [o.name for o in model.graph.output]
-        self.nodes = [(node, _attributes(node)) for node in model.graph.node]
+        self.nodes = [
+            (node, _attributes(node), self._implementation(node)) for node in model.graph.node
+        ]
+
+    def _implementation(self, node: Any) -> Callable[..., list[torch.Tensor]]:
+        version = operator_version(node.op_type, self.opset)
+        assert version is not None  # unsupported_ops has refused anything else
+        if node.op_type in MULTI_OUTPUT:
+            multi = MULTI_OUTPUT[node.op_type][version]
+            count = len(node.output)
+            return lambda inputs, attrs: multi(inputs, attrs, count)
+        return OPERATORS[node.op_type][version]
 
     def to(self, device: torch.device | str) -> OnnxGraph:
         """Move the weights to ``device`` (returns self)."""
@@ -412,12 +544,9 @@ class OnnxGraph:
         values: dict[str, Any] = dict(self.weights)
         values.update(inputs)
         device = next(iter(inputs.values())).device if inputs else torch.device("cpu")
-        for node, attrs in self.nodes:
+        for node, attrs, implementation in self.nodes:
             args = [values[name] if name else None for name in node.input]
-            if node.op_type in MULTI_OUTPUT:
-                results = MULTI_OUTPUT[node.op_type](args, attrs, len(node.output))
-            else:
-                results = OPS[node.op_type](args, attrs)
+            results = implementation(args, attrs)
             for name, value in zip(node.output, results, strict=False):
                 if (
                     isinstance(value, torch.Tensor)
