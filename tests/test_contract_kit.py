@@ -122,3 +122,53 @@ def test_shared_checks_catch_bad_declarations(pytester: pytest.Pytester) -> None
     assert found["test_options_are_documented_frozen_dataclass"] == "FAILED"
     assert found["test_is_a_valid_plugin_class"] == "FAILED"
     assert found["test_tracks_cover_the_clip"] == "FAILED"
+
+
+BROKEN_OPTIONALS = """
+import torch
+from dmt_core.interfaces import BaseEncoder, BaseRasterizer, Encoding
+from dmt_core.testing import EncoderContract, RasterizerContract
+
+
+class FastPathEncoder(BaseEncoder):
+    name = "fast-path"
+    summary = "a fast path for frames that drifts from encode"
+
+    def encode(self, images):
+        pooled = images.mean(dim=(2, 3))
+        return Encoding(pooled, (images[:, :, ::4, ::4],))
+
+    def encode_targets(self, images):
+        found = self.encode(images)
+        return Encoding(found.embedding * 1.01, found.layers)
+
+
+class OpaqueRasterizer(BaseRasterizer):
+    name = "opaque"
+    summary = "takes opacity and ignores it"
+
+    def render(self, control_points, widths, size, opacity=None):
+        height, width = size
+        ys, xs = torch.meshgrid(torch.arange(height, dtype=control_points.dtype),
+                                torch.arange(width, dtype=control_points.dtype), indexing="ij")
+        centre = control_points.mean(dim=2)  # (B, S, 2)
+        d = ((xs - centre[..., 0, None, None]) ** 2 + (ys - centre[..., 1, None, None]) ** 2)
+        ink = torch.sigmoid((widths[..., None, None] ** 2 - d) / 2).amax(dim=1, keepdim=True)
+        return 1 - ink
+
+
+class TestFastPath(EncoderContract):
+    plugin = FastPathEncoder
+
+
+class TestOpaque(RasterizerContract):
+    plugin = OpaqueRasterizer
+"""
+
+
+def test_optional_capabilities_are_checked(pytester: pytest.Pytester) -> None:
+    found = outcomes(pytester, BROKEN_OPTIONALS)
+    assert found["test_encode_targets_equals_encode"] == "FAILED"
+    assert found["test_declares_its_input_size"] == "PASSED"
+    assert found["test_saliency_map"] == "PASSED"  # the base class's default
+    assert found["test_opacity"] == "FAILED"
