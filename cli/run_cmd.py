@@ -14,7 +14,7 @@ import click
 from dmt_cli.config_options import dataclass_options, given_values, option_names
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
-from dmt_core.pipeline.config import RunConfig
+from dmt_core.pipeline.config import OWNER, RunConfig
 
 TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
 
@@ -63,7 +63,7 @@ def run_config(selection: PluginSelection, params: dict[str, Any]) -> RunConfig:
     except OptionError as error:
         # Name the flag the user typed, or the [run] table the value came from.
         if error.key in given:
-            message = str(error).replace(f"run option {error.key!r}", "", 1).lstrip(": ")
+            message = str(error).replace(f"{OWNER} option {error.key!r}", "", 1).lstrip(": ")
             flag = option_names(RunConfig)[error.key]
             raise click.BadParameter(message, param_hint=flag) from None
         raise click.UsageError(f"--config [run]: {error}") from None

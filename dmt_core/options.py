@@ -89,6 +89,7 @@ def build_options(
     options_cls: type,
     values: Mapping[str, Any],
     owner: str,
+    hint: str = "see `dmt plugins`",
 ) -> Any:
     """Construct ``options_cls`` from ``values``, converting and checking each one.
 
@@ -96,6 +97,7 @@ def build_options(
         options_cls: a (frozen) dataclass.
         values: key -> value; strings are parsed by the field's type, other values checked.
         owner: how errors name the plugin, e.g. ``"exporter 'lottie'"``.
+        hint: where the message sends the user for the valid keys.
 
     Raises:
         OptionError: unknown key (listing the valid ones), wrong type or out of range.
@@ -106,9 +108,7 @@ def build_options(
     for key, raw in values.items():
         if key not in fields:
             valid = ", ".join(sorted(fields)) or "none"
-            raise OptionError(
-                f"{owner} has no option {key!r}; its options: {valid} (see `dmt plugins`)"
-            )
+            raise OptionError(f"{owner} has no option {key!r}; its options: {valid} ({hint})", key)
         try:
             value = convert(raw, hints[key])
         except (TypeError, ValueError) as error:

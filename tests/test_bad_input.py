@@ -93,6 +93,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (root / "existing" / "animation.dmt").write_bytes((root / "good.dmt").read_bytes())
     (root / "existing.svg").write_text("<svg/>")
     (root / "config.toml").write_text("[exporter\nname=")
+    (root / "run_key.toml").write_text("[run]\nstrokez = 4\n")
     paths = {p.name.replace(".", "_"): str(p) for p in root.iterdir()}
     paths["frames"], paths["masks"], paths["root"] = str(frames), str(masks), str(root)
     return paths
@@ -134,6 +135,12 @@ CASES = [
     ("run-fps-0", "run {frames} --fps 0 -o {out}", 2, "--fps"),
     ("run-existing-output", "run {frames} -o {existing} " + FAST, 1, "--force"),
     ("run-bad-config", "run {frames} --config {config_toml} -o {out}", 2, "config.toml"),
+    ("run-config-unknown-setting", "run {frames} --config {run_key_toml} -o {out}", 2,
+     "strokez"),
+    ("run-range-outside", "run {frames} --frames 40:50 -o {out}", 1, "select no frame"),
+    ("run-range-empty", "run {frames} --frames 5:2 -o {out}", 2, "END must be greater"),
+    ("run-masks-and-masker", "run {frames} --masks {masks} --masker tracks -o {out}", 2,
+     "cannot be combined"),
     ("run-onnx-not-onnx", "run {frames} --tracker onnx -O tracker.model={not_onnx} -o {out} "
      + FAST, 1, "not.onnx"),
     ("run-onnx-wrong-io", "run {frames} --tracker onnx -O tracker.model={wrong_onnx} -o {out} "
@@ -154,6 +161,7 @@ CASES = [
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),
     ("track-text-mp4", "track {text_mp4} -o {out}.npz", 1, "text.mp4"),
     ("track-masks-count", "track {frames} --masks {masks_few} -o {out}.npz", 1, "masks_few"),
+    ("track-range-outside", "track {frames} --frames 9: -o {out}.npz", 1, "select no frame"),
     ("eval-newer-version", "eval {newer_dmt} --video {frames}", 1, "version"),
     ("eval-tracks-pickle", "eval {good_dmt} --video {frames} --tracks {tracks_pickle_npz}", 1,
      "tracks_pickle.npz"),

@@ -21,8 +21,11 @@ HEAD = """# Errors: what bad input gets
 Every command answers a mistake with one line on stderr, `Error: ...`, naming the file or option
 and what to do, and exits with **2** for usage mistakes (unknown plugin names and option keys,
 values of the wrong type or out of range) or **1** for problems with files and runtime failures.
-No traceback is shown unless `dmt --debug ...` (or `DMT_DEBUG=1`); outputs are written to a
-temporary file in the same folder and renamed when complete, so a failure leaves nothing behind.
+No traceback is shown unless `dmt --debug ...` (or `DMT_DEBUG=1`). Every command checks its
+inputs (files, options, plugins' model files through `validate()`, the masks and tracks a run
+will use) before it creates any output path, not even an empty output folder; outputs are written
+to a temporary file in the same folder and renamed when complete, so a failure leaves nothing
+behind (each case below also asserts that its output path does not exist afterwards).
 
 The table is `tests/test_bad_input.py::CASES` (each row is a test, and a test checks that every
 case is listed here); regenerate it with `tools/errors_doc.py`. Paths are shortened; `OUT` is the

@@ -16,6 +16,8 @@ from typing import Any, Literal
 from dmt_core.frames import FrameRange
 from dmt_core.options import bounds_problem, build_options, option
 
+#: How option errors name the run's settings, and where they send the user.
+OWNER, HINT = "RunConfig", "see `dmt run --help`"
 #: The paper's loss weights (semantic 0.1, geometric 1, consistency 2).
 PAPER_WEIGHTS = {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
 
@@ -111,12 +113,12 @@ class RunConfig:
         merged: dict[str, Any] = {}
         weights = dict(PAPER_WEIGHTS)
         for layer in layers:
-            typed = build_options(cls, layer, "run").__dict__ if layer else {}
+            typed = build_options(cls, layer, OWNER, HINT).__dict__ if layer else {}
             given = {k: typed[k] for k in layer}
             if "weights" in given:
                 weights.update(given.pop("weights"))
             merged.update(given)
-        return build_options(cls, {**merged, "weights": weights}, "run")
+        return build_options(cls, {**merged, "weights": weights}, OWNER, HINT)
 
     def as_dict(self) -> dict[str, Any]:
         values = asdict(self)
