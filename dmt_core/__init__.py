@@ -6,10 +6,8 @@ never imports torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
 from dmt_core.hookspecs import hookimpl
+from dmt_core.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -42,14 +40,4 @@ _EXPORTS = {
 __all__ = ["__version__", "hookimpl", *_EXPORTS]
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'dmt_core' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports("dmt_core", _EXPORTS, globals())

@@ -16,8 +16,7 @@ configuration) never imports torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from dmt_core.lazy import lazy_exports
 
 _EXPORTS = {
     "RunConfig": "dmt_core.pipeline.config",
@@ -33,14 +32,4 @@ _EXPORTS = {
 __all__ = list(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'dmt_core.pipeline' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports("dmt_core.pipeline", _EXPORTS, globals())
