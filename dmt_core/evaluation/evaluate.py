@@ -17,7 +17,7 @@ from dmt_core.tracks import Tracks
 from dmt_core.video import Video
 
 if TYPE_CHECKING:
-    from dmt_core.interfaces import Masker
+    from dmt_core.interfaces import Encoder, Masker, Rasterizer
 
 #: Frames scored by the per-frame measures (edges, encoder, track error) at most.
 SCORED_FRAMES = 24
@@ -120,7 +120,7 @@ def placement(
 
 
 def render_ink(
-    animation: SketchAnimation, times: np.ndarray, rasterizer: Any, device: str = "cpu"
+    animation: SketchAnimation, times: np.ndarray, rasterizer: Rasterizer, device: str = "cpu"
 ) -> np.ndarray:
     """(T, H, W) float ink in [0, 1] (1 = paper) of the animation at ``times``."""
     import torch
@@ -202,8 +202,8 @@ def cost_of(record: dict[str, Any] | None) -> dict[str, Any]:
 def evaluate(
     animation: SketchAnimation,
     video: Video,
-    rasterizer: Any,
-    encoder: Any = None,
+    rasterizer: Rasterizer,
+    encoder: Encoder | None = None,
     masker: Masker | None = None,
     tracks: Tracks | None = None,
     record: dict[str, Any] | None = None,
@@ -272,7 +272,7 @@ def evaluate(
 
 
 def encoder_similarity(
-    encoder: Any,
+    encoder: Encoder,
     ink: np.ndarray,
     frames: np.ndarray,
     masks: np.ndarray | None,
