@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, plugin_options
+from dmt_cli.selection import PluginSelection, mask_options, plugin_options
 
 
 @click.command(name="eval")
@@ -27,11 +27,7 @@ from dmt_cli.selection import PluginSelection, plugin_options
     help="Tracks covering the animation's frames (held-out ones, or the run's own "
     "tracks.npz): track error, compensated flicker.",
 )
-@click.option(
-    "--masks",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Object masks (a folder, one image per frame): edges inside the object only.",
-)
+@mask_options
 @click.option(
     "--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an image folder."
 )
@@ -44,6 +40,7 @@ def eval_command(
     animation: Path,
     video_path: Path,
     tracks_file: Path | None,
+    mask: Path | None,
     masks: Path | None,
     fps: float | None,
     no_encoder: bool,
@@ -63,12 +60,12 @@ def eval_command(
     selection = PluginSelection.from_params(
         plugin_params, types=("encoder", "rasterizer", "masker")
     )
-    selection.use_mask_folder(masks)
+    video = Video.open(video_path, fps=fps)
+    selection.use_masks(mask, masks, len(video))
     rasterizer = selection.create_one("rasterizer")
     encoder = None if no_encoder else selection.create_one("encoder")
     masker = selection.create_one("masker") if "masker" in selection.names else None
     loaded = SketchAnimation.load(animation)
-    video = Video.open(video_path, fps=fps)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(quiet or as_json) as progress:
         result = evaluate(

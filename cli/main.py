@@ -137,6 +137,7 @@ def _load_plugin_command(name: str) -> click.Command:
 def _register_commands() -> None:
     from dmt_cli.eval_cmd import eval_command
     from dmt_cli.export_cmd import export
+    from dmt_cli.mask_cmd import mask
     from dmt_cli.plugins_cmd import plugins
     from dmt_cli.report_cmd import report
     from dmt_cli.run_cmd import demo, run_command
@@ -146,6 +147,7 @@ def _register_commands() -> None:
     cli.add_command(run_command)
     cli.add_command(demo)
     cli.add_command(track)
+    cli.add_command(mask)
     cli.add_command(export)
     cli.add_command(eval_command)
     cli.add_command(report)

@@ -13,7 +13,7 @@ import click
 
 from dmt_cli.config_options import dataclass_options, given_values, option_names
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, plugin_options
+from dmt_cli.selection import PluginSelection, mask_options, plugin_options
 from dmt_core.pipeline.config import OWNER, RunConfig
 
 TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
@@ -91,6 +91,7 @@ def create_plugins(selection: PluginSelection, config: RunConfig) -> Any:
 def execute(
     video_path: Path,
     output: Path,
+    mask: Path | None,
     masks: Path | None,
     tracks_file: Path | None,
     params: dict[str, Any],
@@ -100,11 +101,11 @@ def execute(
     from dmt_core.video import Video
 
     selection = PluginSelection.from_params(params, types=TYPES)
-    selection.use_mask_folder(masks)
     config = run_config(selection, params)
+    video = Video.open(video_path, fps=config.fps)
+    selection.use_masks(mask, masks, len(video))
     plugins = create_plugins(selection, config)
     plugins.validate()
-    video = Video.open(video_path, fps=config.fps)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(params["quiet"]) as progress:
         result = run(
@@ -135,11 +136,7 @@ def execute(
     required=True,
     help="Output folder.",
 )
-@click.option(
-    "--masks",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Folder of object masks (selects the files masker).",
-)
+@mask_options
 @click.option(
     "--tracks",
     "tracks_file",
@@ -151,12 +148,13 @@ def execute(
 def run_command(
     video_path: Path,
     output: Path,
+    mask: Path | None,
     masks: Path | None,
     tracks_file: Path | None,
     **params: Any,
 ) -> None:
     """Turn VIDEO (a file or a folder of frames) into a vector sketch animation in OUTPUT."""
-    execute(video_path, output, masks, tracks_file, params)
+    execute(video_path, output, mask, masks, tracks_file, params)
 
 
 #: The demo clip's frame rate (a generated folder of frames has none of its own).
@@ -182,4 +180,4 @@ def demo(output: Path, **params: Any) -> None:
     params["force"] = True
     if params.get("fps") is None:
         params["fps"] = DEMO_FPS
-    execute(frames, output, masks, None, params)
+    execute(frames, output, None, masks, None, params)

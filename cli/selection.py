@@ -34,12 +34,28 @@ import click
 from dmt_core.errors import OptionError, PluginError, UnknownPluginError
 from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.registry import default_registry
+from dmt_core.video import list_images
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 SINGLE_TYPES = ("tracker", "encoder", "rasterizer", "masker")
 #: Config-file tables that are not plugin types: settings of a command.
 SETTINGS_TABLES = ("run",)
+
+
+def mask_options(function: F) -> F:
+    """``--mask FILE`` and ``--masks DIR`` (see :meth:`PluginSelection.use_masks`)."""
+    function = click.option(
+        "--masks",
+        type=click.Path(file_okay=False, path_type=Path),
+        help="Folder of object masks: one per frame, or some frames' masks named by frame "
+        "number (propagated).",
+    )(function)
+    return click.option(  # type: ignore[no-any-return]
+        "--mask",
+        type=click.Path(dir_okay=False, path_type=Path),
+        help="Object mask of the first frame used, propagated to every frame.",
+    )(function)
 
 
 def plugin_options(*types: str) -> Callable[[F], F]:
@@ -181,22 +197,31 @@ class PluginSelection:
         scope = ".".join(parts[:-1])
         self.cli_options.setdefault(scope, {})[parts[-1]] = value
 
-    def use_mask_folder(self, folder: Path | None) -> None:
-        """``--masks DIR``: the ``files`` masker reading ``DIR`` (every command's meaning).
+    def use_masks(self, mask: Path | None, folder: Path | None, frame_count: int) -> None:
+        """``--mask FILE`` / ``--masks DIR``, with the same meaning in every command: a folder
+        with one image per frame is read as it is (masker ``files``); one mask, or a folder
+        holding masks of some frames named by frame number, is propagated to every frame
+        (masker ``propagate``).
 
         Raises:
-            click.UsageError: another masker was chosen as well.
+            click.UsageError: both given, or another masker chosen as well.
         """
-        if folder is None:
+        if mask is None and folder is None:
             return
-        chosen = self.names.get("masker", ["files"])
-        if chosen != ["files"]:
+        if mask is not None and folder is not None:
+            raise click.UsageError("give --mask FILE or --masks DIR, not both")
+        name, key, value = "propagate", "first", mask
+        if folder is not None:
+            complete = folder.is_dir() and len(list_images(folder)) == frame_count
+            name, key, value = ("files" if complete else "propagate"), "folder", folder
+        chosen = self.names.get("masker", [name])
+        if chosen != [name]:
             raise click.UsageError(
-                f"--masks reads masks from a folder (masker 'files'); it cannot be combined "
-                f"with --masker {chosen[0]}"
+                f"--mask/--masks choose the masker ({name!r}); they cannot be combined with "
+                f"--masker {chosen[0]}"
             )
-        self.names["masker"] = ["files"]
-        self.cli_options.setdefault("masker.files", {}).setdefault("folder", str(folder))
+        self.names["masker"] = [name]
+        self.cli_options.setdefault(f"masker.{name}", {}).setdefault(key, str(value))
 
     def chosen(self, plugin_type: str, default: str | Sequence[str] | None) -> list[str]:
         """The names chosen for ``plugin_type``, else ``default``."""

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, plugin_options
+from dmt_cli.selection import PluginSelection, mask_options, plugin_options
 
 
 def read_queries(path: Path):
@@ -47,11 +47,7 @@ def read_queries(path: Path):
 @click.command()
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @plugin_options("tracker", "masker")
-@click.option(
-    "--masks",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Folder of object masks, one image per frame (selects the files masker).",
-)
+@mask_options
 @click.option(
     "--frames",
     "frame_range",
@@ -84,6 +80,7 @@ def read_queries(path: Path):
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 def track(
     video_path: Path,
+    mask: Path | None,
     masks: Path | None,
     frame_range: str | None,
     queries: Path | None,
@@ -106,13 +103,16 @@ def track(
     except ValueError as error:
         raise click.BadParameter(str(error), param_hint="--frames") from None
     selection = PluginSelection.from_params(plugin_params, types=("tracker", "masker"))
-    selection.use_mask_folder(masks)
+    video = Video.open(video_path, fps=fps)
+    selection.use_masks(mask, masks, len(video))
     tracker = selection.create_one("tracker")
     masker = selection.create_one("masker") if "masker" in selection.names else None
+    for plugin in (tracker, masker):
+        if plugin is not None:
+            plugin.validate()
     for path in (output, preview):
         if path is not None:
             check_writable(path, force)
-    video = Video.open(video_path, fps=fps)
     query_rows = read_queries(queries) if queries is not None else None
     with RichProgress(quiet) as progress:
         found = None if masker is None else object_masks(masker, video, span, progress)

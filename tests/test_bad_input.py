@@ -51,9 +51,15 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 
     Image.new("L", (40000, 40000), 255).save(root / "huge" / "0.png", optimize=False)
     Image.new("L", (40000, 40000), 255).save(root / "huge" / "1.png", optimize=False)
-    (root / "masks_few").mkdir()
-    for p in sorted(masks.iterdir())[:3]:
-        (root / "masks_few" / p.name).write_bytes(p.read_bytes())
+    (root / "masks_dup").mkdir()
+    for name in ("0.png", "00000.png"):
+        (root / "masks_dup" / name).write_bytes((masks / "00000.png").read_bytes())
+    (root / "masks_later").mkdir()
+    (root / "masks_later" / "00005.png").write_bytes((masks / "00005.png").read_bytes())
+    cv2.imwrite(str(root / "mask_empty.png"), np.zeros((64, 64), np.uint8))
+    cv2.imwrite(
+        str(root / "mask_grey.png"), np.tile(np.linspace(0, 255, 64), (64, 1)).astype(np.uint8)
+    )
     (root / "masks_small").mkdir()
     for p in sorted(masks.iterdir()):
         small = cv2.resize(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE), (32, 32))
@@ -109,8 +115,17 @@ CASES = [
     ("run-0-frames", "run {empty_mp4} -o {out}", 1, "empty.mp4"),
     ("run-1-frame", "run {one} -o {out} " + FAST, 1, "at least 2"),
     ("run-huge-frames", "run {huge} -o {out} " + FAST, 1, "downscale"),
-    ("run-masks-count", "run {frames} --masks {masks_few} -o {out} " + FAST, 1, "masks_few"),
     ("run-masks-size", "run {frames} --masks {masks_small} -o {out} " + FAST, 1, "masks_small"),
+    ("run-mask-empty", "run {frames} --mask {mask_empty_png} -o {out} " + FAST, 1,
+     "marks no pixel"),
+    ("run-mask-grey", "run {frames} --mask {mask_grey_png} -o {out} " + FAST, 1, "not binary"),
+    ("run-mask-missing", "run {frames} --mask {root}/nope.png -o {out} " + FAST, 1, "nope.png"),
+    ("run-mask-and-masks", "run {frames} --mask {mask_empty_png} --masks {masks} -o {out}", 2,
+     "not both"),
+    ("run-masks-duplicate", "run {frames} --masks {masks_dup} -o {out} " + FAST, 1,
+     "two masks for frame 0"),
+    ("run-masks-outside-range", "run {frames} --masks {masks_later} --frames 0:3 -o {out} "
+     + FAST, 1, "no keyframe mask lies in frames 0:3"),
     ("run-tracks-nan", "run {frames} --tracks {tracks_nan_npz} -o {out} " + FAST, 1, "finite"),
     ("run-tracks-shape", "run {frames} --tracks {tracks_shape_npz} -o {out} " + FAST, 1,
      "tracks_shape.npz"),
@@ -160,7 +175,9 @@ CASES = [
     ("export-unknown-exporter", "export {good_dmt} --exporter nope -o {out}.svg", 2, "nope"),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),
     ("track-text-mp4", "track {text_mp4} -o {out}.npz", 1, "text.mp4"),
-    ("track-masks-count", "track {frames} --masks {masks_few} -o {out}.npz", 1, "masks_few"),
+    ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),
+    ("mask-no-source", "mask {frames} -o {out}", 2, "give --mask FILE"),
+    ("mask-existing", "mask {frames} --masks {masks} -o {existing}", 1, "--force"),
     ("track-range-outside", "track {frames} --frames 9: -o {out}.npz", 1, "select no frame"),
     ("eval-newer-version", "eval {newer_dmt} --video {frames}", 1, "version"),
     ("eval-tracks-pickle", "eval {good_dmt} --video {frames} --tracks {tracks_pickle_npz}", 1,

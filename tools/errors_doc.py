@@ -81,7 +81,7 @@ def shorten(text: str) -> str:
 def placeholder(match: re.Match[str]) -> str:
     name = match.group(1)
     stem, _, suffix = name.rpartition("_")
-    return f"{stem}.{suffix}" if suffix in ("mp4", "npz", "dmt", "onnx", "toml", "svg") else name
+    return f"{stem}.{suffix}" if suffix in ("mp4", "npz", "dmt", "onnx", "toml", "svg", "png") else name
 
 
 def main(log: Path) -> None:

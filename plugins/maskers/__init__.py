@@ -28,3 +28,8 @@ def dmt_register_maskers(register: Register) -> None:
         name="files",
         summary="object masks read from a folder of images, one per frame",
     )
+    register(
+        "dmt_plugins.maskers.propagate:PropagatingMasker",
+        name="propagate",
+        summary="masks of every frame from one or a few keyframe masks",
+    )

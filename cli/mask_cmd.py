@@ -1,0 +1,83 @@
+"""``dmt mask``: write the masks a run would use, one PNG per frame, to look at and fix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dmt_cli.progress import RichProgress
+from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+
+
+def mask_names(video, first: int, stop: int) -> list[str]:
+    """The file name of each frame's mask: the frame's own stem for an image folder, else its
+    number (``00042.png``), so that the folder reads back as keyframes or as masks."""
+    from dmt_core.video import ImageFolder
+
+    if isinstance(video, ImageFolder):
+        names = [f"{video.files[i].stem}.png" for i in range(first, stop)]
+        if len(set(names)) == len(names):
+            return names
+    return [f"{i:05d}.png" for i in range(first, stop)]
+
+
+@click.command(name="mask")
+@click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
+@mask_options
+@plugin_options("masker")
+@click.option("--frames", "frame_range", metavar="START:END", help="Only these frames.")
+@click.option(
+    "--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an image folder."
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder to write, one PNG per frame (white = object).",
+)
+@click.option("--force", is_flag=True, help="Replace an existing folder.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+def mask(
+    video_path: Path,
+    mask: Path | None,
+    masks: Path | None,
+    frame_range: str | None,
+    fps: float | None,
+    output: Path,
+    force: bool,
+    quiet: bool,
+    **plugin_params: object,
+) -> None:
+    """Write the object masks of VIDEO that `dmt run` would use into OUTPUT, one PNG per frame
+    named like the frames, from --mask FILE (propagated), --masks DIR or --masker NAME."""
+    import cv2
+    import numpy as np
+
+    from dmt_core.atomic import atomic_path, check_writable
+    from dmt_core.frames import FrameRange
+    from dmt_core.pipeline.prepare import object_masks
+    from dmt_core.video import Video
+
+    try:
+        span = FrameRange.parse(frame_range)
+    except ValueError as error:
+        raise click.BadParameter(str(error), param_hint="--frames") from None
+    selection = PluginSelection.from_params(plugin_params, types=("masker",))
+    if mask is None and masks is None and "masker" not in selection.names:
+        raise click.UsageError("give --mask FILE, --masks DIR or --masker NAME")
+    video = Video.open(video_path, fps=fps)
+    selection.use_masks(mask, masks, len(video))
+    masker = selection.create_one("masker")
+    masker.validate()
+    check_writable(output, force)
+    first, stop = span.bounds(len(video), repr(str(video.path)))
+    with RichProgress(quiet) as progress:
+        found = object_masks(masker, video, span, progress)
+    with atomic_path(output, force=force, directory=True) as folder:
+        for name, image in zip(mask_names(video, first, stop), found, strict=True):
+            if not cv2.imwrite(str(folder / name), image.astype(np.uint8) * 255):
+                raise click.ClickException(f"cannot write {str(output / name)!r}")
+    share = 100 * float(found.mean())
+    click.echo(f"{output}: {len(found)} masks ({masker.name}), object {share:.1f}% of the frame")

@@ -1,0 +1,86 @@
+"""Keyframe masks as users give them: one image for the first frame, or a folder holding masks
+of some frames, each named by its frame number (``00000.png``, ``00042.png``).
+
+Every keyframe is checked before any frame is decoded: the file decodes, it is the frames' size,
+it is binary (nearly every pixel dark or bright), it is not empty, and no frame has two files.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from dmt_core.errors import InputError
+from dmt_core.video import list_images
+
+#: A mask pixel counts as binary when its grey level is within this of 0 or of 255.
+BINARY_MARGIN = 32
+#: Share of pixels allowed to be neither dark nor bright (antialiased edges of a drawn mask).
+GREY_SHARE = 0.02
+
+
+def frame_number(path: Path) -> int:
+    """The frame a keyframe file is for: the last run of digits in its name."""
+    digits = re.findall(r"\d+", path.stem)
+    if not digits:
+        raise InputError(
+            f"keyframe mask {str(path)!r} has no frame number in its name; name it like the "
+            "frame it belongs to, e.g. 00042.png"
+        )
+    return int(digits[-1])
+
+
+def keyframe_files(folder: Path) -> dict[int, Path]:
+    """Frame number -> file for the mask images in ``folder``.
+
+    Raises:
+        InputError: no images, or two files for one frame.
+    """
+    if not folder.is_dir():
+        raise InputError(f"mask folder {str(folder)!r} does not exist")
+    files = list_images(folder)
+    if not files:
+        raise InputError(f"mask folder {str(folder)!r} holds no images")
+    found: dict[int, Path] = {}
+    for file in files:
+        number = frame_number(file)
+        if number in found:
+            raise InputError(
+                f"mask folder {str(folder)!r} has two masks for frame {number}: "
+                f"{found[number].name} and {file.name}; keep one"
+            )
+        found[number] = file
+    return found
+
+
+def read_mask(path: Path, size: tuple[int, int], threshold: int = 127) -> np.ndarray:
+    """(H, W) bool mask from an image file, checked against the frames' ``size`` (W, H).
+
+    Raises:
+        InputError: unreadable, another size, not binary, or empty.
+    """
+    import cv2
+
+    if not path.is_file():
+        raise InputError(f"mask {str(path)!r} does not exist")
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise InputError(f"cannot decode mask image {str(path)!r}")
+    width, height = size
+    if image.shape != (height, width):
+        raise InputError(
+            f"mask {str(path)!r} is {image.shape[1]}x{image.shape[0]} but the frames are "
+            f"{width}x{height}"
+        )
+    grey = (image > BINARY_MARGIN) & (image < 255 - BINARY_MARGIN)
+    if grey.mean() > GREY_SHARE:
+        raise InputError(
+            f"mask {str(path)!r} is not binary ({100 * grey.mean():.0f}% of its pixels are grey); "
+            "save it black (background) and white (object)"
+        )
+    mask = image > threshold
+    if not mask.any():
+        raise InputError(f"mask {str(path)!r} is empty: it marks no pixel as the object")
+    return mask

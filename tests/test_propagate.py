@@ -1,0 +1,110 @@
+"""The ``propagate`` masker: masks of every frame from one or a few keyframe masks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from dmt_cli.main import cli
+from dmt_core import FrameRange, InputError, Video, samples
+from dmt_core.testing import MaskerContract
+from dmt_plugins.maskers.propagate import PropagatingMasker, chains
+
+
+def region_j(found: np.ndarray, truth: np.ndarray) -> float:
+    return float((found & truth).sum() / max(1, (found | truth).sum()))
+
+
+class TestPropagatingMasker(MaskerContract):
+    plugin = PropagatingMasker
+    distribution = "dmt-sketch"
+    masks_are_per_frame = False  # a range is propagated from its own keyframes
+
+    def make_options(self, tmp_path: Path) -> Any:
+        folder = samples.write_sample_masks(tmp_path / "all")
+        keys = tmp_path / "keys"
+        keys.mkdir()
+        for frame in (0, 4):  # the contract's range 2:6 holds keyframe 4
+            name = f"{frame:05d}.png"
+            (keys / name).write_bytes((folder / name).read_bytes())
+        return PropagatingMasker.Options(folder=keys)
+
+    def test_follows_the_square(self, instance: Any, video: Video) -> None:
+        found, truth = instance.masks(video), samples.sample_masks()
+        assert min(region_j(f, t) for f, t in zip(found, truth, strict=True)) > 0.8
+
+
+@pytest.fixture(scope="module")
+def fish(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    return samples.write_demo_clip(tmp_path_factory.mktemp("fish"), frames=16, size=160)
+
+
+def truth_of(masks: Path) -> np.ndarray:
+    return np.stack([cv2.imread(str(p), 0) > 127 for p in sorted(masks.iterdir())])
+
+
+def test_from_the_first_mask_it_follows_a_swimming_fish(fish) -> None:
+    frames, masks = fish
+    masker = PropagatingMasker(PropagatingMasker.Options(first=masks / "00000.png"))
+    found = masker.masks(Video.open(frames))
+    scores = [region_j(f, t) for f, t in zip(found, truth_of(masks), strict=True)]
+    assert scores[0] == 1.0 and np.mean(scores[1:]) > 0.85, np.round(scores, 2)
+
+
+def test_keyframes_anchor_and_run_both_ways(fish, tmp_path: Path) -> None:
+    frames, masks = fish
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    for frame in (5, 12):
+        (keys / f"{frame:05d}.png").write_bytes((masks / f"{frame:05d}.png").read_bytes())
+    found = PropagatingMasker(PropagatingMasker.Options(folder=keys)).masks(Video.open(frames))
+    truth = truth_of(masks)
+    np.testing.assert_array_equal(found[[5, 12]], truth[[5, 12]])  # keyframes kept as given
+    assert np.mean([region_j(f, t) for f, t in zip(found, truth, strict=True)]) > 0.85
+    ranged = PropagatingMasker(PropagatingMasker.Options(folder=keys)).masks(
+        Video.open(frames), FrameRange(8, 14)
+    )
+    np.testing.assert_array_equal(ranged[12 - 8], truth[12])
+    with pytest.raises(InputError, match="no keyframe mask lies in frames 0:4"):
+        PropagatingMasker(PropagatingMasker.Options(folder=keys)).masks(
+            Video.open(frames), FrameRange(0, 4)
+        )
+
+
+def test_every_frame_comes_from_its_nearest_keyframe() -> None:
+    reached = {}
+    for start, end, step in chains([3, 9], 0, 14):
+        for frame in range(start, end, step):
+            reached.setdefault(frame, start)
+    assert reached == {**dict.fromkeys(range(0, 7), 3), **dict.fromkeys(range(7, 14), 9)}
+
+
+def test_dmt_mask_writes_what_run_uses_and_run_takes_a_partial_folder(fish, tmp_path) -> None:
+    frames, masks = fish
+    out = tmp_path / "masks"
+    result = CliRunner().invoke(cli, ["mask", str(frames), "--mask", str(masks / "00000.png"),
+                                      "-o", str(out), "-q"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "(propagate)" in result.output
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in frames.iterdir())
+    written = truth_of(out)
+    assert np.mean([region_j(f, t) for f, t in zip(written, truth_of(masks), strict=True)]) > 0.85
+    partial = tmp_path / "partial"
+    partial.mkdir()
+    (partial / "00000.png").write_bytes((masks / "00000.png").read_bytes())
+    run = CliRunner().invoke(cli, ["run", str(frames), "--masks", str(partial), "-o",
+                                   str(tmp_path / "run"), "--iterations", "2", "--strokes", "3",
+                                   "--size", "48", "-q"])  # fmt: skip
+    assert run.exit_code == 0, run.output
+    import json
+
+    record = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert record["plugins"]["masker"]["name"] == "propagate"
+    complete = CliRunner().invoke(cli, ["mask", str(frames), "--masks", str(out), "-o",
+                                        str(tmp_path / "again"), "-q"])  # fmt: skip
+    assert "(files)" in complete.output  # a folder with every frame's mask is read as it is
