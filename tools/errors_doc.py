@@ -81,7 +81,8 @@ def shorten(text: str) -> str:
 def placeholder(match: re.Match[str]) -> str:
     name = match.group(1)
     stem, _, suffix = name.rpartition("_")
-    return f"{stem}.{suffix}" if suffix in ("mp4", "npz", "dmt", "onnx", "toml", "svg", "png") else name
+    suffixes = ("mp4", "npz", "dmt", "onnx", "toml", "svg", "png")
+    return f"{stem}.{suffix}" if suffix in suffixes else name
 
 
 def main(log: Path) -> None:
