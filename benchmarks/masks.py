@@ -1,16 +1,23 @@
 """Mask propagation measured as DAVIS does: region similarity J (IoU) and boundary F, mean over
-frames, from frame 0's mask only, on the DAVIS dev clips in ../shared/data.
+frames, from frame 0's mask only, on the DAVIS dev clips in ../shared/data; and the sketches made
+from propagated masks against those made from the ground-truth masks (``--sketch``).
 
-    python benchmarks/masks.py [--output benchmarks/results/masks.json]
+    python benchmarks/masks.py [--sketch] [--output benchmarks/results/masks.json]
 
 Frame 0 (the given mask) is not scored. F follows the DAVIS definition: boundary pixels matched
-within 0.008 x the image diagonal, F = 2PR / (P + R).
+within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt run`` twice per
+clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and settings: frames 0:24,
+128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval`` against the ground-truth
+masks: edge chamfer and encoder similarity, and their ratios (target: within 10%).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -68,9 +75,42 @@ def measure(clip: str) -> dict:
             "seconds_per_frame": round(seconds / len(video), 3)}  # fmt: skip
 
 
+SKETCH = ["--frames", "0:24", "--size", 128, "--iterations", 60, "--strokes", 16, "-q"]
+
+
+def dmt(*args: object) -> str:
+    done = subprocess.run(
+        [sys.executable, "-m", "dmt_cli", *map(str, args)], capture_output=True, text=True
+    )
+    if done.returncode:
+        raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
+    return done.stdout
+
+
+def sketch_pair(clip: str, scratch: Path) -> dict:
+    folder = DATA / "davis" / clip
+    frames, truth = folder / "frames", folder / "masks"
+    scores = {}
+    for label, masks in (
+        ("truth", ["--masks", truth]),
+        ("propagated", ["--mask", truth / "00000.png"]),
+    ):
+        out = scratch / f"{clip}-{label}"
+        dmt("run", frames, "--fps", 24, *masks, "-o", out, *SKETCH)
+        scored = dmt("eval", out / "animation.dmt", "--video", frames, "--fps", 24, "--masks",
+                     truth, "--json")  # fmt: skip
+        scores[label] = json.loads(scored)
+    ratio = {key: round(scores["propagated"][key] / scores["truth"][key], 4)
+             for key in ("edge_chamfer", "encoder_similarity")}  # fmt: skip
+    picked = ("edge_chamfer", "edge_precision", "encoder_similarity")
+    return {"clip": clip, "ratio": ratio,
+            **{label: {k: scores[label][k] for k in picked} for label in scores}}  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/masks.json"))
+    parser.add_argument("--sketch", action="store_true", help="also compare the sketches")
     args = parser.parse_args()
     rows = [measure(clip) for clip in CLIPS]
     result = {
@@ -80,6 +120,10 @@ def main() -> None:
         "mean_J": round(float(np.mean([r["J"] for r in rows])), 4),
         "mean_F": round(float(np.mean([r["F"] for r in rows])), 4),
     }
+    if args.sketch:
+        with tempfile.TemporaryDirectory() as scratch:
+            pairs = [sketch_pair(clip, Path(scratch)) for clip in CLIPS]
+        result["sketch"] = {"settings": list(map(str, SKETCH)), "clips": pairs}
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

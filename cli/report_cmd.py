@@ -25,7 +25,7 @@ from dmt_cli.progress import RichProgress
     "--tracks",
     "tracks_file",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Tracks covering the run's frames (held-out ones) for the track metrics.",
+    help="Tracks for the track metrics (default: the run's own OUTDIR/tracks.npz).",
 )
 @click.option("--no-metrics", is_flag=True, help="Leave the metrics table out (faster).")
 @click.option("--force", is_flag=True, help="Overwrite an existing report.html.")
@@ -74,6 +74,8 @@ def report(
         ink = render_ink(animation, animation.frame_times(), rasterizer)
         evaluation = None
         if not no_metrics:
+            own = outdir / "tracks.npz"
+            tracks_file = tracks_file or (own if own.is_file() else None)
             tracks = Tracks.load(tracks_file) if tracks_file else None
             encoder = get_plugin("encoder", DEFAULT_PLUGINS["encoder"])
             evaluation = evaluate(
@@ -87,11 +89,18 @@ def report(
 
 
 def _recorded_masker(record):
-    """The run's masker when it read masks from files (the masker's recorded folder)."""
+    """The run's masker with its recorded options, when it made masks from the user's files
+    (``files``, or ``propagate`` from keyframes) and those files are still there."""
+    from dmt_core.errors import DmtError
     from dmt_core.registry import get_plugin
 
     masker = (record or {}).get("plugins", {}).get("masker", {})
-    folder = masker.get("options", {}).get("folder")
-    if masker.get("name") != "files" or not folder or not Path(folder).is_dir():
+    if masker.get("name") not in ("files", "propagate"):
         return None
-    return get_plugin("masker", "files", folder=folder)
+    options = {k: v for k, v in masker.get("options", {}).items() if v != "none"}
+    try:
+        plugin = get_plugin("masker", masker["name"], **options)
+        plugin.validate()
+    except DmtError:
+        return None  # the files moved: no masks, edges everywhere
+    return plugin

@@ -94,3 +94,11 @@ def test_chromium_plays_the_chosen_frame_offline(run_folder: Path, tmp_path: Pat
 
     assert iou(shown, expected) > 0.5
     assert iou(shown, expected) > iou(shown, other)
+
+
+def test_track_metrics_come_from_the_runs_own_tracks(run_folder: Path) -> None:
+    page = (run_folder / "report.html").read_text()
+    rows = dict(re.findall(r"<tr><td>([^<]+)</td><td>([^<]+)</td>", page))
+    assert rows["track adherence error"] != "&ndash;", rows
+    assert float(rows["track adherence error"]) >= 0
+    assert rows["flicker, motion-compensated"] != "&ndash;"
