@@ -11,7 +11,7 @@ from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, mask_options, plugin_options
 
 
-@click.command(name="eval")
+@click.command(name="eval", short_help="Score an animation against its clip (docs/metrics.md).")
 @click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
     "--video",

@@ -10,7 +10,7 @@ from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
 
 
-@click.command()
+@click.command(short_help="Re-export a .dmt animation to other formats and frame rates.")
 @click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
 @plugin_options("exporter")
 @click.option(

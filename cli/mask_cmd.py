@@ -22,7 +22,7 @@ def mask_names(video, first: int, stop: int) -> list[str]:
     return [f"{i:05d}.png" for i in range(first, stop)]
 
 
-@click.command(name="mask")
+@click.command(name="mask", short_help="Write the masks a run would use, one PNG per frame.")
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @mask_options
 @plugin_options("masker")

@@ -13,7 +13,7 @@ from dmt_core.options import describe_options, format_value
 from dmt_core.registry import COMMAND, REGISTERED_KINDS, PluginRecord, default_registry
 
 
-@click.command()
+@click.command(short_help="List plugins and commands: where from, whether they load.")
 @click.argument("name", required=False)
 @click.option("--type", "plugin_type", type=click.Choice(REGISTERED_KINDS), help="Only this type.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list instead of a table.")
@@ -46,7 +46,10 @@ def plugins(name: str | None, plugin_type: str | None, as_json: bool, check: boo
     from rich.console import Console
 
     console = Console()
-    console.print(_table(records))
+    if not console.is_terminal:
+        click.echo("\n".join(plain_lines(records)))
+    else:
+        console.print(_table(records))
     if name is not None:
         for record in records:
             if record.ok and record.type != COMMAND:
@@ -54,15 +57,29 @@ def plugins(name: str | None, plugin_type: str | None, as_json: bool, check: boo
 
 
 def _table(records: list[PluginRecord]) -> object:
+    """A compact table: the summary takes what the other columns leave (they never wrap)."""
+    from rich import box
     from rich.table import Table
 
-    table = Table(title="dmt plugins", title_justify="left")
-    for column in ("type", "name", "summary", "distribution", "version", "status"):
-        table.add_column(column, overflow="fold")
+    table = Table(title="dmt plugins", title_justify="left", box=box.SIMPLE_HEAD, expand=True)
+    for column in ("type", "name", "status", "from"):
+        table.add_column(column, no_wrap=True)
+    table.add_column("summary", ratio=1, overflow="fold")
     for r in records:
         status = "[green]ok[/green]" if r.ok else f"[red]{_escape(r.status)}[/red]"
-        table.add_row(r.type, r.name, _escape(r.summary), r.distribution, r.version, status)
+        origin = f"{r.distribution} {r.version}".strip()
+        table.add_row(r.type, r.name, status, _escape(origin), _escape(r.summary))
     return table
+
+
+def plain_lines(records: list[PluginRecord]) -> list[str]:
+    """One line per plugin, columns aligned, nothing wrapped: for pipes and files."""
+    rows = [("type", "name", "status", "from", "summary")]
+    rows += [(r.type, r.name, r.status, f"{r.distribution} {r.version}".strip(), r.summary)
+             for r in records]  # fmt: skip
+    widths = [max(len(row[i]) for row in rows) for i in range(4)]
+    return ["  ".join([*(c.ljust(w) for c, w in zip(row, widths, strict=False)), row[4]]).rstrip()
+            for row in rows]  # fmt: skip
 
 
 def _options_table(record: PluginRecord) -> object:

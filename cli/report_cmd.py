@@ -10,7 +10,7 @@ import click
 from dmt_cli.progress import RichProgress
 
 
-@click.command()
+@click.command(short_help="One offline HTML page about a run.")
 @click.argument("outdir", type=click.Path(file_okay=False, path_type=Path))
 @click.option(
     "--video",

@@ -127,7 +127,7 @@ def execute(
         click.echo(f"  {path}")
 
 
-@click.command(name="run")
+@click.command(name="run", short_help="Turn a clip into a vector sketch animation.")
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @click.option(
     "-o",
@@ -161,7 +161,7 @@ def run_command(
 DEMO_FPS = 12.0
 
 
-@click.command()
+@click.command(short_help="The whole pipeline on a generated clip (no data needed).")
 @click.option(
     "-o",
     "--output",

@@ -44,7 +44,7 @@ def read_queries(path: Path):
     return queries.astype(np.float32)
 
 
-@click.command()
+@click.command(short_help="Track points through a clip into a tracks file.")
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @plugin_options("tracker", "masker")
 @mask_options

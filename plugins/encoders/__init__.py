@@ -26,5 +26,5 @@ def dmt_register_commands(register: Register) -> None:
     register(
         "dmt_plugins.encoders.commands:encoder",
         name="encoder",
-        summary="Prepare encoder files (export-clip: a CLIP checkpoint to clip-onnx).",
+        summary="Prepare encoder files (export-clip: CLIP to clip-onnx).",
     )

@@ -14,7 +14,7 @@ def test_the_command_is_listed_in_dmt_help() -> None:
     result = CliRunner().invoke(cli, ["--help"])
     assert result.exit_code == 0
     line = next(line for line in result.output.splitlines() if line.strip().startswith("strokes"))
-    assert "per-stroke mean width" in line
+    assert "Per-stroke width and travel" in line
 
 
 def test_the_command_runs(tmp_path: Path) -> None:

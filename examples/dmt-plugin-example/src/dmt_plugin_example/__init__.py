@@ -23,5 +23,5 @@ def dmt_register_commands(register: Register) -> None:
     register(
         "dmt_plugin_example.command:strokes",
         name="strokes",
-        summary="per-stroke mean width and control-point travel of an animation, as CSV",
+        summary="Per-stroke width and travel of an animation, as CSV.",
     )
