@@ -8,7 +8,9 @@ Frame 0 (the given mask) is not scored. F follows the DAVIS definition: boundary
 within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt run`` twice per
 clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and settings: frames 0:24,
 128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval`` against the ground-truth
-masks: edge chamfer and encoder similarity, and their ratios (target: within 10%).
+masks: edge chamfer and encoder similarity, and their ratios (target: within 10%). ``--auto``
+scores the default ``auto`` masker (no mask given) and ``none`` against the ground-truth masks on
+the DAVIS clips and the Fox renders: mean J, and which masker ``auto`` chose.
 """
 
 from __future__ import annotations
@@ -75,6 +77,29 @@ def measure(clip: str) -> dict:
             "seconds_per_frame": round(seconds / len(video), 3)}  # fmt: skip
 
 
+RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
+
+
+def automatic(name: str) -> dict:
+    """J of the ``auto`` masker's and of ``none``'s masks against the ground truth."""
+    import logging
+
+    from dmt_core.notes import collect_notes
+
+    folder = DATA / "davis" / name if name in CLIPS else DATA / "render3d" / name
+    masks = folder / ("masks" if name in CLIPS else "mask")
+    video = Video.open(folder / "frames", fps=24)
+    truth = get_plugin("masker", "files", folder=str(masks)).masks(video)
+    logging.getLogger("dmt").setLevel(logging.INFO)
+    with collect_notes() as notes:
+        found = get_plugin("masker", "auto").masks(video)
+    chose = next(n["message"] for n in notes if "chose" in n["message"])
+    j_auto = np.mean([region_j(f, t) for f, t in zip(found, truth, strict=True)])
+    j_none = np.mean([region_j(np.ones_like(t), t) for t in truth])
+    return {"clip": name, "chose": chose.split("'")[3], "J_auto": round(float(j_auto), 4),
+            "J_none": round(float(j_none), 4)}  # fmt: skip
+
+
 SKETCH = ["--frames", "0:24", "--size", 128, "--iterations", 60, "--strokes", 16, "-q"]
 
 
@@ -111,6 +136,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/masks.json"))
     parser.add_argument("--sketch", action="store_true", help="also compare the sketches")
+    parser.add_argument("--auto", action="store_true", help="also score the automatic masker")
     args = parser.parse_args()
     rows = [measure(clip) for clip in CLIPS]
     result = {
@@ -124,6 +150,11 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as scratch:
             pairs = [sketch_pair(clip, Path(scratch)) for clip in CLIPS]
         result["sketch"] = {"settings": list(map(str, SKETCH)), "clips": pairs}
+    if args.auto:
+        rows = [automatic(name) for name in (*CLIPS, *RENDERS)]
+        means = {f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
+                 for k in ("J_auto", "J_none")}  # fmt: skip
+        result["auto"] = {"clips": rows, **means}
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import signal
 import sys
@@ -46,7 +47,7 @@ class DmtGroup(click.Group):
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
-            with _sigterm_as_interrupt():
+            with _sigterm_as_interrupt(), _notes_on_stderr():
                 return super().invoke(ctx)
         except KeyboardInterrupt:
             if _debug(ctx):
@@ -94,6 +95,30 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+class _NoteLine(logging.Handler):
+    """A note (dmt_core.notes) as one line on stderr: ``note: ...`` or ``warning: ...``."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        label = "note" if record.levelno < logging.WARNING else "warning"
+        click.echo(f"{label}: {record.getMessage()}", err=True)
+
+
+@contextlib.contextmanager
+def _notes_on_stderr() -> Iterator[None]:
+    logger = logging.getLogger("dmt")
+    handler = _NoteLine(logging.INFO)
+    previous = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False  # said once, not again by a root handler
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(previous)
+        logger.propagate = True
 
 
 def _debug(ctx: click.Context) -> bool:

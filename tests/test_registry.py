@@ -54,7 +54,8 @@ def test_get_plugin_validates_options() -> None:
     assert masker.options.threshold == 20
     with pytest.raises(PluginError, match="has no option 'thresh'"):
         get_plugin("masker", "files", thresh=3)
-    with pytest.raises(UnknownPluginError, match=r"unknown masker 'sam'; available: files, none"):
+    known = r"unknown masker 'sam'; available: auto, background, files, none"
+    with pytest.raises(UnknownPluginError, match=known):
         get_plugin("masker", "sam")
     with pytest.raises(PluginError, match="unknown plugin type"):
         list_plugins("painter")

@@ -53,5 +53,5 @@ def test_out_of_range_and_unknown_are_usage_errors() -> None:
     result = invoke("--masker", "files", "-O", "masker.threshold=900")
     assert result.exit_code == 2 and "must be <= 254, got 900" in result.output
     result = invoke("--masker", "sam")
-    assert result.exit_code == 2 and "available: files, none" in result.output
+    assert result.exit_code == 2 and "available: auto, background, files, none" in result.output
     assert "dmt plugins" in result.output

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
 
 #: The plugin of each type a command uses when none is chosen (every command reads this).
 DEFAULT_PLUGINS: Mapping[str, str] = MappingProxyType(
-    {"tracker": "lk", "masker": "none", "encoder": "kornia", "rasterizer": "soft"}
+    {"tracker": "lk", "masker": "auto", "encoder": "kornia", "rasterizer": "soft"}
 )
 #: The formats ``dmt run`` writes when no ``--exporter`` is given.
 DEFAULT_EXPORTERS: tuple[str, ...] = ("svg", "lottie", "gif")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -19,6 +20,7 @@ if TYPE_CHECKING:
     from dmt_core.pipeline.config import RunConfig
 
 CROP_MARGIN = 0.1
+LOG = logging.getLogger("dmt.pipeline")
 
 
 @dataclass(frozen=True)
@@ -112,7 +114,25 @@ def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np
             f"masker {masker.name!r} returned masks of shape {masks.shape}; frames {span} of "
             f"{str(video.path)!r} need ({stop - first}, {height}, {width})"
         )
-    return masks.astype(bool, copy=False)
+    masks = masks.astype(bool, copy=False)
+    _note_share(masker.name, float(masks.mean()))
+    return masks
+
+
+#: Mask shares of the frame beyond which the masks are probably not the object's.
+ALMOST_NONE, ALMOST_ALL = 0.01, 0.9
+
+
+def _note_share(masker: str, share: float) -> None:
+    """Say how much of the frame the masks cover, and warn when it is almost none or all."""
+    LOG.info("masks (%s) cover %.1f%% of the frame", masker, 100 * share)
+    if masker != "none" and not ALMOST_NONE <= share <= ALMOST_ALL:
+        LOG.warning(
+            "the masks cover %s of the frame (%.1f%%): give the object's mask (--mask FILE) or "
+            "choose another masker (--masker NAME)",
+            "almost none" if share < ALMOST_NONE else "almost all",
+            100 * share,
+        )
 
 
 def prepare(

@@ -21,6 +21,7 @@ from dmt_core.atomic import atomic_path, check_writable
 from dmt_core.errors import DmtError, InputError
 from dmt_core.export import export_animation, output_paths
 from dmt_core.memory import peak_rss_mib, torch_peak_mib
+from dmt_core.notes import collect_notes
 from dmt_core.pipeline.checkpoint import CHECKPOINT_NAME
 from dmt_core.pipeline.config import RunConfig
 from dmt_core.pipeline.initialise import (
@@ -91,7 +92,8 @@ def run(
     plugins.validate()
     export_targets = output_paths(plugins.exporters, output)
     _check_output(output, export_targets, force or resume)
-    canvas = prepare(video, plugins.masker, plugins.tracker, tracks, config, progress)
+    with collect_notes() as notes:
+        canvas = prepare(video, plugins.masker, plugins.tracker, tracks, config, progress)
     timings = {"prepare_s": time.perf_counter() - started}
     problem, degree = initial_problem(canvas, plugins, config)
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
@@ -108,6 +110,7 @@ def run(
     )  # fmt: skip
     timings["total_s"] = time.perf_counter() - started
     record = run_record(config, plugins, problem, canvas, degree, result, timings)
+    record["notes"] = notes
     with atomic_path(output / RECORD_NAME, force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
     if result.outcome.stopped:
@@ -255,6 +258,7 @@ def run_record(
             "fps": canvas.fps,
             "crop_box": canvas.box,
         },
+        "masks": {"masker": plugins.masker.name, "share": round(float(canvas.masks.mean()), 4)},
         "degree": degree,
         "timings": {k: round(v, 3) for k, v in timings.items()},
         "peak_rss_mib": peak_rss_mib(),

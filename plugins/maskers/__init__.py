@@ -33,3 +33,13 @@ def dmt_register_maskers(register: Register) -> None:
         name="propagate",
         summary="masks of every frame from one or a few keyframe masks",
     )
+    register(
+        "dmt_plugins.maskers.background:BackgroundMasker",
+        name="background",
+        summary="object masks from a plain background's colour (renders, studio)",
+    )
+    register(
+        "dmt_plugins.maskers.auto:AutoMasker",
+        name="auto",
+        summary="chooses: background colour on a plain ground, else moving region",
+    )
