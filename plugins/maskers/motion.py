@@ -1,7 +1,9 @@
 """The ``tracks`` masker: the object is what moves.
 
 Tracks points through the clip (any tracker plugin, ``lk`` by default), keeps in each frame the
-visible points whose motion over the neighbouring frames exceeds ``min_motion``, and turns them
+visible points whose motion over the neighbouring frames exceeds ``min_motion`` (relative to the
+camera's: less what a homography fitted to all points predicts, with ``camera``; on the handheld
+DAVIS clips this raised mean J from 0.09 to 0.44, docs/pipeline.md), and turns them
 into a region: a disc around each, a morphological closing, holes filled, the largest part kept,
 the discs' margin eroded away.
 For clips with a moving object on a still background and no mask at hand.
@@ -25,7 +27,8 @@ from dmt_core.video import Video
 class MotionMaskerOptions:
     tracker: str = option("lk", "tracker plugin that finds the moving points")
     points: int = option(2000, "points to track", minimum=10, maximum=10000)
-    min_motion: float = option(0.5, "pixels per frame above which a point is moving", minimum=0)
+    min_motion: float = option(1.5, "pixels per frame above which a point is moving", minimum=0)
+    camera: bool = option(True, "measure motion relative to the background's (camera) motion")
     radius: float = option(
         0.03, "disc radius around moving points, share of the frame's side", minimum=0.001
     )
@@ -52,8 +55,7 @@ class MotionMasker(BaseMasker):
         tracker = default_registry().create("tracker", o.tracker, {"points": o.points})
         tracks = tracker.track(video, frames, progress=progress)
         positions, visible = tracks.positions, tracks.visible
-        step = np.linalg.norm(np.diff(positions, axis=0), axis=-1)
-        step = np.where(visible[1:] & visible[:-1], np.nan_to_num(step), 0.0)
+        step = relative_steps(positions, visible, video.size, o.camera)
         speed = np.zeros(visible.shape)
         speed[1:] += step
         speed[:-1] += step
@@ -73,6 +75,36 @@ class MotionMasker(BaseMasker):
                 result[t] = cv2.erode(filled, kernel) > 0
                 stage.advance()
         return result
+
+
+#: The border ring (share of each side) whose points show the camera's motion.
+BORDER = 0.15
+
+
+def relative_steps(
+    positions: np.ndarray, visible: np.ndarray, size: tuple[int, int], camera: bool
+) -> np.ndarray:
+    """(T - 1, N) how far each point moves between frames t and t + 1 (0 where not seen in
+    both); with ``camera``, relative to the background: less the motion that a homography fitted
+    (RANSAC) to the points near the frame's border predicts, so a panning camera does not make
+    everything "move". With fewer than 8 such points (a plain background) the camera is taken
+    to be still."""
+    import cv2
+
+    width, height = size
+    steps = np.zeros((max(0, len(positions) - 1), positions.shape[1]))
+    for t in range(len(steps)):
+        both = visible[t] & visible[t + 1]
+        a, b = positions[t][both].astype(np.float64), positions[t + 1][both].astype(np.float64)
+        predicted = a
+        x, y = a[:, 0] / width, a[:, 1] / height
+        edge = (np.minimum(x, 1 - x) < BORDER) | (np.minimum(y, 1 - y) < BORDER)
+        if camera and edge.sum() >= 8:
+            matrix, _ = cv2.findHomography(a[edge], b[edge], cv2.RANSAC, 2.0)
+            if matrix is not None:
+                predicted = cv2.perspectiveTransform(a[None], matrix)[0]
+        steps[t, both] = np.linalg.norm(b - predicted, axis=-1)
+    return steps
 
 
 def _largest_filled(mask: np.ndarray) -> np.ndarray:
