@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from claims import dmt  # the benchmarks' one way to run a dmt command (benchmarks/ is on the path)
 
 from dmt_core import Video, get_plugin
 
@@ -101,15 +100,6 @@ def automatic(name: str) -> dict:
 
 
 SKETCH = ["--frames", "0:24", "--size", 128, "--iterations", 60, "--strokes", 16, "-q"]
-
-
-def dmt(*args: object) -> str:
-    done = subprocess.run(
-        [sys.executable, "-m", "dmt_cli", *map(str, args)], capture_output=True, text=True
-    )
-    if done.returncode:
-        raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
-    return done.stdout
 
 
 def sketch_pair(clip: str, scratch: Path) -> dict:
