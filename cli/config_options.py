@@ -17,7 +17,29 @@ from typing import Any, Literal, get_args, get_origin
 
 import click
 
+from dmt_core.frames import FrameRange
 from dmt_core.options import format_value, type_name
+
+
+class FrameRangeType(click.ParamType):
+    """``START:END`` on the command line -> a :class:`FrameRange` (the whole video if absent)."""
+
+    name = "START:END"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> FrameRange:
+        if isinstance(value, FrameRange):
+            return value
+        try:
+            return FrameRange.parse(value)
+        except ValueError as error:
+            self.fail(str(error), param, ctx)
+
+
+def frames_option(help_text: str) -> Callable[[Any], Any]:
+    """``--frames START:END`` as a :class:`FrameRange` parameter named ``span``."""
+    return click.option(
+        "--frames", "span", type=FrameRangeType(), default="", metavar="START:END", help=help_text
+    )
 
 
 def flag_of(field: dataclasses.Field[Any]) -> str:

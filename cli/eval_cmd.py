@@ -64,7 +64,7 @@ def eval_command(
     selection.use_masks(mask, masks, len(video))
     rasterizer = selection.create_one("rasterizer")
     encoder = None if no_encoder else selection.create_one("encoder")
-    masker = selection.create_one("masker") if "masker" in selection.names else None
+    masker = selection.create_if_chosen("masker")
     loaded = SketchAnimation.load(animation)
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(quiet or as_json) as progress:

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import click
 
+from dmt_cli.config_options import frames_option
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+from dmt_core.frames import FrameRange
 
 
 def mask_names(video, first: int, stop: int) -> list[str]:
@@ -26,7 +28,7 @@ def mask_names(video, first: int, stop: int) -> list[str]:
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @mask_options
 @plugin_options("masker")
-@click.option("--frames", "frame_range", metavar="START:END", help="Only these frames.")
+@frames_option("Only these frames (END exclusive).")
 @click.option(
     "--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an image folder."
 )
@@ -43,7 +45,7 @@ def mask(
     video_path: Path,
     mask: Path | None,
     masks: Path | None,
-    frame_range: str | None,
+    span: FrameRange,
     fps: float | None,
     output: Path,
     force: bool,
@@ -56,14 +58,9 @@ def mask(
     import numpy as np
 
     from dmt_core.atomic import atomic_path, check_writable
-    from dmt_core.frames import FrameRange
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.video import Video
 
-    try:
-        span = FrameRange.parse(frame_range)
-    except ValueError as error:
-        raise click.BadParameter(str(error), param_hint="--frames") from None
     selection = PluginSelection.from_params(plugin_params, types=("masker",))
     if mask is None and masks is None and "masker" not in selection.names:
         raise click.UsageError("give --mask FILE, --masks DIR or --masker NAME")

@@ -71,7 +71,12 @@ def run_config(selection: PluginSelection, params: dict[str, Any]) -> RunConfig:
 
 def create_plugins(selection: PluginSelection, config: RunConfig) -> Any:
     """The chosen plugins (defaults from :data:`DEFAULT_PLUGINS`) and one loss per weight."""
-    from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins
+    from dmt_core.pipeline.plugins import (
+        DEFAULT_EXPORTERS,
+        DEFAULT_PLUGINS,
+        Plugins,
+        create_losses,
+    )
     from dmt_core.registry import default_registry
 
     registry = default_registry()
@@ -84,7 +89,7 @@ def create_plugins(selection: PluginSelection, config: RunConfig) -> Any:
     return Plugins(
         **singles,
         exporters=tuple(selection.create("exporter", list(DEFAULT_EXPORTERS))),
-        losses={name: registry.create("loss", name) for name, w in config.weights.items() if w},
+        losses=create_losses(config.weights, registry),
     )
 
 
@@ -104,8 +109,7 @@ def execute(
     config = run_config(selection, params)
     video = Video.open(video_path, fps=config.fps)
     selection.use_masks(mask, masks, len(video))
-    plugins = create_plugins(selection, config)
-    plugins.validate()
+    plugins = create_plugins(selection, config)  # run() validates them before anything else
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(params["quiet"]) as progress:
         result = run(

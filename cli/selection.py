@@ -275,6 +275,11 @@ class PluginSelection:
                 )
         return instances
 
+    def create_if_chosen(self, plugin_type: str) -> Any:
+        """The single plugin of ``plugin_type`` if one was chosen (option, config, --masks),
+        else None."""
+        return self.create_one(plugin_type) if plugin_type in self.names else None
+
     def create_one(self, plugin_type: str, default: str | None = None) -> Any:
         """Instantiate the single plugin of ``plugin_type``: the chosen one, else ``default``,
         else the type's entry in :data:`DEFAULT_PLUGINS`."""

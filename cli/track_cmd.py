@@ -6,8 +6,10 @@ from pathlib import Path
 
 import click
 
+from dmt_cli.config_options import frames_option
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+from dmt_core.frames import FrameRange
 
 
 def read_queries(path: Path):
@@ -48,12 +50,7 @@ def read_queries(path: Path):
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @plugin_options("tracker", "masker")
 @mask_options
-@click.option(
-    "--frames",
-    "frame_range",
-    metavar="START:END",
-    help="Track only these frames (END exclusive); the tracks file records where they start.",
-)
+@frames_option("Track only these frames (END exclusive); the tracks file records where they start.")
 @click.option(
     "--queries",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -82,7 +79,7 @@ def track(
     video_path: Path,
     mask: Path | None,
     masks: Path | None,
-    frame_range: str | None,
+    span: FrameRange,
     queries: Path | None,
     fps: float | None,
     output: Path,
@@ -93,20 +90,15 @@ def track(
 ) -> None:
     """Track points through VIDEO (a video file or a folder of frames) and write OUTPUT.npz."""
     from dmt_core.atomic import check_writable
-    from dmt_core.frames import FrameRange
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.preview import write_track_preview
     from dmt_core.video import Video
 
-    try:
-        span = FrameRange.parse(frame_range)
-    except ValueError as error:
-        raise click.BadParameter(str(error), param_hint="--frames") from None
     selection = PluginSelection.from_params(plugin_params, types=("tracker", "masker"))
     video = Video.open(video_path, fps=fps)
     selection.use_masks(mask, masks, len(video))
     tracker = selection.create_one("tracker")
-    masker = selection.create_one("masker") if "masker" in selection.names else None
+    masker = selection.create_if_chosen("masker")
     for plugin in (tracker, masker):
         if plugin is not None:
             plugin.validate()

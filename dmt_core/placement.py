@@ -27,6 +27,18 @@ class CanvasBox:
         """Canvas pixels per video pixel."""
         return self.size / self.box[2]
 
+    def matrix(self) -> np.ndarray:
+        """(2, 3) the affine map video pixels -> canvas pixels, as ``cv2.warpAffine`` takes it
+        (the same map as :meth:`to_canvas`)."""
+        x0, y0, _ = self.box
+        scale = self.scale
+        return np.array(
+            [
+                [scale, 0, -x0 * scale + 0.5 * scale - 0.5],
+                [0, scale, -y0 * scale + 0.5 * scale - 0.5],
+            ]
+        )
+
     def to_canvas(self, points: np.ndarray) -> np.ndarray:
         """(..., 2) video pixels -> canvas pixels (float64)."""
         x0, y0, _ = self.box

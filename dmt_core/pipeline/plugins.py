@@ -62,7 +62,7 @@ class Plugins:
         return cls(
             **singles,
             exporters=tuple(registry.create("exporter", name) for name in exporters),
-            losses={name: registry.create("loss", name) for name, w in weights.items() if w},
+            losses=create_losses(weights, registry),
         )
 
     def validate(self) -> None:
@@ -75,12 +75,20 @@ class Plugins:
         """Type -> instance of the four single plugins."""
         return {kind: getattr(self, kind) for kind in DEFAULT_PLUGINS}
 
+    def describe_singles(self) -> dict[str, Any]:
+        """Type -> name and options of the four single plugins (the animation's metadata)."""
+        return {kind: describe_plugin(plugin) for kind, plugin in self.singles().items()}
+
     def describe(self) -> dict[str, Any]:
         """What decides a run's result: each plugin's name and options, and the losses'
         (recorded in run.json and compared on ``--resume``)."""
-        described = {kind: describe_plugin(plugin) for kind, plugin in self.singles().items()}
-        described["losses"] = {name: describe_plugin(loss) for name, loss in self.losses.items()}
-        return described
+        losses = {name: describe_plugin(loss) for name, loss in self.losses.items()}
+        return {**self.describe_singles(), "losses": losses}
+
+
+def create_losses(weights: Mapping[str, float], registry: Registry) -> dict[str, Loss]:
+    """One loss plugin (default options) per non-zero weight, in the weights' order."""
+    return {name: registry.create("loss", name) for name, weight in weights.items() if weight}
 
 
 def describe_plugin(plugin: Any) -> dict[str, Any]:

@@ -68,27 +68,18 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
     return (width - side) / 2, (height - side) / 2, side
 
 
-def warp(
-    image: np.ndarray, box: tuple[float, float, float], size: int, nearest: bool = False
-) -> np.ndarray:
+def warp(image: np.ndarray, box: Box, size: int, nearest: bool = False) -> np.ndarray:
     """The square ``box`` of ``image`` resampled to ``size`` x ``size`` (white outside)."""
     import cv2
 
-    x0, y0, side = box
-    scale = size / side
-    matrix = np.array(
-        [[scale, 0, -x0 * scale + 0.5 * scale - 0.5], [0, scale, -y0 * scale + 0.5 * scale - 0.5]]
-    )
+    placed = CanvasBox(box, size)
     interpolation = (
-        cv2.INTER_NEAREST if nearest else cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+        cv2.INTER_NEAREST if nearest else cv2.INTER_AREA if placed.scale < 1 else cv2.INTER_LINEAR
     )
     border = 0 if image.ndim == 2 else (255, 255, 255)
-    return cv2.warpAffine(image, matrix, (size, size), flags=interpolation, borderValue=border)
-
-
-def to_canvas(points: np.ndarray, box: Box, size: int) -> np.ndarray:
-    """Video pixels -> canvas pixels (both with pixel centres at integers)."""
-    return CanvasBox(box, size).to_canvas(points)
+    return cv2.warpAffine(
+        image, placed.matrix(), (size, size), flags=interpolation, borderValue=border
+    )
 
 
 def tracks_on_canvas(
@@ -99,7 +90,7 @@ def tracks_on_canvas(
     the canvas. Refuses tracks that do not cover ``indices`` (see
     :meth:`Tracks.video_positions`)."""
     video_positions, visible = tracks.video_positions(indices, video_size)
-    positions = to_canvas(video_positions, box, size).astype(np.float32)
+    positions = CanvasBox(box, size).to_canvas(video_positions).astype(np.float32)
     inside = ((positions >= -0.5) & (positions <= size - 0.5)).all(-1)
     return positions, visible & inside
 

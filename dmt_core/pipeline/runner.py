@@ -224,17 +224,11 @@ def _animation(
         metadata={
             "seed": config.seed,
             "source": str(video.path),
-            "plugins": _single_plugins(plugins),
+            "plugins": plugins.describe_singles(),
             # Where the canvas lies in the video, so the animation alone can be evaluated.
             "canvas": {"video_indices": canvas.indices.tolist(), "box": list(canvas.box)},
         },
     )
-
-
-def _single_plugins(plugins: Plugins) -> dict[str, Any]:
-    described = plugins.describe()
-    described.pop("losses")
-    return described
 
 
 def run_record(
@@ -249,7 +243,7 @@ def run_record(
     """What run.json holds (docs/pipeline.md)."""
     return {
         "config": config.as_dict(),
-        "plugins": _single_plugins(plugins),
+        "plugins": plugins.describe_singles(),
         "exporters": [e.name for e in plugins.exporters],
         "losses_used": list(problem.losses),
         "loss_plugins": plugins.describe()["losses"],

@@ -17,9 +17,9 @@ import numpy as np
 from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
-from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
-from dmt_plugins.maskers.propagate import large_parts
+from dmt_plugins.maskers.common import filled_outlines, large_parts, masks_per_frame
 
 #: Share of the border that must be within the tolerance of its median for a plain background.
 PLAIN_SHARE = 0.9
@@ -66,14 +66,7 @@ class BackgroundMasker(BaseMasker):
         frames: FrameRange = WHOLE,
         progress: ProgressCallback | None = None,
     ) -> np.ndarray:
-        first, stop = frames.bounds(len(video), repr(str(video.path)))
-        width, height = video.size
-        result = np.zeros((stop - first, height, width), bool)
-        with ProgressStage(progress, "masking", total=stop - first) as stage:
-            for row, frame in enumerate(video.frames(first, stop)):
-                result[row] = self.mask_of(frame)
-                stage.advance()
-        return result
+        return masks_per_frame(video, frames, progress, self.mask_of)
 
     def mask_of(self, frame: np.ndarray) -> np.ndarray:
         import cv2
@@ -83,7 +76,4 @@ class BackgroundMasker(BaseMasker):
         mask = (distance > self.options.tolerance).astype(np.uint8)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        filled = np.zeros_like(mask)
-        cv2.drawContours(filled, contours, -1, 1, -1)
-        return large_parts(filled > 0)
+        return large_parts(filled_outlines(mask))

@@ -14,6 +14,7 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video, list_images
+from dmt_plugins.maskers.common import read_mask_image
 
 
 @dataclass(frozen=True)
@@ -42,8 +43,6 @@ class FileMasker(BaseMasker):
         frames: FrameRange = WHOLE,
         progress: ProgressCallback | None = None,
     ) -> np.ndarray:
-        import cv2
-
         folder = self.options.folder
         if folder is None:
             raise InputError(
@@ -62,14 +61,6 @@ class FileMasker(BaseMasker):
         result = np.zeros((stop - first, height, width), dtype=bool)
         with ProgressStage(progress, "masking", total=stop - first) as stage:
             for index, file in enumerate(files[first:stop]):
-                image = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
-                if image is None:
-                    raise InputError(f"cannot decode mask image {str(file)!r}")
-                if image.shape != (height, width):
-                    raise InputError(
-                        f"mask {str(file)!r} is {image.shape[1]}x{image.shape[0]} but the frames "
-                        f"are {width}x{height}"
-                    )
-                result[index] = image > self.options.threshold
+                result[index] = read_mask_image(file, video.size) > self.options.threshold
                 stage.advance()
         return result

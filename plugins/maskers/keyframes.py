@@ -14,6 +14,7 @@ import numpy as np
 
 from dmt_core.errors import InputError
 from dmt_core.video import list_images
+from dmt_plugins.maskers.common import read_mask_image
 
 #: A mask pixel counts as binary when its grey level is within this of 0 or of 255.
 BINARY_MARGIN = 32
@@ -61,19 +62,9 @@ def read_mask(path: Path, size: tuple[int, int], threshold: int = 127) -> np.nda
     Raises:
         InputError: unreadable, another size, not binary, or empty.
     """
-    import cv2
-
     if not path.is_file():
         raise InputError(f"mask {str(path)!r} does not exist")
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        raise InputError(f"cannot decode mask image {str(path)!r}")
-    width, height = size
-    if image.shape != (height, width):
-        raise InputError(
-            f"mask {str(path)!r} is {image.shape[1]}x{image.shape[0]} but the frames are "
-            f"{width}x{height}"
-        )
+    image = read_mask_image(path, size)
     grey = (image > BINARY_MARGIN) & (image < 255 - BINARY_MARGIN)
     if grey.mean() > GREY_SHARE:
         raise InputError(

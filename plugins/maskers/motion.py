@@ -2,8 +2,9 @@
 
 Tracks points through the clip (any tracker plugin, ``lk`` by default), keeps in each frame the
 visible points whose motion over the neighbouring frames exceeds ``min_motion`` (relative to the
-camera's: less what a homography fitted to all points predicts, with ``camera``; on the handheld
-DAVIS clips this raised mean J from 0.09 to 0.44, docs/pipeline.md), and turns them
+camera's, with ``camera``: less what a homography fitted to the points near the frame's border
+predicts; on the handheld DAVIS clips this raised mean J from 0.09 to 0.44, docs/pipeline.md),
+and turns them
 into a region: a disc around each, a morphological closing, holes filled, the largest part kept,
 the discs' margin eroded away.
 For clips with a moving object on a still background and no mask at hand.
@@ -21,6 +22,7 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
+from dmt_plugins.maskers.common import filled_outlines
 
 
 @dataclass(frozen=True)
@@ -71,7 +73,7 @@ class MotionMasker(BaseMasker):
                     cv2.circle(canvas, (round(float(x)), round(float(y))), radius, 1, -1)
                 canvas = cv2.morphologyEx(canvas, cv2.MORPH_CLOSE, kernel)
                 # The discs reach past the points: fill, then take their margin off again.
-                filled = _largest_filled(canvas).astype(np.uint8)
+                filled = filled_outlines(canvas, largest_only=True).astype(np.uint8)
                 result[t] = cv2.erode(filled, kernel) > 0
                 stage.advance()
         return result
@@ -105,14 +107,3 @@ def relative_steps(
                 predicted = cv2.perspectiveTransform(a[None], matrix)[0]
         steps[t, both] = np.linalg.norm(b - predicted, axis=-1)
     return steps
-
-
-def _largest_filled(mask: np.ndarray) -> np.ndarray:
-    """The largest connected region of ``mask`` with its holes filled."""
-    import cv2
-
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    filled = np.zeros_like(mask)
-    if contours:
-        cv2.drawContours(filled, [max(contours, key=cv2.contourArea)], -1, 1, -1)
-    return filled.astype(bool)

@@ -18,8 +18,9 @@ from dmt_core.errors import InputError, PluginError
 from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
-from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
+from dmt_plugins.maskers.common import masks_per_frame
 from dmt_plugins.onnx_session import cpu_session
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
@@ -84,28 +85,25 @@ class OnnxMasker(BaseMasker):
         frames: FrameRange = WHOLE,
         progress: ProgressCallback | None = None,
     ) -> np.ndarray:
+        self._session()  # a bad model is refused before any frame is decoded
+        return masks_per_frame(video, frames, progress, self.mask_of)
+
+    def mask_of(self, frame: np.ndarray) -> np.ndarray:
+        """(H, W) bool: the model's thresholded probability for one (H, W, 3) RGB frame."""
         import cv2
 
         session, input_name, output_name = self._session()
         o = self.options
-        first, stop = frames.bounds(len(video), repr(str(video.path)))
-        width, height = video.size
-        result = np.zeros((stop - first, height, width), bool)
-        with ProgressStage(progress, "masking", total=stop - first) as stage:
-            for index, frame in enumerate(video.frames(first, stop)):
-                image = (
-                    cv2.resize(frame, (o.size, o.size), interpolation=cv2.INTER_AREA).astype(
-                        np.float32
-                    )
-                    / 255
-                )
-                if o.normalise == "imagenet":
-                    image = (image - IMAGENET_MEAN) / IMAGENET_STD
-                output = session.run([output_name], {input_name: image.transpose(2, 0, 1)[None]})[0]
-                probability = np.asarray(output, np.float32).reshape(output.shape[-2:])
-                if o.activation == "sigmoid":
-                    probability = 1 / (1 + np.exp(-probability))
-                full = cv2.resize(probability, (width, height), interpolation=cv2.INTER_LINEAR)
-                result[index] = full > o.threshold
-                stage.advance()
-        return result
+        height, width = frame.shape[:2]
+        image = (
+            cv2.resize(frame, (o.size, o.size), interpolation=cv2.INTER_AREA).astype(np.float32)
+            / 255
+        )
+        if o.normalise == "imagenet":
+            image = (image - IMAGENET_MEAN) / IMAGENET_STD
+        output = session.run([output_name], {input_name: image.transpose(2, 0, 1)[None]})[0]
+        probability = np.asarray(output, np.float32).reshape(output.shape[-2:])
+        if o.activation == "sigmoid":
+            probability = 1 / (1 + np.exp(-probability))
+        full = cv2.resize(probability, (width, height), interpolation=cv2.INTER_LINEAR)
+        return full > o.threshold

@@ -32,10 +32,8 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
+from dmt_plugins.maskers.common import large_parts
 from dmt_plugins.maskers.keyframes import keyframe_files, read_mask
-
-#: Parts of a mask smaller than this share of its largest part are dropped.
-MIN_PART = 0.1
 
 
 @dataclass(frozen=True)
@@ -191,14 +189,3 @@ def grabcut(image: np.ndarray, prior: np.ndarray, band: int, iterations: int) ->
     result = np.zeros_like(prior)
     result[y0:y1, x0:x1] = (window == cv2.GC_FGD) | (window == cv2.GC_PR_FGD)
     return result
-
-
-def large_parts(mask: np.ndarray) -> np.ndarray:
-    """``mask`` without parts smaller than ``MIN_PART`` of its largest part."""
-    import cv2
-
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
-    if count <= 2:
-        return mask
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    return np.isin(labels, 1 + np.flatnonzero(areas >= MIN_PART * areas.max()))

@@ -1,0 +1,77 @@
+"""What the builtin maskers share: reading a mask image, a mask per frame, cleaning regions."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from dmt_core.errors import InputError
+from dmt_core.frames import FrameRange
+from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.video import Video
+
+#: Parts of a mask smaller than this share of its largest part are dropped.
+MIN_PART = 0.1
+
+
+def read_mask_image(path: Path, size: tuple[int, int]) -> np.ndarray:
+    """(H, W) uint8 grey levels of a mask image, checked against the frames' ``size`` (W, H).
+
+    Raises:
+        InputError: the file does not decode, or is not the frames' size.
+    """
+    import cv2
+
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise InputError(f"cannot decode mask image {str(path)!r}")
+    width, height = size
+    if image.shape != (height, width):
+        raise InputError(
+            f"mask {str(path)!r} is {image.shape[1]}x{image.shape[0]} but the frames are "
+            f"{width}x{height}"
+        )
+    return image
+
+
+def masks_per_frame(
+    video: Video,
+    frames: FrameRange,
+    progress: ProgressCallback | None,
+    mask_of: Callable[[np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """(T, H, W) bool: ``mask_of`` each decoded (H, W, 3) frame of the range, with progress."""
+    first, stop = frames.bounds(len(video), repr(str(video.path)))
+    width, height = video.size
+    result = np.zeros((stop - first, height, width), bool)
+    with ProgressStage(progress, "masking", total=stop - first) as stage:
+        for row, frame in enumerate(video.frames(first, stop)):
+            result[row] = mask_of(frame)
+            stage.advance()
+    return result
+
+
+def filled_outlines(mask: np.ndarray, largest_only: bool = False) -> np.ndarray:
+    """bool: the outer outlines of ``mask`` (uint8) filled, holes and all; only the largest
+    outline with ``largest_only``."""
+    import cv2
+
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if largest_only and contours:
+        contours = [max(contours, key=cv2.contourArea)]
+    filled = np.zeros_like(mask)
+    cv2.drawContours(filled, contours, -1, 1, -1)
+    return filled > 0
+
+
+def large_parts(mask: np.ndarray) -> np.ndarray:
+    """``mask`` without parts smaller than ``MIN_PART`` of its largest part."""
+    import cv2
+
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    if count <= 2:
+        return mask
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    return np.isin(labels, 1 + np.flatnonzero(areas >= MIN_PART * areas.max()))
