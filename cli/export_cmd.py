@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from dmt_cli.output_options import output_options
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, plugin_options
 
@@ -13,12 +14,7 @@ from dmt_cli.selection import PluginSelection, plugin_options
 @click.command(short_help="Re-export a .dmt animation to other formats and frame rates.")
 @click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
 @plugin_options("exporter")
-@click.option(
-    "--fps",
-    type=click.FloatRange(min=0, min_open=True),
-    default=None,
-    help="Output frame rate (default: the source clip's).",
-)
+@output_options
 @click.option(
     "-o",
     "--output",
@@ -32,7 +28,8 @@ from dmt_cli.selection import PluginSelection, plugin_options
 def export(
     ctx: click.Context,
     animation: Path,
-    fps: float | None,
+    fps_out: float | None,
+    placement: str,
     output: Path,
     force: bool,
     quiet: bool,
@@ -46,6 +43,8 @@ def export(
     if not selection.chosen("exporter", None):
         raise click.UsageError("choose at least one --exporter (see `dmt plugins --type exporter`)")
     exporters = selection.create("exporter")
+    for exporter in exporters:
+        exporter.validate()
     loaded = SketchAnimation.load(animation)
     if len(exporters) == 1:
         paths = [output]
@@ -54,7 +53,13 @@ def export(
         paths = output_paths(exporters, output)
     with RichProgress(quiet) as progress:
         written = export_animation(
-            loaded, exporters, paths, fps=fps, force=force, progress=progress
+            loaded,
+            exporters,
+            paths,
+            fps=fps_out,
+            force=force,
+            progress=progress,
+            placement=placement,
         )
     for path in written:
         click.echo(str(path))

@@ -12,11 +12,34 @@ from typing import Any
 import click
 
 from dmt_cli.config_options import dataclass_options, given_values, option_names
+from dmt_cli.help import GroupedCommand
+from dmt_cli.output_options import output_options
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import PluginSelection, mask_options, plugin_options
 from dmt_core.pipeline.config import OWNER, RunConfig
+from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
+
+PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
 
 TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
+
+#: ``dmt run --help`` in these groups (parameter names); a test holds every option to one.
+GROUPS = {
+    "Input": ("mask", "masks", "frames", "stride", "fps", "tracks_file"),
+    "Plugins": ("tracker", "masker", "encoder", "rasterizer", "exporter", "plugin_option",
+                "config_file"),
+    "Method": ("strokes", "iterations", "learning_rate", "degree", "basis", "size", "crop",
+               "weights", "no_consistency", "motion_weight", "no_motion_map", "width_max",
+               "augmentations", "representation", "seed"),
+    "Output": ("output", "fps_out", "placement", "force"),
+    "Run control": ("device", "batch_frames", "chunk_frames", "cache_targets", "resume",
+                    "checkpoint_every", "quiet"),
+}  # fmt: skip
+
+EXAMPLE = (
+    "Example: dmt run clip.mp4 --mask first_frame.png -o out/clip --exporter overlay "
+    "--exporter lottie"
+)
 
 
 def run_options(function: Any) -> Any:
@@ -26,11 +49,6 @@ def run_options(function: Any) -> Any:
             "--no-consistency", is_flag=True, help="Shorthand for --weight consistency=0."
         ),
         click.option("--no-motion-map", is_flag=True, help="Shorthand for --motion-weight 0."),
-        click.option(
-            "--fps-out",
-            type=click.FloatRange(min=0, min_open=True),
-            help="Frame rate of the exports.",
-        ),
         click.option("--force", is_flag=True, help="Overwrite existing outputs."),
         click.option(
             "--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.npz (same options)."
@@ -46,7 +64,7 @@ def run_options(function: Any) -> Any:
     ]
     for decorate in reversed(options):
         function = decorate(function)
-    return dataclass_options(RunConfig)(function)
+    return dataclass_options(RunConfig)(output_options(function))
 
 
 def run_config(selection: PluginSelection, params: dict[str, Any]) -> RunConfig:
@@ -123,6 +141,7 @@ def execute(
             progress=progress,
             resume=params.get("resume", False),
             checkpoint_every=params.get("checkpoint_every", 50),
+            placement=params["placement"],
         )
     last = result.record["losses"][-1]["total"] if result.record["losses"] else float("nan")
     frames_used = len(result.record["frames"]["video_indices"])
@@ -131,14 +150,21 @@ def execute(
         click.echo(f"  {path}")
 
 
-@click.command(name="run", short_help="Turn a clip into a vector sketch animation.")
+@click.command(
+    name="run",
+    cls=GroupedCommand,
+    groups=GROUPS,
+    short_help="Turn a clip into a vector sketch animation.",
+    epilog=EXAMPLE,
+)
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
 @click.option(
     "-o",
     "--output",
     type=click.Path(file_okay=False, path_type=Path),
     required=True,
-    help="Output folder.",
+    metavar="OUTDIR",
+    help="Output folder: animation.dmt, run.json, tracks.npz and sketch.<suffix> per exporter.",
 )
 @mask_options
 @click.option(
@@ -147,7 +173,7 @@ def execute(
     type=click.Path(dir_okay=False, path_type=Path),
     help="Use this tracks file (any dmt wrote, covering the frames used) instead of tracking.",
 )
-@plugin_options(*TYPES)
+@plugin_options(*TYPES, defaults=PLUGIN_DEFAULTS)
 @run_options
 def run_command(
     video_path: Path,
@@ -157,7 +183,11 @@ def run_command(
     tracks_file: Path | None,
     **params: Any,
 ) -> None:
-    """Turn VIDEO (a file or a folder of frames) into a vector sketch animation in OUTPUT."""
+    """Turn VIDEO (a file or a folder of frames) into a vector sketch animation in OUTDIR.
+
+    The sketch is drawn on a square crop around the object (--size px); --placement video puts
+    it in the video's own frame, --exporter overlay draws it over the video. Without --mask or
+    --masks the default masker chooses a mask itself and says which."""
     execute(video_path, output, mask, masks, tracks_file, params)
 
 
@@ -165,16 +195,21 @@ def run_command(
 DEMO_FPS = 12.0
 
 
-@click.command(short_help="The whole pipeline on a generated clip (no data needed).")
+@click.command(
+    cls=GroupedCommand,
+    groups=GROUPS,
+    short_help="The whole pipeline on a generated clip (no data needed).",
+)
 @click.option(
     "-o",
     "--output",
     type=click.Path(file_okay=False, path_type=Path),
     default=Path("out/demo"),
     show_default=True,
-    help="Output folder.",
+    metavar="OUTDIR",
+    help="Output folder (the generated clip goes in OUTDIR/clip).",
 )
-@plugin_options(*TYPES)
+@plugin_options(*TYPES, defaults=PLUGIN_DEFAULTS)
 @run_options
 def demo(output: Path, **params: Any) -> None:
     """Run the whole default pipeline on a generated clip (no data, no downloads)."""

@@ -58,8 +58,31 @@ def mask_options(function: F) -> F:
     )(function)
 
 
-def plugin_options(*types: str) -> Callable[[F], F]:
-    """Add ``--TYPE`` for each type in ``types``, plus ``-O/--option`` and ``--config``."""
+class PluginOption(click.Option):
+    """``--TYPE NAME``: its help ends with the default (where the command has one) and the
+    names installed now, read from the registry when the help is shown (never at import)."""
+
+    def __init__(self, *args: Any, plugin_type: str, shown_default: str = "", **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.plugin_type = plugin_type
+        self.shown_default = shown_default
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        record = super().get_help_record(ctx)
+        if record is None:
+            return None
+        try:
+            names = ", ".join(default_registry().names(self.plugin_type))
+        except Exception:
+            names = f"see `dmt plugins --type {self.plugin_type}`"
+        default = f"default: {self.shown_default}; " if self.shown_default else ""
+        return record[0], f"{record[1]} [{default}one of: {names}]"
+
+
+def plugin_options(*types: str, defaults: Mapping[str, str] | None = None) -> Callable[[F], F]:
+    """Add ``--TYPE`` for each type in ``types``, plus ``-O/--option`` and ``--config``;
+    ``defaults`` (type -> what the command uses unchosen) is shown in the help."""
+    shown = dict(defaults or {})
 
     def decorate(function: F) -> F:
         decorated: Any = function
@@ -79,22 +102,18 @@ def plugin_options(*types: str) -> Callable[[F], F]:
             "TYPE.NAME.KEY=VALUE targets one of several exporters).",
         )(decorated)
         for plugin_type in reversed(types):
-            if plugin_type == "exporter":
-                decorated = click.option(
-                    "--exporter",
-                    "exporter",
-                    multiple=True,
-                    metavar="NAME",
-                    help="Output format (repeatable); see `dmt plugins --type exporter`.",
-                )(decorated)
-            else:
-                decorated = click.option(
-                    f"--{plugin_type}",
-                    plugin_type,
-                    metavar="NAME",
-                    default=None,
-                    help=f"The {plugin_type} plugin; see `dmt plugins --type {plugin_type}`.",
-                )(decorated)
+            many = plugin_type == "exporter"
+            decorated = click.option(
+                f"--{plugin_type}",
+                plugin_type,
+                cls=PluginOption,
+                plugin_type=plugin_type,
+                shown_default=shown.get(plugin_type, ""),
+                multiple=many,
+                metavar="NAME",
+                default=None,
+                help="Output format (repeatable)." if many else f"The {plugin_type} plugin.",
+            )(decorated)
         return decorated  # type: ignore[no-any-return]
 
     return decorate

@@ -28,6 +28,16 @@ BASES = ("bernstein", "power", "bspline")
 SPLINE_DEGREE = 3
 
 
+def constant_coefficients(basis: str, count: int) -> list[float]:
+    """The ``count`` coefficients of the constant function 1 in ``basis``: moving every control
+    point by a vector d adds d times these (all ones for the bases that sum to one; power: only
+    the t^0 term)."""
+    check_basis(basis)
+    if basis == "power":
+        return [1.0] + [0.0] * (count - 1)
+    return [1.0] * count
+
+
 def _as_float_tensor(t: torch.Tensor | float) -> torch.Tensor:
     import torch
 

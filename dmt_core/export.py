@@ -10,6 +10,7 @@ from typing import Any
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import check_writable
 from dmt_core.errors import InputError
+from dmt_core.placement import DEFAULT_PLACEMENT, place
 from dmt_core.progress import ProgressCallback, ProgressStage
 
 DEFAULT_STEM = "sketch"
@@ -33,6 +34,7 @@ def export_animation(
     fps: float | None = None,
     force: bool = False,
     progress: ProgressCallback | None = None,
+    placement: str = DEFAULT_PLACEMENT,
 ) -> list[Path]:
     """Export ``animation`` through each exporter to the matching path.
 
@@ -42,6 +44,8 @@ def export_animation(
     Args:
         fps: output frame rate; defaults to the animation's source rate.
         force: overwrite existing outputs.
+        placement: ``crop`` (the optimisation canvas) or ``video`` (the video's pixel frame,
+            :func:`dmt_core.placement.in_video_frame`).
     """
     if len(exporters) != len(paths):
         raise ValueError(f"{len(exporters)} exporters but {len(paths)} paths")
@@ -49,8 +53,9 @@ def export_animation(
     if not rate > 0:
         raise InputError(f"output frame rate must be positive, got {fps!r}")
     targets = [check_writable(p, force) for p in paths]
+    placed = place(animation, placement)
     with ProgressStage(progress, "exporting", total=len(targets)) as stage:
         for exporter, target in zip(exporters, targets, strict=True):
-            exporter.export(animation, target, rate)
+            exporter.export(placed, target, rate)
             stage.advance(file=target.name)
     return targets

@@ -171,8 +171,16 @@ CASES = [
     ("export-existing", "export {good_dmt} --exporter svg -o {existing_svg}", 1, "--force"),
     ("export-unwritable", "export {good_dmt} --exporter svg -o {root}/no/such/dir/a.svg", 1,
      "a.svg"),
-    ("export-fps-0", "export {good_dmt} --exporter svg --fps 0 -o {out}.svg", 2, "--fps"),
+    ("export-fps-0", "export {good_dmt} --exporter svg --fps-out 0 -o {out}.svg", 2, "--fps-out"),
     ("export-unknown-exporter", "export {good_dmt} --exporter nope -o {out}.svg", 2, "nope"),
+    ("export-placement-unrecorded", "export {good_dmt} --exporter svg --placement video "
+     "-o {out}.svg", 1, "run `dmt run` again"),
+    ("export-placement-unknown", "export {good_dmt} --exporter svg --placement page "
+     "-o {out}.svg", 2, "--placement"),
+    ("export-overlay-unrecorded", "export {good_dmt} --exporter overlay -o {out}.mp4", 1,
+     "does not record"),
+    ("export-overlay-colour", "export {good_dmt} --exporter overlay -O exporter.colour=red "
+     "-o {out}.mp4", 1, "#RRGGBB"),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),
     ("track-text-mp4", "track {text_mp4} -o {out}.npz", 1, "text.mp4"),
     ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),

@@ -100,7 +100,7 @@ def test_export_several_formats_into_a_folder(animation_file: Path, tmp_path: Pa
         "csv",
         "-O",
         "exporter.precision=1",
-        "--fps",
+        "--fps-out",
         "24",
         "-o",
         str(out),
@@ -123,7 +123,7 @@ def test_export_several_formats_into_a_folder(animation_file: Path, tmp_path: Pa
         (["--exporter", "dmt", "-O", "tracker.points=3"], "this command uses no tracker"),
         (["--exporter", "dmt", "-O", "exporter.svg.precision=3"], "not selected"),
         ([], "choose at least one --exporter"),
-        (["--exporter", "dmt", "--fps", "0"], "--fps"),
+        (["--exporter", "dmt", "--fps-out", "0"], "--fps-out"),
     ],
 )
 def test_usage_errors_exit_2(animation_file: Path, tmp_path: Path, extra, message) -> None:

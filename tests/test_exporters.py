@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dmt_core import samples
+from dmt_core import SketchAnimation, samples
 from dmt_core.testing import ExporterContract, ReadBack
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
+from dmt_plugins.exporters.overlay import OverlayExporter
 from dmt_plugins.exporters.raster import (
     GifExporter,
     Mp4Exporter,
@@ -96,6 +97,29 @@ class TestMp4(ExporterContract):
 
     def test_is_deterministic(self, instance, tmp_path) -> None:
         pytest.skip("the mp4 container records no time, but encoder output is not promised stable")
+
+
+class TestOverlay(TestMp4):
+    """The overlay needs the video its animation was made from: the sample clip, written once."""
+
+    plugin = OverlayExporter
+    source: Path
+
+    @pytest.fixture(autouse=True, scope="class")
+    @classmethod
+    def _sample_clip(cls, tmp_path_factory: pytest.TempPathFactory) -> None:
+        cls.source = samples.write_sample_video(tmp_path_factory.mktemp("clip") / "clip")
+
+    def make_animation(self) -> SketchAnimation:
+        base = samples.sample_animation(canvas_size=(32, 32))
+        canvas = {"video_indices": list(range(8)), "box": [10, 4, 40], "video_size": [64, 48]}
+        return SketchAnimation(
+            base.coefficients, base.widths, base.canvas_size, base.duration, base.fps,
+            metadata={"source": str(self.source), "canvas": canvas},
+        )  # fmt: skip
+
+    def expected_canvas_size(self, animation: SketchAnimation) -> tuple[int, int]:
+        return tuple(animation.metadata["canvas"]["video_size"])
 
 
 def skia_frame(points: np.ndarray, widths: np.ndarray, size: tuple[int, int]) -> np.ndarray:

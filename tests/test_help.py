@@ -20,3 +20,20 @@ def test_plugins_listing_is_one_line_per_plugin_when_piped() -> None:
     assert output[0].split() == ["type", "name", "status", "from", "summary"]
     lk = next(line for line in output if line.split()[:2] == ["tracker", "lk"])
     assert "pyramidal Lucas-Kanade" in lk and lk.split()[2] == "ok"
+
+
+def test_run_help_groups_every_option_and_shows_plugin_choices() -> None:
+    import click
+
+    from dmt_cli.help import OTHER
+    from dmt_cli.run_cmd import GROUPS, run_command
+
+    with click.Context(run_command) as ctx:
+        grouped = run_command.grouped_params(ctx)
+    assert [p.opts for p in grouped[OTHER]] == [["--help"]], "an option has no group"
+    assert list(grouped)[:-1] == list(GROUPS)
+    output = CliRunner().invoke(cli, ["run", "--help"], terminal_width=100).output
+    for title in GROUPS:
+        assert f"\n{title}:\n" in output
+    assert "[default: lk; one of: " in output and "overlay" in output
+    assert "Example: dmt run clip.mp4 --mask" in output

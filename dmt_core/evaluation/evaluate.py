@@ -101,6 +101,11 @@ def placement(
     count = animation.num_frames_at(animation.fps)
     size = int(animation.canvas_size[0])
     canvas = dict(animation.metadata).get("canvas") or (record or {}).get("frames")
+    if canvas and canvas.get("placement") == "video":
+        raise InputError(
+            "the animation was exported in the video's frame (--placement video); evaluate the "
+            "run's own animation.dmt"
+        )
     if canvas and "video_indices" in canvas:
         indices = np.asarray(canvas["video_indices"], int)
         box = tuple(float(v) for v in canvas.get("box", canvas.get("crop_box")))

@@ -35,6 +35,7 @@ from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
 from dmt_core.pipeline.per_frame import optimise_per_frame
 from dmt_core.pipeline.plugins import Plugins
 from dmt_core.pipeline.prepare import Canvas, prepare
+from dmt_core.placement import DEFAULT_PLACEMENT, check_placement
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
 from dmt_core.trajectory import default_degree
@@ -69,6 +70,7 @@ def run(
     progress: ProgressCallback | None = None,
     resume: bool = False,
     checkpoint_every: int = 50,
+    placement: str = DEFAULT_PLACEMENT,
 ) -> RunResult:
     """Run the method on ``video`` and write everything into the folder ``output``.
 
@@ -78,6 +80,8 @@ def run(
         tracks: use these (any tracks file dmt writes, covering the frames used) instead of
             running the tracker.
         fps_out: frame rate of the exports (default: the clip's).
+        placement: where the exports put the sketch (:data:`dmt_core.placement.PLACEMENTS`);
+            ``animation.dmt`` always keeps the optimisation canvas.
         force: replace existing outputs.
         resume: continue from ``output/checkpoint.npz``; refused unless made with the same
             configuration, plugins (and options) and tracks.
@@ -90,6 +94,7 @@ def run(
     """
     started = time.perf_counter()
     plugins.validate()
+    check_placement(placement)
     export_targets = output_paths(plugins.exporters, output)
     _check_output(output, export_targets, force or resume)
     with collect_notes() as notes:
@@ -106,11 +111,12 @@ def run(
     canvas.tracks.save(output / TRACKS_NAME, force=True)
     written = export_animation(
         animation, plugins.exporters, export_targets, fps=fps_out, force=force or resume,
-        progress=progress,
+        progress=progress, placement=placement,
     )  # fmt: skip
     timings["total_s"] = time.perf_counter() - started
     record = run_record(config, plugins, problem, canvas, degree, result, timings)
     record["notes"] = notes
+    record["placement"] = placement
     with atomic_path(output / RECORD_NAME, force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
     if result.outcome.stopped:
@@ -226,7 +232,11 @@ def _animation(
             "source": str(video.path),
             "plugins": plugins.describe_singles(),
             # Where the canvas lies in the video, so the animation alone can be evaluated.
-            "canvas": {"video_indices": canvas.indices.tolist(), "box": list(canvas.box)},
+            "canvas": {
+                "video_indices": canvas.indices.tolist(),
+                "box": list(canvas.box),
+                "video_size": list(video.size),
+            },
         },
     )
 

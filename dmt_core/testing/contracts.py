@@ -233,6 +233,11 @@ class ExporterContract(PluginContract):
         """Parse the output at ``path``; return ``None`` to skip the re-parse checks."""
         return None
 
+    def expected_canvas_size(self, animation: SketchAnimation) -> tuple[int, int]:
+        """(W, H) the output should declare: the animation's canvas; an exporter that draws in
+        another frame (``overlay``: the video's) overrides this."""
+        return animation.canvas_size
+
     def _export(self, instance: Any, folder: Path, name: str = "out") -> Path:
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{name}{instance.suffix}"
@@ -291,7 +296,10 @@ class ExporterContract(PluginContract):
         if parsed.frames is not None:
             assert parsed.frames == expected, f"{parsed.frames} frames; duration x fps = {expected}"
         if parsed.canvas_size is not None:
-            assert tuple(parsed.canvas_size) == self.make_animation().canvas_size
+            expected_size = self.expected_canvas_size(self.make_animation())
+            assert tuple(parsed.canvas_size) == expected_size, (
+                f"output declares {tuple(parsed.canvas_size)}, expected {expected_size}"
+            )
 
 
 def _snapshot(path: Path) -> dict[str, bytes]:

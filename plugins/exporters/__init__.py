@@ -25,6 +25,7 @@ _EXPORTERS = (
     ("raster:GifExporter", "gif", "animated GIF, looping, exact frame timing, compact palette"),
     ("raster:PngFramesExporter", "png", "a folder of anti-aliased PNG frames"),
     ("raster:Mp4Exporter", "mp4", "MP4 video of the sketch (OpenCV, mp4v)"),
+    ("overlay:OverlayExporter", "overlay", "the source video with the sketch drawn over it (MP4)"),
 )
 
 

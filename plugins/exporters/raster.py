@@ -4,6 +4,7 @@ the differentiable rasterizer (:mod:`dmt_plugins.exporters.frames`)."""
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Literal
@@ -100,14 +101,24 @@ class Mp4Exporter(BaseExporter):
         import cv2
 
         sampled = sample(animation, fps)
-        with atomic_path(path, keep_suffix=True) as temp:
-            writer = cv2.VideoWriter(
-                str(temp), cv2.VideoWriter_fourcc(*"mp4v"), fps, animation.canvas_size
-            )
-            if not writer.isOpened():
-                raise DmtError(f"cannot write {str(path)!r}: OpenCV has no mp4v encoder here")
-            try:
-                for grey in draw_frames(sampled, animation.canvas_size):
-                    writer.write(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
-            finally:
-                writer.release()
+        frames = draw_frames(sampled, animation.canvas_size)
+        write_mp4(
+            path, (cv2.cvtColor(g, cv2.COLOR_GRAY2RGB) for g in frames), fps, animation.canvas_size
+        )
+
+
+def write_mp4(
+    path: os.PathLike[str], frames: Iterable[np.ndarray], fps: float, size: tuple[int, int]
+) -> None:
+    """Write (H, W, 3) uint8 RGB ``frames`` of ``size`` (W, H) as an mp4v MP4, atomically."""
+    import cv2
+
+    with atomic_path(path, keep_suffix=True) as temp:
+        writer = cv2.VideoWriter(str(temp), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+        if not writer.isOpened():
+            raise DmtError(f"cannot write {str(path)!r}: OpenCV has no mp4v encoder here")
+        try:
+            for frame in frames:
+                writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        finally:
+            writer.release()
