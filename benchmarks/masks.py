@@ -2,7 +2,7 @@
 frames, from frame 0's mask only, on the DAVIS dev clips in ../shared/data; and the sketches made
 from propagated masks against those made from the ground-truth masks (``--sketch``).
 
-    python benchmarks/masks.py [--sketch] [--output benchmarks/results/masks.json]
+    python benchmarks/masks.py [--sketch] [--auto] [--auto-sketch] [--no-propagate] [--output F]
 
 Frame 0 (the given mask) is not scored. F follows the DAVIS definition: boundary pixels matched
 within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt run`` twice per
@@ -10,7 +10,10 @@ clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and setting
 128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval`` against the ground-truth
 masks: edge chamfer and encoder similarity, and their ratios (target: within 10%). ``--auto``
 scores the default ``auto`` masker (no mask given) and ``none`` against the ground-truth masks on
-the DAVIS clips and the Fox renders: mean J, and which masker ``auto`` chose.
+the DAVIS clips and the Fox renders: mean J, and which masker ``auto`` chose. ``--auto-sketch``
+sketches each of those clips with no mask (``auto``) and with ``--masker none`` (same settings as
+``--sketch``) and scores both with ``dmt eval`` against the ground-truth masks: edge precision
+(the share of ink near the object's edges; target: ``auto`` above ``none`` on every clip).
 """
 
 from __future__ import annotations
@@ -79,15 +82,20 @@ def measure(clip: str) -> dict:
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
 
 
+def clip_folders(name: str) -> tuple[Path, Path]:
+    """The frames and ground-truth masks folders of a DAVIS clip or a render."""
+    folder = DATA / "davis" / name if name in CLIPS else DATA / "render3d" / name
+    return folder / "frames", folder / ("masks" if name in CLIPS else "mask")
+
+
 def automatic(name: str) -> dict:
     """J of the ``auto`` masker's and of ``none``'s masks against the ground truth."""
     import logging
 
     from dmt_core.notes import collect_notes
 
-    folder = DATA / "davis" / name if name in CLIPS else DATA / "render3d" / name
-    masks = folder / ("masks" if name in CLIPS else "mask")
-    video = Video.open(folder / "frames", fps=24)
+    frames, masks = clip_folders(name)
+    video = Video.open(frames, fps=24)
     truth = get_plugin("masker", "files", folder=str(masks)).masks(video)
     logging.getLogger("dmt").setLevel(logging.INFO)
     with collect_notes() as notes:
@@ -102,19 +110,26 @@ def automatic(name: str) -> dict:
 SKETCH = ["--frames", "0:24", "--size", 128, "--iterations", 60, "--strokes", 16, "-q"]
 
 
+def sketch_scored(name: str, label: str, masks: list, scratch: Path) -> dict:
+    """``dmt eval`` (against the ground-truth masks) of the sketch ``dmt run`` makes of clip
+    ``name`` with the mask arguments ``masks``."""
+    frames, truth = clip_folders(name)
+    out = scratch / f"{name}-{label}"
+    dmt("run", frames, "--fps", 24, *masks, "-o", out, *SKETCH)
+    scored = dmt("eval", out / "animation.dmt", "--video", frames, "--fps", 24, "--masks", truth,
+                 "--json")  # fmt: skip
+    return json.loads(scored)
+
+
 def sketch_pair(clip: str, scratch: Path) -> dict:
-    folder = DATA / "davis" / clip
-    frames, truth = folder / "frames", folder / "masks"
-    scores = {}
-    for label, masks in (
-        ("truth", ["--masks", truth]),
-        ("propagated", ["--mask", truth / "00000.png"]),
-    ):
-        out = scratch / f"{clip}-{label}"
-        dmt("run", frames, "--fps", 24, *masks, "-o", out, *SKETCH)
-        scored = dmt("eval", out / "animation.dmt", "--video", frames, "--fps", 24, "--masks",
-                     truth, "--json")  # fmt: skip
-        scores[label] = json.loads(scored)
+    truth = clip_folders(clip)[1]
+    scores = {
+        label: sketch_scored(clip, label, masks, scratch)
+        for label, masks in (
+            ("truth", ["--masks", truth]),
+            ("propagated", ["--mask", truth / "00000.png"]),
+        )
+    }
     ratio = {key: round(scores["propagated"][key] / scores["truth"][key], 4)
              for key in ("edge_chamfer", "encoder_similarity")}  # fmt: skip
     picked = ("edge_chamfer", "edge_precision", "encoder_similarity")
@@ -122,20 +137,35 @@ def sketch_pair(clip: str, scratch: Path) -> dict:
             **{label: {k: scores[label][k] for k in picked} for label in scores}}  # fmt: skip
 
 
+def auto_sketch(name: str, scratch: Path) -> dict:
+    """Edge precision of the sketches with no mask (``auto``) and with ``--masker none``."""
+    precision = {
+        label: sketch_scored(name, label, masks, scratch)["edge_precision"]
+        for label, masks in (("auto", []), ("none", ["--masker", "none"]))
+    }
+    return {"clip": name, **{f"edge_precision_{k}": round(v, 4) for k, v in precision.items()},
+            "auto_better": precision["auto"] > precision["none"]}  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/masks.json"))
     parser.add_argument("--sketch", action="store_true", help="also compare the sketches")
     parser.add_argument("--auto", action="store_true", help="also score the automatic masker")
+    parser.add_argument(
+        "--auto-sketch", action="store_true", help="also compare sketches from auto and none"
+    )
+    parser.add_argument("--no-propagate", action="store_true", help="skip the propagation table")
     args = parser.parse_args()
-    rows = [measure(clip) for clip in CLIPS]
-    result = {
-        "benchmark": "masks",
-        "masker": "propagate (from frame 0's mask)",
-        "clips": rows,
-        "mean_J": round(float(np.mean([r["J"] for r in rows])), 4),
-        "mean_F": round(float(np.mean([r["F"] for r in rows])), 4),
-    }
+    result: dict = {"benchmark": "masks"}
+    if not args.no_propagate:
+        rows = [measure(clip) for clip in CLIPS]
+        result["propagate"] = {
+            "masker": "propagate (from frame 0's mask)",
+            "clips": rows,
+            "mean_J": round(float(np.mean([r["J"] for r in rows])), 4),
+            "mean_F": round(float(np.mean([r["F"] for r in rows])), 4),
+        }
     if args.sketch:
         with tempfile.TemporaryDirectory() as scratch:
             pairs = [sketch_pair(clip, Path(scratch)) for clip in CLIPS]
@@ -145,6 +175,12 @@ def main() -> None:
         means = {f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
                  for k in ("J_auto", "J_none")}  # fmt: skip
         result["auto"] = {"clips": rows, **means}
+    if args.auto_sketch:
+        with tempfile.TemporaryDirectory() as scratch:
+            rows = [auto_sketch(name, Path(scratch)) for name in (*CLIPS, *RENDERS)]
+        better = all(r["auto_better"] for r in rows)
+        result["auto_sketch"] = {"settings": list(map(str, SKETCH)), "clips": rows,
+                                 "auto_better_on_all": better}  # fmt: skip
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -20,6 +20,7 @@ from dmt_cli.selection import PluginSelection, plugin_options
     "--output",
     type=click.Path(path_type=Path),
     required=True,
+    metavar="PATH",
     help="Output file (one exporter) or folder (several: sketch.<suffix> inside it).",
 )
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")

@@ -37,6 +37,7 @@ def mask_names(video, first: int, stop: int) -> list[str]:
     "--output",
     type=click.Path(file_okay=False, path_type=Path),
     required=True,
+    metavar="MASKDIR",
     help="Folder to write, one PNG per frame (white = object).",
 )
 @click.option("--force", is_flag=True, help="Replace an existing folder.")
@@ -52,7 +53,7 @@ def mask(
     quiet: bool,
     **plugin_params: object,
 ) -> None:
-    """Write the object masks of VIDEO that `dmt run` would use into OUTPUT, one PNG per frame
+    """Write the object masks of VIDEO that `dmt run` would use into MASKDIR, one PNG per frame
     named like the frames, from --mask FILE (propagated), --masks DIR or --masker NAME."""
     import cv2
     import numpy as np

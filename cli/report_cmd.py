@@ -68,6 +68,7 @@ def report(
         fps = record.get("config", {}).get("fps") or record.get("frames", {}).get("fps")
     video = Video.open(video_path, fps=fps)
     rasterizer = get_plugin("rasterizer", DEFAULT_PLUGINS["rasterizer"])
+    masks, masker_name = _saved_masks(outdir)
     with RichProgress(quiet) as progress:
         where = placement(animation, video, record)
         frames, _ = canvas_frames(video, where, None)
@@ -78,18 +79,32 @@ def report(
             tracks_file = tracks_file or (own if own.is_file() else None)
             tracks = Tracks.load(tracks_file) if tracks_file else None
             encoder = get_plugin("encoder", DEFAULT_PLUGINS["encoder"])
+            masker = None if masks is not None else _recorded_masker(record)
             evaluation = evaluate(
-                animation, video, rasterizer, encoder, _recorded_masker(record), tracks,
-                record, progress,
+                animation, video, rasterizer, encoder, masker, tracks, record, progress,
+                canvas_masks=masks,
             )  # fmt: skip
-    page = build_page(animation, frames, ink, record, evaluation, f"dmt report: {outdir.name}")
+    title = f"dmt report: {outdir.name}"
+    page = build_page(animation, frames, ink, record, evaluation, title, masks, masker_name)
     with atomic_path(target, force=force) as temporary:
         temporary.write_text(page, encoding="utf-8")
     click.echo(str(target))
 
 
+def _saved_masks(outdir: Path):
+    """The run's own canvas masks (OUTDIR/masks.npz) and their masker's name; (None, name)
+    where the masker was ``none`` (no object: edges everywhere) or the run saved none."""
+    from dmt_core.pipeline.saved_masks import MASKS_NAME, load_canvas_masks
+
+    if not (outdir / MASKS_NAME).is_file():
+        return None, ""
+    masks, masker = load_canvas_masks(outdir / MASKS_NAME)
+    return (None if masker == "none" else masks), masker
+
+
 def _recorded_masker(record):
-    """The run's masker with its recorded options, when it made masks from the user's files
+    """For a run that saved no masks.npz: its masker with its recorded options, when it made
+    masks from the user's files
     (``files``, or ``propagate`` from keyframes) and those files are still there."""
     from dmt_core.errors import DmtError
     from dmt_core.registry import get_plugin

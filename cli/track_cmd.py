@@ -66,6 +66,7 @@ def read_queries(path: Path):
     "--output",
     type=click.Path(dir_okay=False, path_type=Path),
     required=True,
+    metavar="TRACKS.npz",
     help="Tracks file to write (.npz).",
 )
 @click.option(
@@ -88,7 +89,7 @@ def track(
     quiet: bool,
     **plugin_params: object,
 ) -> None:
-    """Track points through VIDEO (a video file or a folder of frames) and write OUTPUT.npz."""
+    """Track points through VIDEO (a video file or a folder of frames) and write TRACKS.npz."""
     from dmt_core.atomic import check_writable
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.preview import write_track_preview

@@ -35,7 +35,9 @@ READY = (
     and (WEB / "node_modules/playwright-core").exists()
 )
 pytestmark = pytest.mark.skipif(
-    not READY, reason="needs Debian chromium and `npm install` in tests/web (make test does both)"
+    not READY,
+    reason="playing the SVG and Lottie exports in a real browser is not checked here: it needs "
+    "Debian's chromium and `npm install` in tests/web (make test tries both)",
 )
 FPS = 10
 FRAMES = (2, 6, 9)

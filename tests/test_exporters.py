@@ -96,7 +96,10 @@ class TestMp4(ExporterContract):
         return ReadBack(int(capture.get(cv2.CAP_PROP_FRAME_COUNT)), size)
 
     def test_is_deterministic(self, instance, tmp_path) -> None:
-        pytest.skip("the mp4 container records no time, but encoder output is not promised stable")
+        pytest.skip(
+            "MP4 bytes are not compared between two exports: OpenCV's encoder does not promise "
+            "identical bytes (frames and size are checked)"
+        )
 
 
 class TestOverlay(TestMp4):

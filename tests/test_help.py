@@ -30,7 +30,8 @@ def test_run_help_groups_every_option_and_shows_plugin_choices() -> None:
 
     with click.Context(run_command) as ctx:
         grouped = run_command.grouped_params(ctx)
-    assert [p.opts for p in grouped[OTHER]] == [["--help"]], "an option has no group"
+    other = grouped[OTHER]
+    assert len(other) == 1 and "--help" in other[0].opts, "an option of dmt run has no group"
     assert list(grouped)[:-1] == list(GROUPS)
     output = CliRunner().invoke(cli, ["run", "--help"], terminal_width=100).output
     for title in GROUPS:

@@ -66,7 +66,11 @@ def test_refuses_to_overwrite_and_needs_a_run(run_folder: Path, tmp_path: Path) 
     assert empty.exit_code == 1 and "no animation.dmt" in empty.output
 
 
-@pytest.mark.skipif(not BROWSER, reason="needs Debian chromium and `npm install` in tests/web")
+@pytest.mark.skipif(
+    not BROWSER,
+    reason="the report page is not opened in a real browser here: it needs Debian's "
+    "chromium and `npm install` in tests/web (make test tries both)",
+)
 def test_chromium_plays_the_chosen_frame_offline(run_folder: Path, tmp_path: Path) -> None:
     frame = 5
     page = run_folder / "report.html"
@@ -102,3 +106,28 @@ def test_track_metrics_come_from_the_runs_own_tracks(run_folder: Path) -> None:
     assert rows["track adherence error"] != "&ndash;", rows
     assert float(rows["track adherence error"]) >= 0
     assert rows["flicker, motion-compensated"] != "&ndash;"
+
+
+def test_page_shows_the_masks_the_run_used(run_folder: Path, tmp_path: Path) -> None:
+    from dmt_core.pipeline.saved_masks import load_canvas_masks
+
+    masks, masker = load_canvas_masks(run_folder / "masks.npz")
+    assert masker == "files" and masks.shape == (8, 64, 64) and 0.05 < masks.mean() < 0.9
+    page = (run_folder / "report.html").read_text()
+    assert "<h3>mask (files)</h3>" in page and len(payload(page)["masks"]) == 8
+    # Without the saved masks (a run by an older dmt) the page has no mask panel.
+    older = tmp_path / "older"
+    shutil.copytree(run_folder, older)
+    (older / "masks.npz").unlink()
+    (older / "report.html").unlink()
+    assert CliRunner().invoke(cli, ["report", str(older), "-q", "--no-metrics"]).exit_code == 0
+    page = (older / "report.html").read_text()
+    assert "<h3>mask" not in page and payload(page)["masks"] is None
+
+
+def test_damaged_saved_masks_are_one_line(run_folder: Path, tmp_path: Path) -> None:
+    damaged = tmp_path / "damaged"
+    shutil.copytree(run_folder, damaged)
+    (damaged / "masks.npz").write_bytes(b"not a zip")
+    result = CliRunner().invoke(cli, ["report", str(damaged), "-q", "--force"])
+    assert result.exit_code == 1 and "masks.npz' is damaged" in result.output

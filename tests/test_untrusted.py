@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from dmt_core import get_plugin, samples
-from dmt_core.errors import PluginError
+from dmt_core.errors import InputError, PluginError
 from dmt_core.registry import default_registry
 from tests.clip_models import export_tiny_clip
 
@@ -62,7 +62,23 @@ def test_exporters_write_only_their_output(tmp_path: Path) -> None:
     for name in default_registry().names("exporter"):
         exporter = get_plugin("exporter", name)
         target = out / f"sketch.{name}"
+        if name == "overlay":  # reads the recorded video; this animation records no canvas
+            with pytest.raises(InputError, match="does not record"):
+                exporter.export(animation, target, 6)
+            continue
         exporter.export(animation, target, 6)
     outside = [p for p in tmp_path.rglob("*") if out not in p.parents and p != out]
     assert outside == []
     assert all(p.name.startswith("sketch.") for p in out.iterdir())
+
+
+def test_overlay_reads_only_an_existing_recorded_video(tmp_path: Path) -> None:
+    """The overlay reads the video the metadata names (never writes there); a path that is not
+    a video is refused in one line and nothing is written."""
+    animation = samples.sample_animation(strokes=2, degree=2, canvas_size=(32, 32))
+    canvas = {"video_indices": list(range(8)), "box": [0, 0, 32], "video_size": [32, 32]}
+    for source in ("../../escape", str(tmp_path)):
+        hostile = dataclasses.replace(animation, metadata={"source": source, "canvas": canvas})
+        with pytest.raises(InputError):
+            get_plugin("exporter", "overlay").export(hostile, tmp_path / "a.mp4", 6)
+    assert not (tmp_path / "a.mp4").exists()

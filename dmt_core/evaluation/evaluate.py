@@ -170,6 +170,16 @@ def canvas_frames(
     return frames, placed
 
 
+def checked_canvas_masks(masks: np.ndarray, expected: tuple[int, ...]) -> np.ndarray:
+    """``masks`` if they are (F, S, S) for the animation's F frames on its S x S canvas."""
+    if masks.shape != tuple(expected):
+        raise InputError(
+            f"the saved masks are {' x '.join(map(str, masks.shape))} but the animation's "
+            f"frames on its canvas are {' x '.join(map(str, expected))}"
+        )
+    return masks
+
+
 def masks_under(masker: Masker, video: Video, where: Placement) -> np.ndarray:
     """The masker's (F, H, W) masks of the video frames under the animation (only the range
     they span is masked)."""
@@ -214,6 +224,7 @@ def evaluate(
     record: dict[str, Any] | None = None,
     progress: ProgressCallback | None = None,
     device: str = "cpu",
+    canvas_masks: np.ndarray | None = None,
 ) -> Evaluation:
     """Every measure of docs/metrics.md at the animation's source frame rate.
 
@@ -228,6 +239,8 @@ def evaluate(
             ``tracks.npz``; any pixel frame dmt writes), for ``track_error`` and
             ``flicker_compensated``, or None.
         record: the run's run.json (placement and cost), or None.
+        canvas_masks: (F, S, S) bool masks already on the canvas (a run's ``masks.npz``), used
+            instead of ``masker``.
     """
     where = placement(animation, video, record)
     times = animation.frame_times()
@@ -238,6 +251,8 @@ def evaluate(
         stage.advance()
         masks = None if masker is None else masks_under(masker, video, where)
         frames, placed_masks = canvas_frames(video, where, masks)
+        if canvas_masks is not None:
+            placed_masks = checked_canvas_masks(canvas_masks, frames.shape[:3])
         scored = np.unique(np.linspace(0, len(times) - 1, min(SCORED_FRAMES, len(times))).round())
         scored = scored.astype(int)
         compensated = error = None

@@ -42,6 +42,21 @@ def data_uri(image: np.ndarray, kind: str = "PNG") -> str:
     return f"data:image/{mime};base64," + base64.b64encode(buffer.getvalue()).decode()
 
 
+MASK_PANEL = '<div class="panel"><h3>mask ({masker})</h3><img id="mask" alt="mask"></div>'
+MASK_OUTLINE = (230, 25, 75)  # RGB
+
+
+def shown_mask(frame: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(S, S, 3) uint8: ``frame`` washed out where ``mask`` (S, S) is false, its outline drawn."""
+    import cv2
+
+    shown = np.where(mask[..., None], frame, (frame.astype(np.uint16) + 3 * 255) // 4)
+    shown = np.ascontiguousarray(shown.astype(np.uint8))
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    cv2.drawContours(shown, contours, -1, MASK_OUTLINE, 1)
+    return shown
+
+
 def loss_chart(losses: list[dict[str, float]], terms: list[str]) -> str:
     """Inline SVG: each term's loss per iteration, log scale."""
     width, height = CHART
@@ -104,6 +119,8 @@ def build_page(
     record: dict[str, Any] | None,
     evaluation: Evaluation | None,
     title: str,
+    masks: np.ndarray | None = None,
+    masker: str = "",
 ) -> str:
     """The report page.
 
@@ -114,6 +131,8 @@ def build_page(
         record: run.json, for the loss curves, or None.
         evaluation: the metrics, or None.
         title: the page title.
+        masks: (F, S, S) bool object masks the run used (shown as their own panel), or None.
+        masker: the name of the masker that made them.
     """
     times = animation.frame_times()
     trajectories = animation.control_points(times)  # (F, S, P, 2)
@@ -123,7 +142,10 @@ def build_page(
         "video": [data_uri(f, "JPEG") for f in video_frames],
         "sketch": [data_uri((np.clip(i, 0, 1) * 255).astype(np.uint8)) for i in sketch_ink],
         "trajectories": np.round(trajectories, 2).transpose(1, 2, 0, 3).tolist(),  # (S, P, F, 2)
-    }
+        "masks": None if masks is None else [
+            data_uri(shown_mask(f, m), "JPEG") for f, m in zip(video_frames, masks, strict=True)
+        ],
+    }  # fmt: skip
     losses = (record or {}).get("losses", [])
     terms = list((record or {}).get("losses_used", []))
     config = (record or {}).get("config", {})
@@ -142,6 +164,7 @@ def build_page(
         side=animation.canvas_size[0],
         # Small canvases are shown enlarged (crisp pixels are not the point; the drawing is).
         display=max(256, animation.canvas_size[0]),
+        mask_panel="" if masks is None else MASK_PANEL.format(masker=html.escape(masker)),
         losses=loss_chart(losses, terms),
         metrics=metrics_table(evaluation),
         payload=json.dumps(payload, separators=(",", ":")).replace("</", "<\\/"),

@@ -35,6 +35,7 @@ from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
 from dmt_core.pipeline.per_frame import optimise_per_frame
 from dmt_core.pipeline.plugins import Plugins
 from dmt_core.pipeline.prepare import Canvas, prepare
+from dmt_core.pipeline.saved_masks import MASKS_NAME, save_canvas_masks
 from dmt_core.placement import DEFAULT_PLACEMENT, check_placement
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
@@ -109,6 +110,7 @@ def run(
     animation = _animation(result, problem, canvas, config, video, plugins, basis)
     animation.save(output / ANIMATION_NAME, force=True)
     canvas.tracks.save(output / TRACKS_NAME, force=True)
+    save_canvas_masks(output / MASKS_NAME, canvas.masks, plugins.masker.name)
     written = export_animation(
         animation, plugins.exporters, export_targets, fps=fps_out, force=force or resume,
         progress=progress, placement=placement,

@@ -114,7 +114,10 @@ class PluginContract:
 
     def test_discovered_through_entry_points(self) -> None:
         if self.distribution is None:
-            pytest.skip("set `distribution = '<your dist>'` to check entry-point discovery")
+            pytest.skip(
+                "discovery through entry points is not checked: set `distribution = "
+                "'<your dist>'` on the test class"
+            )
         registry = default_registry()
         matches = [
             r

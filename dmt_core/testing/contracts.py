@@ -162,7 +162,9 @@ class TrackerContract(_VideoInput, PluginContract):
 
         fields = {f.name for f in dataclasses.fields(self.plugin.Options)}
         if not set(values) <= fields:
-            pytest.skip(f"the plugin has no {' / '.join(sorted(set(values) - fields))} option")
+            pytest.skip(
+                f"not checked: the plugin has no {' / '.join(sorted(set(values) - fields))} option"
+            )
         options = dataclasses.replace(self.make_options(tmp_path), **values)
         queries = self.make_queries(video, 1)
         tracks = self.plugin(options).track(video, queries=queries)
@@ -291,7 +293,9 @@ class ExporterContract(PluginContract):
         path = self._export(instance, tmp_path / "a")
         parsed = self.read_back(path)
         if parsed is None:
-            pytest.skip("override read_back() to check frame count and canvas")
+            pytest.skip(
+                "frame count and canvas size of the output are not checked: override read_back()"
+            )
         expected = self.make_animation().num_frames_at(self.export_fps)
         if parsed.frames is not None:
             assert parsed.frames == expected, f"{parsed.frames} frames; duration x fps = {expected}"
@@ -576,7 +580,10 @@ class LossContract(PluginContract):
     def test_zero_where_it_should_be(self, instance: Any) -> None:
         context = self.make_matching_context()
         if context is None:
-            pytest.skip("override make_matching_context() to check the zero case")
+            pytest.skip(
+                "the loss is not checked to be zero on a perfect match: override "
+                "make_matching_context()"
+            )
         assert abs(instance(context).item()) < 1e-6
 
 
