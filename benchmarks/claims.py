@@ -86,6 +86,9 @@ def evaluate(out: Path, name: str, tracks: Path | None = None) -> dict:
 def representation(args, scratch: Path) -> dict:
     rows = []
     for name in args.clips or (*DAVIS, *RENDERS):
+        # Compensated popping needs tracks: the renders' exact ones; on DAVIS, the lk tracks of
+        # the DMT run (the same for both: the tracker does not depend on the representation).
+        reference = truth_tracks(name, scratch) if name in RENDERS else scratch / f"{name}.npz"
         for strokes in args.strokes:
             row = {"clip": name, "strokes": strokes}
             for kind in ("dmt", "per-frame"):
@@ -93,13 +96,17 @@ def representation(args, scratch: Path) -> dict:
                 dmt("run", *clip_args(name), "--frames", CLIP_FRAMES, "--size", args.size,
                     "--iterations", args.iterations, "--strokes", strokes,
                     "--representation", kind, "-o", out, "-q", "--force")  # fmt: skip
-                scores = evaluate(out, name)
-                keys = ("jitter", "popping", "edge_chamfer", "edge_precision", "encoder_similarity")
+                if not reference.exists():
+                    shutil.copy(out / "tracks.npz", reference)
+                scores = evaluate(out, name, reference)
+                keys = ("jitter", "popping", "popping_compensated", "edge_chamfer",
+                        "edge_precision", "encoder_similarity")  # fmt: skip
                 row[kind] = {k: scores[k] for k in keys}
                 shutil.rmtree(out)
             d, p = row["dmt"], row["per-frame"]
             row["jitter_ratio"] = d["jitter"] / p["jitter"]
             row["popping_ratio"] = d["popping"] / p["popping"]
+            row["popping_compensated_ratio"] = d["popping_compensated"] / p["popping_compensated"]
             # Fidelity ratio >= 0.9 means "no worse than 0.9x": chamfer is a distance, so invert.
             row["chamfer_fidelity_ratio"] = p["edge_chamfer"] / d["edge_chamfer"]
             row["precision_ratio"] = d["edge_precision"] / p["edge_precision"]
@@ -107,11 +114,13 @@ def representation(args, scratch: Path) -> dict:
             print(json.dumps(row), flush=True)
     ratios = {
         k: float(np.median([r[k] for r in rows]))
-        for k in ("jitter_ratio", "popping_ratio", "chamfer_fidelity_ratio", "precision_ratio")
-    }
+        for k in ("jitter_ratio", "popping_ratio", "popping_compensated_ratio",
+                  "chamfer_fidelity_ratio", "precision_ratio")
+    }  # fmt: skip
     holds = {
         "jitter": all(r["jitter_ratio"] <= 0.25 for r in rows),
         "popping": all(r["popping_ratio"] <= 0.25 for r in rows),
+        "popping_compensated": all(r["popping_compensated_ratio"] <= 0.25 for r in rows),
         "fidelity": all(
             r["chamfer_fidelity_ratio"] >= 0.9 and r["precision_ratio"] >= 0.9 for r in rows
         ),
@@ -286,16 +295,19 @@ def markdown() -> str:
     if part.exists():
         data = json.loads(part.read_text())
         out += ["## DMT vs per-frame (same budget)", "",
-                "| clip | strokes | jitter dmt / per-frame | popping dmt / per-frame | chamfer "
-                "dmt / per-frame | ink on edges dmt / per-frame | jitter ratio | popping ratio |",
-                "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+                "| clip | strokes | jitter dmt / per-frame | popping dmt / per-frame | "
+                "compensated popping dmt / per-frame | chamfer dmt / per-frame | ink on edges "
+                "dmt / per-frame | jitter ratio | popping ratio | compensated popping ratio |",
+                "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
         for r in data["rows"]:
             d, p = r["dmt"], r["per-frame"]
             out.append(
                 f"| {r['clip']} | {r['strokes']} | {_f(d['jitter'])} / {_f(p['jitter'])} | "
-                f"{_f(d['popping'])} / {_f(p['popping'])} | {_f(d['edge_chamfer'])} / "
+                f"{_f(d['popping'])} / {_f(p['popping'])} | {_f(d.get('popping_compensated'))} "
+                f"/ {_f(p.get('popping_compensated'))} | {_f(d['edge_chamfer'])} / "
                 f"{_f(p['edge_chamfer'])} | {_f(d['edge_precision'])} / {_f(p['edge_precision'])} "
-                f"| {_f(r['jitter_ratio'], 2)} | {_f(r['popping_ratio'], 2)} |"
+                f"| {_f(r['jitter_ratio'], 2)} | {_f(r['popping_ratio'], 2)} | "
+                f"{_f(r.get('popping_compensated_ratio'), 2)} |"
             )
         out += ["", f"Median ratios: {json.dumps(data['median_ratios'])}; claim holds on every "
                 f"row: {json.dumps(data['claim_holds_everywhere'])}", ""]  # fmt: skip

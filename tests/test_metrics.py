@@ -68,6 +68,27 @@ def test_track_error_is_zero_for_strokes_riding_the_tracks() -> None:
     assert np.isnan(metrics.track_error(points, track, np.zeros((6, 2), bool)))
 
 
+def test_compensated_popping_separates_pops_from_motion() -> None:
+    """Points riding fast tracks pop 0 px beyond them, whatever their speed; a jump of 5 px off
+    the nearest track's motion is 5 px; a still point beside a still track is not carried."""
+    steps = np.arange(6)[:, None]
+    fast = np.stack([12.0 + 4 * steps[:, 0], np.full(6, 20.0)], -1)  # (T, 2): 4 px a frame
+    still = np.tile([50.0, 50.0], (6, 1))
+    positions = np.stack([fast, still], axis=1)  # (T, N=2, 2)
+    visible = np.ones((6, 2), bool)
+    offsets = np.array([[0.0, 2.0], [1.0, -1.0], [1.0, 1.0]])
+    points = np.stack([fast, fast, still], axis=1)[:, None] + offsets  # (T, S=1, K=3, 2)
+    assert metrics.popping(points) == pytest.approx(4.0)
+    assert metrics.popping_compensated(points, positions, visible) == pytest.approx(0.0)
+    popped = points.copy()
+    popped[3:, 0, 1] += [3.0, 4.0]  # one point leaves its track by (3, 4) at frame 3
+    assert metrics.popping_compensated(popped, positions, visible) == pytest.approx(5.0)
+    hidden = visible.copy()
+    hidden[3] = False  # the pop's frame pair has no track at both ends: not counted
+    assert metrics.popping_compensated(popped, positions, hidden) == pytest.approx(0.0)
+    assert np.isnan(metrics.popping_compensated(points, positions, np.zeros((6, 2), bool)))
+
+
 def test_edge_fidelity_on_and_off_the_edge() -> None:
     edges = np.zeros((40, 40), bool)
     edges[20, 5:35] = True
@@ -137,13 +158,15 @@ def test_eval_tells_smooth_from_shaky(clip_and_animation: Path) -> None:
     smooth = evaluate_cli(clip_and_animation, "smooth", *extra)
     shaky = evaluate_cli(clip_and_animation, "shaky", *extra)
     assert set(smooth) >= {
-        "jitter", "jitter_p95", "popping", "flicker", "flicker_compensated", "track_error",
+        "jitter", "jitter_p95", "popping", "popping_compensated", "flicker",
+        "flicker_compensated", "track_error",
         "edge_chamfer", "edge_precision", "encoder_similarity",
     }  # fmt: skip
     assert smooth["frames"] == 8
     assert smooth["jitter"] < 0.05 and shaky["jitter"] > 2
     assert shaky["popping"] > smooth["popping"]
     assert smooth["track_error"] < 0.5 < shaky["track_error"]
+    assert smooth["popping_compensated"] < shaky["popping_compensated"]
     assert smooth["flicker_compensated"] < smooth["flicker"]
     # The stroke draws the bar's top edge only: precise, but its other edges stay far.
     assert smooth["edge_precision"] > 0.9 and smooth["edge_chamfer"] < shaky["edge_chamfer"]

@@ -28,6 +28,7 @@ MEASURES = (
     ("jitter", "temporal jitter (mean)", "px/frame^2"),
     ("jitter_p95", "temporal jitter (95th percentile)", "px/frame^2"),
     ("popping", "popping (largest jump)", "px"),
+    ("popping_compensated", "popping beyond the tracks' motion", "px"),
     ("flicker", "flicker", "mean |dI|"),
     ("flicker_compensated", "flicker, motion-compensated", "mean |dI|"),
     ("track_error", "track adherence error", "px"),
@@ -59,6 +60,7 @@ class Evaluation:
     jitter: float
     jitter_p95: float
     popping: float
+    popping_compensated: float | None
     flicker: float
     flicker_compensated: float | None
     track_error: float | None
@@ -255,11 +257,12 @@ def evaluate(
             placed_masks = checked_canvas_masks(canvas_masks, frames.shape[:3])
         scored = np.unique(np.linspace(0, len(times) - 1, min(SCORED_FRAMES, len(times))).round())
         scored = scored.astype(int)
-        compensated = error = None
+        compensated = error = pops = None
         if tracks is not None:
             positions, visible = canvas_tracks(tracks, video, where)
             compensated = metrics.compensated_flicker(ink, positions, visible)
             error = metrics.track_error(points, positions, visible, scored)
+            pops = metrics.popping_compensated(points, positions, visible)
         stage.advance()
         fidelity = [
             metrics.edge_fidelity(
@@ -280,6 +283,7 @@ def evaluate(
         jitter=mean_jitter,
         jitter_p95=p95_jitter,
         popping=metrics.popping(points),
+        popping_compensated=pops,
         flicker=metrics.flicker(ink),
         flicker_compensated=compensated,
         track_error=error,

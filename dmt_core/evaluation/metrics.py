@@ -47,6 +47,31 @@ def popping(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=-1).max())
 
 
+def popping_compensated(points: np.ndarray, positions: np.ndarray, visible: np.ndarray) -> float:
+    """The largest single-frame jump of a stroke point beyond the motion of its nearest track,
+    px: max over t, s, k of |(p(t+1) - p(t)) - (N(t+1) - N(t))|, N the track nearest p(t) among
+    those visible at both t and t + 1 (the single-frame version of :func:`track_error`).
+    ``points`` (T, S, K, 2); tracks (T, N, 2) / (T, N) on the same frames and canvas. NaN when no
+    frame pair has a track visible at both ends."""
+    from scipy.spatial import cKDTree
+
+    bound = check_shape(points, ("T", "S", "K", 2), "points")
+    check_shape(positions, (bound["T"], "N", 2), "track positions")
+    check_shape(visible, (bound["T"], positions.shape[1]), "track visibility")
+    flat = points.reshape(bound["T"], -1, 2)
+    largest = float("nan")
+    for t in range(bound["T"] - 1):
+        seen = np.flatnonzero(visible[t] & visible[t + 1])
+        if len(seen) == 0:
+            continue
+        _, nearest = cKDTree(positions[t, seen]).query(flat[t])
+        anchor = seen[nearest]
+        moved = positions[t + 1, anchor] - positions[t, anchor]
+        jump = float(np.linalg.norm(flat[t + 1] - flat[t] - moved, axis=-1).max())
+        largest = jump if np.isnan(largest) else max(largest, jump)
+    return largest
+
+
 def flicker(ink: np.ndarray) -> float:
     """Mean absolute difference of consecutive rendered frames, (T, H, W) in [0, 1]."""
     check_shape(ink, ("T", "H", "W"), "ink")
