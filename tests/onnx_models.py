@@ -25,7 +25,10 @@ class TemplateTracker(torch.nn.Module):
     def _sample(self, image: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """image (B, 1, H, W), points (B, M, 2) pixels -> (B, M)."""
         height, width = image.shape[-2], image.shape[-1]
-        scale = torch.stack([(width - 1) / 2.0, (height - 1) / 2.0]).to(points)
+        # as_tensor: a traced size (legacy exporter) and a fixed int (dynamo) both work.
+        scale = (
+            torch.stack([torch.as_tensor(width - 1), torch.as_tensor(height - 1)]).to(points) / 2
+        )
         grid = (points / scale - 1).unsqueeze(1)
         return (
             torch.nn.functional.grid_sample(image, grid, align_corners=True).squeeze(1).squeeze(1)
@@ -75,6 +78,30 @@ def export_template_tracker(path: Path, frames: int = 4, size: tuple[int, int] =
                 "tracks": {1: "T", 2: "N"},
                 "visibility": {1: "T", 2: "N"},
             },
+        )
+    return path
+
+
+def export_by_the_cotracker_recipe(
+    model: torch.nn.Module, path: Path, frames: int, size: tuple[int, int]
+) -> Path:
+    """Export ``model`` exactly as docs/trackers.md tells a CoTracker3 user to: torch's current
+    (dynamo) exporter, opset 18, window and frame size fixed in the file, the query count open
+    (``dynamic_shapes``; ``dynamic_axes`` is refused by it), weights in ``path.data`` beside."""
+    width, height = size
+    video = torch.rand(1, frames, 3, height, width) * 255
+    queries = torch.tensor([[[0.0, 20.0, 20.0], [1.0, 30.0, 25.0]]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            model,
+            (video, queries),
+            str(path),
+            opset_version=18,
+            input_names=["video", "queries"],
+            output_names=["tracks", "visibility"],
+            dynamic_shapes={"video": None, "queries": {1: torch.export.Dim("N", min=1, max=4096)}},
+            external_data=True,
         )
     return path
 

@@ -95,6 +95,31 @@ def test_onnx_tracker_runs_windows_both_ways(tmp_path: Path, video: Video) -> No
         assert tracks.visible.all()
 
 
+def test_a_file_made_by_the_documented_recipe_tracks_like_the_model(
+    tmp_path: Path, video: Video
+) -> None:
+    """docs/trackers.md's CoTracker3 recipe (dynamo exporter, fixed window and size, open query
+    count), applied to the template tracker, gives the tracks of the same model exported with
+    everything open and run at that window and size; the clip is resized to the file's size."""
+    from tests.onnx_models import TemplateTracker, export_by_the_cotracker_recipe
+
+    fixed = export_by_the_cotracker_recipe(TemplateTracker(), tmp_path / "fixed.onnx", 4, (96, 72))
+    assert (tmp_path / "fixed.onnx.data").is_file()
+    reference = export_template_tracker(tmp_path / "open.onnx")
+    options = {"window": 4, "step": 2, "input_size": (96, 72)}
+    by_recipe = OnnxTracker(OnnxTracker.Options(model=fixed)).track(
+        video, queries=corner_queries(5)
+    )
+    by_open = OnnxTracker(OnnxTracker.Options(model=reference, **options)).track(
+        video, queries=corner_queries(5)
+    )
+    # The two exporters' graphs round differently; the soft arg-min (temperature 1e-4) turns that
+    # into up to 2e-3 px.
+    np.testing.assert_allclose(by_recipe.positions, by_open.positions, atol=0.01)
+    np.testing.assert_array_equal(by_recipe.visible, by_open.visible)
+    np.testing.assert_allclose(by_recipe.positions, square_tracks(), atol=0.05)
+
+
 def test_onnx_model_contract_is_checked(tmp_path: Path, video: Video) -> None:
     wrong = export_wrong_model(tmp_path / "wrong.onnx")
     with pytest.raises(PluginError, match=r"must take a video \(1, T, 3, H, W\) and queries"):
