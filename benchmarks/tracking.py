@@ -6,6 +6,8 @@
   share of (frame, point) pairs where the `visible` flag agrees). Also on the hand-annotated
   joints of two DAVIS sequences (BADJA), queried at their first annotated frame. Ground truth
   uses pixel (i, j) = [i, i + 1); it is shifted by -0.5 to dmt's centres-at-integers.
+  On BADJA also PCK: the share of visible joints within 0.2 x sqrt(object area) (the DAVIS
+  mask of the frame), the measure BADJA reports.
 - memory: peak RSS of tracking 100 and 800 frames (the 309-frame render looped) with the same
   points, each in a fresh process.
 - speed: frames per second at 854 x 480 (a DAVIS sequence) with 2000 and 10000 points, and the
@@ -87,7 +89,21 @@ def joint_accuracy(tracker: str) -> dict[str, dict[str, float]]:
             visible = tracks.visible[frames]
 
         rows[sequence] = score(Picked, np.nan_to_num(truth), truth_visible)
+        rows[sequence]["pck_0.2"] = round(pck(predicted, truth, truth_visible, sequence, frames), 4)
     return rows
+
+
+def pck(predicted, truth, truth_visible, sequence: str, frames) -> float:
+    """BADJA's PCK: the share of visible joints within 0.2 x sqrt(object area) of the truth, the
+    area from the DAVIS mask of the annotated frame."""
+    masks = get_plugin("masker", "files", folder=str(DATA / "davis" / sequence / "masks"))
+    video = Video.open(DATA / "davis" / sequence / "frames", fps=24)
+    areas = masks.masks(video).reshape(len(video), -1).sum(1)[frames]  # (K,)
+    error = np.linalg.norm(predicted - truth, axis=-1)  # (K, n)
+    limit = 0.2 * np.sqrt(areas)[:, None]
+    return float(
+        (error[truth_visible] <= np.broadcast_to(limit, error.shape)[truth_visible]).mean()
+    )
 
 
 class LoopedFolder(ImageFolder):
