@@ -1,0 +1,94 @@
+"""``dmt batch INPUT -o OUTROOT [-- RUN OPTIONS]``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command(
+    short_help="Many clips through dmt run on Ray, resumable (extra: batch).",
+    context_settings={"ignore_unknown_options": True},
+)
+@click.argument("source", metavar="INPUT", type=click.Path(exists=True, path_type=Path))
+@click.option(
+    "-o", "--output", type=click.Path(file_okay=False, path_type=Path), required=True,
+    metavar="OUTROOT", help="Folder that receives one folder per clip (what dmt run writes).",
+)  # fmt: skip
+@click.option("--address", help="Join this Ray cluster (auto, ray://host:port); default: embedded.")
+@click.option("--cpus-per-clip", type=click.FloatRange(min=0, min_open=True), default=1.0,
+              show_default=True, help="CPUs each clip asks for (fractions allowed).")  # fmt: skip
+@click.option("--gpus-per-clip", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="GPUs each clip asks for (fractions; add --device cuda after --).")  # fmt: skip
+@click.option("--retries", type=click.IntRange(min=0), default=3, show_default=True,
+              help="Retries of a clip whose worker or node died.")  # fmt: skip
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@click.argument("run_arguments", nargs=-1, type=click.UNPROCESSED, metavar="[-- RUN OPTIONS]")
+def batch(
+    source: Path,
+    output: Path,
+    address: str | None,
+    cpus_per_clip: float,
+    gpus_per_clip: float,
+    retries: int,
+    quiet: bool,
+    run_arguments: tuple[str, ...],
+) -> None:
+    """Run every clip of INPUT (a folder of videos and frame folders, or a .toml / .csv
+    manifest with per-clip options) through `dmt run` into OUTROOT/NAME, as Ray tasks.
+
+    Options after -- go to every clip's dmt run; a manifest's own win over them. Clips already
+    in OUTROOT are skipped, so an interrupted batch is resumed by running it again. A clip that
+    fails is recorded in OUTROOT/batch.json with its error, the others go on; the exit code is
+    1 when any failed."""
+    from dmt_plugins.batch.driver import BatchSettings, require_ray, run_batch
+    from dmt_plugins.batch.manifest import read_jobs
+
+    require_ray()
+    jobs = read_jobs(source, run_arguments)
+    settings = BatchSettings(address, cpus_per_clip, gpus_per_clip, retries)
+    with _Display(quiet, len(jobs)) as display:
+        records = run_batch(jobs, output, settings, display)
+    _summary(records, output)
+    if any(r.status == "failed" for r in records):
+        raise click.exceptions.Exit(1)
+
+
+class _Display:
+    """One live line: clips done / failed / running of the total."""
+
+    def __init__(self, quiet: bool, total: int) -> None:
+        self.quiet, self.total, self.progress = quiet, total, None
+
+    def __enter__(self):
+        if self.quiet:
+            return None
+        from rich.progress import Progress
+
+        self.progress = Progress(transient=True)
+        self.progress.start()
+        self.task = self.progress.add_task("clips", total=self.total)
+        return self
+
+    def __call__(self, counts: dict[str, int]) -> None:
+        finished = counts["done"] + counts["failed"]
+        text = (
+            f"clips: {counts['done']} done, {counts['failed']} failed, {counts['running']} running"
+        )
+        self.progress.update(self.task, completed=finished, description=text)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+
+
+def _summary(records, output: Path) -> None:
+    width = max(len(r.name) for r in records)
+    for r in records:
+        loss = "" if r.final_loss is None else f"loss {r.final_loss:.4f}"
+        time = "" if r.wall_s is None else f"{r.wall_s:.1f} s"
+        detail = r.error if r.status == "failed" else " ".join(filter(None, [time, loss]))
+        click.echo(f"{r.name:<{width}}  {r.status:<7}  {detail}")
+    failed = sum(r.status == "failed" for r in records)
+    click.echo(f"{len(records)} clips, {failed} failed: {output / 'batch.json'}")

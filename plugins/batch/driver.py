@@ -1,0 +1,171 @@
+"""Running a batch's clips as Ray tasks and writing what comes back.
+
+Ray is embedded (a local instance with this machine's CPUs and GPUs, no dashboard, shut down at
+the end) unless an address joins a running cluster. Each clip is one task asking for
+``cpus_per_clip`` CPUs and ``gpus_per_clip`` GPUs; Ray retries a task whose worker or node dies,
+and the worker resumes from the clip's checkpoint where it finds one (:mod:`.worker`). Results
+are written by the driver, each clip's folder atomically, so OUTROOT holds only finished clips
+and running the same command again skips them.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from dmt_core.atomic import atomic_path
+from dmt_core.errors import DmtError
+from dmt_plugins.batch.manifest import ClipJob
+from dmt_plugins.batch.transport import pack
+from dmt_plugins.batch.worker import ClipResult, run_clip
+
+RECORD_NAME = "batch.json"
+INSTALL = "dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    """How a batch runs: ``address`` of a Ray cluster (None: embedded), resources per clip and
+    the retries of a clip whose worker died."""
+
+    address: str | None = None
+    cpus_per_clip: float = 1.0
+    gpus_per_clip: float = 0.0
+    retries: int = 3
+
+
+@dataclass
+class ClipRecord:
+    """One clip's line of batch.json."""
+
+    name: str
+    status: str  # done | failed | skipped (finished by an earlier batch)
+    error: str = ""
+    wall_s: float | None = None
+    attempts: int | None = None
+    resumed: bool = False
+    final_loss: float | None = None
+    node: str = ""
+
+
+#: counts -> None: called as clips start and finish ({"done", "failed", "running", "waiting"}).
+Display = Callable[[dict[str, int]], None]
+
+
+def require_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise DmtError(INSTALL) from None
+    return ray
+
+
+def run_batch(
+    jobs: Sequence[ClipJob], outroot: Path, settings: BatchSettings, display: Display | None
+) -> list[ClipRecord]:
+    """Run every job not already finished in ``outroot``; their records, in job order."""
+    records = {
+        job.name: ClipRecord(job.name, "skipped") for job in jobs if (outroot / job.name).is_dir()
+    }
+    todo = [job for job in jobs if job.name not in records]
+    outroot.mkdir(parents=True, exist_ok=True)
+    if todo:
+        ray = require_ray()
+        started = _start(ray, settings)
+        try:
+            records.update(_run(ray, todo, outroot, settings, display))
+        finally:
+            if started:
+                ray.shutdown()
+    ordered = [records[job.name] for job in jobs]
+    for record in ordered:
+        if record.status in ("done", "skipped"):
+            record.final_loss = _final_loss(outroot / record.name)
+    _write_record(outroot, ordered)
+    return ordered
+
+
+def _start(ray: Any, settings: BatchSettings) -> bool:
+    """Connect to the cluster, or start an embedded Ray; True when this call started one."""
+    if ray.is_initialized():
+        return False
+    quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
+    if settings.address:
+        ray.init(address=settings.address, **quiet)
+    else:
+        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
+    return True
+
+
+def _run(ray, todo, outroot, settings, display) -> dict[str, ClipRecord]:
+    task = ray.remote(_task).options(
+        num_cpus=settings.cpus_per_clip,
+        num_gpus=settings.gpus_per_clip,
+        max_retries=settings.retries,
+    )
+    threads = max(1, int(settings.cpus_per_clip))
+    pending = {task.remote(job, {k: pack(v) for k, v in job.inputs.items()}, threads): job
+               for job in todo}  # fmt: skip
+    records: dict[str, ClipRecord] = {}
+    counts = {"done": 0, "failed": 0, "running": len(pending), "waiting": 0}
+    while pending:
+        if display:
+            display(counts)
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+        for ref in ready:
+            job = pending.pop(ref)
+            record = _receive(ray, ref, job, outroot)
+            records[job.name] = record
+            counts[record.status] += 1
+            counts["running"] = len(pending)
+    if display:
+        display(counts)
+    return records
+
+
+def _task(job: ClipJob, packed: dict[str, Any], threads: int) -> ClipResult:
+    import dataclasses
+
+    import ray
+
+    result = run_clip(job, packed, threads)
+    return dataclasses.replace(result, node=ray.get_runtime_context().get_node_id())
+
+
+def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
+    try:
+        result: ClipResult = ray.get(ref)
+    except Exception as error:
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        return ClipRecord(job.name, "failed", f"{type(error).__name__}: {message}")
+    if result.status == "done":
+        with atomic_path(outroot / job.name, force=False, directory=True) as folder:
+            for relative, data in result.files.items():
+                target = Path(folder) / relative
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+    return ClipRecord(
+        job.name, result.status, result.error, round(result.seconds, 2), result.attempts,
+        result.resumed, node=result.node,
+    )  # fmt: skip
+
+
+def _final_loss(folder: Path) -> float | None:
+    try:
+        losses = json.loads((folder / "run.json").read_text())["losses"]
+        return round(float(losses[-1]["total"]), 6) if losses else None
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        return None
+
+
+def _write_record(outroot: Path, records: list[ClipRecord]) -> None:
+    outroot.mkdir(parents=True, exist_ok=True)
+    data = {"clips": [asdict(r) for r in records],
+            "failed": sum(r.status == "failed" for r in records)}  # fmt: skip
+    with atomic_path(outroot / RECORD_NAME, force=True) as temp:
+        Path(temp).write_text(json.dumps(data, indent=2) + "\n")

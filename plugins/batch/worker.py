@@ -1,0 +1,114 @@
+"""One clip of a batch on a worker: its inputs read where the driver has them when this node
+sees them, else unpacked from the bytes shipped with the task into a node-local scratch folder;
+``dmt run`` run in this process; its outputs returned as bytes.
+
+The scratch folder is named by the job's digest and kept until the clip succeeds, so a retry on
+the same node (Ray retries a task whose worker died) finds the run's checkpoint and resumes it
+with ``--resume`` instead of starting again.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import tempfile
+import time
+from contextlib import redirect_stderr, redirect_stdout
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dmt_plugins.batch.manifest import ClipJob
+from dmt_plugins.batch.transport import collect, unpack
+
+CHECKPOINT = "checkpoint.npz"
+RECORD = "run.json"
+
+
+def scratch_root() -> Path:
+    """Where this node keeps the clips it is working on: ``$DMT_BATCH_SCRATCH``, else
+    ``dmt-batch`` in the temporary folder."""
+    return Path(os.environ.get("DMT_BATCH_SCRATCH") or Path(tempfile.gettempdir()) / "dmt-batch")
+
+
+@dataclass(frozen=True)
+class ClipResult:
+    """What a worker sends back: ``status`` ``"done"`` (with ``files``) or ``"failed"`` (with a
+    one-line ``error``), the seconds it ran and how many attempts the clip took."""
+
+    name: str
+    status: str
+    error: str = ""
+    seconds: float = 0.0
+    attempts: int = 1
+    resumed: bool = False
+    node: str = ""
+    files: dict[str, bytes] = field(default_factory=dict)
+
+
+def run_clip(
+    job: ClipJob, packed: dict[str, Any], threads: int = 0, root: Path | None = None
+) -> ClipResult:
+    """Run ``job`` (its inputs ``packed``: option -> :func:`transport.pack`) with ``threads``
+    torch threads (0: torch's default)."""
+    started = time.perf_counter()
+    scratch = (root or scratch_root()) / job.digest()
+    attempts = _count_attempt(scratch)
+    (scratch / "pid").write_text(str(os.getpid()))  # which process works on it, for operators
+    local = {key: _local_input(job.inputs[key], value, scratch / "inputs" / key)
+             for key, value in packed.items()}  # fmt: skip
+    out = scratch / "out"
+    resumed = (out / CHECKPOINT).is_file() and not (out / RECORD).is_file()
+    if out.exists() and not resumed:
+        shutil.rmtree(out)  # killed before its first checkpoint: start again
+    arguments = ["run", *job.run_arguments(local), "-o", str(out), "-q"]
+    error = _run_dmt(arguments + (["--resume"] if resumed else []), threads)
+    for key, path in local.items():  # name the user's files, not this worker's copies
+        error = error.replace(str(path), str(job.inputs[key]))
+    seconds = time.perf_counter() - started
+    if error:
+        shutil.rmtree(scratch, ignore_errors=True)
+        return ClipResult(job.name, "failed", error, seconds, attempts, resumed)
+    files = collect(out)
+    shutil.rmtree(scratch, ignore_errors=True)
+    return ClipResult(job.name, "done", "", seconds, attempts, resumed, files=files)
+
+
+def _local_input(original: Path, packed: dict[str, Any], into: Path) -> Path:
+    """The input where the driver has it, when this worker sees the same file (one machine, a
+    shared filesystem: the run then records the user's path), else its shipped copy."""
+    if original.exists():
+        return original
+    return unpack(packed, into)
+
+
+def _count_attempt(scratch: Path) -> int:
+    scratch.mkdir(parents=True, exist_ok=True)
+    marker = scratch / "attempts"
+    count = int(marker.read_text()) + 1 if marker.is_file() else 1
+    marker.write_text(str(count))
+    return count
+
+
+def _run_dmt(arguments: list[str], threads: int) -> str:
+    """Run one dmt command in this process; its one-line error, or ''."""
+    import click
+
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+    from dmt_cli.main import cli
+
+    output = io.StringIO()
+    try:
+        with redirect_stdout(output), redirect_stderr(output):
+            cli.main(args=arguments, prog_name="dmt", standalone_mode=False)
+    except click.ClickException as error:
+        return error.format_message()
+    except click.exceptions.Exit as exit_:
+        return "" if exit_.exit_code == 0 else f"dmt run exited with {exit_.exit_code}"
+    except click.Abort:
+        return "interrupted"
+    return ""

@@ -1,0 +1,187 @@
+"""`dmt batch`: manifests, an embedded Ray run end to end, a bad clip, skipping finished clips,
+a worker killed mid-clip (SIGKILL) resuming from its checkpoint, and several Ray nodes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from dmt_cli.main import cli
+from dmt_core import samples
+from dmt_core.errors import InputError
+from dmt_plugins.batch.manifest import read_jobs
+
+FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
+
+
+@pytest.fixture(scope="module")
+def clips(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder of two generated clips (frame folders) and one broken video."""
+    root = tmp_path_factory.mktemp("batch")
+    for name, size in (("fish", 96), ("small", 80)):
+        frames, _ = samples.write_demo_clip(root / "made" / name, frames=8, size=size)
+        frames.rename(root / "made" / f"{name}-frames")
+    inputs = root / "in"
+    inputs.mkdir()
+    for name in ("fish", "small"):
+        (root / "made" / f"{name}-frames").rename(inputs / name)
+    (inputs / "broken.mp4").write_text("not a video")
+    return inputs
+
+
+def invoke(*args: object):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
+    assert [j.name for j in read_jobs(clips)] == ["broken", "fish", "small"]
+    manifest = tmp_path / "clips.toml"
+    manifest.write_text(
+        f'[defaults]\nstrokes = 8\n\n[[clip]]\nvideo = "{clips / "fish"}"\nname = "a"\n'
+        f'weight = ["consistency=0"]\ncache-targets = true\n\n'
+        f'[[clip]]\nvideo = "{clips / "small"}"\nstrokes = 12\n'
+    )
+    a, b = read_jobs(manifest, ["--size", "64"])
+    assert a.run_arguments({"video": Path("v")}) == [
+        "v", "--size", "64", "--strokes", "8", "--weight", "consistency=0", "--cache-targets"
+    ]  # fmt: skip
+    assert b.name == "small" and b.run_arguments({"video": Path("v")})[-2:] == ["--strokes", "12"]
+    table = tmp_path / "clips.csv"
+    table.write_text(f"video,name,strokes,mask\n{clips / 'fish'},x,4,\n")
+    (job,) = read_jobs(table)
+    assert job.name == "x" and job.options == (("strokes", "4"),) and "mask" not in job.inputs
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[[clip]]\nstrokes = 3\n", "has no `video`"),
+        ('[[clip]]\nvideo = "nowhere.mp4"\n', "does not exist"),
+        ('[[clip]]\nvideo = "."\nforce = true\n', "dmt batch sets these itself"),
+        ('[[clip]]\nvideo = "."\n[[clip]]\nvideo = "."\n', "more than once"),
+        ("[clips]\nvideo = 1\n", "it takes [defaults] and [[clip]]"),
+        ("video = [", "not readable TOML"),
+    ],
+)
+def test_manifest_errors_are_one_line(tmp_path: Path, text: str, message: str) -> None:
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(text)
+    with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        read_jobs(manifest)
+
+
+def test_without_ray_the_command_says_what_to_install(clips, tmp_path, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)
+    result = invoke("batch", clips, "-o", tmp_path / "out")
+    assert result.exit_code == 1
+    assert result.output.strip() == "Error: dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
+    assert not (tmp_path / "out").exists()
+
+
+def test_batch_runs_every_clip_records_failures_and_skips_finished(clips, tmp_path) -> None:
+    out = tmp_path / "out"
+    result = invoke("batch", clips, "-o", out, "-q", "--", *FAST)
+    assert result.exit_code == 1, result.output  # the broken clip failed
+    record = json.loads((out / "batch.json").read_text())
+    status = {c["name"]: c["status"] for c in record["clips"]}
+    assert status == {"broken": "failed", "fish": "done", "small": "done"}
+    broken = next(c for c in record["clips"] if c["name"] == "broken")
+    assert str(clips / "broken.mp4") in broken["error"] and "\n" not in broken["error"]
+    assert sorted(p.name for p in out.iterdir()) == ["batch.json", "fish", "small"]
+    # Exactly what `dmt run` writes for the clip, byte for byte.
+    alone = tmp_path / "alone"
+    assert invoke("run", clips / "fish", "-o", alone, "-q", *FAST).exit_code == 0
+    for name in ("animation.dmt", "sketch.svg", "tracks.npz"):
+        assert (out / "fish" / name).read_bytes() == (alone / name).read_bytes(), name
+    again = invoke("batch", clips, "-o", out, "-q", "--", *FAST)
+    status = {c["name"]: c["status"] for c in json.loads((out / "batch.json").read_text())["clips"]}
+    assert again.exit_code == 1 and status == {"broken": "failed", "fish": "skipped",
+                                               "small": "skipped"}  # fmt: skip
+
+
+def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatch) -> None:
+    """SIGKILL the real worker process once the clip has checkpointed: Ray retries the task on a
+    new worker, which resumes; the result is byte-identical to an uninterrupted run."""
+    from dmt_plugins.batch.driver import BatchSettings, run_batch
+
+    scratch = tmp_path / "scratch"
+    monkeypatch.setenv("DMT_BATCH_SCRATCH", str(scratch))
+    slow = ["--iterations", "60", "--checkpoint-every", "5", "--strokes", "5", "--size", "64",
+            "--fps", "8", "--exporter", "dmt"]  # fmt: skip
+    jobs = [j for j in read_jobs(clips, slow) if j.name == "fish"]
+    killed = []
+
+    def kill_once_checkpointed() -> None:
+        deadline = time.time() + 120
+        while time.time() < deadline and not killed:
+            for folder in scratch.glob("*"):
+                if (folder / "out" / "checkpoint.npz").is_file() and (folder / "pid").is_file():
+                    os.kill(int((folder / "pid").read_text()), signal.SIGKILL)
+                    killed.append(folder.name)
+                    return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_once_checkpointed)
+    killer.start()
+    (record,) = run_batch(jobs, tmp_path / "out", BatchSettings(retries=2), None)
+    killer.join()
+    assert killed, "the clip finished before its worker could be killed"
+    assert record.status == "done", record.error
+    assert record.attempts == 2 and record.resumed
+    alone = tmp_path / "alone"
+    assert invoke("run", clips / "fish", "-o", alone, "-q", *slow).exit_code == 0
+    assert (tmp_path / "out" / "fish" / "animation.dmt").read_bytes() == (
+        alone / "animation.dmt"
+    ).read_bytes()
+
+
+def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
+    """Two Ray nodes of one CPU on this machine (ray.cluster_utils.Cluster), joined by address:
+    the two clips run one on each, with the results of a single machine."""
+    from ray.cluster_utils import Cluster
+
+    from dmt_plugins.batch.driver import BatchSettings, run_batch
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    try:
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        jobs = [j for j in read_jobs(clips, FAST) if j.name != "broken"]
+        records = run_batch(jobs, tmp_path / "out", BatchSettings(address=cluster.address), None)
+    finally:
+        cluster.shutdown()
+    assert [r.status for r in records] == ["done", "done"]
+    assert len({r.node for r in records}) == 2, [r.node for r in records]
+    alone = tmp_path / "alone"
+    assert invoke("run", clips / "small", "-o", alone, "-q", *FAST).exit_code == 0
+    assert (tmp_path / "out" / "small" / "animation.dmt").read_bytes() == (
+        alone / "animation.dmt"
+    ).read_bytes()
+
+
+def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
+    """No shared filesystem: a worker that does not have the clip's path runs the copy shipped
+    with the task, and names the user's path in its errors."""
+    import dataclasses
+
+    from dmt_plugins.batch.transport import pack
+    from dmt_plugins.batch.worker import run_clip
+
+    (job,) = [j for j in read_jobs(clips, FAST) if j.name == "fish"]
+    packed = {"video": pack(job.inputs["video"])}
+    elsewhere = dataclasses.replace(job, inputs={"video": tmp_path / "on-the-driver" / "fish"})
+    result = run_clip(elsewhere, packed, 1, tmp_path / "scratch")
+    assert result.status == "done" and "animation.dmt" in result.files
+    assert not any((tmp_path / "scratch").iterdir())  # the clip's folder goes after success
+    (broken,) = [j for j in read_jobs(clips, FAST) if j.name == "broken"]
+    gone = dataclasses.replace(broken, inputs={"video": tmp_path / "user" / "broken.mp4"})
+    failed = run_clip(gone, {"video": pack(broken.inputs["video"])}, 1, tmp_path / "scratch")
+    assert failed.status == "failed" and str(tmp_path / "user" / "broken.mp4") in failed.error
