@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -95,16 +98,46 @@ def test_batch_runs_every_clip_records_failures_and_skips_finished(clips, tmp_pa
     assert status == {"broken": "failed", "fish": "done", "small": "done"}
     broken = next(c for c in record["clips"] if c["name"] == "broken")
     assert str(clips / "broken.mp4") in broken["error"] and "\n" not in broken["error"]
-    assert sorted(p.name for p in out.iterdir()) == ["batch.json", "fish", "small"]
+    assert sorted(p.name for p in out.iterdir()) == ["batch.json", "fish", "index.html", "small"]
     # Exactly what `dmt run` writes for the clip, byte for byte.
     alone = tmp_path / "alone"
     assert invoke("run", clips / "fish", "-o", alone, "-q", *FAST).exit_code == 0
     for name in ("animation.dmt", "sketch.svg", "tracks.npz"):
         assert (out / "fish" / name).read_bytes() == (alone / name).read_bytes(), name
+    check_gallery(out / "index.html", tmp_path)
     again = invoke("batch", clips, "-o", out, "-q", "--", *FAST)
     status = {c["name"]: c["status"] for c in json.loads((out / "batch.json").read_text())["clips"]}
     assert again.exit_code == 1 and status == {"broken": "failed", "fish": "skipped",
                                                "small": "skipped"}  # fmt: skip
+
+
+WEB = Path(__file__).parent / "web"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+BROWSER = CHROMIUM and shutil.which("node") and (WEB / "node_modules/playwright-core").exists()
+
+
+def check_gallery(page: Path, tmp_path: Path) -> None:
+    """One card per clip, images inline, the failed clip with its error; in Chromium (where
+    there is one) the page loads nothing but itself and every image decodes."""
+    text = page.read_text()
+    assert re.findall(r'data-clip="([^"]+)"', text) == ["broken", "fish", "small"]
+    assert "failed: cannot read video" in text and "default-src 'none'" in text
+    assert not re.search(r'src="(?!data:)', text)
+    assert 'href="fish/report.html"' in text and (page.parent / "fish" / "report.html").is_file()
+    if not BROWSER:
+        return
+    spec = tmp_path / "gallery.json"
+    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": page.as_uri(), "width": 1200,
+                                "height": 900}))  # fmt: skip
+    done = subprocess.run(["node", str(WEB / "gallery.js"), str(spec)], capture_output=True,
+                          text=True, timeout=180, cwd=WEB)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    state = json.loads(done.stdout.strip().splitlines()[-1])
+    assert state["requests"] == [page.as_uri()[:80]] and state["errors"] == []  # (cut to 80)
+    shown = {c["name"]: c for c in state["clips"]}
+    assert shown["broken"]["failed"] and shown["broken"]["images"] == []
+    assert all(width > 0 for width in shown["fish"]["images"] + shown["small"]["images"])
+    assert len(shown["fish"]["images"]) == 2
 
 
 def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatch) -> None:

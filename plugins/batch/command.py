@@ -23,6 +23,8 @@ import click
               help="GPUs each clip asks for (fractions; add --device cuda after --).")  # fmt: skip
 @click.option("--retries", type=click.IntRange(min=0), default=3, show_default=True,
               help="Retries of a clip whose worker or node died.")  # fmt: skip
+@click.option("--report/--no-report", default=True, show_default=True,
+              help="Write each clip's dmt report (linked from the gallery).")  # fmt: skip
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @click.argument("run_arguments", nargs=-1, type=click.UNPROCESSED, metavar="[-- RUN OPTIONS]")
 def batch(
@@ -32,6 +34,7 @@ def batch(
     cpus_per_clip: float,
     gpus_per_clip: float,
     retries: int,
+    report: bool,
     quiet: bool,
     run_arguments: tuple[str, ...],
 ) -> None:
@@ -47,9 +50,12 @@ def batch(
 
     require_ray()
     jobs = read_jobs(source, run_arguments)
-    settings = BatchSettings(address, cpus_per_clip, gpus_per_clip, retries)
+    settings = BatchSettings(address, cpus_per_clip, gpus_per_clip, retries, report)
     with _Display(quiet, len(jobs)) as display:
         records = run_batch(jobs, output, settings, display)
+    from dmt_plugins.batch.gallery import write_gallery
+
+    write_gallery(output, jobs, records)
     _summary(records, output)
     if any(r.status == "failed" for r in records):
         raise click.exceptions.Exit(1)
@@ -91,4 +97,6 @@ def _summary(records, output: Path) -> None:
         detail = r.error if r.status == "failed" else " ".join(filter(None, [time, loss]))
         click.echo(f"{r.name:<{width}}  {r.status:<7}  {detail}")
     failed = sum(r.status == "failed" for r in records)
-    click.echo(f"{len(records)} clips, {failed} failed: {output / 'batch.json'}")
+    click.echo(
+        f"{len(records)} clips, {failed} failed: {output / 'batch.json'}, {output / 'index.html'}"
+    )

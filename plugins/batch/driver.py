@@ -30,13 +30,14 @@ INSTALL = "dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
 
 @dataclass(frozen=True)
 class BatchSettings:
-    """How a batch runs: ``address`` of a Ray cluster (None: embedded), resources per clip and
-    the retries of a clip whose worker died."""
+    """How a batch runs: ``address`` of a Ray cluster (None: embedded), resources per clip, the
+    retries of a clip whose worker died, and whether each clip gets its ``dmt report``."""
 
     address: str | None = None
     cpus_per_clip: float = 1.0
     gpus_per_clip: float = 0.0
     retries: int = 3
+    report: bool = True
 
 
 @dataclass
@@ -51,6 +52,7 @@ class ClipRecord:
     resumed: bool = False
     final_loss: float | None = None
     node: str = ""
+    worker_peak_rss_mib: float | None = None
 
 
 #: counts -> None: called as clips start and finish ({"done", "failed", "running", "waiting"}).
@@ -109,8 +111,10 @@ def _run(ray, todo, outroot, settings, display) -> dict[str, ClipRecord]:
         max_retries=settings.retries,
     )
     threads = max(1, int(settings.cpus_per_clip))
-    pending = {task.remote(job, {k: pack(v) for k, v in job.inputs.items()}, threads): job
-               for job in todo}  # fmt: skip
+    pending = {
+        task.remote(job, {k: pack(v) for k, v in job.inputs.items()}, threads, settings.report): job
+        for job in todo
+    }
     records: dict[str, ClipRecord] = {}
     counts = {"done": 0, "failed": 0, "running": len(pending), "waiting": 0}
     while pending:
@@ -128,12 +132,12 @@ def _run(ray, todo, outroot, settings, display) -> dict[str, ClipRecord]:
     return records
 
 
-def _task(job: ClipJob, packed: dict[str, Any], threads: int) -> ClipResult:
+def _task(job: ClipJob, packed: dict[str, Any], threads: int, report: bool) -> ClipResult:
     import dataclasses
 
     import ray
 
-    result = run_clip(job, packed, threads)
+    result = run_clip(job, packed, threads, report=report)
     return dataclasses.replace(result, node=ray.get_runtime_context().get_node_id())
 
 
@@ -151,7 +155,7 @@ def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
                 target.write_bytes(data)
     return ClipRecord(
         job.name, result.status, result.error, round(result.seconds, 2), result.attempts,
-        result.resumed, node=result.node,
+        result.resumed, node=result.node, worker_peak_rss_mib=result.peak_rss_mib,
     )  # fmt: skip
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dmt_core.memory import peak_rss_mib
 from dmt_plugins.batch.manifest import ClipJob
 from dmt_plugins.batch.transport import collect, unpack
 
@@ -44,14 +45,20 @@ class ClipResult:
     attempts: int = 1
     resumed: bool = False
     node: str = ""
+    peak_rss_mib: float | None = None
     files: dict[str, bytes] = field(default_factory=dict)
 
 
 def run_clip(
-    job: ClipJob, packed: dict[str, Any], threads: int = 0, root: Path | None = None
+    job: ClipJob,
+    packed: dict[str, Any],
+    threads: int = 0,
+    root: Path | None = None,
+    report: bool = False,
 ) -> ClipResult:
     """Run ``job`` (its inputs ``packed``: option -> :func:`transport.pack`) with ``threads``
-    torch threads (0: torch's default)."""
+    torch threads (0: torch's default); with ``report``, ``dmt report`` after it (a report that
+    fails is noted in ``error``, the clip still done)."""
     started = time.perf_counter()
     scratch = (root or scratch_root()) / job.digest()
     attempts = _count_attempt(scratch)
@@ -70,9 +77,13 @@ def run_clip(
     if error:
         shutil.rmtree(scratch, ignore_errors=True)
         return ClipResult(job.name, "failed", error, seconds, attempts, resumed)
+    note = _run_dmt(["report", str(out), "-q"], threads) if report else ""
     files = collect(out)
     shutil.rmtree(scratch, ignore_errors=True)
-    return ClipResult(job.name, "done", "", seconds, attempts, resumed, files=files)
+    return ClipResult(
+        job.name, "done", f"report: {note}" if note else "", time.perf_counter() - started,
+        attempts, resumed, peak_rss_mib=peak_rss_mib(), files=files,
+    )  # fmt: skip
 
 
 def _local_input(original: Path, packed: dict[str, Any], into: Path) -> Path:

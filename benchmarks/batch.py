@@ -1,0 +1,82 @@
+"""Throughput of ``dmt batch`` against the same clips run one after another by ``dmt run``.
+
+Both in one run, on the same clips (the five DAVIS dev clips and two Fox renders, first 16
+frames, 96 px, 40 iterations, 8 strokes, ground-truth masks): ``dmt run`` per clip with torch's
+default threads, one process after another; ``dmt batch`` (embedded Ray) with ``--cpus-per-clip``
+1, i.e. as many one-thread workers as the machine has CPUs. Reports clips per hour, the ratio
+(target >= 1.5 on the 2-core machine) and the workers' peak RSS.
+
+    python benchmarks/batch.py [--output benchmarks/results/batch.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DAVIS = ("blackswan", "car-roundabout", "car-shadow", "dog", "horsejump-high")
+RENDERS = ("Fox_Walk", "Fox_Run")
+SETTINGS = ["--frames", "0:16", "--size", "96", "--iterations", "40", "--strokes", "8",
+            "--exporter", "dmt"]  # fmt: skip
+
+
+def clips() -> list[tuple[str, Path, Path, int]]:
+    rows = [(n, DATA / "davis" / n / "frames", DATA / "davis" / n / "masks", 24) for n in DAVIS]
+    rows += [(n, DATA / "render3d" / n / "frames", DATA / "render3d" / n / "mask", 30)
+             for n in RENDERS]  # fmt: skip
+    return rows
+
+
+def dmt(*args: object) -> None:
+    subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, args)], check=True,
+                   capture_output=True)  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output", type=Path, default=Path("benchmarks/results/batch.json"))
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as scratch:
+        root = Path(scratch)
+        manifest = root / "clips.toml"
+        manifest.write_text("".join(
+            f'[[clip]]\nname = "{n}"\nvideo = "{v}"\nmasks = "{m}"\nfps = {fps}\n\n'
+            for n, v, m, fps in clips()
+        ))  # fmt: skip
+        start = time.perf_counter()
+        for name, video, masks, fps in clips():
+            dmt("run", video, "--masks", masks, "--fps", fps, "-o", root / "alone" / name, "-q",
+                *SETTINGS)  # fmt: skip
+        alone = time.perf_counter() - start
+        start = time.perf_counter()
+        dmt("batch", manifest, "-o", root / "batch", "-q", "--cpus-per-clip", 1, "--", *SETTINGS)
+        batched = time.perf_counter() - start
+        record = json.loads((root / "batch" / "batch.json").read_text())
+    count = len(clips())
+    result = {
+        "benchmark": "batch",
+        "clips": count,
+        "cpus": os.cpu_count(),
+        "settings": SETTINGS,
+        "dmt_run_one_after_another_s": round(alone, 1),
+        "dmt_batch_s": round(batched, 1),
+        "clips_per_hour_run": round(3600 * count / alone, 1),
+        "clips_per_hour_batch": round(3600 * count / batched, 1),
+        "ratio": round(alone / batched, 3),
+        "failed": record["failed"],
+        "worker_peak_rss_mib": max(c["worker_peak_rss_mib"] or 0 for c in record["clips"]),
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

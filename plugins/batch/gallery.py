@@ -1,0 +1,105 @@
+"""OUTROOT/index.html: every clip of a batch at a glance, one self-contained offline page (as
+the report: images inline, a Content-Security-Policy that loads nothing)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from dmt_core.atomic import atomic_path
+from dmt_plugins.batch.driver import ClipRecord
+from dmt_plugins.batch.manifest import ClipJob
+
+GALLERY_NAME = "index.html"
+THUMBNAIL = 224  # px, the longer side of a first frame
+PAGE = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy"
+ content="default-src 'none'; img-src data:; style-src 'unsafe-inline'">
+<title>dmt batch: {title}</title>
+<style>
+body {{ font-family: sans-serif; margin: 16px; color: #222; }}
+.clips {{ display: flex; flex-wrap: wrap; gap: 16px; }}
+.clip {{ border: 1px solid #ccc; padding: 8px; width: 470px; }}
+.clip img {{ width: 224px; height: 224px; object-fit: contain; background: #fff;
+  border: 1px solid #eee; }}
+.failed {{ border-color: #d62728; }} .error {{ color: #d62728; font-size: 13px; }}
+td {{ padding: 0 8px 0 0; font-size: 13px; }}
+</style></head><body>
+<h2>dmt batch: {title}</h2><p>{summary}</p>
+<div class="clips">
+{cards}
+</div></body></html>
+"""
+
+
+def write_gallery(outroot: Path, jobs: Sequence[ClipJob], records: Sequence[ClipRecord]) -> Path:
+    """Write OUTROOT/index.html for ``records`` (one per job, in order)."""
+    cards = [_card(outroot, job, record) for job, record in zip(jobs, records, strict=True)]
+    failed = sum(r.status == "failed" for r in records)
+    page = PAGE.format(
+        title=html.escape(outroot.name),
+        summary=f"{len(records)} clips, {failed} failed",
+        cards="\n".join(cards),
+    )
+    target = outroot / GALLERY_NAME
+    with atomic_path(target, force=True) as temp:
+        Path(temp).write_text(page, encoding="utf-8")
+    return target
+
+
+def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
+    name = html.escape(job.name)
+    if record.status == "failed":
+        return (f'<div class="clip failed" data-clip="{name}"><h3>{name}</h3>'
+                f'<p class="error">failed: {html.escape(record.error)}</p></div>')  # fmt: skip
+    folder = outroot / job.name
+    images = [
+        f'<img alt="first frame" src="{_first_frame(job)}">',
+        f'<img alt="sketch" class="sketch" src="{_sketch(folder)}">',
+    ]
+    rows = {"frames and strokes": _shape(folder), "final loss": record.final_loss,
+            "wall time": None if record.wall_s is None else f"{record.wall_s:.1f} s"}  # fmt: skip
+    table = "".join(
+        f"<tr><td>{k}</td><td>{html.escape(str(v))}</td></tr>" for k, v in rows.items() if v
+    )
+    link = (f'<p><a href="{name}/report.html">report</a></p>'
+            if (folder / "report.html").is_file() else "")  # fmt: skip
+    return (f'<div class="clip" data-clip="{name}"><h3>{name}</h3>{"".join(images)}'
+            f"<table>{table}</table>{link}</div>")  # fmt: skip
+
+
+def _first_frame(job: ClipJob) -> str:
+    import cv2
+    import numpy as np
+
+    from dmt_core.video import Video
+
+    frame = Video.open(job.inputs["video"]).frame(0)
+    scale = THUMBNAIL / max(frame.shape[:2])
+    small = cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    _, data = cv2.imencode(".jpg", cv2.cvtColor(np.ascontiguousarray(small), cv2.COLOR_RGB2BGR))
+    return "data:image/jpeg;base64," + base64.b64encode(data.tobytes()).decode()
+
+
+def _sketch(folder: Path) -> str:
+    """The clip's animation as an animated SVG (drawn from animation.dmt by the svg exporter)."""
+    from dmt_core.animation import SketchAnimation
+    from dmt_plugins.exporters.svg import AnimatedSvgExporter
+
+    animation = SketchAnimation.load(folder / "animation.dmt")
+    with tempfile.TemporaryDirectory() as scratch:
+        path = Path(scratch) / "sketch.svg"
+        AnimatedSvgExporter().export(animation, path, animation.fps)
+        data = path.read_bytes()
+    return "data:image/svg+xml;base64," + base64.b64encode(data).decode()
+
+
+def _shape(folder: Path) -> str:
+    from dmt_core.animation import SketchAnimation
+
+    animation = SketchAnimation.load(folder / "animation.dmt")
+    return f"{animation.num_frames_at(animation.fps)} x {animation.num_strokes}"
