@@ -56,7 +56,8 @@ def main() -> None:
                 *SETTINGS)  # fmt: skip
         alone = time.perf_counter() - start
         start = time.perf_counter()
-        dmt("batch", manifest, "-o", root / "batch", "-q", "--cpus-per-clip", 1, "--", *SETTINGS)
+        dmt("batch", manifest, "-o", root / "batch", "-q", "--cpus-per-clip", 1, "--no-report",
+            "--", *SETTINGS)  # fmt: skip
         batched = time.perf_counter() - start
         record = json.loads((root / "batch" / "batch.json").read_text())
     count = len(clips())

@@ -107,9 +107,12 @@ def _run_dmt(arguments: list[str], threads: int) -> str:
     import click
 
     if threads:
+        import cv2
         import torch
 
+        # Both pools follow the clip's CPUs, or workers sharing a node oversubscribe it.
         torch.set_num_threads(threads)
+        cv2.setNumThreads(threads)
     from dmt_cli.main import cli
 
     output = io.StringIO()
