@@ -100,6 +100,9 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (root / "existing.svg").write_text("<svg/>")
     (root / "config.toml").write_text("[exporter\nname=")
     (root / "run_key.toml").write_text("[run]\nstrokez = 4\n")
+    (root / "batch_tables.toml").write_text("[clips]\nvideo = 1\n")
+    (root / "batch_reserved.toml").write_text(f'[[clip]]\nvideo = "{frames}"\nforce = true\n')
+    (root / "batch_missing.csv").write_text("video,strokes\nnowhere.mp4,4\n")
     paths = {p.name.replace(".", "_"): str(p) for p in root.iterdir()}
     paths["frames"], paths["masks"], paths["root"] = str(frames), str(masks), str(root)
     return paths
@@ -191,6 +194,12 @@ CASES = [
     ("eval-tracks-pickle", "eval {good_dmt} --video {frames} --tracks {tracks_pickle_npz}", 1,
      "tracks_pickle.npz"),
     ("report-no-run", "report {empty_dir}", 1, "no animation.dmt"),
+    ("batch-missing", "batch {root}/nowhere -o {out}", 2, "does not exist"),
+    ("batch-not-a-manifest", "batch {text_mp4} -o {out}", 1, "nor a .toml / .csv manifest"),
+    ("batch-no-clips", "batch {masks} -o {out}", 1, "holds no clips"),
+    ("batch-manifest-tables", "batch {batch_tables_toml} -o {out}", 1, "[[clip]]"),
+    ("batch-manifest-reserved", "batch {batch_reserved_toml} -o {out}", 1, "sets force"),
+    ("batch-manifest-missing-video", "batch {batch_missing_csv} -o {out}", 1, "does not exist"),
     ("export-clip-not-weights", "encoder export-clip {text_mp4} -o {out}.onnx", 1,
      "neither a torch file"),
     ("plugins-unknown", "plugins nope", 2, "nope"),

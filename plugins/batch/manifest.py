@@ -95,7 +95,10 @@ def read_jobs(source: Path, leading: Sequence[str] = ()) -> list[ClipJob]:
             f"batch input {str(source)!r} is not a folder of clips nor a .toml / .csv manifest"
         )
     if not rows:
-        raise InputError(f"batch input {str(source)!r} holds no clips")
+        hint = "video files or folders of frames"
+        if source.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in source.iterdir()):
+            hint = "it is one clip's frames: use dmt run, or put the folder in a folder of clips"
+        raise InputError(f"batch input {str(source)!r} holds no clips ({hint})")
     jobs = [
         _job(row, base, tuple(leading), folder, f"{source.name} clip {number}")
         for number, row in enumerate(rows, 1)
