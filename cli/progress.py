@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+from contextvars import ContextVar
 from types import TracebackType
 from typing import Any
 
 from dmt_core.progress import ProgressCallback, ProgressUpdate
+
+#: Where a quiet command's progress goes instead of nowhere: set by a program running dmt
+#: commands in-process (``dmt batch``'s workers report each clip's iterations through it).
+forwarded_progress: ContextVar[ProgressCallback | None] = ContextVar(
+    "forwarded_progress", default=None
+)
 
 
 class RichProgress:
@@ -22,7 +29,7 @@ class RichProgress:
 
     def __enter__(self) -> ProgressCallback | None:
         if self.quiet:
-            return None
+            return forwarded_progress.get()
         from rich.console import Console
         from rich.progress import (
             BarColumn,

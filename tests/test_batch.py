@@ -164,8 +164,13 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
 
     killer = threading.Thread(target=kill_once_checkpointed)
     killer.start()
-    (record,) = run_batch(jobs, tmp_path / "out", BatchSettings(retries=2), None)
+    shown: list[dict[str, str]] = []
+    (record,) = run_batch(
+        jobs, tmp_path / "out", BatchSettings(retries=2), lambda _, running: shown.append(running)
+    )
     killer.join()
+    # The live display saw the clip's iterations while it ran.
+    assert any(re.fullmatch(r"optimising \d+/60", s.get("fish", "")) for s in shown), shown[-5:]
     assert killed, "the clip finished before its worker could be killed"
     assert record.status == "done", record.error
     assert record.attempts == 2 and record.resumed

@@ -62,7 +62,8 @@ def batch(
 
 
 class _Display:
-    """One live line: clips done / failed / running of the total."""
+    """One live line: clips done / failed / running of the total, and each running clip's
+    stage (``fish optimising 120/300``)."""
 
     def __init__(self, quiet: bool, total: int) -> None:
         self.quiet, self.total, self.progress = quiet, total, None

@@ -55,8 +55,25 @@ class ClipRecord:
     worker_peak_rss_mib: float | None = None
 
 
-#: counts -> None: called as clips start and finish ({"done", "failed", "running", "waiting"}).
-Display = Callable[[dict[str, int]], None]
+#: (counts, running) -> None, called twice a second: counts of clips ``done``, ``failed`` and
+#: ``running``; running clip name -> its stage, e.g. ``"optimising 120/300"``.
+Display = Callable[[dict[str, int], dict[str, str]], None]
+
+#: Seconds between a worker's progress reports.
+REPORT_EVERY = 0.5
+
+
+class _Board:
+    """Each running clip's latest stage (a Ray actor the workers report to)."""
+
+    def __init__(self) -> None:
+        self.stages: dict[str, str] = {}
+
+    def report(self, name: str, stage: str) -> None:
+        self.stages[name] = stage
+
+    def snapshot(self) -> dict[str, str]:
+        return dict(self.stages)
 
 
 def require_ray() -> Any:
@@ -111,16 +128,20 @@ def _run(ray, todo, outroot, settings, display) -> dict[str, ClipRecord]:
         max_retries=settings.retries,
     )
     threads = max(1, int(settings.cpus_per_clip))
+    board = ray.remote(num_cpus=0)(_Board).remote()
     pending = {
-        task.remote(job, {k: pack(v) for k, v in job.inputs.items()}, threads, settings.report): job
+        task.remote(job, {k: pack(v) for k, v in job.inputs.items()}, threads, settings.report,
+                    board): job
         for job in todo
-    }
+    }  # fmt: skip
     records: dict[str, ClipRecord] = {}
-    counts = {"done": 0, "failed": 0, "running": len(pending), "waiting": 0}
+    counts = {"done": 0, "failed": 0, "running": len(pending)}
     while pending:
         if display:
-            display(counts)
-        ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            running = {job.name for job in pending.values()}
+            stages = ray.get(board.snapshot.remote())
+            display(counts, {k: v for k, v in stages.items() if k in running})
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=REPORT_EVERY)
         for ref in ready:
             job = pending.pop(ref)
             record = _receive(ray, ref, job, outroot)
@@ -128,17 +149,35 @@ def _run(ray, todo, outroot, settings, display) -> dict[str, ClipRecord]:
             counts[record.status] += 1
             counts["running"] = len(pending)
     if display:
-        display(counts)
+        display(counts, {})
     return records
 
 
-def _task(job: ClipJob, packed: dict[str, Any], threads: int, report: bool) -> ClipResult:
+def _task(
+    job: ClipJob, packed: dict[str, Any], threads: int, report: bool, board: Any
+) -> ClipResult:
     import dataclasses
 
     import ray
 
-    result = run_clip(job, packed, threads, report=report)
+    result = run_clip(job, packed, threads, report=report, progress=_reporter(board, job.name))
     return dataclasses.replace(result, node=ray.get_runtime_context().get_node_id())
+
+
+def _reporter(board: Any, name: str) -> Any:
+    """A progress callback sending the clip's stage to the board at most every REPORT_EVERY s."""
+    import time
+
+    last = [0.0]
+
+    def forward(update: Any) -> None:
+        now = time.monotonic()
+        if update.done or now - last[0] >= REPORT_EVERY:
+            last[0] = now
+            total = f"/{int(update.total)}" if update.total else ""
+            board.report.remote(name, f"{update.stage} {int(update.completed)}{total}")
+
+    return forward
 
 
 def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.memory import peak_rss_mib
+from dmt_core.progress import ProgressCallback
 from dmt_plugins.batch.manifest import ClipJob
 from dmt_plugins.batch.transport import collect, unpack
 
@@ -55,10 +56,11 @@ def run_clip(
     threads: int = 0,
     root: Path | None = None,
     report: bool = False,
+    progress: ProgressCallback | None = None,
 ) -> ClipResult:
     """Run ``job`` (its inputs ``packed``: option -> :func:`transport.pack`) with ``threads``
     torch threads (0: torch's default); with ``report``, ``dmt report`` after it (a report that
-    fails is noted in ``error``, the clip still done)."""
+    fails is noted in ``error``, the clip still done); ``progress`` receives the run's stages."""
     started = time.perf_counter()
     scratch = (root or scratch_root()) / job.digest()
     attempts = _count_attempt(scratch)
@@ -70,7 +72,7 @@ def run_clip(
     if out.exists() and not resumed:
         shutil.rmtree(out)  # killed before its first checkpoint: start again
     arguments = ["run", *job.run_arguments(local), "-o", str(out), "-q"]
-    error = _run_dmt(arguments + (["--resume"] if resumed else []), threads)
+    error = _run_dmt(arguments + (["--resume"] if resumed else []), threads, progress)
     for key, path in local.items():  # name the user's files, not this worker's copies
         error = error.replace(str(path), str(job.inputs[key]))
     seconds = time.perf_counter() - started
@@ -102,9 +104,12 @@ def _count_attempt(scratch: Path) -> int:
     return count
 
 
-def _run_dmt(arguments: list[str], threads: int) -> str:
-    """Run one dmt command in this process; its one-line error, or ''."""
+def _run_dmt(arguments: list[str], threads: int, progress: ProgressCallback | None = None) -> str:
+    """Run one dmt command in this process (its progress to ``progress``); its one-line error,
+    or ''."""
     import click
+
+    from dmt_cli.progress import forwarded_progress
 
     if threads:
         import cv2
@@ -116,6 +121,7 @@ def _run_dmt(arguments: list[str], threads: int) -> str:
     from dmt_cli.main import cli
 
     output = io.StringIO()
+    token = forwarded_progress.set(progress)
     try:
         with redirect_stdout(output), redirect_stderr(output):
             cli.main(args=arguments, prog_name="dmt", standalone_mode=False)
@@ -125,4 +131,6 @@ def _run_dmt(arguments: list[str], threads: int) -> str:
         return "" if exit_.exit_code == 0 else f"dmt run exited with {exit_.exit_code}"
     except click.Abort:
         return "interrupted"
+    finally:
+        forwarded_progress.reset(token)
     return ""
