@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
+
+if TYPE_CHECKING:
+    from dmt_plugins.batch.driver import ClipRecord
 
 
 @click.command(
@@ -68,7 +72,7 @@ class _Display:
     def __init__(self, quiet: bool, total: int) -> None:
         self.quiet, self.total, self.progress = quiet, total, None
 
-    def __enter__(self):
+    def __enter__(self) -> _Display | None:
         if self.quiet:
             return None
         from rich.progress import Progress
@@ -90,7 +94,8 @@ class _Display:
             self.progress.stop()
 
 
-def _summary(records, output: Path) -> None:
+def _summary(records: list[ClipRecord], output: Path) -> None:
+    """One line per clip (status, time and loss, or the error), then the totals."""
     width = max(len(r.name) for r in records)
     for r in records:
         loss = "" if r.final_loss is None else f"loss {r.final_loss:.4f}"

@@ -121,7 +121,14 @@ def _start(ray: Any, settings: BatchSettings) -> bool:
     return True
 
 
-def _run(ray, todo, outroot, settings, display) -> dict[str, ClipRecord]:
+def _run(
+    ray: Any,
+    todo: Sequence[ClipJob],
+    outroot: Path,
+    settings: BatchSettings,
+    display: Display | None,
+) -> dict[str, ClipRecord]:
+    """Submit every clip, write each result as it arrives, show progress meanwhile."""
     task = ray.remote(_task).options(
         num_cpus=settings.cpus_per_clip,
         num_gpus=settings.gpus_per_clip,
