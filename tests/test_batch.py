@@ -193,7 +193,8 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
         cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
         jobs = [j for j in read_jobs(clips, FAST) if j.name != "broken"]
-        records = run_batch(jobs, tmp_path / "out", BatchSettings(address=cluster.address), None)
+        settings = BatchSettings(address=cluster.address, ship_inputs=False, report=False)
+        records = run_batch(jobs, tmp_path / "out", settings, None)
     finally:
         cluster.shutdown()
     assert [r.status for r in records] == ["done", "done"]
@@ -203,6 +204,19 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
     assert (tmp_path / "out" / "small" / "animation.dmt").read_bytes() == (
         alone / "animation.dmt"
     ).read_bytes()
+
+
+def test_without_shipped_inputs_a_missing_file_is_one_line(clips, tmp_path) -> None:
+    """--shared-files sends no copies: a worker that lacks the file says so and what to do."""
+    import dataclasses
+
+    from dmt_plugins.batch.worker import run_clip
+
+    (job,) = [j for j in read_jobs(clips, FAST) if j.name == "fish"]
+    elsewhere = dataclasses.replace(job, inputs={"video": tmp_path / "on-the-driver" / "fish"})
+    result = run_clip(elsewhere, {}, 1, tmp_path / "scratch")
+    assert result.status == "failed" and "was not shipped (--shared-files)" in result.error
+    assert not any((tmp_path / "scratch").iterdir())
 
 
 def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
@@ -223,3 +237,14 @@ def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
     gone = dataclasses.replace(broken, inputs={"video": tmp_path / "user" / "broken.mp4"})
     failed = run_clip(gone, {"video": pack(broken.inputs["video"])}, 1, tmp_path / "scratch")
     assert failed.status == "failed" and str(tmp_path / "user" / "broken.mp4") in failed.error
+
+
+def test_the_driver_submits_only_a_few_clips_ahead(clips, tmp_path) -> None:
+    """With max_in_flight 1 the clips go one at a time (the driver holds one clip's bytes)."""
+    from dmt_plugins.batch.driver import BatchSettings, run_batch
+
+    jobs = [j for j in read_jobs(clips, FAST) if j.name != "broken"]
+    seen: list[int] = []
+    settings = BatchSettings(max_in_flight=1, report=False)
+    records = run_batch(jobs, tmp_path / "out", settings, lambda c, _: seen.append(c["running"]))
+    assert [r.status for r in records] == ["done", "done"] and max(seen) == 1

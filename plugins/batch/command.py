@@ -29,6 +29,8 @@ if TYPE_CHECKING:
               help="Retries of a clip whose worker or node died.")  # fmt: skip
 @click.option("--report/--no-report", default=True, show_default=True,
               help="Write each clip's dmt report (linked from the gallery).")  # fmt: skip
+@click.option("--shared-files", is_flag=True,
+              help="Workers see the inputs at the driver's paths: send no copies.")  # fmt: skip
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @click.argument("run_arguments", nargs=-1, type=click.UNPROCESSED, metavar="[-- RUN OPTIONS]")
 def batch(
@@ -39,6 +41,7 @@ def batch(
     gpus_per_clip: float,
     retries: int,
     report: bool,
+    shared_files: bool,
     quiet: bool,
     run_arguments: tuple[str, ...],
 ) -> None:
@@ -54,7 +57,9 @@ def batch(
 
     require_ray()
     jobs = read_jobs(source, run_arguments)
-    settings = BatchSettings(address, cpus_per_clip, gpus_per_clip, retries, report)
+    settings = BatchSettings(
+        address, cpus_per_clip, gpus_per_clip, retries, report, ship_inputs=not shared_files
+    )
     with _Display(quiet, len(jobs)) as display:
         records = run_batch(jobs, output, settings, display)
     from dmt_plugins.batch.gallery import write_gallery

@@ -31,13 +31,17 @@ INSTALL = "dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
 @dataclass(frozen=True)
 class BatchSettings:
     """How a batch runs: ``address`` of a Ray cluster (None: embedded), resources per clip, the
-    retries of a clip whose worker died, and whether each clip gets its ``dmt report``."""
+    retries of a clip whose worker died, whether each clip gets its ``dmt report``, whether
+    inputs travel with the tasks (``ship_inputs``; off when every worker sees the driver's
+    files) and how many clips are submitted ahead (``max_in_flight``)."""
 
     address: str | None = None
     cpus_per_clip: float = 1.0
     gpus_per_clip: float = 0.0
     retries: int = 3
     report: bool = True
+    ship_inputs: bool = True
+    max_in_flight: int = 0  # 0: twice what the cluster runs at once
 
 
 @dataclass
@@ -128,7 +132,8 @@ def _run(
     settings: BatchSettings,
     display: Display | None,
 ) -> dict[str, ClipRecord]:
-    """Submit every clip, write each result as it arrives, show progress meanwhile."""
+    """Submit the clips, a few more than the cluster can run at once (so the driver holds only
+    those clips' input bytes), write each result as it arrives, show progress meanwhile."""
     task = ray.remote(_task).options(
         num_cpus=settings.cpus_per_clip,
         num_gpus=settings.gpus_per_clip,
@@ -136,14 +141,17 @@ def _run(
     )
     threads = max(1, int(settings.cpus_per_clip))
     board = ray.remote(num_cpus=0)(_Board).remote()
-    pending = {
-        task.remote(job, {k: pack(v) for k, v in job.inputs.items()}, threads, settings.report,
-                    board): job
-        for job in todo
-    }  # fmt: skip
+    waiting = list(todo)
+    limit = settings.max_in_flight or _in_flight_limit(ray, settings)
+    pending: dict[Any, ClipJob] = {}
     records: dict[str, ClipRecord] = {}
-    counts = {"done": 0, "failed": 0, "running": len(pending)}
-    while pending:
+    counts = {"done": 0, "failed": 0, "running": 0}
+    while waiting or pending:
+        while waiting and len(pending) < limit:
+            job = waiting.pop(0)
+            packed = {k: pack(v) for k, v in job.inputs.items()} if settings.ship_inputs else {}
+            pending[task.remote(job, packed, threads, settings.report, board)] = job
+        counts["running"] = len(pending)
         if display:
             running = {job.name for job in pending.values()}
             stages = ray.get(board.snapshot.remote())
@@ -154,10 +162,19 @@ def _run(
             record = _receive(ray, ref, job, outroot)
             records[job.name] = record
             counts[record.status] += 1
-            counts["running"] = len(pending)
+    counts["running"] = 0
     if display:
         display(counts, {})
     return records
+
+
+def _in_flight_limit(ray: Any, settings: BatchSettings) -> int:
+    """Twice the clips the cluster can run at once (by CPUs, and GPUs when clips ask for them)."""
+    resources = ray.cluster_resources()
+    fits = resources.get("CPU", 1) / settings.cpus_per_clip
+    if settings.gpus_per_clip:
+        fits = min(fits, resources.get("GPU", 0) / settings.gpus_per_clip)
+    return max(1, int(2 * fits))
 
 
 def _task(

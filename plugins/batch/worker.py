@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dmt_core.errors import InputError
 from dmt_core.memory import peak_rss_mib
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.batch.manifest import ClipJob
@@ -58,15 +59,22 @@ def run_clip(
     report: bool = False,
     progress: ProgressCallback | None = None,
 ) -> ClipResult:
-    """Run ``job`` (its inputs ``packed``: option -> :func:`transport.pack`) with ``threads``
+    """Run ``job`` (its inputs ``packed``: option -> :func:`transport.pack`, or none for inputs
+    every worker sees) with ``threads``
     torch threads (0: torch's default); with ``report``, ``dmt report`` after it (a report that
     fails is noted in ``error``, the clip still done); ``progress`` receives the run's stages."""
     started = time.perf_counter()
     scratch = (root or scratch_root()) / job.digest()
     attempts = _count_attempt(scratch)
     (scratch / "pid").write_text(str(os.getpid()))  # which process works on it, for operators
-    local = {key: _local_input(job.inputs[key], value, scratch / "inputs" / key)
-             for key, value in packed.items()}  # fmt: skip
+    try:
+        local = {
+            key: _local_input(path, packed.get(key), scratch / "inputs" / key)
+            for key, path in job.inputs.items()
+        }
+    except InputError as error:
+        shutil.rmtree(scratch, ignore_errors=True)
+        return ClipResult(job.name, "failed", str(error), time.perf_counter() - started, attempts)
     out = scratch / "out"
     resumed = (out / CHECKPOINT).is_file() and not (out / RECORD).is_file()
     if out.exists() and not resumed:
@@ -88,11 +96,16 @@ def run_clip(
     )  # fmt: skip
 
 
-def _local_input(original: Path, packed: dict[str, Any], into: Path) -> Path:
+def _local_input(original: Path, packed: dict[str, Any] | None, into: Path) -> Path:
     """The input where the driver has it, when this worker sees the same file (one machine, a
     shared filesystem: the run then records the user's path), else its shipped copy."""
     if original.exists():
         return original
+    if packed is None:
+        raise InputError(
+            f"{str(original)!r} is not on this worker and was not shipped (--shared-files): put "
+            "it on a filesystem every node sees, or leave --shared-files out"
+        )
     return unpack(packed, into)
 
 
