@@ -46,12 +46,13 @@ def report(
     from dmt_core.evaluation import evaluate, placement, read_record
     from dmt_core.evaluation.evaluate import canvas_frames, render_ink
     from dmt_core.evaluation.report import build_page
+    from dmt_core.pipeline.names import ANIMATION_NAME, TRACKS_NAME
     from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
     from dmt_core.registry import get_plugin
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
 
-    animation_path = outdir / "animation.dmt"
+    animation_path = outdir / ANIMATION_NAME
     if not animation_path.is_file():
         raise InputError(f"{str(outdir)!r} holds no animation.dmt; give the folder `dmt run` wrote")
     target = check_writable(outdir / "report.html", force)
@@ -75,7 +76,7 @@ def report(
         ink = render_ink(animation, animation.frame_times(), rasterizer)
         evaluation = None
         if not no_metrics:
-            own = outdir / "tracks.npz"
+            own = outdir / TRACKS_NAME
             tracks_file = tracks_file or (own if own.is_file() else None)
             tracks = Tracks.load(tracks_file) if tracks_file else None
             encoder = get_plugin("encoder", DEFAULT_PLUGINS["encoder"])
@@ -94,7 +95,8 @@ def report(
 def _saved_masks(outdir: Path):
     """The run's own canvas masks (OUTDIR/masks.npz) and their masker's name; (None, name)
     where the masker was ``none`` (no object: edges everywhere) or the run saved none."""
-    from dmt_core.pipeline.saved_masks import MASKS_NAME, load_canvas_masks
+    from dmt_core.pipeline.names import MASKS_NAME
+    from dmt_core.pipeline.saved_masks import load_canvas_masks
 
     if not (outdir / MASKS_NAME).is_file():
         return None, ""

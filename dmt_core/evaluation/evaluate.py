@@ -12,6 +12,7 @@ import numpy as np
 from dmt_core.animation import SketchAnimation
 from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
+from dmt_core.pipeline.names import RECORD_NAME
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
@@ -84,7 +85,7 @@ def _plain(value: Any) -> Any:
 
 def read_record(animation_path: Path) -> dict[str, Any] | None:
     """The run.json written beside an animation by ``dmt run``, if there is one."""
-    path = Path(animation_path).with_name("run.json")
+    path = Path(animation_path).with_name(RECORD_NAME)
     if not path.is_file():
         return None
     try:

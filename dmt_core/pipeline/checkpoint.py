@@ -19,8 +19,6 @@ import torch
 from dmt_core.atomic import atomic_path
 from dmt_core.errors import FormatError, InputError
 
-CHECKPOINT_NAME = "checkpoint.npz"
-
 
 @dataclass
 class LoopState:

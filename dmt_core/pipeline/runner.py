@@ -22,7 +22,6 @@ from dmt_core.errors import DmtError, InputError
 from dmt_core.export import export_animation, output_paths
 from dmt_core.memory import peak_rss_mib, torch_peak_mib
 from dmt_core.notes import collect_notes
-from dmt_core.pipeline.checkpoint import CHECKPOINT_NAME
 from dmt_core.pipeline.config import RunConfig
 from dmt_core.pipeline.initialise import (
     density_map,
@@ -31,11 +30,18 @@ from dmt_core.pipeline.initialise import (
     motion_heatmap,
     stroke_widths,
 )
+from dmt_core.pipeline.names import (
+    ANIMATION_NAME,
+    CHECKPOINT_NAME,
+    MASKS_NAME,
+    RECORD_NAME,
+    TRACKS_NAME,
+)
 from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
 from dmt_core.pipeline.per_frame import optimise_per_frame
 from dmt_core.pipeline.plugins import Plugins
 from dmt_core.pipeline.prepare import Canvas, prepare
-from dmt_core.pipeline.saved_masks import MASKS_NAME, save_canvas_masks
+from dmt_core.pipeline.saved_masks import save_canvas_masks
 from dmt_core.placement import DEFAULT_PLACEMENT, check_placement
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
@@ -43,7 +49,6 @@ from dmt_core.trajectory import default_degree
 from dmt_core.video import Video
 
 #: What a run writes besides its exports.
-ANIMATION_NAME, TRACKS_NAME, RECORD_NAME = "animation.dmt", "tracks.npz", "run.json"
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,6 @@ import numpy as np
 from dmt_core.atomic import atomic_path
 from dmt_core.errors import FormatError
 
-MASKS_NAME = "masks.npz"
-
 
 def save_canvas_masks(path: str | os.PathLike[str], masks: np.ndarray, masker: str) -> None:
     """Write (F, S, S) bool ``masks`` made by the masker named ``masker``, atomically."""

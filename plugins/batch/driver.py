@@ -20,6 +20,7 @@ from typing import Any
 
 from dmt_core.atomic import atomic_path
 from dmt_core.errors import DmtError
+from dmt_core.pipeline import names
 from dmt_plugins.batch.manifest import ClipJob
 from dmt_plugins.batch.transport import pack
 from dmt_plugins.batch.worker import ClipResult, run_clip
@@ -224,7 +225,7 @@ def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
 
 def _final_loss(folder: Path) -> float | None:
     try:
-        losses = json.loads((folder / "run.json").read_text())["losses"]
+        losses = json.loads((folder / names.RECORD_NAME).read_text())["losses"]
         return round(float(losses[-1]["total"]), 6) if losses else None
     except (OSError, ValueError, KeyError, IndexError, TypeError):
         return None

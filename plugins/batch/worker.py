@@ -21,12 +21,10 @@ from typing import Any
 
 from dmt_core.errors import InputError
 from dmt_core.memory import peak_rss_mib
+from dmt_core.pipeline.names import CHECKPOINT_NAME, RECORD_NAME
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.batch.manifest import ClipJob
 from dmt_plugins.batch.transport import collect, unpack
-
-CHECKPOINT = "checkpoint.npz"
-RECORD = "run.json"
 
 
 def scratch_root() -> Path:
@@ -76,7 +74,7 @@ def run_clip(
         shutil.rmtree(scratch, ignore_errors=True)
         return ClipResult(job.name, "failed", str(error), time.perf_counter() - started, attempts)
     out = scratch / "out"
-    resumed = (out / CHECKPOINT).is_file() and not (out / RECORD).is_file()
+    resumed = (out / CHECKPOINT_NAME).is_file() and not (out / RECORD_NAME).is_file()
     if out.exists() and not resumed:
         shutil.rmtree(out)  # killed before its first checkpoint: start again
     arguments = ["run", *job.run_arguments(local), "-o", str(out), "-q"]
