@@ -8,10 +8,15 @@ import html
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dmt_core.atomic import atomic_path
+from dmt_core.pipeline.names import ANIMATION_NAME
 from dmt_plugins.batch.driver import ClipRecord
 from dmt_plugins.batch.manifest import ClipJob
+
+if TYPE_CHECKING:
+    from dmt_core.animation import SketchAnimation
 
 GALLERY_NAME = "index.html"
 THUMBNAIL = 224  # px, the longer side of a first frame
@@ -52,16 +57,20 @@ def write_gallery(outroot: Path, jobs: Sequence[ClipJob], records: Sequence[Clip
 
 
 def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
+    from dmt_core.animation import SketchAnimation
+
     name = html.escape(job.name)
     if record.status == "failed":
         return (f'<div class="clip failed" data-clip="{name}"><h3>{name}</h3>'
                 f'<p class="error">failed: {html.escape(record.error)}</p></div>')  # fmt: skip
     folder = outroot / job.name
+    animation = SketchAnimation.load(folder / ANIMATION_NAME)
     images = [
         f'<img alt="first frame" src="{_first_frame(job)}">',
-        f'<img alt="sketch" class="sketch" src="{_sketch(folder)}">',
+        f'<img alt="sketch" class="sketch" src="{_sketch(animation)}">',
     ]
-    rows = {"frames and strokes": _shape(folder), "final loss": record.final_loss,
+    shape = f"{animation.num_frames_at(animation.fps)} x {animation.num_strokes}"
+    rows = {"frames and strokes": shape, "final loss": record.final_loss,
             "wall time": None if record.wall_s is None else f"{record.wall_s:.1f} s"}  # fmt: skip
     table = "".join(
         f"<tr><td>{k}</td><td>{html.escape(str(v))}</td></tr>" for k, v in rows.items() if v
@@ -74,32 +83,22 @@ def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
 
 def _first_frame(job: ClipJob) -> str:
     import cv2
-    import numpy as np
 
+    from dmt_core.evaluation.report import data_uri
     from dmt_core.video import Video
 
     frame = Video.open(job.inputs["video"]).frame(0)
     scale = THUMBNAIL / max(frame.shape[:2])
-    small = cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    _, data = cv2.imencode(".jpg", cv2.cvtColor(np.ascontiguousarray(small), cv2.COLOR_RGB2BGR))
-    return "data:image/jpeg;base64," + base64.b64encode(data.tobytes()).decode()
+    return data_uri(cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA),
+                    "JPEG")  # fmt: skip
 
 
-def _sketch(folder: Path) -> str:
-    """The clip's animation as an animated SVG (drawn from animation.dmt by the svg exporter)."""
-    from dmt_core.animation import SketchAnimation
+def _sketch(animation: SketchAnimation) -> str:
+    """The animation as an animated SVG (the svg exporter's), as a data: URI."""
     from dmt_plugins.exporters.svg import AnimatedSvgExporter
 
-    animation = SketchAnimation.load(folder / "animation.dmt")
     with tempfile.TemporaryDirectory() as scratch:
         path = Path(scratch) / "sketch.svg"
         AnimatedSvgExporter().export(animation, path, animation.fps)
         data = path.read_bytes()
     return "data:image/svg+xml;base64," + base64.b64encode(data).decode()
-
-
-def _shape(folder: Path) -> str:
-    from dmt_core.animation import SketchAnimation
-
-    animation = SketchAnimation.load(folder / "animation.dmt")
-    return f"{animation.num_frames_at(animation.fps)} x {animation.num_strokes}"

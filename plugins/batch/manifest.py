@@ -51,8 +51,8 @@ class ClipJob:
     def run_arguments(self, local: Mapping[str, Path]) -> list[str]:
         """``dmt run`` arguments with the inputs at ``local`` (option -> path on the worker)."""
         arguments = [str(local["video"]), *self.leading]
-        for key in ("mask", "masks", "tracks", "config"):
-            if key in local:
+        for key in PATH_OPTIONS:
+            if key != "video" and key in local:
                 arguments += [f"--{key}", str(local[key])]
         for key, value in self.options:
             arguments += _option_arguments(key, value)
