@@ -47,25 +47,35 @@ def popping(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=-1).max())
 
 
+def nearest_tracks(
+    points: np.ndarray, positions: np.ndarray, usable: np.ndarray
+) -> np.ndarray | None:
+    """For each of the (M, 2) ``points``, the index of the nearest track among the ``usable``
+    (N,) ones at ``positions`` (N, 2); None when none is usable."""
+    from scipy.spatial import cKDTree
+
+    seen = np.flatnonzero(usable)
+    if len(seen) == 0:
+        return None
+    _, nearest = cKDTree(positions[seen]).query(points)
+    return seen[nearest]
+
+
 def popping_compensated(points: np.ndarray, positions: np.ndarray, visible: np.ndarray) -> float:
     """The largest single-frame jump of a stroke point beyond the motion of its nearest track,
     px: max over t, s, k of |(p(t+1) - p(t)) - (N(t+1) - N(t))|, N the track nearest p(t) among
     those visible at both t and t + 1 (the single-frame version of :func:`track_error`).
     ``points`` (T, S, K, 2); tracks (T, N, 2) / (T, N) on the same frames and canvas. NaN when no
     frame pair has a track visible at both ends."""
-    from scipy.spatial import cKDTree
-
     bound = check_shape(points, ("T", "S", "K", 2), "points")
     check_shape(positions, (bound["T"], "N", 2), "track positions")
     check_shape(visible, (bound["T"], positions.shape[1]), "track visibility")
     flat = points.reshape(bound["T"], -1, 2)
     largest = float("nan")
     for t in range(bound["T"] - 1):
-        seen = np.flatnonzero(visible[t] & visible[t + 1])
-        if len(seen) == 0:
+        anchor = nearest_tracks(flat[t], positions[t], visible[t] & visible[t + 1])
+        if anchor is None:
             continue
-        _, nearest = cKDTree(positions[t, seen]).query(flat[t])
-        anchor = seen[nearest]
         moved = positions[t + 1, anchor] - positions[t, anchor]
         jump = float(np.linalg.norm(flat[t + 1] - flat[t] - moved, axis=-1).max())
         largest = jump if np.isnan(largest) else max(largest, jump)
@@ -138,8 +148,6 @@ def track_error(
     T(p, i, t)| over source frames i in ``frames`` (default all), every other frame t and every
     point whose nearest track is visible at t. ``points`` (T, S, K, 2); tracks (T, N, 2) / (T, N)
     on the same frames and canvas. NaN when no pair qualifies."""
-    from scipy.spatial import cKDTree
-
     bound = check_shape(points, ("T", "S", "K", 2), "points")
     check_shape(positions, (bound["T"], "N", 2), "track positions")
     count = bound["T"]
@@ -147,11 +155,9 @@ def track_error(
     total, pairs = 0.0, 0
     flat = points.reshape(count, -1, 2)
     for i in frames:
-        seen = np.flatnonzero(visible[i])
-        if len(seen) == 0:
+        anchor = nearest_tracks(flat[i], positions[i], visible[i])  # (M,)
+        if anchor is None:
             continue
-        _, nearest = cKDTree(positions[i, seen]).query(flat[i])
-        anchor = seen[nearest]  # (M,)
         offset = flat[i] - positions[i, anchor]
         for t in range(count):
             if t == i:
