@@ -57,16 +57,21 @@ class TemplateTracker(torch.nn.Module):
         return tracks.unsqueeze(0), visibility.unsqueeze(0)
 
 
-def export_template_tracker(path: Path, frames: int = 4, size: tuple[int, int] = (64, 48)) -> Path:
-    """Export :class:`TemplateTracker` to ``path`` with dynamic window, size and query count."""
+def tracker_inputs(frames: int, size: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Example (video, queries) of the tracker contract to export with: ``frames`` random
+    frames of ``size`` (W, H) and two queries."""
     width, height = size
     video = torch.rand(1, frames, 3, height, width) * 255
-    queries = torch.tensor([[[0.0, 20.0, 20.0], [1.0, 30.0, 25.0]]])
+    return video, torch.tensor([[[0.0, 20.0, 20.0], [1.0, 30.0, 25.0]]])
+
+
+def export_template_tracker(path: Path, frames: int = 4, size: tuple[int, int] = (64, 48)) -> Path:
+    """Export :class:`TemplateTracker` to ``path`` with dynamic window, size and query count."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         torch.onnx.export(
             TemplateTracker(),
-            (video, queries),
+            tracker_inputs(frames, size),
             str(path),
             dynamo=False,
             opset_version=17,
@@ -88,14 +93,11 @@ def export_by_the_cotracker_recipe(
     """Export ``model`` exactly as docs/trackers.md tells a CoTracker3 user to: torch's current
     (dynamo) exporter, opset 18, window and frame size fixed in the file, the query count open
     (``dynamic_shapes``; ``dynamic_axes`` is refused by it), weights in ``path.data`` beside."""
-    width, height = size
-    video = torch.rand(1, frames, 3, height, width) * 255
-    queries = torch.tensor([[[0.0, 20.0, 20.0], [1.0, 30.0, 25.0]]])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         torch.onnx.export(
             model,
-            (video, queries),
+            tracker_inputs(frames, size),
             str(path),
             opset_version=18,
             input_names=["video", "queries"],

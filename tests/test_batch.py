@@ -44,6 +44,13 @@ def invoke(*args: object):
     return CliRunner().invoke(cli, [str(a) for a in args])
 
 
+def assert_like_dmt_run(video: Path, folder: Path, options, tmp_path: Path) -> None:
+    """``folder``'s animation.dmt is byte-identical to what ``dmt run video`` makes."""
+    alone = tmp_path / "alone"
+    assert invoke("run", video, "-o", alone, "-q", *options).exit_code == 0
+    assert (folder / "animation.dmt").read_bytes() == (alone / "animation.dmt").read_bytes()
+
+
 def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
     assert [j.name for j in read_jobs(clips)] == ["broken", "fish", "small"]
     manifest = tmp_path / "clips.toml"
@@ -174,11 +181,7 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
     assert killed, "the clip finished before its worker could be killed"
     assert record.status == "done", record.error
     assert record.attempts == 2 and record.resumed
-    alone = tmp_path / "alone"
-    assert invoke("run", clips / "fish", "-o", alone, "-q", *slow).exit_code == 0
-    assert (tmp_path / "out" / "fish" / "animation.dmt").read_bytes() == (
-        alone / "animation.dmt"
-    ).read_bytes()
+    assert_like_dmt_run(clips / "fish", tmp_path / "out" / "fish", slow, tmp_path)
 
 
 def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
@@ -199,21 +202,22 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
         cluster.shutdown()
     assert [r.status for r in records] == ["done", "done"]
     assert len({r.node for r in records}) == 2, [r.node for r in records]
-    alone = tmp_path / "alone"
-    assert invoke("run", clips / "small", "-o", alone, "-q", *FAST).exit_code == 0
-    assert (tmp_path / "out" / "small" / "animation.dmt").read_bytes() == (
-        alone / "animation.dmt"
-    ).read_bytes()
+    assert_like_dmt_run(clips / "small", tmp_path / "out" / "small", FAST, tmp_path)
+
+
+def fish_elsewhere(clips: Path, tmp_path: Path):
+    """The fish clip's job, and the same job with its video at a path this machine lacks."""
+    import dataclasses
+
+    (job,) = [j for j in read_jobs(clips, FAST) if j.name == "fish"]
+    return job, dataclasses.replace(job, inputs={"video": tmp_path / "on-the-driver" / "fish"})
 
 
 def test_without_shipped_inputs_a_missing_file_is_one_line(clips, tmp_path) -> None:
     """--shared-files sends no copies: a worker that lacks the file says so and what to do."""
-    import dataclasses
-
     from dmt_plugins.batch.worker import run_clip
 
-    (job,) = [j for j in read_jobs(clips, FAST) if j.name == "fish"]
-    elsewhere = dataclasses.replace(job, inputs={"video": tmp_path / "on-the-driver" / "fish"})
+    _, elsewhere = fish_elsewhere(clips, tmp_path)
     result = run_clip(elsewhere, {}, 1, tmp_path / "scratch")
     assert result.status == "failed" and "was not shipped (--shared-files)" in result.error
     assert not any((tmp_path / "scratch").iterdir())
@@ -227,9 +231,8 @@ def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
     from dmt_plugins.batch.transport import pack
     from dmt_plugins.batch.worker import run_clip
 
-    (job,) = [j for j in read_jobs(clips, FAST) if j.name == "fish"]
+    job, elsewhere = fish_elsewhere(clips, tmp_path)
     packed = {"video": pack(job.inputs["video"])}
-    elsewhere = dataclasses.replace(job, inputs={"video": tmp_path / "on-the-driver" / "fish"})
     result = run_clip(elsewhere, packed, 1, tmp_path / "scratch")
     assert result.status == "done" and "animation.dmt" in result.files
     assert not any((tmp_path / "scratch").iterdir())  # the clip's folder goes after success

@@ -12,4 +12,14 @@ async function open(spec) {
   return { browser, page };
 }
 
-module.exports = { open };
+// Collects every URL the page asks for (cut to 80 characters) and every script error or
+// console error, for the tests that hold a page to loading nothing but itself.
+function watch(page) {
+  const requests = [], errors = [];
+  page.on("request", (request) => requests.push(request.url().slice(0, 80)));
+  page.on("pageerror", (error) => errors.push(String(error)));
+  page.on("console", (message) => { if (message.type() === "error") errors.push(message.text()); });
+  return { requests, errors };
+}
+
+module.exports = { open, watch };

@@ -3,14 +3,12 @@
 // and print JSON {requests: [every URL it asked for], errors, clips: [{name, images: [natural
 // widths], failed}]}.
 const fs = require("fs");
-const { open } = require("./browser");
+const { open, watch } = require("./browser");
 
 (async () => {
   const spec = JSON.parse(fs.readFileSync(process.argv[2], "utf8"));
   const { browser, page } = await open(spec);
-  const requests = [], errors = [];
-  page.on("request", (request) => requests.push(request.url().slice(0, 80)));
-  page.on("pageerror", (error) => errors.push(String(error)));
+  const { requests, errors } = watch(page);
   await page.goto(spec.url);
   await page.waitForFunction(() => [...document.images].every((image) => image.complete));
   const clips = await page.evaluate(() => [...document.querySelectorAll(".clip")].map((card) => ({

@@ -4,15 +4,12 @@
 // JSON {requests: [every URL the page asked for], frame, count, errors, sketch and video boxes
 // [x, y, width, height] in page pixels}.
 const fs = require("fs");
-const { open } = require("./browser");
+const { open, watch } = require("./browser");
 
 (async () => {
   const spec = JSON.parse(fs.readFileSync(process.argv[2], "utf8"));
   const { browser, page } = await open(spec);
-  const requests = [], errors = [];
-  page.on("request", (request) => requests.push(request.url().slice(0, 80)));
-  page.on("pageerror", (error) => errors.push(String(error)));
-  page.on("console", (message) => { if (message.type() === "error") errors.push(message.text()); });
+  const { requests, errors } = watch(page);
   await page.goto(spec.url);
   await page.waitForFunction(() => window.__ready === true, null, { timeout: 15000 });
   await page.evaluate((k) => window.dmtReport.show(k), spec.frame);
