@@ -23,6 +23,9 @@ from dmt_core.errors import InputError
 from dmt_plugins.batch.manifest import read_jobs
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
+#: Long enough (about 0.6 s an iteration here) to be interrupted after a checkpoint.
+SLOW = ["--iterations", "24", "--checkpoint-every", "3", "--strokes", "5", "--size", "64",
+        "--fps", "8", "--exporter", "dmt"]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -154,9 +157,7 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
 
     scratch = tmp_path / "scratch"
     monkeypatch.setenv("DMT_BATCH_SCRATCH", str(scratch))
-    slow = ["--iterations", "60", "--checkpoint-every", "5", "--strokes", "5", "--size", "64",
-            "--fps", "8", "--exporter", "dmt"]  # fmt: skip
-    jobs = [j for j in read_jobs(clips, slow) if j.name == "fish"]
+    jobs = [j for j in read_jobs(clips, SLOW) if j.name == "fish"]
     killed = []
 
     def kill_once_checkpointed() -> None:
@@ -177,11 +178,11 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
     )
     killer.join()
     # The live display saw the clip's iterations while it ran.
-    assert any(re.fullmatch(r"optimising \d+/60", s.get("fish", "")) for s in shown), shown[-5:]
+    assert any(re.fullmatch(r"optimising \d+/24", s.get("fish", "")) for s in shown), shown[-5:]
     assert killed, "the clip finished before its worker could be killed"
     assert record.status == "done", record.error
     assert record.attempts == 2 and record.resumed
-    assert_like_dmt_run(clips / "fish", tmp_path / "out" / "fish", slow, tmp_path)
+    assert_like_dmt_run(clips / "fish", tmp_path / "out" / "fish", SLOW, tmp_path)
 
 
 def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
@@ -203,6 +204,53 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
     assert [r.status for r in records] == ["done", "done"]
     assert len({r.node for r in records}) == 2, [r.node for r in records]
     assert_like_dmt_run(clips / "small", tmp_path / "out" / "small", FAST, tmp_path)
+
+
+def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
+    """A head with no CPUs (the driver's node, where the board lives) and two nodes of one CPU,
+    each with its own scratch folder (no shared disk): the node running the clip is killed once
+    the clip has checkpointed; Ray retries it on the other node, which resumes from the board's
+    copy of the checkpoint; the result is byte-identical to an uninterrupted run."""
+    from ray.cluster_utils import Cluster
+
+    from dmt_plugins.batch.driver import BatchSettings, run_batch
+    from dmt_plugins.batch.worker import SHIP_EVERY
+
+    quick_death = {"health_check_period_ms": 500, "health_check_failure_threshold": 3}
+    cluster = Cluster(initialize_head=True,
+                      head_node_args={"num_cpus": 0, "_system_config": quick_death})  # fmt: skip
+    scratches = {}
+    for name in ("a", "b"):
+        scratch = tmp_path / f"scratch-{name}"
+        node = cluster.add_node(num_cpus=1, env_vars={"DMT_BATCH_SCRATCH": str(scratch)})
+        scratches[scratch] = node
+    cluster.wait_for_nodes()
+    jobs = [j for j in read_jobs(clips, SLOW) if j.name == "fish"]
+    lost: list[str] = []
+
+    def lose_the_node_once_checkpointed() -> None:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            for scratch, node in scratches.items():
+                if any(scratch.glob("*/out/checkpoint.npz")):
+                    time.sleep(3 * SHIP_EVERY)  # the worker sends it to the board meanwhile
+                    lost.append(node.node_id)
+                    cluster.remove_node(node, allow_graceful=False)
+                    return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=lose_the_node_once_checkpointed)
+    killer.start()
+    try:
+        settings = BatchSettings(address=cluster.address, ship_inputs=False, report=False)
+        (record,) = run_batch(jobs, tmp_path / "out", settings, None)
+    finally:
+        killer.join()
+        cluster.shutdown()
+    assert lost, "the clip finished before its node could be lost"
+    assert record.status == "done", record.error
+    assert record.node != lost[0] and record.resumed and record.attempts == 2
+    assert_like_dmt_run(clips / "fish", tmp_path / "out" / "fish", SLOW, tmp_path)
 
 
 def fish_elsewhere(clips: Path, tmp_path: Path):

@@ -3,7 +3,8 @@
 Ray is embedded (a local instance with this machine's CPUs and GPUs, no dashboard, shut down at
 the end) unless an address joins a running cluster. Each clip is one task asking for
 ``cpus_per_clip`` CPUs and ``gpus_per_clip`` GPUs; Ray retries a task whose worker or node dies,
-and the worker resumes from the clip's checkpoint where it finds one (:mod:`.worker`). Results
+and the retry resumes from the clip's latest checkpoint, kept on its node's scratch and, for
+when that node is gone, by the board on the driver's node (:mod:`.worker`). Results
 are written by the driver, each clip's folder atomically, so OUTROOT holds only finished clips
 and running the same command again skips them.
 """
@@ -69,16 +70,46 @@ REPORT_EVERY = 0.5
 
 
 class _Board:
-    """Each running clip's latest stage (a Ray actor the workers report to)."""
+    """What the driver knows of the running clips: each one's latest stage, for the display,
+    and its starts and latest checkpoint (a :class:`~.worker.CheckpointKeeper`), for a retry
+    on another node. A Ray actor on the driver's node, so it outlives any worker's node."""
 
     def __init__(self) -> None:
         self.stages: dict[str, str] = {}
+        self.starts: dict[str, int] = {}
+        self.checkpoints: dict[str, bytes] = {}
 
     def report(self, name: str, stage: str) -> None:
         self.stages[name] = stage
 
     def snapshot(self) -> dict[str, str]:
         return dict(self.stages)
+
+    def begin(self, digest: str) -> tuple[int, bytes | None]:
+        self.starts[digest] = self.starts.get(digest, 0) + 1
+        return self.starts[digest], self.checkpoints.get(digest)
+
+    def keep(self, digest: str, data: bytes) -> None:
+        self.checkpoints[digest] = data
+
+    def forget(self, digest: str) -> None:
+        """The clip is over: its checkpoint is not needed any more."""
+        self.checkpoints.pop(digest, None)
+
+
+@dataclass(frozen=True)
+class _BoardKeeper:
+    """The board as a worker's :class:`~.worker.CheckpointKeeper`."""
+
+    board: Any
+
+    def begin(self, digest: str) -> tuple[int, bytes | None]:
+        import ray
+
+        return ray.get(self.board.begin.remote(digest))
+
+    def keep(self, digest: str, data: bytes) -> None:
+        self.board.keep.remote(digest, data)
 
 
 def require_ray() -> Any:
@@ -141,7 +172,7 @@ def _run(
         max_retries=settings.retries,
     )
     threads = max(1, int(settings.cpus_per_clip))
-    board = ray.remote(num_cpus=0)(_Board).remote()
+    board = _start_board(ray)
     waiting = list(todo)
     limit = settings.max_in_flight or _in_flight_limit(ray, settings)
     pending: dict[Any, ClipJob] = {}
@@ -160,6 +191,7 @@ def _run(
         ready, _ = ray.wait(list(pending), num_returns=1, timeout=REPORT_EVERY)
         for ref in ready:
             job = pending.pop(ref)
+            board.forget.remote(job.digest())
             record = _receive(ray, ref, job, outroot)
             records[job.name] = record
             counts[record.status] += 1
@@ -167,6 +199,16 @@ def _run(
     if display:
         display(counts, {})
     return records
+
+
+def _start_board(ray: Any) -> Any:
+    """The board actor, on the driver's node (it needs no CPU, so it fits on any node)."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    # Not soft: Ray's soft affinity places a CPU-less actor elsewhere (seen on a head node with
+    # no CPUs), where losing that node would lose the board.
+    here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
+    return ray.remote(num_cpus=0)(_Board).options(scheduling_strategy=here).remote()
 
 
 def _in_flight_limit(ray: Any, settings: BatchSettings) -> int:
@@ -185,7 +227,8 @@ def _task(
 
     import ray
 
-    result = run_clip(job, packed, threads, report=report, progress=_reporter(board, job.name))
+    result = run_clip(job, packed, threads, report=report, progress=_reporter(board, job.name),
+                      keeper=_BoardKeeper(board))  # fmt: skip
     return dataclasses.replace(result, node=ray.get_runtime_context().get_node_id())
 
 

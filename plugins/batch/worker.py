@@ -4,7 +4,9 @@ sees them, else unpacked from the bytes shipped with the task into a node-local 
 
 The scratch folder is named by the job's digest and kept until the clip succeeds, so a retry on
 the same node (Ray retries a task whose worker died) finds the run's checkpoint and resumes it
-with ``--resume`` instead of starting again.
+with ``--resume`` instead of starting again. Each new checkpoint is also sent to a
+:class:`CheckpointKeeper` off the node (the driver's board), so a retry on another node, after
+this one was lost, resumes from it too.
 """
 
 from __future__ import annotations
@@ -13,12 +15,15 @@ import io
 import os
 import shutil
 import tempfile
+import threading
 import time
-from contextlib import redirect_stderr, redirect_stdout
+from collections.abc import Iterator
+from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
+from dmt_core.atomic import atomic_path
 from dmt_core.errors import InputError
 from dmt_core.memory import peak_rss_mib
 from dmt_core.pipeline.names import CHECKPOINT_NAME, RECORD_NAME
@@ -31,6 +36,24 @@ def scratch_root() -> Path:
     """Where this node keeps the clips it is working on: ``$DMT_BATCH_SCRATCH``, else
     ``dmt-batch`` in the temporary folder."""
     return Path(os.environ.get("DMT_BATCH_SCRATCH") or Path(tempfile.gettempdir()) / "dmt-batch")
+
+
+#: Seconds between two looks at the run's checkpoint for a new version to send to the keeper.
+SHIP_EVERY = 0.5
+
+
+class CheckpointKeeper(Protocol):
+    """Somewhere off the worker's node that holds each clip's latest checkpoint (the driver's
+    board in :mod:`.driver`), so that a clip whose node was lost resumes on another one."""
+
+    def begin(self, digest: str) -> tuple[int, bytes | None]:
+        """The clip ``digest`` starts: the starts it has had in this batch, this one included,
+        and the bytes of its latest checkpoint (None before its first)."""
+        ...
+
+    def keep(self, digest: str, data: bytes) -> None:
+        """The clip ``digest`` wrote a new checkpoint: its bytes."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -56,14 +79,22 @@ def run_clip(
     root: Path | None = None,
     report: bool = False,
     progress: ProgressCallback | None = None,
+    keeper: CheckpointKeeper | None = None,
 ) -> ClipResult:
     """Run ``job`` (its inputs ``packed``: option -> :func:`transport.pack`, or none for inputs
-    every worker sees) with ``threads``
-    torch threads (0: torch's default); with ``report``, ``dmt report`` after it (a report that
-    fails is noted in ``error``, the clip still done); ``progress`` receives the run's stages."""
+    every worker sees) with ``threads`` torch threads (0: torch's default); with ``report``,
+    ``dmt report`` after it (a report that fails is noted in ``error``, the clip still done);
+    ``progress`` receives the run's stages; ``keeper`` receives its checkpoints and gives back
+    the latest when this node has none."""
     started = time.perf_counter()
-    scratch = (root or scratch_root()) / job.digest()
+    digest = job.digest()
+    scratch = (root or scratch_root()) / digest
+    out = scratch / "out"
     attempts = _count_attempt(scratch)
+    if keeper is not None:
+        starts, kept = keeper.begin(digest)
+        attempts = max(attempts, starts)  # this node's count spans batches, the keeper's nodes
+        _restore(out / CHECKPOINT_NAME, kept)
     (scratch / "pid").write_text(str(os.getpid()))  # which process works on it, for operators
     try:
         local = {
@@ -73,12 +104,12 @@ def run_clip(
     except InputError as error:
         shutil.rmtree(scratch, ignore_errors=True)
         return ClipResult(job.name, "failed", str(error), time.perf_counter() - started, attempts)
-    out = scratch / "out"
     resumed = (out / CHECKPOINT_NAME).is_file() and not (out / RECORD_NAME).is_file()
     if out.exists() and not resumed:
         shutil.rmtree(out)  # killed before its first checkpoint: start again
     arguments = ["run", *job.run_arguments(local), "-o", str(out), "-q"]
-    error = _run_dmt(arguments + (["--resume"] if resumed else []), threads, progress)
+    with _shipping(out / CHECKPOINT_NAME, digest, keeper):
+        error = _run_dmt(arguments + (["--resume"] if resumed else []), threads, progress)
     for key, path in local.items():  # name the user's files, not this worker's copies
         error = error.replace(str(path), str(job.inputs[key]))
     seconds = time.perf_counter() - started
@@ -105,6 +136,52 @@ def _local_input(original: Path, packed: dict[str, Any] | None, into: Path) -> P
             "it on a filesystem every node sees, or leave --shared-files out"
         )
     return unpack(packed, into)
+
+
+def _restore(checkpoint: Path, kept: bytes | None) -> None:
+    """Put the keeper's checkpoint where the run resumes from, unless this node has its own
+    (as new as the keeper's or newer: the keeper's is a copy of one written here)."""
+    if kept is None or checkpoint.is_file():
+        return
+    shutil.rmtree(checkpoint.parent, ignore_errors=True)  # a start killed before its first
+    checkpoint.parent.mkdir(parents=True)
+    with atomic_path(checkpoint, force=False) as temp:
+        Path(temp).write_bytes(kept)
+
+
+@contextmanager
+def _shipping(checkpoint: Path, digest: str, keeper: CheckpointKeeper | None) -> Iterator[None]:
+    """While the block runs, send each new version of ``checkpoint`` to ``keeper``."""
+    if keeper is None:
+        yield
+        return
+    stop = threading.Event()
+
+    def watch() -> None:
+        sent = _version(checkpoint)  # a restored or resumed one: the keeper has it already
+        while not stop.wait(SHIP_EVERY):
+            version = _version(checkpoint)
+            if version is not None and version != sent:
+                # Checkpoints are replaced by a rename, so an open file is always whole.
+                keeper.keep(digest, checkpoint.read_bytes())
+                sent = version
+
+    watcher = threading.Thread(target=watch, name="dmt-batch-checkpoints", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        watcher.join()
+
+
+def _version(path: Path) -> tuple[int, int, int] | None:
+    """What changes when ``path`` is replaced (inode, size, modification time), or None."""
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return None
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
 
 
 def _count_attempt(scratch: Path) -> int:
