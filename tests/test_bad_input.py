@@ -103,6 +103,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (root / "batch_tables.toml").write_text("[clips]\nvideo = 1\n")
     (root / "batch_reserved.toml").write_text(f'[[clip]]\nvideo = "{frames}"\nforce = true\n')
     (root / "batch_missing.csv").write_text("video,strokes\nnowhere.mp4,4\n")
+    (root / "batch_one.toml").write_text(f'[[clip]]\nvideo = "{frames}"\n')
     paths = {p.name.replace(".", "_"): str(p) for p in root.iterdir()}
     paths["frames"], paths["masks"], paths["root"] = str(frames), str(masks), str(root)
     return paths
@@ -200,6 +201,11 @@ CASES = [
     ("batch-manifest-tables", "batch {batch_tables_toml} -o {out}", 1, "[[clip]]"),
     ("batch-manifest-reserved", "batch {batch_reserved_toml} -o {out}", 1, "sets force"),
     ("batch-manifest-missing-video", "batch {batch_missing_csv} -o {out}", 1, "does not exist"),
+    # Port 1 (tcpmux) is closed on any machine these tests run on: refused at once.
+    ("batch-address-refused", "batch {batch_one_toml} -o {out} --address 127.0.0.1:1", 1,
+     "no Ray cluster answers"),
+    ("batch-address-malformed", "batch {batch_one_toml} -o {out} --address head-node", 1,
+     "is not auto, HOST:PORT"),
     ("export-clip-not-weights", "encoder export-clip {text_mp4} -o {out}.onnx", 1,
      "neither a torch file"),
     ("plugins-unknown", "plugins nope", 2, "nope"),

@@ -206,6 +206,36 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
     assert_like_dmt_run(clips / "small", tmp_path / "out" / "small", FAST, tmp_path)
 
 
+def test_a_cluster_joined_through_ray_client(clips, tmp_path) -> None:
+    """--address ray://HOST:PORT (Ray's client, whose driver runs on the head): the clip's
+    files travel as bytes and come back as a single machine's."""
+    import socket
+
+    from ray.cluster_utils import Cluster
+
+    from dmt_plugins.batch.driver import BatchSettings, run_batch
+
+    with socket.socket() as probe:  # a free port for the client server
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    cluster = Cluster(initialize_head=True,
+                      head_node_args={"num_cpus": 1, "ray_client_server_port": port})  # fmt: skip
+    try:
+        deadline = time.time() + 60  # the head starts its client server after it is up
+        while time.time() < deadline:
+            with socket.socket() as knock:
+                if knock.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        jobs = [j for j in read_jobs(clips, FAST) if j.name == "small"]
+        settings = BatchSettings(address=f"ray://127.0.0.1:{port}", report=False)
+        (record,) = run_batch(jobs, tmp_path / "out", settings, None)
+    finally:
+        cluster.shutdown()
+    assert record.status == "done", record.error
+    assert_like_dmt_run(clips / "small", tmp_path / "out" / "small", FAST, tmp_path)
+
+
 def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
     """A head with no CPUs (the driver's node, where the board lives) and two nodes of one CPU,
     each with its own scratch folder (no shared disk): the node running the clip is killed once

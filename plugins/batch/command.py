@@ -20,7 +20,10 @@ if TYPE_CHECKING:
     "-o", "--output", type=click.Path(file_okay=False, path_type=Path), required=True,
     metavar="OUTROOT", help="Folder that receives one folder per clip (what dmt run writes).",
 )  # fmt: skip
-@click.option("--address", help="Join this Ray cluster (auto, ray://host:port); default: embedded.")
+@click.option(
+    "--address", metavar="ADDRESS",
+    help="Join a Ray cluster: auto, HOST:PORT, ray://HOST:PORT; default: embedded.",
+)  # fmt: skip
 @click.option("--cpus-per-clip", type=click.FloatRange(min=0, min_open=True), default=1.0,
               show_default=True, help="CPUs each clip asks for (fractions allowed).")  # fmt: skip
 @click.option("--gpus-per-clip", type=click.FloatRange(min=0), default=0.0, show_default=True,
@@ -52,7 +55,8 @@ def batch(
     in OUTROOT are skipped, so an interrupted batch is resumed by running it again. A clip that
     fails is recorded in OUTROOT/batch.json with its error, the others go on; the exit code is
     1 when any failed."""
-    from dmt_plugins.batch.driver import BatchSettings, require_ray, run_batch
+    from dmt_plugins.batch.cluster import require_ray
+    from dmt_plugins.batch.driver import BatchSettings, run_batch
     from dmt_plugins.batch.manifest import read_jobs
 
     require_ray()

@@ -12,22 +12,19 @@ and running the same command again skips them.
 from __future__ import annotations
 
 import json
-import logging
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from dmt_core.atomic import atomic_path
-from dmt_core.errors import DmtError
 from dmt_core.pipeline import names
+from dmt_plugins.batch.cluster import first_line, ray_session
 from dmt_plugins.batch.manifest import ClipJob
 from dmt_plugins.batch.transport import pack
 from dmt_plugins.batch.worker import ClipResult, run_clip
 
 RECORD_NAME = "batch.json"
-INSTALL = "dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
 
 
 @dataclass(frozen=True)
@@ -112,14 +109,6 @@ class _BoardKeeper:
         self.board.keep.remote(digest, data)
 
 
-def require_ray() -> Any:
-    try:
-        import ray
-    except ImportError:
-        raise DmtError(INSTALL) from None
-    return ray
-
-
 def run_batch(
     jobs: Sequence[ClipJob], outroot: Path, settings: BatchSettings, display: Display | None
 ) -> list[ClipRecord]:
@@ -128,33 +117,16 @@ def run_batch(
         job.name: ClipRecord(job.name, "skipped") for job in jobs if (outroot / job.name).is_dir()
     }
     todo = [job for job in jobs if job.name not in records]
-    outroot.mkdir(parents=True, exist_ok=True)
     if todo:
-        ray = require_ray()
-        started = _start(ray, settings)
-        try:
+        with ray_session(settings.address) as ray:
+            outroot.mkdir(parents=True, exist_ok=True)  # not before Ray is there
             records.update(_run(ray, todo, outroot, settings, display))
-        finally:
-            if started:
-                ray.shutdown()
     ordered = [records[job.name] for job in jobs]
     for record in ordered:
         if record.status in ("done", "skipped"):
             record.final_loss = _final_loss(outroot / record.name)
     _write_record(outroot, ordered)
     return ordered
-
-
-def _start(ray: Any, settings: BatchSettings) -> bool:
-    """Connect to the cluster, or start an embedded Ray; True when this call started one."""
-    if ray.is_initialized():
-        return False
-    quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
-    if settings.address:
-        ray.init(address=settings.address, **quiet)
-    else:
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
-    return True
 
 
 def _run(
@@ -252,8 +224,7 @@ def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
     try:
         result: ClipResult = ray.get(ref)
     except Exception as error:
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        return ClipRecord(job.name, "failed", f"{type(error).__name__}: {message}")
+        return ClipRecord(job.name, "failed", f"{type(error).__name__}: {first_line(error)}")
     if result.status == "done":
         with atomic_path(outroot / job.name, force=False, directory=True) as folder:
             for relative, data in result.files.items():

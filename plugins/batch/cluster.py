@@ -1,0 +1,102 @@
+"""Where a batch's Ray comes from: an embedded instance (this machine's CPUs and GPUs, no
+dashboard, shut down at the end) or a running cluster joined by ``--address``. A missing Ray, a
+malformed address and a cluster that does not answer are each one line, before anything is
+written, and an address that does not answer fails within :data:`REACH_TIMEOUT_S` (Ray itself
+waits minutes for a head node that is not there)."""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from dmt_core.errors import DmtError, InputError
+
+INSTALL = "dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
+CLIENT_SCHEME = "ray://"
+#: Seconds a cluster's address has to accept a connection.
+REACH_TIMEOUT_S = 10.0
+_WHAT_TO_DO = (
+    "check the address, that `ray start --head` runs there and that this machine reaches its "
+    "port, or leave --address out to run on this machine"
+)
+
+
+def require_ray() -> Any:
+    """The ``ray`` module, or a one-line :class:`DmtError` naming the extra to install."""
+    try:
+        import ray
+    except ImportError:
+        raise DmtError(INSTALL) from None
+    return ray
+
+
+@contextmanager
+def ray_session(address: str | None) -> Iterator[Any]:
+    """Ray, connected to the cluster at ``address`` (``auto``, ``HOST:PORT``,
+    ``ray://HOST:PORT``) or embedded when None; shut down after the block when this call
+    started it (a caller's own ``ray.init`` is left alone).
+
+    Raises:
+        DmtError: Ray is not installed.
+        InputError: the address is malformed, does not answer, or Ray refuses it.
+    """
+    ray = require_ray()
+    if ray.is_initialized():
+        yield ray
+        return
+    _connect(ray, address)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def _connect(ray: Any, address: str | None) -> None:
+    quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
+    if not address:
+        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
+        return
+    if address != "auto":
+        _check_reachable(address)
+    try:
+        with warnings.catch_warnings():  # Ray's client warns before it raises: one line only
+            warnings.simplefilter("ignore")
+            ray.init(address=address, **quiet)
+    except (ConnectionError, ValueError, RuntimeError) as error:
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise InputError(
+            f"cannot join the Ray cluster at {address!r}: {reason}; {_WHAT_TO_DO}"
+        ) from None
+
+
+def _check_reachable(address: str) -> None:
+    host, port = _host_and_port(address)
+    try:
+        socket.create_connection((host, port), timeout=REACH_TIMEOUT_S).close()
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise InputError(
+            f"no Ray cluster answers at {address!r} ({reason}); {_WHAT_TO_DO}"
+        ) from None
+
+
+def first_line(error: BaseException) -> str:
+    """An exception's message as one line (Ray's run to many), or its type's name."""
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _host_and_port(address: str) -> tuple[str, int]:
+    """``(host, port)`` of ``HOST:PORT`` or ``ray://HOST:PORT``."""
+    host, _, port = address.removeprefix(CLIENT_SCHEME).rpartition(":")
+    if not host or not port.isdigit():
+        raise InputError(
+            f"--address {address!r} is not auto, HOST:PORT or {CLIENT_SCHEME}HOST:PORT "
+            "(e.g. 10.0.0.5:6379, or ray://10.0.0.5:10001 through Ray's client)"
+        )
+    return host.strip("[]"), int(port)
