@@ -72,11 +72,12 @@ class InterruptedByUser(click.ClickException):
 
     exit_code = 130
 
-    def __init__(self) -> None:
-        super().__init__(
-            "interrupted; nothing was written (outputs appear only when complete): run the "
-            "command again"
-        )
+    def __init__(
+        self,
+        message: str = "interrupted; nothing was written (outputs appear only when complete): "
+        "run the command again",
+    ) -> None:
+        super().__init__(message)
 
 
 @contextlib.contextmanager

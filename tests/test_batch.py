@@ -185,6 +185,36 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
     assert_like_dmt_run(clips / "fish", tmp_path / "out" / "fish", SLOW, tmp_path)
 
 
+def test_a_terminated_driver_says_what_finished_and_the_same_command_resumes(clips, tmp_path):
+    """SIGTERM to a real `dmt batch` process once one clip is finished and another runs: one
+    line saying what finished, exit 130, only finished clips in OUTROOT; the same command again
+    skips them and does the rest."""
+    manifest = tmp_path / "clips.toml"
+    manifest.write_text(
+        f'[[clip]]\nvideo = "{clips / "fish"}"\n\n'
+        f'[[clip]]\nvideo = "{clips / "small"}"\niterations = 24\n'
+    )
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "dmt_cli", "batch", str(manifest), "-o", str(out), "-q",
+               "--no-report", "--", *FAST]  # fmt: skip
+    driver = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "fish").is_dir() and time.time() < deadline and driver.poll() is None:
+        time.sleep(0.1)
+    driver.terminate()
+    _, stderr = driver.communicate(timeout=60)
+    assert driver.returncode == 130, stderr
+    assert stderr.strip() == (
+        f"Error: interrupted with 1 of 2 clips finished in {str(out)!r}: run the same command "
+        "again to do the rest (running clips resume from checkpoints)"
+    )
+    assert sorted(p.name for p in out.iterdir()) == ["fish"]
+    again = invoke(*command[3:])
+    assert again.exit_code == 0, again.output
+    status = {c["name"]: c["status"] for c in json.loads((out / "batch.json").read_text())["clips"]}
+    assert status == {"fish": "skipped", "small": "done"}
+
+
 def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
     """Two Ray nodes of one CPU on this machine (ray.cluster_utils.Cluster), joined by address:
     the two clips run one on each, with the results of a single machine."""

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import socket
+import threading
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -49,7 +51,9 @@ def ray_session(address: str | None) -> Iterator[Any]:
     if ray.is_initialized():
         yield ray
         return
+    on_sigterm = signal.getsignal(signal.SIGTERM)
     _connect(ray, address)
+    _restore_sigterm(on_sigterm)
     try:
         yield ray
     finally:
@@ -72,6 +76,14 @@ def _connect(ray: Any, address: str | None) -> None:
         raise InputError(
             f"cannot join the Ray cluster at {address!r}: {reason}; {_WHAT_TO_DO}"
         ) from None
+
+
+def _restore_sigterm(handler: Any) -> None:
+    """Put the SIGTERM handler from before ``ray.init`` (dmt's: stop like Ctrl-C, so the batch
+    says what finished) back over Ray's, which exit at once (and, from its C++ core, print a
+    stack dump)."""
+    if threading.current_thread() is threading.main_thread() and handler is not None:
+        signal.signal(signal.SIGTERM, handler)
 
 
 def _check_reachable(address: str) -> None:

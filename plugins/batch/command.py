@@ -64,8 +64,17 @@ def batch(
     settings = BatchSettings(
         address, cpus_per_clip, gpus_per_clip, retries, report, ship_inputs=not shared_files
     )
-    with _Display(quiet, len(jobs)) as display:
-        records = run_batch(jobs, output, settings, display)
+    try:
+        with _Display(quiet, len(jobs)) as display:
+            records = run_batch(jobs, output, settings, display)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM
+        from dmt_cli.main import InterruptedByUser
+
+        finished = sum((output / job.name).is_dir() for job in jobs)
+        raise InterruptedByUser(
+            f"interrupted with {finished} of {len(jobs)} clips finished in {str(output)!r}: run "
+            "the same command again to do the rest (running clips resume from checkpoints)"
+        ) from None
     from dmt_plugins.batch.gallery import write_gallery
 
     write_gallery(output, jobs, records)
