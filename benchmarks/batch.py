@@ -4,7 +4,9 @@ Both in one run, on the same clips (the five DAVIS dev clips and two Fox renders
 frames, 96 px, 40 iterations, 8 strokes, ground-truth masks): ``dmt run`` per clip with torch's
 default threads, one process after another; ``dmt batch`` (embedded Ray) with ``--cpus-per-clip``
 1, i.e. as many one-thread workers as the machine has CPUs. Reports clips per hour, the ratio
-(target >= 1.5 on the 2-core machine) and the workers' peak RSS.
+(target >= 1.5 on the 2-core machine) and memory per worker: the workers' peak RSS, beside the
+RSS of a process that has only imported what a worker imports, and the torch allocator's peak
+for one clip run as a worker runs it (CPU RSS overstates what a clip needs).
 
     python benchmarks/batch.py [--output benchmarks/results/batch.json]
 """
@@ -39,10 +41,38 @@ def dmt(*args: object) -> None:
                    capture_output=True)  # fmt: skip
 
 
+IMPORTS_ONLY = (
+    "import cv2, kornia, torch, dmt_cli.main, dmt_plugins.batch.worker; "
+    "from dmt_core.memory import peak_rss_mib; print(peak_rss_mib())"
+)
+
+
+def clip_torch_peak_mib(scratch: Path) -> float:
+    """The torch allocator's peak for the first clip, run by the worker's own code here."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from measure import peak_allocated_bytes
+
+    from dmt_plugins.batch.manifest import read_jobs
+    from dmt_plugins.batch.worker import run_clip
+
+    name, video, masks, fps = clips()[0]
+    manifest = scratch / "one.toml"
+    manifest.write_text(f'[[clip]]\nname = "{name}"\nvideo = "{video}"\nmasks = "{masks}"\n'
+                        f"fps = {fps}\n")  # fmt: skip
+    (job,) = read_jobs(manifest, SETTINGS)
+
+    peak = peak_allocated_bytes(lambda: run_clip(job, {}, threads=1, root=scratch / "one"))
+    return round(peak / 2**20, 1)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/batch.json"))
     args = parser.parse_args()
+    # First: Linux carries a process's peak RSS over into the programs it starts, so measured
+    # after the profiled clip this would report the profiler's gigabytes.
+    imports_rss = float(subprocess.run([sys.executable, "-c", IMPORTS_ONLY], check=True,
+                                       capture_output=True, text=True).stdout)  # fmt: skip
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(scratch)
         manifest = root / "clips.toml"
@@ -60,6 +90,7 @@ def main() -> None:
             "--", *SETTINGS)  # fmt: skip
         batched = time.perf_counter() - start
         record = json.loads((root / "batch" / "batch.json").read_text())
+        torch_peak = clip_torch_peak_mib(root)
     count = len(clips())
     result = {
         "benchmark": "batch",
@@ -73,6 +104,8 @@ def main() -> None:
         "ratio": round(alone / batched, 3),
         "failed": record["failed"],
         "worker_peak_rss_mib": max(c["worker_peak_rss_mib"] or 0 for c in record["clips"]),
+        "imports_only_rss_mib": imports_rss,
+        "clip_torch_peak_mib": torch_peak,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n")
