@@ -266,6 +266,52 @@ def test_a_cluster_joined_through_ray_client(clips, tmp_path) -> None:
     assert_like_dmt_run(clips / "small", tmp_path / "out" / "small", FAST, tmp_path)
 
 
+class FlakyRay:
+    """Stands in for the ``ray`` module: ``init`` fails as a lost client server does, ``fails``
+    times, then connects."""
+
+    def __init__(self, fails: int, error: Exception) -> None:
+        self.fails, self.error, self.calls = fails, error, 0
+
+    def init(self, **_: object) -> None:
+        self.calls += 1
+        if self.calls <= self.fails:
+            raise self.error
+
+    def shutdown(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize(
+    ("address", "fails", "error", "calls", "joined"),
+    [
+        ("ray://127.0.0.1:{port}", 2, ConnectionAbortedError("Initialization failure"), 3, True),
+        ("ray://127.0.0.1:{port}", 3, RuntimeError("Starting Ray client server failed"), 3, False),
+        ("127.0.0.1:{port}", 1, ConnectionError("no GCS"), 1, False),  # not Ray's client: once
+    ],
+)
+def test_joining_through_ray_client_survives_a_lost_client_server(
+    address, fails, error, calls, joined
+) -> None:
+    """Ray's client server sometimes loses the process it starts for a client (ray#63202): the
+    connection is tried again, up to CLIENT_ATTEMPTS times; other failures are not retried."""
+    import socket
+
+    from dmt_plugins.batch.cluster import _connect
+
+    fake = FlakyRay(fails, error)
+    with socket.socket() as listener:  # an address that accepts connections
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        where = address.format(port=listener.getsockname()[1])
+        if joined:
+            _connect(fake, where)
+        else:
+            with pytest.raises(InputError, match="cannot join the Ray cluster"):
+                _connect(fake, where)
+    assert fake.calls == calls
+
+
 def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
     """A head with no CPUs (the driver's node, where the board lives) and two nodes of one CPU,
     each with its own scratch folder (no shared disk): the node running the clip is killed once

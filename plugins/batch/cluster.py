@@ -22,6 +22,8 @@ INSTALL = "dmt batch needs Ray: pip install 'dmt-sketch[batch]'"
 CLIENT_SCHEME = "ray://"
 #: Seconds a cluster's address has to accept a connection.
 REACH_TIMEOUT_S = 10.0
+#: Connections tried through Ray's client before giving up (see :func:`_connect`).
+CLIENT_ATTEMPTS = 3
 _WHAT_TO_DO = (
     "check the address, that `ray start --head` runs there and that this machine reaches its "
     "port, or leave --address out to run on this machine"
@@ -67,15 +69,24 @@ def _connect(ray: Any, address: str | None) -> None:
         return
     if address != "auto":
         _check_reachable(address)
-    try:
-        with warnings.catch_warnings():  # Ray's client warns before it raises: one line only
-            warnings.simplefilter("ignore")
-            ray.init(address=address, **quiet)
-    except (ConnectionError, ValueError, RuntimeError) as error:
-        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise InputError(
-            f"cannot join the Ray cluster at {address!r}: {reason}; {_WHAT_TO_DO}"
-        ) from None
+    # Ray's client server sometimes loses the server process it forks for a new client
+    # (ray-project/ray#63202, a few percent of connections): a new connection gets a new one.
+    attempts = CLIENT_ATTEMPTS if address.startswith(CLIENT_SCHEME) else 1
+    for attempt in range(1, attempts + 1):
+        try:
+            with warnings.catch_warnings():  # Ray's client warns before it raises: one line only
+                warnings.simplefilter("ignore")
+                ray.init(address=address, **quiet)
+            return
+        except (ConnectionError, ValueError, RuntimeError) as error:
+            lost_server = isinstance(error, (ConnectionAbortedError, RuntimeError))
+            if lost_server and attempt < attempts:
+                ray.shutdown()  # whatever the failed connection left
+                continue
+            raise InputError(
+                f"cannot join the Ray cluster at {address!r}: {first_line(error).rstrip('.:')}; "
+                f"{_WHAT_TO_DO}"
+            ) from None
 
 
 def _restore_sigterm(handler: Any) -> None:
