@@ -54,6 +54,8 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     AnimatedSvgExporter(AnimatedSvgExporter.Options(precision=3)).export(
         animation, root / "a.svg", FPS
     )
+    discrete = AnimatedSvgExporter.Options(precision=3, tolerance=0)
+    AnimatedSvgExporter(discrete).export(animation, root / "d.svg", FPS)
     shutil.copy(LOTTIE_JS, root / "lottie.min.js")
     shutil.copy(WEB / "player.html", root / "player.html")
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
@@ -104,12 +106,16 @@ def test_lottie_plays_in_lottie_web(served) -> None:
         check(root / f"lottie{k}.png", animation, k)
 
 
-def test_animated_svg_plays_in_chromium(served) -> None:
+@pytest.mark.parametrize(("name", "offset"), [("a.svg", 0.0), ("d.svg", 0.5)],
+                         ids=["spline", "discrete"])  # fmt: skip
+def test_animated_svg_plays_in_chromium(served, name: str, offset: float) -> None:
+    """The fitted keyframes (spline: frame k at k / fps exactly) and one discrete keyframe a
+    frame (tolerance 0; seeked to the middle of a frame, whose exact start may show the one
+    before)."""
     root, url, animation = served
     width, height = animation.canvas_size
-    # Seek to the middle of a frame: in discrete mode the exact start can show the frame before.
     shots = [
-        {"url": f"{url}/a.svg", "seek": (k + 0.5) / FPS, "out": str(root / f"svg{k}.png")}
+        {"url": f"{url}/{name}", "seek": (k + offset) / FPS, "out": str(root / f"svg{k}.png")}
         for k in FRAMES
     ]
     shoot(root, width, height, shots)

@@ -18,6 +18,7 @@ from dmt_core.testing import ExporterContract, ReadBack
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.overlay import OverlayExporter
+from dmt_plugins.exporters.playback import play_svg
 from dmt_plugins.exporters.raster import (
     GifExporter,
     Mp4Exporter,
@@ -40,10 +41,10 @@ class TestAnimatedSvg(ExporterContract):
 
     def read_back(self, path: Path) -> ReadBack:
         root = ElementTree.parse(path).getroot()
-        animate = root.find(f".//{SVG}animate")
-        frames = len(animate.get("keyTimes").split(";"))
-        assert len(animate.get("values").split(";")) == frames
-        return ReadBack(frames, svg_canvas(root))
+        for animate in root.iter(f"{SVG}animate"):
+            times = animate.get("keyTimes").split(";")
+            assert len(animate.get("values").split(";")) == len(times)
+        return ReadBack(len(play_svg(path).points), svg_canvas(root))
 
 
 class TestSvgFrames(ExporterContract):
@@ -219,7 +220,8 @@ def test_svg_and_lottie_carry_the_control_points(animation, tmp_path: Path) -> N
     )
     numbers = np.array([float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", d)]).reshape(-1, 2)
     np.testing.assert_allclose(numbers, sampled.points[7, 0] + 0.5, atol=1e-3)
-    LottieExporter().export(animation, tmp_path / "a.json", fps)
+    every_frame = LottieExporter.Options(precision=3, tolerance=0)
+    LottieExporter(every_frame).export(animation, tmp_path / "a.json", fps)
     document = json.loads((tmp_path / "a.json").read_text())
     group = document["layers"][0]["shapes"][2]
     key = group["it"][0]["ks"]["k"][7]

@@ -1,10 +1,15 @@
 """The ``lottie`` exporter: Lottie JSON (plays in lottie-web, After Effects' Bodymovin format).
 
 One shape layer; one group per stroke holding an animated path (``sh``) and an animated stroke
-(``st``: black, round caps and joins). Keyframes at every output frame, linear (``i``/``o`` on
-every keyframe but the last, which lottie-web needs to draw at all) or held (``h``). Vertices are
-the cubic chain's on-curve points with their in/out tangents relative to them, in Lottie's pixel
-convention (dmt's coordinates + 0.5), rounded to ``precision`` decimals.
+(``st``: black, round caps and joins). Keyframes only where the motion needs them
+(:mod:`.keyframes`: every control point and width within ``tolerance`` pixels of its exact
+value at every output frame, as the file plays), each with its Bezier easing to the next
+(``o``/``i`` on every keyframe but the last, which lottie-web needs to draw at all); with
+``tolerance`` 0 a linear keyframe every frame, with ``hold`` a held one (``h``) every frame.
+Vertices are the cubic chain's on-curve points with their in/out tangents relative to them, in
+Lottie's pixel convention (dmt's coordinates + 0.5); the control points are rounded to
+``precision`` decimals and the tangents are differences of rounded points, so what a player
+draws at a keyframe is the rounded point itself.
 """
 
 from __future__ import annotations
@@ -22,32 +27,36 @@ from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.keyframes import Easing, Keyframes, Written, every_frame, fit_keyframes
 
-LINEAR_IN = {"x": 1, "y": 1}
-LINEAR_OUT = {"x": 0, "y": 0}
+#: The default largest error, in pixels at the exported canvas size (the issue's choice: a
+#: quarter pixel is below what a viewer sees at 1:1 and far below a stroke's width).
+DEFAULT_TOLERANCE = 0.25
 
 
 @dataclass(frozen=True)
 class LottieOptions:
-    precision: int = option(3, "decimals kept in coordinates and widths", minimum=0, maximum=6)
-    hold: bool = option(False, "hold each frame (step) instead of interpolating linearly")
+    precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
+    tolerance: float = option(
+        DEFAULT_TOLERANCE,
+        "largest distance in px of any control point or width from its exact value at any "
+        "output frame, as the file plays; 0: a keyframe every frame",
+        minimum=0,
+    )
+    hold: bool = option(False, "hold each frame (step): a keyframe every frame, no tolerance")
 
 
 def bezier_shape(points: np.ndarray, precision: int) -> dict[str, Any]:
-    """A Lottie bezier for one (P, 2) cubic chain (Lottie pixels)."""
-    anchors = points[::3]
-    count = len(anchors)
-    ins = np.zeros_like(anchors)
-    outs = np.zeros_like(anchors)
-    for j in range(count):
-        if j > 0:
-            ins[j] = points[3 * j - 1] - points[3 * j]
-        if j < count - 1:
-            outs[j] = points[3 * j + 1] - points[3 * j]
+    """A Lottie bezier for one (P, 2) cubic chain (Lottie pixels), its points rounded."""
+    # Round in float64 (float32 would print as 12.350000381469727), points before tangents.
+    rounded = np.round(points.astype(np.float64), precision)
+    anchors = rounded[::3]
+    ins, outs = np.zeros_like(anchors), np.zeros_like(anchors)
+    ins[1:] = rounded[2::3] - anchors[1:]
+    outs[:-1] = rounded[1::3] - anchors[:-1]
 
     def r(a: np.ndarray) -> list[list[float]]:
-        # Round in float64: float32 values would print as 12.350000381469727.
-        return [[_number(v) for v in row] for row in np.round(a.astype(np.float64), precision)]
+        return [[_number(v) for v in row] for row in np.round(a, precision)]
 
     return {"c": False, "v": r(anchors), "i": r(ins), "o": r(outs)}
 
@@ -58,44 +67,65 @@ def _number(value: float) -> float | int:
     return int(value) if value.is_integer() else value
 
 
-def keyframes(values: list[Any], hold: bool, scalar: bool) -> list[dict[str, Any]]:
+def keyframe_list(
+    values: list[Any], placed: Keyframes, hold: bool, scalar: bool
+) -> list[dict[str, Any]]:
+    """Lottie keyframes: ``values[j]`` at output frame ``placed.frames[j]``, eased to the next."""
     frames = []
-    for t, value in enumerate(values):
+    for j, (t, value) in enumerate(zip(placed.frames, values, strict=True)):
         frame: dict[str, Any] = {"t": t, "s": value}
-        if t < len(values) - 1:
+        if j < len(values) - 1:
             if hold:
                 frame["h"] = 1
-            elif scalar:
-                frame["i"], frame["o"] = {"x": [1], "y": [1]}, {"x": [0], "y": [0]}
             else:
-                frame["i"], frame["o"] = dict(LINEAR_IN), dict(LINEAR_OUT)
+                frame["o"], frame["i"] = _handles(placed.easings[j], scalar)
         frames.append(frame)
     return frames
 
 
+def _handles(easing: Easing, scalar: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Lottie's out handle (of this keyframe) and in handle (of the next), scalars in lists
+    for one-dimensional properties."""
+    pack = (lambda v: [_number(v)]) if scalar else _number
+    return (
+        {"x": pack(easing.x1), "y": pack(easing.y1)},
+        {"x": pack(easing.x2), "y": pack(easing.y2)},
+    )
+
+
+def placed_keyframes(values: np.ndarray, options: LottieOptions) -> Keyframes:
+    """Where ``values`` (K, N, C) get keyframes under ``options``."""
+    if options.hold or options.tolerance == 0:
+        return every_frame(len(values))
+    return fit_keyframes(values, options.tolerance, Written(options.precision))
+
+
 def lottie_document(
-    animation: SketchAnimation, fps: float, precision: int, hold: bool
+    animation: SketchAnimation, fps: float, options: LottieOptions
 ) -> dict[str, Any]:
     sampled = sample(animation, fps)
     count = sampled.frames
     width, height = animation.canvas_size
     points = sampled.points + 0.5
+    precision, hold = options.precision, options.hold
     groups = []
     for s in range(points.shape[1]):
-        shapes = [[bezier_shape(points[k, s], precision)] for k in range(count)]
-        widths = [[_number(round(float(sampled.widths[k, s]), precision))] for k in range(count)]
-        # A width that never changes needs no keyframes.
-        width_property = (
-            {"a": 0, "k": widths[0][0]}
-            if all(w == widths[0] for w in widths)
-            else {"a": 1, "k": keyframes(widths, hold, True)}
-        )
+        placed = placed_keyframes(points[:, s], options)
+        shapes = [[bezier_shape(points[k, s], precision)] for k in placed.frames]
+        path = {"a": 1, "k": keyframe_list(shapes, placed, hold, False)}
+        widths = np.round(sampled.widths[:, s].astype(np.float64), precision)
+        if np.all(widths == widths[0]):  # a width that never changes needs no keyframes
+            width_property = {"a": 0, "k": _number(widths[0])}
+        else:
+            placed = placed_keyframes(sampled.widths[:, s, None, None], options)
+            values = [[_number(widths[k])] for k in placed.frames]
+            width_property = {"a": 1, "k": keyframe_list(values, placed, hold, True)}
         groups.append(
             {
                 "ty": "gr",
                 "nm": f"stroke {s}",
                 "it": [
-                    {"ty": "sh", "nm": "path", "ks": {"a": 1, "k": keyframes(shapes, hold, False)}},
+                    {"ty": "sh", "nm": "path", "ks": path},
                     {
                         "ty": "st",
                         "nm": "ink",
@@ -149,11 +179,11 @@ class LottieExporter(BaseExporter):
     """Lottie JSON; see the module."""
 
     name: ClassVar[str] = "lottie"
-    summary: ClassVar[str] = "Lottie JSON animation (lottie-web, Bodymovin), keyframes every frame"
+    summary: ClassVar[str] = "Lottie JSON (lottie-web, Bodymovin), keyframes fitted to the motion"
     suffix: ClassVar[str] = ".json"
     Options: ClassVar[type] = LottieOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        document = lottie_document(animation, fps, self.options.precision, self.options.hold)
+        document = lottie_document(animation, fps, self.options)
         with atomic_path(path) as temp:
             Path(temp).write_text(json.dumps(document, separators=(",", ":")), encoding="utf-8")

@@ -3,8 +3,12 @@
 Paths are open cubic Beziers (``M x y C ...``), black, round caps and joins, no fill, in SVG's
 pixel convention (pixel (i, j) spans [i, i + 1), so dmt's coordinates get +0.5), with the canvas
 as viewBox. The animated file carries, per stroke, an ``<animate attributeName="d">`` and one for
-``stroke-width``, discrete, with one keyTime per output frame: frame k shows during
-[k / K, (k + 1) / K) of the animation's duration, and it loops.
+``stroke-width`` that loop over the animation's duration K / fps, output frame k at time k / K of
+it. Keyframes only where the motion needs them (:mod:`.keyframes`, ``bounded``: SMIL's
+keySplines take handles in [0, 1]), ``calcMode="spline"`` between them, the last one held to the
+end; every coordinate and width within ``tolerance`` pixels of its exact value at every output
+frame. With ``tolerance`` 0, ``calcMode="discrete"`` and a keyTime every frame: frame k shows
+during [k / K, (k + 1) / K).
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.frames import Sampled, sample
+from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes
+from dmt_plugins.exporters.lottie import DEFAULT_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -27,25 +33,41 @@ class SvgOptions:
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
 
 
+@dataclass(frozen=True)
+class AnimatedSvgOptions(SvgOptions):
+    tolerance: float = option(
+        DEFAULT_TOLERANCE,
+        "largest distance in px of any control point or width from its exact value at any "
+        "output frame, as the file plays; 0: a discrete keyframe every frame",
+        minimum=0,
+    )
+
+
+def number(value: float, precision: int) -> str:
+    """``value`` with at most ``precision`` decimals, no trailing zeros."""
+    text = f"{value:.{precision}f}"
+    text = text.rstrip("0").rstrip(".") if "." in text else text
+    return "0" if text == "-0" else text
+
+
 def path_data(points, precision: int) -> str:
     """SVG path data for one (P, 2) cubic chain in dmt pixels."""
     q = points + 0.5
-
-    def fmt(v: float) -> str:
-        text = f"{v:.{precision}f}"
-        return text.rstrip("0").rstrip(".") if "." in text else text
-
-    parts = [f"M{fmt(q[0, 0])} {fmt(q[0, 1])}"]
+    parts = [f"M{number(q[0, 0], precision)} {number(q[0, 1], precision)}"]
     for k in range((len(q) - 1) // 3):
         c = q[3 * k + 1 : 3 * k + 4]
-        parts.append("C" + " ".join(f"{fmt(x)} {fmt(y)}" for x, y in c))
+        parts.append("C" + " ".join(f"{number(x, precision)} {number(y, precision)}" for x, y in c))
     return "".join(parts)
 
 
-def _header(width: int, height: int) -> str:
+def _header(width: int, height: int, frames: int | None = None) -> str:
+    """The document's start; an animated one records its output frames in ``data-frames`` (its
+    keyTimes list only the keyframes)."""
+    counted = f' data-frames="{frames}"' if frames is not None else ""
     return (
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-        f'viewBox="0 0 {width} {height}">\n<rect width="100%" height="100%" fill="white"/>\n'
+        f'viewBox="0 0 {width} {height}"{counted}>\n'
+        '<rect width="100%" height="100%" fill="white"/>\n'
         '<g fill="none" stroke="black" stroke-linecap="round" stroke-linejoin="round">\n'
     )
 
@@ -53,7 +75,7 @@ def _header(width: int, height: int) -> str:
 def static_svg(sampled: Sampled, k: int, size: tuple[int, int], precision: int) -> str:
     lines = [_header(*size)]
     for s in range(sampled.points.shape[1]):
-        width = f"{sampled.widths[k, s]:.{precision}f}"
+        width = number(sampled.widths[k, s], precision)
         lines.append(
             f'<path d="{path_data(sampled.points[k, s], precision)}" stroke-width="{width}"/>\n'
         )
@@ -67,35 +89,69 @@ class AnimatedSvgExporter(BaseExporter):
     name: ClassVar[str] = "svg"
     summary: ClassVar[str] = "one SMIL-animated SVG (plays in browsers), cubic paths, round caps"
     suffix: ClassVar[str] = ".svg"
-    Options: ClassVar[type] = SvgOptions
+    Options: ClassVar[type] = AnimatedSvgOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        p = self.options.precision
         sampled = sample(animation, fps)
-        count = sampled.frames
-        duration = count / fps
-        key_times = ";".join(
-            f"{k / count:.6f}".rstrip("0").rstrip(".") or "0" for k in range(count)
-        )
-        lines = [_header(*animation.canvas_size)]
+        lines = [_header(*animation.canvas_size, sampled.frames)]
         for s in range(sampled.points.shape[1]):
-            shapes = [path_data(sampled.points[k, s], p) for k in range(count)]
-            widths = [f"{sampled.widths[k, s]:.{p}f}" for k in range(count)]
-            timing = (
-                f'dur="{duration:.6f}s" repeatCount="indefinite" calcMode="discrete" '
-                f'keyTimes="{key_times}"'
-            )
-            lines.append(f'<path d="{shapes[0]}" stroke-width="{widths[0]}">\n')
-            lines.append(
-                f'<animate attributeName="d" {timing} values={quoteattr(";".join(shapes))}/>\n'
-            )
-            lines.append(
-                f'<animate attributeName="stroke-width" {timing} values="{";".join(widths)}"/>\n'
-            )
-            lines.append("</path>\n")
+            lines.extend(self._stroke(sampled, s))
         lines.append("</g>\n</svg>\n")
         with atomic_path(path) as temp:
             Path(temp).write_text("".join(lines), encoding="utf-8")
+
+    def _stroke(self, sampled: Sampled, s: int) -> list[str]:
+        p = self.options.precision
+        points, widths = sampled.points[:, s], sampled.widths[:, s]
+        shapes = [path_data(points[k], p) for k in range(sampled.frames)]
+        sizes = [number(widths[k], p) for k in range(sampled.frames)]
+        lines = [f'<path d="{shapes[0]}" stroke-width="{sizes[0]}">\n']
+        animated = (("d", shapes, points + 0.5), ("stroke-width", sizes, widths[:, None, None]))
+        for attribute, values, exact in animated:
+            # A value that never changes needs no <animate> (tolerance 0 keeps every one).
+            if len(set(values)) > 1 or self.options.tolerance == 0:
+                timing = self._timing(exact, sampled)
+                lines.append(f'<animate attributeName="{attribute}" {timing.attributes} '
+                             f"values={quoteattr(';'.join(timing.pick(values)))}/>\n")  # fmt: skip
+        lines.append("</path>\n")
+        return lines
+
+    def _timing(self, exact, sampled: Sampled) -> _Timing:
+        count, duration = sampled.frames, f'dur="{number(sampled.frames / sampled.fps, 6)}s"'
+        if self.options.tolerance == 0:
+            times = ";".join(number(k / count, 6) for k in range(count))
+            return _Timing(f'{duration} repeatCount="indefinite" calcMode="discrete" '
+                           f'keyTimes="{times}"', tuple(range(count)))  # fmt: skip
+        placed = fit_keyframes(exact, self.options.tolerance, Written(self.options.precision),
+                               bounded=True)  # fmt: skip
+        return _spline_timing(placed, count, duration)
+
+
+@dataclass(frozen=True)
+class _Timing:
+    """An ``<animate>``'s timing attributes, and which frames' values it lists."""
+
+    attributes: str
+    frames: tuple[int, ...]
+
+    def pick(self, values: list[str]) -> list[str]:
+        return [values[k] for k in self.frames]
+
+
+def _spline_timing(placed: Keyframes, count: int, duration: str) -> _Timing:
+    """Keyframes at ``placed.frames`` (time k / K), eased by keySplines; the last keyframe's
+    value held until the loop restarts (an extra key at time 1, linear between equal values)."""
+    frames = (*placed.frames, placed.frames[-1])
+    times = ";".join([*(number(k / count, 6) for k in placed.frames), "1"])
+    splines = ";".join(
+        [*(" ".join(number(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings),
+         "0 0 1 1"]
+    )  # fmt: skip
+    return _Timing(
+        f'{duration} repeatCount="indefinite" calcMode="spline" keyTimes="{times}" '
+        f'keySplines="{splines}"',
+        frames,
+    )
 
 
 class SvgFramesExporter(BaseExporter):

@@ -1,0 +1,140 @@
+"""Web-grade vector output: bytes of every format before and after keyframe fitting, and the
+error each file really plays with.
+
+For the demo and three real runs (blackswan, dog, Fox_Walk at the defaults; made once into
+--runs and reused), at 24 and 60 fps: raw and gzip bytes of Lottie and animated SVG *before*
+(tolerance 0: a keyframe every frame, today's output; Lottie at its old precision, 3) and
+*after* (the defaults: tolerance 0.25 px), of GIF and MP4, and the largest distance of any
+control point and width from the exact animation at any output frame, read back from each
+file by dmt_plugins.exporters.playback. Targets: after <= 1/4 of before, error <= tolerance,
+Lottie at 60 fps no larger than at 24.
+
+    python benchmarks/web_sizes.py [--runs DIR] [--output benchmarks/results/web_sizes.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from dmt_core.animation import SketchAnimation
+from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.lottie import DEFAULT_TOLERANCE, LottieExporter
+from dmt_plugins.exporters.playback import Played, play_lottie, play_svg
+from dmt_plugins.exporters.raster import GifExporter, Mp4Exporter
+from dmt_plugins.exporters.svg import AnimatedSvgExporter
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+REAL = {
+    "blackswan": ["--masks", DATA / "davis/blackswan/masks"],
+    "dog": ["--masks", DATA / "davis/dog/masks"],
+    "Fox_Walk": ["--masks", DATA / "render3d/Fox_Walk/mask"],
+}
+VIDEOS = {
+    "blackswan": DATA / "davis/blackswan/frames",
+    "dog": DATA / "davis/dog/frames",
+    "Fox_Walk": DATA / "render3d/Fox_Walk/frames",
+}
+FRAME_RATES = (24, 60)
+
+
+def animations(runs: Path) -> dict[str, SketchAnimation]:
+    """``dmt demo``'s animation and the real runs' (made at the defaults where missing)."""
+    commands = {"demo": ["demo"]} | {name: ["run", VIDEOS[name], *options]
+                                     for name, options in REAL.items()}  # fmt: skip
+    found = {}
+    for name, command in commands.items():
+        target = runs / name / "animation.dmt"
+        if not target.is_file():
+            subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, command), "-o",
+                            str(runs / name), "-q", "--exporter", "dmt"], check=True)  # fmt: skip
+        found[name] = SketchAnimation.load(target)
+    return found
+
+
+def sizes(path: Path) -> dict[str, int]:
+    data = path.read_bytes()
+    return {"bytes": len(data), "gzip_bytes": len(gzip.compress(data, mtime=0))}
+
+
+def played_error(played: Played, animation: SketchAnimation, fps: float) -> dict[str, float]:
+    exact = sample(animation, fps)
+    point = np.linalg.norm(played.points - exact.points, axis=-1).max()
+    width = np.abs(played.widths - exact.widths).max()
+    return {
+        "max_point_error_px": round(float(point), 4),
+        "max_width_error_px": round(float(width), 4),
+    }
+
+
+def measure(animation: SketchAnimation, fps: float, folder: Path) -> dict[str, dict]:
+    """Every format's bytes (and the vector ones' played error) for one animation and rate."""
+    exporters = {
+        "lottie_before": (
+            LottieExporter(LottieExporter.Options(precision=3, tolerance=0)),
+            ".json",
+        ),
+        "lottie_after": (LottieExporter(), ".json"),
+        "svg_before": (AnimatedSvgExporter(AnimatedSvgExporter.Options(tolerance=0)), ".svg"),
+        "svg_after": (AnimatedSvgExporter(), ".svg"),
+        "gif": (GifExporter(), ".gif"),
+        "mp4": (Mp4Exporter(), ".mp4"),
+    }
+    result = {}
+    for name, (exporter, suffix) in exporters.items():
+        path = folder / f"{name}-{fps}{suffix}"
+        exporter.export(animation, path, fps)
+        result[name] = sizes(path)
+        if name.startswith("lottie"):
+            result[name] |= played_error(play_lottie(path), animation, fps)
+        elif name.startswith("svg"):
+            result[name] |= played_error(play_svg(path), animation, fps)
+    for kind in ("lottie", "svg"):
+        result[f"{kind}_after_over_before"] = round(
+            result[f"{kind}_after"]["bytes"] / result[f"{kind}_before"]["bytes"], 4
+        )
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=Path, default=Path(tempfile.gettempdir()) / "dmt-web-runs")
+    parser.add_argument("--output", type=Path, default=Path("benchmarks/results/web_sizes.json"))
+    args = parser.parse_args()
+    results: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory() as scratch:
+        for name, animation in animations(args.runs).items():
+            results[name] = {
+                "strokes": int(animation.coefficients.shape[0]),
+                "duration_s": round(animation.duration, 3),
+                "canvas": list(animation.canvas_size),
+            }
+            for fps in FRAME_RATES:
+                results[name][f"{fps}fps"] = measure(animation, fps, Path(scratch))
+            results[name]["lottie_60_over_24"] = round(
+                results[name]["60fps"]["lottie_after"]["bytes"]
+                / results[name]["24fps"]["lottie_after"]["bytes"], 4,
+            )  # fmt: skip
+    record = {"benchmark": "web_sizes", "tolerance_px": DEFAULT_TOLERANCE, "clips": results}
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(record, indent=2) + "\n")
+    for name, row in results.items():
+        for fps in FRAME_RATES:
+            cell = row[f"{fps}fps"]
+            print(f"{name:10s} {fps}fps lottie {cell['lottie_before']['bytes']:>8} -> "
+                  f"{cell['lottie_after']['bytes']:>7} ({cell['lottie_after_over_before']:.3f}, "
+                  f"err {cell['lottie_after']['max_point_error_px']})  svg "
+                  f"{cell['svg_before']['bytes']:>8} -> {cell['svg_after']['bytes']:>7} "
+                  f"({cell['svg_after_over_before']:.3f}, err "
+                  f"{cell['svg_after']['max_point_error_px']})")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+"""Keyframes fitted to the motion: as few as it needs, within a tolerance at every output frame.
+
+Lottie and SMIL play a segment between two keyframes the same way: every value moves on the
+straight line between the two keyframes' values, and how far along it is at a time is one
+cubic Bezier *easing* of the segment's time fraction, shared by all the values (Lottie's
+``o``/``i``, SMIL's ``keySplines``). This module places keyframes on output frames and fits each
+segment's easing so that every point stays within ``tolerance`` of its exact position at every
+output frame, and makes each segment as long as that allows (greedy, longest first).
+
+The easing is fitted with its time handles at 1/3 and 2/3 (``x1``, ``x2``), which makes the
+progress a cubic polynomial of the time fraction, p(u) = 3u(1-u)^2 y1 + 3u^2(1-u) y2 + u^3, and
+the fit of ``y1``, ``y2`` a linear least squares: the best progress at each inner frame is the
+projection of the exact value on the segment's line, and squared distance from the line's
+point grows as (p - p*)^2 with the same factor at every frame. SMIL needs ``y1``, ``y2`` in
+[0, 1] (``bounded``); Lottie allows overshoot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The time handles every fitted easing uses (progress is then a cubic of time, see above).
+TIME_HANDLES = (1 / 3, 2 / 3)
+
+
+@dataclass(frozen=True)
+class Easing:
+    """A cubic Bezier from (0, 0) to (1, 1) through (x1, y1) and (x2, y2): a segment's time
+    fraction -> progress between its two keyframes."""
+
+    x1: float
+    y1: float
+    x2: float
+    y2: float
+
+    def progress(self, fraction: np.ndarray) -> np.ndarray:
+        """Progress at time fractions in [0, 1]: the curve's y where its x is the fraction
+        (x is increasing for handles' x in [0, 1]; solved by bisection to 1e-9)."""
+        fraction = np.asarray(fraction, dtype=np.float64)
+        low, high = np.zeros_like(fraction), np.ones_like(fraction)
+        for _ in range(34):  # 2^-34 < 1e-10 in the curve's parameter
+            middle = (low + high) / 2
+            below = _bezier(middle, self.x1, self.x2) < fraction
+            low, high = np.where(below, middle, low), np.where(below, high, middle)
+        return _bezier((low + high) / 2, self.y1, self.y2)
+
+    def rounded(self, decimals: int) -> Easing:
+        """The easing as a file writes it, with ``decimals`` decimals."""
+        return Easing(*(round(v, decimals) for v in (self.x1, self.y1, self.x2, self.y2)))
+
+
+def _bezier(t: np.ndarray, first: float, second: float) -> np.ndarray:
+    """One coordinate of the cubic from 0 to 1 with inner control values ``first``, ``second``."""
+    return 3 * t * (1 - t) ** 2 * first + 3 * t**2 * (1 - t) * second + t**3
+
+
+#: Constant speed, written compactly (any handles with y = x are linear).
+LINEAR = Easing(0.0, 0.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Keyframes:
+    """Where a property's keyframes are and how each segment eases.
+
+    Attributes:
+        frames: (M,) increasing output-frame indices, the first 0 and the last K - 1.
+        easings: M - 1 easings, ``easings[j]`` from ``frames[j]`` to ``frames[j + 1]``.
+    """
+
+    frames: tuple[int, ...]
+    easings: tuple[Easing, ...]
+
+
+def every_frame(count: int) -> Keyframes:
+    """One keyframe per output frame, linear between them (tolerance 0)."""
+    return Keyframes(tuple(range(count)), (LINEAR,) * max(0, count - 1))
+
+
+@dataclass(frozen=True)
+class Written:
+    """How a file writes what the fit places: values and easing handles rounded to decimals."""
+
+    decimals: int
+    handle_decimals: int = 3
+
+    def values(self, values: np.ndarray) -> np.ndarray:
+        return np.round(values.astype(np.float64), self.decimals)
+
+
+def fit_keyframes(
+    values: np.ndarray, tolerance: float, written: Written, bounded: bool = False
+) -> Keyframes:
+    """The fewest keyframes (greedy) that keep every point of ``values`` within ``tolerance``
+    as the file plays it: keyframe values and easings rounded as ``written``, each frame
+    compared with its exact value.
+
+    Args:
+        values: (K, N, C) N points of C coordinates at each of the K output frames; the error
+            of a point is its Euclidean distance (C = 2: pixels; C = 1: a width).
+        tolerance: the largest distance allowed at any frame, in the values' unit; 0 (or less
+            than the rounding of ``written`` itself): every frame is a keyframe.
+        bounded: keep the easings' progress handles in [0, 1] (SMIL's keySplines).
+    """
+    if values.ndim != 3:
+        raise ValueError(f"values must be (K, N, C), got shape {tuple(values.shape)}")
+    count = len(values)
+    exact = values.astype(np.float64)
+    rounded = written.values(exact)
+    if count <= 2 or np.linalg.norm(rounded - exact, axis=-1).max() > tolerance:
+        return every_frame(count)
+    segments = _Segments(exact, rounded, tolerance, written, bounded)
+    frames, easings = [0], []
+    while frames[-1] < count - 1:
+        end, easing = segments.longest_from(frames[-1])
+        frames.append(end)
+        easings.append(easing)
+    return Keyframes(tuple(frames), tuple(easings))
+
+
+@dataclass(frozen=True)
+class _Segments:
+    exact: np.ndarray  # (K, N, C)
+    rounded: np.ndarray  # the same as written
+    tolerance: float
+    written: Written
+    bounded: bool
+
+    def longest_from(self, start: int) -> tuple[int, Easing]:
+        """The farthest keyframe after ``start`` that a fitted easing reaches within
+        tolerance: doubling the length until it fails, then halving the gap to the last fit."""
+        last = len(self.exact) - 1
+        good, easing = start + 1, LINEAR  # no frame in between: the keyframes' own rounding
+        length, bad = 2, None
+        while bad is None:
+            end = min(start + length, last)
+            fitted = self.fit(start, end)
+            if fitted is None:
+                bad = end
+            elif end == last:
+                return end, fitted
+            else:
+                good, easing, length = end, fitted, length * 2
+        while bad - good > 1:
+            middle = (good + bad) // 2
+            fitted = self.fit(start, middle)
+            if fitted is None:
+                bad = middle
+            else:
+                good, easing = middle, fitted
+        return good, easing
+
+    def fit(self, start: int, end: int) -> Easing | None:
+        """The written easing that plays frames ``start`` to ``end`` within tolerance, or
+        None."""
+        first, chord = self.rounded[start], self.rounded[end] - self.rounded[start]
+        inner = self.exact[start + 1 : end] - first  # (I, N, C)
+        fraction = np.arange(1, end - start) / (end - start)
+        length2 = float(np.sum(chord * chord))
+        easing = LINEAR
+        if length2 > 1e-18:
+            best = np.tensordot(inner, chord, axes=([1, 2], [0, 1])) / length2
+            y1, y2 = _least_squares_handles(fraction, best, self.bounded)
+            easing = Easing(TIME_HANDLES[0], y1, TIME_HANDLES[1], y2)
+        easing = easing.rounded(self.written.handle_decimals)
+        progress = easing.progress(fraction)
+        error = np.linalg.norm(inner - progress[:, None, None] * chord, axis=-1)
+        return easing if float(error.max(initial=0.0)) <= self.tolerance else None
+
+
+def _least_squares_handles(u: np.ndarray, best: np.ndarray, bounded: bool) -> tuple[float, float]:
+    """``y1``, ``y2`` whose cubic progress is nearest ``best`` at ``u`` (in [0, 1] if bounded)."""
+    basis = np.stack([3 * u * (1 - u) ** 2, 3 * u**2 * (1 - u)], axis=1)
+    target = best - u**3
+    solution, *_ = np.linalg.lstsq(basis, target, rcond=None)
+    if not bounded or np.all((solution >= 0) & (solution <= 1)):
+        return float(solution[0]), float(solution[1])
+    # A box-constrained minimum lies on an edge: fix one handle at a bound, fit the other.
+    candidates = []
+    for fixed in (0, 1):
+        free = 1 - fixed
+        column = basis[:, free]
+        norm = float(column @ column)
+        for bound in (0.0, 1.0):
+            rest = target - basis[:, fixed] * bound
+            value = float(np.clip(column @ rest / norm, 0, 1)) if norm > 0 else 0.0
+            pair = [0.0, 0.0]
+            pair[fixed], pair[free] = bound, value
+            candidates.append((float(np.sum((basis @ pair - target) ** 2)), pair))
+    _, (y1, y2) = min(candidates, key=lambda item: item[0])
+    return y1, y2

@@ -1,0 +1,131 @@
+"""What a player shows at each output frame of dmt's Lottie and animated-SVG files, read from
+the file itself: its keyframes and their easing interpolated the way the formats define it.
+
+Used to measure an export's real error against the exact animation (the benchmark, the tests),
+never by the exporters, so a fitting mistake shows up here. Reads the files dmt writes (one
+layer, one open path and one width per stroke; SMIL ``discrete`` or ``spline`` timing), not
+arbitrary Lottie or SVG.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmt_plugins.exporters.keyframes import Easing
+
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+@dataclass(frozen=True)
+class Played:
+    """An export as played, at its output frames.
+
+    Attributes:
+        points: (K, S, P, 2) control points in dmt pixels (centres at integers).
+        widths: (K, S) stroke widths in pixels.
+    """
+
+    points: np.ndarray
+    widths: np.ndarray
+
+
+def play_lottie(path: Path) -> Played:
+    """Every frame ``ip`` ... ``op - 1`` of a dmt Lottie file."""
+    document = json.loads(Path(path).read_text())
+    frames = np.arange(document["ip"], document["op"], dtype=np.float64)
+    points, widths = [], []
+    for group in document["layers"][0]["shapes"]:
+        items = {item["ty"]: item for item in group["it"]}
+        shapes = _lottie_property(items["sh"]["ks"], frames, _bezier_points)
+        points.append(shapes)
+        widths.append(_lottie_property(items["st"]["w"], frames, np.asarray)[:, 0])
+    return Played(np.stack(points, axis=1) - 0.5, np.stack(widths, axis=1))
+
+
+def _bezier_points(shape: list[dict[str, Any]]) -> np.ndarray:
+    """A Lottie shape value (one open bezier) -> (P, 2) control points (Lottie pixels)."""
+    (bezier,) = shape
+    v, i, o = (np.asarray(bezier[key], dtype=np.float64) for key in ("v", "i", "o"))
+    points = [v[0]]
+    for j in range(1, len(v)):
+        points += [v[j - 1] + o[j - 1], v[j] + i[j], v[j]]
+    return np.stack(points)
+
+
+def _lottie_property(prop: dict[str, Any], frames: np.ndarray, value: Any) -> np.ndarray:
+    """A property's value at each of ``frames``: held, or eased between keyframes."""
+    if not prop["a"]:
+        return np.repeat(np.asarray(value(prop["k"]), dtype=np.float64)[None], len(frames), 0)
+    keys = prop["k"]
+    times = np.array([key["t"] for key in keys], dtype=np.float64)
+    values = np.stack([np.asarray(value(key["s"]), dtype=np.float64) for key in keys])
+    out = np.empty((len(frames), *values.shape[1:]))
+    for n, frame in enumerate(frames):
+        j = int(np.clip(np.searchsorted(times, frame, side="right") - 1, 0, len(keys) - 1))
+        if j == len(keys) - 1 or keys[j].get("h"):
+            out[n] = values[j]
+            continue
+        fraction = (frame - times[j]) / (times[j + 1] - times[j])
+        progress = _lottie_easing(keys[j]).progress(np.array([fraction]))[0]
+        out[n] = values[j] + progress * (values[j + 1] - values[j])
+    return out
+
+
+def _lottie_easing(key: dict[str, Any]) -> Easing:
+    def first(v: Any) -> float:
+        return float(v[0] if isinstance(v, list) else v)
+
+    return Easing(first(key["o"]["x"]), first(key["o"]["y"]), first(key["i"]["x"]),
+                  first(key["i"]["y"]))  # fmt: skip
+
+
+def play_svg(path: Path) -> Played:
+    """Every output frame (``data-frames`` of them) of a dmt animated SVG: frame k at time
+    k / K of the loop's duration, or, for ``discrete`` timing, in the middle of its interval
+    (its keyTime is rounded, so at k / K exactly a player may still show frame k - 1)."""
+    root = ElementTree.parse(path).getroot()
+    at = np.arange(int(root.get("data-frames"))) / int(root.get("data-frames"))
+    points, widths = [], []
+    for element in root.iter(f"{SVG}path"):
+        animations = {a.get("attributeName"): a for a in element.findall(f"{SVG}animate")}
+        points.append(_svg_attribute(element.get("d"), animations.get("d"), at, _path_points))
+        width = _svg_attribute(element.get("stroke-width"), animations.get("stroke-width"), at,
+                               lambda text: np.array([float(text)]))  # fmt: skip
+        widths.append(width[:, 0])
+    return Played(np.stack(points, axis=1) - 0.5, np.stack(widths, axis=1))
+
+
+def _path_points(data: str) -> np.ndarray:
+    """``M x y C x y x y x y ...`` -> (P, 2) control points (SVG pixels)."""
+    return np.array([float(n) for n in re.findall(r"-?[\d.]+(?:e-?\d+)?", data)]).reshape(-1, 2)
+
+
+def _svg_attribute(static: str, animate: Any, at: np.ndarray, parse: Any) -> np.ndarray:
+    """An attribute's value at loop fractions ``at``: its own value, or its ``<animate>``."""
+    if animate is None:
+        return np.repeat(parse(static)[None], len(at), axis=0)
+    values = np.stack([parse(v) for v in animate.get("values").split(";")])
+    times = np.array([float(t) for t in animate.get("keyTimes").split(";")])
+    mode = animate.get("calcMode")
+    splines = []
+    if mode == "discrete":
+        at = at + 0.5 / len(at)
+    if mode == "spline":
+        splines = [Easing(*map(float, s.split())) for s in animate.get("keySplines").split(";")]
+    out = np.empty((len(at), *values.shape[1:]))
+    for n, fraction in enumerate(at):
+        j = int(np.clip(np.searchsorted(times, fraction, side="right") - 1, 0, len(times) - 1))
+        if mode == "discrete" or j == len(times) - 1:
+            out[n] = values[j]
+            continue
+        local = (fraction - times[j]) / (times[j + 1] - times[j])
+        progress = splines[j].progress(np.array([local]))[0]
+        out[n] = values[j] + progress * (values[j + 1] - values[j])
+    return out
