@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The time handles every fitted easing uses (progress is then a cubic of time, see above).
-TIME_HANDLES = (1 / 3, 2 / 3)
+#: The time handles every fitted easing uses: near 1/3 and 2/3, where progress is nearly a
+#: cubic of time (see above), and short to write.
+TIME_HANDLES = (0.33, 0.67)
 
 
 @dataclass(frozen=True)
@@ -35,16 +36,20 @@ class Easing:
     x2: float
     y2: float
 
-    def progress(self, fraction: np.ndarray) -> np.ndarray:
-        """Progress at time fractions in [0, 1]: the curve's y where its x is the fraction
-        (x is increasing for handles' x in [0, 1]; solved by bisection to 1e-9)."""
+    def parameter(self, fraction: np.ndarray) -> np.ndarray:
+        """The curve's parameter where its x is ``fraction`` (x increases for handles' x in
+        [0, 1]; bisection to 2^-34)."""
         fraction = np.asarray(fraction, dtype=np.float64)
         low, high = np.zeros_like(fraction), np.ones_like(fraction)
-        for _ in range(34):  # 2^-34 < 1e-10 in the curve's parameter
+        for _ in range(34):
             middle = (low + high) / 2
             below = _bezier(middle, self.x1, self.x2) < fraction
             low, high = np.where(below, middle, low), np.where(below, high, middle)
-        return _bezier((low + high) / 2, self.y1, self.y2)
+        return (low + high) / 2
+
+    def progress(self, fraction: np.ndarray) -> np.ndarray:
+        """Progress at time fractions in [0, 1]: the curve's y where its x is the fraction."""
+        return _bezier(self.parameter(fraction), self.y1, self.y2)
 
     def rounded(self, decimals: int) -> Easing:
         """The easing as a file writes it, with ``decimals`` decimals."""
@@ -62,20 +67,19 @@ LINEAR = Easing(0.0, 0.0, 1.0, 1.0)
 
 @dataclass(frozen=True)
 class Keyframes:
-    """Where a property's keyframes are and how each segment eases.
+    """A property's keyframes: where they are, what they hold, how each segment eases.
 
     Attributes:
         frames: (M,) increasing output-frame indices, the first 0 and the last K - 1.
+        values: (M, N, C) the keyframes' values as written (rounded); a keyframe's value may
+            differ from the exact one at its frame by up to the tolerance, which lets the
+            straight segments on either side of it hug a curved path.
         easings: M - 1 easings, ``easings[j]`` from ``frames[j]`` to ``frames[j + 1]``.
     """
 
     frames: tuple[int, ...]
+    values: np.ndarray
     easings: tuple[Easing, ...]
-
-
-def every_frame(count: int) -> Keyframes:
-    """One keyframe per output frame, linear between them (tolerance 0)."""
-    return Keyframes(tuple(range(count)), (LINEAR,) * max(0, count - 1))
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,12 @@ class Written:
 
     def values(self, values: np.ndarray) -> np.ndarray:
         return np.round(values.astype(np.float64), self.decimals)
+
+
+def every_frame(values: np.ndarray, written: Written) -> Keyframes:
+    """One keyframe per output frame holding its exact value, linear between them."""
+    count = len(values)
+    return Keyframes(tuple(range(count)), written.values(values), (LINEAR,) * max(0, count - 1))
 
 
 def fit_keyframes(
@@ -105,18 +115,22 @@ def fit_keyframes(
     """
     if values.ndim != 3:
         raise ValueError(f"values must be (K, N, C), got shape {tuple(values.shape)}")
-    count = len(values)
     exact = values.astype(np.float64)
     rounded = written.values(exact)
-    if count <= 2 or np.linalg.norm(rounded - exact, axis=-1).max() > tolerance:
-        return every_frame(count)
+    if len(exact) <= 2 or np.linalg.norm(rounded - exact, axis=-1).max() > tolerance:
+        return every_frame(exact, written)
     segments = _Segments(exact, rounded, tolerance, written, bounded)
-    frames, easings = [0], []
-    while frames[-1] < count - 1:
-        end, easing = segments.longest_from(frames[-1])
+    frames, kept, easings = [0], [rounded[0]], []
+    while frames[-1] < len(exact) - 1:
+        end, easing, value = segments.longest_from(frames[-1], kept[-1])
         frames.append(end)
+        kept.append(value)
         easings.append(easing)
-    return Keyframes(tuple(frames), tuple(easings))
+    return Keyframes(tuple(frames), np.stack(kept), tuple(easings))
+
+
+#: Alternations of easing and end value in a segment's least squares (more change little).
+FREE_END_ROUNDS = 3
 
 
 @dataclass(frozen=True)
@@ -127,50 +141,74 @@ class _Segments:
     written: Written
     bounded: bool
 
-    def longest_from(self, start: int) -> tuple[int, Easing]:
-        """The farthest keyframe after ``start`` that a fitted easing reaches within
-        tolerance: doubling the length until it fails, then halving the gap to the last fit."""
+    def longest_from(self, start: int, value: np.ndarray) -> tuple[int, Easing, np.ndarray]:
+        """The farthest keyframe after ``start`` (holding ``value``) that a fitted segment
+        reaches within tolerance: doubling the length until it fails, then halving the gap.
+        Returns the frame, the easing and the keyframe's value there."""
         last = len(self.exact) - 1
-        good, easing = start + 1, LINEAR  # no frame in between: the keyframes' own rounding
+        good = (start + 1, LINEAR, self.rounded[start + 1])  # always within tolerance
         length, bad = 2, None
         while bad is None:
             end = min(start + length, last)
-            fitted = self.fit(start, end)
+            fitted = self.fit(start, end, value)
             if fitted is None:
                 bad = end
             elif end == last:
-                return end, fitted
+                return (end, *fitted)
             else:
-                good, easing, length = end, fitted, length * 2
-        while bad - good > 1:
-            middle = (good + bad) // 2
-            fitted = self.fit(start, middle)
+                good, length = (end, *fitted), length * 2
+        while bad - good[0] > 1:
+            middle = (good[0] + bad) // 2
+            fitted = self.fit(start, middle, value)
             if fitted is None:
                 bad = middle
             else:
-                good, easing = middle, fitted
-        return good, easing
+                good = (middle, *fitted)
+        return good
 
-    def fit(self, start: int, end: int) -> Easing | None:
-        """The written easing that plays frames ``start`` to ``end`` within tolerance, or
-        None."""
-        first, chord = self.rounded[start], self.rounded[end] - self.rounded[start]
-        inner = self.exact[start + 1 : end] - first  # (I, N, C)
-        fraction = np.arange(1, end - start) / (end - start)
+    def fit(self, start: int, end: int, value: np.ndarray) -> tuple[Easing, np.ndarray] | None:
+        """An easing and end value (both as written) that play frames ``start`` + 1 to ``end``
+        from ``value`` within tolerance, or None: the end value fitted by least squares first,
+        then the exact one at ``end``."""
+        fraction = np.arange(1, end - start + 1) / (end - start)  # (I,), the last is 1
+        offsets = self.exact[start + 1 : end + 1] - value  # (I, N, C)
+        chord = self.exact[end] - value
+        for _ in range(FREE_END_ROUNDS):
+            progress = self._easing(fraction, offsets, chord).progress(fraction)
+            chord = np.tensordot(progress, offsets, axes=1) / float(progress @ progress)
+        for target in (self.written.values(value + chord), self.rounded[end]):
+            easing = self._written_easing(fraction, offsets, target - value)
+            if easing is not None:
+                return easing, target
+        return None
+
+    def _easing(self, fraction: np.ndarray, offsets: np.ndarray, chord: np.ndarray) -> Easing:
+        """The least-squares easing along ``chord`` (unrounded)."""
         length2 = float(np.sum(chord * chord))
-        easing = LINEAR
-        if length2 > 1e-18:
-            best = np.tensordot(inner, chord, axes=([1, 2], [0, 1])) / length2
-            y1, y2 = _least_squares_handles(fraction, best, self.bounded)
-            easing = Easing(TIME_HANDLES[0], y1, TIME_HANDLES[1], y2)
-        easing = easing.rounded(self.written.handle_decimals)
-        progress = easing.progress(fraction)
-        error = np.linalg.norm(inner - progress[:, None, None] * chord, axis=-1)
-        return easing if float(error.max(initial=0.0)) <= self.tolerance else None
+        if length2 < 1e-18 or len(fraction) < 2:
+            return LINEAR
+        best = np.tensordot(offsets[:-1], chord, axes=([1, 2], [0, 1])) / length2
+        parameter = Easing(TIME_HANDLES[0], 0, TIME_HANDLES[1], 0).parameter(fraction[:-1])
+        y1, y2 = _least_squares_handles(parameter, best, self.bounded)
+        return Easing(TIME_HANDLES[0], y1, TIME_HANDLES[1], y2)
+
+    def _written_easing(
+        self, fraction: np.ndarray, offsets: np.ndarray, chord: np.ndarray
+    ) -> Easing | None:
+        """The easing along ``chord`` with as few decimals as keep every frame within
+        tolerance, or None."""
+        fitted = self._easing(fraction, offsets, chord)
+        for decimals in range(2, self.written.handle_decimals + 1):
+            easing = fitted.rounded(decimals)
+            played = easing.progress(fraction)[:, None, None] * chord
+            if np.linalg.norm(offsets - played, axis=-1).max() <= self.tolerance:
+                return easing
+        return None
 
 
 def _least_squares_handles(u: np.ndarray, best: np.ndarray, bounded: bool) -> tuple[float, float]:
-    """``y1``, ``y2`` whose cubic progress is nearest ``best`` at ``u`` (in [0, 1] if bounded)."""
+    """``y1``, ``y2`` whose progress at curve parameters ``u`` is nearest ``best`` (in [0, 1]
+    if bounded): the curve's y is linear in them."""
     basis = np.stack([3 * u * (1 - u) ** 2, 3 * u**2 * (1 - u)], axis=1)
     target = best - u**3
     solution, *_ = np.linalg.lstsq(basis, target, rcond=None)

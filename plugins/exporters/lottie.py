@@ -58,7 +58,8 @@ def bezier_shape(points: np.ndarray, precision: int) -> dict[str, Any]:
     def r(a: np.ndarray) -> list[list[float]]:
         return [[_number(v) for v in row] for row in np.round(a, precision)]
 
-    return {"c": False, "v": r(anchors), "i": r(ins), "o": r(outs)}
+    # No "c": open is the schema's default, and it would be 10 bytes in every keyframe.
+    return {"v": r(anchors), "i": r(ins), "o": r(outs)}
 
 
 def _number(value: float) -> float | int:
@@ -96,7 +97,7 @@ def _handles(easing: Easing, scalar: bool) -> tuple[dict[str, Any], dict[str, An
 def placed_keyframes(values: np.ndarray, options: LottieOptions) -> Keyframes:
     """Where ``values`` (K, N, C) get keyframes under ``options``."""
     if options.hold or options.tolerance == 0:
-        return every_frame(len(values))
+        return every_frame(values, Written(options.precision))
     return fit_keyframes(values, options.tolerance, Written(options.precision))
 
 
@@ -111,14 +112,14 @@ def lottie_document(
     groups = []
     for s in range(points.shape[1]):
         placed = placed_keyframes(points[:, s], options)
-        shapes = [[bezier_shape(points[k, s], precision)] for k in placed.frames]
+        shapes = [[bezier_shape(value, precision)] for value in placed.values]
         path = {"a": 1, "k": keyframe_list(shapes, placed, hold, False)}
         widths = np.round(sampled.widths[:, s].astype(np.float64), precision)
         if np.all(widths == widths[0]):  # a width that never changes needs no keyframes
             width_property = {"a": 0, "k": _number(widths[0])}
         else:
             placed = placed_keyframes(sampled.widths[:, s, None, None], options)
-            values = [[_number(widths[k])] for k in placed.frames]
+            values = [[_number(value[0, 0])] for value in placed.values]
             width_property = {"a": 1, "k": keyframe_list(values, placed, hold, True)}
         groups.append(
             {

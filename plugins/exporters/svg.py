@@ -52,7 +52,11 @@ def number(value: float, precision: int) -> str:
 
 def path_data(points, precision: int) -> str:
     """SVG path data for one (P, 2) cubic chain in dmt pixels."""
-    q = points + 0.5
+    return svg_path(points + 0.5, precision)
+
+
+def svg_path(q, precision: int) -> str:
+    """SVG path data for one (P, 2) cubic chain in SVG pixels."""
     parts = [f"M{number(q[0, 0], precision)} {number(q[0, 1], precision)}"]
     for k in range((len(q) - 1) // 3):
         c = q[3 * k + 1 : 3 * k + 4]
@@ -102,55 +106,47 @@ class AnimatedSvgExporter(BaseExporter):
 
     def _stroke(self, sampled: Sampled, s: int) -> list[str]:
         p = self.options.precision
-        points, widths = sampled.points[:, s], sampled.widths[:, s]
-        shapes = [path_data(points[k], p) for k in range(sampled.frames)]
-        sizes = [number(widths[k], p) for k in range(sampled.frames)]
-        lines = [f'<path d="{shapes[0]}" stroke-width="{sizes[0]}">\n']
-        animated = (("d", shapes, points + 0.5), ("stroke-width", sizes, widths[:, None, None]))
-        for attribute, values, exact in animated:
+        points, widths = sampled.points[:, s] + 0.5, sampled.widths[:, s, None, None]
+        first = (svg_path(points[0], p), number(widths[0, 0, 0], p))
+        lines = [f'<path d="{first[0]}" stroke-width="{first[1]}">\n']
+        for attribute, exact, text in (
+            ("d", points, lambda v: svg_path(v, p)),
+            ("stroke-width", widths, lambda v: number(v[0, 0], p)),
+        ):
+            every = [text(v) for v in exact]
             # A value that never changes needs no <animate> (tolerance 0 keeps every one).
-            if len(set(values)) > 1 or self.options.tolerance == 0:
-                timing = self._timing(exact, sampled)
-                lines.append(f'<animate attributeName="{attribute}" {timing.attributes} '
-                             f"values={quoteattr(';'.join(timing.pick(values)))}/>\n")  # fmt: skip
+            if len(set(every)) > 1 or self.options.tolerance == 0:
+                timing, values = self._timing(exact, every, text, sampled)
+                lines.append(f'<animate attributeName="{attribute}" {timing} '
+                             f"values={quoteattr(';'.join(values))}/>\n")  # fmt: skip
         lines.append("</path>\n")
         return lines
 
-    def _timing(self, exact, sampled: Sampled) -> _Timing:
+    def _timing(self, exact, every: list[str], text, sampled: Sampled) -> tuple[str, list[str]]:
+        """An ``<animate>``'s timing attributes and its values: a keyframe every frame
+        (discrete) at tolerance 0, else the fitted ones (spline)."""
         count, duration = sampled.frames, f'dur="{number(sampled.frames / sampled.fps, 6)}s"'
         if self.options.tolerance == 0:
             times = ";".join(number(k / count, 6) for k in range(count))
-            return _Timing(f'{duration} repeatCount="indefinite" calcMode="discrete" '
-                           f'keyTimes="{times}"', tuple(range(count)))  # fmt: skip
+            return (f'{duration} repeatCount="indefinite" calcMode="discrete" '
+                    f'keyTimes="{times}"', every)  # fmt: skip
         placed = fit_keyframes(exact, self.options.tolerance, Written(self.options.precision),
                                bounded=True)  # fmt: skip
-        return _spline_timing(placed, count, duration)
+        values = [text(v) for v in placed.values]
+        return _spline_timing(placed, count, duration), [*values, values[-1]]
 
 
-@dataclass(frozen=True)
-class _Timing:
-    """An ``<animate>``'s timing attributes, and which frames' values it lists."""
-
-    attributes: str
-    frames: tuple[int, ...]
-
-    def pick(self, values: list[str]) -> list[str]:
-        return [values[k] for k in self.frames]
-
-
-def _spline_timing(placed: Keyframes, count: int, duration: str) -> _Timing:
+def _spline_timing(placed: Keyframes, count: int, duration: str) -> str:
     """Keyframes at ``placed.frames`` (time k / K), eased by keySplines; the last keyframe's
     value held until the loop restarts (an extra key at time 1, linear between equal values)."""
-    frames = (*placed.frames, placed.frames[-1])
     times = ";".join([*(number(k / count, 6) for k in placed.frames), "1"])
     splines = ";".join(
         [*(" ".join(number(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings),
          "0 0 1 1"]
     )  # fmt: skip
-    return _Timing(
+    return (
         f'{duration} repeatCount="indefinite" calcMode="spline" keyTimes="{times}" '
-        f'keySplines="{splines}"',
-        frames,
+        f'keySplines="{splines}"'
     )
 
 

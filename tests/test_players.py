@@ -1,0 +1,85 @@
+"""The Lottie export in two independent native players, Samsung's rlottie and ThorVG (their
+PyPI ctypes bindings, ``rlottie-python`` and ``thorvg-python``): every sampled frame matches
+skia drawing the exact control points (ink IoU >= 0.95) and differs clearly from the frame
+before. lottie-web in Chromium is tests/test_browser.py. A player that is not installed skips
+with its reason (``make install`` installs both)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmt_core import samples
+from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.lottie import LottieExporter
+from tests.test_exporters import iou, skia_frame
+
+FPS = 10
+FRAMES = (2, 6, 9)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory: pytest.TempPathFactory):
+    """The browser test's animation (8 strokes, 3-5 px), its Lottie at the default tolerance."""
+    thin = samples.sample_animation(strokes=8, degree=6, canvas_size=(200, 160), duration=1.0,
+                                    fps=6)  # fmt: skip
+    animation = dataclasses.replace(thin, widths=thin.widths * 2)
+    path = tmp_path_factory.mktemp("players") / "a.json"
+    LottieExporter().export(animation, path, FPS)
+    return path, animation
+
+
+def on_paper(image) -> np.ndarray:
+    """A player's RGBA frame over white, as grey levels (255: paper)."""
+    rgba = np.asarray(image.convert("RGBA"), dtype=np.float64)
+    alpha = rgba[..., 3:] / 255
+    return (rgba[..., :3] * alpha + 255 * (1 - alpha)).mean(axis=-1)
+
+
+def rlottie_frames(path: Path, frames: tuple[int, ...]) -> dict[int, np.ndarray]:
+    rlottie = pytest.importorskip("rlottie_python", reason="pip install rlottie-python")
+    with rlottie.LottieAnimation.from_file(str(path)) as player:
+        return {k: on_paper(player.render_pillow_frame(frame_num=k)) for k in frames}
+
+
+def thorvg_frames(path: Path, frames: tuple[int, ...], size) -> dict[int, np.ndarray]:
+    tvg = pytest.importorskip("thorvg_python", reason="pip install thorvg-python")
+    engine = tvg.Engine(threads=0)
+    canvas = tvg.SwCanvas(engine)
+    canvas.set_target(*size)
+    player = tvg.LottieAnimation(engine)
+    picture = player.get_picture()
+    assert picture.load_data(path.read_bytes(), "lottie", None, True) == tvg.Result.SUCCESS
+    picture.set_size(*size)
+    canvas.add(picture)
+    shown = {}
+    for k in frames:
+        player.set_frame(k)
+        canvas.update()
+        canvas.draw(True)
+        canvas.sync()
+        shown[k] = on_paper(canvas.get_pillow())
+    return shown
+
+
+def check(shown: dict[int, np.ndarray], animation, player: str) -> None:
+    sampled = sample(animation, FPS)
+    for k, frame in shown.items():
+        truth = skia_frame(sampled.points[k], sampled.widths[k], animation.canvas_size)
+        before = skia_frame(sampled.points[k - 1], sampled.widths[k - 1], animation.canvas_size)
+        same, other = iou(frame, truth), iou(frame, before)
+        assert same >= 0.95, (player, k, same)
+        assert other < same - 0.1, (player, k, same, other)
+
+
+def test_rlottie_plays_the_lottie(exported) -> None:
+    path, animation = exported
+    check(rlottie_frames(path, FRAMES), animation, "rlottie")
+
+
+def test_thorvg_plays_the_lottie(exported) -> None:
+    path, animation = exported
+    check(thorvg_frames(path, FRAMES, animation.canvas_size), animation, "thorvg")
