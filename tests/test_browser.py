@@ -1,4 +1,5 @@
-"""Exports played by real clients: Lottie in lottie-web, animated SVG in Chromium's SMIL.
+"""Exports played by real clients: Lottie in lottie-web, animated SVG in Chromium's SMIL,
+dotLottie in LottieFiles' dotlottie-web (ThorVG compiled to WebAssembly).
 
 Needs Debian's ``chromium`` and the npm packages in tests/web (``make test`` installs them where
 it can); without them these tests skip and say why.
@@ -20,6 +21,7 @@ import pytest
 from PIL import Image
 
 from dmt_core import samples
+from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter
@@ -28,6 +30,7 @@ from tests.test_exporters import iou, skia_frame
 WEB = Path(__file__).parent / "web"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 LOTTIE_JS = WEB / "node_modules/lottie-web/build/player/lottie.min.js"
+DOTLOTTIE_WEB = WEB / "node_modules/@lottiefiles/dotlottie-web/dist"
 READY = (
     CHROMIUM
     and shutil.which("node")
@@ -56,8 +59,13 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     )
     discrete = AnimatedSvgExporter.Options(precision=3, tolerance=0)
     AnimatedSvgExporter(discrete).export(animation, root / "d.svg", FPS)
+    DotLottieExporter().export(animation, root / "a.lottie", FPS)
     shutil.copy(LOTTIE_JS, root / "lottie.min.js")
     shutil.copy(WEB / "player.html", root / "player.html")
+    if (DOTLOTTIE_WEB / "index.js").exists():
+        shutil.copy(DOTLOTTIE_WEB / "index.js", root / "dotlottie-web.js")
+        shutil.copy(DOTLOTTIE_WEB / "dotlottie-player.wasm", root / "dotlottie-player.wasm")
+        shutil.copy(WEB / "dotlottie.html", root / "dotlottie.html")
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
     handler.log_message = lambda *args: None
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
@@ -104,6 +112,23 @@ def test_lottie_plays_in_lottie_web(served) -> None:
     shoot(root, width, height, shots)
     for k in FRAMES:
         check(root / f"lottie{k}.png", animation, k)
+
+
+@pytest.mark.skipif(not (DOTLOTTIE_WEB / "index.js").exists(),
+                    reason="needs npm's @lottiefiles/dotlottie-web in tests/web")  # fmt: skip
+def test_dotlottie_plays_in_dotlottie_web(served) -> None:
+    root, url, animation = served
+    width, height = animation.canvas_size
+    shots = [
+        {
+            "url": f"{url}/dotlottie.html?src=a.lottie&frame={k}&w={width}&h={height}",
+            "out": str(root / f"dotlottie{k}.png"),
+        }
+        for k in FRAMES
+    ]
+    shoot(root, width, height, shots)
+    for k in FRAMES:
+        check(root / f"dotlottie{k}.png", animation, k)
 
 
 @pytest.mark.parametrize(("name", "offset"), [("a.svg", 0.0), ("d.svg", 0.5)],

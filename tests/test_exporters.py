@@ -6,6 +6,7 @@ import dataclasses
 import json
 import re
 import xml.etree.ElementTree as ElementTree
+import zipfile
 from pathlib import Path
 
 import cv2
@@ -15,6 +16,7 @@ from PIL import Image
 
 from dmt_core import SketchAnimation, samples
 from dmt_core.testing import ExporterContract, ReadBack
+from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.overlay import OverlayExporter
@@ -62,6 +64,17 @@ class TestLottie(ExporterContract):
 
     def read_back(self, path: Path) -> ReadBack:
         document = json.loads(path.read_text())
+        return ReadBack(document["op"] - document["ip"], (document["w"], document["h"]))
+
+
+class TestDotLottie(ExporterContract):
+    plugin = DotLottieExporter
+    distribution = "dmt-sketch"
+
+    def read_back(self, path: Path) -> ReadBack:
+        with zipfile.ZipFile(path) as archive:
+            assert archive.namelist() == ["manifest.json", "a/sketch.json"]
+            document = json.loads(archive.read("a/sketch.json"))
         return ReadBack(document["op"] - document["ip"], (document["w"], document["h"]))
 
 

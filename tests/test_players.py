@@ -1,18 +1,24 @@
 """The Lottie export in two independent native players, Samsung's rlottie and ThorVG (their
 PyPI ctypes bindings, ``rlottie-python`` and ``thorvg-python``): every sampled frame matches
 skia drawing the exact control points (ink IoU >= 0.95) and differs clearly from the frame
-before. lottie-web in Chromium is tests/test_browser.py. A player that is not installed skips
-with its reason (``make install`` installs both)."""
+before; and the ``.lottie`` read back by LottieFiles' own library (npm's
+``@dotlottie/dotlottie-js``). lottie-web and dotlottie-web in Chromium are
+tests/test_browser.py. A player that is not installed skips with its reason (``make install``
+and ``make web-tools`` install them)."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dmt_core import samples
+from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from tests.test_exporters import iou, skia_frame
@@ -83,3 +89,22 @@ def test_rlottie_plays_the_lottie(exported) -> None:
 def test_thorvg_plays_the_lottie(exported) -> None:
     path, animation = exported
     check(thorvg_frames(path, FRAMES, animation.canvas_size), animation, "thorvg")
+
+
+WEB = Path(__file__).parent / "web"
+DOTLOTTIE_JS = WEB / "node_modules/@dotlottie/dotlottie-js"
+
+
+@pytest.mark.skipif(not (shutil.which("node") and DOTLOTTIE_JS.exists()),
+                    reason="needs node and npm's @dotlottie/dotlottie-js in tests/web")  # fmt: skip
+def test_dotlottie_reads_back_in_lottiefiles_own_library(exported, tmp_path: Path) -> None:
+    """The manifest passes the library's ManifestSchema and the animation it finds is the
+    Lottie export itself."""
+    path, animation = exported
+    DotLottieExporter().export(animation, tmp_path / "a.lottie", FPS)
+    done = subprocess.run(["node", str(WEB / "dotlottie-read.mjs"), str(tmp_path / "a.lottie")],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    read = json.loads(done.stdout)
+    assert read["manifest"]["version"] == "2"
+    assert read["animations"] == {"sketch": json.loads(path.read_text())}

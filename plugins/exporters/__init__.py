@@ -20,7 +20,12 @@ _EXPORTERS = (
     (
         "lottie:LottieExporter",
         "lottie",
-        "Lottie JSON animation (lottie-web, Bodymovin), keyframes every frame",
+        "Lottie JSON (lottie-web, Bodymovin), keyframes fitted to the motion",
+    ),
+    (
+        "dotlottie:DotLottieExporter",
+        "dotlottie",
+        "dotLottie (.lottie): the Lottie export zipped with its manifest",
     ),
     ("raster:GifExporter", "gif", "animated GIF, looping, exact frame timing, compact palette"),
     ("raster:PngFramesExporter", "png", "a folder of anti-aliased PNG frames"),

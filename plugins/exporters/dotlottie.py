@@ -1,0 +1,54 @@
+"""The ``dotlottie`` exporter: the Lottie export in the dotLottie container (``.lottie``,
+version 2), the zip that LottieFiles' players and tools read.
+
+The archive holds ``manifest.json`` (``version`` "2", ``generator``, one animation entry) and
+the animation at ``a/<id>.json``, both deflated; entries are in a fixed order with a fixed
+timestamp, so the same animation gives the same bytes. Options are the Lottie exporter's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import ClassVar
+
+from dmt_core import __version__
+from dmt_core.animation import SketchAnimation
+from dmt_core.atomic import atomic_path
+from dmt_core.interfaces import BaseExporter
+from dmt_plugins.exporters.lottie import LottieOptions, lottie_document
+
+ANIMATION_ID = "sketch"
+#: Zip's earliest date: a fixed timestamp keeps the archive's bytes deterministic.
+FIXED_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def manifest() -> dict:
+    return {
+        "version": "2",
+        "generator": f"dmt {__version__}",
+        "animations": [{"id": ANIMATION_ID}],
+    }
+
+
+class DotLottieExporter(BaseExporter):
+    """dotLottie; see the module."""
+
+    name: ClassVar[str] = "dotlottie"
+    summary: ClassVar[str] = "dotLottie (.lottie): the Lottie export zipped with its manifest"
+    suffix: ClassVar[str] = ".lottie"
+    Options: ClassVar[type] = LottieOptions
+
+    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+        document = lottie_document(animation, fps, self.options)
+        members = {
+            "manifest.json": json.dumps(manifest(), separators=(",", ":")),
+            f"a/{ANIMATION_ID}.json": json.dumps(document, separators=(",", ":")),
+        }
+        with atomic_path(path) as temp, zipfile.ZipFile(Path(temp), "w") as archive:
+            for name, text in members.items():
+                info = zipfile.ZipInfo(name, date_time=FIXED_TIME)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                archive.writestr(info, text.encode("utf-8"), compresslevel=9)
