@@ -4,12 +4,18 @@ error each file really plays with.
 For the demo and three real runs (blackswan, dog, Fox_Walk at the defaults; made once into
 --runs and reused), at 24 and 60 fps: raw and gzip bytes of Lottie and animated SVG *before*
 (tolerance 0: a keyframe every frame, today's output; Lottie at its old precision, 3) and
-*after* (the defaults: tolerance 0.25 px), of GIF and MP4, and the largest distance of any
-control point and width from the exact animation at any output frame, read back from each
-file by dmt_plugins.exporters.playback. Targets: after <= 1/4 of before, error <= tolerance,
-Lottie at 60 fps no larger than at 24.
+*after* (the defaults: tolerance 0.25 px), of the .lottie container (after), of GIF and MP4, and
+the largest distance of any control point and width from the exact animation at any output
+frame, read back from each file by dmt_plugins.exporters.playback. Targets: after <= 1/4 of
+before, error <= tolerance, Lottie at 60 fps no larger than at 24.
 
-    python benchmarks/web_sizes.py [--runs DIR] [--output benchmarks/results/web_sizes.json]
+With ``--before-python``, *before* is the real thing: the Lottie and SVG exporters of an
+earlier build, run by that interpreter (build the commit before the keyframe work into its own
+venv from a git worktree, e.g. ``pip install --no-deps WORKTREE`` into a venv whose .pth adds
+this project's site-packages for the dependencies).
+
+    python benchmarks/web_sizes.py [--runs DIR] [--before-python PYTHON]
+                                   [--output benchmarks/results/web_sizes.json]
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from dmt_core.animation import SketchAnimation
+from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import DEFAULT_TOLERANCE, LottieExporter
 from dmt_plugins.exporters.playback import Played, play_lottie, play_svg
@@ -74,23 +81,51 @@ def played_error(played: Played, animation: SketchAnimation, fps: float) -> dict
     }
 
 
-def measure(animation: SketchAnimation, fps: float, folder: Path) -> dict[str, dict]:
+EARLIER_BUILD = """
+import sys
+from dmt_core.animation import SketchAnimation
+from dmt_plugins.exporters.lottie import LottieExporter
+from dmt_plugins.exporters.svg import AnimatedSvgExporter
+animation = SketchAnimation.load(sys.argv[1])
+LottieExporter().export(animation, sys.argv[2] + ".json", float(sys.argv[3]))
+AnimatedSvgExporter().export(animation, sys.argv[2] + ".svg", float(sys.argv[3]))
+"""
+
+
+def export_before(
+    python: str | None, animation: SketchAnimation, source: Path, fps: float, folder: Path
+) -> dict[str, Path]:
+    """The *before* Lottie and SVG: an earlier build's defaults, or this build at tolerance 0
+    (Lottie at the old precision, 3)."""
+    stem = folder / f"before-{fps}"
+    if python:
+        subprocess.run([python, "-c", EARLIER_BUILD, str(source), str(stem), str(fps)],
+                       check=True)  # fmt: skip
+    else:
+        every = LottieExporter.Options(precision=3, tolerance=0)
+        LottieExporter(every).export(animation, stem.with_suffix(".json"), fps)
+        discrete = AnimatedSvgExporter.Options(tolerance=0)
+        AnimatedSvgExporter(discrete).export(animation, stem.with_suffix(".svg"), fps)
+    return {"lottie_before": stem.with_suffix(".json"), "svg_before": stem.with_suffix(".svg")}
+
+
+def measure(
+    animation: SketchAnimation, fps: float, folder: Path, before: dict[str, Path]
+) -> dict[str, dict]:
     """Every format's bytes (and the vector ones' played error) for one animation and rate."""
     exporters = {
-        "lottie_before": (
-            LottieExporter(LottieExporter.Options(precision=3, tolerance=0)),
-            ".json",
-        ),
         "lottie_after": (LottieExporter(), ".json"),
-        "svg_before": (AnimatedSvgExporter(AnimatedSvgExporter.Options(tolerance=0)), ".svg"),
         "svg_after": (AnimatedSvgExporter(), ".svg"),
+        "dotlottie_after": (DotLottieExporter(), ".lottie"),
         "gif": (GifExporter(), ".gif"),
         "mp4": (Mp4Exporter(), ".mp4"),
     }
-    result = {}
+    paths = dict(before)
     for name, (exporter, suffix) in exporters.items():
-        path = folder / f"{name}-{fps}{suffix}"
-        exporter.export(animation, path, fps)
+        paths[name] = folder / f"{name}-{fps}{suffix}"
+        exporter.export(animation, paths[name], fps)
+    result = {}
+    for name, path in paths.items():
         result[name] = sizes(path)
         if name.startswith("lottie"):
             result[name] |= played_error(play_lottie(path), animation, fps)
@@ -106,6 +141,7 @@ def measure(animation: SketchAnimation, fps: float, folder: Path) -> dict[str, d
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, default=Path(tempfile.gettempdir()) / "dmt-web-runs")
+    parser.add_argument("--before-python", help="interpreter of an earlier build, for *before*")
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/web_sizes.json"))
     args = parser.parse_args()
     results: dict[str, dict] = {}
@@ -117,12 +153,16 @@ def main() -> None:
                 "canvas": list(animation.canvas_size),
             }
             for fps in FRAME_RATES:
-                results[name][f"{fps}fps"] = measure(animation, fps, Path(scratch))
+                source = args.runs / name / "animation.dmt"
+                before = export_before(args.before_python, animation, source, fps, Path(scratch))
+                results[name][f"{fps}fps"] = measure(animation, fps, Path(scratch), before)
             results[name]["lottie_60_over_24"] = round(
                 results[name]["60fps"]["lottie_after"]["bytes"]
                 / results[name]["24fps"]["lottie_after"]["bytes"], 4,
             )  # fmt: skip
-    record = {"benchmark": "web_sizes", "tolerance_px": DEFAULT_TOLERANCE, "clips": results}
+    before = "an earlier build's defaults" if args.before_python else "tolerance 0, precision 3"
+    record = {"benchmark": "web_sizes", "tolerance_px": DEFAULT_TOLERANCE, "before": before,
+              "clips": results}  # fmt: skip
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + "\n")
     for name, row in results.items():
