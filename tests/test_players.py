@@ -108,3 +108,28 @@ def test_dotlottie_reads_back_in_lottiefiles_own_library(exported, tmp_path: Pat
     read = json.loads(done.stdout)
     assert read["manifest"]["version"] == "2"
     assert read["animations"] == {"sketch": json.loads(path.read_text())}
+
+
+@pytest.mark.parametrize("player", ["rlottie", "thorvg"])
+def test_the_reader_plays_what_the_players_play(exported, tmp_path: Path, player: str) -> None:
+    """At a loose tolerance (3 px) the file's interpolation differs visibly from the exact
+    strokes: each player's frames match what dmt's reader says the file shows, better than
+    they match the exact strokes. This is what makes the reader's error figures a player's."""
+    from dmt_plugins.exporters.playback import play_lottie
+
+    _, straight = exported  # its strokes drift on straight lines: bend them
+    wiggle = np.random.default_rng(3).normal(0, 10, straight.coefficients.shape)
+    animation = dataclasses.replace(
+        straight, coefficients=(straight.coefficients + wiggle).astype(np.float32)
+    )
+    path = tmp_path / "loose.json"
+    LottieExporter(LottieExporter.Options(tolerance=3.0)).export(animation, path, FPS)
+    played, exact = play_lottie(path), sample(animation, FPS)
+    size = animation.canvas_size
+    frames = (3, 5, 8)
+    shown = (rlottie_frames(path, frames) if player == "rlottie"
+             else thorvg_frames(path, frames, size))  # fmt: skip
+    for k, frame in shown.items():
+        read = iou(frame, skia_frame(played.points[k], played.widths[k], size))
+        truth = iou(frame, skia_frame(exact.points[k], exact.widths[k], size))
+        assert read >= 0.95 and read > truth + 0.03, (player, k, read, truth)
