@@ -50,6 +50,13 @@ def number(value: float, precision: int) -> str:
     return "0" if text == "-0" else text
 
 
+def fraction(value: float, precision: int) -> str:
+    """A value in [0, 1] as :func:`number` writes it, without the leading zero (``.25``): SVG's
+    number syntax allows it, and keyTimes and keySplines are one such number per keyframe."""
+    text = number(value, precision)
+    return text[1:] if text.startswith("0.") else text
+
+
 def path_data(points, precision: int) -> str:
     """SVG path data for one (P, 2) cubic chain in dmt pixels."""
     return svg_path(points + 0.5, precision)
@@ -139,9 +146,9 @@ class AnimatedSvgExporter(BaseExporter):
 def _spline_timing(placed: Keyframes, count: int, duration: str) -> str:
     """Keyframes at ``placed.frames`` (time k / K), eased by keySplines; the last keyframe's
     value held until the loop restarts (an extra key at time 1, linear between equal values)."""
-    times = ";".join([*(number(k / count, 6) for k in placed.frames), "1"])
+    times = ";".join([*(fraction(k / count, 6) for k in placed.frames), "1"])
     splines = ";".join(
-        [*(" ".join(number(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings),
+        [*(" ".join(fraction(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings),
          "0 0 1 1"]
     )  # fmt: skip
     return (
