@@ -17,6 +17,7 @@ point grows as (p - p*)^2 with the same factor at every frame. SMIL needs ``y1``
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,6 +134,21 @@ def fit_keyframes(
 FREE_END_ROUNDS = 3
 
 
+@functools.cache
+def _time_parameters(length: int) -> np.ndarray:
+    """The curve parameters at frames 1 ... ``length`` of a segment, for the fitted easings'
+    time handles: the same for every such easing, so solved once per segment length."""
+    fraction = np.arange(1, length + 1) / length
+    return Easing(TIME_HANDLES[0], 0, TIME_HANDLES[1], 0).parameter(fraction)
+
+
+def _progress(easing: Easing, length: int) -> np.ndarray:
+    """``easing``'s progress at frames 1 ... ``length`` of a segment."""
+    if (easing.x1, easing.x2) == TIME_HANDLES:
+        return _bezier(_time_parameters(length), easing.y1, easing.y2)
+    return easing.progress(np.arange(1, length + 1) / length)
+
+
 @dataclass(frozen=True)
 class _Segments:
     exact: np.ndarray  # (K, N, C)
@@ -170,37 +186,34 @@ class _Segments:
         """An easing and end value (both as written) that play frames ``start`` + 1 to ``end``
         from ``value`` within tolerance, or None: the end value fitted by least squares first,
         then the exact one at ``end``."""
-        fraction = np.arange(1, end - start + 1) / (end - start)  # (I,), the last is 1
-        offsets = self.exact[start + 1 : end + 1] - value  # (I, N, C)
+        length = end - start
+        offsets = self.exact[start + 1 : end + 1] - value  # (I, N, C), I = length
         chord = self.exact[end] - value
         for _ in range(FREE_END_ROUNDS):
-            progress = self._easing(fraction, offsets, chord).progress(fraction)
+            progress = _progress(self._easing(length, offsets, chord), length)
             chord = np.tensordot(progress, offsets, axes=1) / float(progress @ progress)
         for target in (self.written.values(value + chord), self.rounded[end]):
-            easing = self._written_easing(fraction, offsets, target - value)
+            easing = self._written_easing(length, offsets, target - value)
             if easing is not None:
                 return easing, target
         return None
 
-    def _easing(self, fraction: np.ndarray, offsets: np.ndarray, chord: np.ndarray) -> Easing:
+    def _easing(self, length: int, offsets: np.ndarray, chord: np.ndarray) -> Easing:
         """The least-squares easing along ``chord`` (unrounded)."""
         length2 = float(np.sum(chord * chord))
-        if length2 < 1e-18 or len(fraction) < 2:
+        if length2 < 1e-18 or length < 2:
             return LINEAR
         best = np.tensordot(offsets[:-1], chord, axes=([1, 2], [0, 1])) / length2
-        parameter = Easing(TIME_HANDLES[0], 0, TIME_HANDLES[1], 0).parameter(fraction[:-1])
-        y1, y2 = _least_squares_handles(parameter, best, self.bounded)
+        y1, y2 = _least_squares_handles(_time_parameters(length)[:-1], best, self.bounded)
         return Easing(TIME_HANDLES[0], y1, TIME_HANDLES[1], y2)
 
-    def _written_easing(
-        self, fraction: np.ndarray, offsets: np.ndarray, chord: np.ndarray
-    ) -> Easing | None:
+    def _written_easing(self, length: int, offsets: np.ndarray, chord: np.ndarray) -> Easing | None:
         """The easing along ``chord`` with as few decimals as keep every frame within
         tolerance, or None."""
-        fitted = self._easing(fraction, offsets, chord)
+        fitted = self._easing(length, offsets, chord)
         for decimals in range(2, self.written.handle_decimals + 1):
             easing = fitted.rounded(decimals)
-            played = easing.progress(fraction)[:, None, None] * chord
+            played = _progress(easing, length)[:, None, None] * chord
             if np.linalg.norm(offsets - played, axis=-1).max() <= self.tolerance:
                 return easing
         return None
