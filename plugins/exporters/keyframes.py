@@ -7,12 +7,16 @@ cubic Bezier *easing* of the segment's time fraction, shared by all the values (
 segment's easing so that every point stays within ``tolerance`` of its exact position at every
 output frame, and makes each segment as long as that allows (greedy, longest first).
 
-The easing is fitted with its time handles at 1/3 and 2/3 (``x1``, ``x2``), which makes the
-progress a cubic polynomial of the time fraction, p(u) = 3u(1-u)^2 y1 + 3u^2(1-u) y2 + u^3, and
-the fit of ``y1``, ``y2`` a linear least squares: the best progress at each inner frame is the
-projection of the exact value on the segment's line, and squared distance from the line's
-point grows as (p - p*)^2 with the same factor at every frame. SMIL needs ``y1``, ``y2`` in
-[0, 1] (``bounded``); Lottie allows overshoot.
+The easing's time handles are fixed (``x1``, ``x2`` = 0.33, 0.67, near the 1/3 and 2/3 that
+make progress a cubic of time); the curve's y is then linear in the progress handles ``y1``,
+``y2``, so fitting them is a linear least squares at the curve parameters of the segment's
+frames (solved once per segment length): the best progress at each frame is the projection of
+the exact value on the segment's line, and the squared distance grows as (p - p*)^2 with the
+same factor at every frame. SMIL needs ``y1``, ``y2`` in [0, 1] (``bounded``); Lottie allows
+overshoot. Each keyframe's *value* is fitted too, alternating with the easing: the end of a
+segment is the least-squares end of the line from the segment's start, so a chord across a
+curved path lies across the arc instead of touching it at both ends; the exact value is the
+fallback. Every segment is checked as the file will hold it, rounded.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+
+from dmt_core.errors import ShapeError
 
 #: The time handles every fitted easing uses: near 1/3 and 2/3, where progress is nearly a
 #: cubic of time (see above), and short to write.
@@ -115,7 +121,7 @@ def fit_keyframes(
         bounded: keep the easings' progress handles in [0, 1] (SMIL's keySplines).
     """
     if values.ndim != 3:
-        raise ValueError(f"values must be (K, N, C), got shape {tuple(values.shape)}")
+        raise ShapeError("fit_keyframes values", ("K", "N", "C"), values.shape)
     exact = values.astype(np.float64)
     rounded = written.values(exact)
     if len(exact) <= 2 or np.linalg.norm(rounded - exact, axis=-1).max() > tolerance:
