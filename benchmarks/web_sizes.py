@@ -33,7 +33,8 @@ import numpy as np
 from dmt_core.animation import SketchAnimation
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
-from dmt_plugins.exporters.lottie import DEFAULT_TOLERANCE, LottieExporter
+from dmt_plugins.exporters.keyframes import DEFAULT_TOLERANCE
+from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.playback import Played, play_lottie, play_svg
 from dmt_plugins.exporters.raster import GifExporter, Mp4Exporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter

@@ -23,10 +23,28 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from dmt_core.errors import ShapeError
+from dmt_core.options import option
+
+#: The default largest error, in pixels at the exported canvas size: a quarter pixel is below
+#: what a viewer sees at 1:1 and far below a stroke's width.
+DEFAULT_TOLERANCE = 0.25
+
+
+def tolerance_option(at_zero: str) -> Any:
+    """The ``tolerance`` option of an exporter that fits keyframes; ``at_zero`` says what 0
+    writes instead."""
+    return option(
+        DEFAULT_TOLERANCE,
+        "largest distance in px of any control point or width from its exact value at any "
+        f"output frame, as the file plays; 0: {at_zero}",
+        minimum=0,
+    )
+
 
 #: The time handles every fitted easing uses: near 1/3 and 2/3, where progress is nearly a
 #: cubic of time (see above), and short to write.

@@ -27,22 +27,20 @@ from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.frames import sample
-from dmt_plugins.exporters.keyframes import Easing, Keyframes, Written, every_frame, fit_keyframes
-
-#: The default largest error, in pixels at the exported canvas size (the issue's choice: a
-#: quarter pixel is below what a viewer sees at 1:1 and far below a stroke's width).
-DEFAULT_TOLERANCE = 0.25
+from dmt_plugins.exporters.keyframes import (
+    Easing,
+    Keyframes,
+    Written,
+    every_frame,
+    fit_keyframes,
+    tolerance_option,
+)
 
 
 @dataclass(frozen=True)
 class LottieOptions:
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
-    tolerance: float = option(
-        DEFAULT_TOLERANCE,
-        "largest distance in px of any control point or width from its exact value at any "
-        "output frame, as the file plays; 0: a keyframe every frame",
-        minimum=0,
-    )
+    tolerance: float = tolerance_option("a keyframe every frame")
     hold: bool = option(False, "hold each frame (step): a keyframe every frame, no tolerance")
 
 

@@ -24,8 +24,7 @@ from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.frames import Sampled, sample
-from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes
-from dmt_plugins.exporters.lottie import DEFAULT_TOLERANCE
+from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
 
 
 @dataclass(frozen=True)
@@ -35,12 +34,7 @@ class SvgOptions:
 
 @dataclass(frozen=True)
 class AnimatedSvgOptions(SvgOptions):
-    tolerance: float = option(
-        DEFAULT_TOLERANCE,
-        "largest distance in px of any control point or width from its exact value at any "
-        "output frame, as the file plays; 0: a discrete keyframe every frame",
-        minimum=0,
-    )
+    tolerance: float = tolerance_option("a discrete keyframe every frame")
 
 
 def number(value: float, precision: int) -> str:
