@@ -1,7 +1,8 @@
 """The Lottie export in two independent native players, Samsung's rlottie and ThorVG (their
 PyPI ctypes bindings, ``rlottie-python`` and ``thorvg-python``): every sampled frame matches
 skia drawing the exact control points (ink IoU >= 0.95) and differs clearly from the frame
-before; and the ``.lottie`` read back by LottieFiles' own library (npm's
+before; ThorVG's SVG renderer on the static SVGs; and the ``.lottie`` read back by
+LottieFiles' own library (npm's
 ``@dotlottie/dotlottie-js``). lottie-web and dotlottie-web in Chromium are
 tests/test_browser.py. A player that is not installed skips with its reason (``make install``
 and ``make web-tools`` install them)."""
@@ -21,6 +22,7 @@ from dmt_core import samples
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
+from dmt_plugins.exporters.svg import AnimatedSvgExporter, SvgFramesExporter
 from tests.test_exporters import iou, skia_frame
 
 FPS = 10
@@ -71,6 +73,21 @@ def thorvg_frames(path: Path, frames: tuple[int, ...], size) -> dict[int, np.nda
     return shown
 
 
+def thorvg_svg(path: Path, size) -> np.ndarray:
+    """ThorVG's picture of an SVG file (it has no SMIL clock: the file's own attributes)."""
+    tvg = pytest.importorskip("thorvg_python", reason="pip install thorvg-python")
+    engine = tvg.Engine(threads=0)
+    canvas = tvg.SwCanvas(engine)
+    canvas.set_target(*size)
+    picture = tvg.Picture(engine)
+    assert picture.load_data(path.read_bytes(), "svg", None, True) == tvg.Result.SUCCESS
+    canvas.add(picture)
+    canvas.update()
+    canvas.draw(True)
+    canvas.sync()
+    return on_paper(canvas.get_pillow())
+
+
 def check(shown: dict[int, np.ndarray], animation, player: str) -> None:
     sampled = sample(animation, FPS)
     for k, frame in shown.items():
@@ -89,6 +106,20 @@ def test_rlottie_plays_the_lottie(exported) -> None:
 def test_thorvg_plays_the_lottie(exported) -> None:
     path, animation = exported
     check(thorvg_frames(path, FRAMES, animation.canvas_size), animation, "thorvg")
+
+
+def test_thorvg_draws_the_svg_frames(exported, tmp_path: Path) -> None:
+    """ThorVG's SVG renderer on the static per-frame SVGs (svg-frames) and on the animated SVG
+    as a player without SMIL shows it (its first frame)."""
+    _, animation = exported
+    SvgFramesExporter().export(animation, tmp_path / "frames", FPS)
+    size = animation.canvas_size
+    shown = {k: thorvg_svg(tmp_path / "frames" / f"frame_{k:05d}.svg", size) for k in FRAMES}
+    check(shown, animation, "thorvg-svg")
+    AnimatedSvgExporter().export(animation, tmp_path / "a.svg", FPS)
+    exact = sample(animation, FPS)
+    first = skia_frame(exact.points[0], exact.widths[0], size)
+    assert iou(thorvg_svg(tmp_path / "a.svg", size), first) >= 0.95
 
 
 WEB = Path(__file__).parent / "web"
