@@ -101,8 +101,9 @@ def test_without_ray_the_command_says_what_to_install(clips, tmp_path, monkeypat
 
 def test_batch_runs_every_clip_records_failures_and_skips_finished(clips, tmp_path) -> None:
     out = tmp_path / "out"
-    result = invoke("batch", clips, "-o", out, "-q", "--", *FAST)
+    result = invoke("batch", clips, "-o", out, "--", *FAST)  # with the live display
     assert result.exit_code == 1, result.output  # the broken clip failed
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
     record = json.loads((out / "batch.json").read_text())
     status = {c["name"]: c["status"] for c in record["clips"]}
     assert status == {"broken": "failed", "fish": "done", "small": "done"}
@@ -148,6 +149,17 @@ def check_gallery(page: Path, tmp_path: Path) -> None:
     assert shown["broken"]["failed"] and shown["broken"]["images"] == []
     assert all(width > 0 for width in shown["fish"]["images"] + shown["small"]["images"])
     assert len(shown["fish"]["images"]) == 2
+
+
+def test_the_live_line_names_each_running_clip_s_stage() -> None:
+    from dmt_plugins.batch.command import line
+
+    counts = {"done": 2, "failed": 1, "running": 2}
+    stages = {"fish": "optimising 120/300", "dog": "tracking 40/80"}
+    assert line(counts, stages) == (
+        "clips: 2 done, 1 failed, 2 running (dog tracking 40/80, fish optimising 120/300)"
+    )
+    assert line(counts, {}) == "clips: 2 done, 1 failed, 2 running"
 
 
 def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatch) -> None:

@@ -100,16 +100,21 @@ class _Display:
         self.task = self.progress.add_task("clips", total=self.total)
         return self
 
-    def __call__(self, counts: dict[str, int]) -> None:
+    def __call__(self, counts: dict[str, int], running: dict[str, str]) -> None:
+        """The driver's :data:`~.driver.Display`: counts, and running clip -> its stage."""
         finished = counts["done"] + counts["failed"]
-        text = (
-            f"clips: {counts['done']} done, {counts['failed']} failed, {counts['running']} running"
-        )
-        self.progress.update(self.task, completed=finished, description=text)
+        self.progress.update(self.task, completed=finished, description=line(counts, running))
 
     def __exit__(self, *exc: object) -> None:
         if self.progress is not None:
             self.progress.stop()
+
+
+def line(counts: dict[str, int], running: dict[str, str]) -> str:
+    """``clips: 2 done, 0 failed, 2 running (fish optimising 120/300, dog tracking 40/80)``."""
+    text = f"clips: {counts['done']} done, {counts['failed']} failed, {counts['running']} running"
+    stages = ", ".join(f"{name} {stage}" for name, stage in sorted(running.items()))
+    return f"{text} ({stages})" if stages else text
 
 
 def _summary(records: list[ClipRecord], output: Path) -> None:
