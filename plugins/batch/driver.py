@@ -21,7 +21,7 @@ from dmt_core.atomic import atomic_path
 from dmt_core.pipeline import names
 from dmt_plugins.batch.cluster import first_line, ray_session
 from dmt_plugins.batch.manifest import ClipJob
-from dmt_plugins.batch.transport import pack
+from dmt_plugins.batch.transport import pack, write_files
 from dmt_plugins.batch.worker import ClipResult, run_clip
 
 RECORD_NAME = "batch.json"
@@ -227,10 +227,7 @@ def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
         return ClipRecord(job.name, "failed", f"{type(error).__name__}: {first_line(error)}")
     if result.status == "done":
         with atomic_path(outroot / job.name, force=False, directory=True) as folder:
-            for relative, data in result.files.items():
-                target = Path(folder) / relative
-                target.parent.mkdir(parents=True, exist_ok=True)
-                target.write_bytes(data)
+            write_files(result.files, Path(folder))
     return ClipRecord(
         job.name, result.status, result.error, round(result.seconds, 2), result.attempts,
         result.resumed, node=result.node, worker_peak_rss_mib=result.peak_rss_mib,

@@ -23,14 +23,20 @@ def pack(path: Path) -> dict[str, Any]:
 
 def unpack(packed: dict[str, Any], into: Path) -> Path:
     """Write ``packed`` under ``into``; returns the file's or folder's new path."""
-    root = into / packed["name"] if packed["folder"] else into
-    for relative, data in packed["files"].items():
-        target = (root / relative).resolve()
-        if into.resolve() not in target.parents:
+    write_files(packed["files"], into / packed["name"] if packed["folder"] else into, into)
+    return into / packed["name"]
+
+
+def write_files(files: dict[str, bytes], folder: Path, within: Path | None = None) -> None:
+    """Write :func:`collect`'s ``files`` (relative path -> bytes) under ``folder``; a path
+    leaving ``within`` (default: ``folder``) is refused."""
+    bound = (within or folder).resolve()
+    for relative, data in files.items():
+        target = (folder / relative).resolve()
+        if bound not in target.parents:
             raise ValueError(f"packed path {relative!r} leaves its folder")
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(data)
-    return into / packed["name"]
 
 
 def collect(folder: Path) -> dict[str, bytes]:
