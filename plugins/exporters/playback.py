@@ -62,20 +62,12 @@ def _bezier_points(shape: list[dict[str, Any]]) -> np.ndarray:
 def _lottie_property(prop: dict[str, Any], frames: np.ndarray, value: Any) -> np.ndarray:
     """A property's value at each of ``frames``: held, or eased between keyframes."""
     if not prop["a"]:
-        return np.repeat(np.asarray(value(prop["k"]), dtype=np.float64)[None], len(frames), 0)
+        return _played(np.zeros(1), np.asarray(value(prop["k"]), np.float64)[None], [None], frames)
     keys = prop["k"]
     times = np.array([key["t"] for key in keys], dtype=np.float64)
     values = np.stack([np.asarray(value(key["s"]), dtype=np.float64) for key in keys])
-    out = np.empty((len(frames), *values.shape[1:]))
-    for n, frame in enumerate(frames):
-        j = int(np.clip(np.searchsorted(times, frame, side="right") - 1, 0, len(keys) - 1))
-        if j == len(keys) - 1 or keys[j].get("h"):
-            out[n] = values[j]
-            continue
-        fraction = (frame - times[j]) / (times[j + 1] - times[j])
-        progress = _lottie_easing(keys[j]).progress(np.array([fraction]))[0]
-        out[n] = values[j] + progress * (values[j + 1] - values[j])
-    return out
+    easings = [None if key.get("h") or "o" not in key else _lottie_easing(key) for key in keys]
+    return _played(times, values, easings, frames)
 
 
 def _lottie_easing(key: dict[str, Any]) -> Easing:
@@ -114,22 +106,27 @@ def _path_points(data: str) -> np.ndarray:
 def _svg_attribute(static: str, animate: Any, at: np.ndarray, parse: Any) -> np.ndarray:
     """An attribute's value at loop fractions ``at``: its own value, or its ``<animate>``."""
     if animate is None:
-        return np.repeat(parse(static)[None], len(at), axis=0)
+        return _played(np.zeros(1), parse(static)[None], [None], at)
     values = np.stack([parse(v) for v in animate.get("values").split(";")])
     times = np.array([float(t) for t in animate.get("keyTimes").split(";")])
-    mode = animate.get("calcMode")
-    splines = []
-    if mode == "discrete":
-        at = at + 0.5 / len(at)
-    if mode == "spline":
-        splines = [Easing(*map(float, s.split())) for s in animate.get("keySplines").split(";")]
+    if animate.get("calcMode") == "discrete":
+        return _played(times, values, [None] * len(times), at + 0.5 / len(at))
+    splines = [Easing(*map(float, s.split())) for s in animate.get("keySplines").split(";")]
+    return _played(times, values, splines, at)
+
+
+def _played(
+    times: np.ndarray, values: np.ndarray, easings: list[Easing | None], at: np.ndarray
+) -> np.ndarray:
+    """Keyframed ``values`` (M, ...) at ``times`` (M,), read at ``at``: from keyframe j eased
+    to j + 1 by ``easings[j]``, or held where that is None and from the last keyframe on."""
     out = np.empty((len(at), *values.shape[1:]))
-    for n, fraction in enumerate(at):
-        j = int(np.clip(np.searchsorted(times, fraction, side="right") - 1, 0, len(times) - 1))
-        if mode == "discrete" or j == len(times) - 1:
+    for n, time in enumerate(at):
+        j = int(np.clip(np.searchsorted(times, time, side="right") - 1, 0, len(times) - 1))
+        easing = easings[j] if j < len(times) - 1 else None
+        if easing is None:
             out[n] = values[j]
             continue
-        local = (fraction - times[j]) / (times[j + 1] - times[j])
-        progress = splines[j].progress(np.array([local]))[0]
-        out[n] = values[j] + progress * (values[j + 1] - values[j])
+        fraction = (time - times[j]) / (times[j + 1] - times[j])
+        out[n] = values[j] + easing.progress(np.array([fraction]))[0] * (values[j + 1] - values[j])
     return out
