@@ -18,7 +18,7 @@ from dmt_core import __version__
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
-from dmt_plugins.exporters.lottie import LottieOptions, lottie_document
+from dmt_plugins.exporters.lottie import LottieOptions, lottie_json
 
 ANIMATION_ID = "sketch"
 #: Zip's earliest date: a fixed timestamp keeps the archive's bytes deterministic.
@@ -42,10 +42,9 @@ class DotLottieExporter(BaseExporter):
     Options: ClassVar[type] = LottieOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        document = lottie_document(animation, fps, self.options)
         members = {
             "manifest.json": json.dumps(manifest(), separators=(",", ":")),
-            f"a/{ANIMATION_ID}.json": json.dumps(document, separators=(",", ":")),
+            f"a/{ANIMATION_ID}.json": lottie_json(animation, fps, self.options),
         }
         with atomic_path(path) as temp, zipfile.ZipFile(Path(temp), "w") as archive:
             for name, text in members.items():

@@ -183,6 +183,10 @@ class LottieExporter(BaseExporter):
     Options: ClassVar[type] = LottieOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        document = lottie_document(animation, fps, self.options)
         with atomic_path(path) as temp:
-            Path(temp).write_text(json.dumps(document, separators=(",", ":")), encoding="utf-8")
+            Path(temp).write_text(lottie_json(animation, fps, self.options), encoding="utf-8")
+
+
+def lottie_json(animation: SketchAnimation, fps: float, options: LottieOptions) -> str:
+    """:func:`lottie_document` as the compact JSON text the exporters write."""
+    return json.dumps(lottie_document(animation, fps, options), separators=(",", ":"))

@@ -107,17 +107,16 @@ class AnimatedSvgExporter(BaseExporter):
 
     def _stroke(self, sampled: Sampled, s: int) -> list[str]:
         p = self.options.precision
-        points, widths = sampled.points[:, s] + 0.5, sampled.widths[:, s, None, None]
-        first = (svg_path(points[0], p), number(widths[0, 0, 0], p))
-        lines = [f'<path d="{first[0]}" stroke-width="{first[1]}">\n']
-        for attribute, exact, text in (
-            ("d", points, lambda v: svg_path(v, p)),
-            ("stroke-width", widths, lambda v: number(v[0, 0], p)),
-        ):
-            every = [text(v) for v in exact]
+        animated = {
+            "d": (sampled.points[:, s] + 0.5, lambda v: svg_path(v, p)),
+            "stroke-width": (sampled.widths[:, s, None, None], lambda v: number(v[0, 0], p)),
+        }
+        every = {key: [text(v) for v in exact] for key, (exact, text) in animated.items()}
+        lines = [f'<path d="{every["d"][0]}" stroke-width="{every["stroke-width"][0]}">\n']
+        for attribute, (exact, text) in animated.items():
             # A value that never changes needs no <animate> (tolerance 0 keeps every one).
-            if len(set(every)) > 1 or self.options.tolerance == 0:
-                timing, values = self._timing(exact, every, text, sampled)
+            if len(set(every[attribute])) > 1 or self.options.tolerance == 0:
+                timing, values = self._timing(exact, every[attribute], text, sampled)
                 lines.append(f'<animate attributeName="{attribute}" {timing} '
                              f"values={quoteattr(';'.join(values))}/>\n")  # fmt: skip
         lines.append("</path>\n")
