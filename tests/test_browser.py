@@ -99,36 +99,31 @@ def check(path: Path, animation, k: int) -> None:
     assert other < same - 0.1, (path.name, same, other)  # the right frame, not a neighbour
 
 
-def test_lottie_plays_in_lottie_web(served) -> None:
+def check_player_page(served, page: str, src: str) -> None:
+    """Shoot ``page`` (a player page taking src, frame, w, h) at every frame of FRAMES and check
+    each shot."""
     root, url, animation = served
     width, height = animation.canvas_size
     shots = [
         {
-            "url": f"{url}/player.html?src=a.json&frame={k}&w={width}&h={height}",
-            "out": str(root / f"lottie{k}.png"),
+            "url": f"{url}/{page}?src={src}&frame={k}&w={width}&h={height}",
+            "out": str(root / f"{src}{k}.png"),
         }
         for k in FRAMES
     ]
     shoot(root, width, height, shots)
     for k in FRAMES:
-        check(root / f"lottie{k}.png", animation, k)
+        check(root / f"{src}{k}.png", animation, k)
+
+
+def test_lottie_plays_in_lottie_web(served) -> None:
+    check_player_page(served, "player.html", "a.json")
 
 
 @pytest.mark.skipif(not (DOTLOTTIE_WEB / "index.js").exists(),
                     reason="needs npm's @lottiefiles/dotlottie-web in tests/web")  # fmt: skip
 def test_dotlottie_plays_in_dotlottie_web(served) -> None:
-    root, url, animation = served
-    width, height = animation.canvas_size
-    shots = [
-        {
-            "url": f"{url}/dotlottie.html?src=a.lottie&frame={k}&w={width}&h={height}",
-            "out": str(root / f"dotlottie{k}.png"),
-        }
-        for k in FRAMES
-    ]
-    shoot(root, width, height, shots)
-    for k in FRAMES:
-        check(root / f"dotlottie{k}.png", animation, k)
+    check_player_page(served, "dotlottie.html", "a.lottie")
 
 
 @pytest.mark.parametrize(("name", "offset"), [("a.svg", 0.0), ("d.svg", 0.5)],

@@ -43,24 +43,25 @@ def lottie_keyframes(path: Path) -> int:
     return sum(len(group["it"][0]["ks"]["k"]) for group in groups)
 
 
-@pytest.mark.parametrize("tolerance", [0.1, 0.25, 1.0])
-def test_lottie_plays_within_the_tolerance(curvy, tmp_path: Path, tolerance: float) -> None:
-    path = tmp_path / "a.json"
-    LottieExporter(LottieExporter.Options(tolerance=tolerance)).export(curvy, path, FPS)
-    points, widths = played_error(play_lottie(path), curvy)
+def export_within(exporter, play, path: Path, animation, tolerance: float) -> None:
+    """Export at ``tolerance``; the file, played back, is within it and above half of it."""
+    exporter(exporter.Options(tolerance=tolerance)).export(animation, path, FPS)
+    points, widths = played_error(play(path), animation)
     assert points <= tolerance and widths <= tolerance, (points, widths)
     assert points > 0.5 * tolerance  # the file interpolates: the reader sees it, not the truth
+
+
+@pytest.mark.parametrize("tolerance", [0.1, 0.25, 1.0])
+def test_lottie_plays_within_the_tolerance(curvy, tmp_path: Path, tolerance: float) -> None:
+    export_within(LottieExporter, play_lottie, tmp_path / "a.json", curvy, tolerance)
     frames = sample(curvy, FPS).frames
-    assert lottie_keyframes(path) < 0.6 * frames * 16
+    assert lottie_keyframes(tmp_path / "a.json") < 0.6 * frames * 16
 
 
 @pytest.mark.parametrize("tolerance", [0.1, 0.25, 1.0])
 def test_animated_svg_plays_within_the_tolerance(curvy, tmp_path: Path, tolerance: float) -> None:
     path = tmp_path / "a.svg"
-    AnimatedSvgExporter(AnimatedSvgExporter.Options(tolerance=tolerance)).export(curvy, path, FPS)
-    points, widths = played_error(play_svg(path), curvy)
-    assert points <= tolerance and widths <= tolerance, (points, widths)
-    assert points > 0.5 * tolerance
+    export_within(AnimatedSvgExporter, play_svg, path, curvy, tolerance)
     text = path.read_text()
     assert 'calcMode="spline"' in text and 'calcMode="discrete"' not in text
     handles = [float(v) for group in re.findall(r'keySplines="([^"]+)"', text)
