@@ -7,7 +7,9 @@ For the demo and three real runs (blackswan, dog, Fox_Walk at the defaults; made
 *after* (the defaults: tolerance 0.25 px), of the .lottie container (after), of GIF and MP4, and
 the largest distance of any control point and width from the exact animation at any output
 frame, read back from each file by dmt_plugins.exporters.playback. Targets: after <= 1/4 of
-before, error <= tolerance, Lottie at 60 fps no larger than at 24.
+before, error <= tolerance, Lottie at 60 fps no larger than at 24. Beside them, the motion's
+own floor: the share of the per-frame values that the lowest-degree polynomials within the
+tolerance need (see motion_floor).
 
 With ``--before-python``, *before* is the real thing: the Lottie and SVG exporters of an
 earlier build, run by that interpreter (build the commit before the keyframe work into its own
@@ -82,6 +84,25 @@ def played_error(played: Played, animation: SketchAnimation, fps: float) -> dict
     }
 
 
+def motion_floor(animation: SketchAnimation, fps: float, tolerance: float) -> float:
+    """The share of the per-frame control-point values that the motion itself needs: each
+    coordinate's lowest-degree polynomial (Chebyshev least squares over the output frames)
+    within ``tolerance`` at every frame, its coefficients counted against the frames' values.
+    Neither format can write a polynomial, so no keyframe file can go much below this share of
+    a keyframe-every-frame file's values."""
+    values = sample(animation, fps).points
+    frames = values.shape[0]
+    times = np.linspace(-1.0, 1.0, frames)
+    needed = 0
+    for channel in values.reshape(frames, -1).T:
+        for degree in range(frames):
+            fit = np.polynomial.chebyshev.Chebyshev.fit(times, channel, degree)
+            if np.abs(fit(times) - channel).max() <= tolerance:
+                break
+        needed += degree + 1
+    return round(needed / values.size, 4)
+
+
 EARLIER_BUILD = """
 import sys
 from dmt_core.animation import SketchAnimation
@@ -125,7 +146,9 @@ def measure(
     for name, (exporter, suffix) in exporters.items():
         paths[name] = folder / f"{name}-{fps}{suffix}"
         exporter.export(animation, paths[name], fps)
-    result = {}
+    result: dict[str, dict | float] = {
+        "motion_floor": motion_floor(animation, fps, DEFAULT_TOLERANCE)
+    }
     for name, path in paths.items():
         result[name] = sizes(path)
         if name.startswith("lottie"):
@@ -174,7 +197,8 @@ def main() -> None:
                   f"err {cell['lottie_after']['max_point_error_px']})  svg "
                   f"{cell['svg_before']['bytes']:>8} -> {cell['svg_after']['bytes']:>7} "
                   f"({cell['svg_after_over_before']:.3f}, err "
-                  f"{cell['svg_after']['max_point_error_px']})")  # fmt: skip
+                  f"{cell['svg_after']['max_point_error_px']})  motion floor "
+                  f"{cell['motion_floor']:.3f}")  # fmt: skip
 
 
 if __name__ == "__main__":
