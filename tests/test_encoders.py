@@ -143,3 +143,47 @@ def test_gradients_stay_finite_on_dense_ink() -> None:
     encoding = StructureEncoder().encode(image)
     (encoding.embedding.sum() + sum(layer.sum() for layer in encoding.layers)).backward()
     assert torch.isfinite(image.grad).all()
+
+
+def test_separable_filters_match_kornia_and_backpropagate():
+    """The encoder's matrix-product filters are kornia's blurs and Sobel gradient, borders
+    included, on a non-square image (H != W catches swapped axis operators)."""
+    import kornia
+
+    from dmt_plugins.encoders.separable import (
+        SOBEL_DIFFERENCE,
+        SOBEL_SMOOTHING,
+        box_kernel,
+        filter_separable,
+        gaussian_kernel,
+    )
+
+    images = torch.rand(2, 3, 40, 56, generator=torch.Generator().manual_seed(0))
+    blurred = filter_separable(
+        images, gaussian_kernel(13, 2.0), gaussian_kernel(13, 2.0), "reflect"
+    )
+    torch.testing.assert_close(
+        blurred, kornia.filters.gaussian_blur2d(images, (13, 13), (2.0, 2.0)), atol=1e-6, rtol=0
+    )
+    boxed = filter_separable(images, box_kernel(15), box_kernel(15), "reflect")
+    torch.testing.assert_close(boxed, kornia.filters.box_blur(images, (15, 15)), atol=1e-6, rtol=0)
+    sobel = kornia.filters.spatial_gradient(images, mode="sobel", normalized=True)
+    gx = filter_separable(images, SOBEL_SMOOTHING, SOBEL_DIFFERENCE, "replicate")
+    gy = filter_separable(images, SOBEL_DIFFERENCE, SOBEL_SMOOTHING, "replicate")
+    torch.testing.assert_close(gx, sobel[:, :, 0], atol=1e-6, rtol=0)
+    torch.testing.assert_close(gy, sobel[:, :, 1], atol=1e-6, rtol=0)
+    # The backward is the filter's adjoint: <A x, y> = <x, A^T y> for the gradient autograd gives.
+    source = images.clone().requires_grad_(True)
+    weights = torch.rand(2, 3, 40, 56, generator=torch.Generator().manual_seed(1))
+    (
+        filter_separable(source, gaussian_kernel(7, 1.0), box_kernel(3), "reflect") * weights
+    ).sum().backward()
+    reference = images.clone().requires_grad_(True)
+    padded = kornia.filters.filter2d_separable(
+        reference,
+        torch.tensor([box_kernel(3)]),
+        torch.tensor([gaussian_kernel(7, 1.0)]),
+        border_type="reflect",
+    )
+    (padded * weights).sum().backward()
+    torch.testing.assert_close(source.grad, reference.grad, atol=1e-6, rtol=0)

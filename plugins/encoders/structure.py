@@ -13,7 +13,9 @@ its local mean so that a faint photo edge and a bold stroke weigh alike:
   and L2-normalised, then concatenated and normalised, for the semantic loss's cosine distance.
   The coarse levels tolerate a hand's misalignment, the fine ones tell poses apart.
 
-Everything is differentiable torch (kornia filters) and runs on the input's device.
+Everything is differentiable torch and runs on the input's device. The blurs and the Sobel
+gradient are kornia's kernels and borders applied as matrix products (``separable``), whose
+backward is as cheap as their forward.
 """
 
 from __future__ import annotations
@@ -27,6 +29,13 @@ import torch
 from dmt_core.checks import check_shape
 from dmt_core.interfaces import BaseEncoder, Encoding
 from dmt_core.options import option
+from dmt_plugins.encoders.separable import (
+    SOBEL_DIFFERENCE,
+    SOBEL_SMOOTHING,
+    box_kernel,
+    filter_separable,
+    gaussian_kernel,
+)
 
 
 @dataclass(frozen=True)
@@ -69,10 +78,13 @@ class StructureEncoder(BaseEncoder):
         energy = torch.cat(maps, dim=1)  # (B, K * scales, H, W)
         quarter = torch.nn.functional.avg_pool2d(energy, 4)
         eighth = torch.nn.functional.avg_pool2d(quarter, 2)
+        # The pyramid pools the quarter map: the same means as pooling the full map when the
+        # size is a multiple of 4 x the finest grid (224, 128, 96 at 8 cells), and its backward
+        # does not touch a full-size (B, K x scales, H, W) gradient once per level.
         levels = [
             torch.nn.functional.normalize(
                 torch.sqrt(
-                    torch.nn.functional.adaptive_avg_pool2d(energy, cells).flatten(1) + 1e-8
+                    torch.nn.functional.adaptive_avg_pool2d(quarter, cells).flatten(1) + 1e-8
                 ),
                 dim=1,
             )
@@ -82,21 +94,19 @@ class StructureEncoder(BaseEncoder):
         return Encoding(embedding, (quarter, eighth))
 
     def _oriented_lines(self, grey: torch.Tensor, sigma: float) -> torch.Tensor:
-        import kornia
-
         o = self.options
-        kernel = 2 * math.ceil(3 * sigma * 1.6) + 1
-        fine = kornia.filters.gaussian_blur2d(grey, (kernel, kernel), (sigma, sigma))
-        coarse = kornia.filters.gaussian_blur2d(grey, (kernel, kernel), (1.6 * sigma, 1.6 * sigma))
+        taps = 2 * math.ceil(3 * sigma * 1.6) + 1
+        fine_kernel = gaussian_kernel(taps, sigma)
+        coarse_kernel = gaussian_kernel(taps, 1.6 * sigma)
+        fine = filter_separable(grey, fine_kernel, fine_kernel, "reflect")
+        coarse = filter_separable(grey, coarse_kernel, coarse_kernel, "reflect")
         # Dark lines on light ground respond positively; the soft threshold makes a line drawing.
         response = o.sharpness * (coarse - fine) / (0.02 + coarse.detach() * 0.05) - 2
         # Clamped before the sigmoid: beyond +-20 it is flat to 2e-9 anyway, and its tails of
         # 1e-23 made the gradients below subnormal floats (slow on CPUs, and overflowing).
         lines = torch.sigmoid(response.clamp(-20, 20))
-        gradient = kornia.filters.spatial_gradient(
-            lines, mode="sobel", normalized=True
-        )  # (B,1,2,H,W)
-        gx, gy = gradient[:, :, 0], gradient[:, :, 1]
+        gx = filter_separable(lines, SOBEL_SMOOTHING, SOBEL_DIFFERENCE, "replicate")
+        gy = filter_separable(lines, SOBEL_DIFFERENCE, SOBEL_SMOOTHING, "replicate")
         squared = gx * gx + gy * gy + 1e-12
         magnitude = torch.sqrt(squared)
         bins = torch.arange(o.orientations, device=grey.device, dtype=grey.dtype)
@@ -108,8 +118,20 @@ class StructureEncoder(BaseEncoder):
         # (Unit components first: products of raw ~1e-20 gradients are subnormal floats, which
         # CPUs handle many times slower, across all K orientation channels.)
         ux, uy = gx / magnitude, gy / magnitude
-        votes = (ux * torch.cos(centres) + uy * torch.sin(centres)) ** 2
-        votes = votes ** (o.orientations / 2)
+        alignment = ux * torch.cos(centres) + uy * torch.sin(centres)
+        votes = _power(alignment * alignment, o.orientations / 2)
         energy = magnitude * votes  # (B, K, H, W)
-        local = kornia.filters.box_blur(energy.sum(1, keepdim=True), (15, 15))
+        local = filter_separable(
+            energy.sum(1, keepdim=True), box_kernel(15), box_kernel(15), "reflect"
+        )
         return energy / (local + 0.05)
+
+
+def _power(values: torch.Tensor, exponent: float) -> torch.Tensor:
+    """``values ** exponent``, by repeated squaring where the exponent is a power of two (the
+    default's 4): two products and their backward cost about half of ``pow``'s on CPU."""
+    if exponent >= 1 and exponent == 2 ** round(math.log2(exponent)):
+        for _ in range(round(math.log2(exponent))):
+            values = values * values
+        return values
+    return values**exponent
