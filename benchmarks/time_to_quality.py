@@ -1,0 +1,134 @@
+"""Time to quality: how long a default ``dmt run`` takes to reach the quality an earlier build
+reaches in its whole default run (issue 19's target: at most 1/3 of its wall time).
+
+For each clip (the demo's and real ones, with their masks and ``lk`` tracks):
+
+1. *before*: the earlier build's default run (300 iterations) with seeds 0 and 1, timed, scored
+   by this build's ``dmt eval`` (edge chamfer, encoder similarity: the same metric code for
+   both). Today's quality is the range the two seeds span: a run is as good when its chamfer
+   is at most the worse seed's and its similarity at least the worse seed's (two runs of one
+   method differ by more than any single number could be trusted to);
+2. this build's run (seed 0) stopped at each of ``--stages`` iterations (one run, resumed from
+   its checkpoint from stage to stage, so each stage is what a run of that many iterations
+   gives), scored the same way; *reached* is the first stage that is as good;
+3. a fresh default run of this build with ``--iterations`` = reached, timed.
+
+The ratio is 3.'s wall time over the mean of 1.'s, all whole processes (start-up, tracking,
+exports), run one after the other on the same machine. Build the earlier commit into its own
+venv from a git worktree (``pip install --no-deps WORKTREE`` into a venv whose .pth adds this
+project's site-packages) and pass its interpreter.
+
+    python benchmarks/time_to_quality.py --before-python OLD/bin/python
+        [--clips demo,blackswan,Fox_Walk,dog] [--stages 50,100,150,200,250,300]
+        [--output benchmarks/results/time_to_quality.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+CLIPS = {
+    "blackswan": (DATA / "davis/blackswan/frames", DATA / "davis/blackswan/masks", 24),
+    "dog": (DATA / "davis/dog/frames", DATA / "davis/dog/masks", 24),
+    "Fox_Walk": (DATA / "render3d/Fox_Walk/frames", DATA / "render3d/Fox_Walk/mask", 30),
+}
+SCORES = ("edge_chamfer", "encoder_similarity")
+
+
+def dmt(python: str, *args: object) -> float:
+    """Run ``dmt`` with ``python``; returns the wall time in seconds."""
+    began = time.perf_counter()
+    done = subprocess.run([python, "-m", "dmt_cli", *map(str, args)], capture_output=True,
+                          text=True)  # fmt: skip
+    if done.returncode:
+        raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
+    return time.perf_counter() - began
+
+
+def clip_inputs(name: str, scratch: Path) -> list[object]:
+    """``dmt run``'s video, masks and frame rate for a clip (the demo's is made once)."""
+    if name == "demo":
+        folder = scratch / "demo"
+        if not folder.is_dir():
+            dmt(sys.executable, "demo", "-o", folder, "-q", "--iterations", 1, "--exporter", "dmt")
+        frames, masks, fps = folder / "clip/frames", folder / "clip/masks", 12
+    else:
+        frames, masks, fps = CLIPS[name]
+    return [frames, "--masks", masks, "--fps", fps]
+
+
+def scores(out: Path, inputs: list[object]) -> dict[str, float]:
+    """This build's ``dmt eval`` of a run's animation against its clip."""
+    done = subprocess.run(
+        [sys.executable, "-m", "dmt_cli", "eval", str(out / "animation.dmt"), "--video",
+         *map(str, inputs), "--json", "-q"], capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    found = json.loads(done.stdout)
+    return {key: round(float(found[key]), 4) for key in SCORES}
+
+
+def as_good(candidate: dict[str, float], seeds: list[dict[str, float]]) -> bool:
+    """At least as good as the worse of the earlier build's seeds, in both scores."""
+    chamfer = max(seed["edge_chamfer"] for seed in seeds)
+    similarity = min(seed["encoder_similarity"] for seed in seeds)
+    return candidate["edge_chamfer"] <= chamfer and candidate["encoder_similarity"] >= similarity
+
+
+def measure(name: str, before_python: str, stages: list[int], scratch: Path) -> dict:
+    inputs = clip_inputs(name, scratch)
+    before = []
+    for seed in (0, 1):
+        out = scratch / f"{name}-before-{seed}"
+        wall = dmt(before_python, "run", *inputs, "-o", out, "-q", "--seed", seed)
+        before.append(scores(out, inputs) | {"seed": seed, "wall_s": round(wall, 2)})
+        print(name, "before", before[-1], flush=True)
+    row: dict = {"before": before, "stages": {}}
+    after_out, fresh_out = scratch / f"{name}-after", scratch / f"{name}-fresh"
+    reached = None
+    for count, iterations in enumerate(stages):
+        dmt(sys.executable, "run", *inputs, "-o", after_out, "-q", "--force",
+            "--iterations", iterations, "--checkpoint-every", math.gcd(*stages),
+            *(["--resume"] if count else []), "--exporter", "dmt")  # fmt: skip
+        row["stages"][iterations] = scores(after_out, inputs)
+        print(name, iterations, row["stages"][iterations], flush=True)
+        if as_good(row["stages"][iterations], before):
+            reached = iterations
+            break
+    row["reached_at"] = reached
+    if reached is not None:
+        fresh_s = dmt(sys.executable, "run", *inputs, "-o", fresh_out, "-q",
+                      "--iterations", reached)  # fmt: skip
+        row["fresh"] = scores(fresh_out, inputs) | {"wall_s": round(fresh_s, 2)}
+        before_s = sum(b["wall_s"] for b in before) / len(before)
+        row["wall_ratio"] = round(fresh_s / before_s, 4)
+        print(name, "fresh", row["fresh"], "ratio", row["wall_ratio"], flush=True)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before-python", required=True, help="interpreter of the earlier build")
+    parser.add_argument("--clips", default="demo,blackswan,Fox_Walk,dog")
+    parser.add_argument("--stages", default="50,100,150,200,250,300")
+    parser.add_argument("--output", type=Path,
+                        default=Path("benchmarks/results/time_to_quality.json"))  # fmt: skip
+    args = parser.parse_args()
+    stages = sorted(int(s) for s in args.stages.split(","))
+    with tempfile.TemporaryDirectory() as scratch:
+        clips = {name: measure(name, args.before_python, stages, Path(scratch))
+                 for name in args.clips.split(",")}  # fmt: skip
+    record = {"benchmark": "time_to_quality", "target_wall_ratio": 1 / 3, "clips": clips}
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(record, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
