@@ -59,12 +59,12 @@ def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
     manifest = tmp_path / "clips.toml"
     manifest.write_text(
         f'[defaults]\nstrokes = 8\n\n[[clip]]\nvideo = "{clips / "fish"}"\nname = "a"\n'
-        f'weight = ["consistency=0"]\ncache-targets = true\n\n'
+        f'weight = ["consistency=0"]\ncache-targets = false\n\n'
         f'[[clip]]\nvideo = "{clips / "small"}"\nstrokes = 12\n'
     )
     a, b = read_jobs(manifest, ["--size", "64"])
     assert a.run_arguments({"video": Path("v")}) == [
-        "v", "--size", "64", "--strokes", "8", "--weight", "consistency=0", "--cache-targets"
+        "v", "--size", "64", "--strokes", "8", "--weight", "consistency=0", "--no-cache-targets"
     ]  # fmt: skip
     assert b.name == "small" and b.run_arguments({"video": Path("v")})[-2:] == ["--strokes", "12"]
     table = tmp_path / "clips.csv"

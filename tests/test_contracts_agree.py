@@ -114,7 +114,7 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
         "strokes": 3, "iterations": 2, "learning_rate": 0.5, "degree": 2, "basis": "bspline",
         "size": 40, "crop": "none", "frames": "1:9", "stride": 2, "fps": 6.0,
         "batch_frames": 3, "chunk_frames": 1, "weights": {"consistency": 0.0},
-        "motion_weight": 0.25, "width_max": 2.0, "augmentations": 1, "cache_targets": True,
+        "motion_weight": 0.25, "width_max": 2.0, "augmentations": 1, "cache_targets": False,
         "representation": "per-frame", "seed": 3, "device": "cpu:0",
     }  # fmt: skip
     assert set(values) == {f.name for f in fields}, "add the new field to this table"

@@ -187,3 +187,24 @@ def test_separable_filters_match_kornia_and_backpropagate():
     )
     (padded * weights).sum().backward()
     torch.testing.assert_close(source.grad, reference.grad, atol=1e-6, rtol=0)
+
+
+def test_oriented_energy_backward_is_the_chain_rule():
+    """The hand-written backward of the orientation votes against numerical differences, for
+    the default 8 bins (whole powers by products) and an odd count (fractional power)."""
+    from dmt_plugins.encoders.orientation import oriented_energy
+
+    generator = torch.Generator().manual_seed(0)
+    for orientations in (8, 3):
+        gx, gy = (
+            torch.randn(2, 1, 5, 6, dtype=torch.float64, generator=generator).requires_grad_(True)
+            for _ in range(2)
+        )
+        assert torch.autograd.gradcheck(oriented_energy, (gx, gy, orientations))
+        # The energy is the magnitude times cos^K of the angle to each bin (unsigned).
+        angles = torch.atan2(gy, gx)
+        bins = torch.arange(orientations, dtype=torch.float64).view(1, -1, 1, 1) * torch.pi
+        expected = (
+            torch.hypot(gx, gy) * torch.cos(angles - bins / orientations).abs() ** orientations
+        )
+        torch.testing.assert_close(oriented_energy(gx, gy, orientations), expected)

@@ -63,6 +63,39 @@ def test_same_seed_same_result(clip, tmp_path: Path) -> None:
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
+def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> None:
+    """Frames' encodings kept between iterations (the default) give the coefficients of
+    encoding every chunk again: the cache only saves work."""
+    frames, masks = clip
+    for name, switch in (("kept", "--cache-targets"), ("again", "--no-cache-targets")):
+        result = run("run", frames, "--masks", masks, "-o", tmp_path / name, *FAST, switch,
+                     "--exporter", "dmt")  # fmt: skip
+        assert result.exit_code == 0, result.output
+    kept = SketchAnimation.load(tmp_path / "kept" / "animation.dmt")
+    again = SketchAnimation.load(tmp_path / "again" / "animation.dmt")
+    np.testing.assert_array_equal(kept.coefficients, again.coefficients)
+
+
+def test_target_cache_keeps_frames_within_its_budget() -> None:
+    import torch
+
+    from dmt_core.interfaces import Encoding
+    from dmt_core.pipeline.optimise import TargetCache
+
+    def encoding(values: list[float]) -> Encoding:  # 2 rows; 8 + 4 x 4 = 24 bytes a row
+        rows = torch.tensor(values).view(2, 1)
+        return Encoding(rows.repeat(1, 2), (rows.repeat(1, 4),))
+
+    cache = TargetCache(budget_bytes=60)
+    cache.offer(np.array([3, 5]), encoding([3.0, 5.0]))
+    cache.offer(np.array([5, 7]), encoding([5.0, 7.0]))  # 5 is kept already; 7 does not fit
+    assert sorted(cache.kept) == [3, 5] and cache.used_bytes == 48
+    found = cache.lookup(np.array([5, 3]))
+    assert found is not None and found.embedding[:, 0].tolist() == [5.0, 3.0]
+    assert found.layers[0].shape == (2, 4)
+    assert cache.lookup(np.array([3, 7])) is None
+
+
 def test_optimisation_lowers_the_loss(clip, tmp_path: Path) -> None:
     frames, masks = clip
     out = tmp_path / "long"

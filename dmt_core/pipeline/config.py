@@ -46,8 +46,10 @@ class RunConfig:
         augmentations: random views (CLIPasso's perspective + crop, the same for sketch and
             frame) the encoder compares besides the original; 0 (default) compares the original
             only. Views make every target encoding be recomputed per iteration.
-        cache_targets: keep every frame's encoding (faster; memory grows with the clip) instead
-            of recomputing each chunk's (memory independent of the clip's length).
+        cache_targets: keep frames' encodings between iterations, up to
+            :data:`~dmt_core.pipeline.optimise.TARGET_CACHE_MIB` (frames beyond it are encoded
+            again each time they are drawn), so memory stays bounded whatever the clip's
+            length; False recomputes every chunk's.
         representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
             independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
@@ -77,7 +79,7 @@ class RunConfig:
         0, "random views (CLIPasso perspective + crop) compared besides the original", minimum=0
     )
     cache_targets: bool = option(
-        False, "keep every frame's encoding (faster; memory grows with the clip)"
+        True, "keep frames' encodings between iterations (up to 32 MiB; memory stays bounded)"
     )
     representation: Literal["dmt", "per-frame"] = option(
         "dmt", "per-frame: independent strokes per frame (CLIPasso-style ablation)"

@@ -28,6 +28,11 @@ from dmt_core.trajectory import control_points
 
 #: Non-finite steps in a row after which the optimisation stops (each halves the step size).
 MAX_FAILED_STEPS = 5
+#: Memory for frames' encodings kept between iterations (``cache_targets``), MiB. The kornia
+#: encoder's at 224 px take 0.38 MiB a frame, so clips of up to 85 frames are encoded once;
+#: a longer clip keeps its first 85 drawn and encodes the rest again when they are drawn, so
+#: memory stays bounded whatever its length (docs/pipeline.md).
+TARGET_CACHE_MIB = 32
 
 
 def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
@@ -41,15 +46,32 @@ def encode_targets(encoder: Encoder, images: torch.Tensor) -> Encoding:
         return encoder.encode_targets(images)
 
 
-def target_encodings(encoder: Encoder, images: torch.Tensor, chunk: int) -> list[Encoding]:
-    """Each frame's encoding, one per frame, computed in chunks without gradients."""
-    encodings = []
-    for first in range(0, len(images), chunk):
-        batch = encode_targets(encoder, images[first : first + chunk])
-        for row in range(batch.embedding.shape[0]):
-            layers = tuple(layer[row : row + 1] for layer in batch.layers)
-            encodings.append(Encoding(batch.embedding[row : row + 1], layers))
-    return encodings
+class TargetCache:
+    """Frames' encodings (without gradients) kept up to a budget of bytes: each frame's is
+    kept the first time it is computed while the budget allows, and never evicted (frames are
+    drawn uniformly, so which ones are kept does not change the hit rate)."""
+
+    def __init__(self, budget_bytes: int) -> None:
+        self.budget_bytes, self.used_bytes = budget_bytes, 0
+        self.kept: dict[int, Encoding] = {}
+
+    def lookup(self, frames: np.ndarray) -> Encoding | None:
+        """The stacked encodings of ``frames`` if every one is kept, else None."""
+        if all(frame in self.kept for frame in frames.tolist()):
+            return stack([self.kept[frame] for frame in frames.tolist()])
+        return None
+
+    def offer(self, frames: np.ndarray, encoding: Encoding) -> None:
+        """Keep the rows of ``encoding`` (one per frame) that fit in the budget."""
+        for row, frame in enumerate(frames.tolist()):
+            embedding = encoding.embedding[row : row + 1]
+            layers = tuple(layer[row : row + 1] for layer in encoding.layers)
+            size = embedding.nbytes + sum(layer.nbytes for layer in layers)
+            if frame in self.kept or self.used_bytes + size > self.budget_bytes:
+                continue
+            # Copies: a view would keep the whole chunk's tensors alive.
+            self.kept[frame] = Encoding(embedding.clone(), tuple(x.clone() for x in layers))
+            self.used_bytes += size
 
 
 def stack(encodings: list[Encoding]) -> Encoding:
@@ -150,12 +172,10 @@ class Optimisation:
         self.widths = torch.from_numpy(np.array(problem.widths)).to(device)
         self.optimiser = torch.optim.Adam([self.parameters], lr=config.learning_rate)
         # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
-        # recomputed per chunk unless cached, so nothing on the device grows with the clip.
+        # kept within a fixed budget, so nothing on the device grows with the clip.
         self.views = ViewSettings(views=config.augmentations)
-        self.cached = (
-            target_encodings(
-                problem.encoder, to_images(problem.frames, device), max(1, config.chunk_frames)
-            )
+        self.cache = (
+            TargetCache(TARGET_CACHE_MIB * 2**20)
             if config.cache_targets and not self.views.views
             else None
         )
@@ -259,9 +279,13 @@ class Optimisation:
         record["total"] += float(total.detach())
 
     def _targets(self, chunk: np.ndarray, images: torch.Tensor) -> Encoding:
-        if self.cached is not None:
-            return stack([self.cached[i] for i in chunk])
-        return encode_targets(self.problem.encoder, images)
+        kept = self.cache.lookup(chunk) if self.cache is not None else None
+        if kept is not None:
+            return kept
+        encoding = encode_targets(self.problem.encoder, images)
+        if self.cache is not None:
+            self.cache.offer(chunk, encoding)
+        return encoding
 
     def accept(self, record: dict[str, Any]) -> None:
         """Keep a finite step: it joins the history and becomes the last good state."""

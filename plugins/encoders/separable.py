@@ -22,8 +22,9 @@ SOBEL_DIFFERENCE = (-0.5, 0.0, 0.5)
 SOBEL_SMOOTHING = (0.25, 0.5, 0.25)
 
 
+@lru_cache(maxsize=64)
 def gaussian_kernel(size: int, sigma: float) -> tuple[float, ...]:
-    """kornia's normalised 1-D Gaussian of ``size`` taps."""
+    """kornia's normalised 1-D Gaussian of ``size`` taps (cached: asked for on every encode)."""
     import kornia
 
     return tuple(kornia.filters.get_gaussian_kernel1d(size, sigma).flatten().tolist())

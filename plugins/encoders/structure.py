@@ -29,6 +29,7 @@ import torch
 from dmt_core.checks import check_shape
 from dmt_core.interfaces import BaseEncoder, Encoding
 from dmt_core.options import option
+from dmt_plugins.encoders.orientation import oriented_energy
 from dmt_plugins.encoders.separable import (
     SOBEL_DIFFERENCE,
     SOBEL_SMOOTHING,
@@ -107,31 +108,10 @@ class StructureEncoder(BaseEncoder):
         lines = torch.sigmoid(response.clamp(-20, 20))
         gx = filter_separable(lines, SOBEL_SMOOTHING, SOBEL_DIFFERENCE, "replicate")
         gy = filter_separable(lines, SOBEL_DIFFERENCE, SOBEL_SMOOTHING, "replicate")
-        squared = gx * gx + gy * gy + 1e-12
-        magnitude = torch.sqrt(squared)
-        bins = torch.arange(o.orientations, device=grey.device, dtype=grey.dtype)
-        centres = (bins * math.pi / o.orientations).view(1, -1, 1, 1)
-        # cos^2 of the angle between the gradient and each bin: smooth, unsigned (period pi)
-        # orientation votes. Written with the gradient's components, not atan2, whose backward
-        # divides by gx^2 + gy^2 and overflows where a saturated line drawing leaves tiny
-        # gradients (a NaN that stopped real runs).
-        # (Unit components first: products of raw ~1e-20 gradients are subnormal floats, which
-        # CPUs handle many times slower, across all K orientation channels.)
-        ux, uy = gx / magnitude, gy / magnitude
-        alignment = ux * torch.cos(centres) + uy * torch.sin(centres)
-        votes = _power(alignment * alignment, o.orientations / 2)
-        energy = magnitude * votes  # (B, K, H, W)
+        # Votes from the gradient's components, not atan2, whose backward divides by
+        # gx^2 + gy^2 and overflows where a saturated line drawing leaves tiny gradients.
+        energy = oriented_energy(gx, gy, o.orientations)  # (B, K, H, W)
         local = filter_separable(
             energy.sum(1, keepdim=True), box_kernel(15), box_kernel(15), "reflect"
         )
         return energy / (local + 0.05)
-
-
-def _power(values: torch.Tensor, exponent: float) -> torch.Tensor:
-    """``values ** exponent``, by repeated squaring where the exponent is a power of two (the
-    default's 4): two products and their backward cost about half of ``pow``'s on CPU."""
-    if exponent >= 1 and exponent == 2 ** round(math.log2(exponent)):
-        for _ in range(round(math.log2(exponent))):
-            values = values * values
-        return values
-    return values**exponent
