@@ -73,11 +73,12 @@ class StructureEncoder(BaseEncoder):
                 images, size=self.input_size, mode="bilinear", align_corners=False, antialias=True
             )
         grey = kornia.color.rgb_to_grayscale(images)
-        maps = []
-        for sigma in o.scales:
-            maps.append(self._oriented_lines(grey, sigma))
-        energy = torch.cat(maps, dim=1)  # (B, K * scales, H, W)
-        quarter = torch.nn.functional.avg_pool2d(energy, 4)
+        # Each scale's energy is pooled before the scales are joined: the full-size maps are
+        # never copied into one (B, K x scales, H, W) tensor (nor its gradient split back).
+        quarter = torch.cat(
+            [torch.nn.functional.avg_pool2d(self._oriented_lines(grey, s), 4) for s in o.scales],
+            dim=1,
+        )  # (B, K x scales, H / 4, W / 4)
         eighth = torch.nn.functional.avg_pool2d(quarter, 2)
         # The pyramid pools the quarter map: the same means as pooling the full map when the
         # size is a multiple of 4 x the finest grid (224, 128, 96 at 8 cells), and its backward
@@ -114,4 +115,6 @@ class StructureEncoder(BaseEncoder):
         local = filter_separable(
             energy.sum(1, keepdim=True), box_kernel(15), box_kernel(15), "reflect"
         )
-        return energy / (local + 0.05)
+        # One reciprocal of the (B, 1, H, W) local mean, then a product over the K channels
+        # (a division per channel costs more on CPU).
+        return energy * (1.0 / (local + 0.05))
