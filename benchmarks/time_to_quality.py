@@ -1,26 +1,28 @@
 """Time to quality: how long a default ``dmt run`` takes to reach the quality an earlier build
 reaches in its whole default run (issue 19's target: at most 1/3 of its wall time).
 
-For each clip (the demo's and real ones, with their masks and ``lk`` tracks):
+For each clip (the demo's and real ones, with their masks and ``lk`` tracks) and each seed of
+``--seeds``:
 
-1. *before*: the earlier build's default run (300 iterations) with seeds 0 and 1, timed, scored
-   by this build's ``dmt eval`` (edge chamfer, encoder similarity: the same metric code for
-   both). Today's quality is the range the two seeds span: a run is as good when its chamfer
-   is at most the worse seed's and its similarity at least the worse seed's (two runs of one
-   method differ by more than any single number could be trusted to);
-2. this build's run (seed 0) stopped at each of ``--stages`` iterations (one run, resumed from
-   its checkpoint from stage to stage, so each stage is what a run of that many iterations
-   gives), scored the same way; *reached* is the first stage that is as good;
-3. a fresh default run of this build with ``--iterations`` = reached, timed.
+1. *before*: the earlier build's default run (300 iterations), timed, scored by this build's
+   ``dmt eval`` (edge chamfer, encoder similarity: the same metric code for both);
+2. this build's run stopped at each of ``--stages`` iterations (one run, resumed from its
+   checkpoint from stage to stage, so each stage is what a run of that many iterations gives),
+   scored the same way.
 
-The ratio is 3.'s wall time over the mean of 1.'s, all whole processes (start-up, tracking,
-exports), run one after the other on the same machine. Build the earlier commit into its own
-venv from a git worktree (``pip install --no-deps WORKTREE`` into a venv whose .pth adds this
-project's site-packages) and pass its interpreter.
+Two runs of one method differ by more than the targets can resolve (seeds 0 and 1 of the same
+build: chamfer 2.32 / 2.45 px on the demo), so quality is the mean over the seeds: *reached* is
+the first stage whose mean chamfer is no larger and whose mean similarity is no smaller than
+before's. 3. A fresh default run of this build (seed 0) with ``--iterations`` = reached, timed;
+the ratio is its wall time over before's mean, all whole processes (start-up, tracking, exports),
+run one after the other on the same machine. Build the earlier commit into its own venv from a
+git worktree (``pip install --no-deps WORKTREE`` into a venv whose .pth adds this project's
+site-packages) and pass its interpreter; run this build from its own install too (an editable
+checkout changes under a running benchmark).
 
-    python benchmarks/time_to_quality.py --before-python OLD/bin/python
-        [--clips demo,blackswan,Fox_Walk,dog] [--stages 50,100,150,200,250,300]
-        [--output benchmarks/results/time_to_quality.json]
+    python benchmarks/time_to_quality.py --before-python OLD/bin/python [--seeds 0,1]
+        [--clips demo,blackswan,Fox_Walk,dog] [--stages 150,200,250,300]
+        [--data ../shared/data] [--output benchmarks/results/time_to_quality.json]
 """
 
 from __future__ import annotations
@@ -35,11 +37,18 @@ import time
 from pathlib import Path
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-CLIPS = {
-    "blackswan": (DATA / "davis/blackswan/frames", DATA / "davis/blackswan/masks", 24),
-    "dog": (DATA / "davis/dog/frames", DATA / "davis/dog/masks", 24),
-    "Fox_Walk": (DATA / "render3d/Fox_Walk/frames", DATA / "render3d/Fox_Walk/mask", 30),
-}
+
+
+def clips_in(data: Path) -> dict[str, tuple[Path, Path, int]]:
+    """The real clips: frames, masks, frame rate."""
+    return {
+        "blackswan": (data / "davis/blackswan/frames", data / "davis/blackswan/masks", 24),
+        "dog": (data / "davis/dog/frames", data / "davis/dog/masks", 24),
+        "Fox_Walk": (data / "render3d/Fox_Walk/frames", data / "render3d/Fox_Walk/mask", 30),
+    }
+
+
+CLIPS = clips_in(DATA)
 SCORES = ("edge_chamfer", "encoder_similarity")
 
 
@@ -75,35 +84,43 @@ def scores(out: Path, inputs: list[object]) -> dict[str, float]:
     return {key: round(float(found[key]), 4) for key in SCORES}
 
 
-def as_good(candidate: dict[str, float], seeds: list[dict[str, float]]) -> bool:
-    """At least as good as the worse of the earlier build's seeds, in both scores."""
-    chamfer = max(seed["edge_chamfer"] for seed in seeds)
-    similarity = min(seed["encoder_similarity"] for seed in seeds)
-    return candidate["edge_chamfer"] <= chamfer and candidate["encoder_similarity"] >= similarity
+def mean_scores(rows: list[dict[str, float]]) -> dict[str, float]:
+    return {key: round(sum(row[key] for row in rows) / len(rows), 4) for key in SCORES}
 
 
-def measure(name: str, before_python: str, stages: list[int], scratch: Path) -> dict:
+def as_good(candidate: dict[str, float], target: dict[str, float]) -> bool:
+    return (candidate["edge_chamfer"] <= target["edge_chamfer"]
+            and candidate["encoder_similarity"] >= target["encoder_similarity"])  # fmt: skip
+
+
+def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
+            scratch: Path) -> dict:  # fmt: skip
     inputs = clip_inputs(name, scratch)
     before = []
-    for seed in (0, 1):
+    for seed in seeds:
         out = scratch / f"{name}-before-{seed}"
         wall = dmt(before_python, "run", *inputs, "-o", out, "-q", "--seed", seed)
         before.append(scores(out, inputs) | {"seed": seed, "wall_s": round(wall, 2)})
         print(name, "before", before[-1], flush=True)
-    row: dict = {"before": before, "stages": {}}
-    after_out, fresh_out = scratch / f"{name}-after", scratch / f"{name}-fresh"
+    target = mean_scores(before)
+    row: dict = {"before": before, "before_mean": target, "stages": {}}
     reached = None
     for count, iterations in enumerate(stages):
-        dmt(sys.executable, "run", *inputs, "-o", after_out, "-q", "--force",
-            "--iterations", iterations, "--checkpoint-every", math.gcd(*stages),
-            *(["--resume"] if count else []), "--exporter", "dmt")  # fmt: skip
-        row["stages"][iterations] = scores(after_out, inputs)
+        found = []
+        for seed in seeds:
+            out = scratch / f"{name}-after-{seed}"
+            dmt(sys.executable, "run", *inputs, "-o", out, "-q", "--force", "--seed", seed,
+                "--iterations", iterations, "--checkpoint-every", math.gcd(*stages),
+                *(["--resume"] if count else []), "--exporter", "dmt")  # fmt: skip
+            found.append(scores(out, inputs))
+        row["stages"][iterations] = {"seeds": found, "mean": mean_scores(found)}
         print(name, iterations, row["stages"][iterations], flush=True)
-        if as_good(row["stages"][iterations], before):
+        if as_good(mean_scores(found), target):
             reached = iterations
             break
     row["reached_at"] = reached
     if reached is not None:
+        fresh_out = scratch / f"{name}-fresh"
         fresh_s = dmt(sys.executable, "run", *inputs, "-o", fresh_out, "-q",
                       "--iterations", reached)  # fmt: skip
         row["fresh"] = scores(fresh_out, inputs) | {"wall_s": round(fresh_s, 2)}
@@ -117,15 +134,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before-python", required=True, help="interpreter of the earlier build")
     parser.add_argument("--clips", default="demo,blackswan,Fox_Walk,dog")
-    parser.add_argument("--stages", default="50,100,150,200,250,300")
+    parser.add_argument("--stages", default="150,200,250,300")
+    parser.add_argument("--seeds", default="0,1")
+    parser.add_argument("--data", type=Path, default=DATA, help="the shared data folder")
     parser.add_argument("--output", type=Path,
                         default=Path("benchmarks/results/time_to_quality.json"))  # fmt: skip
     args = parser.parse_args()
     stages = sorted(int(s) for s in args.stages.split(","))
+    seeds = [int(s) for s in args.seeds.split(",")]
+    CLIPS.update(clips_in(args.data))
     with tempfile.TemporaryDirectory() as scratch:
-        clips = {name: measure(name, args.before_python, stages, Path(scratch))
+        clips = {name: measure(name, args.before_python, stages, seeds, Path(scratch))
                  for name in args.clips.split(",")}  # fmt: skip
-    record = {"benchmark": "time_to_quality", "target_wall_ratio": 1 / 3, "clips": clips}
+    record = {"benchmark": "time_to_quality", "target_wall_ratio": 1 / 3, "seeds": seeds,
+              "stages": stages, "clips": clips}  # fmt: skip
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + "\n")
 
