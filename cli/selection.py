@@ -23,7 +23,6 @@ not chosen anywhere are :data:`dmt_core.pipeline.plugins.DEFAULT_PLUGINS`.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,7 @@ from typing import Any, TypeVar
 
 import click
 
-from dmt_core.errors import OptionError, PluginError, UnknownPluginError
+from dmt_core.errors import DmtError, OptionError, PluginError, UnknownPluginError
 from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.registry import default_registry
 from dmt_core.video import list_images
@@ -154,18 +153,12 @@ class PluginSelection:
         return selection
 
     def _apply_config(self, path: Path) -> None:
-        if sys.version_info >= (3, 11):
-            import tomllib
-        else:  # pragma: no cover - exercised on 3.10 only
-            import tomli as tomllib
+        from dmt_core.text_files import read_toml
+
         try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise click.BadParameter(
-                f"{str(path)!r} does not exist", param_hint="--config"
-            ) from None
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
-            raise click.BadParameter(f"{str(path)!r}: {error}", param_hint="--config") from None
+            data = read_toml(path, repr(str(path)))
+        except DmtError as error:
+            raise click.BadParameter(str(error), param_hint="--config") from None
         for plugin_type, table in data.items():
             if plugin_type not in (*PLUGIN_TYPES, *SETTINGS_TABLES):
                 raise click.BadParameter(

@@ -16,21 +16,24 @@ def read_queries(path: Path):
     """(N, 3) float32 queries (t, x, y) from an npz (key ``queries``) or a CSV ``t,x,y``."""
     import numpy as np
 
-    from dmt_core.errors import FormatError, InputError
+    from dmt_core.archive import read_arrays
+    from dmt_core.errors import DmtError, FormatError, InputError
 
     if not path.is_file():
         raise InputError(f"queries file {str(path)!r} does not exist")
     try:
         if path.suffix.lower() == ".npz":
-            with np.load(path, allow_pickle=False) as archive:
-                if "queries" not in archive.files:
-                    raise FormatError(f"queries file {str(path)!r} has no 'queries' array")
-                queries = np.asarray(archive["queries"], np.float64)
+            arrays = read_arrays(path, f"queries file {str(path)!r}")
+            if "queries" not in arrays:
+                raise FormatError(f"queries file {str(path)!r} has no 'queries' array")
+            queries = np.asarray(arrays["queries"], np.float64)
         else:
             text = [line for line in path.read_text().splitlines() if line.strip()]
             if text and not text[0].split(",")[0].strip().lstrip("-").replace(".", "").isdigit():
                 text = text[1:]  # a header row
             queries = np.array([[float(v) for v in line.split(",")] for line in text])
+    except DmtError:
+        raise  # the archive's own checks name the file
     except ValueError as error:
         raise FormatError(f"queries file {str(path)!r}: {error}") from None
     if queries.ndim != 2 or queries.shape[1] != 3 or len(queries) == 0:

@@ -13,10 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from dmt_core.archive import ArrayArchive
 from dmt_core.atomic import atomic_path
 from dmt_core.bases import check_basis
 from dmt_core.checks import check_shape
-from dmt_core.errors import FormatError, InputError, ShapeError
+from dmt_core.errors import DmtError, FormatError, InputError, ShapeError
 
 FORMAT_NAME = "dmt-sketch-animation"
 FORMAT_VERSION = 1
@@ -205,23 +206,20 @@ class SketchAnimation:
         where = f"animation file {str(file)!r}"
         if not file.is_file():
             raise InputError(f"{where} does not exist")
+        if not zipfile.is_zipfile(file):
+            raise InputError(f"{where} is not a .dmt archive (not a zip file)")
         try:
-            with zipfile.ZipFile(file) as archive:
-                names = set(archive.namelist())
-                missing = {"header.json", "coefficients.npy", "widths.npy"} - names
+            with ArrayArchive(file, where) as archive:
+                missing = {"header.json", "coefficients.npy", "widths.npy"} - archive.names
                 if missing:
                     raise FormatError(
                         f"{where} lacks {', '.join(sorted(missing))}; is it a .dmt file?"
                     )
-                header = json.loads(archive.read("header.json"))
-                arrays = {
-                    name: np.load(io.BytesIO(archive.read(f"{name}.npy")), allow_pickle=False)
-                    for name in ("coefficients", "widths")
-                }
-        except zipfile.BadZipFile:
-            raise InputError(f"{where} is not a .dmt archive (not a zip file)") from None
-        except (ValueError, json.JSONDecodeError, EOFError, OSError, RuntimeError) as error:
-            # RuntimeError: zipfile's answer to encrypted members; EOFError: empty arrays.
+                header = json.loads(archive.read_text("header.json"))
+                arrays = {name: archive.read(name) for name in ("coefficients", "widths")}
+        except DmtError:
+            raise  # the archive's own checks name the file
+        except (ValueError, RecursionError) as error:  # JSON: malformed, or nested too deep
             raise FormatError(f"{where} is damaged: {error}") from None
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise FormatError(f"{where} is not a dmt sketch animation (header format field)")

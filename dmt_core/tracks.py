@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dmt_core.archive import read_arrays
 from dmt_core.atomic import atomic_path
 from dmt_core.checks import check_shape
 from dmt_core.errors import FormatError, InputError, ShapeError
@@ -319,19 +320,7 @@ def _read_npz(file: Path) -> dict[str, np.ndarray]:
         raise InputError(
             f"tracks file {str(file)!r} is not an .npz archive; save tracks with numpy.savez"
         )
-    try:
-        with np.load(file, allow_pickle=False) as archive:
-            return {key: archive[key] for key in archive.files}
-    except (zipfile.BadZipFile, OSError, EOFError) as error:
-        raise InputError(
-            f"tracks file {str(file)!r} is not a readable .npz archive: {error}"
-        ) from None
-    except ValueError as error:
-        # numpy raises ValueError for object arrays when pickling is disallowed.
-        raise FormatError(
-            f"tracks file {str(file)!r} holds data that needs unpickling ({error}); "
-            "dmt never unpickles: save plain numeric arrays"
-        ) from None
+    return read_arrays(file, f"tracks file {str(file)!r}")
 
 
 def _from_tapvid(arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

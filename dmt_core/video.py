@@ -224,15 +224,19 @@ class ImageFolder(Video):
 
         # Every file is its own input: its header's size is checked before its pixels are
         # decoded (a pixel count, so EXIF rotation does not matter; frame() checks the shape).
-        check_frame_size(*_image_size(file), f"folder {str(self.path)!r}")
+        check_frame_size(*image_size(file), f"folder {str(self.path)!r}")
         image = cv2.imread(str(file), cv2.IMREAD_COLOR)
         if image is None:
             raise InputError(f"cannot decode image {str(file)!r}")
         return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
-def _image_size(file: Path) -> tuple[int, int]:
-    """(width, height) from the image's header (Pillow reads no pixels for this)."""
+def image_size(file: Path) -> tuple[int, int]:
+    """(width, height) from the image's header (Pillow reads no pixels for this).
+
+    Raises:
+        InputError: not an image Pillow knows, or one past Pillow's decompression-bomb limit.
+    """
     from PIL import Image, UnidentifiedImageError
 
     try:

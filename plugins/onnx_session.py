@@ -38,15 +38,60 @@ def check_external_data(model: Any, path: str | Path, what: str) -> bool:
     return external
 
 
+#: Largest ONNX file dmt parses: protobuf's own limit for one message (bigger models keep
+#: their weights in external data files, which this does not count).
+MAX_MODEL_BYTES = 2 * 2**30
+#: Most graph nodes dmt accepts: CLIP ViT-L/14 has about 5 000, a tracker tens of thousands.
+MAX_NODES = 200_000
+
+
 def parse_model(path: str | Path, what: str) -> tuple[Any, bool]:
-    """The model's graph (without external tensors loaded) and whether it has external data."""
+    """The model's graph (without external tensors loaded) and whether it has external data,
+    after the file's size (before parsing) and its graph's size (before any session)."""
     import onnx
 
+    from dmt_core.archive import size_text
+
+    size = Path(path).stat().st_size
+    if size > MAX_MODEL_BYTES:
+        raise PluginError(
+            f"{what} is {size_text(size)}; dmt parses ONNX files of at most "
+            f"{size_text(MAX_MODEL_BYTES)} (protobuf's limit: keep larger weights as external data)"
+        )
     try:
         model = onnx.load(str(path), load_external_data=False)
     except Exception as error:  # protobuf's DecodeError and friends
         raise PluginError(f"{what} is not an ONNX model: {error}") from None
+    nodes = len(model.graph.node)
+    if nodes > MAX_NODES:
+        raise PluginError(f"{what} has {nodes} graph nodes; dmt accepts at most {MAX_NODES}")
+    check_tensor_sizes(model, what)
     return model, check_external_data(model, path, what)
+
+
+def check_tensor_sizes(model: Any, what: str) -> None:
+    """Every tensor stored in the file holds the bytes its dims declare (a forged header could
+    make onnxruntime allocate what the file never held)."""
+    from onnx import TensorProto
+
+    T = TensorProto
+    # Whole-byte element types (packed 4-bit and string tensors are stored otherwise).
+    itemsizes = {T.FLOAT: 4, T.DOUBLE: 8, T.FLOAT16: 2, T.BFLOAT16: 2, T.BOOL: 1, T.INT8: 1,
+                 T.UINT8: 1, T.INT16: 2, T.UINT16: 2, T.INT32: 4, T.UINT32: 4, T.INT64: 8,
+                 T.UINT64: 8}  # fmt: skip
+    for tensor in model.graph.initializer:
+        itemsize = itemsizes.get(tensor.data_type)
+        if tensor.data_location == T.EXTERNAL or not tensor.HasField("raw_data") or not itemsize:
+            continue
+        count = 1
+        for dim in tensor.dims:
+            count *= int(dim)
+        if count * itemsize != len(tensor.raw_data):
+            dims = " x ".join(str(d) for d in tensor.dims) or "scalar"
+            raise PluginError(
+                f"{what}: tensor {tensor.name!r} declares {dims} but holds "
+                f"{len(tensor.raw_data)} bytes: the file is damaged or forged"
+            )
 
 
 def cpu_session(path: str | Path, what: str, threads: int = 0) -> Any:

@@ -80,6 +80,11 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     save_tracks("tracks_frames.npz", tracks=tracks[:4], visible=visible[:4])
     np.savez(root / "tracks_pickle.npz", tracks=np.array([{"a": 1}] * 4, dtype=object))
     (root / "tracks_text.npz").write_text("not an archive")
+    from tests.hostile import bomb, png_bomb
+
+    bomb(root / "tracks_bomb.npz", "tracks", (4096, 4096, 2), {"visible": visible, "fps": 8.0})
+    (root / "masks_huge").mkdir()
+    png_bomb(root / "masks_huge" / "00000.png", 12000, 12000)
     animation = samples.sample_animation(strokes=2, degree=3, canvas_size=(64, 64))
     animation.save(root / "good.dmt")
     with zipfile.ZipFile(root / "good.dmt") as archive:
@@ -100,6 +105,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (root / "existing.svg").write_text("<svg/>")
     (root / "config.toml").write_text("[exporter\nname=")
     (root / "run_key.toml").write_text("[run]\nstrokez = 4\n")
+    (root / "nested.toml").write_text("[run]\nweights = " + "[" * 5000 + "]" * 5000 + "\n")
     (root / "batch_tables.toml").write_text("[clips]\nvideo = 1\n")
     (root / "batch_reserved.toml").write_text(f'[[clip]]\nvideo = "{frames}"\nforce = true\n')
     (root / "batch_missing.csv").write_text("video,strokes\nnowhere.mp4,4\n")
@@ -154,6 +160,12 @@ CASES = [
     ("run-fps-0", "run {frames} --fps 0 -o {out}", 2, "--fps"),
     ("run-existing-output", "run {frames} -o {existing} " + FAST, 1, "--force"),
     ("run-bad-config", "run {frames} --config {config_toml} -o {out}", 2, "config.toml"),
+    ("run-config-nested", "run {frames} --config {nested_toml} -o {out}", 2,
+     "more than 32 levels deep"),
+    ("run-tracks-bomb", "run {frames} --tracks {tracks_bomb_npz} -o {out} " + FAST, 1,
+     "decompression bomb"),
+    ("run-masks-huge", "run {frames} --masks {masks_huge} -o {out} " + FAST, 1,
+     "is 12000x12000 but the frames are 64x64"),
     ("run-config-unknown-setting", "run {frames} --config {run_key_toml} -o {out}", 2,
      "strokez"),
     ("run-range-outside", "run {frames} --frames 40:50 -o {out}", 1, "select no frame"),

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import samples
-from dmt_core.errors import InputError
+from dmt_core.errors import DmtError, InputError
 from dmt_plugins.batch.manifest import read_jobs
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
@@ -81,13 +81,13 @@ def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
         ('[[clip]]\nvideo = "."\nforce = true\n', "dmt batch sets these itself"),
         ('[[clip]]\nvideo = "."\n[[clip]]\nvideo = "."\n', "more than once"),
         ("[clips]\nvideo = 1\n", "it takes [defaults] and [[clip]]"),
-        ("video = [", "not readable TOML"),
+        ("video = [", "not valid TOML"),
     ],
 )
 def test_manifest_errors_are_one_line(tmp_path: Path, text: str, message: str) -> None:
     manifest = tmp_path / "m.toml"
     manifest.write_text(text)
-    with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(DmtError, match=message.replace("[", r"\[").replace("]", r"\]")):
         read_jobs(manifest)
 
 

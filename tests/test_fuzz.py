@@ -96,6 +96,37 @@ test_tracks_bytes, test_tracks_bytes_fuzz = twice(
 )
 
 
+# --- archives whose declarations lie: headers against data, oversized shapes ------------
+DECLARED = st.lists(st.one_of(st.integers(0, 8), st.integers(0, 2**40)), min_size=0, max_size=4)
+
+
+@st.composite
+def forged_archive(draw) -> dict[str, bytes]:
+    """Members whose .npy headers declare any shape (up to terabytes) and dtype over any
+    number of data bytes, beside well-formed ones."""
+    from tests.hostile import npy_header
+
+    members = {}
+    for name in draw(st.lists(TRACK_KEYS, min_size=1, max_size=3, unique=True)):
+        shape = tuple(draw(DECLARED))
+        dtype = draw(st.sampled_from(["<f4", "<f8", "|b1", "<i8", "|O", "<U3"]))
+        data = draw(st.binary(max_size=64))
+        members[f"{name}.npy"] = npy_header(shape, dtype) + data
+    return members
+
+
+def check_forged_archive(members: dict[str, bytes]) -> None:
+    """Refused cleanly, and without allocating what the headers declare: a declaration of
+    terabytes that got as far as numpy would raise MemoryError here, which is not allowed."""
+    from tests.hostile import forged
+
+    path = forged(SCRATCH / "forged.npz", members)
+    refuses_cleanly(lambda: Tracks.load(path, fps=10, size=(8, 8)))
+
+
+test_forged_archive, test_forged_archive_fuzz = twice(forged_archive(), check_forged_archive)
+
+
 # --- vertex projection files (npz, JSON, CSV) ---------------------------------------------
 VERTEX_KEYS = st.sampled_from(
     ["positions", "visible", "world", "camera", "size", "fps", "pixel_origin", "x"]

@@ -130,4 +130,4 @@ def test_damaged_saved_masks_are_one_line(run_folder: Path, tmp_path: Path) -> N
     shutil.copytree(run_folder, damaged)
     (damaged / "masks.npz").write_bytes(b"not a zip")
     result = CliRunner().invoke(cli, ["report", str(damaged), "-q", "--force"])
-    assert result.exit_code == 1 and "masks.npz' is damaged" in result.output
+    assert result.exit_code == 1 and "masks.npz' is not a zip archive" in result.output

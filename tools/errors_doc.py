@@ -67,11 +67,40 @@ dmt's own errors (or click's usage errors) may come out. 30 cases each run in th
 2000 each with `pytest -m fuzz` (about a minute).
 
 Limits worth knowing: frames larger than 64 Mpx are refused before they are decoded (image
-headers are read with Pillow, video sizes from the container); tracks files are read without
-unpickling (`allow_pickle=False`, and only real .npz archives), positions marked visible must be
-finite, and visible points more than a frame outside the frame are refused as tracks of another
-video or size.
-"""
+headers are read with Pillow, video sizes from the container), and so is a mask whose header's
+size is not the frames' (a 400 KB PNG can declare 12000 x 12000 pixels); tracks files are read
+without unpickling (`allow_pickle=False`, and only real .npz archives), positions marked visible
+must be finite, and visible points more than a frame outside the frame are refused as tracks of
+another video or size. Configuration files (`--config`, batch manifests) and run records
+(`run.json`, read by `dmt eval` and `dmt report`) are read up to 16 MiB and 32 levels of nesting
+(`dmt_core/text_files.py`); vertex CSV and JSON files up to 256 MiB (larger tables: `.npz`). ONNX
+files are parsed only up to 2 GiB (protobuf's own limit) and refused before any session when
+their graph has over 200 000 nodes or a stored tensor holds other than the bytes its dims
+declare (`plugins/onnx_session.py`).
+
+### What an array archive may declare
+
+Tracks and query `.npz` files, vertex `.npz` files, checkpoints, `masks.npz` and the members of
+`.dmt` files are read by `dmt_core.archive.ArrayArchive`, which reads every `.npy` member's
+header (at most 10 000 bytes of it) from the zip before anything is decompressed and refuses the
+file, naming what it declares (`tracks file 'x.npz': positions.npy declares 100000 x 10000 x 2
+float32 (7.5 GiB); dmt accepts at most 2.0 GiB per array`), when:
+
+| limit | value | why |
+|---|---|---|
+| members | 64 | dmt's own files hold at most 12; a zip of thousands of members costs memory for its directory alone |
+| one array | 2 GiB | 100 000 frames x 2 500 points of float32 positions; anything larger does not fit the pipeline anyway |
+| all arrays | 4 GiB | two arrays at the per-array limit |
+| expansion | 200:1, for arrays over 64 MiB | real numeric data compresses 1-20:1; zeros deflate about 1000:1, which is how a 1 MB file declares gigabytes. A real array that compresses better is saved uncompressed (`numpy.savez`), where the file's size bounds the memory |
+| text members (`header.json`) | 16 MiB | a `.dmt` header is a few KB |
+| header vs data | equal | a member whose header declares more or fewer bytes than the zip holds for it is truncated or forged (so is one whose compressed size exceeds the file) |
+| Python objects | none | they need unpickling, which dmt never does |
+
+An accepted member is then decompressed to exactly its declared bytes, so what a file can cost
+is bounded by what was accepted: refusing a 128 MiB bomb of 130 KB, or a 12000 x 12000 mask,
+costs under 16 MiB of peak RSS above reading a real file of the same kind
+(`tests/test_archive.py`, `tests/test_hostile_files.py`: each kind in a subprocess).
+"""  # noqa: E501 (a Markdown table: one row a line)
 
 
 def shorten(text: str) -> str:

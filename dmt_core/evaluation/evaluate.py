@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -14,6 +13,7 @@ from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
 from dmt_core.pipeline.names import RECORD_NAME
 from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.text_files import read_json
 from dmt_core.tracks import Tracks
 from dmt_core.video import Video
 
@@ -88,10 +88,7 @@ def read_record(animation_path: Path) -> dict[str, Any] | None:
     path = Path(animation_path).with_name(RECORD_NAME)
     if not path.is_file():
         return None
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise InputError(f"{str(path)!r} is not a readable run record: {error}") from None
+    return read_json(path, f"run record {str(path)!r}")
 
 
 def placement(

@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from dmt_core.archive import read_arrays
 from dmt_core.atomic import atomic_path
-from dmt_core.errors import FormatError, InputError
+from dmt_core.errors import DmtError, FormatError, InputError
 
 
 @dataclass
@@ -65,9 +66,10 @@ def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
     if not path.is_file():
         raise InputError(f"no checkpoint at {str(path)!r} to resume from; run without --resume")
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            data = {key: archive[key] for key in archive.files}
+        data = read_arrays(path, f"checkpoint {str(path)!r}")
         header = json.loads(data.pop("header").tobytes())
+    except DmtError:
+        raise  # the archive's own checks name the file
     except (OSError, ValueError, KeyError) as error:
         raise FormatError(f"checkpoint {str(path)!r} is damaged: {error}") from None
     changed = differences(_comparable(header.get("config", {})), _comparable(identity))

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dmt_core.archive import read_arrays
 from dmt_core.atomic import atomic_path
-from dmt_core.errors import FormatError
+from dmt_core.errors import DmtError, FormatError
 
 
 def save_canvas_masks(path: str | os.PathLike[str], masks: np.ndarray, masker: str) -> None:
@@ -33,14 +34,16 @@ def load_canvas_masks(path: str | os.PathLike[str]) -> tuple[np.ndarray, str]:
     """(F, S, S) bool masks and the masker's name; a damaged file is refused in one line."""
     where = f"masks file {str(Path(path))!r}"
     try:
-        with np.load(path, allow_pickle=False) as data:
-            shape = tuple(int(v) for v in data["shape"])
-            packed, masker = data["masks"], str(data["masker"])
+        data = read_arrays(path, where)
+        shape = tuple(int(v) for v in data["shape"])
+        packed, masker = data["masks"], str(data["masker"])
         if len(shape) != 3:
             raise ValueError(f"shape {shape} is not (F, S, S)")
         masks = np.unpackbits(packed, axis=-1, count=shape[-1]).astype(bool)
         if masks.shape != shape:
             raise ValueError(f"holds {masks.shape}, says {shape}")
+    except DmtError:
+        raise  # the archive's own checks name the file
     except (OSError, KeyError, ValueError, EOFError) as error:
         raise FormatError(f"{where} is damaged: {error}") from None
     return masks, masker

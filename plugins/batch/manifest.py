@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import InputError
+from dmt_core.text_files import read_toml
 from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 
 #: Options whose values are files or folders: resolved against the manifest and shipped.
@@ -125,14 +126,7 @@ def clips_in_folder(folder: Path) -> list[Path]:
 
 
 def _toml_rows(path: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
-        raise InputError(f"manifest {str(path)!r} is not readable TOML: {error}") from None
+    data = read_toml(path, f"manifest {str(path)!r}")
     unknown = sorted(set(data) - {"defaults", "clip"})
     if unknown:
         raise InputError(

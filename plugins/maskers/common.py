@@ -10,7 +10,7 @@ import numpy as np
 from dmt_core.errors import InputError
 from dmt_core.frames import FrameRange
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.video import Video
+from dmt_core.video import Video, image_size
 
 #: Parts of a mask smaller than this share of its largest part are dropped.
 MIN_PART = 0.1
@@ -24,10 +24,17 @@ def read_mask_image(path: Path, size: tuple[int, int]) -> np.ndarray:
     """
     import cv2
 
+    # The header's size first: a 76 KB PNG can declare 20000 x 20000 pixels (1 GB decoded).
+    # Either orientation passes it, as OpenCV applies an EXIF rotation that the header lacks.
+    width, height = size
+    found = image_size(path)
+    if found not in ((width, height), (height, width)):
+        raise InputError(
+            f"mask {str(path)!r} is {found[0]}x{found[1]} but the frames are {width}x{height}"
+        )
     image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if image is None:
         raise InputError(f"cannot decode mask image {str(path)!r}")
-    width, height = size
     if image.shape != (height, width):
         raise InputError(
             f"mask {str(path)!r} is {image.shape[1]}x{image.shape[0]} but the frames are "

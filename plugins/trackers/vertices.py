@@ -27,7 +27,8 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from dmt_core.errors import FormatError, InputError
+from dmt_core.archive import read_arrays, size_text
+from dmt_core.errors import DmtError, FormatError, InputError
 from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseTracker
 from dmt_core.options import option
@@ -63,6 +64,9 @@ class VertexRecord:
 
 #: Most (frame, point) cells a CSV vertex table may span (a 1.6 GB position array).
 MAX_TABLE = 200_000_000
+#: Largest CSV or JSON vertex file (about 8 million CSV rows; Python holds a parsed row in some
+#: 20 times its text, so a larger table belongs in an .npz).
+MAX_TEXT_BYTES = 256 * 2**20
 
 
 def read_vertex_file(path: Path) -> VertexRecord:
@@ -71,10 +75,14 @@ def read_vertex_file(path: Path) -> VertexRecord:
         raise InputError(f"vertex file {str(path)!r} does not exist")
     where = f"vertex file {str(path)!r}"
     suffix = path.suffix.lower()
+    if suffix in (".csv", ".json") and path.stat().st_size > MAX_TEXT_BYTES:
+        raise FormatError(
+            f"{where} is {size_text(path.stat().st_size)}; dmt reads {suffix} vertex files of at "
+            f"most {size_text(MAX_TEXT_BYTES)}: save larger ones as .npz"
+        )
     try:
         if suffix == ".npz":
-            with np.load(path, allow_pickle=False) as archive:
-                data = {key: archive[key] for key in archive.files}
+            data = read_arrays(path, where)
         elif suffix == ".json":
             loaded = json.loads(path.read_text())
             if not isinstance(loaded, dict):
@@ -86,8 +94,10 @@ def read_vertex_file(path: Path) -> VertexRecord:
             raise FormatError(f"{where}: unknown format {suffix!r}; use .npz, .csv or .json")
     except (zipfile.BadZipFile, OSError, json.JSONDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"{where} cannot be read: {error}") from None
+    except RecursionError:
+        raise FormatError(f"{where}: the JSON nests deeper than any vertex file") from None
     except (ValueError, TypeError, KeyError) as error:  # rows with missing or odd fields
-        if isinstance(error, FormatError):
+        if isinstance(error, DmtError):
             raise
         raise FormatError(f"{where}: {error}") from None
     try:
