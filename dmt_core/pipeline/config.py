@@ -79,7 +79,7 @@ class RunConfig:
         0, "random views (CLIPasso perspective + crop) compared besides the original", minimum=0
     )
     cache_targets: bool = option(
-        True, "keep frames' encodings between iterations (up to 32 MiB; memory stays bounded)"
+        True, "keep frames' encodings between iterations (up to 16 MiB; memory stays bounded)"
     )
     representation: Literal["dmt", "per-frame"] = option(
         "dmt", "per-frame: independent strokes per frame (CLIPasso-style ablation)"

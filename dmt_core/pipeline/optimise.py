@@ -29,10 +29,10 @@ from dmt_core.trajectory import control_points
 #: Non-finite steps in a row after which the optimisation stops (each halves the step size).
 MAX_FAILED_STEPS = 5
 #: Memory for frames' encodings kept between iterations (``cache_targets``), MiB. The kornia
-#: encoder's at 224 px take 0.38 MiB a frame, so clips of up to 85 frames are encoded once;
-#: a longer clip keeps its first 85 drawn and encodes the rest again when they are drawn, so
+#: encoder's at 224 px take 0.38 MiB a frame, so clips of up to 42 frames are encoded once;
+#: a longer clip keeps its first 42 drawn and encodes the rest again when they are drawn, so
 #: memory stays bounded whatever its length (docs/pipeline.md).
-TARGET_CACHE_MIB = 32
+TARGET_CACHE_MIB = 16
 
 
 def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
