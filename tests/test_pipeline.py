@@ -264,10 +264,28 @@ def test_per_frame_ablation_runs_with_the_same_budget(clip, tmp_path: Path) -> N
     )
     assert result.exit_code == 0, result.output
     animation = SketchAnimation.load(out / "animation.dmt")
-    assert animation.basis == "bspline" and animation.degree == 7  # one coefficient per frame
+    assert animation.basis == "bspline" and animation.degree == 9  # knots on the 8 frames
     record = json.loads((out / "run.json").read_text())
     assert {r["frame"] for r in record["losses"]} == set(range(8))
     assert len(record["losses"]) == 8 * 2  # 4 iterations x 4 frames / 8 frames = 2 steps a frame
+
+
+def test_per_frame_storage_interpolates_long_clips() -> None:
+    """The per-frame ablation's spline passes through every frame's points, however long the
+    clip, and stays between them (one coefficient per frame missed by 4891 px at 289 frames)."""
+    import torch
+
+    from dmt_core.pipeline.per_frame import interpolating_spline
+    from dmt_core.trajectory import evaluate
+
+    for frames in (8, 104, 289):
+        times = torch.linspace(0, 1, frames, dtype=torch.float64)
+        steps = np.random.default_rng(frames).normal(scale=3.0, size=(2, 4, frames, 2))
+        points = torch.from_numpy(np.cumsum(steps, axis=2))
+        spline = interpolating_spline(points)
+        torch.testing.assert_close(evaluate(spline, times, "bspline"), points, atol=1e-6, rtol=0)
+        between = evaluate(spline, torch.linspace(0, 1, 3 * frames, dtype=torch.float64), "bspline")
+        assert between.abs().max() <= 1.1 * points.abs().max()
 
 
 def test_tracks_file_skips_tracking(clip, tmp_path: Path) -> None:

@@ -4,8 +4,11 @@ Each frame gets its own control points, initialised from the previous frame's re
 from the same initial strokes as DMT), optimised alone with the same losses but consistency (it
 needs trajectories), for the same total budget of frame renders as the DMT run:
 ``iterations x batch_frames / frames`` steps per frame. The result is stored as a clamped cubic
-B-spline with one coefficient per frame that interpolates the per-frame control points, so it
-plays, exports and is measured like any animation, showing exactly what each frame optimised.
+B-spline that interpolates the per-frame control points, so it plays, exports and is measured
+like any animation, showing exactly what each frame optimised. It has frames + 2 coefficients,
+so that its knots fall on the frames: with one coefficient per frame the knots drift against
+the frames and the interpolation is ill-conditioned (condition number 2e7 at 104 frames, 1e17
+at 289, where the fit missed its own points by thousands of pixels).
 """
 
 from __future__ import annotations
@@ -24,8 +27,8 @@ from dmt_core.trajectory import evaluate, fit
 def optimise_per_frame(
     problem: Problem, config: RunConfig, progress: ProgressCallback | None = None
 ) -> OptimisationResult:
-    """Returns B-spline coefficients (S, P, T, 2) through the per-frame results, the losses and
-    the frames' outcomes combined (the problem's tracks and consistency loss are not used)."""
+    """Returns B-spline coefficients (S, P, T + 2, 2) through the per-frame results, the losses
+    and the frames' outcomes combined (the problem's tracks and consistency loss are not used)."""
     coefficients, widths, frames_rgb = problem.coefficients, problem.widths, problem.frames
     frames = len(frames_rgb)
     times = torch.linspace(0, 1, frames, dtype=torch.float64)
@@ -57,5 +60,12 @@ def optimise_per_frame(
         history.extend({**r, "frame": index} for r in result.history)
         current = result.coefficients
     points = torch.from_numpy(np.stack(per_frame, axis=2).astype(np.float64))  # (S, P, T, 2)
-    spline = fit(times, points, frames - 1, method="interp", basis="bspline")
-    return OptimisationResult(spline.float().numpy(), history, outcome)
+    return OptimisationResult(interpolating_spline(points).float().numpy(), history, outcome)
+
+
+def interpolating_spline(points: torch.Tensor) -> torch.Tensor:
+    """(S, P, T, 2) per-frame points -> (S, P, T + 2, 2) coefficients of the clamped cubic
+    B-spline through them, its knots on the T frames (see the module)."""
+    frames = points.shape[-2]
+    times = torch.linspace(0, 1, frames, dtype=points.dtype, device=points.device)
+    return fit(times, points, frames + 1, method="interp", basis="bspline")
