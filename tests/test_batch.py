@@ -23,8 +23,9 @@ from dmt_core.errors import DmtError, InputError
 from dmt_plugins.batch.manifest import read_jobs
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
-#: Long enough (about 0.6 s an iteration here) to be interrupted after a checkpoint.
-SLOW = ["--iterations", "24", "--checkpoint-every", "3", "--strokes", "5", "--size", "64",
+#: Long enough to be interrupted after a checkpoint (about 0.1 s an iteration here since issue
+#: 19's encoder speed-up: 24 iterations let a clip finish before its node could be lost).
+SLOW = ["--iterations", "80", "--checkpoint-every", "3", "--strokes", "5", "--size", "64",
         "--fps", "8", "--exporter", "dmt"]  # fmt: skip
 
 
@@ -190,7 +191,7 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
     )
     killer.join()
     # The live display saw the clip's iterations while it ran.
-    assert any(re.fullmatch(r"optimising \d+/24", s.get("fish", "")) for s in shown), shown[-5:]
+    assert any(re.fullmatch(r"optimising \d+/80", s.get("fish", "")) for s in shown), shown[-5:]
     assert killed, "the clip finished before its worker could be killed"
     assert record.status == "done", record.error
     assert record.attempts == 2 and record.resumed
@@ -204,7 +205,7 @@ def test_a_terminated_driver_says_what_finished_and_the_same_command_resumes(cli
     manifest = tmp_path / "clips.toml"
     manifest.write_text(
         f'[[clip]]\nvideo = "{clips / "fish"}"\n\n'
-        f'[[clip]]\nvideo = "{clips / "small"}"\niterations = 24\n'
+        f'[[clip]]\nvideo = "{clips / "small"}"\niterations = 80\n'
     )
     out = tmp_path / "out"
     command = [sys.executable, "-m", "dmt_cli", "batch", str(manifest), "-o", str(out), "-q",
