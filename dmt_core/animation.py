@@ -17,7 +17,7 @@ from dmt_core.archive import ArrayArchive
 from dmt_core.atomic import atomic_path
 from dmt_core.bases import check_basis
 from dmt_core.checks import check_shape
-from dmt_core.errors import DmtError, FormatError, InputError, ShapeError
+from dmt_core.errors import DmtError, FormatError, ShapeError
 
 FORMAT_NAME = "dmt-sketch-animation"
 FORMAT_VERSION = 1
@@ -204,12 +204,8 @@ class SketchAnimation:
         """
         file = Path(path)
         where = f"animation file {str(file)!r}"
-        if not file.is_file():
-            raise InputError(f"{where} does not exist")
-        if not zipfile.is_zipfile(file):
-            raise InputError(f"{where} is not a .dmt archive (not a zip file)")
         try:
-            with ArrayArchive(file, where) as archive:
+            with ArrayArchive(file, where, kind="a .dmt archive (not a zip file)") as archive:
                 missing = {"header.json", "coefficients.npy", "widths.npy"} - archive.names
                 if missing:
                     raise FormatError(

@@ -77,19 +77,27 @@ class ArrayHeader:
 
 class ArrayArchive:
     """An open zip of ``.npy`` members (and small text members) whose declarations passed the
-    limits; :meth:`read` decodes one array, :meth:`read_text` one other member.
+    limits; :meth:`read` decodes one array, :meth:`read_text` one other member. ``where``
+    names the file in messages; ``kind`` says what it should have been when it is no zip.
 
     Raises (on opening):
         InputError: the file does not exist or is not a zip archive.
         FormatError: a declaration breaks a limit or disagrees with the archive.
     """
 
-    def __init__(self, file: str | Path, where: str, limits: ArchiveLimits = LIMITS) -> None:
+    def __init__(
+        self,
+        file: str | Path,
+        where: str,
+        limits: ArchiveLimits = LIMITS,
+        kind: str = "a zip archive (.npz)",
+    ) -> None:
         self.file, self.where, self.limits = Path(file), where, limits
         if not self.file.is_file():
             raise InputError(f"{where} does not exist")
         if not zipfile.is_zipfile(self.file):
-            raise InputError(f"{where} is not a zip archive (.npz)")
+            # np.load would take anything else for a pickle (or a bare .npy).
+            raise InputError(f"{where} is not {kind}")
         try:
             self._zip = zipfile.ZipFile(self.file)
         except (zipfile.BadZipFile, OSError) as error:
@@ -119,7 +127,8 @@ class ArrayArchive:
 
     def read(self, name: str) -> np.ndarray:
         """The array ``name`` (without ``.npy``), decompressing only its declared bytes."""
-        header = self.headers[name]
+        if name not in self.headers:
+            raise FormatError(f"{self.where} has no member {name}.npy")
         try:
             with self._zip.open(f"{name}.npy") as stream:
                 array = np.lib.format.read_array(
@@ -128,8 +137,6 @@ class ArrayArchive:
         except (zipfile.BadZipFile, OSError, EOFError, ValueError, RuntimeError) as error:
             # BadZipFile: CRC mismatch; RuntimeError: encrypted; ValueError: short data.
             raise FormatError(f"{self.where}: member {name}.npy is damaged: {error}") from None
-        if array.shape != header.shape:
-            raise FormatError(f"{self.where}: member {name}.npy is damaged (short data)")
         return array
 
     def read_text(self, name: str) -> bytes:
@@ -229,8 +236,8 @@ class ArrayArchive:
 
 
 def read_arrays(
-    file: str | Path, where: str, limits: ArchiveLimits = LIMITS
+    file: str | Path, where: str, limits: ArchiveLimits = LIMITS, kind: str = "a zip archive (.npz)"
 ) -> dict[str, np.ndarray]:
     """Every ``.npy`` member of an ``.npz``, by name, after the checks of :class:`ArrayArchive`."""
-    with ArrayArchive(file, where, limits) as archive:
+    with ArrayArchive(file, where, limits, kind) as archive:
         return {name: archive.read(name) for name in archive.headers}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -313,14 +312,8 @@ def _check_in_frame(tracks: Tracks, where: str) -> None:
 
 
 def _read_npz(file: Path) -> dict[str, np.ndarray]:
-    if not file.is_file():
-        raise InputError(f"tracks file {str(file)!r} does not exist")
-    if not zipfile.is_zipfile(file):
-        # np.load would take anything else for a pickle (or a bare .npy).
-        raise InputError(
-            f"tracks file {str(file)!r} is not an .npz archive; save tracks with numpy.savez"
-        )
-    return read_arrays(file, f"tracks file {str(file)!r}")
+    kind = "an .npz archive; save tracks with numpy.savez"
+    return read_arrays(file, f"tracks file {str(file)!r}", kind=kind)
 
 
 def _from_tapvid(arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -31,8 +31,8 @@ def optimise_per_frame(
     and the frames' outcomes combined (the problem's tracks and consistency loss are not used)."""
     coefficients, widths, frames_rgb = problem.coefficients, problem.widths, problem.frames
     frames = len(frames_rgb)
-    times = torch.linspace(0, 1, frames, dtype=torch.float64)
-    start = evaluate(torch.from_numpy(coefficients).double(), times[:1], config.basis)[..., 0, :]
+    first = torch.zeros(1, dtype=torch.float64)  # the first frame's time
+    start = evaluate(torch.from_numpy(coefficients).double(), first, config.basis)[..., 0, :]
     steps = max(1, round(config.iterations * min(config.batch_frames, frames) / frames))
     single = dataclasses.replace(
         config, iterations=steps, batch_frames=1, chunk_frames=1, basis="bernstein"

@@ -17,6 +17,7 @@ and the same with sin theta_k and uy for gy, so the backward recomputes a_k from
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import torch
 
@@ -49,10 +50,20 @@ def _bins(orientations: int, like: torch.Tensor) -> tuple[torch.Tensor, torch.Te
     return torch.cos(angles), torch.sin(angles)
 
 
-def _parts(
-    gx: torch.Tensor, gy: torch.Tensor, orientations: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Magnitude, unit components, alignments a_k and their squares, for both passes."""
+class _Votes(NamedTuple):
+    """What both passes compute from (gx, gy): (B, 1, H, W) magnitude and unit components,
+    (B, K, H, W) alignments a_k and their squares, (1, K, 1, 1) bin cosines and sines."""
+
+    magnitude: torch.Tensor
+    ux: torch.Tensor
+    uy: torch.Tensor
+    alignment: torch.Tensor
+    squared: torch.Tensor
+    cosines: torch.Tensor
+    sines: torch.Tensor
+
+
+def _votes(gx: torch.Tensor, gy: torch.Tensor, orientations: int) -> _Votes:
     # The epsilon keeps m > 0 where a saturated line drawing leaves no gradient; the unit
     # components come first, because products of raw ~1e-20 gradients are subnormal floats,
     # which CPUs handle many times slower.
@@ -60,7 +71,7 @@ def _parts(
     ux, uy = gx / magnitude, gy / magnitude
     cosines, sines = _bins(orientations, gx)
     alignment = ux * cosines + uy * sines
-    return magnitude, ux, uy, alignment, alignment * alignment, cosines
+    return _Votes(magnitude, ux, uy, alignment, alignment * alignment, cosines, sines)
 
 
 class _OrientedEnergy(torch.autograd.Function):
@@ -68,18 +79,17 @@ class _OrientedEnergy(torch.autograd.Function):
     def forward(ctx, gx: torch.Tensor, gy: torch.Tensor, orientations: int) -> torch.Tensor:
         ctx.save_for_backward(gx, gy)
         ctx.orientations = orientations
-        magnitude, _, _, _, squared, _ = _parts(gx, gy, orientations)
-        return magnitude * _power(squared, orientations / 2)
+        votes = _votes(gx, gy, orientations)
+        return votes.magnitude * _power(votes.squared, orientations / 2)
 
     @staticmethod
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, None]:
         gx, gy = ctx.saved_tensors
         k = ctx.orientations
-        _, ux, uy, alignment, squared, cosines = _parts(gx, gy, k)
-        sines = _bins(k, gx)[1]
-        weighted = grad * _power(squared, k / 2 - 1) if k > 2 else grad
-        slope = weighted * alignment  # G_k (a_k^2)^(K/2 - 1) a_k
-        along = (weighted * squared).sum(1, keepdim=True)  # sum_k G_k v_k
-        grad_gx = k * (slope * cosines).sum(1, keepdim=True) - (k - 1) * along * ux
-        grad_gy = k * (slope * sines).sum(1, keepdim=True) - (k - 1) * along * uy
+        v = _votes(gx, gy, k)
+        weighted = grad * _power(v.squared, k / 2 - 1) if k > 2 else grad
+        slope = weighted * v.alignment  # G_k (a_k^2)^(K/2 - 1) a_k
+        along = (weighted * v.squared).sum(1, keepdim=True)  # sum_k G_k v_k
+        grad_gx = k * (slope * v.cosines).sum(1, keepdim=True) - (k - 1) * along * v.ux
+        grad_gy = k * (slope * v.sines).sum(1, keepdim=True) - (k - 1) * along * v.uy
         return grad_gx, grad_gy, None

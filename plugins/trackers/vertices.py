@@ -75,10 +75,11 @@ def read_vertex_file(path: Path) -> VertexRecord:
         raise InputError(f"vertex file {str(path)!r} does not exist")
     where = f"vertex file {str(path)!r}"
     suffix = path.suffix.lower()
-    if suffix in (".csv", ".json") and path.stat().st_size > MAX_TEXT_BYTES:
+    size = path.stat().st_size
+    if suffix in (".csv", ".json") and size > MAX_TEXT_BYTES:
         raise FormatError(
-            f"{where} is {size_text(path.stat().st_size)}; dmt reads {suffix} vertex files of at "
-            f"most {size_text(MAX_TEXT_BYTES)}: save larger ones as .npz"
+            f"{where} is {size_text(size)}; dmt reads {suffix} vertex files of at most "
+            f"{size_text(MAX_TEXT_BYTES)}: save larger ones as .npz"
         )
     try:
         if suffix == ".npz":
