@@ -43,9 +43,10 @@ RENDERS = ("Fox_Walk", "Fox_Run")
 CLIP_FRAMES = "0:24"
 
 
-def dmt(*args: object) -> str:
+def dmt(*args: object, python: str = sys.executable) -> str:
+    """``dmt ARGS`` run by ``python`` (this one, or an earlier build's); its stdout."""
     done = subprocess.run(
-        [sys.executable, "-m", "dmt_cli", *map(str, args)], capture_output=True, text=True
+        [python, "-m", "dmt_cli", *map(str, args)], capture_output=True, text=True
     )
     if done.returncode:
         raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")

@@ -21,14 +21,13 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-DEV_CLIPS = ("blackswan", "car-roundabout", "car-shadow", "dog", "horsejump-high", "Fox_Walk",
-             "Fox_Run")  # fmt: skip
+# The benchmarks' one way to run dmt and to name a clip's inputs (benchmarks/ is on the path).
+from claims import CLIP_FRAMES, DATA, DAVIS, RENDERS, clip_args, dmt
+
+DEV_CLIPS = (*DAVIS, *RENDERS)
 LONG_CLIPS = ("Fox_Survey", "sam2_dog_long")
 SCORES = ("edge_chamfer", "encoder_similarity", "jitter")
 
@@ -38,22 +37,9 @@ def clip_inputs(name: str) -> tuple[list[object], list[object]]:
     if name == "sam2_dog_long":
         video = DATA / "videos/sam2_dog_long.mp4"
         return [video, "--masker", "tracks"], ["--video", video, "--masker", "tracks"]
-    if name.startswith("Fox_"):
-        folder = DATA / "render3d" / name
-        source = [folder / "frames", "--masks", folder / "mask", "--fps", 30]
-    else:
-        folder = DATA / "davis" / name
-        source = [folder / "frames", "--masks", folder / "masks", "--fps", 24]
-    frames = [] if name in LONG_CLIPS else ["--frames", "0:24"]
+    source = clip_args(name)
+    frames = [] if name in LONG_CLIPS else ["--frames", CLIP_FRAMES]
     return [*source, *frames], ["--video", *source]
-
-
-def dmt(*args: object) -> str:
-    done = subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, args)],
-                          capture_output=True, text=True)  # fmt: skip
-    if done.returncode:
-        raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
-    return done.stdout
 
 
 def measure(name: str, run_args: list[str], scratch: Path) -> dict:

@@ -22,7 +22,7 @@ checkout changes under a running benchmark).
 
     python benchmarks/time_to_quality.py --before-python OLD/bin/python [--seeds 0,1]
         [--clips demo,blackswan,Fox_Walk,dog] [--stages 150,200,250,300]
-        [--data ../shared/data] [--output benchmarks/results/time_to_quality.json]
+        [--output benchmarks/results/time_to_quality.json]
 """
 
 from __future__ import annotations
@@ -30,57 +30,37 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+# The benchmarks' one way to run dmt and to name a clip's inputs (benchmarks/ is on the path).
+from claims import clip_args, dmt
 
-
-def clips_in(data: Path) -> dict[str, tuple[Path, Path, int]]:
-    """The real clips: frames, masks, frame rate."""
-    return {
-        "blackswan": (data / "davis/blackswan/frames", data / "davis/blackswan/masks", 24),
-        "dog": (data / "davis/dog/frames", data / "davis/dog/masks", 24),
-        "Fox_Walk": (data / "render3d/Fox_Walk/frames", data / "render3d/Fox_Walk/mask", 30),
-    }
-
-
-CLIPS = clips_in(DATA)
 SCORES = ("edge_chamfer", "encoder_similarity")
 
 
-def dmt(python: str, *args: object) -> float:
-    """Run ``dmt`` with ``python``; returns the wall time in seconds."""
+def timed(python: str, *args: object) -> float:
+    """Run ``dmt ARGS`` with ``python``; returns the wall time in seconds."""
     began = time.perf_counter()
-    done = subprocess.run([python, "-m", "dmt_cli", *map(str, args)], capture_output=True,
-                          text=True)  # fmt: skip
-    if done.returncode:
-        raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
+    dmt(*args, python=python)
     return time.perf_counter() - began
 
 
 def clip_inputs(name: str, scratch: Path) -> list[object]:
     """``dmt run``'s video, masks and frame rate for a clip (the demo's is made once)."""
-    if name == "demo":
-        folder = scratch / "demo"
-        if not folder.is_dir():
-            dmt(sys.executable, "demo", "-o", folder, "-q", "--iterations", 1, "--exporter", "dmt")
-        frames, masks, fps = folder / "clip/frames", folder / "clip/masks", 12
-    else:
-        frames, masks, fps = CLIPS[name]
-    return [frames, "--masks", masks, "--fps", fps]
+    if name != "demo":
+        return clip_args(name)
+    folder = scratch / "demo"
+    if not folder.is_dir():
+        dmt("demo", "-o", folder, "-q", "--iterations", 1, "--exporter", "dmt")
+    return [folder / "clip/frames", "--masks", folder / "clip/masks", "--fps", 12]
 
 
 def scores(out: Path, inputs: list[object]) -> dict[str, float]:
     """This build's ``dmt eval`` of a run's animation against its clip."""
-    done = subprocess.run(
-        [sys.executable, "-m", "dmt_cli", "eval", str(out / "animation.dmt"), "--video",
-         *map(str, inputs), "--json", "-q"], capture_output=True, text=True, check=True,
-    )  # fmt: skip
-    found = json.loads(done.stdout)
+    found = json.loads(dmt("eval", out / "animation.dmt", "--video", *inputs, "--json", "-q"))
     return {key: round(float(found[key]), 4) for key in SCORES}
 
 
@@ -99,7 +79,7 @@ def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
     before = []
     for seed in seeds:
         out = scratch / f"{name}-before-{seed}"
-        wall = dmt(before_python, "run", *inputs, "-o", out, "-q", "--seed", seed)
+        wall = timed(before_python, "run", *inputs, "-o", out, "-q", "--seed", seed)
         before.append(scores(out, inputs) | {"seed": seed, "wall_s": round(wall, 2)})
         print(name, "before", before[-1], flush=True)
     target = mean_scores(before)
@@ -109,7 +89,7 @@ def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
         found = []
         for seed in seeds:
             out = scratch / f"{name}-after-{seed}"
-            dmt(sys.executable, "run", *inputs, "-o", out, "-q", "--force", "--seed", seed,
+            dmt("run", *inputs, "-o", out, "-q", "--force", "--seed", seed,
                 "--iterations", iterations, "--checkpoint-every", math.gcd(*stages),
                 *(["--resume"] if count else []), "--exporter", "dmt")  # fmt: skip
             found.append(scores(out, inputs))
@@ -121,7 +101,7 @@ def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
     row["reached_at"] = reached
     if reached is not None:
         fresh_out = scratch / f"{name}-fresh"
-        fresh_s = dmt(sys.executable, "run", *inputs, "-o", fresh_out, "-q",
+        fresh_s = timed(sys.executable, "run", *inputs, "-o", fresh_out, "-q",
                       "--iterations", reached)  # fmt: skip
         row["fresh"] = scores(fresh_out, inputs) | {"wall_s": round(fresh_s, 2)}
         before_s = sum(b["wall_s"] for b in before) / len(before)
@@ -136,13 +116,11 @@ def main() -> None:
     parser.add_argument("--clips", default="demo,blackswan,Fox_Walk,dog")
     parser.add_argument("--stages", default="150,200,250,300")
     parser.add_argument("--seeds", default="0,1")
-    parser.add_argument("--data", type=Path, default=DATA, help="the shared data folder")
     parser.add_argument("--output", type=Path,
                         default=Path("benchmarks/results/time_to_quality.json"))  # fmt: skip
     args = parser.parse_args()
     stages = sorted(int(s) for s in args.stages.split(","))
     seeds = [int(s) for s in args.seeds.split(",")]
-    CLIPS.update(clips_in(args.data))
     with tempfile.TemporaryDirectory() as scratch:
         clips = {name: measure(name, args.before_python, stages, seeds, Path(scratch))
                  for name in args.clips.split(",")}  # fmt: skip
