@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.archive import ArrayArchive
+from dmt_core.archive import ArrayArchive, write_member
 from dmt_core.atomic import atomic_path
 from dmt_core.bases import check_basis
 from dmt_core.checks import check_shape
@@ -187,11 +187,11 @@ class SketchAnimation:
             atomic_path(path, force=force) as temp,
             zipfile.ZipFile(temp, "w", compression=zipfile.ZIP_DEFLATED) as archive,
         ):
-            _write_member(archive, "header.json", json.dumps(header, indent=2, sort_keys=True))
+            write_member(archive, "header.json", json.dumps(header, indent=2, sort_keys=True))
             for name, array in (("coefficients", self.coefficients), ("widths", self.widths)):
                 buffer = io.BytesIO()
                 np.save(buffer, array, allow_pickle=False)
-                _write_member(archive, f"{name}.npy", buffer.getvalue())
+                write_member(archive, f"{name}.npy", buffer.getvalue())
         return Path(path)
 
     @classmethod
@@ -239,13 +239,6 @@ class SketchAnimation:
             raise FormatError(f"{where}: header lacks {error}") from None
         except (ShapeError, FormatError, TypeError, ValueError) as error:
             raise FormatError(f"{where}: {error}") from None
-
-
-def _write_member(archive: zipfile.ZipFile, name: str, data: str | bytes) -> None:
-    # A fixed timestamp keeps the file byte-identical for identical content.
-    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-    info.compress_type = zipfile.ZIP_DEFLATED
-    archive.writestr(info, data)
 
 
 def _float_array(value: Any, what: str) -> np.ndarray:

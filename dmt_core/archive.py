@@ -17,6 +17,9 @@ declared shape, dtype and size in the message, an archive whose
 
 Reading an accepted member then decompresses exactly its declared bytes, so memory is bounded
 by what was accepted. The limits are listed with their reasons in docs/errors.md.
+
+Writing goes through :func:`write_member`, the one way dmt stores a zip member (fixed
+timestamp, deflated), so that identical content makes identical files.
 """
 
 from __future__ import annotations
@@ -233,6 +236,16 @@ class ArrayArchive:
                 f"that expand more than {limits.bomb_ratio:.0f}:1 (a decompression bomb?): "
                 "save real data with numpy.savez"
             )
+
+
+def write_member(
+    archive: zipfile.ZipFile, name: str, data: str | bytes, compresslevel: int | None = None
+) -> None:
+    """Write one deflated member with a fixed timestamp (1980-01-01), so that the same content
+    makes the same bytes (``.dmt`` files, ``.lottie`` containers)."""
+    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+    info.compress_type = zipfile.ZIP_DEFLATED
+    archive.writestr(info, data, compresslevel=compresslevel)
 
 
 def read_arrays(

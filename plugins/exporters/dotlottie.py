@@ -16,13 +16,12 @@ from typing import ClassVar
 
 from dmt_core import __version__
 from dmt_core.animation import SketchAnimation
+from dmt_core.archive import write_member
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_plugins.exporters.lottie import LottieOptions, lottie_json
 
 ANIMATION_ID = "sketch"
-#: Zip's earliest date: a fixed timestamp keeps the archive's bytes deterministic.
-FIXED_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def manifest() -> dict:
@@ -48,6 +47,4 @@ class DotLottieExporter(BaseExporter):
         }
         with atomic_path(path) as temp, zipfile.ZipFile(Path(temp), "w") as archive:
             for name, text in members.items():
-                info = zipfile.ZipInfo(name, date_time=FIXED_TIME)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                archive.writestr(info, text.encode("utf-8"), compresslevel=9)
+                write_member(archive, name, text, compresslevel=9)
