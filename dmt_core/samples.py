@@ -25,6 +25,17 @@ def square_origin(frame: int) -> tuple[int, int]:
     return 12 + STEP * frame, 16
 
 
+def square_corners(num_frames: int = SAMPLE_FRAMES) -> np.ndarray:
+    """(T, 4, 2) float32 exact (x, y) of the square's corner pixels in each frame (top-left,
+    top-right, bottom-left, bottom-right): the truth a tracker is checked against."""
+    rows = []
+    for t in range(num_frames):
+        x, y = square_origin(t)
+        s = SQUARE - 1
+        rows.append([[x, y], [x + s, y], [x, y + s], [x + s, y + s]])
+    return np.array(rows, np.float32)
+
+
 def sample_frames(
     num_frames: int = SAMPLE_FRAMES, size: tuple[int, int] = SAMPLE_SIZE
 ) -> np.ndarray:

@@ -56,27 +56,31 @@ class ForwardLKTracker(BaseTracker):
             mask = None if masks is None else masks[0].astype(np.uint8) * 255
             found = cv2.goodFeaturesToTrack(grey[0], self.options.points, 0.01, 3, mask=mask)
             start = found.reshape(-1, 2).astype(np.float32)
+            starts = np.zeros(len(start), int)
         else:
             start = np.asarray(queries, np.float32)[:, 1:3].copy()
+            starts = np.asarray(queries)[:, 0].astype(int) - first
         positions = np.zeros((len(grey), len(start), 2), np.float32)
         visible = np.zeros((len(grey), len(start)), bool)
-        positions[0], visible[0] = start, True
         size = (self.options.window, self.options.window)
+        width, height = video.size
         with ProgressStage(progress, "tracking", total=len(grey)) as stage:
-            stage.advance()
-            for t in range(1, len(grey)):
-                moved, status, _ = cv2.calcOpticalFlowPyrLK(
-                    grey[t - 1], grey[t], positions[t - 1].reshape(-1, 1, 2), None, winSize=size
-                )
-                positions[t] = moved.reshape(-1, 2)
-                width, height = video.size
-                inside = (
-                    (positions[t, :, 0] >= -0.5)
-                    & (positions[t, :, 0] <= width - 0.5)
-                    & (positions[t, :, 1] >= -0.5)
-                    & (positions[t, :, 1] <= height - 0.5)
-                )
-                visible[t] = visible[t - 1] & status.reshape(-1).astype(bool) & inside
+            for t in range(len(grey)):
+                if t > 0:  # forward only: a point exists from its query's frame on
+                    moved, status, _ = cv2.calcOpticalFlowPyrLK(
+                        grey[t - 1], grey[t], positions[t - 1].reshape(-1, 1, 2), None,
+                        winSize=size,
+                    )  # fmt: skip
+                    positions[t] = moved.reshape(-1, 2)
+                    inside = (
+                        (positions[t, :, 0] >= -0.5)
+                        & (positions[t, :, 0] <= width - 0.5)
+                        & (positions[t, :, 1] >= -0.5)
+                        & (positions[t, :, 1] <= height - 0.5)
+                    )
+                    visible[t] = visible[t - 1] & status.reshape(-1).astype(bool) & inside
+                begins = starts == t
+                positions[t, begins], visible[t, begins] = start[begins], True
                 stage.advance()
         return Tracks(positions, visible, video.fps, video.size, first)
 

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.animation import SketchAnimation
-from dmt_core.testing import ExporterContract, MaskerContract, ReadBack, samples
+from dmt_core.testing import ExporterContract, MaskerContract, samples
 from dmt_plugins.exporters.native import NativeExporter
 from dmt_plugins.maskers.files import FileMasker
 from dmt_plugins.maskers.motion import MotionMasker
@@ -18,15 +18,15 @@ class TestNativeExporter(ExporterContract):
     plugin = NativeExporter
     distribution = "dmt-sketch"
 
-    def read_back(self, path: Path) -> ReadBack:
-        animation = SketchAnimation.load(path)
-        assert animation == self.make_animation(), "the native file must round-trip exactly"
-        return ReadBack(animation.num_frames_at(self.export_fps), animation.canvas_size)
+    def test_round_trips_exactly(self, instance: Any, tmp_path: Path) -> None:
+        path = self._export(instance, tmp_path)
+        assert SketchAnimation.load(path) == self.make_animation()
 
 
 class TestWholeFrameMasker(MaskerContract):
     plugin = WholeFrameMasker
     distribution = "dmt-sketch"
+    finds_objects = False  # the whole frame, by design
 
 
 class TestFileMasker(MaskerContract):
@@ -47,6 +47,10 @@ class TestMotionMasker(MaskerContract):
     plugin = MotionMasker
     distribution = "dmt-sketch"
     masks_are_per_frame = False  # tracks of a range, so masks of a range
+    # Its masks are discs around the points that move in each frame, and which of the square's
+    # points pass the motion threshold changes from frame to frame: the centre wobbles by up to
+    # 3.1 px (measured). Masks out of order are still 14 px off by the last frame.
+    motion_tolerance = 3.5
 
     def make_options(self, tmp_path: Path) -> Any:
         return MotionMasker.Options(points=200, radius=0.06)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dmt_core.interfaces import LossContext
 from dmt_core.testing import EncoderContract, LossContract, RasterizerContract, TrackerContract
 from tests.reference_plugins import (
     DenseRasterizer,
@@ -26,7 +25,3 @@ class TestDenseRasterizer(RasterizerContract):
 
 class TestImageL2Loss(LossContract):
     plugin = ImageL2Loss
-
-    def make_matching_context(self) -> LossContext:
-        context = self.make_context()
-        return LossContext(sketch=context.sketch, target=context.sketch.detach())

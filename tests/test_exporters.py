@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from dmt_core import SketchAnimation, samples
-from dmt_core.testing import ExporterContract, ReadBack
+from dmt_core.testing import ExporterContract
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
@@ -41,73 +41,49 @@ class TestAnimatedSvg(ExporterContract):
     plugin = AnimatedSvgExporter
     distribution = "dmt-sketch"
 
-    def read_back(self, path: Path) -> ReadBack:
-        root = ElementTree.parse(path).getroot()
+    def test_animations_have_a_value_per_key_time(self, instance, tmp_path) -> None:
+        root = ElementTree.parse(self._export(instance, tmp_path)).getroot()
         for animate in root.iter(f"{SVG}animate"):
             times = animate.get("keyTimes").split(";")
             assert len(animate.get("values").split(";")) == len(times)
-        return ReadBack(len(play_svg(path).points), svg_canvas(root))
+
+    def test_played_frames_match_the_declared_count(self, instance, tmp_path) -> None:
+        path = self._export(instance, tmp_path)
+        assert len(play_svg(path).points) == self._read(path).frames
 
 
 class TestSvgFrames(ExporterContract):
     plugin = SvgFramesExporter
     distribution = "dmt-sketch"
 
-    def read_back(self, path: Path) -> ReadBack:
-        files = sorted(path.glob("frame_*.svg"))
-        return ReadBack(len(files), svg_canvas(ElementTree.parse(files[0]).getroot()))
-
 
 class TestLottie(ExporterContract):
     plugin = LottieExporter
     distribution = "dmt-sketch"
-
-    def read_back(self, path: Path) -> ReadBack:
-        document = json.loads(path.read_text())
-        return ReadBack(document["op"] - document["ip"], (document["w"], document["h"]))
 
 
 class TestDotLottie(ExporterContract):
     plugin = DotLottieExporter
     distribution = "dmt-sketch"
 
-    def read_back(self, path: Path) -> ReadBack:
-        with zipfile.ZipFile(path) as archive:
+    def test_holds_the_manifest_and_one_animation(self, instance, tmp_path) -> None:
+        with zipfile.ZipFile(self._export(instance, tmp_path)) as archive:
             assert archive.namelist() == ["manifest.json", "a/sketch.json"]
-            document = json.loads(archive.read("a/sketch.json"))
-        return ReadBack(document["op"] - document["ip"], (document["w"], document["h"]))
 
 
 class TestGif(ExporterContract):
     plugin = GifExporter
     distribution = "dmt-sketch"
 
-    def read_back(self, path: Path) -> ReadBack:
-        with Image.open(path) as image:
-            return ReadBack(image.n_frames, image.size)
-
 
 class TestPng(ExporterContract):
     plugin = PngFramesExporter
     distribution = "dmt-sketch"
 
-    def read_back(self, path: Path) -> ReadBack:
-        files = sorted(path.glob("frame_*.png"))
-        with Image.open(files[0]) as first:
-            return ReadBack(len(files), first.size)
-
 
 class TestMp4(ExporterContract):
     plugin = Mp4Exporter
     distribution = "dmt-sketch"
-
-    def read_back(self, path: Path) -> ReadBack:
-        capture = cv2.VideoCapture(str(path))
-        size = (
-            int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
-            int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)),
-        )
-        return ReadBack(int(capture.get(cv2.CAP_PROP_FRAME_COUNT)), size)
 
     def test_is_deterministic(self, instance, tmp_path) -> None:
         pytest.skip(

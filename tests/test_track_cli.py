@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import Tracks, samples
-from tests.test_trackers import corner_queries, square_tracks
+from tests.test_trackers import corner_queries
 
 
 @pytest.fixture
@@ -38,7 +38,7 @@ def test_tracks_queries_from_csv_and_npz_and_writes_a_preview(frames: Path, tmp_
         assert "4 points x 8 frames" in result.output
         tracks = Tracks.load(out)
         assert tracks.fps == 8 and tracks.size == samples.SAMPLE_SIZE
-        assert np.linalg.norm(tracks.positions - square_tracks(), axis=-1).max() < 0.75
+        assert np.linalg.norm(tracks.positions - samples.square_corners(), axis=-1).max() < 0.75
         capture = cv2.VideoCapture(str(preview))
         assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 8
         assert (preview.stat().st_mode & 0o777) != 0o600

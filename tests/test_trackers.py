@@ -20,19 +20,10 @@ from dmt_plugins.trackers.vertices import VertexTracker
 from tests.onnx_models import export_template_tracker, export_wrong_model
 
 
-def square_tracks(frames: int = samples.SAMPLE_FRAMES) -> np.ndarray:
-    """Exact (T, 4, 2) tracks of the sample square's corners."""
-    rows = []
-    for t in range(frames):
-        x, y = samples.square_origin(t)
-        s = samples.SQUARE - 1
-        rows.append([[x, y], [x + s, y], [x, y + s], [x + s, y + s]])
-    return np.array(rows, np.float32)
-
-
 class TestLucasKanade(TrackerContract):
     plugin = LucasKanadeTracker
     distribution = "dmt-sketch"
+    resize_option = "scale"
 
     def make_options(self, tmp_path: Path) -> Any:
         return LucasKanadeTracker.Options(points=40)
@@ -41,6 +32,7 @@ class TestLucasKanade(TrackerContract):
 class TestFlow(TrackerContract):
     plugin = FlowTracker
     distribution = "dmt-sketch"
+    resize_option = "scale"
 
     def make_options(self, tmp_path: Path) -> Any:
         return FlowTracker.Options(points=40)
@@ -49,6 +41,10 @@ class TestFlow(TrackerContract):
 class TestOnnx(TrackerContract):
     plugin = OnnxTracker
     distribution = "dmt-sketch"
+    resize_option = "scale"
+    # The template model (a toy matcher, exact at full size) finds the square's top-left corner
+    # within 3.1 video pixels at half size, where its template window is mostly flat ground.
+    resize_tolerance = 3.5
 
     def make_options(self, tmp_path: Path) -> Any:
         model = export_template_tracker(tmp_path / "tracker.onnx")
@@ -61,7 +57,8 @@ class TestVertices(TrackerContract):
 
     def make_options(self, tmp_path: Path) -> Any:
         file = tmp_path / "vertices.npz"
-        np.savez(file, positions=square_tracks(), fps=8.0, size=np.array(samples.SAMPLE_SIZE))
+        corners = samples.square_corners()
+        np.savez(file, positions=corners, fps=8.0, size=np.array(samples.SAMPLE_SIZE))
         return VertexTracker.Options(file=file)
 
 
@@ -71,7 +68,7 @@ def video(tmp_path: Path) -> Video:
 
 
 def corner_queries(frame: int) -> np.ndarray:
-    truth = square_tracks()
+    truth = samples.square_corners()
     return np.column_stack([np.full(4, frame), truth[frame]]).astype(np.float32)
 
 
@@ -81,7 +78,7 @@ def test_classical_trackers_follow_the_square_both_ways(
     tracker: Any, frame: int, video: Video
 ) -> None:
     tracks = tracker.track(video, queries=corner_queries(frame))
-    error = np.linalg.norm(tracks.positions - square_tracks(), axis=-1)
+    error = np.linalg.norm(tracks.positions - samples.square_corners(), axis=-1)
     assert error.max() < 0.75, error.max(axis=1)
     assert tracks.visible.mean() > 0.9
 
@@ -91,7 +88,7 @@ def test_onnx_tracker_runs_windows_both_ways(tmp_path: Path, video: Video) -> No
     for window, step in ((4, 2), (3, 1), (16, 8)):
         tracker = OnnxTracker(OnnxTracker.Options(model=model, window=window, step=step))
         tracks = tracker.track(video, queries=corner_queries(5))
-        np.testing.assert_allclose(tracks.positions, square_tracks(), atol=1e-3)
+        np.testing.assert_allclose(tracks.positions, samples.square_corners(), atol=1e-3)
         assert tracks.visible.all()
 
 
@@ -117,7 +114,7 @@ def test_a_file_made_by_the_documented_recipe_tracks_like_the_model(
     # into up to 2e-3 px.
     np.testing.assert_allclose(by_recipe.positions, by_open.positions, atol=0.01)
     np.testing.assert_array_equal(by_recipe.visible, by_open.visible)
-    np.testing.assert_allclose(by_recipe.positions, square_tracks(), atol=0.05)
+    np.testing.assert_allclose(by_recipe.positions, samples.square_corners(), atol=0.05)
 
 
 def test_onnx_model_contract_is_checked(tmp_path: Path, video: Video) -> None:
@@ -165,7 +162,7 @@ def test_backward_walk_streams_in_chunks(video: Video, monkeypatch: pytest.Monke
 
 
 def test_vertex_files_in_every_format(tmp_path: Path, video: Video) -> None:
-    truth = square_tracks()
+    truth = samples.square_corners()
     visible = np.ones(truth.shape[:2], bool)
     visible[3, 1] = False
     # npz with corner-origin pixels, as renderers write them.
@@ -197,7 +194,7 @@ def test_vertex_files_in_every_format(tmp_path: Path, video: Video) -> None:
 
 def test_vertex_file_errors(tmp_path: Path, video: Video) -> None:
     short = tmp_path / "short.npz"
-    np.savez(short, positions=square_tracks()[:3])
+    np.savez(short, positions=samples.square_corners()[:3])
     with pytest.raises(InputError, match="has 3 frames; the video has 8"):
         VertexTracker(VertexTracker.Options(file=short)).track(video)
     odd = tmp_path / "odd.npz"

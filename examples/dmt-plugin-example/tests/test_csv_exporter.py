@@ -21,8 +21,12 @@ class TestCsvTrajectoryExporter(ExporterContract):
     distribution = "dmt-plugin-example"
 
     def read_back(self, path: Path) -> ReadBack:
+        """Frames, and the first frame's control points (the contract checks where they are)."""
         rows = read_rows(path)
-        return ReadBack(frames=len({row["frame"] for row in rows}), canvas_size=None)
+        first = [(float(r["x"]), float(r["y"])) for r in rows if int(r["frame"]) == 0]
+        strokes = len({r["stroke"] for r in rows})
+        points = np.array(first).reshape(strokes, -1, 2)
+        return ReadBack(frames=len({r["frame"] for r in rows}), canvas_size=None, points=points)
 
     def test_rows_hold_the_trajectories(self, tmp_path: Path) -> None:
         animation = self.make_animation()
