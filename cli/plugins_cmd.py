@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+from pathlib import Path
 
 import click
 
@@ -13,19 +14,66 @@ from dmt_core.options import describe_options, format_value
 from dmt_core.registry import COMMAND, REGISTERED_KINDS, PluginRecord, default_registry
 
 
-@click.command(short_help="List plugins and commands: where from, whether they load.")
-@click.argument("name", required=False)
+class PluginsGroup(click.Group):
+    """``dmt plugins [NAME] [options]`` lists; ``dmt plugins new ...`` runs a subcommand. A
+    first word that is not a subcommand is the NAME to show, wherever the options are."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        words = [i for i, a in enumerate(args) if not a.startswith("-")
+                 and not (i and args[i - 1] == "--type")]  # fmt: skip
+        if words and args[words[0]] not in self.commands:
+            ctx.meta["plugins.name"] = args[words[0]]
+            args = args[: words[0]] + args[words[0] + 1 :]
+        return super().parse_args(ctx, args)
+
+    def format_usage(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        formatter.write_usage(ctx.command_path, "[NAME] [OPTIONS] | new KIND NAME [-o DIR]")
+
+
+@click.group(
+    cls=PluginsGroup,
+    invoke_without_command=True,
+    short_help="List plugins and commands: where from, whether they load.",
+)
 @click.option("--type", "plugin_type", type=click.Choice(REGISTERED_KINDS), help="Only this type.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list instead of a table.")
 @click.option(
     "--check", is_flag=True, help="Import every plugin now so that its status is verified."
 )
-def plugins(name: str | None, plugin_type: str | None, as_json: bool, check: bool) -> None:
+@click.pass_context
+def plugins(ctx: click.Context, plugin_type: str | None, as_json: bool, check: bool) -> None:
     """List installed plugins: type, name, summary, distribution, version, status.
 
     With NAME, also show that plugin's options (key, type, default, help). A broken plugin is
-    listed as `failed: <reason>`; it never stops dmt from running.
+    listed as `failed: <reason>`; it never stops dmt from running. `dmt plugins new KIND NAME`
+    writes a package to start a plugin from.
     """
+    if ctx.invoked_subcommand is None:
+        show(ctx.meta.get("plugins.name"), plugin_type, as_json, check)
+
+
+@plugins.command(name="new")
+@click.argument("kind", type=click.Choice(REGISTERED_KINDS), metavar="KIND")
+@click.argument("name")
+@click.option(
+    "-o", "--output", type=click.Path(file_okay=False, path_type=Path),
+    help="Folder to create (default: ./dmt-NAME); it must not exist.",
+)  # fmt: skip
+def new(kind: str, name: str, output: Path | None) -> None:
+    """Write a ready plugin package: a working KIND plugin called NAME, its contract test,
+    pyproject.toml with the entry point, a README.
+
+    KIND is one of tracker, encoder, rasterizer, exporter, loss, masker, command. Then:
+    `pip install -e DIR` and `pytest` in DIR pass as written.
+    """
+    from dmt_cli.scaffold import new_package
+
+    folder = new_package(kind, name, output)
+    click.echo(f"wrote {kind} {name!r} in {folder}: pip install -e {folder}; cd {folder}; pytest")
+
+
+def show(name: str | None, plugin_type: str | None, as_json: bool, check: bool) -> None:
+    """The listing: every plugin, or the one called ``name`` with its options."""
     registry = default_registry()
     if check:
         registry.check()

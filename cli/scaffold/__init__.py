@@ -1,0 +1,141 @@
+"""``dmt plugins new KIND NAME``: a ready plugin package to start from.
+
+It writes ``pyproject.toml`` (the ``dmt`` entry point), ``src/<package>/`` (the hook and a
+working plugin of that kind), ``tests/test_plugin.py`` (the kind's contract) and a README;
+``pip install -e .`` and ``pytest`` in it pass as written. The plugin's name and summary are
+written once, on its class (a command: its name on the click command, its summary in the
+docstring). Templates live in ``templates/<kind>/`` beside this module.
+"""
+
+from __future__ import annotations
+
+import shutil
+import string
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from dmt_core import __version__
+from dmt_core.errors import InputError
+from dmt_core.hookspecs import HOOK_TYPES
+from dmt_core.interfaces import NAME_PATTERN
+from dmt_core.registry import COMMAND, REGISTERED_KINDS, default_registry
+
+_HOOK_OF_KIND = {kind: hook for hook, kind in HOOK_TYPES.items()}
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """What a kind's package says about its plugin: the summary and how to use it."""
+
+    summary: str
+    usage: str
+
+
+SKELETONS = {
+    "tracker": Skeleton(
+        "forward pyramidal Lucas-Kanade point tracks", "dmt run clip.mp4 --tracker {name} -o out"
+    ),
+    "masker": Skeleton(
+        "the object is what differs from the border colour (plain grounds)",
+        "dmt run clip.mp4 --masker {name} -o out",
+    ),
+    "encoder": Skeleton(
+        "Sobel edges at two scales, pooled on a grid", "dmt run clip.mp4 --encoder {name} -o out"
+    ),
+    "rasterizer": Skeleton(
+        "dense soft strokes: every pixel against points along every stroke",
+        "dmt run clip.mp4 --rasterizer {name} -o out",
+    ),
+    "loss": Skeleton(
+        "blurred grey level of the sketch against the frames'",
+        "dmt run clip.mp4 --weight {name}=1 -o out",
+    ),
+    "exporter": Skeleton(
+        "control points of every output frame as JSON",
+        "dmt run clip.mp4 --exporter {name} -o out",
+    ),
+    COMMAND: Skeleton(
+        "Strokes, duration and canvas of a .dmt animation, in one line.",
+        "dmt {name} out/animation.dmt",
+    ),
+}
+assert set(SKELETONS) == set(REGISTERED_KINDS), "a kind without a skeleton"
+
+
+def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
+    """Write the package for plugin ``name`` of ``kind`` into ``folder`` (default
+    ``./dmt-<name>``), which must not exist; returns it. Nothing is left behind on failure.
+
+    Raises:
+        InputError: an unknown kind, a bad or taken name, an existing folder.
+    """
+    if kind not in SKELETONS:
+        raise InputError(f"unknown plugin kind {kind!r}; kinds: {', '.join(SKELETONS)}")
+    if not NAME_PATTERN.match(name):
+        raise InputError(
+            f"plugin name {name!r} must match {NAME_PATTERN.pattern} (lower case, digits, '-')"
+        )
+    taken = [r for r in default_registry().records(kind) if r.name == name]
+    if taken:
+        owner = f"{taken[0].distribution} {taken[0].version}".strip()
+        raise InputError(
+            f"{kind} {name!r} is already registered by {owner}: choose another name "
+            f"(`dmt plugins --type {kind}` lists the taken ones)"
+        )
+    folder = Path(folder or f"dmt-{name}")
+    if folder.exists():
+        raise InputError(f"{str(folder)!r} already exists: choose another folder with -o")
+    values = _values(kind, name)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
+    try:
+        _write(staging, kind, values)
+        staging.rename(folder)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder
+
+
+def _values(kind: str, name: str) -> dict[str, str]:
+    words = name.replace("-", " ").split()
+    skeleton = SKELETONS[kind]
+    if kind == COMMAND:
+        class_name = "_".join(words).replace(" ", "_")
+        if not class_name.isidentifier() or class_name[0].isdigit():
+            class_name = f"command_{class_name}"
+    else:
+        class_name = "".join(w.capitalize() for w in words) + kind.capitalize()
+        if class_name[0].isdigit():
+            class_name = f"Plugin{class_name}"
+    package = "dmt_" + name.replace("-", "_")
+    return {
+        "name": name,
+        "kind": kind,
+        "dist": f"dmt-{name}",
+        "package": package,
+        "class_name": class_name,
+        "hook": _HOOK_OF_KIND[kind],
+        "summary": skeleton.summary.rstrip("."),
+        "summary_sentence": skeleton.summary,
+        "usage": "    " + skeleton.usage.format(name=name) + "   # use it",
+        "dmt_version": __version__,
+    }
+
+
+def _write(root: Path, kind: str, values: dict[str, str]) -> None:
+    templates = resources.files(__package__) / "templates"
+    source = root / "src" / values["package"]
+    source.mkdir(parents=True)
+    (root / "tests").mkdir()
+    targets = {
+        "common/pyproject.toml.tmpl": root / "pyproject.toml",
+        "common/README.md.tmpl": root / "README.md",
+        "common/__init__.py.tmpl": source / "__init__.py",
+        f"{kind}/plugin.py.tmpl": source / "plugin.py",
+        f"{kind}/test_plugin.py.tmpl": root / "tests" / "test_plugin.py",
+    }
+    for template, target in targets.items():
+        text = (templates / template).read_text(encoding="utf-8")
+        target.write_text(string.Template(text).substitute(values), encoding="utf-8")
