@@ -32,8 +32,8 @@ GROUPS = {
                "weights", "no_consistency", "motion_weight", "no_motion_map", "width_max",
                "augmentations", "representation", "seed"),
     "Output": ("output", "fps_out", "placement", "force"),
-    "Run control": ("device", "batch_frames", "frame_sampling", "chunk_frames", "cache_targets",
-                    "resume", "checkpoint_every", "quiet"),
+    "Run control": ("device", "batch_frames", "chunk_frames", "cache_targets", "resume",
+                    "checkpoint_every", "quiet"),
 }  # fmt: skip
 
 EXAMPLE = (

@@ -38,9 +38,6 @@ class RunConfig:
         stride: use every k-th frame of the range.
         fps: frame rate override (image folders have none).
         batch_frames: frames per iteration (all when the clip is shorter).
-        frame_sampling: how an iteration's frames are drawn: ``"stratified"`` (the clip cut
-            into ``batch_frames`` equal spans, one frame drawn from each, so every iteration
-            sees the whole clip) or ``"uniform"`` (any ``batch_frames`` distinct frames).
         chunk_frames: frames rendered and backpropagated together (bounds memory).
         weights: loss name -> weight (the paper: semantic 0.1, geometric 1, consistency 2).
         motion_weight: b in M = XDoG x ((1 - b) saliency + b motion).
@@ -70,9 +67,6 @@ class RunConfig:
     stride: int = option(1, "use every k-th frame", minimum=1)
     fps: float | None = option(None, "frame rate (image folders; overrides a file's)", above=0)
     batch_frames: int = option(4, "frames per iteration", minimum=1)
-    frame_sampling: Literal["stratified", "uniform"] = option(
-        "uniform", "how an iteration's frames are drawn (stratified: one per equal span)"
-    )
     chunk_frames: int = option(2, "frames rendered and backpropagated together", minimum=1)
     weights: dict[str, float] = option(
         PAPER_WEIGHTS, "loss weights NAME=W (repeatable; merged over the defaults)", flag="--weight"

@@ -81,22 +81,6 @@ def stack(encodings: list[Encoding]) -> Encoding:
     )
 
 
-def draw_frames(
-    generator: np.random.Generator, frame_count: int, count: int, sampling: str
-) -> np.ndarray:
-    """(min(count, frame_count),) sorted distinct frame indices for one iteration.
-
-    ``"stratified"`` cuts the frames into ``count`` spans of (nearly) equal length and draws
-    one from each, so that each step's gradient covers the whole clip (a trajectory's
-    coefficients each shape a stretch of time; four uniform frames often leave one stretch
-    out); ``"uniform"`` draws any distinct frames."""
-    count = min(count, frame_count)
-    if sampling == "uniform":
-        return np.sort(generator.choice(frame_count, size=count, replace=False))
-    edges = np.linspace(0, frame_count, count + 1).round().astype(int)
-    return edges[:-1] + generator.integers(0, np.diff(edges))
-
-
 class Interrupted(DmtError):
     """The run was stopped; its state is in the checkpoint."""
 
@@ -213,9 +197,8 @@ class Optimisation:
         Returns its record; ``record["finite"]`` says whether to :meth:`accept` it."""
         self._start = self._rng_states()
         began = time.perf_counter()
-        batch = draw_frames(
-            self.generator, self.frame_count, self.config.batch_frames, self.config.frame_sampling
-        )
+        count = min(self.config.batch_frames, self.frame_count)
+        batch = np.sort(self.generator.choice(self.frame_count, size=count, replace=False))
         self.optimiser.zero_grad(set_to_none=True)
         record: dict[str, Any] = {name: 0.0 for name in self.problem.losses}
         record["total"] = 0.0
