@@ -66,7 +66,7 @@ class RunConfig:
     frames: FrameRange = option(FrameRange(), "frame range of the video to use (START:END)")
     stride: int = option(1, "use every k-th frame", minimum=1)
     fps: float | None = option(None, "frame rate (image folders; overrides a file's)", above=0)
-    batch_frames: int = option(4, "frames per iteration", minimum=1)
+    batch_frames: int = option(1, "frames per iteration", minimum=1)
     chunk_frames: int = option(2, "frames rendered and backpropagated together", minimum=1)
     weights: dict[str, float] = option(
         PAPER_WEIGHTS, "loss weights NAME=W (repeatable; merged over the defaults)", flag="--weight"
