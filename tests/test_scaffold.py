@@ -100,3 +100,17 @@ def test_every_kind_installs_and_passes_its_own_tests(tmp_path: Path) -> None:
     )  # fmt: skip
     found = {(r["type"], r["name"]): r["status"] for r in json.loads(listing.stdout)}
     assert all(found.get((kind, f"my-{kind}")) == "ok" for kind in KINDS), found
+
+
+def test_the_reference_is_current() -> None:
+    """docs/reference.md's generated parts (examples, checks, taken names) match the code:
+    run ``python tools/reference_doc.py`` after changing a template or a contract."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "reference_doc.py"
+    spec = importlib.util.spec_from_file_location("reference_doc", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = module.DOC.read_text(encoding="utf-8")
+    assert module.updated(text) == text, "docs/reference.md is stale: python tools/reference_doc.py"

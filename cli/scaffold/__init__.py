@@ -87,11 +87,10 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
     folder = Path(folder or f"dmt-{name}")
     if folder.exists():
         raise InputError(f"{str(folder)!r} already exists: choose another folder with -o")
-    values = _values(kind, name)
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
     try:
-        _write(staging, kind, values)
+        _write(staging, kind, name)
         staging.rename(folder)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -124,18 +123,28 @@ def _values(kind: str, name: str) -> dict[str, str]:
     }
 
 
-def _write(root: Path, kind: str, values: dict[str, str]) -> None:
+def render_files(kind: str, name: str) -> dict[str, str]:
+    """The package for plugin ``name`` of ``kind``: relative path -> text (no checks)."""
+    values = _values(kind, name)
     templates = resources.files(__package__) / "templates"
-    source = root / "src" / values["package"]
-    source.mkdir(parents=True)
-    (root / "tests").mkdir()
+    source = f"src/{values['package']}"
     targets = {
-        "common/pyproject.toml.tmpl": root / "pyproject.toml",
-        "common/README.md.tmpl": root / "README.md",
-        "common/__init__.py.tmpl": source / "__init__.py",
-        f"{kind}/plugin.py.tmpl": source / "plugin.py",
-        f"{kind}/test_plugin.py.tmpl": root / "tests" / "test_plugin.py",
+        "common/pyproject.toml.tmpl": "pyproject.toml",
+        "common/README.md.tmpl": "README.md",
+        "common/__init__.py.tmpl": f"{source}/__init__.py",
+        f"{kind}/plugin.py.tmpl": f"{source}/plugin.py",
+        f"{kind}/test_plugin.py.tmpl": "tests/test_plugin.py",
     }
-    for template, target in targets.items():
-        text = (templates / template).read_text(encoding="utf-8")
-        target.write_text(string.Template(text).substitute(values), encoding="utf-8")
+    return {
+        target: string.Template((templates / template).read_text(encoding="utf-8")).substitute(
+            values
+        )
+        for template, target in targets.items()
+    }
+
+
+def _write(root: Path, kind: str, name: str) -> None:
+    for relative, text in render_files(kind, name).items():
+        target = root / relative
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(text, encoding="utf-8")

@@ -60,22 +60,30 @@ class PluginContract:
     # -- checks ----------------------------------------------------------------------------
 
     def test_is_a_valid_plugin_class(self) -> None:
+        """The class has a ``name``, a one-line ``summary``, a frozen dataclass ``Options`` and
+        every member of its type (what the registry refuses a plugin for)."""
         problems = validate_plugin_class(self.plugin, self.plugin_type)
         assert not problems, "; ".join(problems)
 
     def test_name_is_valid(self) -> None:
+        """``name`` matches ``^[a-z][a-z0-9-]*$`` (what users type after ``--tracker`` and the
+        like)."""
         assert isinstance(self.plugin.name, str)
         assert NAME_PATTERN.match(self.plugin.name), (
             f"name {self.plugin.name!r} must match {NAME_PATTERN.pattern}"
         )
 
     def test_summary_is_one_line(self) -> None:
+        """``summary`` is one non-empty line of at most 120 characters (``dmt plugins`` shows
+        it)."""
         summary = self.plugin.summary
         assert isinstance(summary, str) and summary.strip(), "summary must not be empty"
         assert "\n" not in summary.strip(), "summary must be one line"
         assert len(summary) <= 120, f"summary is {len(summary)} characters; keep it <= 120"
 
     def test_options_are_documented_frozen_dataclass(self) -> None:
+        """``Options`` is a frozen dataclass whose every field has a default and help text
+        (``option()``)."""
         options = self.plugin.Options
         assert dataclasses.is_dataclass(options), "Options must be a dataclass"
         assert options.__dataclass_params__.frozen, "Options must be frozen"
@@ -87,6 +95,7 @@ class PluginContract:
             assert f.metadata.get("help"), f"option {f.name!r} needs help text (use option())"
 
     def test_default_options_construct(self) -> None:
+        """``plugin(plugin.Options())`` builds and keeps the options as ``.options``."""
         instance = self.plugin(self.plugin.Options())
         assert isinstance(instance.options, self.plugin.Options)
 
@@ -102,9 +111,12 @@ class PluginContract:
             )
 
     def test_satisfies_protocol(self, instance: Any) -> None:
+        """An instance satisfies its type's protocol in ``dmt_core.interfaces``."""
         assert isinstance(instance, PROTOCOLS[self.plugin_type])
 
     def test_registers_under_declared_name(self) -> None:
+        """Registered through the hook in an isolated registry, it is listed as ok under its own
+        name and created as this class."""
         registry = Registry(entry_points=False)
         registry.add_plugin(_registering_module(self.plugin_type, self.plugin), "contract-test")
         records = registry.records(self.plugin_type)
@@ -113,6 +125,8 @@ class PluginContract:
         assert isinstance(created, self.plugin)
 
     def test_discovered_through_entry_points(self) -> None:
+        """With ``distribution`` set: the installed distribution registers this class under its name
+        through the ``dmt`` entry points."""
         if self.distribution is None:
             pytest.skip(
                 "discovery through entry points is not checked: set `distribution = "

@@ -121,6 +121,8 @@ class TrackerContract(_VideoInput, PluginContract):
         )
 
     def test_tracks_cover_the_clip(self, instance: Any, video: Video) -> None:
+        """``Tracks`` of every frame, the video's size and fps, float32 positions, bool visibility,
+        at least one visible point."""
         tracks = instance.track(video)
         assert isinstance(tracks, Tracks)
         assert tracks.num_frames == len(video), (
@@ -134,6 +136,8 @@ class TrackerContract(_VideoInput, PluginContract):
     def test_visible_points_are_finite_and_inside_the_frame(
         self, instance: Any, video: Video
     ) -> None:
+        """Visible positions are finite and inside [-0.5, W - 0.5] x [-0.5, H - 0.5] (pixel centres
+        at integers)."""
         tracks = instance.track(video)
         seen = tracks.positions[tracks.visible]
         width, height = video.size
@@ -142,6 +146,8 @@ class TrackerContract(_VideoInput, PluginContract):
         assert (seen[:, 1] >= -0.5).all() and (seen[:, 1] <= height - 0.5).all()
 
     def test_follows_the_given_queries(self, instance: Any, video: Video) -> None:
+        """With queries: one track per query, in order, visible on its own frame and within 0.5 px
+        of it there."""
         queries = self.make_queries(video)
         tracks = instance.track(video, queries=queries)
         assert tracks.num_points == len(queries), "one track per query, in order"
@@ -194,14 +200,17 @@ class TrackerContract(_VideoInput, PluginContract):
             )
 
     def test_accepts_masks(self, instance: Any, video: Video) -> None:
+        """Masks of the clip's frames are accepted."""
         masks = samples.sample_masks(len(video), video.size)
         tracks = instance.track(video, masks=masks)
         assert tracks.num_frames == len(video)
 
     def test_is_deterministic(self, instance: Any, video: Video) -> None:
+        """The same input gives the same output."""
         assert instance.track(video) == instance.track(video)
 
     def test_reports_progress(self, instance: Any, video: Video) -> None:
+        """Progress is reported, and the last update marks its stage done."""
         recorder = _Recorder()
         instance.track(video, progress=recorder)
         assert recorder.updates, "no progress reported"
@@ -271,6 +280,7 @@ class MaskerContract(_VideoInput, PluginContract):
     motion_tolerance: float = 1.5
 
     def test_one_bool_mask_per_frame(self, instance: Any, video: Video) -> None:
+        """A (T, H, W) bool array: one mask per frame, the frames' size."""
         masks = instance.masks(video)
         width, height = video.size
         assert isinstance(masks, np.ndarray)
@@ -278,6 +288,7 @@ class MaskerContract(_VideoInput, PluginContract):
         assert masks.dtype == np.bool_, f"got dtype {masks.dtype}"
 
     def test_is_deterministic(self, instance: Any, video: Video) -> None:
+        """The same input gives the same output."""
         np.testing.assert_array_equal(instance.masks(video), instance.masks(video))
 
     def test_masks_the_moving_square(self, instance: Any, video: Video) -> None:
@@ -316,6 +327,7 @@ class MaskerContract(_VideoInput, PluginContract):
             np.testing.assert_array_equal(masks, instance.masks(video)[first:stop])
 
     def test_reports_progress(self, instance: Any, video: Video) -> None:
+        """Progress is reported, and the last update marks its stage done."""
         recorder = _Recorder()
         instance.masks(video, progress=recorder)
         assert recorder.updates and recorder.updates[-1].done
@@ -368,12 +380,14 @@ class ExporterContract(PluginContract):
         return parsed
 
     def test_declares_a_suffix(self) -> None:
+        """``suffix`` is ``''`` (the output is a folder) or starts with a dot."""
         suffix = self.plugin.suffix
         assert isinstance(suffix, str) and (suffix == "" or suffix.startswith(".")), (
             f"suffix must be '' (a folder) or start with '.', got {suffix!r}"
         )
 
     def test_writes_the_output(self, instance: Any, tmp_path: Path) -> None:
+        """Exporting writes a non-empty file (or folder) at the path given."""
         path = self._export(instance, tmp_path / "a")
         assert path.exists(), f"nothing written at {path}"
         if path.is_file():
@@ -382,10 +396,12 @@ class ExporterContract(PluginContract):
             assert any(path.iterdir()), "empty output folder"
 
     def test_leaves_no_temporary_files(self, instance: Any, tmp_path: Path) -> None:
+        """Nothing but the output is left in its folder."""
         path = self._export(instance, tmp_path / "a")
         assert sorted(p.name for p in path.parent.iterdir()) == [path.name]
 
     def test_replaces_an_existing_output(self, instance: Any, tmp_path: Path) -> None:
+        """Exporting again replaces the output with the same bytes and leaves nothing else."""
         first = self._export(instance, tmp_path / "a")
         before = _snapshot(first)
         second = self._export(instance, tmp_path / "a")
@@ -406,6 +422,7 @@ class ExporterContract(PluginContract):
         assert path.exists()
 
     def test_is_deterministic(self, instance: Any, tmp_path: Path) -> None:
+        """The same animation, exported twice, gives the same bytes."""
         first = self._export(instance, tmp_path / "a")
         second = self._export(instance, tmp_path / "b")
         assert _snapshot(first) == _snapshot(second), "same input gave different bytes"
@@ -521,6 +538,7 @@ class EncoderContract(PluginContract):
         return torch.rand(2, 3, height, width, generator=generator)
 
     def test_declares_its_input_size(self, instance: Any) -> None:
+        """``input_size`` is None (any size) or (H, W) positive ints."""
         size = instance.input_size
         assert size is None or (
             len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)
@@ -557,6 +575,7 @@ class EncoderContract(PluginContract):
         assert saliency[square].mean() > saliency[~square].mean()
 
     def test_encoding_shapes(self, instance: Any) -> None:
+        """An ``Encoding``: a finite (B, D) embedding and (B, C, h, w) layers, B the images'."""
         import torch
 
         images = self.make_images(instance)
@@ -613,6 +632,8 @@ class EncoderContract(PluginContract):
         )
 
     def test_batch_invariance(self, instance: Any) -> None:
+        """An image's result does not depend on the others in its batch (within ``batch_tolerance``
+        for encoders, 1e-5 for rasterizers)."""
         import torch
 
         images = self.make_images(instance)
@@ -634,6 +655,7 @@ class EncoderContract(PluginContract):
         assert encoding.embedding.shape[0] == 2
 
     def test_is_deterministic(self, instance: Any) -> None:
+        """The same input gives the same output."""
         import torch
 
         images = self.make_images(instance)
@@ -672,6 +694,7 @@ class RasterizerContract(PluginContract):
         return points.to(dtype), widths.to(dtype)
 
     def test_output_shape_and_range(self, instance: Any) -> None:
+        """(B, 1 or 3, H, W) in [0, 1], finite, in the points' dtype."""
         import torch
 
         points, widths = self.make_scene()
@@ -698,6 +721,7 @@ class RasterizerContract(PluginContract):
         assert half.min() > plain.min() + 0.1, "half opacity should draw lighter ink"
 
     def test_draws_ink_only_near_strokes(self, instance: Any) -> None:
+        """Strokes leave ink; strokes far outside the canvas leave white paper (within 1e-4)."""
         import torch
 
         points, widths = self.make_scene()
@@ -752,6 +776,8 @@ class RasterizerContract(PluginContract):
             )
 
     def test_batch_invariance(self, instance: Any) -> None:
+        """An image's result does not depend on the others in its batch (within ``batch_tolerance``
+        for encoders, 1e-5 for rasterizers)."""
         import torch
 
         points, widths = self.make_scene()
@@ -760,6 +786,7 @@ class RasterizerContract(PluginContract):
         torch.testing.assert_close(batch[1:2], single, atol=1e-5, rtol=0)
 
     def test_is_deterministic(self, instance: Any) -> None:
+        """The same input gives the same output."""
         import torch
 
         points, widths = self.make_scene()
@@ -769,6 +796,7 @@ class RasterizerContract(PluginContract):
         )
 
     def test_gradients_reach_points_and_widths(self, instance: Any) -> None:
+        """Finite, non-zero gradients reach the control points and the widths."""
         import torch
 
         points, widths = self.make_scene()
@@ -869,6 +897,7 @@ class LossContract(PluginContract):
         return self.make_graded_context(0.0)
 
     def test_returns_a_finite_scalar(self, instance: Any) -> None:
+        """A finite 0-d tensor."""
         import torch
 
         value = instance(self.make_context())
@@ -876,6 +905,7 @@ class LossContract(PluginContract):
         assert torch.isfinite(value)
 
     def test_is_differentiable(self, instance: Any) -> None:
+        """Gradients reach the sketch or the control points, finite and not all zero."""
         import torch
 
         context = self.make_context()
@@ -887,6 +917,7 @@ class LossContract(PluginContract):
         assert any(g.abs().sum() > 0 for g in grads), "all gradients are zero"
 
     def test_is_deterministic(self, instance: Any) -> None:
+        """The same input gives the same output."""
         first = instance(self.make_context()).item()
         second = instance(self.make_context()).item()
         assert first == second
