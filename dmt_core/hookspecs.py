@@ -17,8 +17,9 @@ and that module implements one or more of the hooks below, marked with :data:`ho
 Every hook receives a single ``register`` callable. It accepts either a plugin class, or a
 ``"module:Class"`` string together with the ``name`` and ``summary`` keywords; a string is imported
 only when the plugin is first used, so ``dmt plugins`` and ``--help`` never import torch or a
-model runtime on a plugin's behalf. A class registered lazily must declare the same ``name`` as
-given here (checked on first use).
+model runtime on a plugin's behalf. The name and summary are written once: on the class when it
+is registered itself, in the registration when it is registered lazily (the class, imported on
+first use, takes them; if it declares a name of its own, it must be the same).
 
 The hooks are called once per process, on the first use of any plugin, in an unspecified order.
 dmt's own builtin plugins are registered by the very same hooks, through the same entry-point

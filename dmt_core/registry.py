@@ -343,6 +343,16 @@ class Registry:
         built = build_options(cls.Options, dict(options or {}), f"{plugin_type} {name!r}")
         return cls(built)
 
+    def import_registered(self, cls: type) -> None:
+        """Import the lazy registration of ``cls``, if one is installed, so that a class that
+        leaves its name and summary to its registration has them (the contract kit uses it)."""
+        self.load()
+        target = f"{cls.__module__}:{cls.__qualname__}"
+        for group in self._entries.values():
+            for entry in group:
+                if entry.target == target and entry.cls is None and entry.failure is None:
+                    self._import(entry)
+
     def check(self) -> list[PluginRecord]:
         """Import every lazily registered plugin so that its status is known; return records."""
         self.load()
@@ -363,6 +373,8 @@ class Registry:
                 raise
             entry.failure = _failed(error)
             return
+        if entry.type != COMMAND and isinstance(target, type):
+            _take_registered_names(target, entry)
         problems = validate_target(target, entry.type)
         declared = getattr(target, "name", None)
         if declared != entry.name:
@@ -375,6 +387,15 @@ class Registry:
                 raise PluginError(f"{entry.type} {entry.name!r}: {entry.failure}")
             return
         entry.cls = target
+
+
+def _take_registered_names(cls: type, entry: _Entry) -> None:
+    """A lazily registered class that declares no ``name`` / ``summary`` of its own takes the
+    registration's, so that each is written once (a class that declares one keeps it, and a
+    different name is refused)."""
+    for attribute, value in (("name", entry.name), ("summary", entry.summary)):
+        if getattr(cls, attribute, None) is None:
+            setattr(cls, attribute, value)
 
 
 def validate_target(target: Any, kind: str) -> list[str]:

@@ -148,6 +148,28 @@ def dmt_register_exporters(register):
     assert checked["missing"].startswith("failed: AttributeError")
 
 
+def test_a_lazy_class_takes_its_name_and_summary_from_the_registration(site: Path) -> None:
+    """Written once: the registration names it; the class, imported on first use, gets them."""
+    source = (
+        exporter_module("unused")
+        .replace('    name = "unused"\n', "")
+        .replace('    summary = "writes the word ok"\n', "")
+    )
+    hook = """
+from dmt_core import hookimpl
+
+@hookimpl
+def dmt_register_exporters(register):
+    register("tmpdist_once_impl:Exporter", name="once", summary="named in the hook only")
+"""
+    make_distribution(
+        site, "tmpdist-once", "1.0", {"once": "tmpdist_once"},
+        {"tmpdist_once": hook, "tmpdist_once_impl": source},
+    )  # fmt: skip
+    cls = Registry().plugin_class("exporter", "once")
+    assert (cls.name, cls.summary) == ("once", "named in the hook only")
+
+
 def test_invalid_plugins_are_reported_with_reasons(site: Path) -> None:
     source = """
 from dmt_core import hookimpl

@@ -28,7 +28,10 @@ from dmt_core.testing.contracts import (  # noqa: E402
     TrackerContract,
 )
 
-CONTRACT_VERSION = 1
+#: 2: checks of meaning (motion followed, objects found, similarity ranked, zero on a match,
+#: strokes drawn where they are, outputs read back by the kit's readers); optional checks
+#: declared on the test class (``resize_option``, ``finds_objects``, ``zero_at_match``).
+CONTRACT_VERSION = 2
 
 __all__ = [
     "CONTRACT_VERSION",

@@ -52,6 +52,13 @@ class PluginContract:
         return self.make_plugin(tmp_path)
 
     @pytest.fixture(autouse=True)
+    def _names_from_registration(self) -> None:
+        """A class registered lazily may leave its name and summary to the registration: load
+        the installed one so that the class has them."""
+        if getattr(self.plugin, "name", None) is None:
+            default_registry().import_registered(self.plugin)
+
+    @pytest.fixture(autouse=True)
     def _expected_failure(self, request: pytest.FixtureRequest) -> None:
         reason = self.expected_failures.get(request.node.originalname or request.node.name)
         if reason is not None:

@@ -21,9 +21,6 @@ def _encodings(context: LossContext):
 class SemanticLoss(BaseLoss):
     """Mean over the batch of 1 - cos(embedding(sketch), embedding(frame))."""
 
-    name: ClassVar[str] = "semantic"
-    summary: ClassVar[str] = "cosine distance of sketch and frame embeddings (paper L_sem)"
-
     def __call__(self, context: LossContext) -> torch.Tensor:
         sketch, target = _encodings(context)
         cosine = torch.nn.functional.cosine_similarity(
@@ -34,9 +31,6 @@ class SemanticLoss(BaseLoss):
 
 class GeometricLoss(BaseLoss):
     """Sum over the encoder's layers of the mean squared difference of the feature maps."""
-
-    name: ClassVar[str] = "geometric"
-    summary: ClassVar[str] = "L2 distance of sketch and frame intermediate features (paper L_geo)"
 
     def __call__(self, context: LossContext) -> torch.Tensor:
         sketch, target = _encodings(context)
@@ -65,8 +59,6 @@ class ConsistencyLoss(BaseLoss):
     ``track_visible``, ``frame_times`` and ``frame_indices`` (see :class:`LossContext`).
     """
 
-    name: ClassVar[str] = "consistency"
-    summary: ClassVar[str] = "stroke points move with the sparse tracks over time (paper L_cons)"
     Options: ClassVar[type] = ConsistencyOptions
 
     def __call__(self, context: LossContext) -> torch.Tensor:
