@@ -57,7 +57,7 @@ class RunConfig:
     """
 
     strokes: int = option(16, "number of strokes", minimum=1)
-    iterations: int = option(1200, "optimisation steps (one frame each by default)", minimum=0)
+    iterations: int = option(900, "optimisation steps (one frame each by default)", minimum=0)
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
     basis: Literal["bernstein", "power", "bspline"] = option("bernstein", "trajectory basis")
