@@ -1,13 +1,13 @@
 """Fidelity at DMT smoothness: DMT against the per-frame ablation at the same budget (issue 19).
 
-Both representations at the run defaults (16 strokes, 224 px, 300 iterations; per-frame gets
-the same number of frame renders, ``--representation per-frame``), scored by ``dmt eval``:
-edge chamfer, encoder similarity and jitter. Clips: the claims table's dev clips (the five DAVIS
-sequences and two Fox renders, frames 0:24, as ``benchmarks/claims.py``) and two long ones
-(the 104-frame Fox_Survey render with its masks; the 289-frame ``sam2_dog_long`` video, whose
-object masks come from the ``tracks`` masker, the same for both representations and for
-scoring). Targets: chamfer DMT / per-frame <= 1.05, similarity DMT / per-frame >= 0.99, jitter
-DMT / per-frame <= 0.25.
+Both representations at the run defaults (16 strokes, 224 px, 900 iterations of one frame;
+per-frame gets the same number of frame renders, ``--representation per-frame``), scored by
+``dmt eval``: edge chamfer, encoder similarity and jitter. Clips: the claims table's dev clips
+(the five DAVIS sequences and two Fox renders, frames 0:24, as ``benchmarks/claims.py``) and
+long ones: the 104- and 309-frame Fox_Survey renders with their masks, and the 289-frame
+``sam2_dog_long`` video, whose object masks come from the ``tracks`` masker, the same for both
+representations and for scoring. Targets: chamfer DMT / per-frame <= 1.05, similarity DMT /
+per-frame >= 0.99, jitter DMT / per-frame <= 0.25.
 
 Extra ``dmt run`` arguments (``--run-args "--lr 2"``) go to both representations' runs, to
 measure a change of the defaults against the same ablation.
@@ -28,7 +28,7 @@ from pathlib import Path
 from claims import CLIP_FRAMES, DATA, DAVIS, RENDERS, clip_args, dmt
 
 DEV_CLIPS = (*DAVIS, *RENDERS)
-LONG_CLIPS = ("Fox_Survey", "sam2_dog_long")
+LONG_CLIPS = ("Fox_Survey", "Fox_Survey_long", "sam2_dog_long")
 SCORES = ("edge_chamfer", "encoder_similarity", "jitter")
 
 

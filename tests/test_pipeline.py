@@ -256,6 +256,8 @@ def test_per_frame_ablation_runs_with_the_same_budget(clip, tmp_path: Path) -> N
         "per-frame",
         "--iterations",
         "4",
+        "--batch-frames",
+        "4",
         "--strokes",
         "3",
         "--size",

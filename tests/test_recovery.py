@@ -55,7 +55,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 # batch 4 frames, chunk 2: two loss calls per iteration.
-CONFIG = RunConfig(iterations=6, strokes=3, size=48, weights={"geometric": 1.0})
+CONFIG = RunConfig(iterations=6, strokes=3, size=48, batch_frames=4, weights={"geometric": 1.0})
 
 
 def test_a_nan_step_is_undone_and_retried_with_a_smaller_step(clip: Path, tmp_path: Path):
