@@ -100,14 +100,11 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
 def _values(kind: str, name: str) -> dict[str, str]:
     words = name.replace("-", " ").split()
     skeleton = SKELETONS[kind]
+    # NAME_PATTERN starts names with a letter, so both are identifiers.
     if kind == COMMAND:
-        class_name = "_".join(words).replace(" ", "_")
-        if not class_name.isidentifier() or class_name[0].isdigit():
-            class_name = f"command_{class_name}"
+        class_name = "_".join(words)
     else:
         class_name = "".join(w.capitalize() for w in words) + kind.capitalize()
-        if class_name[0].isdigit():
-            class_name = f"Plugin{class_name}"
     package = "dmt_" + name.replace("-", "_")
     return {
         "name": name,

@@ -182,10 +182,8 @@ class TrackerContract(_VideoInput, PluginContract):
         assert inside.any(), "none of its own points starts on the square (given its masks)"
         step = np.array([samples.STEP, 0.0], np.float32)
         for t in range(1, tracks.num_frames):
-            moved = (
-                tracks.positions[t, inside & tracks.visible[t]]
-                - tracks.positions[0][inside & tracks.visible[t]]
-            )
+            seen = inside & tracks.visible[t]
+            moved = tracks.positions[t, seen] - tracks.positions[0, seen]
             if not len(moved):
                 continue
             median = np.median(moved, axis=0)
@@ -495,18 +493,12 @@ class ExporterContract(PluginContract):
 
 def _curve_centre(points: np.ndarray) -> np.ndarray:
     """(2,) arc-length centre of (S, 3k + 1, 2) cubic strokes: where uniform ink would centre."""
-    u = np.linspace(0, 1, 201)[:, None]
-    basis = np.hstack([(1 - u) ** 3, 3 * u * (1 - u) ** 2, 3 * u**2 * (1 - u), u**3])
-    samples_along = [
-        basis @ stroke[3 * k : 3 * k + 4]
-        for stroke in points
-        for k in range((len(stroke) - 1) // 3)
-    ]
-    curve = np.concatenate(samples_along)
-    middles = (curve[1:] + curve[:-1]) / 2
-    lengths = np.linalg.norm(np.diff(curve, axis=0), axis=-1)
-    lengths[200::201] = 0  # no segment between two strokes' samples
-    return (middles * lengths[:, None]).sum(0) / lengths.sum()
+    from dmt_core.evaluation.metrics import stroke_samples
+
+    along = stroke_samples(points[None], per_segment=200)[0]  # (S, K, 2)
+    middles = (along[:, 1:] + along[:, :-1]) / 2
+    lengths = np.linalg.norm(np.diff(along, axis=1), axis=-1)[..., None]
+    return (middles * lengths).sum(axis=(0, 1)) / lengths.sum()
 
 
 def _snapshot(path: Path) -> dict[str, bytes]:

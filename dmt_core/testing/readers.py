@@ -196,7 +196,7 @@ def _read_folder(path: Path) -> ReadBack | None:
     for suffix in (".png", ".svg"):
         files = sorted(path.glob(f"*{suffix}"))
         if files:
-            first = _READERS[suffix](files[0]) if suffix == ".svg" else _read_png(files[0])
+            first = _READERS[suffix](files[0])
             return ReadBack(len(files), first.canvas_size, None, first.points, first.first_image)
     return None
 
