@@ -46,12 +46,22 @@ def test_refuses_taken_names_bad_names_and_existing_folders(tmp_path: Path) -> N
     assert taken.exit_code != 0 and "already registered by dmt-sketch" in taken.output
     bad = new("exporter", "Bad_Name", "-o", tmp_path / "b")
     assert bad.exit_code != 0 and "must match" in bad.output
+    builtin = new("command", "run", "-o", tmp_path / "d")
+    assert builtin.exit_code != 0 and "one of dmt's own" in builtin.output
     (tmp_path / "c").mkdir()
     exists = new("exporter", "fresh", "-o", tmp_path / "c")
     assert exists.exit_code != 0 and "already exists" in exists.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]  # nothing half-written
-    for result in (taken, bad, exists):
+    for result in (taken, bad, builtin, exists):
         assert "Traceback" not in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_a_keyword_name_makes_a_valid_command(tmp_path: Path) -> None:
+    """``import`` is a valid dmt name but not a Python function name."""
+    assert new("command", "import", "-o", tmp_path / "pkg").exit_code == 0
+    source = (tmp_path / "pkg" / "src" / "dmt_import" / "plugin.py").read_text()
+    compile(source, "plugin.py", "exec")
+    assert 'name="import"' in source
 
 
 def test_plugins_name_still_shows_a_plugin() -> None:

@@ -75,7 +75,8 @@ def _settings(source: str) -> list[tuple[str, str, str]]:
 
 
 def _names() -> str:
-    from dmt_core.registry import REGISTERED_KINDS, Registry
+    from dmt_cli.main import cli
+    from dmt_core.registry import COMMAND, REGISTERED_KINDS, Registry
 
     records = Registry().records()
     lines = ["| kind | taken names |", "|---|---|"]
@@ -85,6 +86,8 @@ def _names() -> str:
             for r in records
             if r.type == kind and r.distribution in LISTED
         )
+        if kind == COMMAND:  # dmt's own commands, which always win over a plugin's
+            names = sorted([*names, *(f"`{name}`" for name in cli.commands)])
         lines.append(f"| {kind} | {', '.join(names)} |")
     return "\n".join(lines) + "\n"
 

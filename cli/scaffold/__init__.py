@@ -9,6 +9,7 @@ docstring). Templates live in ``templates/<kind>/`` beside this module.
 
 from __future__ import annotations
 
+import keyword
 import shutil
 import string
 import tempfile
@@ -77,6 +78,11 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
         raise InputError(
             f"plugin name {name!r} must match {NAME_PATTERN.pattern} (lower case, digits, '-')"
         )
+    if kind == COMMAND and name in _builtin_commands():
+        raise InputError(
+            f"command {name!r} is one of dmt's own, which always wins over a plugin's: "
+            "choose another name (`dmt --help` lists them)"
+        )
     taken = [r for r in default_registry().records(kind) if r.name == name]
     if taken:
         owner = f"{taken[0].distribution} {taken[0].version}".strip()
@@ -97,12 +103,20 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
     return folder
 
 
+def _builtin_commands() -> set[str]:
+    from dmt_cli.main import cli
+
+    return set(cli.commands)
+
+
 def _values(kind: str, name: str) -> dict[str, str]:
     words = name.replace("-", " ").split()
     skeleton = SKELETONS[kind]
     # NAME_PATTERN starts names with a letter, so both are identifiers.
     if kind == COMMAND:
         class_name = "_".join(words)
+        if keyword.iskeyword(class_name):  # `dmt plugins new command import`
+            class_name += "_command"
     else:
         class_name = "".join(w.capitalize() for w in words) + kind.capitalize()
     package = "dmt_" + name.replace("-", "_")
