@@ -10,8 +10,9 @@ from pathlib import Path
 import click
 
 from dmt_core.errors import PluginError
+from dmt_core.interfaces import COMMAND, REGISTERED_KINDS
 from dmt_core.options import describe_options, format_value
-from dmt_core.registry import COMMAND, REGISTERED_KINDS, PluginRecord, default_registry
+from dmt_core.registry import PluginRecord, default_registry
 
 
 class PluginsGroup(click.Group):

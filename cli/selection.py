@@ -72,7 +72,7 @@ class PluginOption(click.Option):
             return None
         try:
             names = ", ".join(default_registry().names(self.plugin_type))
-        except Exception:
+        except DmtError:  # a broken plugin under DMT_STRICT_PLUGINS: help still shows
             names = f"see `dmt plugins --type {self.plugin_type}`"
         default = f"default: {self.shown_default}; " if self.shown_default else ""
         return record[0], f"{record[1]} [{default}one of: {names}]"

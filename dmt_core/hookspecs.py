@@ -17,9 +17,10 @@ and that module implements one or more of the hooks below, marked with :data:`ho
 Every hook receives a single ``register`` callable. It accepts either a plugin class, or a
 ``"module:Class"`` string together with the ``name`` and ``summary`` keywords; a string is imported
 only when the plugin is first used, so ``dmt plugins`` and ``--help`` never import torch or a
-model runtime on a plugin's behalf. The name and summary are written once: on the class when it
-is registered itself, in the registration when it is registered lazily (the class, imported on
-first use, takes them; if it declares a name of its own, it must be the same).
+model runtime on a plugin's behalf. The name and summary live on the class (so that an imported
+class describes itself, as ``WholeFrameMasker.name``); a lazy registration repeats them for the
+listing, and the class is checked against them when it is imported (a different name or
+summary is refused, and ``dmt plugins`` says why).
 
 The hooks are called once per process, on the first use of any plugin, in an unspecified order.
 dmt's own builtin plugins are registered by the very same hooks, through the same entry-point
@@ -31,6 +32,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import pluggy
+
+from dmt_core.interfaces import COMMAND, COMMAND_HOOK, KINDS
 
 PROJECT_NAME = "dmt"
 ENTRY_POINT_GROUP = "dmt"
@@ -123,13 +126,12 @@ def dmt_register_commands(register: Register) -> None:
     """
 
 
-#: Hook name -> the plugin type it registers.
+#: Hook name -> the kind it registers (derived from :data:`dmt_core.interfaces.KINDS`).
 HOOK_TYPES: dict[str, str] = {
-    "dmt_register_trackers": "tracker",
-    "dmt_register_encoders": "encoder",
-    "dmt_register_rasterizers": "rasterizer",
-    "dmt_register_exporters": "exporter",
-    "dmt_register_losses": "loss",
-    "dmt_register_maskers": "masker",
-    "dmt_register_commands": "command",
+    **{kind.hook: kind.name for kind in KINDS.values()},
+    COMMAND_HOOK: COMMAND,
 }
+#: Kind -> the hook that registers it.
+HOOK_OF_KIND: dict[str, str] = {kind: hook for hook, kind in HOOK_TYPES.items()}
+_missing = [hook for hook in HOOK_TYPES if hook not in globals()]
+assert not _missing, f"dmt_core.interfaces.KINDS names hooks without a hookspec: {_missing}"

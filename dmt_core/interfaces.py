@@ -1,8 +1,10 @@
-"""The six plugin types: what each one must provide.
+"""The six plugin types: what each one must provide, and the one table of them (:data:`KINDS`).
 
 Each type has a :class:`typing.Protocol` (``Tracker``, ``Encoder``, ...) that says what dmt calls,
-and an optional base class (``BaseTracker``, ...) that supplies the constructor and the ``options``
-attribute. Every plugin class declares:
+written once: its optional members have their defaults there, and its base class
+(``BaseTracker``, ...) is the protocol plus the constructor and the ``options`` attribute of
+:class:`BasePlugin`. A plugin may subclass the base or only match the protocol. Every plugin
+class declares:
 
 - ``name``: unique within its type, matching ``^[a-z][a-z0-9-]*$`` (what users type:
   ``--tracker lk``);
@@ -16,11 +18,13 @@ plugins that need it, so listing plugins stays fast.
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
-from abc import ABC, abstractmethod
-from collections.abc import Callable
+from abc import abstractmethod
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 from dmt_core.frames import WHOLE, FrameRange
@@ -35,21 +39,9 @@ if TYPE_CHECKING:
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
 
-PLUGIN_TYPES: tuple[str, ...] = ("tracker", "encoder", "rasterizer", "exporter", "loss", "masker")
 NAME_PATTERN = re.compile(r"^[a-z][a-z0-9-]*$")
-
-#: What every plugin class provides, whatever its type (the base classes supply ``validate``).
-COMMON_MEMBERS: tuple[str, ...] = ("validate",)
-#: The members of each type's protocol the core calls (what the registry checks on load, with
-#: :data:`COMMON_MEMBERS`); the base classes give the optional ones a documented default.
-REQUIRED_MEMBERS: dict[str, tuple[str, ...]] = {
-    "tracker": ("track",),
-    "encoder": ("encode", "encode_targets", "saliency", "input_size"),
-    "rasterizer": ("render",),
-    "exporter": ("export", "suffix"),
-    "loss": ("__call__",),
-    "masker": ("masks",),
-}
+#: The longest ``summary`` (``dmt plugins`` shows it on one line).
+SUMMARY_MAX = 120
 
 
 @dataclass(frozen=True)
@@ -111,13 +103,14 @@ class PluginProtocol(Protocol):
         """Check the plugin's own files and settings (a model file, a folder), cheaply, before
         a command creates any output; raise a :class:`~dmt_core.errors.DmtError` with a
         one-line reason. Called once per command, after construction. Default: nothing."""
-        ...
+        return None
 
 
 @runtime_checkable
 class Tracker(PluginProtocol, Protocol):
     """Estimates sparse point tracks over a clip."""
 
+    @abstractmethod
     def track(
         self,
         video: Video,
@@ -143,7 +136,6 @@ class Tracker(PluginProtocol, Protocol):
             Tracks of the range in video pixels: T frames, ``first_frame`` = the range's start,
             ``frame_step`` 1, ``size`` = ``video.size``, ``box`` None.
         """
-        ...
 
 
 @runtime_checkable
@@ -151,37 +143,40 @@ class Encoder(PluginProtocol, Protocol):
     """Maps images to embeddings and feature maps, differentiably.
 
     Besides :meth:`encode`, the core calls :meth:`encode_targets` (video frames, no gradient
-    needed), :meth:`saliency` (the initial density map) and reads :attr:`input_size`;
-    :class:`BaseEncoder` supplies defaults for all three.
+    needed), :meth:`saliency` (the initial density map) and reads :attr:`input_size`; each has
+    a default here, which :class:`BaseEncoder` inherits.
     """
 
+    @abstractmethod
     def encode(self, images: torch.Tensor) -> Encoding:
         """Encode (B, 3, H, W) images in [0, 1]; gradients flow back to ``images``."""
-        ...
 
     def encode_targets(self, images: torch.Tensor) -> Encoding:
         """Encode (B, 3, H, W) video frames, called under ``torch.no_grad()``: may take a
         faster path (e.g. onnxruntime) but must equal :meth:`encode` within the tolerance the
         contract kit states (``EncoderContract.target_tolerance``). Default: :meth:`encode`."""
-        ...
+        return self.encode(images)
 
     def saliency(self, image: np.ndarray) -> np.ndarray:
         """(H, W) float saliency in [0, 1] of an (H, W, 3) uint8 RGB frame, for the initial
         stroke density. Default: OpenCV's spectral residual
         (:func:`dmt_core.saliency.spectral_residual`)."""
-        ...
+        from dmt_core.saliency import spectral_residual
+
+        return spectral_residual(image)
 
     @property
     def input_size(self) -> tuple[int, int] | None:
         """(H, W) the encoder resizes its input to, or None where it takes any size (the
         contract kit feeds it images of this size). Default: None."""
-        ...
+        return None
 
 
 @runtime_checkable
 class Rasterizer(PluginProtocol, Protocol):
     """Draws cubic Bezier strokes, differentiably."""
 
+    @abstractmethod
     def render(
         self,
         control_points: torch.Tensor,
@@ -199,10 +194,10 @@ class Rasterizer(PluginProtocol, Protocol):
             opacity: (B, S) stroke opacities in [0, 1], or None for opaque strokes.
 
         Returns:
-            (B, C, H, W) images in [0, 1], 1 = paper, 0 = ink, with C = 1 (grey) or 3 (RGB);
-            callers that need RGB expand a grey result.
+            (B, C, H, W) images in [0, 1], 1 = paper, 0 = ink, with C = 1 (grey) or 3 (RGB),
+            on the points' device and in their dtype; callers that need RGB expand a grey
+            result.
         """
-        ...
 
 
 @runtime_checkable
@@ -211,29 +206,34 @@ class Exporter(PluginProtocol, Protocol):
 
     #: The file name suffix the exporter writes by default, e.g. ``".json"``; ``""`` for a folder.
     suffix: ClassVar[str]
+    #: The output's name without the suffix inside a run's folder (``dmt run`` writes
+    #: ``OUTDIR/<stem><suffix>``): it depends on the exporter alone, never on which others run.
+    stem: ClassVar[str]
 
+    @abstractmethod
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         """Write ``animation`` played at ``fps`` to ``path``.
 
         Write atomically (:func:`dmt_core.atomic.atomic_path`): on any failure nothing is left
         at ``path``. The caller has already decided that ``path`` may be (over)written.
         """
-        ...
 
 
 @runtime_checkable
 class Loss(PluginProtocol, Protocol):
     """One term of the optimisation objective."""
 
+    @abstractmethod
     def __call__(self, context: LossContext) -> torch.Tensor:
-        """Return a scalar tensor (lower is better), differentiable with respect to the sketch."""
-        ...
+        """Return a scalar tensor (lower is better), differentiable with respect to the sketch,
+        on the sketch's device and in its dtype."""
 
 
 @runtime_checkable
 class Masker(PluginProtocol, Protocol):
     """Finds the object in each frame."""
 
+    @abstractmethod
     def masks(
         self,
         video: Video,
@@ -242,24 +242,11 @@ class Masker(PluginProtocol, Protocol):
     ) -> np.ndarray:
         """Return (T, H, W) bool masks, True on the object, for the T frames of ``frames``
         (decoding only those; ``frames.bounds(len(video))`` resolves the range)."""
-        ...
 
 
-PROTOCOLS: dict[str, type] = {
-    "tracker": Tracker,
-    "encoder": Encoder,
-    "rasterizer": Rasterizer,
-    "exporter": Exporter,
-    "loss": Loss,
-    "masker": Masker,
-}
-
-
-class BasePlugin(ABC):
+class BasePlugin(PluginProtocol):
     """Optional base: stores the options (defaults when none are given)."""
 
-    name: ClassVar[str]
-    summary: ClassVar[str]
     Options: ClassVar[type] = NoOptions
 
     def __init__(self, options: Any = None) -> None:
@@ -270,82 +257,111 @@ class BasePlugin(ABC):
                 f"got {type(self.options).__name__}"
             )
 
-    def validate(self) -> None:  # noqa: B027 - an optional hook with a do-nothing default
-        """See :meth:`PluginProtocol.validate`; the default checks nothing."""
-
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.options!r})"
 
 
-class BaseTracker(BasePlugin):
-    """Base class for trackers; see :class:`Tracker`."""
-
-    @abstractmethod
-    def track(
-        self,
-        video: Video,
-        frames: FrameRange = WHOLE,
-        queries: np.ndarray | None = None,
-        masks: np.ndarray | None = None,
-        progress: ProgressCallback | None = None,
-    ) -> Tracks: ...
+class BaseTracker(BasePlugin, Tracker):
+    """Base class for trackers: :class:`Tracker` with :class:`BasePlugin`'s constructor."""
 
 
-class BaseEncoder(BasePlugin):
-    """Base class for encoders; see :class:`Encoder` (defaults for its optional members)."""
-
-    @abstractmethod
-    def encode(self, images: torch.Tensor) -> Encoding: ...
-
-    def encode_targets(self, images: torch.Tensor) -> Encoding:
-        return self.encode(images)
-
-    def saliency(self, image: np.ndarray) -> np.ndarray:
-        from dmt_core.saliency import spectral_residual
-
-        return spectral_residual(image)
-
-    @property
-    def input_size(self) -> tuple[int, int] | None:
-        return None
+class BaseEncoder(BasePlugin, Encoder):
+    """Base class for encoders: :class:`Encoder` (and its defaults) with :class:`BasePlugin`'s
+    constructor."""
 
 
-class BaseRasterizer(BasePlugin):
-    """Base class for rasterizers; see :class:`Rasterizer`."""
-
-    @abstractmethod
-    def render(
-        self,
-        control_points: torch.Tensor,
-        widths: torch.Tensor,
-        size: tuple[int, int],
-        opacity: torch.Tensor | None = None,
-    ) -> torch.Tensor: ...
+class BaseRasterizer(BasePlugin, Rasterizer):
+    """Base class for rasterizers: :class:`Rasterizer` with :class:`BasePlugin`'s
+    constructor."""
 
 
-class BaseExporter(BasePlugin):
-    """Base class for exporters; see :class:`Exporter`."""
+class BaseExporter(BasePlugin, Exporter):
+    """Base class for exporters: :class:`Exporter` with :class:`BasePlugin`'s constructor."""
 
     suffix: ClassVar[str] = ""
-
-    @abstractmethod
-    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None: ...
+    stem: ClassVar[str] = "sketch"
 
 
-class BaseLoss(BasePlugin):
-    """Base class for losses; see :class:`Loss`."""
-
-    @abstractmethod
-    def __call__(self, context: LossContext) -> torch.Tensor: ...
+class BaseLoss(BasePlugin, Loss):
+    """Base class for losses: :class:`Loss` with :class:`BasePlugin`'s constructor."""
 
 
-class BaseMasker(BasePlugin):
-    """Base class for maskers; see :class:`Masker`."""
+class BaseMasker(BasePlugin, Masker):
+    """Base class for maskers: :class:`Masker` with :class:`BasePlugin`'s constructor."""
 
-    @abstractmethod
-    def masks(
-        self,
-        video: Video,
-        frames: FrameRange = WHOLE,
-        progress: ProgressCallback | None = None,
-    ) -> np.ndarray: ...
+
+# -- the one table of plugin kinds ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PluginKind:
+    """One plugin type: everything else about it (the registry's checks, the hooks' types,
+    the contract kit's registration, ``dmt plugins new``) is derived from this.
+
+    Attributes:
+        name: what users and ``register`` call it (``"tracker"``).
+        protocol: what dmt calls (:class:`Tracker`).
+        base: the optional base class (:class:`BaseTracker`).
+        hook: the :mod:`dmt_core.hookspecs` hook that registers it.
+        contract: ``"module:Class"`` of its contract-test suite (imported on demand: the kit
+            needs pytest).
+    """
+
+    name: str
+    protocol: type
+    base: type
+    hook: str
+    contract: str
+
+    @property
+    def members(self) -> tuple[str, ...]:
+        """The members a plugin of this kind must have: its protocol's, ``validate`` included
+        (the base class supplies the optional ones)."""
+        return protocol_members(self.protocol)
+
+    def contract_class(self) -> type:
+        """The contract-test suite (imports pytest)."""
+        module, _, attribute = self.contract.partition(":")
+        return getattr(importlib.import_module(module), attribute)  # type: ignore[no-any-return]
+
+
+def protocol_members(protocol: type) -> tuple[str, ...]:
+    """The members ``protocol`` and the protocols it extends declare, in declaration order
+    (annotations and methods; private names left out, ``__call__`` kept)."""
+    found: dict[str, None] = {}
+    for cls in reversed(protocol.__mro__):
+        if not getattr(cls, "_is_protocol", False) or cls is Protocol:
+            continue
+        names = [*getattr(cls, "__annotations__", {}), *vars(cls)]
+        for name in names:
+            if name == "__call__" or not name.startswith("_"):
+                found.setdefault(name, None)
+    return tuple(found)
+
+
+def _kind(name: str, plural: str, protocol: type, base: type) -> PluginKind:
+    """The kind ``name``: hook ``dmt_register_<plural>``, contract in ``dmt_core.testing.
+    <plural>`` (a module per kind)."""
+    contract = f"dmt_core.testing.{plural}:{name.capitalize()}Contract"
+    return PluginKind(name, protocol, base, f"dmt_register_{plural}", contract)
+
+
+#: Every plugin kind, in the order dmt lists them.
+KINDS: Mapping[str, PluginKind] = MappingProxyType(
+    {
+        kind.name: kind
+        for kind in (
+            _kind("tracker", "trackers", Tracker, BaseTracker),
+            _kind("encoder", "encoders", Encoder, BaseEncoder),
+            _kind("rasterizer", "rasterizers", Rasterizer, BaseRasterizer),
+            _kind("exporter", "exporters", Exporter, BaseExporter),
+            _kind("loss", "losses", Loss, BaseLoss),
+            _kind("masker", "maskers", Masker, BaseMasker),
+        )
+    }
+)
+PLUGIN_TYPES: tuple[str, ...] = tuple(KINDS)
+#: Besides the plugin kinds, packages register ``dmt`` subcommands (click commands).
+COMMAND = "command"
+COMMAND_HOOK = "dmt_register_commands"
+REGISTERED_KINDS: tuple[str, ...] = (*PLUGIN_TYPES, COMMAND)

@@ -1,5 +1,8 @@
 """Plugin discovery and lookup: pluggy hooks fed by the ``dmt`` entry-point group.
 
+What makes a class a plugin is decided in :mod:`dmt_core.validation`; this module finds,
+records and imports them.
+
 Loading is lazy and cached: nothing happens until the first call that needs a plugin. Each entry
 point is loaded on its own; one that fails to import, fails validation or raises in its hook is
 recorded with the reason and skipped, so a broken package never takes the CLI down. Environment:
@@ -25,13 +28,11 @@ import pluggy
 
 from dmt_core import hookspecs
 from dmt_core.errors import PluginConflictError, PluginError, UnknownPluginError
-from dmt_core.interfaces import COMMON_MEMBERS, NAME_PATTERN, PLUGIN_TYPES, REQUIRED_MEMBERS
+from dmt_core.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
 from dmt_core.options import build_options
+from dmt_core.validation import registration_problems, target_problems
 
 BUILTIN_DISTRIBUTION = "dmt-sketch"
-#: What the registry holds: the plugin types, and commands (``dmt_register_commands``).
-COMMAND = "command"
-REGISTERED_KINDS: tuple[str, ...] = (*PLUGIN_TYPES, COMMAND)
 LOCAL_DISTRIBUTION = "<local>"
 _TARGET_PATTERN = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 
@@ -279,10 +280,11 @@ class Registry:
                 entry.cls = target  # the command object itself
                 if hasattr(target, "get_short_help_str"):
                     entry.summary = summary or target.get_short_help_str(limit=80)
-            problems = validate_target(target, plugin_type)
+            problems = target_problems(target, plugin_type)
             if name and cls_name and name != cls_name:
                 problems.append(f"registered as {name!r} but the class declares name {cls_name!r}")
-        if not NAME_PATTERN.match(entry.name):
+        checked_on_class = plugin_type != COMMAND and isinstance(target, type)
+        if not checked_on_class and not NAME_PATTERN.match(entry.name):
             problems.append(f"name {entry.name!r} does not match {NAME_PATTERN.pattern}")
         if problems:
             entry.failure = "; ".join(problems)
@@ -343,16 +345,6 @@ class Registry:
         built = build_options(cls.Options, dict(options or {}), f"{plugin_type} {name!r}")
         return cls(built)
 
-    def import_registered(self, cls: type) -> None:
-        """Import the lazy registration of ``cls``, if one is installed, so that a class that
-        leaves its name and summary to its registration has them (the contract kit uses it)."""
-        self.load()
-        target = f"{cls.__module__}:{cls.__qualname__}"
-        for group in self._entries.values():
-            for entry in group:
-                if entry.target == target and entry.cls is None and entry.failure is None:
-                    self._import(entry)
-
     def check(self) -> list[PluginRecord]:
         """Import every lazily registered plugin so that its status is known; return records."""
         self.load()
@@ -373,78 +365,19 @@ class Registry:
                 raise
             entry.failure = _failed(error)
             return
-        if entry.type != COMMAND and isinstance(target, type):
-            _take_registered_names(target, entry)
-        problems = validate_target(target, entry.type)
-        declared = getattr(target, "name", None)
-        if declared != entry.name:
-            problems.append(
-                f"registered as {entry.name!r} but the class declares name {declared!r}"
-            )
+        problems = target_problems(target, entry.type)
+        if entry.type == COMMAND:
+            declared = getattr(target, "name", None)
+            if declared != entry.name:
+                problems.append(f"registered as {entry.name!r} but is named {declared!r}")
+        elif isinstance(target, type):
+            problems += registration_problems(target, entry.name, entry.summary)
         if problems:
             entry.failure = "; ".join(problems)
             if self.strict:
                 raise PluginError(f"{entry.type} {entry.name!r}: {entry.failure}")
             return
         entry.cls = target
-
-
-def _take_registered_names(cls: type, entry: _Entry) -> None:
-    """A lazily registered class that declares no ``name`` / ``summary`` of its own takes the
-    registration's, so that each is written once (a class that declares one keeps it, and a
-    different name is refused)."""
-    for attribute, value in (("name", entry.name), ("summary", entry.summary)):
-        if getattr(cls, attribute, None) is None:
-            setattr(cls, attribute, value)
-
-
-def validate_target(target: Any, kind: str) -> list[str]:
-    """Problems with a registered plugin class or command (empty if none)."""
-    if kind == COMMAND:
-        return validate_command(target)
-    return validate_plugin_class(target, kind)
-
-
-def validate_command(command: Any) -> list[str]:
-    """Problems that keep ``command`` from being a ``dmt`` subcommand (empty if none)."""
-    import click
-
-    if not isinstance(command, click.Command):
-        return [f"expected a click command, got {type(command).__name__}"]
-    if not command.name:
-        return ["the command has no name"]
-    return []
-
-
-def validate_plugin_class(cls: Any, plugin_type: str) -> list[str]:
-    """Problems that keep ``cls`` from being a plugin of ``plugin_type`` (empty if none)."""
-    if not isinstance(cls, type):
-        return [f"expected a class, got {type(cls).__name__}"]
-    problems = []
-    name = getattr(cls, "name", None)
-    if not isinstance(name, str):
-        problems.append(f"{cls.__qualname__} lacks a 'name' string attribute")
-    summary = getattr(cls, "summary", None)
-    if not isinstance(summary, str) or not summary.strip() or "\n" in summary.strip():
-        problems.append(f"{cls.__qualname__}.summary must be one non-empty line")
-    options = getattr(cls, "Options", None)
-    if not (isinstance(options, type) and dataclasses.is_dataclass(options)):
-        problems.append(f"{cls.__qualname__}.Options must be a dataclass")
-    elif not options.__dataclass_params__.frozen:  # type: ignore[attr-defined]
-        problems.append(f"{cls.__qualname__}.Options must be a frozen dataclass")
-    if cls.__call__ is type.__call__ and plugin_type == "loss":
-        problems.append(f"{cls.__qualname__} lacks the loss method __call__()")
-    missing = [m for m in (*REQUIRED_MEMBERS[plugin_type], *COMMON_MEMBERS) if not hasattr(cls, m)]
-    if missing:
-        problems.append(
-            f"{cls.__qualname__} lacks the {plugin_type} member(s) {', '.join(missing)} "
-            f"(see dmt_core.interfaces; the Base{plugin_type.capitalize()} class supplies "
-            "defaults for the optional ones)"
-        )
-    if getattr(cls, "__abstractmethods__", None):
-        missing = ", ".join(sorted(cls.__abstractmethods__))
-        problems.append(f"{cls.__qualname__} leaves abstract methods unimplemented: {missing}")
-    return problems
 
 
 def _check_type(plugin_type: str | None) -> None:

@@ -20,7 +20,7 @@ from dmt_cli.config_options import option_names
 from dmt_cli.main import cli
 from dmt_core import FrameRange, Tracks, Video, samples
 from dmt_core.pipeline import Plugins, RunConfig, run
-from dmt_core.testing.contracts import CountingVideo
+from dmt_core.testing.inputs import CountingVideo
 
 FAST = ["--iterations", "3", "--strokes", "4", "--size", "48", "-q"]
 

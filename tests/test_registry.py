@@ -126,7 +126,7 @@ from dmt_core import hookimpl
 
 @hookimpl
 def dmt_register_exporters(register):
-    register("tmpdist_heavy_impl:Exporter", name="heavy", summary="imported late")
+    register("tmpdist_heavy_impl:Exporter", name="heavy", summary="writes the word ok")
     register("tmpdist_heavy_impl:Exporter", name="renamed", summary="wrong name")
     register("tmpdist_heavy_impl:Missing", name="missing", summary="no such class")
 """
@@ -148,26 +148,32 @@ def dmt_register_exporters(register):
     assert checked["missing"].startswith("failed: AttributeError")
 
 
-def test_a_lazy_class_takes_its_name_and_summary_from_the_registration(site: Path) -> None:
-    """Written once: the registration names it; the class, imported on first use, gets them."""
-    source = (
-        exporter_module("unused")
-        .replace('    name = "unused"\n', "")
-        .replace('    summary = "writes the word ok"\n', "")
-    )
+def test_a_lazy_class_is_checked_against_its_registration(site: Path) -> None:
+    """The class declares its name and summary; a lazy registration repeats them for the
+    listing and is refused where they differ; nothing is written onto the class."""
+    nameless = exporter_module("unused").replace('    name = "unused"\n', "")
     hook = """
 from dmt_core import hookimpl
 
 @hookimpl
 def dmt_register_exporters(register):
-    register("tmpdist_once_impl:Exporter", name="once", summary="named in the hook only")
+    register("tmpdist_once_impl:Exporter", name="once", summary="writes the word ok")
+    register("tmpdist_once_impl:Exporter", name="other", summary="another summary")
+    register("tmpdist_once_nameless:Exporter", name="nameless", summary="writes the word ok")
 """
     make_distribution(
         site, "tmpdist-once", "1.0", {"once": "tmpdist_once"},
-        {"tmpdist_once": hook, "tmpdist_once_impl": source},
+        {"tmpdist_once": hook, "tmpdist_once_impl": exporter_module("once"),
+         "tmpdist_once_nameless": nameless},
     )  # fmt: skip
-    cls = Registry().plugin_class("exporter", "once")
-    assert (cls.name, cls.summary) == ("once", "named in the hook only")
+    registry = Registry()
+    cls = registry.plugin_class("exporter", "once")
+    assert (cls.name, cls.summary) == ("once", "writes the word ok")
+    statuses = {r.name: r.status for r in registry.check()}
+    assert "registered as 'other' but the class declares name 'once'" in statuses["other"]
+    assert "registered with summary 'another summary'" in statuses["other"]
+    assert "lacks a 'name' string attribute" in statuses["nameless"]
+    assert not hasattr(sys.modules["tmpdist_once_nameless"].Exporter, "name")
 
 
 def test_invalid_plugins_are_reported_with_reasons(site: Path) -> None:
@@ -193,7 +199,8 @@ def dmt_register_trackers(register):
     make_distribution(site, "tmpdist-bad", "0.1", {"bad": "tmpdist_bad"}, {"tmpdist_bad": source})
     records = Registry().records()
     bad = next(r for r in records if r.name == "Bad Name")
-    assert "does not match" in bad.status and "lacks the exporter member(s) export" in bad.status
+    assert "does not match" in bad.status
+    assert "lacks the exporter member(s) validate, suffix, stem, export" in bad.status
     assert "summary must be one non-empty line" in bad.status
     lazy = next(r for r in records if r.name == "lazy")
     assert "is not 'module:Class'" in lazy.status and "needs summary=" in lazy.status
@@ -236,3 +243,37 @@ def test_isolated_registry_and_late_additions() -> None:
     assert [(r.name, r.distribution, r.version) for r in registry.records()] == [
         ("dmt", "mine", "9")
     ]
+
+
+def test_a_loss_without_call_is_refused() -> None:
+    """``hasattr(cls, "__call__")`` is true of every class; the members are looked up in the
+    classes' own dictionaries."""
+    from dmt_core.validation import plugin_problems
+
+    class NotCallable:
+        name = "not-callable"
+        summary = "a loss that cannot be called"
+        Options = get_plugin("loss", "semantic").Options
+
+        def validate(self) -> None:
+            pass
+
+    assert any(
+        "lacks the loss member(s) __call__" in p for p in plugin_problems(NotCallable, "loss")
+    )
+    NotCallable.__call__ = lambda self, context: 0.0  # type: ignore[attr-defined]
+    assert plugin_problems(NotCallable, "loss") == []
+
+
+def test_builtin_classes_describe_themselves() -> None:
+    """Imported directly, without the registry, a builtin class has its name and summary (a
+    library user's ``Plugins(...)`` records the same names as the CLI)."""
+    import importlib
+
+    registry = Registry()
+    for record in registry.check():
+        if record.distribution != "dmt-sketch" or record.type == "command":
+            continue
+        cls = registry.plugin_class(record.type, record.name)
+        fresh = getattr(importlib.import_module(cls.__module__), cls.__qualname__)
+        assert (fresh.name, fresh.summary) == (record.name, record.summary)

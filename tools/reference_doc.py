@@ -43,9 +43,10 @@ def _checks(kind: str) -> str:
     (each one's ``#:`` comment and default); ``plugin``: the checks every contract shares."""
     import inspect
 
-    from dmt_core.testing import PluginContract, contracts
+    from dmt_core.interfaces import KINDS
+    from dmt_core.testing import PluginContract
 
-    contract = getattr(contracts, f"{kind.capitalize()}Contract", PluginContract)
+    contract = KINDS[kind].contract_class() if kind in KINDS else PluginContract
     lines = ["| check | what it asserts |", "|---|---|"]
     for name, member in contract.__dict__.items():
         if name.startswith("test_"):
@@ -76,7 +77,8 @@ def _settings(source: str) -> list[tuple[str, str, str]]:
 
 def _names() -> str:
     from dmt_cli.main import cli
-    from dmt_core.registry import COMMAND, REGISTERED_KINDS, Registry
+    from dmt_core.interfaces import COMMAND, REGISTERED_KINDS
+    from dmt_core.registry import Registry
 
     records = Registry().records()
     lines = ["| kind | taken names |", "|---|---|"]

@@ -19,11 +19,9 @@ from pathlib import Path
 
 from dmt_core import __version__
 from dmt_core.errors import InputError
-from dmt_core.hookspecs import HOOK_TYPES
-from dmt_core.interfaces import NAME_PATTERN
-from dmt_core.registry import COMMAND, REGISTERED_KINDS, default_registry
-
-_HOOK_OF_KIND = {kind: hook for hook, kind in HOOK_TYPES.items()}
+from dmt_core.hookspecs import HOOK_OF_KIND
+from dmt_core.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
+from dmt_core.registry import default_registry
 
 
 @dataclass(frozen=True)
@@ -126,7 +124,7 @@ def _values(kind: str, name: str) -> dict[str, str]:
         "dist": f"dmt-{name}",
         "package": package,
         "class_name": class_name,
-        "hook": _HOOK_OF_KIND[kind],
+        "hook": HOOK_OF_KIND[kind],
         "summary": skeleton.summary.rstrip("."),
         "summary_sentence": skeleton.summary,
         "usage": "    " + skeleton.usage.format(name=name) + "   # use it",

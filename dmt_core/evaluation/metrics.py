@@ -95,6 +95,7 @@ def motion_field(before: np.ndarray, after: np.ndarray, size: tuple[int, int]) -
     seen at both frames (N, 2) each: piecewise linear inside their hull, nearest outside; None
     with fewer than 4 points."""
     from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+    from scipy.spatial import QhullError
 
     if len(after) < 4:
         return None
@@ -103,7 +104,7 @@ def motion_field(before: np.ndarray, after: np.ndarray, size: tuple[int, int]) -
     motion = after - before
     try:
         linear = LinearNDInterpolator(after, motion)(grid)
-    except Exception:  # degenerate (collinear) points: qhull refuses; nearest still works
+    except QhullError:  # degenerate (collinear) points: qhull refuses; nearest still works
         linear = np.full((len(grid), 2), np.nan)
     missing = np.isnan(linear).any(-1)
     if missing.any():

@@ -13,20 +13,25 @@ Each contract is a set of pytest test methods whose fixtures are methods too (``
 
 import pytest
 
+from dmt_core.interfaces import KINDS
+
 # Rewrite asserts in the contract modules so failures show values, as in the author's own tests.
-pytest.register_assert_rewrite("dmt_core.testing.base", "dmt_core.testing.contracts")
+# One module per plugin kind, named in dmt_core.interfaces.KINDS.
+pytest.register_assert_rewrite(
+    "dmt_core.testing.base",
+    "dmt_core.testing.inputs",
+    *(kind.contract.partition(":")[0] for kind in KINDS.values()),
+)
 
 from dmt_core import samples  # noqa: E402
 from dmt_core.testing.base import PluginContract  # noqa: E402
-from dmt_core.testing.contracts import (  # noqa: E402
-    EncoderContract,
-    ExporterContract,
-    LossContract,
-    MaskerContract,
-    RasterizerContract,
-    ReadBack,
-    TrackerContract,
-)
+from dmt_core.testing.encoders import EncoderContract  # noqa: E402
+from dmt_core.testing.exporters import ExporterContract  # noqa: E402
+from dmt_core.testing.losses import LossContract  # noqa: E402
+from dmt_core.testing.maskers import MaskerContract  # noqa: E402
+from dmt_core.testing.rasterizers import RasterizerContract  # noqa: E402
+from dmt_core.testing.readers import ReadBack  # noqa: E402
+from dmt_core.testing.trackers import TrackerContract  # noqa: E402
 
 #: 2: checks of meaning (motion followed, objects found, similarity ranked, zero on a match,
 #: strokes drawn where they are, outputs read back by the kit's readers); optional checks

@@ -10,12 +10,16 @@ from typing import Any, ClassVar
 
 import pytest
 
-from dmt_core.hookspecs import HOOK_TYPES, hookimpl
-from dmt_core.interfaces import NAME_PATTERN, PROTOCOLS
+from dmt_core.hookspecs import hookimpl
+from dmt_core.interfaces import KINDS
 from dmt_core.options import build_options, format_value
-from dmt_core.registry import Registry, default_registry, validate_plugin_class
-
-_HOOK_OF_TYPE = {plugin_type: hook for hook, plugin_type in HOOK_TYPES.items()}
+from dmt_core.registry import Registry, default_registry
+from dmt_core.validation import (
+    name_problems,
+    options_problems,
+    plugin_problems,
+    summary_problems,
+)
 
 
 class PluginContract:
@@ -52,13 +56,6 @@ class PluginContract:
         return self.make_plugin(tmp_path)
 
     @pytest.fixture(autouse=True)
-    def _names_from_registration(self) -> None:
-        """A class registered lazily may leave its name and summary to the registration: load
-        the installed one so that the class has them."""
-        if getattr(self.plugin, "name", None) is None:
-            default_registry().import_registered(self.plugin)
-
-    @pytest.fixture(autouse=True)
     def _expected_failure(self, request: pytest.FixtureRequest) -> None:
         reason = self.expected_failures.get(request.node.originalname or request.node.name)
         if reason is not None:
@@ -67,39 +64,28 @@ class PluginContract:
     # -- checks ----------------------------------------------------------------------------
 
     def test_is_a_valid_plugin_class(self) -> None:
-        """The class has a ``name``, a one-line ``summary``, a frozen dataclass ``Options`` and
-        every member of its type (what the registry refuses a plugin for)."""
-        problems = validate_plugin_class(self.plugin, self.plugin_type)
+        """Everything the registry refuses a plugin for (:func:`dmt_core.validation.
+        plugin_problems`): the checks below, and every member of its type."""
+        problems = plugin_problems(self.plugin, self.plugin_type)
         assert not problems, "; ".join(problems)
 
     def test_name_is_valid(self) -> None:
         """``name`` matches ``^[a-z][a-z0-9-]*$`` (what users type after ``--tracker`` and the
-        like)."""
-        assert isinstance(self.plugin.name, str)
-        assert NAME_PATTERN.match(self.plugin.name), (
-            f"name {self.plugin.name!r} must match {NAME_PATTERN.pattern}"
-        )
+        like), on the class itself."""
+        problems = name_problems(self.plugin)
+        assert not problems, "; ".join(problems)
 
     def test_summary_is_one_line(self) -> None:
         """``summary`` is one non-empty line of at most 120 characters (``dmt plugins`` shows
         it)."""
-        summary = self.plugin.summary
-        assert isinstance(summary, str) and summary.strip(), "summary must not be empty"
-        assert "\n" not in summary.strip(), "summary must be one line"
-        assert len(summary) <= 120, f"summary is {len(summary)} characters; keep it <= 120"
+        problems = summary_problems(self.plugin)
+        assert not problems, "; ".join(problems)
 
     def test_options_are_documented_frozen_dataclass(self) -> None:
         """``Options`` is a frozen dataclass whose every field has a default and help text
         (``option()``)."""
-        options = self.plugin.Options
-        assert dataclasses.is_dataclass(options), "Options must be a dataclass"
-        assert options.__dataclass_params__.frozen, "Options must be frozen"
-        for f in dataclasses.fields(options):
-            has_default = (
-                f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
-            )
-            assert has_default, f"option {f.name!r} needs a default"
-            assert f.metadata.get("help"), f"option {f.name!r} needs help text (use option())"
+        problems = options_problems(self.plugin)
+        assert not problems, "; ".join(problems)
 
     def test_default_options_construct(self) -> None:
         """``plugin(plugin.Options())`` builds and keeps the options as ``.options``."""
@@ -119,7 +105,7 @@ class PluginContract:
 
     def test_satisfies_protocol(self, instance: Any) -> None:
         """An instance satisfies its type's protocol in ``dmt_core.interfaces``."""
-        assert isinstance(instance, PROTOCOLS[self.plugin_type])
+        assert isinstance(instance, KINDS[self.plugin_type].protocol)
 
     def test_registers_under_declared_name(self) -> None:
         """Registered through the hook in an isolated registry, it is listed as ok under its own
@@ -155,7 +141,7 @@ class PluginContract:
 
 def _registering_module(plugin_type: str, cls: type) -> types.ModuleType:
     module = types.ModuleType(f"dmt_contract_{plugin_type}")
-    hook_name = _HOOK_OF_TYPE[plugin_type]
+    hook_name = KINDS[plugin_type].hook
 
     def register_hook(register: Any) -> None:
         register(cls)

@@ -44,6 +44,10 @@ class ClipOnnxOptions:
 class ClipOnnxEncoder(BaseEncoder):
     """CLIP from a user-supplied ONNX file; see the module for the file contract."""
 
+    name: ClassVar[str] = "clip-onnx"
+    summary: ClassVar[str] = (
+        "CLIP visual tower from a user's ONNX file, differentiable (torch) and fast (ORT)"
+    )
     Options: ClassVar[type] = ClipOnnxOptions
 
     def __init__(self, options: Any = None) -> None:

@@ -51,6 +51,10 @@ class StructureOptions:
 class StructureEncoder(BaseEncoder):
     """Multi-scale oriented line energy; see the module."""
 
+    name: ClassVar[str] = "kornia"
+    summary: ClassVar[str] = (
+        "offline structure encoder: multi-scale oriented edge energy (kornia), no weights"
+    )
     Options: ClassVar[type] = StructureOptions
 
     @property

@@ -35,6 +35,8 @@ def manifest() -> dict:
 class DotLottieExporter(BaseExporter):
     """dotLottie; see the module."""
 
+    name: ClassVar[str] = "dotlottie"
+    summary: ClassVar[str] = "dotLottie (.lottie): the Lottie export zipped with its manifest"
     suffix: ClassVar[str] = ".lottie"
     Options: ClassVar[type] = LottieOptions
 

@@ -177,6 +177,8 @@ def lottie_document(
 class LottieExporter(BaseExporter):
     """Lottie JSON; see the module."""
 
+    name: ClassVar[str] = "lottie"
+    summary: ClassVar[str] = "Lottie JSON (lottie-web, Bodymovin), keyframes fitted to the motion"
     suffix: ClassVar[str] = ".json"
     Options: ClassVar[type] = LottieOptions
 

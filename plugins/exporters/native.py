@@ -16,6 +16,10 @@ class NativeExporter(BaseExporter):
     it: play or re-export it later at any frame rate.
     """
 
+    name: ClassVar[str] = "dmt"
+    summary: ClassVar[str] = (
+        "dmt's native editable master (.dmt): trajectories, widths, canvas, metadata"
+    )
     suffix: ClassVar[str] = NATIVE_SUFFIX
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:

@@ -47,6 +47,8 @@ def parse_colour(text: str) -> np.ndarray:
 class OverlayExporter(BaseExporter):
     """The source video, frame by frame, with the sketch over it (MP4, the video's size)."""
 
+    name: ClassVar[str] = "overlay"
+    summary: ClassVar[str] = "the source video with the sketch drawn over it (MP4)"
     suffix: ClassVar[str] = ".mp4"
     Options: ClassVar[type] = OverlayOptions
 

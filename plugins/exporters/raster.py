@@ -38,6 +38,8 @@ class GifOptions:
 class GifExporter(BaseExporter):
     """An animated GIF, looping forever; frame rates above 50 are resampled to 50."""
 
+    name: ClassVar[str] = "gif"
+    summary: ClassVar[str] = "animated GIF, looping, exact frame timing, compact palette"
     suffix: ClassVar[str] = ".gif"
     Options: ClassVar[type] = GifOptions
 
@@ -75,6 +77,8 @@ class GifExporter(BaseExporter):
 class PngFramesExporter(BaseExporter):
     """A folder of PNG frames, ``frame_00000.png`` ..., grey, anti-aliased."""
 
+    name: ClassVar[str] = "png"
+    summary: ClassVar[str] = "a folder of anti-aliased PNG frames"
     suffix: ClassVar[str] = ""
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
@@ -89,6 +93,8 @@ class PngFramesExporter(BaseExporter):
 class Mp4Exporter(BaseExporter):
     """An MP4 video (OpenCV, mp4v codec)."""
 
+    name: ClassVar[str] = "mp4"
+    summary: ClassVar[str] = "MP4 video of the sketch (OpenCV, mp4v)"
     suffix: ClassVar[str] = ".mp4"
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:

@@ -91,6 +91,8 @@ def static_svg(sampled: Sampled, k: int, size: tuple[int, int], precision: int) 
 class AnimatedSvgExporter(BaseExporter):
     """One SVG file that plays the animation in a browser (SMIL)."""
 
+    name: ClassVar[str] = "svg"
+    summary: ClassVar[str] = "one SMIL-animated SVG (plays in browsers), cubic paths, round caps"
     suffix: ClassVar[str] = ".svg"
     Options: ClassVar[type] = AnimatedSvgOptions
 
@@ -151,6 +153,8 @@ def _spline_timing(placed: Keyframes, count: int, duration: str) -> str:
 class SvgFramesExporter(BaseExporter):
     """A folder of static SVGs, ``frame_00000.svg`` ..., one per output frame."""
 
+    name: ClassVar[str] = "svg-frames"
+    summary: ClassVar[str] = "a folder of static SVG files, one per output frame"
     suffix: ClassVar[str] = ""
     Options: ClassVar[type] = SvgOptions
 

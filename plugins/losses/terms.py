@@ -21,6 +21,9 @@ def _encodings(context: LossContext):
 class SemanticLoss(BaseLoss):
     """Mean over the batch of 1 - cos(embedding(sketch), embedding(frame))."""
 
+    name: ClassVar[str] = "semantic"
+    summary: ClassVar[str] = "cosine distance of sketch and frame embeddings (paper L_sem)"
+
     def __call__(self, context: LossContext) -> torch.Tensor:
         sketch, target = _encodings(context)
         cosine = torch.nn.functional.cosine_similarity(
@@ -31,6 +34,9 @@ class SemanticLoss(BaseLoss):
 
 class GeometricLoss(BaseLoss):
     """Sum over the encoder's layers of the mean squared difference of the feature maps."""
+
+    name: ClassVar[str] = "geometric"
+    summary: ClassVar[str] = "L2 distance of sketch and frame intermediate features (paper L_geo)"
 
     def __call__(self, context: LossContext) -> torch.Tensor:
         sketch, target = _encodings(context)
@@ -59,6 +65,8 @@ class ConsistencyLoss(BaseLoss):
     ``track_visible``, ``frame_times`` and ``frame_indices`` (see :class:`LossContext`).
     """
 
+    name: ClassVar[str] = "consistency"
+    summary: ClassVar[str] = "stroke points move with the sparse tracks over time (paper L_cons)"
     Options: ClassVar[type] = ConsistencyOptions
 
     def __call__(self, context: LossContext) -> torch.Tensor:
@@ -89,7 +97,10 @@ class ConsistencyLoss(BaseLoss):
             points = _bezier(context.control_points[row], u)  # (S, U, 2)
             flat = points.reshape(-1, 2)
             anchors = positions[frame][here]  # (M, 2)
-            nearest = torch.cdist(flat.detach(), anchors).argmin(dim=1)
+            # Differences, not the matrix-product expansion, whose rounding (and so the
+            # nearest track at a near tie) depends on the batch's shape and the CPU.
+            exact = "donot_use_mm_for_euclid_dist"
+            nearest = torch.cdist(flat.detach(), anchors, compute_mode=exact).argmin(dim=1)
             track_ids = torch.nonzero(here).squeeze(-1)[nearest]  # (S * U,)
             others = torch.randint(0, frames, (self.options.times,), generator=generator).to(
                 positions.device

@@ -32,6 +32,8 @@ class AutoOptions:
 class AutoMasker(BaseMasker):
     """Chooses ``background`` or ``tracks`` from the clip (see the module)."""
 
+    name: ClassVar[str] = "auto"
+    summary: ClassVar[str] = "chooses: background colour on a plain ground, else moving region"
     Options: ClassVar[type] = AutoOptions
 
     def choose(self, video: Video, frames: FrameRange = WHOLE) -> BaseMasker:

@@ -56,6 +56,8 @@ def plain_background(frame: np.ndarray, border: float = 0.04) -> bool:
 class BackgroundMasker(BaseMasker):
     """Masks of what differs from each frame's plain background (see the module)."""
 
+    name: ClassVar[str] = "background"
+    summary: ClassVar[str] = "object masks from a plain background's colour (renders, studio)"
     Options: ClassVar[type] = BackgroundOptions
 
     def masks(

@@ -33,6 +33,8 @@ class FileMasker(BaseMasker):
     There must be exactly as many images as frames, each the size of the frames.
     """
 
+    name: ClassVar[str] = "files"
+    summary: ClassVar[str] = "object masks read from a folder of images, one per frame"
     Options: ClassVar[type] = FileMaskerOptions
 
     def masks(

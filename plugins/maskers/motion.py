@@ -39,6 +39,8 @@ class MotionMaskerOptions:
 class MotionMasker(BaseMasker):
     """Masks from moving tracked points; see the module."""
 
+    name: ClassVar[str] = "tracks"
+    summary: ClassVar[str] = "object masks from the region covered by moving tracked points"
     Options: ClassVar[type] = MotionMaskerOptions
 
     def masks(

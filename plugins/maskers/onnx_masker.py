@@ -45,6 +45,8 @@ class OnnxMaskerOptions:
 class OnnxMasker(BaseMasker):
     """Masks from a user's ONNX salient-object model; see the module."""
 
+    name: ClassVar[str] = "onnx"
+    summary: ClassVar[str] = "object masks from a user's salient-object ONNX model (U2Net-style)"
     Options: ClassVar[type] = OnnxMaskerOptions
 
     def _session(self) -> tuple[Any, str, str]:

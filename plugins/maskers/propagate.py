@@ -53,6 +53,8 @@ class PropagateOptions:
 class PropagatingMasker(BaseMasker):
     """Propagates keyframe masks to every frame (see the module)."""
 
+    name: ClassVar[str] = "propagate"
+    summary: ClassVar[str] = "masks of every frame from one or a few keyframe masks"
     Options: ClassVar[type] = PropagateOptions
 
     def validate(self) -> None:

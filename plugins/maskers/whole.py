@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from dmt_core.frames import WHOLE, FrameRange
@@ -12,6 +14,9 @@ from dmt_core.video import Video
 
 class WholeFrameMasker(BaseMasker):
     """Masks covering the whole frame: for clips that show only the object on a plain ground."""
+
+    name: ClassVar[str] = "none"
+    summary: ClassVar[str] = "no object mask: the whole frame is the object"
 
     def masks(
         self,

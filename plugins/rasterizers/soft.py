@@ -52,6 +52,10 @@ class SoftOptions:
 class SoftRasterizer(BaseRasterizer):
     """Differentiable, anti-aliased rendering of open cubic Bezier strokes (see the module)."""
 
+    name: ClassVar[str] = "soft"
+    summary: ClassVar[str] = (
+        "pure-torch anti-aliased differentiable stroke rasterizer, tiled, CPU and CUDA"
+    )
     Options: ClassVar[type] = SoftOptions
 
     def render(

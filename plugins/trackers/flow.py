@@ -75,6 +75,10 @@ def sample(field: np.ndarray, points: np.ndarray) -> np.ndarray:
 class FlowTracker(BaseTracker):
     """Chained dense optical flow with a forward-backward occlusion test (see the module)."""
 
+    name: ClassVar[str] = "flow"
+    summary: ClassVar[str] = (
+        "dense optical flow (OpenCV DIS, Farneback, DeepFlow, TV-L1) chained into tracks"
+    )
     Options: ClassVar[type] = FlowOptions
 
     def track(

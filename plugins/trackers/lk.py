@@ -43,6 +43,10 @@ class LucasKanadeOptions(SamplingOptions):
 class LucasKanadeTracker(BaseTracker):
     """Bidirectional, forward-backward-checked pyramidal Lucas-Kanade (see the module)."""
 
+    name: ClassVar[str] = "lk"
+    summary: ClassVar[str] = (
+        "pyramidal Lucas-Kanade (OpenCV), bidirectional, forward-backward checked"
+    )
     Options: ClassVar[type] = LucasKanadeOptions
 
     def track(

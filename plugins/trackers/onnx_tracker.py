@@ -117,6 +117,10 @@ def inspect_model(session: Any, path: Path) -> ModelSignature:
 class OnnxTracker(BaseTracker):
     """A user's ONNX point tracker in sliding windows (see the module for the contract)."""
 
+    name: ClassVar[str] = "onnx"
+    summary: ClassVar[str] = (
+        "a learned point tracker (CoTracker-style ONNX export) in sliding windows"
+    )
     Options: ClassVar[type] = OnnxTrackerOptions
 
     def validate(self) -> None:

@@ -184,6 +184,10 @@ def _record(data: dict[str, np.ndarray], where: str) -> VertexRecord:
 class VertexTracker(BaseTracker):
     """Exact tracks from a 3D animation's vertex projections (see the module)."""
 
+    name: ClassVar[str] = "vertices"
+    summary: ClassVar[str] = (
+        "exact tracks from a 3D animation's projected vertices (npz, CSV or JSON file)"
+    )
     Options: ClassVar[type] = VertexOptions
 
     def track(
