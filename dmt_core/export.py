@@ -13,17 +13,21 @@ from dmt_core.errors import InputError
 from dmt_core.placement import DEFAULT_PLACEMENT, place
 from dmt_core.progress import ProgressCallback, ProgressStage
 
-DEFAULT_STEM = "sketch"
+def output_paths(exporters: Sequence[Any], folder: Path) -> list[Path]:
+    """Where each exporter writes inside ``folder``: its ``stem + suffix``
+    (:class:`~dmt_core.interfaces.Exporter`), whichever others are chosen beside it.
 
-
-def output_paths(exporters: Sequence[Any], folder: Path, stem: str = DEFAULT_STEM) -> list[Path]:
-    """Where each exporter writes inside ``folder``: ``stem + suffix``, or
-    ``stem-NAME + suffix`` where two exporters share a suffix."""
-    suffixes = [getattr(e, "suffix", "") for e in exporters]
-    paths = []
-    for exporter, suffix in zip(exporters, suffixes, strict=True):
-        unique = suffixes.count(suffix) == 1
-        paths.append(folder / (f"{stem}{suffix}" if unique else f"{stem}-{exporter.name}{suffix}"))
+    Raises:
+        InputError: two exporters would write the same file.
+    """
+    paths = [folder / f"{exporter.stem}{exporter.suffix}" for exporter in exporters]
+    for first, path in enumerate(paths):
+        if path in paths[first + 1 :]:
+            other = exporters[paths.index(path, first + 1)]
+            raise InputError(
+                f"exporters {exporters[first].name!r} and {other.name!r} both write "
+                f"{str(path)!r}: choose one, and write the other with `dmt export`"
+            )
     return paths
 
 

@@ -44,15 +44,26 @@ def test_directory_outputs_replace_atomically(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["frames"]
 
 
-def test_output_paths_disambiguate_shared_suffixes() -> None:
-    class Folder:
-        suffix = ""
+def test_an_output_name_depends_on_its_exporter_alone() -> None:
+    """One rule: ``stem + suffix``; the overlay is sketch-overlay.mp4 with or without mp4."""
+    from dmt_core.registry import get_plugin
 
-        def __init__(self, name: str) -> None:
-            self.name = name
+    def names(*chosen: str) -> list[str]:
+        exporters = [get_plugin("exporter", name) for name in chosen]
+        return [p.name for p in output_paths(exporters, Path("o"))]
 
-    paths = output_paths([NativeExporter(), Folder("svg"), Folder("png")], Path("o"))
-    assert [p.name for p in paths] == ["sketch.dmt", "sketch-svg", "sketch-png"]
+    assert names("overlay") == ["sketch-overlay.mp4"]
+    assert names("mp4", "overlay") == ["sketch.mp4", "sketch-overlay.mp4"]
+    assert names("dmt", "svg-frames", "png") == ["sketch.dmt", "sketch-svg-frames", "sketch-png"]
+    assert names("png") == ["sketch-png"]
+
+
+def test_two_exporters_writing_one_file_are_refused() -> None:
+    class Twin(NativeExporter):
+        name = "twin"
+
+    with pytest.raises(InputError, match="exporters 'dmt' and 'twin' both write"):
+        output_paths([NativeExporter(), Twin()], Path("o"))
 
 
 def test_export_checks_every_path_before_writing(tmp_path: Path) -> None:

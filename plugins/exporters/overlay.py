@@ -50,6 +50,7 @@ class OverlayExporter(BaseExporter):
     name: ClassVar[str] = "overlay"
     summary: ClassVar[str] = "the source video with the sketch drawn over it (MP4)"
     suffix: ClassVar[str] = ".mp4"
+    stem: ClassVar[str] = "sketch-overlay"  # beside the mp4 exporter's sketch.mp4
     Options: ClassVar[type] = OverlayOptions
 
     def validate(self) -> None:

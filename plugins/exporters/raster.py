@@ -80,6 +80,7 @@ class PngFramesExporter(BaseExporter):
     name: ClassVar[str] = "png"
     summary: ClassVar[str] = "a folder of anti-aliased PNG frames"
     suffix: ClassVar[str] = ""
+    stem: ClassVar[str] = "sketch-png"
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         from PIL import Image

@@ -156,6 +156,7 @@ class SvgFramesExporter(BaseExporter):
     name: ClassVar[str] = "svg-frames"
     summary: ClassVar[str] = "a folder of static SVG files, one per output frame"
     suffix: ClassVar[str] = ""
+    stem: ClassVar[str] = "sketch-svg-frames"
     Options: ClassVar[type] = SvgOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
