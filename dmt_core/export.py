@@ -13,6 +13,7 @@ from dmt_core.errors import InputError
 from dmt_core.placement import DEFAULT_PLACEMENT, place
 from dmt_core.progress import ProgressCallback, ProgressStage
 
+
 def output_paths(exporters: Sequence[Any], folder: Path) -> list[Path]:
     """Where each exporter writes inside ``folder``: its ``stem + suffix``
     (:class:`~dmt_core.interfaces.Exporter`), whichever others are chosen beside it.
