@@ -31,8 +31,17 @@ web-tools:
 	-@command -v npm >/dev/null 2>&1 && (cd tests/web && npm install --no-audit --no-fund --silent) || \
 		echo "npm packages could not be installed: browser tests will skip"
 
+# The tests whose tolerances depend on floating-point rounding, run a second time with MKL and
+# torch held to their AVX2 kernels: an AVX-512 machine then sees what an AVX2 laptop gets.
+NUMERIC_TESTS := tests/test_contracts_builtin.py tests/test_contracts_reference.py \
+	tests/test_contract_kit.py tests/test_planted_bugs.py tests/test_scaffold.py \
+	tests/test_soft_rasterizer.py tests/test_trajectory.py tests/test_losses.py \
+	tests/test_encoders.py tests/test_metrics.py examples/dmt-plugin-example/tests
+AVX2 := MKL_ENABLE_INSTRUCTIONS=AVX2 ATEN_CPU_CAPABILITY=avx2
+
 test: lint web-tools
 	$(BIN)/python -m pytest tests examples/dmt-plugin-example/tests
+	$(AVX2) $(BIN)/python -m pytest -q -p no:cacheprovider $(NUMERIC_TESTS)
 
 demo: $(STAMP)
 	$(BIN)/dmt demo -o $(DEMO_OUT)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal, get_args, get_origin
 
 import click
@@ -47,12 +47,13 @@ def flag_of(field: dataclasses.Field[Any]) -> str:
     return field.metadata.get("flag") or "--" + field.name.replace("_", "-")
 
 
-def dataclass_options(settings: type) -> Callable[[Any], Any]:
-    """A decorator adding one click option per field of ``settings``."""
+def dataclass_options(settings: type, only: Sequence[str] | None = None) -> Callable[[Any], Any]:
+    """A decorator adding one click option per field of ``settings`` (or of those ``only``)."""
     hints = typing.get_type_hints(settings)
+    chosen = [f for f in dataclasses.fields(settings) if only is None or f.name in only]
 
     def decorate(function: Any) -> Any:
-        for field in reversed(dataclasses.fields(settings)):
+        for field in reversed(chosen):
             function = _option_for(field, hints[field.name])(function)
         return function
 
@@ -93,6 +94,13 @@ def given_values(settings: type, params: dict[str, Any]) -> dict[str, Any]:
             continue
         given[field.name] = ",".join(value) if isinstance(value, tuple) else value
     return given
+
+
+def flag_error(error: Any, settings: type, owner: str) -> click.BadParameter:
+    """An :class:`~dmt_core.errors.OptionError` about field ``error.key`` of ``settings`` (as
+    ``owner`` names it), reworded to name the flag the user typed."""
+    message = str(error).replace(f"{owner} option {error.key!r}", "", 1).lstrip(": ")
+    return click.BadParameter(message, param_hint=option_names(settings)[error.key])
 
 
 def option_names(settings: type) -> Mapping[str, str]:

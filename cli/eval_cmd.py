@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+from dmt_cli.selection import choices_from_params, mask_options, plugin_options
 
 
 @click.command(name="eval", short_help="Score an animation against its clip (docs/metrics.md).")
@@ -32,7 +32,10 @@ from dmt_cli.selection import PluginSelection, mask_options, plugin_options
     "--fps", type=click.FloatRange(min=0, min_open=True), help="Frame rate of an image folder."
 )
 @click.option("--no-encoder", is_flag=True, help="Skip encoder_similarity.")
-@click.option("--device", default="cpu", show_default=True)
+@click.option(
+    "--device", default="auto", show_default=True,
+    help="torch device: auto (cuda when torch sees one), cpu, cuda:N.",
+)  # fmt: skip
 @plugin_options("encoder", "rasterizer", "masker")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
@@ -54,12 +57,13 @@ def eval_command(
     from dmt_core.animation import SketchAnimation
     from dmt_core.evaluation import evaluate, read_record
     from dmt_core.evaluation.evaluate import MEASURES
+    from dmt_core.pipeline.config import resolve_device
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
 
-    selection = PluginSelection.from_params(
-        plugin_params, types=("encoder", "rasterizer", "masker")
-    )
+    selection = choices_from_params(plugin_params, types=("encoder", "rasterizer", "masker"))
+    selection.check(["rasterizer", *([] if no_encoder else ["encoder"]),
+                     *(["masker"] if "masker" in selection.names else [])])  # fmt: skip
     video = Video.open(video_path, fps=fps)
     selection.use_masks(mask, masks, len(video))
     rasterizer = selection.create_one("rasterizer")
@@ -70,7 +74,7 @@ def eval_command(
     with RichProgress(quiet or as_json) as progress:
         result = evaluate(
             loaded, video, rasterizer, encoder, masker, tracks, read_record(animation),
-            progress, device,
+            progress, resolve_device(device),
         )  # fmt: skip
     values = result.as_dict()
     if as_json:

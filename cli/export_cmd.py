@@ -6,9 +6,9 @@ from pathlib import Path
 
 import click
 
-from dmt_cli.output_options import output_options
+from dmt_cli.output_options import output_options, output_settings
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, plugin_options
+from dmt_cli.selection import choices_from_params, plugin_options
 
 
 @click.command(short_help="Re-export a .dmt animation to other formats and frame rates.")
@@ -23,27 +23,24 @@ from dmt_cli.selection import PluginSelection, plugin_options
     metavar="PATH",
     help="Output file (one exporter) or folder (several: sketch.<suffix> inside it).",
 )
-@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @click.pass_context
 def export(
     ctx: click.Context,
     animation: Path,
-    fps_out: float | None,
-    placement: str,
     output: Path,
-    force: bool,
     quiet: bool,
-    **plugin_params: object,
+    **params: object,
 ) -> None:
     """Export ANIMATION (a native .dmt file) with one or more --exporter plugins."""
     from dmt_core.animation import SketchAnimation
     from dmt_core.export import export_animation, output_paths
 
-    selection = PluginSelection.from_params(plugin_params, types=("exporter",))
-    if not selection.chosen("exporter", None):
+    settings = output_settings(params)
+    choices = choices_from_params(params, types=("exporter",))
+    if "exporter" not in choices.names:
         raise click.UsageError("choose at least one --exporter (see `dmt plugins --type exporter`)")
-    exporters = selection.create("exporter")
+    exporters = choices.create("exporter")
     for exporter in exporters:
         exporter.validate()
     loaded = SketchAnimation.load(animation)
@@ -57,10 +54,10 @@ def export(
             loaded,
             exporters,
             paths,
-            fps=fps_out,
-            force=force,
+            fps=settings.fps_out,
+            force=settings.force,
             progress=progress,
-            placement=placement,
+            placement=settings.placement,
         )
     for path in written:
         click.echo(str(path))

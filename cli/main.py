@@ -182,8 +182,17 @@ def _register_commands() -> None:
 _register_commands()
 
 
+#: FFmpeg's own log level inside OpenCV (read when cv2 loads its FFmpeg backend): quiet, so a
+#: damaged video gets dmt's one line, not FFmpeg's as well (``--debug`` keeps them).
+FFMPEG_QUIET = {"OPENCV_FFMPEG_LOGLEVEL": "-8"}
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point."""
+    words = sys.argv[1:] if argv is None else argv
+    if "--debug" not in words and os.environ.get("DMT_DEBUG", "") in ("", "0"):
+        for key, value in FFMPEG_QUIET.items():
+            os.environ.setdefault(key, value)
     cli.main(args=argv, prog_name="dmt")
 
 

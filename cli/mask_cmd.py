@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.config_options import frames_option
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+from dmt_cli.selection import choices_from_params, mask_options, plugin_options
 from dmt_core.frames import FrameRange
 
 
@@ -62,9 +62,11 @@ def mask(
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.video import Video
 
-    selection = PluginSelection.from_params(plugin_params, types=("masker",))
+    selection = choices_from_params(plugin_params, types=("masker",))
     if mask is None and masks is None and "masker" not in selection.names:
         raise click.UsageError("give --mask FILE, --masks DIR or --masker NAME")
+    if "masker" in selection.names:
+        selection.check(["masker"])
     video = Video.open(video_path, fps=fps)
     selection.use_masks(mask, masks, len(video))
     masker = selection.create_one("masker")

@@ -11,13 +11,14 @@ from typing import Any
 
 import click
 
-from dmt_cli.config_options import dataclass_options, given_values, option_names
+from dmt_cli.config_options import dataclass_options, flag_error, given_values
 from dmt_cli.help import GroupedCommand
-from dmt_cli.output_options import output_options
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+from dmt_cli.selection import choices_from_params, mask_options, plugin_options
+from dmt_core.errors import OptionError
 from dmt_core.pipeline.config import OWNER, RunConfig
 from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
+from dmt_core.pipeline.selection import OUTPUT_OWNER, Choices, OutputSettings
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
 
@@ -43,72 +44,42 @@ EXAMPLE = (
 
 
 def run_options(function: Any) -> Any:
-    """Every RunConfig field, the ablation shortcuts and the run's own switches."""
+    """Every RunConfig and OutputSettings field, and the ablation shortcuts."""
     options = [
         click.option(
             "--no-consistency", is_flag=True, help="Shorthand for --weight consistency=0."
         ),
         click.option("--no-motion-map", is_flag=True, help="Shorthand for --motion-weight 0."),
-        click.option("--force", is_flag=True, help="Overwrite existing outputs."),
-        click.option(
-            "--resume", is_flag=True, help="Continue from OUTDIR/checkpoint.npz (same options)."
-        ),
-        click.option(
-            "--checkpoint-every",
-            type=click.IntRange(min=1),
-            default=50,
-            show_default=True,
-            help="Iterations between checkpoints.",
-        ),
         click.option("-q", "--quiet", is_flag=True, help="No progress display."),
     ]
     for decorate in reversed(options):
         function = decorate(function)
-    return dataclass_options(RunConfig)(output_options(function))
+    return dataclass_options(RunConfig)(dataclass_options(OutputSettings)(function))
 
 
-def run_config(selection: PluginSelection, params: dict[str, Any]) -> RunConfig:
-    """The configuration: declared defaults < the ``[run]`` table < the command line."""
+def selected(params: dict[str, Any]) -> Choices:
+    """The command line as the core's choices: plugins, ``[run]`` and ``[output]`` values."""
+    choices = choices_from_params(params, types=TYPES)
     given = given_values(RunConfig, params)
     if params.pop("no_consistency", False):
         given["weights"] = ",".join(filter(None, [given.get("weights"), "consistency=0"]))
     if params.pop("no_motion_map", False):
         given["motion_weight"] = 0.0
-    from dmt_core.errors import OptionError
+    choices.settings["run"][1].update(given)
+    choices.settings["output"][1].update(given_values(OutputSettings, params))
+    return choices
 
+
+def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:
+    """The run's settings, an error naming the flag the user typed (or the config table)."""
     try:
-        return RunConfig.from_values(selection.run_values, given)
+        return choices.run_config(), choices.output_settings()
     except OptionError as error:
-        # Name the flag the user typed, or the [run] table the value came from.
-        if error.key in given:
-            message = str(error).replace(f"{OWNER} option {error.key!r}", "", 1).lstrip(": ")
-            flag = option_names(RunConfig)[error.key]
-            raise click.BadParameter(message, param_hint=flag) from None
-        raise click.UsageError(f"--config [run]: {error}") from None
-
-
-def create_plugins(selection: PluginSelection, config: RunConfig) -> Any:
-    """The chosen plugins (defaults from :data:`DEFAULT_PLUGINS`) and one loss per weight."""
-    from dmt_core.pipeline.plugins import (
-        DEFAULT_EXPORTERS,
-        DEFAULT_PLUGINS,
-        Plugins,
-        create_losses,
-    )
-    from dmt_core.registry import default_registry
-
-    registry = default_registry()
-    unknown = [name for name in config.weights if name not in registry.names("loss")]
-    if unknown:
-        raise click.UsageError(
-            f"unknown loss {', '.join(unknown)}; losses: {', '.join(registry.names('loss'))}"
-        )
-    singles = {kind: selection.create_one(kind) for kind in DEFAULT_PLUGINS}
-    return Plugins(
-        **singles,
-        exporters=tuple(selection.create("exporter", list(DEFAULT_EXPORTERS))),
-        losses=create_losses(config.weights, registry),
-    )
+        for table, settings_cls in (("run", RunConfig), ("output", OutputSettings)):
+            if error.key in choices.settings[table][1]:
+                owner = OWNER if table == "run" else OUTPUT_OWNER
+                raise flag_error(error, settings_cls, owner) from None
+        raise click.UsageError(f"--config {error}") from None
 
 
 def execute(
@@ -123,26 +94,18 @@ def execute(
     from dmt_core.tracks import Tracks
     from dmt_core.video import Video
 
-    selection = PluginSelection.from_params(params, types=TYPES)
-    config = run_config(selection, params)
+    choices = selected(params)
+    config, output_settings = settings(choices)
+    choices.check()  # names and option keys before any input is opened
     video = Video.open(video_path, fps=config.fps)
-    selection.use_masks(mask, masks, len(video))
-    plugins = create_plugins(selection, config)  # run() validates them before anything else
+    choices.use_masks(mask, masks, len(video))
+    plugins = choices.plugins(config)  # run() validates them before anything else
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(params["quiet"]) as progress:
         result = run(
-            video,
-            output,
-            plugins,
-            config,
-            tracks=tracks,
-            fps_out=params.get("fps_out"),
-            force=params["force"],
-            progress=progress,
-            resume=params.get("resume", False),
-            checkpoint_every=params.get("checkpoint_every", 50),
-            placement=params["placement"],
-        )
+            video, output, plugins, config, tracks=tracks, progress=progress,
+            **output_settings.run_arguments(),
+        )  # fmt: skip
     last = result.record["losses"][-1]["total"] if result.record["losses"] else float("nan")
     frames_used = len(result.record["frames"]["video_indices"])
     click.echo(f"{output}: {config.strokes} strokes x {frames_used} frames, final loss {last:.4f}")
@@ -216,7 +179,7 @@ def demo(output: Path, **params: Any) -> None:
     from dmt_core.samples import write_demo_clip
 
     frames, masks = write_demo_clip(output / "clip")
-    params["force"] = True
+    params["force"] = True  # the demo's folder is its own: always replaced
     if params.get("fps") is None:
         params["fps"] = DEMO_FPS
     execute(frames, output, None, masks, None, params)

@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.config_options import frames_option
 from dmt_cli.progress import RichProgress
-from dmt_cli.selection import PluginSelection, mask_options, plugin_options
+from dmt_cli.selection import choices_from_params, mask_options, plugin_options
 from dmt_core.frames import FrameRange
 
 
@@ -98,7 +98,8 @@ def track(
     from dmt_core.preview import write_track_preview
     from dmt_core.video import Video
 
-    selection = PluginSelection.from_params(plugin_params, types=("tracker", "masker"))
+    selection = choices_from_params(plugin_params, types=("tracker", "masker"))
+    selection.check(["tracker"] + (["masker"] if "masker" in selection.names else []))
     video = Video.open(video_path, fps=fps)
     selection.use_masks(mask, masks, len(video))
     tracker = selection.create_one("tracker")

@@ -199,6 +199,13 @@ CASES = [
      "-o {out}.mp4", 1, "#RRGGBB"),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),
     ("track-text-mp4", "track {text_mp4} -o {out}.npz", 1, "text.mp4"),
+    # Usage mistakes come before any decoding: the name, not the damaged video, is reported.
+    ("track-typo-before-video", "track {text_mp4} --tracker typo -o {out}.npz", 2,
+     "unknown tracker 'typo'"),
+    ("run-typo-before-video", "run {text_mp4} --encoder typo -o {out}", 2,
+     "unknown encoder 'typo'"),
+    ("run-zero-weights", "run {frames} -o {out} --weight semantic=0 --weight geometric=0 "
+     "--weight consistency=0", 1, "every loss weight is 0"),
     ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),
     ("mask-no-source", "mask {frames} -o {out}", 2, "give --mask FILE"),
     ("mask-existing", "mask {frames} --masks {masks} -o {existing}", 1, "--force"),

@@ -7,15 +7,19 @@ from pathlib import Path
 import click
 from click.testing import CliRunner
 
-from dmt_cli.selection import PluginSelection, plugin_options
+from dmt_cli.selection import choices_from_params, plugin_options
+from dmt_core.errors import OptionError, UnknownPluginError
 
 
 @click.command()
 @plugin_options("tracker", "masker", "exporter")
 def toy(**params: object) -> None:
-    selection = PluginSelection.from_params(params, types=("tracker", "masker", "exporter"))
-    masker = selection.create_one("masker", default="none")
-    exporters = selection.create("exporter", default=["dmt"])
+    selection = choices_from_params(params, types=("tracker", "masker", "exporter"))
+    try:  # what the dmt group does for every command
+        masker = selection.create_one("masker", default="none")
+        exporters = selection.create("exporter", default=["dmt"])
+    except (OptionError, UnknownPluginError) as error:
+        raise click.UsageError(str(error)) from None
     click.echo(f"{masker.name} {getattr(masker.options, 'threshold', '-')}")
     click.echo(" ".join(e.name for e in exporters))
 

@@ -53,7 +53,8 @@ class RunConfig:
         representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
             independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
-        device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``.
+        device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; ``"auto"`` (the default) is resolved
+            on construction (:func:`resolve_device`), so the record holds the device used.
     """
 
     strokes: int = option(16, "number of strokes", minimum=1)
@@ -85,9 +86,11 @@ class RunConfig:
         "dmt", "per-frame: independent strokes per frame (CLIPasso-style ablation)"
     )
     seed: int = option(0, "seed of sampling and optimisation")
-    device: str = option("cpu", "torch device: cpu, cuda or cuda:N")
+    device: str = option("auto", "torch device: auto (cuda when torch sees one), cpu, cuda:N")
 
     def __post_init__(self) -> None:
+        if self.device == "auto":
+            object.__setattr__(self, "device", resolve_device())
         if isinstance(self.frames, tuple):  # (start, stop), as older callers wrote it
             object.__setattr__(self, "frames", FrameRange(*self.frames))
         elif isinstance(self.frames, str):  # "START:END", as as_dict() writes it
@@ -126,3 +129,13 @@ class RunConfig:
         values = asdict(self)
         values["frames"] = str(self.frames)
         return values
+
+
+def resolve_device(device: str = "auto") -> str:
+    """``"auto"``: ``"cuda"`` when torch sees a CUDA device, else ``"cpu"``; any other name as
+    it is."""
+    if device != "auto":
+        return device
+    import torch
+
+    return "cuda" if torch.cuda.is_available() else "cpu"

@@ -53,9 +53,17 @@ class Plugins:
 
         Raises:
             UnknownPluginError: a name no installed plugin has.
+            OptionError: a keyword that is not a plugin type of a run (``trackr=``).
         """
+        from dmt_core.errors import OptionError
         from dmt_core.registry import default_registry
 
+        unknown = sorted(set(names) - set(DEFAULT_PLUGINS))
+        if unknown:
+            raise OptionError(
+                f"Plugins.create got {', '.join(map(repr, unknown))}; it chooses "
+                f"{', '.join(DEFAULT_PLUGINS)} (and takes exporters=, weights=)"
+            )
         registry = registry or default_registry()
         chosen = {**DEFAULT_PLUGINS, **names}
         singles = {kind: registry.create(kind, chosen[kind]) for kind in DEFAULT_PLUGINS}

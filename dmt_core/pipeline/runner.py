@@ -100,6 +100,7 @@ def run(
     """
     started = time.perf_counter()
     plugins.validate()
+    used_losses(plugins, config)  # an empty objective is refused before any work
     check_placement(placement)
     export_targets = output_paths(plugins.exporters, output)
     _check_output(output, export_targets, force or resume)
@@ -181,9 +182,15 @@ def used_losses(plugins: Plugins, config: RunConfig) -> dict[str, Any]:
     """The losses with a non-zero weight, in the weights' order.
 
     Raises:
-        InputError: a weighted loss has no instance in ``plugins.losses``.
+        InputError: a weighted loss has no instance in ``plugins.losses``, or every weight is
+            0 while there are iterations to run (an empty objective).
     """
     weighted = [name for name, weight in config.weights.items() if weight != 0]
+    if not weighted and config.iterations:
+        raise InputError(
+            f"every loss weight is 0 ({', '.join(config.weights) or 'no losses'}): there is "
+            "nothing to optimise; give one a weight (e.g. --weight geometric=1) or --iterations 0"
+        )
     missing = [name for name in weighted if name not in plugins.losses]
     if missing:
         raise InputError(
