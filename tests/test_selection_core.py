@@ -1,0 +1,85 @@
+"""Plugin selection as a library call (dmt_core.pipeline.selection), and the defaults it
+states once."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dmt_core.errors import OptionError, UnknownPluginError
+from dmt_core.pipeline import Plugins
+from dmt_core.pipeline.config import RunConfig, resolve_device
+from dmt_core.pipeline.selection import OutputSettings, select
+
+
+def test_select_from_plain_values() -> None:
+    chosen = select(
+        {"tracker": {"name": "flow"}, "exporter": {"names": ["dmt", "svg"]},
+         "run": {"strokes": "8"}, "output": {"placement": "video"}},
+        {"tracker": {"name": "lk", "points": 99}, "run": {"strokes": 4, "seed": 3}},
+    )  # fmt: skip
+    assert chosen.plugins.tracker.name == "flow"  # given wins; lk's points stay with lk
+    assert [e.name for e in chosen.plugins.exporters] == ["dmt", "svg"]
+    assert (chosen.config.strokes, chosen.config.seed) == (8, 3)
+    assert chosen.output == OutputSettings(placement="video")
+    assert chosen.plugins.masker.name == "auto" and set(chosen.plugins.losses) == {
+        "semantic", "geometric", "consistency",
+    }  # fmt: skip
+
+
+def test_select_refuses_what_it_does_not_know() -> None:
+    with pytest.raises(OptionError, match="unknown table \\[trackr\\]"):
+        select({"trackr": {"name": "flow"}})
+    with pytest.raises(UnknownPluginError, match="unknown tracker 'typo'"):
+        select({"tracker": {"name": "typo"}})
+    with pytest.raises(OptionError, match="has no option 'pointz'"):
+        select({"tracker": {"pointz": 3}})
+    with pytest.raises(OptionError, match="config \\[output\\]"):
+        select(config={"output": {"checkpoint_every": 0}})
+
+
+def test_plugins_create_refuses_unknown_keywords() -> None:
+    with pytest.raises(OptionError, match=r"'trackr'.*chooses tracker, masker"):
+        Plugins.create(trackr="flow")
+
+
+def test_device_auto_is_resolved_and_recorded() -> None:
+    assert RunConfig().device == resolve_device() == ("cuda" if _cuda() else "cpu")
+    assert RunConfig().as_dict()["device"] in ("cpu", "cuda")
+    assert RunConfig(device="cpu").device == "cpu"
+
+
+def _cuda() -> bool:
+    import torch
+
+    return torch.cuda.is_available()
+
+
+def test_ffmpeg_log_lines_stay_out_of_the_error(tmp_path: Path) -> None:
+    """A damaged mp4 gets dmt's one line on stderr, not FFmpeg's ``moov atom not found``."""
+    import cv2
+    import numpy as np
+
+    good = tmp_path / "good.mp4"
+    writer = cv2.VideoWriter(str(good), cv2.VideoWriter_fourcc(*"mp4v"), 8, (32, 32))
+    for _ in range(4):
+        writer.write(np.zeros((32, 32, 3), np.uint8))
+    writer.release()
+    damaged = tmp_path / "damaged.mp4"
+    damaged.write_bytes(good.read_bytes()[:200])
+    command = [
+        sys.executable,
+        "-m",
+        "dmt_cli",
+        "track",
+        str(damaged),
+        "-o",
+        str(tmp_path / "t.npz"),
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert result.returncode == 1 and len(lines) == 1, result.stderr
+    assert lines[0].startswith("Error:") and "damaged.mp4" in lines[0]
