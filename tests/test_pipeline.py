@@ -301,3 +301,59 @@ def test_tracks_file_skips_tracking(clip, tmp_path: Path) -> None:
     record = json.loads((out / "run.json").read_text())
     assert record["dmt_version"] and record["torch_version"]
     assert Tracks.load(out / "tracks.npz").num_points == 300
+
+
+def _interrupt_at(point: str, iteration: int):
+    """A patch of the loop that raises KeyboardInterrupt at ``point`` of ``iteration``."""
+    from dmt_core.pipeline import optimise
+
+    original_step, original_accept = optimise.Optimisation.step, optimise.Optimisation.accept
+
+    def step(self):
+        if self.iteration == iteration and point == "before a step":
+            raise KeyboardInterrupt
+        record = original_step(self)
+        if self.iteration == iteration and point == "after the Adam step":
+            raise KeyboardInterrupt
+        return record
+
+    def accept(self, record):
+        if self.iteration == iteration and point == "inside accept":
+            self.history.append(record)
+            self.iteration += 1
+            raise KeyboardInterrupt
+        original_accept(self, record)
+        if self.iteration == iteration + 1 and point == "after accept":
+            raise KeyboardInterrupt
+
+    return step, accept
+
+
+@pytest.mark.parametrize(
+    "point", ["before a step", "after the Adam step", "inside accept", "after accept"]
+)
+def test_every_interrupt_point_resumes_to_the_uninterrupted_result(
+    clip, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, point: str
+) -> None:
+    """Wherever Ctrl-C lands, the checkpoint is the loop as last settled (an accepted step
+    with the random state after it), so --resume ends byte-identical to one whole run."""
+    from dmt_core.pipeline import optimise
+
+    frames, masks = clip
+    common = ["--masks", masks, "--strokes", "4", "--size", "48", "-q", "--iterations", "6"]
+    assert run("run", frames, "-o", tmp_path / "whole", *common).exit_code == 0
+    step, accept = _interrupt_at(point, 3)
+    with monkeypatch.context() as patched:
+        patched.setattr(optimise.Optimisation, "step", step)
+        patched.setattr(optimise.Optimisation, "accept", accept)
+        stopped = run("run", frames, "-o", tmp_path / "parts", *common)
+    assert stopped.exit_code == 1 and "--resume" in stopped.output, stopped.output
+    resumed = run("run", frames, "-o", tmp_path / "parts", *common, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    whole = SketchAnimation.load(tmp_path / "whole" / "animation.dmt")
+    parts = SketchAnimation.load(tmp_path / "parts" / "animation.dmt")
+    np.testing.assert_array_equal(whole.coefficients, parts.coefficients)
+    losses = [
+        json.loads((tmp_path / n / "run.json").read_text())["losses"] for n in ("whole", "parts")
+    ]
+    assert [r["total"] for r in losses[0]] == [r["total"] for r in losses[1]]

@@ -31,6 +31,8 @@ class LoopState:
     generator: np.random.Generator
     history: list[dict[str, float]]
     events: list[dict[str, Any]] = field(default_factory=list)
+    #: Non-finite steps in a row so far (the loop stops at MAX_FAILED_STEPS).
+    failures: int = 0
 
 
 def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
@@ -46,6 +48,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         "numpy_rng": state.generator.bit_generator.state,
         "history": state.history,
         "events": state.events,
+        "failures": state.failures,
         # Lowered after non-finite steps; the rest of Adam's settings come from the config.
         "learning_rate": state.optimiser.param_groups[0]["lr"],
         "config": config,

@@ -117,6 +117,18 @@ class Problem:
     weights: Mapping[str, float]
 
 
+@dataclass(frozen=True)
+class Settled:
+    """The loop between two iterations, as of the last :meth:`Optimisation.accept` or
+    :meth:`~Optimisation.rollback`: what an interrupt anywhere else goes back to."""
+
+    snapshot: tuple[torch.Tensor, Any]  # coefficients, Adam's state (learning rate included)
+    rng: tuple[Any, torch.Tensor]  # the loop's generator, torch's generator
+    iteration: int
+    events: int
+    failures: int
+
+
 @dataclass
 class Outcome:
     """How the loop ended: ``events`` (non-finite steps recovered from, with the iteration and
@@ -186,7 +198,7 @@ class Optimisation:
         self.outcome = Outcome()
         self.failures = 0
         self._good = self._snapshot()
-        self._start = self._rng_states()
+        self._settled = self._settle()
 
     def points_at(self, t: torch.Tensor) -> torch.Tensor:
         """(K,) times -> (K, S, P, 2) control points, differentiable."""
@@ -195,7 +207,6 @@ class Optimisation:
     def step(self) -> dict[str, Any]:
         """One iteration on a random batch of frames: losses, backward, Adam (if finite).
         Returns its record; ``record["finite"]`` says whether to :meth:`accept` it."""
-        self._start = self._rng_states()
         began = time.perf_counter()
         count = min(self.config.batch_frames, self.frame_count)
         batch = np.sort(self.generator.choice(self.frame_count, size=count, replace=False))
@@ -294,6 +305,7 @@ class Optimisation:
         self.history.append(record)
         self.iteration += 1
         self._good = self._snapshot()
+        self._settled = self._settle()  # last: an interrupt before it undoes this step
 
     def rollback(self) -> bool:
         """Undo a non-finite step: the last good state with half the learning rate. Returns
@@ -303,10 +315,12 @@ class Optimisation:
         for group in self.optimiser.param_groups:
             group["lr"] *= 0.5
         rate = self.optimiser.param_groups[0]["lr"]
+        self._good = self._snapshot()  # with the halved rate, so failures in a row compound
         self.outcome.events.append(
             {"iteration": self.iteration, "event": "non-finite loss or gradient",
              "learning_rate": rate}
         )  # fmt: skip
+        self._settled = self._settle()
         if self.failures < MAX_FAILED_STEPS:
             return True
         self.outcome.stopped = (
@@ -319,7 +333,7 @@ class Optimisation:
         """The loop's whole state between two iterations (what a checkpoint holds)."""
         return LoopState(
             self.iteration, self.parameters, self.optimiser, self.generator, self.history,
-            self.outcome.events,
+            self.outcome.events, self.failures,
         )  # fmt: skip
 
     def resume(self) -> None:
@@ -331,7 +345,9 @@ class Optimisation:
             saved, self.parameters, self.optimiser, self.generator
         )
         self.outcome.events.extend(saved.get("events", []))
+        self.failures = int(saved.get("failures", 0))
         self._good = self._snapshot()
+        self._settled = self._settle()
 
     def run(self, progress: ProgressCallback | None = None) -> OptimisationResult:
         """Step until ``config.iterations`` are accepted or the loop gives up."""
@@ -356,19 +372,24 @@ class Optimisation:
         )
 
     def _save_interrupted(self) -> None:
-        """Save the state from the start of the interrupted iteration, so that resuming gives
-        exactly the uninterrupted result; then raise :class:`Interrupted`."""
+        """Save the loop as it was last settled (:class:`Settled`), wherever the interrupt
+        came, so that resuming gives exactly the uninterrupted result; then raise
+        :class:`Interrupted`."""
         if self.checkpoint is None:
             raise KeyboardInterrupt
-        self._restore_snapshot(self._good)
-        self.generator.bit_generator.state, rng = self._start
+        settled = self._settled
+        self._restore_snapshot(settled.snapshot)
+        self.generator.bit_generator.state, rng = settled.rng
         torch.set_rng_state(rng)
-        del self.history[self.iteration :]
+        self.iteration, self.failures = settled.iteration, settled.failures
+        del self.history[settled.iteration :]  # a step accepted after the last settling
+        del self.outcome.events[settled.events :]
         save_checkpoint(self.checkpoint, self.state(), self.identity)
         raise Interrupted(self.iteration, self.checkpoint) from None
 
-    def _rng_states(self) -> tuple[Any, torch.Tensor]:
-        return self.generator.bit_generator.state, torch.get_rng_state()
+    def _settle(self) -> Settled:
+        rng = (copy.deepcopy(self.generator.bit_generator.state), torch.get_rng_state())
+        return Settled(self._good, rng, self.iteration, len(self.outcome.events), self.failures)
 
     def _snapshot(self) -> tuple[torch.Tensor, Any]:
         return self.parameters.detach().clone(), copy.deepcopy(self.optimiser.state_dict())
