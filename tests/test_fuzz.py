@@ -232,9 +232,9 @@ test_animation, test_animation_fuzz = twice(damaged_animation(), check_animation
 
 # --- config files and -O strings ---------------------------------------------------------
 def select(params: dict) -> None:
-    from dmt_cli.selection import PluginSelection
+    from dmt_cli.selection import choices_from_params
 
-    selection = PluginSelection.from_params(params, types=("exporter", "tracker", "encoder"))
+    selection = choices_from_params(params, types=("exporter", "tracker", "encoder"))
     for kind, default in (("tracker", "lk"), ("encoder", "kornia")):
         selection.create_one(kind, default)
     selection.create("exporter", ["svg"])

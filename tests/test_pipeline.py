@@ -125,7 +125,7 @@ def test_optimisation_lowers_the_loss(clip, tmp_path: Path) -> None:
     ("args", "code", "message"),
     [
         (["--frames", "3:4"], 1, "at least 2"),
-        (["--weight", "style=1"], 2, "unknown loss style"),
+        (["--weight", "style=1"], 2, "unknown loss 'style'"),
         (["--weight", "oops"], 2, "is not KEY=VALUE"),
         (["--strokes", "0"], 2, "--strokes"),
         (["--tracker", "cotracker"], 2, "unknown tracker 'cotracker'"),

@@ -122,7 +122,7 @@ def test_overlay_strokes_lie_on_the_object(wide_clip, tmp_path: Path) -> None:
     )])  # fmt: skip
     assert result.exit_code == 0, result.output
     assert 'viewBox="0 0 160 96"' in placed.read_text()
-    reader = cv2.VideoCapture(str(out / "sketch.mp4"))
+    reader = cv2.VideoCapture(str(out / "sketch-overlay.mp4"))
     ink, on_object = 0, 0
     near = [cv2.dilate(r.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0 for r in regions]
     for k in range(len(regions)):
