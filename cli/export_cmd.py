@@ -21,7 +21,7 @@ from dmt_cli.selection import choices_from_params, plugin_options
     type=click.Path(path_type=Path),
     required=True,
     metavar="PATH",
-    help="Output file (one exporter) or folder (several: sketch.<suffix> inside it).",
+    help="Output file (one exporter) or folder (several: each one's <stem><suffix> inside it).",
 )
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @click.pass_context

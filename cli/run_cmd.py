@@ -59,15 +59,13 @@ def run_options(function: Any) -> Any:
 
 def selected(params: dict[str, Any]) -> Choices:
     """The command line as the core's choices: plugins, ``[run]`` and ``[output]`` values."""
-    choices = choices_from_params(params, types=TYPES)
     given = given_values(RunConfig, params)
     if params.pop("no_consistency", False):
         given["weights"] = ",".join(filter(None, [given.get("weights"), "consistency=0"]))
     if params.pop("no_motion_map", False):
         given["motion_weight"] = 0.0
-    choices.settings["run"][1].update(given)
-    choices.settings["output"][1].update(given_values(OutputSettings, params))
-    return choices
+    tables = {"run": given, "output": given_values(OutputSettings, params)}
+    return choices_from_params(params, types=TYPES, settings=tables)
 
 
 def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:
@@ -76,7 +74,7 @@ def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:
         return choices.run_config(), choices.output_settings()
     except OptionError as error:
         for table, settings_cls in (("run", RunConfig), ("output", OutputSettings)):
-            if error.key in choices.settings[table][1]:
+            if error.key in choices.given_settings.get(table, {}):
                 owner = OWNER if table == "run" else OUTPUT_OWNER
                 raise flag_error(error, settings_cls, owner) from None
         raise click.UsageError(f"--config {error}") from None

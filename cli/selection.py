@@ -118,7 +118,11 @@ def plugin_options(*types: str, defaults: Mapping[str, str] | None = None) -> Ca
     return decorate
 
 
-def choices_from_params(params: Mapping[str, Any], types: Sequence[str] = PLUGIN_TYPES) -> Choices:
+def choices_from_params(
+    params: Mapping[str, Any],
+    types: Sequence[str] = PLUGIN_TYPES,
+    settings: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Choices:
     """The plugins a command line asked for (:func:`plugin_options`' parameters): the
     ``--config`` file's tables, then ``--TYPE NAME`` and ``-O``, as the core's
     :class:`~dmt_core.pipeline.selection.Choices`.
@@ -126,9 +130,10 @@ def choices_from_params(params: Mapping[str, Any], types: Sequence[str] = PLUGIN
     Args:
         types: the plugin types the command uses; ``-O`` for any other type is an error (a
             config file may hold tables for other commands, which are ignored).
+        settings: the command's own options as settings tables (``{"run": {...}}``).
     """
     config = _read_config(params.get("config_file"))
-    given: dict[str, Any] = {}
+    given: dict[str, Any] = {table: dict(values) for table, values in (settings or {}).items()}
     for kind in PLUGIN_TYPES:
         chosen = params.get(kind)
         if chosen:

@@ -133,5 +133,3 @@ HOOK_TYPES: dict[str, str] = {
 }
 #: Kind -> the hook that registers it.
 HOOK_OF_KIND: dict[str, str] = {kind: hook for hook, kind in HOOK_TYPES.items()}
-_missing = [hook for hook in HOOK_TYPES if hook not in globals()]
-assert not _missing, f"dmt_core.interfaces.KINDS names hooks without a hookspec: {_missing}"

@@ -281,8 +281,8 @@ class Registry:
                 if hasattr(target, "get_short_help_str"):
                     entry.summary = summary or target.get_short_help_str(limit=80)
             problems = target_problems(target, plugin_type)
-            if name and cls_name and name != cls_name:
-                problems.append(f"registered as {name!r} but the class declares name {cls_name!r}")
+            if name and cls_name:
+                problems += registration_problems(target, name)
         checked_on_class = plugin_type != COMMAND and isinstance(target, type)
         if not checked_on_class and not NAME_PATTERN.match(entry.name):
             problems.append(f"name {entry.name!r} does not match {NAME_PATTERN.pattern}")

@@ -112,14 +112,15 @@ def member_problems(cls: type, kind: str) -> list[str]:
     return problems
 
 
-def registration_problems(cls: type, name: str, summary: str) -> list[str]:
-    """A class registered lazily as ``module:Class`` declares the name and summary it was
-    registered with (``dmt plugins`` listed those before importing it)."""
+def registration_problems(cls: type, name: str, summary: str | None = None) -> list[str]:
+    """A class declares the name (and, where given, the summary) it was registered with: a
+    lazy ``module:Class`` registration's, which ``dmt plugins`` listed before importing it, or
+    a ``name=`` given beside a class."""
     problems = []
     declared = getattr(cls, "name", None)
     if declared != name:
         problems.append(f"registered as {name!r} but the class declares name {declared!r}")
     described = getattr(cls, "summary", None)
-    if isinstance(described, str) and described != summary:
+    if summary is not None and isinstance(described, str) and described != summary:
         problems.append(f"registered with summary {summary!r} but the class declares {described!r}")
     return problems

@@ -277,3 +277,12 @@ def test_builtin_classes_describe_themselves() -> None:
         cls = registry.plugin_class(record.type, record.name)
         fresh = getattr(importlib.import_module(cls.__module__), cls.__qualname__)
         assert (fresh.name, fresh.summary) == (record.name, record.summary)
+
+
+def test_every_kind_has_its_hookspec() -> None:
+    """KINDS names each kind's hook; each is a documented hookspec (and commands' too)."""
+    from dmt_core import hookspecs
+
+    for hook in hookspecs.HOOK_TYPES:
+        function = getattr(hookspecs, hook, None)
+        assert function is not None and function.__doc__, f"no hookspec {hook}"

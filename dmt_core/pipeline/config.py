@@ -89,8 +89,7 @@ class RunConfig:
     device: str = option("auto", "torch device: auto (cuda when torch sees one), cpu, cuda:N")
 
     def __post_init__(self) -> None:
-        if self.device == "auto":
-            object.__setattr__(self, "device", resolve_device())
+        object.__setattr__(self, "device", resolve_device(self.device))
         if isinstance(self.frames, tuple):  # (start, stop), as older callers wrote it
             object.__setattr__(self, "frames", FrameRange(*self.frames))
         elif isinstance(self.frames, str):  # "START:END", as as_dict() writes it

@@ -80,15 +80,16 @@ class Choices:
         names: type -> the chosen names (several for exporters).
         config_options, given_options: scope (``"type"`` for every chosen plugin of the type,
             ``"type.name"`` for one) -> key -> value, from the two layers.
-        settings: table (``"run"``, ``"output"``) -> the config layer's and the given layer's
-            values.
+        config_settings, given_settings: table (``"run"``, ``"output"``) -> its values, from
+            the two layers.
     """
 
     types: tuple[str, ...] = PLUGIN_TYPES
     names: dict[str, list[str]] = field(default_factory=dict)
     config_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     given_options: dict[str, dict[str, Any]] = field(default_factory=dict)
-    settings: dict[str, tuple[dict[str, Any], dict[str, Any]]] = field(default_factory=dict)
+    config_settings: dict[str, dict[str, Any]] = field(default_factory=dict)
+    given_settings: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @classmethod
     def from_values(
@@ -103,7 +104,6 @@ class Choices:
             OptionError: an unknown table, or a table that is not a table.
         """
         choices = cls(types=tuple(types))
-        choices.settings = {table: ({}, {}) for table in SETTINGS_TABLES}
         choices._apply(config or {}, given=False)
         choices._apply(given or {}, given=True)
         return choices
@@ -117,7 +117,8 @@ class Choices:
             if not isinstance(content, Mapping):
                 raise OptionError(f"{where}[{table}] must be a table")
             if table in SETTINGS_TABLES:
-                self.settings[table][int(given)].update(content)
+                layer = self.given_settings if given else self.config_settings
+                layer.setdefault(table, {}).update(content)
                 continue
             if given and table not in self.types:
                 raise OptionError(
@@ -189,11 +190,7 @@ class Choices:
             UnknownPluginError, OptionError: an unknown name or option key, or a bad value.
             PluginError: a plugin that fails to import.
         """
-        from dmt_core.registry import default_registry
-
-        registry = default_registry()
-        resolved = self._resolved(kind, self.chosen(kind, default))
-        return [registry.create(kind, name, values) for name, values in resolved]
+        return [cls(options) for cls, options in self._resolved(kind, self.chosen(kind, default))]
 
     def create_one(self, kind: str, default: str | None = None) -> Any:
         """The single plugin of ``kind``: the chosen one, else ``default``, else the default."""
@@ -204,8 +201,8 @@ class Choices:
         None."""
         return self.create_one(kind) if kind in self.names else None
 
-    def _resolved(self, kind: str, names: list[str]) -> list[tuple[str, dict[str, Any]]]:
-        """(name, option values) per chosen plugin, every key checked against its Options."""
+    def _resolved(self, kind: str, names: list[str]) -> list[tuple[type, Any]]:
+        """(class, its Options built from the layers) per chosen plugin, every key checked."""
         from dmt_core.registry import default_registry
 
         registry = default_registry()
@@ -220,8 +217,7 @@ class Choices:
                 shared = layer.get(kind, {})
                 values.update({k: v for k, v in shared.items() if len(names) == 1 or k in known})
                 values.update(layer.get(f"{kind}.{name}", {}))
-            build_options(cls.Options, values, f"{kind} {name!r}")  # refuses unknown keys
-            resolved.append((name, values))
+            resolved.append((cls, build_options(cls.Options, values, f"{kind} {name!r}")))
             fields.append(known)
         for layer in layers:
             for key in layer.get(kind, {}):
@@ -246,7 +242,8 @@ class Choices:
             OptionError: with ``key`` set where the given layer's value is at fault; a config
                 layer's error is prefixed ``config [run]:``.
         """
-        config_layer, given_layer = self.settings.get("run", ({}, {}))
+        config_layer = self.config_settings.get("run", {})
+        given_layer = self.given_settings.get("run", {})
         try:
             RunConfig.from_values(config_layer)
         except OptionError as error:
@@ -255,7 +252,8 @@ class Choices:
 
     def output_settings(self) -> OutputSettings:
         """The ``[output]`` settings, layered as :meth:`run_config`."""
-        config_layer, given_layer = self.settings.get("output", ({}, {}))
+        config_layer = self.config_settings.get("output", {})
+        given_layer = self.given_settings.get("output", {})
         owner = OUTPUT_OWNER
         try:
             build_options(OutputSettings, config_layer, owner)
