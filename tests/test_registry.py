@@ -266,17 +266,33 @@ def test_a_loss_without_call_is_refused() -> None:
 
 
 def test_builtin_classes_describe_themselves() -> None:
-    """Imported directly, without the registry, a builtin class has its name and summary (a
-    library user's ``Plugins(...)`` records the same names as the CLI)."""
-    import importlib
+    """Imported directly, in a process where no registry ever ran, a builtin class has its
+    name and summary (a library user's ``Plugins(...)`` records the same names as the CLI)."""
+    import json
+    import subprocess
 
     registry = Registry()
+    expected = {}
     for record in registry.check():
         if record.distribution != "dmt-sketch" or record.type == "command":
             continue
         cls = registry.plugin_class(record.type, record.name)
-        fresh = getattr(importlib.import_module(cls.__module__), cls.__qualname__)
-        assert (fresh.name, fresh.summary) == (record.name, record.summary)
+        expected[f"{cls.__module__}:{cls.__qualname__}"] = [record.name, record.summary]
+    script = """
+import importlib, json, sys
+found = {}
+for target in json.loads(sys.argv[1]):
+    module, _, name = target.partition(":")
+    cls = getattr(importlib.import_module(module), name)
+    found[target] = [getattr(cls, "name", None), getattr(cls, "summary", None)]
+assert "dmt_core.registry" not in sys.modules or sys.modules["dmt_core.registry"]._default is None
+print(json.dumps(found))
+"""
+    result = subprocess.run(
+        [sys.executable, "-c", script, json.dumps(sorted(expected))],
+        capture_output=True, text=True, timeout=300, check=True,
+    )  # fmt: skip
+    assert json.loads(result.stdout) == expected
 
 
 def test_every_kind_has_its_hookspec() -> None:
