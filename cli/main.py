@@ -14,7 +14,7 @@ from typing import Any
 import click
 
 from dmt_core import __version__
-from dmt_core.errors import DmtError, OptionError, UnknownPluginError
+from dmt_core.errors import DmtError, OptionError, UnknownPluginError, os_error_message
 
 
 class DmtGroup(click.Group):
@@ -64,7 +64,7 @@ class DmtGroup(click.Group):
         except OSError as error:
             if _debug(ctx):
                 raise
-            raise click.ClickException(_os_message(error)) from None
+            raise click.ClickException(os_error_message(error)) from None
 
 
 class InterruptedByUser(click.ClickException):
@@ -124,11 +124,6 @@ def _notes_on_stderr() -> Iterator[None]:
 
 def _debug(ctx: click.Context) -> bool:
     return bool((ctx.obj or {}).get("debug")) or os.environ.get("DMT_DEBUG", "") not in ("", "0")
-
-
-def _os_message(error: OSError) -> str:
-    where = f" {error.filename!r}" if error.filename else ""
-    return f"{error.strerror or error}{':' if where else ''}{where}"
 
 
 @click.group(cls=DmtGroup, context_settings={"help_option_names": ["-h", "--help"]})

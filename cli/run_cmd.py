@@ -18,7 +18,8 @@ from dmt_cli.selection import choices_from_params, mask_options, plugin_options
 from dmt_core.errors import OptionError
 from dmt_core.pipeline.config import OWNER, RunConfig
 from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
-from dmt_core.pipeline.selection import OUTPUT_OWNER, Choices, OutputSettings
+from dmt_core.pipeline.run_options import SHORTHANDS
+from dmt_core.pipeline.selection import OUTPUT_OWNER, Choices, OutputSettings, run_selected
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
 
@@ -44,14 +45,12 @@ EXAMPLE = (
 
 
 def run_options(function: Any) -> Any:
-    """Every RunConfig and OutputSettings field, and the ablation shortcuts."""
+    """Every RunConfig and OutputSettings field, and the core's shorthand flags."""
     options = [
-        click.option(
-            "--no-consistency", is_flag=True, help="Shorthand for --weight consistency=0."
-        ),
-        click.option("--no-motion-map", is_flag=True, help="Shorthand for --motion-weight 0."),
-        click.option("-q", "--quiet", is_flag=True, help="No progress display."),
+        click.option(f"--{shorthand.flag}", is_flag=True, help=shorthand.help)
+        for shorthand in SHORTHANDS
     ]
+    options.append(click.option("-q", "--quiet", is_flag=True, help="No progress display."))
     for decorate in reversed(options):
         function = decorate(function)
     return dataclass_options(RunConfig)(dataclass_options(OutputSettings)(function))
@@ -60,12 +59,19 @@ def run_options(function: Any) -> Any:
 def selected(params: dict[str, Any]) -> Choices:
     """The command line as the core's choices: plugins, ``[run]`` and ``[output]`` values."""
     given = given_values(RunConfig, params)
-    if params.pop("no_consistency", False):
-        given["weights"] = ",".join(filter(None, [given.get("weights"), "consistency=0"]))
-    if params.pop("no_motion_map", False):
-        given["motion_weight"] = 0.0
+    for shorthand in SHORTHANDS:
+        if params.pop(shorthand.flag.replace("-", "_"), False):
+            given[shorthand.key] = _with(given.get(shorthand.key), shorthand.value)
     tables = {"run": given, "output": given_values(OutputSettings, params)}
     return choices_from_params(params, types=TYPES, settings=tables)
+
+
+def _with(given: Any, value: Any) -> Any:
+    """A shorthand's value over what the command line gave (weights merge: NAME=W text)."""
+    if not isinstance(value, dict):
+        return value
+    extra = ",".join(f"{name}={weight:g}" for name, weight in value.items())
+    return ",".join(filter(None, [given, extra]))
 
 
 def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:
@@ -88,21 +94,13 @@ def execute(
     tracks_file: Path | None,
     params: dict[str, Any],
 ) -> None:
-    from dmt_core.pipeline import run
-    from dmt_core.tracks import Tracks
-    from dmt_core.video import Video
-
     choices = selected(params)
-    config, output_settings = settings(choices)
-    choices.check()  # names and option keys before any input is opened
-    video = Video.open(video_path, fps=config.fps)
-    choices.use_masks(mask, masks, len(video))
-    plugins = choices.plugins(config)  # run() validates them before anything else
-    tracks = Tracks.load(tracks_file) if tracks_file is not None else None
+    config, _ = settings(choices)  # errors name the flag the user typed
+    choices.check()  # names and option keys before the progress display starts
     with RichProgress(params["quiet"]) as progress:
-        result = run(
-            video, output, plugins, config, tracks=tracks, progress=progress,
-            **output_settings.run_arguments(),
+        result = run_selected(
+            video_path, output, choices, mask=mask, masks=masks, tracks=tracks_file,
+            progress=progress,
         )  # fmt: skip
     last = result.record["losses"][-1]["total"] if result.record["losses"] else float("nan")
     frames_used = len(result.record["frames"]["video_indices"])

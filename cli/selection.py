@@ -36,6 +36,7 @@ import click
 
 from dmt_core.errors import DmtError, OptionError
 from dmt_core.interfaces import PLUGIN_TYPES
+from dmt_core.pipeline.run_options import put_option
 from dmt_core.pipeline.selection import Choices
 from dmt_core.registry import default_registry
 
@@ -161,24 +162,7 @@ def _read_config(path: Path | None) -> dict[str, Any]:
 
 def _put_option(given: dict[str, Any], text: str, types: Sequence[str]) -> None:
     """``-O TYPE.KEY=VALUE`` or ``TYPE.NAME.KEY=VALUE`` into the given layer's tables."""
-    target, sep, value = text.partition("=")
-    parts = target.strip().split(".")
-    if not sep or len(parts) not in (2, 3) or not all(parts):
-        raise click.BadParameter(
-            f"{text!r} is not TYPE.KEY=VALUE (e.g. exporter.precision=2)",
-            param_hint="-O/--option",
-        )
-    if parts[0] not in PLUGIN_TYPES:
-        raise click.BadParameter(
-            f"{text!r}: unknown plugin type {parts[0]!r}; types: {', '.join(PLUGIN_TYPES)}",
-            param_hint="-O/--option",
-        )
-    if parts[0] not in types:
-        raise click.BadParameter(
-            f"{text!r}: this command uses no {parts[0]}; it takes options for {', '.join(types)}",
-            param_hint="-O/--option",
-        )
-    table = given.setdefault(parts[0], {})
-    if len(parts) == 3:
-        table = table.setdefault(parts[1], {})
-    table[parts[-1]] = value
+    try:
+        put_option(given, text, types)
+    except OptionError as error:
+        raise click.BadParameter(str(error), param_hint="-O/--option") from None

@@ -85,3 +85,9 @@ class OutputExistsError(DmtError, FileExistsError):
 
     def __init__(self, path: object) -> None:
         super().__init__(f"output {str(path)!r} already exists; pass --force to overwrite it")
+
+
+def os_error_message(error: OSError) -> str:
+    """An operating system error in one line: what failed and on which file."""
+    where = f" {error.filename!r}" if error.filename else ""
+    return f"{error.strerror or error}{':' if where else ''}{where}"

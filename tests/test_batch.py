@@ -20,6 +20,7 @@ from click.testing import CliRunner
 from dmt_cli.main import cli
 from dmt_core import samples
 from dmt_core.errors import DmtError, InputError
+from dmt_plugins.batch.command import run_options
 from dmt_plugins.batch.manifest import read_jobs
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
@@ -63,15 +64,33 @@ def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
         f'weight = ["consistency=0"]\ncache-targets = false\n\n'
         f'[[clip]]\nvideo = "{clips / "small"}"\nstrokes = 12\n'
     )
-    a, b = read_jobs(manifest, ["--size", "64"])
-    assert a.run_arguments({"video": Path("v")}) == [
-        "v", "--size", "64", "--strokes", "8", "--weight", "consistency=0", "--no-cache-targets"
-    ]  # fmt: skip
-    assert b.name == "small" and b.run_arguments({"video": Path("v")})[-2:] == ["--strokes", "12"]
+    a, b = read_jobs(manifest, run_options(["--size", "64", "--exporter", "svg"]))
+    assert a.given == {
+        "exporter": {"names": ["svg"]},
+        "run": {"size": "64", "strokes": 8, "weights": {"consistency": 0.0}, "cache_targets": False},
+    }
+    assert b.name == "small" and b.given["run"] == {"size": "64", "strokes": 12}
+    assert a.choices().run_config().weights["consistency"] == 0
     table = tmp_path / "clips.csv"
     table.write_text(f"video,name,strokes,mask\n{clips / 'fish'},x,4,\n")
     (job,) = read_jobs(table)
-    assert job.name == "x" and job.options == (("strokes", "4"),) and "mask" not in job.inputs
+    assert job.name == "x" and job.given == {"run": {"strokes": "4"}} and "mask" not in job.inputs
+
+
+def test_options_after_the_separator_add_to_a_clip_s_repeatable_ones(clips: Path, tmp_path) -> None:
+    manifest = tmp_path / "clips.toml"
+    manifest.write_text(
+        f'[[clip]]\nvideo = "{clips / "fish"}"\nexporter = "lottie"\nweight = ["semantic=2"]\n'
+        'strokes = 9\noption = "exporter.precision=1"\n'
+    )
+    leading = run_options(["--exporter", "svg", "--weight", "consistency=0", "--strokes", "3"])
+    (job,) = read_jobs(manifest, leading)
+    choices = job.choices()
+    assert choices.chosen("exporter") == ["svg", "lottie"]
+    config = choices.run_config()
+    assert config.strokes == 9 and config.weights["semantic"] == 2
+    assert config.weights["consistency"] == 0
+    assert choices.given_options["exporter"] == {"precision": "1"}
 
 
 @pytest.mark.parametrize(
@@ -83,6 +102,11 @@ def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
         ('[[clip]]\nvideo = "."\n[[clip]]\nvideo = "."\n', "more than once"),
         ("[clips]\nvideo = 1\n", "it takes [defaults] and [[clip]]"),
         ("video = [", "not valid TOML"),
+        ('[[clip]]\nvideo = "."\nstrokez = 3\n', "clip 1: unknown dmt run option 'strokez'"),
+        ('[[clip]]\nvideo = "."\nstrokes = 0\n', "clip 1: .*strokes"),
+        ('[[clip]]\nvideo = "."\ntracker = "lkk"\n', "clip 1: .*lkk"),
+        ('[[clip]]\nvideo = "."\noption = "tracker.pointz=3"\n', "clip 1: .*pointz"),
+        ('[[clip]]\nvideo = "."\nweight = "consistency"\n', "clip 1: option 'weight'"),
     ],
 )
 def test_manifest_errors_are_one_line(tmp_path: Path, text: str, message: str) -> None:
@@ -90,6 +114,20 @@ def test_manifest_errors_are_one_line(tmp_path: Path, text: str, message: str) -
     manifest.write_text(text)
     with pytest.raises(DmtError, match=message.replace("[", r"\[").replace("]", r"\]")):
         read_jobs(manifest)
+
+
+@pytest.mark.parametrize(
+    ("after", "message"),
+    [
+        (["--force"], "the options after -- sets force: dmt batch sets these itself"),
+        (["--mask", "nowhere.png"], "the options after --: mask .* does not exist"),
+        (["--strokez", "3"], "after --: No such option '--strokez'"),
+    ],
+)
+def test_bad_options_after_the_separator_are_one_line(clips, tmp_path, after, message) -> None:
+    result = invoke("batch", clips, "-o", tmp_path / "out", "-q", "--", *after)
+    assert result.exit_code == (2 if "No such" in message else 1), result.output
+    assert re.search(message, result.output) and not (tmp_path / "out").exists()
 
 
 def test_without_ray_the_command_says_what_to_install(clips, tmp_path, monkeypatch) -> None:
@@ -170,7 +208,7 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
 
     scratch = tmp_path / "scratch"
     monkeypatch.setenv("DMT_BATCH_SCRATCH", str(scratch))
-    jobs = [j for j in read_jobs(clips, SLOW) if j.name == "fish"]
+    jobs = [j for j in read_jobs(clips, run_options(SLOW)) if j.name == "fish"]
     killed = []
 
     def kill_once_checkpointed() -> None:
@@ -239,7 +277,7 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
     try:
         cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
-        jobs = [j for j in read_jobs(clips, FAST) if j.name != "broken"]
+        jobs = [j for j in read_jobs(clips, run_options(FAST)) if j.name != "broken"]
         settings = BatchSettings(address=cluster.address, ship_inputs=False, report=False)
         records = run_batch(jobs, tmp_path / "out", settings, None)
     finally:
@@ -270,7 +308,7 @@ def test_a_cluster_joined_through_ray_client(clips, tmp_path) -> None:
                 if knock.connect_ex(("127.0.0.1", port)) == 0:
                     break
             time.sleep(0.2)
-        jobs = [j for j in read_jobs(clips, FAST) if j.name == "small"]
+        jobs = [j for j in read_jobs(clips, run_options(FAST)) if j.name == "small"]
         settings = BatchSettings(address=f"ray://127.0.0.1:{port}", report=False)
         (record,) = run_batch(jobs, tmp_path / "out", settings, None)
     finally:
@@ -344,7 +382,7 @@ def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
         node = cluster.add_node(num_cpus=1, env_vars={"DMT_BATCH_SCRATCH": str(scratch)})
         scratches[scratch] = node
     cluster.wait_for_nodes()
-    jobs = [j for j in read_jobs(clips, SLOW) if j.name == "fish"]
+    jobs = [j for j in read_jobs(clips, run_options(SLOW)) if j.name == "fish"]
     lost: list[str] = []
 
     def lose_the_node_once_checkpointed() -> None:
@@ -376,7 +414,7 @@ def fish_elsewhere(clips: Path, tmp_path: Path):
     """The fish clip's job, and the same job with its video at a path this machine lacks."""
     import dataclasses
 
-    (job,) = [j for j in read_jobs(clips, FAST) if j.name == "fish"]
+    (job,) = [j for j in read_jobs(clips, run_options(FAST)) if j.name == "fish"]
     return job, dataclasses.replace(job, inputs={"video": tmp_path / "on-the-driver" / "fish"})
 
 
@@ -403,7 +441,7 @@ def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
     result = run_clip(elsewhere, packed, 1, tmp_path / "scratch")
     assert result.status == "done" and "animation.dmt" in result.files
     assert not any((tmp_path / "scratch").iterdir())  # the clip's folder goes after success
-    (broken,) = [j for j in read_jobs(clips, FAST) if j.name == "broken"]
+    (broken,) = [j for j in read_jobs(clips, run_options(FAST)) if j.name == "broken"]
     gone = dataclasses.replace(broken, inputs={"video": tmp_path / "user" / "broken.mp4"})
     failed = run_clip(gone, {"video": pack(broken.inputs["video"])}, 1, tmp_path / "scratch")
     assert failed.status == "failed" and str(tmp_path / "user" / "broken.mp4") in failed.error
@@ -413,7 +451,7 @@ def test_the_driver_submits_only_a_few_clips_ahead(clips, tmp_path) -> None:
     """With max_in_flight 1 the clips go one at a time (the driver holds one clip's bytes)."""
     from dmt_plugins.batch.driver import BatchSettings, run_batch
 
-    jobs = [j for j in read_jobs(clips, FAST) if j.name != "broken"]
+    jobs = [j for j in read_jobs(clips, run_options(FAST)) if j.name != "broken"]
     seen: list[int] = []
     settings = BatchSettings(max_in_flight=1, report=False)
     records = run_batch(jobs, tmp_path / "out", settings, lambda c, _: seen.append(c["running"]))

@@ -20,13 +20,17 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from dmt_core.errors import OptionError
 from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.options import build_options, option
 from dmt_core.pipeline.config import RunConfig
 from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
+from dmt_core.progress import ProgressCallback
+
+if TYPE_CHECKING:
+    from dmt_core.pipeline.runner import RunResult
 
 #: The tables that are settings rather than plugins.
 SETTINGS_TABLES = ("run", "output")
@@ -311,3 +315,41 @@ def select(
         choices.use_masks(mask, masks, frame_count or 0)
     run_config = choices.run_config()
     return Selection(choices.plugins(run_config), run_config, choices.output_settings())
+
+
+def run_selected(
+    video_path: Path,
+    output: Path,
+    choices: Choices,
+    *,
+    mask: Path | None = None,
+    masks: Path | None = None,
+    tracks: Path | None = None,
+    progress: ProgressCallback | None = None,
+) -> RunResult:
+    """What ``dmt run`` does once its options are read: check the choices, open the clip
+    (at the ``[run]`` table's frame rate), choose its masks, create the plugins and run.
+
+    Args:
+        choices: the plugins and settings asked for (:meth:`Choices.from_values`).
+        mask, masks: ``--mask FILE`` / ``--masks DIR`` (see :meth:`Choices.use_masks`).
+        tracks: a tracks file to use instead of tracking.
+
+    Raises:
+        OptionError, UnknownPluginError: a usage mistake, found before any input is read.
+        DmtError: an input that cannot be used, or the run's own errors.
+    """
+    from dmt_core.pipeline.runner import run
+    from dmt_core.tracks import Tracks
+    from dmt_core.video import Video
+
+    config, settings = choices.run_config(), choices.output_settings()
+    choices.check()  # names and option keys before any input is opened
+    video = Video.open(video_path, fps=config.fps)
+    choices.use_masks(mask, masks, len(video))
+    plugins = choices.plugins(config)  # run() validates them before anything else
+    loaded = Tracks.load(tracks) if tracks is not None else None
+    return run(
+        video, output, plugins, config, tracks=loaded, progress=progress,
+        **settings.run_arguments(),
+    )  # fmt: skip

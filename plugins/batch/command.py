@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
+from click.core import ParameterSource
 
 if TYPE_CHECKING:
     from dmt_plugins.batch.driver import ClipRecord
@@ -60,7 +62,7 @@ def batch(
     from dmt_plugins.batch.manifest import read_jobs
 
     require_ray()
-    jobs = read_jobs(source, run_arguments)
+    jobs = read_jobs(source, run_options(run_arguments))
     settings = BatchSettings(
         address, cpus_per_clip, gpus_per_clip, retries, report, ship_inputs=not shared_files
     )
@@ -81,6 +83,34 @@ def batch(
     _summary(records, output)
     if any(r.status == "failed" for r in records):
         raise click.exceptions.Exit(1)
+
+
+def run_options(arguments: Sequence[str]) -> list[tuple[str, Any]]:
+    """``dmt run`` arguments (those after ``--``) as the options of a manifest (long name,
+    value), read by dmt run's own parser so they mean what they mean there."""
+    from dmt_cli.run_cmd import run_command
+
+    # dmt run needs its VIDEO and -o: placeholders, which are not kept.
+    try:
+        context = run_command.make_context("dmt run", ["VIDEO", "-o", "OUT", *arguments])
+    except click.UsageError as error:
+        raise click.UsageError(f"after --: {error.format_message()}") from None
+    options = []
+    for param in run_command.params:
+        given = context.get_parameter_source(param.name) is ParameterSource.COMMANDLINE
+        if not given or param.name in ("video_path", "output"):
+            continue
+        value = context.params[param.name]
+        value = list(value) if isinstance(value, tuple) else value
+        options.append((_long_name(param), str(value) if isinstance(value, Path) else value))
+    return options
+
+
+def _long_name(param: click.Parameter) -> str:
+    """The option's long name without dashes (``--weight`` -> ``weight``, ``-O`` ->
+    ``option``)."""
+    names = [name for name in param.opts if name.startswith("--")]
+    return max(names, key=len).removeprefix("--") if names else str(param.name)
 
 
 class _Display:

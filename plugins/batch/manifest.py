@@ -9,7 +9,9 @@ after it. A manifest (``.toml`` or ``.csv``) lists clips with their own ``dmt ru
 Each clip needs ``video`` and may set ``name`` (its folder under OUTROOT; default the video's
 file or folder name) and any ``dmt run`` option by its long name (``strokes = 32``,
 ``mask = "dog_first.png"``, ``frames = "0:24"``, ``weight = ["consistency=0"]``, ``cache-targets
-= true``). Relative paths are relative to the manifest's folder.
+= true``): the vocabulary of :mod:`dmt_core.pipeline.run_options`. Relative paths are relative
+to the manifest's folder. Every clip's options are checked when the manifest is read, before
+any clip runs.
 """
 
 from __future__ import annotations
@@ -18,69 +20,64 @@ import csv
 import hashlib
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dmt_core.errors import InputError
+from dmt_core.errors import InputError, PluginError
+from dmt_core.pipeline.run_options import PATH_OPTIONS, run_values
+from dmt_core.pipeline.selection import RUN_TYPES, Choices
 from dmt_core.text_files import read_toml
 from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 
-#: Options whose values are files or folders: resolved against the manifest and shipped.
-PATH_OPTIONS = ("video", "mask", "masks", "tracks", "config")
 #: ``dmt run`` options a batch sets itself.
 RESERVED = ("output", "o", "force", "resume", "quiet", "q")
 
 
 @dataclass(frozen=True)
 class ClipJob:
-    """One clip of a batch.
+    """One clip of a batch: what its worker passes to
+    :func:`dmt_core.pipeline.selection.run_selected`.
 
     Attributes:
         name: its folder under OUTROOT.
-        inputs: option -> the local file or folder it names (``video`` always).
-        options: every other ``dmt run`` option, by long name, in the order given.
-        leading: ``dmt run`` arguments given to ``dmt batch`` after ``--``, placed before the
-            clip's own options (so a clip's single-valued option wins).
+        inputs: file option -> the local file or folder it names (``video`` always; ``mask``,
+            ``masks``, ``tracks`` where given).
+        given: the clip's ``dmt run`` options as TOML-shaped values (the given layer).
+        config: the tables of its ``config`` file, read by the driver (the config layer).
     """
 
     name: str
     inputs: Mapping[str, Path]
-    options: tuple[tuple[str, Any], ...]
-    leading: tuple[str, ...] = ()
+    given: Mapping[str, Any] = field(default_factory=dict)
+    config: Mapping[str, Any] = field(default_factory=dict)
 
-    def run_arguments(self, local: Mapping[str, Path]) -> list[str]:
-        """``dmt run`` arguments with the inputs at ``local`` (option -> path on the worker)."""
-        arguments = [str(local["video"]), *self.leading]
-        for key in PATH_OPTIONS:
-            if key != "video" and key in local:
-                arguments += [f"--{key}", str(local[key])]
-        for key, value in self.options:
-            arguments += _option_arguments(key, value)
-        return arguments
+    def choices(self, resume: bool = False) -> Choices:
+        """The clip's plugin and settings choices (``resume``: continue its checkpoint)."""
+        given = dict(self.given)
+        if resume:
+            given["output"] = {**given.get("output", {}), "resume": True}
+        return Choices.from_values(given, self.config, RUN_TYPES)
 
     def digest(self) -> str:
         """Names this job's settings (its name, options and input paths): a worker's scratch
         folder and checkpoint belong to one digest."""
         text = json.dumps(
-            [self.name, {k: str(v) for k, v in self.inputs.items()}, self.options, self.leading],
+            [self.name, {k: str(v) for k, v in self.inputs.items()}, self.given, self.config],
             default=str,
+            sort_keys=True,
         )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _option_arguments(key: str, value: Any) -> list[str]:
-    flag = "--" + key.replace("_", "-")
-    if isinstance(value, bool):
-        return [flag] if value else [f"--no-{key.replace('_', '-')}"]
-    if isinstance(value, list | tuple):
-        return [part for item in value for part in (flag, str(item))]
-    return [flag, str(value)]
+def read_jobs(source: Path, leading: Sequence[tuple[str, Any]] = ()) -> list[ClipJob]:
+    """The clips of a folder or a manifest; ``leading`` ``dmt run`` options (long name,
+    value: those after ``dmt batch ... --``, paths relative to the working folder) come first
+    in every clip's, so the manifest's defaults and each clip's own options win over them.
 
-
-def read_jobs(source: Path, leading: Sequence[str] = ()) -> list[ClipJob]:
-    """The clips of a folder or a manifest; ``leading`` ``dmt run`` arguments come first in
-    every clip's, so the manifest's defaults and each clip's own options win over them."""
+    Raises:
+        InputError: an unreadable manifest, a missing file, a clip's bad option.
+    """
     if source.is_dir():
         rows = [{"video": str(path)} for path in clips_in_folder(source)]
         base: dict[str, Any] = {}
@@ -100,8 +97,9 @@ def read_jobs(source: Path, leading: Sequence[str] = ()) -> list[ClipJob]:
         if source.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in source.iterdir()):
             hint = "it is one clip's frames: use dmt run, or put the folder in a folder of clips"
         raise InputError(f"batch input {str(source)!r} holds no clips ({hint})")
+    first = _resolved(leading, Path.cwd(), "the options after --")
     jobs = [
-        _job(row, base, tuple(leading), folder, f"{source.name} clip {number}")
+        _job(first, [*base.items(), *row.items()], folder, f"{source.name} clip {number}")
         for number, row in enumerate(rows, 1)
     ]
     names = [job.name for job in jobs]
@@ -149,28 +147,56 @@ def _csv_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def _job(
-    row: Mapping[str, Any],
-    base: Mapping[str, Any],
-    leading: tuple[str, ...],
-    folder: Path,
-    where: str,
+    leading: list[tuple[str, Any]], own: list[tuple[str, Any]], folder: Path, where: str
 ) -> ClipJob:
-    values = {**base, **row}
-    if "video" not in values:
+    """The clip of one manifest row (``own``: the defaults, then the row), after ``leading``."""
+    name = next((str(v) for k, v in reversed(own) if k == "name"), None)
+    options = [*leading, *_resolved([(k, v) for k, v in own if k != "name"], folder, where)]
+    try:
+        values = run_values(options)
+    except PluginError as error:
+        raise InputError(f"{where}: {error}") from None
+    inputs = dict(values.paths)
+    if "video" not in inputs:
         raise InputError(f"{where} has no `video`")
-    reserved = sorted(set(values) & set(RESERVED))
+    config = {}
+    if "config" in inputs:
+        config = read_toml(inputs.pop("config"), f"{where}: config")
+    video = inputs["video"]
+    name = name if name is not None else (video.stem if video.is_file() else video.name)
+    if not name or "/" in name or name.startswith("."):
+        raise InputError(f"{where}: name {name!r} cannot be a folder name")
+    job = ClipJob(name, inputs, values.given, config)
+    _check(job, where)
+    return job
+
+
+def _resolved(
+    options: Sequence[tuple[str, Any]], folder: Path, where: str
+) -> list[tuple[str, Any]]:
+    """``options`` with their file options' paths made absolute against ``folder`` and checked;
+    refused where they set what a batch sets itself."""
+    reserved = sorted({k for k, _ in options} & set(RESERVED))
     if reserved:
         raise InputError(f"{where} sets {', '.join(reserved)}: dmt batch sets these itself")
-    inputs = {}
-    for key in PATH_OPTIONS:
-        if key in values:
-            path = Path(str(values.pop(key))).expanduser()
+    resolved = []
+    for key, value in options:
+        if key in PATH_OPTIONS:
+            path = Path(str(value)).expanduser()
             path = path if path.is_absolute() else folder / path
             if not path.exists():
                 raise InputError(f"{where}: {key} {str(path)!r} does not exist")
-            inputs[key] = path
-    video = inputs["video"]
-    name = str(values.pop("name", video.stem if video.is_file() else video.name))
-    if not name or "/" in name or name.startswith("."):
-        raise InputError(f"{where}: name {name!r} cannot be a folder name")
-    return ClipJob(name, inputs, tuple(values.items()), leading)
+            value = path
+        resolved.append((key, value))
+    return resolved
+
+
+def _check(job: ClipJob, where: str) -> None:
+    """The clip's usage mistakes (plugin names, option keys and values), before any clip runs."""
+    try:
+        choices = job.choices()
+        choices.run_config()
+        choices.output_settings()
+        choices.check()
+    except PluginError as error:  # an unknown name or option, or a plugin that fails to load
+        raise InputError(f"{where}: {error}") from None

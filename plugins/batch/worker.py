@@ -1,10 +1,11 @@
 """One clip of a batch on a worker: its inputs read where the driver has them when this node
 sees them, else unpacked from the bytes shipped with the task into a node-local scratch folder;
-``dmt run`` run in this process; its outputs returned as bytes.
+the pipeline run in this process (:func:`dmt_core.pipeline.selection.run_selected`, as ``dmt
+run`` does); its outputs returned as bytes.
 
 The scratch folder is named by the job's digest and kept until the clip succeeds, so a retry on
 the same node (Ray retries a task whose worker died) finds the run's checkpoint and resumes it
-with ``--resume`` instead of starting again. Each new checkpoint is also sent to a
+(``resume`` in its output settings) instead of starting again. Each new checkpoint is also sent to a
 :class:`CheckpointKeeper` off the node (the driver's board), so a retry on another node, after
 this one was lost, resumes from it too.
 """
@@ -17,16 +18,18 @@ import shutil
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 from dmt_core.atomic import atomic_path
-from dmt_core.errors import InputError
+from dmt_core.errors import DmtError, InputError, os_error_message
+from dmt_core.evaluation.run_report import write_report
 from dmt_core.memory import peak_rss_mib
 from dmt_core.pipeline.names import CHECKPOINT_NAME, RECORD_NAME
+from dmt_core.pipeline.selection import run_selected
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.batch.manifest import ClipJob
 from dmt_plugins.batch.transport import collect, unpack
@@ -107,16 +110,15 @@ def run_clip(
     resumed = (out / CHECKPOINT_NAME).is_file() and not (out / RECORD_NAME).is_file()
     if out.exists() and not resumed:
         shutil.rmtree(out)  # killed before its first checkpoint: start again
-    arguments = ["run", *job.run_arguments(local), "-o", str(out), "-q"]
     with _shipping(out / CHECKPOINT_NAME, digest, keeper):
-        error = _run_dmt(arguments + (["--resume"] if resumed else []), threads, progress)
+        error = _quietly(threads, lambda: _run(job, local, out, resumed, progress))
     for key, path in local.items():  # name the user's files, not this worker's copies
         error = error.replace(str(path), str(job.inputs[key]))
     seconds = time.perf_counter() - started
     if error:
         shutil.rmtree(scratch, ignore_errors=True)
         return ClipResult(job.name, "failed", error, seconds, attempts, resumed)
-    note = _run_dmt(["report", str(out), "-q"], threads) if report else ""
+    note = _quietly(threads, lambda: write_report(out)) if report else ""
     files = collect(out)
     shutil.rmtree(scratch, ignore_errors=True)
     return ClipResult(
@@ -192,13 +194,22 @@ def _count_attempt(scratch: Path) -> int:
     return count
 
 
-def _run_dmt(arguments: list[str], threads: int, progress: ProgressCallback | None = None) -> str:
-    """Run one dmt command in this process (its progress to ``progress``); its one-line error,
-    or ''."""
-    import click
+def _run(
+    job: ClipJob,
+    local: dict[str, Path],
+    out: Path,
+    resumed: bool,
+    progress: ProgressCallback | None,
+) -> None:
+    run_selected(
+        local["video"], out, job.choices(resume=resumed), mask=local.get("mask"),
+        masks=local.get("masks"), tracks=local.get("tracks"), progress=progress,
+    )  # fmt: skip
 
-    from dmt_cli.progress import forwarded_progress
 
+def _quietly(threads: int, work: Callable[[], object]) -> str:
+    """Run ``work`` with ``threads`` torch and OpenCV threads (0: as they are) and its output
+    (notes, library messages) kept off the worker's console; its one-line error, or ''."""
     if threads:
         import cv2
         import torch
@@ -206,19 +217,14 @@ def _run_dmt(arguments: list[str], threads: int, progress: ProgressCallback | No
         # Both pools follow the clip's CPUs, or workers sharing a node oversubscribe it.
         torch.set_num_threads(threads)
         cv2.setNumThreads(threads)
-    from dmt_cli.main import cli
-
     output = io.StringIO()
-    token = forwarded_progress.set(progress)
     try:
         with redirect_stdout(output), redirect_stderr(output):
-            cli.main(args=arguments, prog_name="dmt", standalone_mode=False)
-    except click.ClickException as error:
-        return error.format_message()
-    except click.exceptions.Exit as exit_:
-        return "" if exit_.exit_code == 0 else f"dmt run exited with {exit_.exit_code}"
-    except click.Abort:
+            work()
+    except DmtError as error:
+        return str(error)
+    except OSError as error:
+        return os_error_message(error)
+    except KeyboardInterrupt:
         return "interrupted"
-    finally:
-        forwarded_progress.reset(token)
     return ""
