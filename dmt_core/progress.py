@@ -14,6 +14,7 @@ or nothing.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -39,6 +40,18 @@ class ProgressUpdate:
 
 
 ProgressCallback = Callable[[ProgressUpdate], None]
+
+
+def within(callback: ProgressCallback | None, stage: str) -> ProgressCallback | None:
+    """``callback`` for work done inside ``stage``: its stages are reported as ``"stage:
+    inner"`` (a masker that tracks reports ``masking: tracking``, not the run's ``tracking``)."""
+    if callback is None:
+        return None
+
+    def inner(update: ProgressUpdate) -> None:
+        callback(dataclasses.replace(update, stage=f"{stage}: {update.stage}"))
+
+    return inner
 
 
 class ProgressStage:

@@ -61,7 +61,9 @@ def test_a_run_without_masks_says_which_masker_and_records_it(clip, tmp_path: Pa
     assert result.exit_code == 0, result.output
     assert "note: masker 'auto' chose 'background'" in result.output
     record = json.loads((out / "run.json").read_text())
-    assert record["masks"]["masker"] == "auto" and 0.01 < record["masks"]["share"] < 0.9
+    assert record["masks"]["masker"] == "auto" and 0.01 < record["masks"]["frame_share"] < 0.9
+    said = next(n["message"] for n in record["notes"] if "cover" in n["message"])
+    assert f"cover {100 * record['masks']['frame_share']:.1f}% of the video frame" in said
     assert any("chose 'background'" in n["message"] for n in record["notes"])
 
 
@@ -82,3 +84,20 @@ def test_masks_covering_almost_everything_get_a_warning(clip, tmp_path: Path, ca
                                      str(tmp_path / "n"), "-q"])  # fmt: skip
     assert "warning" not in quiet.output  # `none` is what it says
     assert logging.getLogger("dmt").handlers == []  # the CLI's handler is gone afterwards
+
+
+def test_the_moving_region_masker_reports_its_tracking_inside_masking(tmp_path: Path) -> None:
+    """Its own tracking is part of masking (``masking: tracking``), not the run's tracking bar,
+    and it tracks with the pipeline's default tracker unless told otherwise."""
+    from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
+    from dmt_core.testing.inputs import ProgressRecorder
+    from dmt_plugins.maskers.motion import MotionMasker
+
+    video = Video.open(samples.write_sample_video(tmp_path / "clip"))
+    recorder = ProgressRecorder()
+    MotionMasker().masks(video, progress=recorder)
+    recorder.assert_well_formed()
+    assert {u.stage for u in recorder.updates} == {"masking: tracking", "masking"}
+    assert (
+        MotionMasker().options.tracker == AutoMasker().options.tracker == DEFAULT_PLUGINS["tracker"]
+    )

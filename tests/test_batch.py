@@ -67,7 +67,12 @@ def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
     a, b = read_jobs(manifest, run_options(["--size", "64", "--exporter", "svg"]))
     assert a.given == {
         "exporter": {"names": ["svg"]},
-        "run": {"size": "64", "strokes": 8, "weights": {"consistency": 0.0}, "cache_targets": False},
+        "run": {
+            "size": "64",
+            "strokes": 8,
+            "weights": {"consistency": 0.0},
+            "cache_targets": False,
+        },
     }
     assert b.name == "small" and b.given["run"] == {"size": "64", "strokes": 12}
     assert a.choices().run_config().weights["consistency"] == 0

@@ -108,7 +108,7 @@ def placement(
         )
     if canvas and "video_indices" in canvas:
         indices = np.asarray(canvas["video_indices"], int)
-        box = tuple(float(v) for v in canvas.get("box", canvas.get("crop_box")))
+        box = tuple(float(v) for v in canvas["box"])
     else:
         indices = np.arange(count)
         box = square_box(np.zeros((1, 1, 1), bool), video.size, "none")

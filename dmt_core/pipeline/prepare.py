@@ -34,6 +34,8 @@ class Canvas:
         fps: frames per second of the selected frames (the video's divided by the stride).
         box: (x0, y0, side) of the square of the video the canvas shows, video pixels.
         indices: (T,) the video frame of each canvas frame.
+        frame_share: the share of the video frame the masks of the frame range cover, over
+            all its frames (what the run's note says; ``masks.share`` is the canvas's).
     """
 
     frames: np.ndarray
@@ -42,6 +44,7 @@ class Canvas:
     fps: float
     box: tuple[float, float, float]
     indices: np.ndarray
+    frame_share: float
 
 
 def select_frames(video: Video, span: FrameRange, stride: int) -> np.ndarray:
@@ -116,7 +119,7 @@ ALMOST_NONE, ALMOST_ALL = 0.01, 0.9
 
 def _note_share(masker: str, share: float) -> None:
     """Say how much of the frame the masks cover, and warn when it is almost none or all."""
-    LOG.info("masks (%s) cover %.1f%% of the frame", masker, 100 * share)
+    LOG.info("masks (%s) cover %.1f%% of the video frame", masker, 100 * share)
     if masker != "none" and not ALMOST_NONE <= share <= ALMOST_ALL:
         LOG.warning(
             "the masks cover %s of the frame (%.1f%%): give the object's mask (--mask FILE) or "
@@ -139,6 +142,7 @@ def prepare(
     indices = select_frames(video, config.frames, config.stride)
     first = config.frames.start
     range_masks = object_masks(masker, video, config.frames, progress)
+    frame_share = float(range_masks.mean())  # as object_masks' note says it
     masks = range_masks[indices - first]
     if tracks is None:
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
@@ -162,4 +166,4 @@ def prepare(
         frame_step=config.stride,
         box=box,
     )
-    return Canvas(frames, canvas_masks, canvas_tracks, fps, box, indices)
+    return Canvas(frames, canvas_masks, canvas_tracks, fps, box, indices, frame_share)

@@ -274,9 +274,15 @@ def run_record(
         "frames": {
             "video_indices": canvas.indices.tolist(),
             "fps": canvas.fps,
-            "crop_box": canvas.box,
+            "box": canvas.box,
         },
-        "masks": {"masker": plugins.masker.name, "share": round(float(canvas.masks.mean()), 4)},
+        # frame_share: of the video frame, every frame of the range (the note's figure);
+        # canvas_share: of the canvas, the frames used (what sets the stroke widths).
+        "masks": {
+            "masker": plugins.masker.name,
+            "frame_share": round(canvas.frame_share, 4),
+            "canvas_share": round(float(canvas.masks.mean()), 4),
+        },
         "degree": degree,
         "timings": {k: round(v, 3) for k, v in timings.items()},
         "peak_rss_mib": peak_rss_mib(),

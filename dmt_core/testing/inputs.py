@@ -24,6 +24,16 @@ class ProgressRecorder:
         assert isinstance(update, ProgressUpdate)
         self.updates.append(update)
 
+    def assert_well_formed(self) -> None:
+        """Some progress was reported, no stage passed its total (a bar showing ``21/20``),
+        and the last update marks its stage done."""
+        assert self.updates, "no progress reported"
+        over = [u for u in self.updates if u.total is not None and u.completed > u.total]
+        assert not over, (
+            f"stage {over[0].stage!r} reported {over[0].completed:g} of {over[0].total:g} units"
+        )
+        assert self.updates[-1].done, "the last update must mark its stage done"
+
 
 class CountingVideo(Video):
     """A video that records which frames were decoded (``decoded``), to check that a plugin

@@ -79,7 +79,8 @@ class MaskerContract(VideoInput, PluginContract):
             np.testing.assert_array_equal(masks, instance.masks(video)[first:stop])
 
     def test_reports_progress(self, instance: Any, video: Video) -> None:
-        """Progress is reported, and the last update marks its stage done."""
+        """Progress is reported, never past its total, and the last update marks its stage
+        done."""
         recorder = ProgressRecorder()
         instance.masks(video, progress=recorder)
-        assert recorder.updates and recorder.updates[-1].done
+        recorder.assert_well_formed()

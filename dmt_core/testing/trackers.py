@@ -147,11 +147,11 @@ class TrackerContract(VideoInput, PluginContract):
         assert instance.track(video) == instance.track(video)
 
     def test_reports_progress(self, instance: Any, video: Video) -> None:
-        """Progress is reported, and the last update marks its stage done."""
+        """Progress is reported, never past its total, and the last update marks its stage
+        done."""
         recorder = ProgressRecorder()
         instance.track(video, progress=recorder)
-        assert recorder.updates, "no progress reported"
-        assert recorder.updates[-1].done, "the last update must mark its stage done"
+        recorder.assert_well_formed()
 
     def test_frame_range(self, instance: Any, video: Video) -> None:
         """``frames`` selects the range: tracks of its frames only (row 0 is its first frame,

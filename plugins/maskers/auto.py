@@ -19,14 +19,16 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
 from dmt_plugins.maskers.background import BackgroundMasker, plain_background
-from dmt_plugins.maskers.motion import MotionMasker
+from dmt_plugins.maskers.motion import MotionMasker, MotionMaskerOptions
 
 LOG = logging.getLogger("dmt.maskers")
 
 
 @dataclass(frozen=True)
 class AutoOptions:
-    tracker: str = option("lk", "tracker of the moving-region masker, when it is chosen")
+    tracker: str = option(
+        MotionMaskerOptions.tracker, "tracker of the moving-region masker, when it is chosen"
+    )
 
 
 class AutoMasker(BaseMasker):

@@ -20,14 +20,19 @@ import numpy as np
 from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
-from dmt_core.progress import ProgressCallback, ProgressStage
+from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
+from dmt_core.progress import ProgressCallback, ProgressStage, within
 from dmt_core.video import Video
 from dmt_plugins.maskers.common import filled_outlines
 
 
 @dataclass(frozen=True)
 class MotionMaskerOptions:
-    tracker: str = option("lk", "tracker plugin that finds the moving points")
+    # Its own tracker, not the run's --tracker: it needs points all over the frame (the
+    # background's give the camera's motion), which a vertex or masked tracker does not give.
+    tracker: str = option(
+        DEFAULT_PLUGINS["tracker"], "tracker plugin that finds the moving points (its own)"
+    )
     points: int = option(2000, "points to track", minimum=10, maximum=10000)
     min_motion: float = option(1.5, "pixels per frame above which a point is moving", minimum=0)
     camera: bool = option(True, "measure motion relative to the background's (camera) motion")
@@ -55,7 +60,7 @@ class MotionMasker(BaseMasker):
 
         o = self.options
         tracker = default_registry().create("tracker", o.tracker, {"points": o.points})
-        tracks = tracker.track(video, frames, progress=progress)
+        tracks = tracker.track(video, frames, progress=within(progress, "masking"))
         positions, visible = tracks.positions, tracks.visible
         step = relative_steps(positions, visible, video.size, o.camera)
         speed = np.zeros(visible.shape)

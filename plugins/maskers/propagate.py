@@ -97,7 +97,8 @@ class PropagatingMasker(BaseMasker):
             for start, end, step in chains(sorted(keys), first, stop):
                 mask, previous = keys[start], video.frame(start)
                 result[start - first] = mask
-                stage.advance()
+                if step == -1:  # each keyframe starts one chain each way: count it once
+                    stage.advance()
                 for index in range(start + step, end, step):
                     current = video.frame(index)
                     mask = self.step(mask, previous, current)
