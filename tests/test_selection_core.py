@@ -83,3 +83,20 @@ def test_ffmpeg_log_lines_stay_out_of_the_error(tmp_path: Path) -> None:
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert result.returncode == 1 and len(lines) == 1, result.stderr
     assert lines[0].startswith("Error:") and "damaged.mp4" in lines[0]
+
+
+def test_output_settings_defaults_are_the_pipeline_s() -> None:
+    """One default each: run()'s keywords, the checkpoint interval and the placements are the
+    ones OutputSettings declares."""
+    import inspect
+    import typing
+
+    from dmt_core.pipeline.runner import run
+    from dmt_core.placement import PLACEMENTS
+
+    defaults = OutputSettings()
+    keywords = inspect.signature(run).parameters
+    for name, value in defaults.run_arguments().items():
+        assert keywords[name].default == value, name
+    hints = typing.get_type_hints(OutputSettings)
+    assert typing.get_args(hints["placement"]) == PLACEMENTS

@@ -22,6 +22,15 @@ OWNER, HINT = "RunConfig", "see `dmt run --help`"
 PAPER_WEIGHTS = {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
 
 
+#: Memory for frames' encodings kept between iterations (``cache_targets``), MiB. The kornia
+#: encoder's at 224 px take 0.38 MiB a frame, so clips of up to 42 frames are encoded once;
+#: a longer clip keeps its first 42 drawn and encodes the rest again when they are drawn, so
+#: memory stays bounded whatever its length (docs/pipeline.md).
+TARGET_CACHE_MIB = 16
+#: Iterations between two checkpoints of a run, unless its output settings say otherwise.
+CHECKPOINT_EVERY = 50
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything that decides a run's result (recorded in run.json and the checkpoint).
@@ -47,7 +56,7 @@ class RunConfig:
             frame) the encoder compares besides the original; 0 (default) compares the original
             only. Views make every target encoding be recomputed per iteration.
         cache_targets: keep frames' encodings between iterations, up to
-            :data:`~dmt_core.pipeline.optimise.TARGET_CACHE_MIB` (frames beyond it are encoded
+            :data:`TARGET_CACHE_MIB` (frames beyond it are encoded
             again each time they are drawn), so memory stays bounded whatever the clip's
             length; False recomputes every chunk's.
         representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
@@ -80,7 +89,9 @@ class RunConfig:
         0, "random views (CLIPasso perspective + crop) compared besides the original", minimum=0
     )
     cache_targets: bool = option(
-        True, "keep frames' encodings between iterations (up to 16 MiB; memory stays bounded)"
+        True,
+        f"keep frames' encodings between iterations (up to {TARGET_CACHE_MIB} MiB; memory stays "
+        "bounded)",
     )
     representation: Literal["dmt", "per-frame"] = option(
         "dmt", "per-frame: independent strokes per frame (CLIPasso-style ablation)"

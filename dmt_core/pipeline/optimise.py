@@ -22,17 +22,12 @@ from dmt_core.augment import ViewSettings, random_homographies, with_views
 from dmt_core.errors import DmtError
 from dmt_core.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
-from dmt_core.pipeline.config import RunConfig
+from dmt_core.pipeline.config import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.trajectory import control_points
 
 #: Non-finite steps in a row after which the optimisation stops (each halves the step size).
 MAX_FAILED_STEPS = 5
-#: Memory for frames' encodings kept between iterations (``cache_targets``), MiB. The kornia
-#: encoder's at 224 px take 0.38 MiB a frame, so clips of up to 42 frames are encoded once;
-#: a longer clip keeps its first 42 drawn and encodes the rest again when they are drawn, so
-#: memory stays bounded whatever its length (docs/pipeline.md).
-TARGET_CACHE_MIB = 16
 
 
 def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
@@ -167,7 +162,7 @@ class Optimisation:
         problem: Problem,
         config: RunConfig,
         checkpoint: Path | None = None,
-        checkpoint_every: int = 50,
+        checkpoint_every: int = CHECKPOINT_EVERY,
         identity: Mapping[str, Any] | None = None,
     ) -> None:
         self.problem, self.config = problem, config

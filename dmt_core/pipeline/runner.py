@@ -22,7 +22,7 @@ from dmt_core.errors import DmtError, InputError
 from dmt_core.export import export_animation, output_paths
 from dmt_core.memory import peak_rss_mib, torch_peak_mib
 from dmt_core.notes import collect_notes
-from dmt_core.pipeline.config import RunConfig
+from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
 from dmt_core.pipeline.initialise import (
     density_map,
     initial_coefficients,
@@ -75,7 +75,7 @@ def run(
     force: bool = False,
     progress: ProgressCallback | None = None,
     resume: bool = False,
-    checkpoint_every: int = 50,
+    checkpoint_every: int = CHECKPOINT_EVERY,
     placement: str = DEFAULT_PLACEMENT,
 ) -> RunResult:
     """Run the method on ``video`` and write everything into the folder ``output``.

@@ -25,8 +25,9 @@ from typing import TYPE_CHECKING, Any, Literal
 from dmt_core.errors import OptionError
 from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.options import build_options, option
-from dmt_core.pipeline.config import RunConfig
+from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
 from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
+from dmt_core.placement import DEFAULT_PLACEMENT
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
@@ -54,10 +55,11 @@ class OutputSettings:
 
     force: bool = option(False, "overwrite existing outputs")
     resume: bool = option(False, "continue from OUTDIR/checkpoint.npz (same options)")
-    checkpoint_every: int = option(50, "iterations between checkpoints", minimum=1)
+    checkpoint_every: int = option(CHECKPOINT_EVERY, "iterations between checkpoints", minimum=1)
     fps_out: float | None = option(None, "frame rate of the exports (none: the clip's)", above=0)
     placement: Literal["crop", "video"] = option(
-        "crop", "where the exports draw: crop = the optimisation canvas; video = the video's frame"
+        DEFAULT_PLACEMENT,
+        "where the exports draw: crop = the optimisation canvas; video = the video's frame",
     )
 
     def run_arguments(self) -> dict[str, Any]:
