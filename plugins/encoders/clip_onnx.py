@@ -70,7 +70,11 @@ class ClipOnnxEncoder(BaseEncoder):
 
         path = self.options.model
         if path is None:
-            raise InputError("encoder 'clip-onnx' needs its model: -O encoder.model=PATH.onnx")
+            raise InputError(
+                "encoder 'clip-onnx' needs its model: -O encoder.model=PATH.onnx; make one from "
+                "CLIP weights with `dmt encoder export-clip WEIGHTS -o clip.onnx` "
+                "(docs/encoders.md)"
+            )
         if not Path(path).is_file():
             raise InputError(f"CLIP file {str(path)!r} does not exist")
         where = f"CLIP file {str(path)!r}"

@@ -58,7 +58,10 @@ class OnnxMasker(BaseMasker):
     def _open(self) -> tuple[Any, str, str]:
         path = self.options.model
         if path is None:
-            raise InputError("masker 'onnx' needs its model: -O masker.model=PATH.onnx")
+            raise InputError(
+                "masker 'onnx' needs its model: -O masker.model=PATH.onnx (a salient-object "
+                "model such as U2Net; its contract is in docs/pipeline.md)"
+            )
         if not Path(path).is_file():
             raise InputError(f"mask model {str(path)!r} does not exist")
         session = cpu_session(path, f"mask model {str(path)!r}")

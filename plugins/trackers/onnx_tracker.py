@@ -136,7 +136,10 @@ class OnnxTracker(BaseTracker):
     def _open(self) -> tuple[Any, ModelSignature]:
         path = self.options.model
         if path is None:
-            raise InputError("tracker 'onnx' needs its model: -O tracker.model=PATH.onnx")
+            raise InputError(
+                "tracker 'onnx' needs its model: -O tracker.model=PATH.onnx; the file's contract "
+                "and a CoTracker3 export recipe are in docs/trackers.md"
+            )
         if not Path(path).is_file():
             raise InputError(f"ONNX tracker {str(path)!r} does not exist")
         session = cpu_session(path, f"ONNX tracker {str(path)!r}", self.options.threads)
