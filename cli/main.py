@@ -47,7 +47,7 @@ class DmtGroup(click.Group):
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
-            with _sigterm_as_interrupt(), _notes_on_stderr():
+            with _sigterm_as_interrupt(), notes_on_stderr():
                 return super().invoke(ctx)
         except KeyboardInterrupt:
             if _debug(ctx):
@@ -107,10 +107,16 @@ class _NoteLine(logging.Handler):
 
 
 @contextlib.contextmanager
-def _notes_on_stderr() -> Iterator[None]:
+def notes_on_stderr() -> Iterator[None]:
+    """While the block runs, each note is one line on stderr, once: a command run inside
+    another (a program calling the CLI in-process) adds no second handler, and the previous
+    state (level, propagation to a root handler) comes back after it."""
     logger = logging.getLogger("dmt")
+    if any(isinstance(h, _NoteLine) for h in logger.handlers):
+        yield
+        return
     handler = _NoteLine(logging.INFO)
-    previous = logger.level
+    previous = logger.level, logger.propagate
     logger.addHandler(handler)
     logger.setLevel(logging.INFO)
     logger.propagate = False  # said once, not again by a root handler
@@ -118,8 +124,8 @@ def _notes_on_stderr() -> Iterator[None]:
         yield
     finally:
         logger.removeHandler(handler)
-        logger.setLevel(previous)
-        logger.propagate = True
+        logger.setLevel(previous[0])
+        logger.propagate = previous[1]
 
 
 def _debug(ctx: click.Context) -> bool:

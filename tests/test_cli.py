@@ -230,3 +230,25 @@ def test_cli_import_loads_no_plugin_and_listing_imports_no_torch() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stderr
+
+
+def test_a_note_is_said_once_when_dmt_runs_inside_a_dmt_command(capsys) -> None:
+    """A program with root logging (Ray's workers have it) running a dmt command inside
+    another: each note is one line, during the inner command and after it."""
+    import logging
+    import sys
+
+    from dmt_cli.main import notes_on_stderr
+
+    logger, root = logging.getLogger("dmt.test"), logging.getLogger()
+    program_handler = logging.StreamHandler(sys.stderr)
+    root.addHandler(program_handler)
+    try:
+        with notes_on_stderr():
+            with notes_on_stderr():
+                logger.info("inside")
+            logger.info("after")
+    finally:
+        root.removeHandler(program_handler)
+    said = capsys.readouterr().err
+    assert said.count("inside") == 1 and said.count("after") == 1, said

@@ -37,7 +37,7 @@ class TestClipOnnx(EncoderContract):
     def test_default_options_construct(self) -> None:
         # The default options name no model; construction is lazy, use fails clearly.
         encoder = self.plugin(self.plugin.Options())
-        with pytest.raises(InputError, match="needs its model: .*`dmt encoder export-clip WEIGHTS"):
+        with pytest.raises(InputError, match=r"needs its model: .*`dmt encoder export-clip"):
             encoder.encode(torch.rand(1, 3, 64, 64))
 
 

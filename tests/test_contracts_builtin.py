@@ -86,5 +86,5 @@ class TestOnnxMasker(MaskerContract):
         wrong = export_wrong_model(tmp_path / "wrong.onnx")
         with pytest.raises(PluginError, match=r"must return \(B, 1, h, w\)"):
             OnnxMasker(OnnxMasker.Options(model=wrong)).masks(video)
-        with pytest.raises(InputError, match="needs its model: .*docs/"):
+        with pytest.raises(InputError, match=r"needs its model: .*docs/"):
             OnnxMasker().masks(video)

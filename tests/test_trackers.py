@@ -125,7 +125,7 @@ def test_onnx_model_contract_is_checked(tmp_path: Path, video: Video) -> None:
     text.write_text("not a model")
     with pytest.raises(PluginError, match="not an ONNX model"):
         OnnxTracker(OnnxTracker.Options(model=text)).track(video)
-    with pytest.raises(InputError, match="needs its model: .*docs/"):
+    with pytest.raises(InputError, match=r"needs its model: .*docs/"):
         OnnxTracker().track(video)
 
 
