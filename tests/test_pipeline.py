@@ -67,10 +67,15 @@ def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> N
     """Frames' encodings kept between iterations (the default) give the coefficients of
     encoding every chunk again: the cache only saves work."""
     frames, masks = clip
+    hits = {}
     for name, switch in (("kept", "--cache-targets"), ("again", "--no-cache-targets")):
+        # 12 one-frame iterations on 8 frames: some frame is drawn twice, a hit for the cache.
         result = run("run", frames, "--masks", masks, "-o", tmp_path / name, *FAST, switch,
-                     "--exporter", "dmt")  # fmt: skip
+                     "--iterations", "12", "--exporter", "dmt")  # fmt: skip
         assert result.exit_code == 0, result.output
+        losses = json.loads((tmp_path / name / "run.json").read_text())["losses"]
+        hits[name] = sum(record["cached_frames"] for record in losses)
+    assert hits["kept"] >= 4 and hits["again"] == 0, hits
     kept = SketchAnimation.load(tmp_path / "kept" / "animation.dmt")
     again = SketchAnimation.load(tmp_path / "again" / "animation.dmt")
     np.testing.assert_array_equal(kept.coefficients, again.coefficients)

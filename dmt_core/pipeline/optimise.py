@@ -136,7 +136,8 @@ class Outcome:
 @dataclass(frozen=True)
 class OptimisationResult:
     """coefficients: (S, P, n + 1, 2) optimised; history: one record per accepted iteration
-    (each loss, ``total``, ``seconds`` and the time split); outcome: see :class:`Outcome`."""
+    (each loss, ``total``, ``cached_frames``, ``seconds`` and the time split); outcome: see
+    :class:`Outcome`."""
 
     coefficients: np.ndarray
     history: list[dict[str, float]]
@@ -208,6 +209,7 @@ class Optimisation:
         self.optimiser.zero_grad(set_to_none=True)
         record: dict[str, Any] = {name: 0.0 for name in self.problem.losses}
         record["total"] = 0.0
+        record["cached_frames"] = 0  # frames whose target encodings the cache gave
         split = {"render_s": 0.0, "encode_s": 0.0, "loss_s": 0.0, "backward_s": 0.0}
         homographies = None
         if self.views.views:
@@ -257,7 +259,7 @@ class Optimisation:
             target_encoding = encode_targets(problem.encoder, with_views(images, homographies))
         else:
             sketch_encoding = problem.encoder.encode(sketch)
-            target_encoding = self._targets(chunk, images)
+            target_encoding = self._targets(chunk, images, record)
         split["encode_s"] += time.perf_counter() - clock
         clock = time.perf_counter()
         context = LossContext(
@@ -284,9 +286,10 @@ class Optimisation:
         split["backward_s"] += time.perf_counter() - clock
         record["total"] += float(total.detach())
 
-    def _targets(self, chunk: np.ndarray, images: torch.Tensor) -> Encoding:
+    def _targets(self, chunk: np.ndarray, images: torch.Tensor, record: dict[str, Any]) -> Encoding:
         kept = self.cache.lookup(chunk) if self.cache is not None else None
         if kept is not None:
+            record["cached_frames"] += len(chunk)
             return kept
         encoding = encode_targets(self.problem.encoder, images)
         if self.cache is not None:
