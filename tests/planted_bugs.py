@@ -280,6 +280,7 @@ class Planted:
     plugin: type
     baseline: type  # the working plugin's contract test class
     check: str
+    says: str  # a regular expression the check's failure message must match: its own reason
 
     @property
     def contract(self) -> type:
@@ -287,33 +288,153 @@ class Planted:
 
 
 PLANTED = (
-    Planted(StaticTracker, TestLucasKanade, "test_follows_the_sample_motion"),
-    Planted(ReversedTimeTracker, TestLucasKanade, "test_follows_the_sample_motion"),
-    Planted(SwappedAxesTracker, TestLucasKanade, "test_follows_the_given_queries"),
-    Planted(QueryFrameBlindTracker, TestLucasKanade, "test_follows_queries_from_a_later_frame"),
-    Planted(LazyOwnPointsTracker, TestLucasKanade, "test_own_points_move_with_the_square"),
-    Planted(InvertedMasker, TestFileMasker, "test_masks_the_moving_square"),
-    Planted(LateMasker, TestFileMasker, "test_masks_the_moving_square"),
-    Planted(FirstMaskMasker, TestFileMasker, "test_masks_the_moving_square"),
-    Planted(TransposedMasker, TestFileMasker, "test_one_bool_mask_per_frame"),
-    Planted(BlindEmbeddingEncoder, TestRandomConvEncoder, "test_gradients_reach_the_images"),
-    Planted(BlindEmbeddingEncoder, TestRandomConvEncoder, "test_similarity_follows_the_picture"),
-    Planted(DetachedEmbeddingEncoder, TestRandomConvEncoder, "test_gradients_reach_the_images"),
-    Planted(DetachedLayersEncoder, TestRandomConvEncoder, "test_gradients_reach_the_images"),
-    Planted(ColourOnlyEncoder, TestRandomConvEncoder, "test_similarity_follows_the_picture"),
-    Planted(NegatedGeometricLoss, TestGeometric, "test_grows_with_the_mismatch"),
-    Planted(OffsetSemanticLoss, TestSemantic, "test_zero_where_it_should_be"),
-    Planted(SimilaritySemanticLoss, TestSemantic, "test_grows_with_the_mismatch"),
-    Planted(StillnessConsistencyLoss, TestConsistency, "test_zero_where_it_should_be"),
-    Planted(SwappedAxesRasterizer, TestSoftRasterizer, "test_draws_where_the_points_are"),
-    Planted(HalfWidthRasterizer, TestSoftRasterizer, "test_draws_the_declared_width"),
-    Planted(UpsideDownRasterizer, TestSoftRasterizer, "test_draws_where_the_points_are"),
-    Planted(CornerPixelRasterizer, TestSoftRasterizer, "test_draws_where_the_points_are"),
-    Planted(FixedRateLottieExporter, TestLottie, "test_follows_the_frame_rate"),
-    Planted(UpsideDownLottieExporter, TestLottie, "test_draws_where_the_strokes_are"),
-    Planted(CentreOriginSvgExporter, TestAnimatedSvg, "test_draws_where_the_strokes_are"),
-    Planted(UpsideDownGifExporter, TestGif, "test_draws_where_the_strokes_are"),
-    Planted(ShortGifExporter, TestGif, "test_frame_count_and_canvas"),
+    Planted(
+        StaticTracker,
+        TestLucasKanade,
+        "test_follows_the_sample_motion",
+        r"does not follow the motion",
+    ),
+    Planted(
+        ReversedTimeTracker,
+        TestLucasKanade,
+        "test_follows_the_sample_motion",
+        r"does not follow the motion",
+    ),
+    Planted(
+        SwappedAxesTracker,
+        TestLucasKanade,
+        "test_follows_the_given_queries",
+        r"are x and y swapped",
+    ),
+    Planted(
+        QueryFrameBlindTracker,
+        TestLucasKanade,
+        "test_follows_queries_from_a_later_frame",
+        r"does not follow the motion",
+    ),
+    Planted(
+        LazyOwnPointsTracker,
+        TestLucasKanade,
+        "test_own_points_move_with_the_square",
+        r"its points on the square moved by",
+    ),
+    Planted(
+        InvertedMasker,
+        TestFileMasker,
+        "test_masks_the_moving_square",
+        r"is it the object, not the background",
+    ),
+    Planted(
+        LateMasker, TestFileMasker, "test_masks_the_moving_square", r"are the masks in frame order"
+    ),
+    Planted(
+        FirstMaskMasker, TestFileMasker, "test_masks_the_moving_square", r"overlaps the square by"
+    ),
+    Planted(
+        TransposedMasker, TestFileMasker, "test_one_bool_mask_per_frame", r"got \(8, 64, 48\)"
+    ),
+    Planted(
+        BlindEmbeddingEncoder,
+        TestRandomConvEncoder,
+        "test_gradients_reach_the_images",
+        r"the embedding does not depend on the images",
+    ),
+    Planted(
+        BlindEmbeddingEncoder,
+        TestRandomConvEncoder,
+        "test_similarity_follows_the_picture",
+        r"the next frame must be the most similar",
+    ),
+    Planted(
+        DetachedEmbeddingEncoder,
+        TestRandomConvEncoder,
+        "test_gradients_reach_the_images",
+        r"the embedding does not depend on the images",
+    ),
+    Planted(
+        DetachedLayersEncoder,
+        TestRandomConvEncoder,
+        "test_gradients_reach_the_images",
+        r"layer 0 does not depend on the images",
+    ),
+    Planted(
+        ColourOnlyEncoder,
+        TestRandomConvEncoder,
+        "test_similarity_follows_the_picture",
+        r"the next frame must be the most similar",
+    ),
+    Planted(
+        NegatedGeometricLoss,
+        TestGeometric,
+        "test_grows_with_the_mismatch",
+        r"it must grow as the sketch departs",
+    ),
+    Planted(
+        OffsetSemanticLoss, TestSemantic, "test_zero_where_it_should_be", r"on a perfect match"
+    ),
+    Planted(
+        SimilaritySemanticLoss,
+        TestSemantic,
+        "test_grows_with_the_mismatch",
+        r"it must grow as the sketch departs",
+    ),
+    Planted(
+        StillnessConsistencyLoss,
+        TestConsistency,
+        "test_zero_where_it_should_be",
+        r"on a perfect match",
+    ),
+    Planted(
+        SwappedAxesRasterizer,
+        TestSoftRasterizer,
+        "test_draws_where_the_points_are",
+        r"drew ink centred at \(10\.00",
+    ),
+    Planted(
+        HalfWidthRasterizer,
+        TestSoftRasterizer,
+        "test_draws_the_declared_width",
+        r"half-widths read as widths",
+    ),
+    Planted(
+        UpsideDownRasterizer,
+        TestSoftRasterizer,
+        "test_draws_where_the_points_are",
+        r"drew ink centred at \(20\.00, 21",
+    ),
+    Planted(
+        CornerPixelRasterizer,
+        TestSoftRasterizer,
+        "test_draws_where_the_points_are",
+        r"drew ink centred at \(19\.50, 9\.50",
+    ),
+    Planted(
+        FixedRateLottieExporter,
+        TestLottie,
+        "test_follows_the_frame_rate",
+        r"12 frames, expected 24",
+    ),
+    Planted(
+        UpsideDownLottieExporter,
+        TestLottie,
+        "test_draws_where_the_strokes_are",
+        r"control points read back are up to",
+    ),
+    Planted(
+        CentreOriginSvgExporter,
+        TestAnimatedSvg,
+        "test_draws_where_the_strokes_are",
+        r"control points read back are up to 0.50 px",
+    ),
+    Planted(
+        UpsideDownGifExporter,
+        TestGif,
+        "test_draws_where_the_strokes_are",
+        r"the first frame's ink is centred at",
+    ),
+    Planted(
+        ShortGifExporter, TestGif, "test_frame_count_and_canvas", r"11 frames; duration x fps = 12"
+    ),
 )
 
 

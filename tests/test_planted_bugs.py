@@ -19,7 +19,7 @@ def _label(planted: Planted) -> str:
 def test_the_planted_bug_fails_its_check(
     planted: Planted, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    with pytest.raises(AssertionError):
+    with pytest.raises(AssertionError, match=planted.says):  # failed for its own reason
         run_check(planted.contract, planted.check, tmp_path, monkeypatch)
 
 

@@ -93,7 +93,11 @@ class TrackerContract(VideoInput, PluginContract):
         for n, (t, x, y) in enumerate(queries):
             frame = int(t)
             assert tracks.visible[frame, n], f"query {n} is not visible on its own frame"
-            np.testing.assert_allclose(tracks.positions[frame, n], (x, y), atol=0.5)
+            found = tracks.positions[frame, n]
+            assert np.abs(found - (x, y)).max() <= 0.5, (
+                f"query {n} at ({x:g}, {y:g}) (x, y) in frame {frame} is tracked at "
+                f"({found[0]:g}, {found[1]:g}) there (tolerance 0.5 px): are x and y swapped?"
+            )
 
     def test_follows_the_sample_motion(self, instance: Any, video: Video) -> None:
         """Queries on the square's corners in frame 0 are followed through every frame."""
