@@ -27,9 +27,9 @@ from dmt_plugins.losses.terms import ConsistencyLoss, GeometricLoss, SemanticLos
 from dmt_plugins.maskers.files import FileMasker
 from dmt_plugins.rasterizers.soft import SoftRasterizer
 from dmt_plugins.trackers.lk import LucasKanadeTracker
-from tests.reference_plugins import RandomConvEncoder
+from tests.reference_plugins import JsonLinesExporter, RandomConvEncoder
 from tests.test_contracts_builtin import TestFileMasker
-from tests.test_contracts_reference import TestRandomConvEncoder
+from tests.test_contracts_reference import TestJsonLinesExporter, TestRandomConvEncoder
 from tests.test_exporters import TestAnimatedSvg, TestGif, TestLottie
 from tests.test_losses import TestConsistency, TestGeometric, TestSemantic
 from tests.test_soft_rasterizer import TestSoftRasterizer
@@ -273,6 +273,15 @@ class ShortGifExporter(GifExporter):
         super().export(shorter, path, fps)
 
 
+class ShortJsonLinesExporter(JsonLinesExporter):
+    """Drops the last frame, in a format only its own test's reader knows."""
+
+    def export(self, animation, path, fps):
+        super().export(animation, path, fps)
+        lines = Path(path).read_text().splitlines()
+        Path(path).write_text("\n".join(lines[:-1]) + "\n")
+
+
 @dataclass(frozen=True)
 class Planted:
     """One broken plugin: the contract class that runs it, and the check that must fail."""
@@ -330,9 +339,7 @@ PLANTED = (
     Planted(
         FirstMaskMasker, TestFileMasker, "test_masks_the_moving_square", r"overlaps the square by"
     ),
-    Planted(
-        TransposedMasker, TestFileMasker, "test_one_bool_mask_per_frame", r"got \(8, 64, 48\)"
-    ),
+    Planted(TransposedMasker, TestFileMasker, "test_one_bool_mask_per_frame", r"got \(8, 64, 48\)"),
     Planted(
         BlindEmbeddingEncoder,
         TestRandomConvEncoder,
@@ -434,6 +441,12 @@ PLANTED = (
     ),
     Planted(
         ShortGifExporter, TestGif, "test_frame_count_and_canvas", r"11 frames; duration x fps = 12"
+    ),
+    Planted(
+        ShortJsonLinesExporter,
+        TestJsonLinesExporter,
+        "test_frame_count_and_canvas",
+        r"11 frames; duration x fps = 12",
     ),
 )
 

@@ -6,15 +6,20 @@ fails for a broken one). They are deliberately simple, not placeholders: each do
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 import torch
 
+from dmt_core.animation import SketchAnimation
+from dmt_core.atomic import atomic_path
 from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import (
     BaseEncoder,
+    BaseExporter,
     BaseLoss,
     BaseRasterizer,
     BaseTracker,
@@ -161,3 +166,20 @@ class ImageL2Loss(BaseLoss):
 
     def __call__(self, context: LossContext) -> torch.Tensor:
         return torch.mean((context.sketch - context.target) ** 2)
+
+
+class JsonLinesExporter(BaseExporter):
+    """One JSON line per output frame: ``{"t": seconds, "points": (S, P, 2)}`` after a header
+    line ``{"fps", "canvas"}``: a format the contract kit has no reader for."""
+
+    name: ClassVar[str] = "jsonl"
+    summary: ClassVar[str] = "one JSON line of control points per frame"
+    suffix: ClassVar[str] = ".jsonl"
+
+    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+        times = animation.frame_times(fps)
+        lines = [json.dumps({"fps": fps, "canvas": list(animation.canvas_size)})]
+        for k, points in enumerate(animation.control_points(times)):
+            lines.append(json.dumps({"t": k / fps, "points": points.round(3).tolist()}))
+        with atomic_path(path) as temporary:
+            temporary.write_text("\n".join(lines) + "\n", encoding="utf-8")

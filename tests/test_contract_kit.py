@@ -172,3 +172,18 @@ def test_optional_capabilities_are_checked(pytester: pytest.Pytester) -> None:
     assert found["test_declares_its_input_size"] == "PASSED"
     assert found["test_saliency_map"] == "PASSED"  # the base class's default
     assert found["test_opacity"] == "FAILED"
+
+
+def test_an_exporter_of_a_format_the_kit_cannot_read_fails_one_named_check(tmp_path) -> None:
+    """A reader is part of the exporter contract: without one, test_can_be_read_back fails
+    and says what to write; with one, the frames written are checked (tests/planted_bugs.py:
+    ShortJsonLinesExporter)."""
+    from dmt_core.testing import ExporterContract
+    from tests.planted_bugs import run_check
+    from tests.reference_plugins import JsonLinesExporter
+
+    class WithoutReader(ExporterContract):
+        plugin = JsonLinesExporter
+
+    with pytest.raises(AssertionError, match="a reader is part of the exporter contract"):
+        run_check(WithoutReader, "test_can_be_read_back", tmp_path, None)

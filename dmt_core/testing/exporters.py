@@ -19,8 +19,9 @@ class ExporterContract(PluginContract):
     its frames, canvas and duration at two frame rates, and where it draws the first frame.
 
     Reading back uses :meth:`read_back`; by default the kit's reader for the formats it knows
-    (:mod:`dmt_core.testing.readers`). For another format, override it: the checks that need
-    it fail until it exists.
+    (:mod:`dmt_core.testing.readers`). A reader is part of the exporter contract: for another
+    format, override it (``test_can_be_read_back`` fails, and says so, until it exists), so
+    that the frame count, rate, canvas and placement of what the exporter writes are checked.
     """
 
     plugin_type = "exporter"
@@ -55,8 +56,9 @@ class ExporterContract(PluginContract):
     def _read(self, path: Path) -> ReadBack:
         parsed = self.read_back(path)
         assert parsed is not None, (
-            f"the contract cannot read this exporter's output ({path.suffix or 'a folder'}): "
-            "override read_back() to return a ReadBack of it"
+            f"the kit has no reader for this exporter's output ({path.suffix or 'a folder'}); "
+            "a reader is part of the exporter contract: override read_back() to return a "
+            "ReadBack of it (docs/reference.md)"
         )
         return parsed
 
@@ -107,6 +109,16 @@ class ExporterContract(PluginContract):
         first = self._export(instance, tmp_path / "a")
         second = self._export(instance, tmp_path / "b")
         assert _snapshot(first) == _snapshot(second), "same input gave different bytes"
+
+    def test_can_be_read_back(self, instance: Any, tmp_path: Path) -> None:
+        """The output can be read back (the kit's reader or the test class's ``read_back``),
+        and says at least how many frames it has, its canvas or its duration."""
+        parsed = self._read(self._export(instance, tmp_path / "a"))
+        said = (parsed.frames, parsed.canvas_size, parsed.duration)
+        assert any(value is not None for value in said), (
+            "read_back() returned a ReadBack with no frame count, canvas size or duration: "
+            "the checks of what was written would check nothing"
+        )
 
     def test_frame_count_and_canvas(self, instance: Any, tmp_path: Path) -> None:
         """The output declares ``num_frames_at(fps)`` frames (where it has frames), the
