@@ -141,12 +141,13 @@ class DenseRasterizer(BaseRasterizer):
         opacity: torch.Tensor | None = None,
     ) -> torch.Tensor:
         height, width = size
-        u = torch.linspace(0, 1, self.options.samples, dtype=control_points.dtype)
+        like = {"dtype": control_points.dtype, "device": control_points.device}
+        u = torch.linspace(0, 1, self.options.samples, **like)
         basis = torch.stack([(1 - u) ** 3, 3 * u * (1 - u) ** 2, 3 * u**2 * (1 - u), u**3], dim=1)
         curve = torch.einsum("uk,bskc->bsuc", basis, control_points[:, :, :4])
         ys, xs = torch.meshgrid(
-            torch.arange(height, dtype=curve.dtype),
-            torch.arange(width, dtype=curve.dtype),
+            torch.arange(height, **like),
+            torch.arange(width, **like),
             indexing="ij",
         )
         pixels = torch.stack([xs, ys], dim=-1).reshape(1, 1, 1, -1, 2)

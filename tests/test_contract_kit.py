@@ -187,3 +187,43 @@ def test_an_exporter_of_a_format_the_kit_cannot_read_fails_one_named_check(tmp_p
 
     with pytest.raises(AssertionError, match="a reader is part of the exporter contract"):
         run_check(WithoutReader, "test_can_be_read_back", tmp_path, None)
+
+
+def test_a_repeated_nan_is_reported_as_not_finite_not_as_non_determinism(tmp_path) -> None:
+    import torch
+
+    from dmt_core.testing import LossContract
+    from tests.planted_bugs import run_check
+    from tests.reference_plugins import ImageL2Loss
+
+    class NanLoss(ImageL2Loss):
+        def __call__(self, context):
+            return super().__call__(context) * torch.tensor(float("nan"))
+
+    class TestNan(LossContract):
+        plugin = NanLoss
+
+    with pytest.raises(AssertionError, match="the loss: the first result is not finite"):
+        run_check(TestNan, "test_is_deterministic", tmp_path, None)
+
+
+def test_tensors_built_on_the_cpu_whatever_the_input_are_caught(tmp_path) -> None:
+    """The kit's device check runs on meta tensors: a rasterizer that builds its pixel grid
+    without the input's device (as one written from the docs did) fails it by name."""
+    import torch
+
+    from dmt_core.testing import RasterizerContract
+    from tests.planted_bugs import run_check
+    from tests.reference_plugins import DenseRasterizer
+
+    class CpuGridRasterizer(DenseRasterizer):
+        def render(self, control_points, widths, size, opacity=None):
+            grid = torch.zeros(size)  # on the CPU, whatever the input's device
+            return super().render(control_points, widths, size, opacity) + grid
+
+    class TestCpuGrid(RasterizerContract):
+        plugin = CpuGridRasterizer
+
+    run_check(TestCpuGrid, "test_follows_the_input_dtype", tmp_path, None)  # dtype alone: fine
+    with pytest.raises(AssertionError, match="builds tensors on another device"):
+        run_check(TestCpuGrid, "test_follows_the_input_device", tmp_path, None)

@@ -10,6 +10,7 @@ import pytest
 from dmt_core import samples
 from dmt_core.interfaces import Encoding
 from dmt_core.testing.base import PluginContract
+from dmt_core.testing.tensors import assert_same_twice
 
 
 class EncoderContract(PluginContract):
@@ -150,11 +151,10 @@ class EncoderContract(PluginContract):
         assert encoding.embedding.shape[0] == 2
 
     def test_is_deterministic(self, instance: Any) -> None:
-        """The same input gives the same output."""
+        """The same input gives the same (finite) output."""
         import torch
 
         images = self.make_images(instance)
         with torch.no_grad():
-            torch.testing.assert_close(
-                instance.encode(images).embedding, instance.encode(images).embedding
-            )
+            first, second = instance.encode(images).embedding, instance.encode(images).embedding
+        assert_same_twice(first, second, "the embedding", exact=False)

@@ -10,6 +10,7 @@ import pytest
 from dmt_core import samples
 from dmt_core.interfaces import Encoding, LossContext
 from dmt_core.testing.base import PluginContract
+from dmt_core.testing.tensors import assert_follows_the_device, assert_same_twice
 
 
 def _kit_encoding(images: Any) -> Encoding:
@@ -39,11 +40,18 @@ class LossContract(PluginContract):
     #: How close to 0 the loss must be on a perfect match: float32 rounding of a mean.
     zero_tolerance: float = 1e-6
 
-    def make_graded_context(self, mismatch: float) -> LossContext:
+    def make_graded_context(
+        self, mismatch: float, dtype: Any = None, device: Any = None
+    ) -> LossContext:
         """A context of 2 of 5 frames (64 x 64 px) whose every part is off by ``mismatch`` in
         [0, 1]: the sketch is ``(1 - m) frame + m other`` (the other picture: the frame upside
         down), the encodings are the kit's (:func:`_kit_encoding`), and the strokes move by
-        ``1 + 2 m`` px a frame while the tracks (a 16 px grid) move by 1."""
+        ``1 + 2 m`` px a frame while the tracks (a 16 px grid) move by 1. Its float tensors
+        are ``dtype`` (default float32), every tensor on ``device`` (default the CPU)."""
+        context = self._graded_context(mismatch)
+        return context if dtype is None and device is None else _on(context, dtype, device)
+
+    def _graded_context(self, mismatch: float) -> LossContext:
         import torch
 
         from dmt_core.trajectory import control_points
@@ -106,10 +114,20 @@ class LossContract(PluginContract):
         assert any(g.abs().sum() > 0 for g in grads), "all gradients are zero"
 
     def test_is_deterministic(self, instance: Any) -> None:
-        """The same input gives the same output."""
-        first = instance(self.make_context()).item()
-        second = instance(self.make_context()).item()
-        assert first == second
+        """The same input gives the same (finite) output."""
+        first = instance(self.make_context()).detach()
+        assert_same_twice(first, instance(self.make_context()).detach(), "the loss")
+
+    def test_follows_the_input_dtype_and_device(self, instance: Any) -> None:
+        """A float64 context gives a float64 loss; a context on another device (``meta``) gives
+        the loss there."""
+        import torch
+
+        loss = instance(self.make_graded_context(1.0, dtype=torch.float64))
+        assert loss.dtype == torch.float64, f"a float64 context gave a {loss.dtype} loss"
+        assert_follows_the_device(
+            lambda device: instance(self.make_graded_context(1.0, device=device)), "the loss"
+        )
 
     def test_zero_where_it_should_be(self, instance: Any) -> None:
         """On a perfect match the loss is 0 within ``zero_tolerance`` (a loss offset by a
@@ -132,3 +150,39 @@ class LossContract(PluginContract):
             f"loss at mismatches {mismatches}: {[f'{v:.4g}' for v in values]}; it must grow "
             "as the sketch departs from the frames"
         )
+
+
+def _on(context: LossContext, dtype: Any, device: Any) -> LossContext:
+    """``context`` with its float tensors in ``dtype`` (None: as they are), every tensor on
+    ``device`` (None: the CPU); tensors that required gradients still do; ``points_at``
+    follows (on ``meta``, which holds no values, it gives points of the right shape)."""
+    import dataclasses
+
+    import torch
+
+    def moved(value: Any) -> Any:
+        if not isinstance(value, torch.Tensor):
+            return value
+        wanted = dtype if dtype is not None and value.is_floating_point() else value.dtype
+        moved_value = value.detach().to(device or "cpu", wanted)
+        return moved_value.requires_grad_(True) if value.requires_grad else moved_value
+
+    def points_at(t: Any) -> Any:
+        source = torch.zeros(t.shape) if t.device.type == "meta" else t.detach().cpu().float()
+        return moved(original(source))
+
+    sketch, target = moved(context.sketch), moved(context.target)
+    original = context.points_at
+    return dataclasses.replace(
+        context,
+        sketch=sketch,
+        target=target,
+        sketch_encoding=_kit_encoding(sketch),
+        target_encoding=_kit_encoding(target),
+        control_points=moved(context.control_points),
+        times=moved(context.times),
+        frame_times=moved(context.frame_times),
+        points_at=points_at,
+        track_positions=moved(context.track_positions),
+        track_visible=moved(context.track_visible),
+    )

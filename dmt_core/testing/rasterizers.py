@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from dmt_core.testing.base import PluginContract
+from dmt_core.testing.tensors import assert_follows_the_device, assert_same_twice
 
 
 class RasterizerContract(PluginContract):
@@ -128,14 +129,29 @@ class RasterizerContract(PluginContract):
         torch.testing.assert_close(batch[1:2], single, atol=1e-5, rtol=0)
 
     def test_is_deterministic(self, instance: Any) -> None:
-        """The same input gives the same output."""
-        import torch
-
+        """The same input gives the same (finite) output."""
         points, widths = self.make_scene()
         first = instance.render(points, widths, self.canvas)
-        torch.testing.assert_close(
-            first, instance.render(points, widths, self.canvas), atol=0, rtol=0
-        )
+        assert_same_twice(first, instance.render(points, widths, self.canvas), "the render")
+
+    def test_follows_the_input_dtype(self, instance: Any) -> None:
+        """Points and widths in float32 give a float32 image, in float64 a float64 one."""
+        import torch
+
+        for dtype in (torch.float32, torch.float64):
+            points, widths = self.make_scene(dtype)
+            image = instance.render(points, widths, self.canvas)
+            assert image.dtype == dtype, f"{dtype} inputs gave a {image.dtype} image"
+
+    def test_follows_the_input_device(self, instance: Any) -> None:
+        """Inputs on another device (``meta``, which every machine has) give the image there;
+        a tensor built on the CPU regardless is caught as it would be on CUDA."""
+        points, widths = self.make_scene()
+
+        def render(device: str) -> Any:
+            return instance.render(points.to(device), widths.to(device), self.canvas)
+
+        assert_follows_the_device(render, "render()")
 
     def test_gradients_reach_points_and_widths(self, instance: Any) -> None:
         """Finite, non-zero gradients reach the control points and the widths."""
