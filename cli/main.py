@@ -142,12 +142,24 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj["debug"] = debug
 
 
+def builtin_commands() -> set[str]:
+    """dmt's own command names: a plugin's command of one of these names never runs."""
+    return set(cli.commands)
+
+
+def shadowing_problem(name: str) -> str | None:
+    """Why a plugin command called ``name`` is refused (it is named like a builtin), or None."""
+    if name not in builtin_commands():
+        return None
+    return f"refused: named like dmt's own command {name!r}, which always wins; rename it"
+
+
 def _plugin_commands() -> dict[str, str]:
     """Name -> summary of the commands plugins registered (not shadowing a builtin)."""
     from dmt_core.registry import COMMAND, default_registry
 
     records = default_registry().records(COMMAND)
-    return {r.name: r.summary for r in records if r.name not in cli.commands}
+    return {r.name: r.summary for r in records if shadowing_problem(r.name) is None}
 
 
 def _load_plugin_command(name: str) -> click.Command:

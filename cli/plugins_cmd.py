@@ -84,7 +84,7 @@ def show(name: str | None, plugin_type: str | None, as_json: bool, check: bool) 
             if record.name == name and record.ok:
                 with contextlib.suppress(PluginError):
                     registry.plugin_class(record.type, record.name)
-    records = registry.records(plugin_type)
+    records = [_refused_if_shadowing(r) for r in registry.records(plugin_type)]
     if name is not None:
         records = [r for r in records if r.name == name]
         if not records:
@@ -103,6 +103,14 @@ def show(name: str | None, plugin_type: str | None, as_json: bool, check: bool) 
         for record in records:
             if record.ok and record.type != COMMAND:
                 console.print(_options_table(record))
+
+
+def _refused_if_shadowing(record: PluginRecord) -> PluginRecord:
+    """A plugin command named like a builtin is listed as refused: it can never run."""
+    from dmt_cli.main import shadowing_problem
+
+    problem = shadowing_problem(record.name) if record.type == COMMAND else None
+    return dataclasses.replace(record, status=problem) if problem and record.ok else record
 
 
 def _table(records: list[PluginRecord]) -> object:

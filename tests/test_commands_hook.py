@@ -3,6 +3,7 @@ one never takes the others down."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -77,6 +78,9 @@ def test_a_plugin_cannot_replace_a_builtin_command(site: Path) -> None:
                       {"tmpdist_cmd": source, "tmpdist_cmd_heavy": HEAVY})  # fmt: skip
     result = CliRunner().invoke(cli, ["run", "--help"])
     assert "Turn VIDEO" in result.output  # still the builtin
+    listing = CliRunner().invoke(cli, ["plugins", "--type", "command", "--json"])
+    (record,) = [r for r in json.loads(listing.output) if r["name"] == "run"]
+    assert record["status"].startswith("refused: named like dmt's own command 'run'"), record
 
 
 def test_help_imports_no_torch_with_builtin_commands() -> None:

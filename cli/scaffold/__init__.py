@@ -102,9 +102,9 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
 
 
 def _builtin_commands() -> set[str]:
-    from dmt_cli.main import cli
+    from dmt_cli.main import builtin_commands
 
-    return set(cli.commands)
+    return builtin_commands()
 
 
 def _values(kind: str, name: str) -> dict[str, str]:
