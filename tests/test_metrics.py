@@ -68,25 +68,44 @@ def test_track_error_is_zero_for_strokes_riding_the_tracks() -> None:
     assert np.isnan(metrics.track_error(points, track, np.zeros((6, 2), bool)))
 
 
+def _two_parts(frames: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """Tracks of two parts, 16 each on a 4 x 4 grid of 2 px: one moving right 4 px a frame
+    (around (20, 20)), one still (around (60, 60)). (T, 32, 2), all visible."""
+    grid = np.stack(np.meshgrid(np.arange(4.0), np.arange(4.0)), -1).reshape(-1, 2) * 2
+    steps = np.arange(frames, dtype=float)[:, None, None]
+    fast = 17.0 + grid[None] + steps * np.array([4.0, 0.0])
+    still = np.broadcast_to(57.0 + grid, (frames, 16, 2))
+    return np.concatenate([fast, still], axis=1), np.ones((frames, 32), bool)
+
+
 def test_compensated_popping_separates_pops_from_motion() -> None:
-    """Points riding fast tracks pop 0 px beyond them, whatever their speed; a jump of 5 px off
-    the nearest track's motion is 5 px; a still point beside a still track is not carried."""
-    steps = np.arange(6)[:, None]
-    fast = np.stack([12.0 + 4 * steps[:, 0], np.full(6, 20.0)], -1)  # (T, 2): 4 px a frame
-    still = np.tile([50.0, 50.0], (6, 1))
-    positions = np.stack([fast, still], axis=1)  # (T, N=2, 2)
-    visible = np.ones((6, 2), bool)
-    offsets = np.array([[0.0, 2.0], [1.0, -1.0], [1.0, 1.0]])
-    points = np.stack([fast, fast, still], axis=1)[:, None] + offsets  # (T, S=1, K=3, 2)
+    """Strokes riding their part's tracks pop 0 px beyond them, whatever its speed; a stroke
+    leaving its part by (3, 4) at one frame pops 5 px; a still stroke's point lying by the moving
+    part (a leg crossing the body), or one wrong track, changes nothing; no usable track: NaN.
+    (The single-nearest-track maximum gave 4 px and 36 px for those two.)"""
+    positions, visible = _two_parts()
+    frames = len(positions)
+    motion = np.arange(frames, dtype=float)[:, None] * np.array([4.0, 0.0])  # (T, 2)
+    on_fast = 18.0 + np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 1.0], [2.0, 3.0]])  # K = 4
+    on_still = 58.0 + np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 1.0], [2.0, 3.0]])
+    fast = on_fast[None] + motion[:, None]  # (T, K, 2)
+    still = np.broadcast_to(on_still, (frames, 4, 2))
+    points = np.stack([fast, still], axis=1)  # (T, S=2, K=4, 2)
     assert metrics.popping(points) == pytest.approx(4.0)
     assert metrics.popping_compensated(points, positions, visible) == pytest.approx(0.0)
     popped = points.copy()
-    popped[3:, 0, 1] += [3.0, 4.0]  # one point leaves its track by (3, 4) at frame 3
+    popped[3:, 0] += [3.0, 4.0]  # the moving stroke leaves its part by (3, 4) at frame 3
     assert metrics.popping_compensated(popped, positions, visible) == pytest.approx(5.0)
     hidden = visible.copy()
     hidden[3] = False  # the pop's frame pair has no track at both ends: not counted
     assert metrics.popping_compensated(popped, positions, hidden) == pytest.approx(0.0)
-    assert np.isnan(metrics.popping_compensated(points, positions, np.zeros((6, 2), bool)))
+    crossing = points.copy()
+    crossing[:, 1, 0] = [24.0, 20.0]  # a still point beside the moving part's tracks at first
+    assert metrics.popping_compensated(crossing, positions, visible) == pytest.approx(0.0)
+    wrong = positions.copy()
+    wrong[4, 5] += [30.0, -20.0]  # one lk track jumps off the object at frame 4
+    assert metrics.popping_compensated(points, wrong, visible) == pytest.approx(0.0)
+    assert np.isnan(metrics.popping_compensated(points, positions, np.zeros((6, 32), bool)))
 
 
 def test_edge_fidelity_on_and_off_the_edge() -> None:

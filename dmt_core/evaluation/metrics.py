@@ -61,25 +61,52 @@ def nearest_tracks(
     return seen[nearest]
 
 
+#: Tracks whose median motion is a stroke point's reference motion in ``popping_compensated``:
+#: enough that one wrong track, or a few of a neighbouring part, do not set it.
+POP_NEIGHBOURS = 8
+#: The percentile of (frame pair, stroke) jumps ``popping_compensated`` reports ("higher": an
+#: observed value): high enough to see strokes that pop, robust to a few odd ones.
+POP_PERCENTILE = 99
+
+
 def popping_compensated(points: np.ndarray, positions: np.ndarray, visible: np.ndarray) -> float:
-    """The largest single-frame jump of a stroke point beyond the motion of its nearest track,
-    px: max over t, s, k of |(p(t+1) - p(t)) - (N(t+1) - N(t))|, N the track nearest p(t) among
-    those visible at both t and t + 1 (the single-frame version of :func:`track_error`).
-    ``points`` (T, S, K, 2); tracks (T, N, 2) / (T, N) on the same frames and canvas. NaN when no
-    frame pair has a track visible at both ends."""
+    """How far strokes jump off the object's motion between two frames, px, robustly: for each
+    frame pair t and stroke s, the median over its points k of |(p(t+1) - p(t)) - m(t)|, m the
+    median motion of the ``POP_NEIGHBOURS`` tracks nearest p(t) among those visible at both t
+    and t + 1; then the ``POP_PERCENTILE``-th percentile over (t, s). A point between two parts
+    moving apart, or one wrong track, sets neither the reference motion nor the stroke's jump.
+    ``points`` (T, S, K, 2); tracks (T, N, 2) / (T, N) on the same frames and canvas. NaN when
+    no frame pair has a track visible at both ends."""
     bound = check_shape(points, ("T", "S", "K", 2), "points")
     check_shape(positions, (bound["T"], "N", 2), "track positions")
     check_shape(visible, (bound["T"], positions.shape[1]), "track visibility")
-    flat = points.reshape(bound["T"], -1, 2)
-    largest = float("nan")
+    jumps = []
     for t in range(bound["T"] - 1):
-        anchor = nearest_tracks(flat[t], positions[t], visible[t] & visible[t + 1])
-        if anchor is None:
+        motion = _median_neighbour_motion(points[t].reshape(-1, 2), positions[t : t + 2],
+                                          visible[t] & visible[t + 1])  # fmt: skip
+        if motion is None:
             continue
-        moved = positions[t + 1, anchor] - positions[t, anchor]
-        jump = float(np.linalg.norm(flat[t + 1] - flat[t] - moved, axis=-1).max())
-        largest = jump if np.isnan(largest) else max(largest, jump)
-    return largest
+        off = np.linalg.norm(points[t + 1] - points[t] - motion.reshape(points[t].shape), axis=-1)
+        jumps.append(np.median(off, axis=-1))  # (S,)
+    if not jumps:
+        return float("nan")
+    return float(np.percentile(np.concatenate(jumps), POP_PERCENTILE, method="higher"))
+
+
+def _median_neighbour_motion(
+    points: np.ndarray, pair: np.ndarray, usable: np.ndarray
+) -> np.ndarray | None:
+    """(M, 2) the median motion, from ``pair[0]`` to ``pair[1]`` ((2, N, 2) track positions),
+    of the nearest ``POP_NEIGHBOURS`` ``usable`` tracks to each of the (M, 2) ``points``."""
+    from scipy.spatial import cKDTree
+
+    seen = np.flatnonzero(usable)
+    if len(seen) == 0:
+        return None
+    k = min(POP_NEIGHBOURS, len(seen))
+    _, nearest = cKDTree(pair[0, seen]).query(points, k=k)
+    nearest = seen[np.asarray(nearest).reshape(len(points), k)]
+    return np.median(pair[1, nearest] - pair[0, nearest], axis=1)
 
 
 def flicker(ink: np.ndarray) -> float:
