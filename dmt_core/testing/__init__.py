@@ -36,7 +36,11 @@ from dmt_core.testing.trackers import TrackerContract  # noqa: E402
 #: 2: checks of meaning (motion followed, objects found, similarity ranked, zero on a match,
 #: strokes drawn where they are, outputs read back by the kit's readers); optional checks
 #: declared on the test class (``resize_option``, ``finds_objects``, ``zero_at_match``).
-CONTRACT_VERSION = 2
+#: 3: exporters declare a ``stem`` and need a reader (``test_can_be_read_back``); one validator
+#: for names, summaries, options and members (a loss without ``__call__`` is refused); outputs
+#: follow their inputs' dtype and device (``meta``); progress never passes its total; a
+#: non-finite result is reported as such, not as non-determinism.
+CONTRACT_VERSION = 3
 
 __all__ = [
     "CONTRACT_VERSION",
