@@ -108,6 +108,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (root / "nested.toml").write_text("[run]\nweights = " + "[" * 5000 + "]" * 5000 + "\n")
     (root / "batch_tables.toml").write_text("[clips]\nvideo = 1\n")
     (root / "batch_reserved.toml").write_text(f'[[clip]]\nvideo = "{frames}"\nforce = true\n')
+    (root / "batch_option.toml").write_text(f'[[clip]]\nvideo = "{frames}"\nstrokez = 4\n')
     (root / "batch_missing.csv").write_text("video,strokes\nnowhere.mp4,4\n")
     (root / "batch_one.toml").write_text(f'[[clip]]\nvideo = "{frames}"\n')
     paths = {p.name.replace(".", "_"): str(p) for p in root.iterdir()}
@@ -220,6 +221,10 @@ CASES = [
     ("batch-manifest-tables", "batch {batch_tables_toml} -o {out}", 1, "[[clip]]"),
     ("batch-manifest-reserved", "batch {batch_reserved_toml} -o {out}", 1, "sets force"),
     ("batch-manifest-missing-video", "batch {batch_missing_csv} -o {out}", 1, "does not exist"),
+    ("batch-manifest-unknown-option", "batch {batch_option_toml} -o {out}", 1,
+     "unknown dmt run option 'strokez'"),
+    ("batch-run-option-value", "batch {batch_one_toml} -o {out} -- --strokes 0", 1,
+     "strokes"),
     # Port 1 (tcpmux) is closed on any machine these tests run on: refused at once.
     ("batch-address-refused", "batch {batch_one_toml} -o {out} --address 127.0.0.1:1", 1,
      "no Ray cluster answers"),

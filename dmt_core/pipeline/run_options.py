@@ -23,6 +23,7 @@ from typing import Any, get_origin
 from dmt_core.errors import OptionError
 from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.options import convert
+from dmt_core.pipeline.selection import RUN_TYPES
 
 #: Options whose values are files or folders (the clip, its masks, tracks and a config file).
 PATH_OPTIONS = ("video", "mask", "masks", "tracks", "config")
@@ -94,11 +95,11 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
         key = raw_key.replace("_", "-")
         if key in PATH_OPTIONS:
             values.paths[key] = Path(str(value)).expanduser()
-        elif key in PLUGIN_TYPES:
+        elif key in RUN_TYPES:
             _choose(values.given, key, value)
         elif key == "option":
             for text in value if isinstance(value, list | tuple) else [value]:
-                put_option(values.given, str(text))
+                put_option(values.given, str(text), RUN_TYPES)
         elif key in shorthands:
             if convert(value, bool):
                 shorthand = shorthands[key]
@@ -107,7 +108,7 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             table, name, annotation = flags[key]
             _set(values.given, table, name, _value(key, value, annotation), annotation)
         else:
-            known = sorted({*PATH_OPTIONS, *PLUGIN_TYPES, "option", *shorthands, *flags})
+            known = sorted({*PATH_OPTIONS, *RUN_TYPES, "option", *shorthands, *flags})
             raise OptionError(f"unknown dmt run option {raw_key!r}; options: {', '.join(known)}")
     return values
 

@@ -97,7 +97,13 @@ def read_jobs(source: Path, leading: Sequence[tuple[str, Any]] = ()) -> list[Cli
         if source.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in source.iterdir()):
             hint = "it is one clip's frames: use dmt run, or put the folder in a folder of clips"
         raise InputError(f"batch input {str(source)!r} holds no clips ({hint})")
-    first = _resolved(leading, Path.cwd(), "the options after --")
+    after = "the options after --"
+    first = _resolved(leading, Path.cwd(), after)
+    try:
+        alone = run_values(first)
+    except PluginError as error:
+        raise InputError(f"{after}: {error}") from None
+    _check(ClipJob("", alone.paths, alone.given), after)  # named as theirs, not a clip's
     jobs = [
         _job(first, [*base.items(), *row.items()], folder, f"{source.name} clip {number}")
         for number, row in enumerate(rows, 1)
