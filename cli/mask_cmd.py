@@ -40,7 +40,13 @@ def mask_names(video, first: int, stop: int) -> list[str]:
     metavar="MASKDIR",
     help="Folder to write, one PNG per frame (white = object).",
 )
-@click.option("--force", is_flag=True, help="Replace an existing folder.")
+@click.option(
+    "--preview",
+    type=click.Path(dir_okay=False, path_type=Path),
+    metavar="FILE.mp4",
+    help="Also write an mp4 with the masks drawn over the video.",
+)
+@click.option("--force", is_flag=True, help="Replace existing outputs.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 def mask(
     video_path: Path,
@@ -49,35 +55,43 @@ def mask(
     span: FrameRange,
     fps: float | None,
     output: Path,
+    preview: Path | None,
     force: bool,
     quiet: bool,
     **plugin_params: object,
 ) -> None:
     """Write the object masks of VIDEO that `dmt run` would use into MASKDIR, one PNG per frame
-    named like the frames, from --mask FILE (propagated), --masks DIR or --masker NAME."""
+    named like the frames: from --mask FILE (propagated), --masks DIR, --masker NAME, or the
+    masker dmt run chooses without them."""
     import cv2
     import numpy as np
 
     from dmt_core.atomic import atomic_path, check_writable
     from dmt_core.pipeline.prepare import object_masks
+    from dmt_core.preview import write_mask_preview
     from dmt_core.video import Video
 
     selection = choices_from_params(plugin_params, types=("masker",))
-    if mask is None and masks is None and "masker" not in selection.names:
-        raise click.UsageError("give --mask FILE, --masks DIR or --masker NAME")
-    if "masker" in selection.names:
-        selection.check(["masker"])
+    selection.check(["masker"])
     video = Video.open(video_path, fps=fps)
     selection.use_masks(mask, masks, len(video))
     masker = selection.create_one("masker")
     masker.validate()
-    check_writable(output, force)
+    for path in (output, preview):
+        if path is not None:
+            check_writable(path, force)
     first, stop = span.bounds(len(video), repr(str(video.path)))
     with RichProgress(quiet) as progress:
         found = object_masks(masker, video, span, progress)
-    with atomic_path(output, force=force, directory=True) as folder:
-        for name, image in zip(mask_names(video, first, stop), found, strict=True):
-            if not cv2.imwrite(str(folder / name), image.astype(np.uint8) * 255):
-                raise click.ClickException(f"cannot write {str(output / name)!r}")
+        with atomic_path(output, force=force, directory=True) as folder:
+            for name, image in zip(mask_names(video, first, stop), found, strict=True):
+                if not cv2.imwrite(str(folder / name), image.astype(np.uint8) * 255):
+                    raise click.ClickException(f"cannot write {str(output / name)!r}")
+            if preview is not None:  # before the folder is renamed: both or neither
+                write_mask_preview(video, found, first, preview, force=force, progress=progress)
     share = 100 * float(found.mean())
-    click.echo(f"{output}: {len(found)} masks ({masker.name}), object {share:.1f}% of the frame")
+    click.echo(
+        f"{output}: {len(found)} masks ({masker.name}), object {share:.1f}% of the video frame"
+    )
+    if preview is not None:
+        click.echo(f"  {preview}")

@@ -208,7 +208,8 @@ CASES = [
     ("run-zero-weights", "run {frames} -o {out} --weight semantic=0 --weight geometric=0 "
      "--weight consistency=0", 1, "every loss weight is 0"),
     ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),
-    ("mask-no-source", "mask {frames} -o {out}", 2, "give --mask FILE"),
+    ("mask-preview-existing", "mask {frames} --masks {masks} -o {out} --preview {existing_svg}",
+     1, "--force"),
     ("mask-existing", "mask {frames} --masks {masks} -o {existing}", 1, "--force"),
     ("track-range-outside", "track {frames} --frames 9: -o {out}.npz", 1, "select no frame"),
     ("eval-newer-version", "eval {newer_dmt} --video {frames}", 1, "version"),

@@ -10,6 +10,7 @@ import numpy as np
 
 from dmt_core.errors import InputError
 from dmt_core.frames import FrameRange
+from dmt_core.mask_checks import warn_about
 from dmt_core.placement import Box, CanvasBox
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
@@ -99,7 +100,8 @@ def tracks_on_canvas(
 
 
 def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np.ndarray:
-    """The masker's (T, H, W) masks of ``span``, checked against the video."""
+    """The masker's (T, H, W) masks of ``span``, checked against the video; notes say how much
+    of the frame they cover and which frames' masks look wrong (:mod:`dmt_core.mask_checks`)."""
     first, stop = span.bounds(len(video), repr(str(video.path)))
     masks = np.asarray(masker.masks(video, span, progress=progress))
     width, height = video.size
@@ -110,6 +112,8 @@ def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np
         )
     masks = masks.astype(bool, copy=False)
     _note_share(masker.name, float(masks.mean()))
+    if masker.name != "none":  # the whole frame, by definition
+        warn_about(masks, first)
     return masks
 
 

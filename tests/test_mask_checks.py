@@ -1,0 +1,65 @@
+"""Masks that say when they fail: every frame's mask against the clip's, notes naming frames."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+from click.testing import CliRunner
+
+from dmt_cli.main import cli
+from dmt_core import samples
+from dmt_core.mask_checks import MaskProblem, frame_runs, mask_problems
+
+
+def squares(sides: list[int], size: int = 48) -> np.ndarray:
+    """(T, size, size) masks: a centred square of each side (0: empty)."""
+    masks = np.zeros((len(sides), size, size), bool)
+    for t, side in enumerate(sides):
+        start = (size - side) // 2
+        masks[t, start : start + side, start : start + side] = side > 0
+    return masks
+
+
+def test_frame_runs() -> None:
+    assert frame_runs((3, 4, 5, 9)) == "3-5, 9" and frame_runs([7]) == "7"
+
+
+def test_a_mask_that_shrinks_onto_a_part_is_named_by_its_frames() -> None:
+    masks = squares([20] * 10 + [6] * 5 + [20] * 5)
+    assert mask_problems(masks, first_frame=5) == [MaskProblem("shrink", tuple(range(15, 20)))]
+    message = mask_problems(masks, 5)[0].message()
+    assert message.startswith("masks shrink to under 0.5x their median area in frames 15-19:")
+    assert "--masks DIR" in message and "dmt mask --preview" in message
+
+
+def test_gradual_change_is_fine_and_sudden_or_missing_masks_are_not() -> None:
+    assert mask_problems(squares(list(range(14, 21)))) == []  # approaching: 196 -> 400 px
+    assert mask_problems(squares([8] * 5 + [12] * 5)) == [MaskProblem("jump", (5,))]
+    assert mask_problems(squares([10, 10, 0, 0, 10, 30])) == [
+        MaskProblem("empty", (2, 3)), MaskProblem("grow", (5,))
+    ]  # fmt: skip
+    assert mask_problems(squares([0, 0])) == [] and mask_problems(squares([10])) == []
+
+
+def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
+    frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=8, size=64)
+    shrinking = tmp_path / "shrinking"
+    shrinking.mkdir()
+    for t, path in enumerate(sorted(truth.iterdir())):
+        mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if t >= 5:  # the last three frames' masks lose most of the fish
+            mask = cv2.erode(mask, np.ones((9, 9), np.uint8))
+        cv2.imwrite(str(shrinking / path.name), mask)
+    result = CliRunner().invoke(cli, ["mask", str(frames), "--masks", str(shrinking), "-o",
+                                      str(tmp_path / "m"), "-q"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "warning: masks shrink to under 0.5x their median area in frames 5-7" in result.output
+    preview = tmp_path / "masks.mp4"
+    chosen = CliRunner().invoke(cli, ["mask", str(frames), "-o", str(tmp_path / "auto"),
+                                      "--preview", str(preview), "-q"])  # fmt: skip
+    assert chosen.exit_code == 0, chosen.output
+    assert "masks (auto)" in chosen.output and len(list((tmp_path / "auto").iterdir())) == 8
+    video = cv2.VideoCapture(str(preview))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 8
