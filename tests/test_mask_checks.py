@@ -63,3 +63,14 @@ def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
     assert "masks (auto)" in chosen.output and len(list((tmp_path / "auto").iterdir())) == 8
     video = cv2.VideoCapture(str(preview))
     assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 8
+
+
+def test_the_report_marks_the_frames_the_checks_flag() -> None:
+    from dmt_core.evaluation.report import mask_overview
+
+    masks = squares([20] * 10 + [6] * 5 + [20] * 5)
+    frames = np.full((20, 48, 48, 3), 128, np.uint8)
+    ink = np.ones((20, 48, 48))
+    page = mask_overview(frames, masks, ink, list(range(100, 120)))
+    assert page.count('class="flagged"') == 5  # frames 10-14 on the coverage chart
+    assert page.count('class="thumb flagged"') == 2 and "frame 119" in page  # strip: 8 frames

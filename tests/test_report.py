@@ -115,6 +115,9 @@ def test_page_shows_the_masks_the_run_used(run_folder: Path, tmp_path: Path) -> 
     assert masker == "files" and masks.shape == (8, 64, 64) and 0.05 < masks.mean() < 0.9
     page = (run_folder / "report.html").read_text()
     assert "<h3>mask (files)</h3>" in page and len(payload(page)["masks"]) == 8
+    # The masks over the whole clip: coverage per frame and a strip of thumbnails across it.
+    assert '<svg id="coverage"' in page and page.count('class="thumb') == 8
+    assert page.count('alt="mask" src="data:image/jpeg') == 8
     # Without the saved masks (a run by an older dmt) the page has no mask panel.
     older = tmp_path / "older"
     shutil.copytree(run_folder, older)
@@ -123,6 +126,7 @@ def test_page_shows_the_masks_the_run_used(run_folder: Path, tmp_path: Path) -> 
     assert CliRunner().invoke(cli, ["report", str(older), "-q", "--no-metrics"]).exit_code == 0
     page = (older / "report.html").read_text()
     assert "<h3>mask" not in page and payload(page)["masks"] is None
+    assert 'id="coverage"' not in page
 
 
 def test_damaged_saved_masks_are_one_line(run_folder: Path, tmp_path: Path) -> None:

@@ -57,6 +57,56 @@ def shown_mask(frame: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return shown
 
 
+#: Frames in the report's strip of mask and sketch thumbnails, spread over the clip.
+THUMBNAILS = 8
+THUMBNAIL_PX = 96
+
+
+def mask_overview(
+    video_frames: np.ndarray, masks: np.ndarray, ink: np.ndarray, indices: list[int]
+) -> str:
+    """The masks over the whole clip: their coverage of the canvas per frame (frames the mask
+    checks flag in red), and a strip of mask and sketch thumbnails at ``THUMBNAILS`` frames
+    spread over the clip (``indices``: each frame's video frame number)."""
+    from dmt_core.mask_checks import mask_problems
+
+    flagged = {t for problem in mask_problems(masks) for t in problem.frames}
+    coverage = masks.reshape(len(masks), -1).mean(axis=1)
+    width, height = CHART
+    top = max(float(coverage.max()), 1e-6)
+    x = 40 + (width - 50) * np.arange(len(coverage)) / max(1, len(coverage) - 1)
+    y = 10 + (height - 40) * (1 - coverage / top)
+    points = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(x, y, strict=True))
+    marks = "".join(
+        f'<circle class="flagged" cx="{x[t]:.1f}" cy="{y[t]:.1f}" r="3" fill="#d62728"/>'
+        for t in sorted(flagged)
+    )
+    chart = (
+        f'<svg id="coverage" width="{width}" height="{height}" viewBox="0 0 {width} {height}">'
+        f'<rect x="40" y="10" width="{width - 50}" height="{height - 40}" fill="#fafafa" '
+        f'stroke="#ccc"/><polyline fill="none" stroke="#1f77b4" stroke-width="1.5" '
+        f'points="{points}"/>{marks}<text x="2" y="16" font-size="10">{top:.0%}</text>'
+        f'<text x="2" y="{height - 30}" font-size="10">0%</text></svg>'
+    )
+    picked = np.unique(np.linspace(0, len(masks) - 1, min(THUMBNAILS, len(masks))).round())
+    cells = []
+    for t in picked.astype(int):
+        shown = shown_mask(video_frames[t], masks[t])
+        sketch = (np.clip(ink[t], 0, 1) * 255).astype(np.uint8)  # 1 = paper
+        style = f'width="{THUMBNAIL_PX}" height="{THUMBNAIL_PX}"'
+        cells.append(
+            f'<figure class="thumb{" flagged" if t in flagged else ""}">'
+            f'<img {style} alt="mask" src="{data_uri(shown, "JPEG")}">'
+            f'<img {style} alt="sketch" src="{data_uri(sketch)}">'
+            f"<figcaption>frame {indices[t]}</figcaption></figure>"
+        )
+    return (
+        '<div class="row"><div><h3>mask coverage of the canvas per frame (red: frames the mask '
+        f"checks flag)</h3>{chart}</div><div><h3>masks and sketch across the clip</h3>"
+        f'<div id="strip" class="row">{"".join(cells)}</div></div></div>'
+    )
+
+
 def loss_chart(losses: list[dict[str, float]], terms: list[str]) -> str:
     """Inline SVG: each term's loss per iteration, log scale."""
     width, height = CHART
@@ -165,7 +215,16 @@ def build_page(
         # Small canvases are shown enlarged (crisp pixels are not the point; the drawing is).
         display=max(256, animation.canvas_size[0]),
         mask_panel="" if masks is None else MASK_PANEL.format(masker=html.escape(masker)),
+        mask_overview=""
+        if masks is None
+        else mask_overview(video_frames, masks, sketch_ink, _video_indices(record, len(masks))),
         losses=loss_chart(losses, terms),
         metrics=metrics_table(evaluation),
         payload=json.dumps(payload, separators=(",", ":")).replace("</", "<\\/"),
     )
+
+
+def _video_indices(record: dict[str, Any] | None, count: int) -> list[int]:
+    """Each canvas frame's video frame number (run.json's), else 0, 1, ..."""
+    indices = (record or {}).get("frames", {}).get("video_indices")
+    return list(indices) if indices and len(indices) == count else list(range(count))
