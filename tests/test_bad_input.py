@@ -60,6 +60,8 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     cv2.imwrite(
         str(root / "mask_grey.png"), np.tile(np.linspace(0, 255, 64), (64, 1)).astype(np.uint8)
     )
+    (root / "empty_keys").mkdir()  # keyframes that all say "no object": nothing to follow
+    cv2.imwrite(str(root / "empty_keys" / "00002.png"), np.zeros((64, 64), np.uint8))
     (root / "masks_small").mkdir()
     for p in sorted(masks.iterdir()):
         small = cv2.resize(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE), (32, 32))
@@ -208,6 +210,8 @@ CASES = [
     ("run-zero-weights", "run {frames} -o {out} --weight semantic=0 --weight geometric=0 "
      "--weight consistency=0", 1, "every loss weight is 0"),
     ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),
+    ("mask-keyframes-all-empty", "mask {frames} --masks {empty_keys} -o {out}", 1,
+     "every keyframe mask in"),
     ("mask-preview-existing", "mask {frames} --masks {masks} -o {out} --preview {existing_svg}",
      1, "--force"),
     ("mask-existing", "mask {frames} --masks {masks} -o {existing}", 1, "--force"),

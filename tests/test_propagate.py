@@ -76,6 +76,26 @@ def test_keyframes_anchor_and_run_both_ways(fish, tmp_path: Path) -> None:
         )
 
 
+def test_an_empty_keyframe_says_the_object_is_gone(fish, tmp_path: Path) -> None:
+    """A correction that the object is not in a frame: frames nearest it are empty; a folder of
+    empty keyframes only is refused in one line."""
+    frames, masks = fish
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    (keys / "00000.png").write_bytes((masks / "00000.png").read_bytes())
+    cv2.imwrite(str(keys / "00012.png"), np.zeros((160, 160), np.uint8))
+    found = PropagatingMasker(PropagatingMasker.Options(folder=keys)).masks(Video.open(frames))
+    truth = truth_of(masks)
+    assert not found[7:].any()  # nearer the empty keyframe
+    assert np.mean([region_j(f, t) for f, t in zip(found[:6], truth[:6], strict=True)]) > 0.85
+    (keys / "00000.png").unlink()
+    with pytest.raises(InputError, match="every keyframe mask in .* is empty"):
+        PropagatingMasker(PropagatingMasker.Options(folder=keys)).masks(Video.open(frames))
+    single = PropagatingMasker(PropagatingMasker.Options(first=keys / "00012.png"))
+    with pytest.raises(InputError, match="is empty: it marks no pixel"):
+        single.masks(Video.open(frames))
+
+
 def test_every_frame_comes_from_its_nearest_keyframe() -> None:
     reached = {}
     for start, end, step in chains([3, 9], 0, 14):

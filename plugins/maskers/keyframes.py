@@ -2,7 +2,9 @@
 of some frames, each named by its frame number (``00000.png``, ``00042.png``).
 
 Every keyframe is checked before any frame is decoded: the file decodes, it is the frames' size,
-it is binary (nearly every pixel dark or bright), it is not empty, and no frame has two files.
+it is binary (nearly every pixel dark or bright), and no frame has two files. An empty keyframe in
+a folder is a correction too: the object is not in that frame (it left, or is hidden); a single
+first-frame mask must mark the object.
 """
 
 from __future__ import annotations
@@ -56,11 +58,13 @@ def keyframe_files(folder: Path) -> dict[int, Path]:
     return found
 
 
-def read_mask(path: Path, size: tuple[int, int], threshold: int = 127) -> np.ndarray:
+def read_mask(
+    path: Path, size: tuple[int, int], threshold: int = 127, allow_empty: bool = False
+) -> np.ndarray:
     """(H, W) bool mask from an image file, checked against the frames' ``size`` (W, H).
 
     Raises:
-        InputError: unreadable, another size, not binary, or empty.
+        InputError: unreadable, another size, not binary, or empty (unless ``allow_empty``).
     """
     if not path.is_file():
         raise InputError(f"mask {str(path)!r} does not exist")
@@ -72,6 +76,6 @@ def read_mask(path: Path, size: tuple[int, int], threshold: int = 127) -> np.nda
             "save it black (background) and white (object)"
         )
     mask = image > threshold
-    if not mask.any():
+    if not mask.any() and not allow_empty:
         raise InputError(f"mask {str(path)!r} is empty: it marks no pixel as the object")
     return mask

@@ -81,7 +81,18 @@ class PropagatingMasker(BaseMasker):
                 f"{', '.join(str(t) for t in sorted(files)[:5])}); give a mask of a frame in the "
                 "range"
             )
-        return {t: read_mask(f, video.size, o.threshold) for t, f in sorted(inside.items())}
+        # In a folder an empty keyframe says the object is not in that frame.
+        empty_allowed = o.folder is not None
+        keys = {
+            t: read_mask(f, video.size, o.threshold, allow_empty=empty_allowed)
+            for t, f in sorted(inside.items())
+        }
+        if not any(mask.any() for mask in keys.values()):
+            raise InputError(
+                f"every keyframe mask in {str(o.folder)!r} for frames {first}:{stop} is empty: at "
+                "least one must mark the object"
+            )
+        return keys
 
     def masks(
         self,
