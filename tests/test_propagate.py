@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from dmt_cli.main import cli
 from dmt_core import FrameRange, InputError, Video, samples
 from dmt_core.testing import MaskerContract
-from dmt_plugins.maskers.propagate import PropagatingMasker, chains
+from dmt_plugins.maskers.propagate import PropagatingMasker, blend
 
 
 def region_j(found: np.ndarray, truth: np.ndarray) -> float:
@@ -89,19 +89,52 @@ def test_an_empty_keyframe_says_the_object_is_gone(fish, tmp_path: Path) -> None
     assert not found[7:].any()  # nearer the empty keyframe
     assert np.mean([region_j(f, t) for f, t in zip(found[:6], truth[:6], strict=True)]) > 0.85
     (keys / "00000.png").unlink()
-    with pytest.raises(InputError, match="every keyframe mask in .* is empty"):
+    with pytest.raises(InputError, match=r"every keyframe mask in .* is empty"):
         PropagatingMasker(PropagatingMasker.Options(folder=keys)).masks(Video.open(frames))
     single = PropagatingMasker(PropagatingMasker.Options(first=keys / "00012.png"))
     with pytest.raises(InputError, match="is empty: it marks no pixel"):
         single.masks(Video.open(frames))
 
 
-def test_every_frame_comes_from_its_nearest_keyframe() -> None:
-    reached = {}
-    for start, end, step in chains([3, 9], 0, 14):
-        for frame in range(start, end, step):
-            reached.setdefault(frame, start)
-    assert reached == {**dict.fromkeys(range(0, 7), 3), **dict.fromkeys(range(7, 14), 9)}
+def square(side: int, size: int = 40) -> np.ndarray:
+    mask = np.zeros((size, size), bool)
+    start = (size - side) // 2
+    mask[start : start + side, start : start + side] = True
+    return mask
+
+
+def test_keyframes_blend_with_no_seam() -> None:
+    """Between a 10 px and a 30 px square the outline moves by the weights: 20 px halfway, the
+    keyframe's own at weight 1 or 0; next to an empty keyframe the nearer one is taken."""
+    small, large = square(10), square(30)
+    assert (blend(small, large, 1.0) == small).all() and (blend(small, large, 0.0) == large).all()
+    sides = [int(blend(small, large, w).sum(axis=0).max()) for w in (0.75, 0.5, 0.25)]
+    assert sides == sorted(sides) and abs(sides[1] - 20) <= 1, sides
+    empty = np.zeros_like(small)
+    assert (blend(large, empty, 0.5) == large).all() and not blend(large, empty, 0.4).any()
+
+
+def test_a_frame_between_keyframes_blends_both_propagations(fish, tmp_path: Path) -> None:
+    """Keyframes 3 and 13: frame t is the blend of the chain forwards from 3 and the chain
+    backwards from 13, weighted (13 - t) / 10; outside them, one chain."""
+    from dmt_core.progress import ProgressStage
+
+    frames, masks = fish
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    for frame in (3, 13):
+        (keys / f"{frame:05d}.png").write_bytes((masks / f"{frame:05d}.png").read_bytes())
+    masker = PropagatingMasker(PropagatingMasker.Options(folder=keys))
+    video = Video.open(frames)
+    found = masker.masks(video)
+    truth, stage = truth_of(masks), ProgressStage(None, "test")
+    ahead = dict(masker.chain(video, truth[3], 3, 13, stage))
+    back = dict(masker.chain(video, truth[13], 13, 3, stage))
+    for t in range(4, 13):
+        np.testing.assert_array_equal(found[t], blend(ahead[t], back[t], (13 - t) / 10))
+    np.testing.assert_array_equal(found[14:], [m for _, m in masker.chain(video, truth[13], 13,
+                                                                         16, stage)])  # fmt: skip
+    assert np.mean([region_j(f, t) for f, t in zip(found, truth, strict=True)]) > 0.85
 
 
 def test_dmt_mask_writes_what_run_uses_and_run_takes_a_partial_folder(fish, tmp_path) -> None:

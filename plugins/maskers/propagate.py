@@ -13,13 +13,18 @@ From a frame's mask to the next frame's, in two steps:
    refinement may move the outline only a little per frame; then only the mask's large parts
    (at least a tenth of the largest) are kept.
 
-Each frame takes the chain from its nearest keyframe: forwards from the keyframe before it,
-backwards from the one after it, re-anchored on every keyframe (keyframes keep their own mask).
+Keyframes keep their own mask. Frames before the first keyframe or after the last come from
+it alone; a frame between two keyframes is propagated from both (forwards from the one before,
+backwards from the one after) and the two masks are blended by their signed distance fields,
+weighted by how near each keyframe is (:func:`blend`), so the outline moves smoothly from one
+keyframe's to the other's with no seam halfway. Next to an empty keyframe (the object is not in
+that frame) the nearer keyframe's propagation is taken.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -102,20 +107,38 @@ class PropagatingMasker(BaseMasker):
     ) -> np.ndarray:
         first, stop = frames.bounds(len(video), repr(str(video.path)))
         keys = self.keyframes(video, first, stop)
+        order = sorted(keys)
         width, height = video.size
         result = np.zeros((stop - first, height, width), bool)
-        with ProgressStage(progress, "masking", total=stop - first) as stage:
-            for start, end, step in chains(sorted(keys), first, stop):
-                mask, previous = keys[start], video.frame(start)
-                result[start - first] = mask
-                if step == -1:  # each keyframe starts one chain each way: count it once
-                    stage.advance()
-                for index in range(start + step, end, step):
-                    current = video.frame(index)
-                    mask = self.step(mask, previous, current)
-                    result[index - first], previous = mask, current
-                    stage.advance()
+        between = sum(b - a - 1 for a, b in itertools.pairwise(order))  # reached from both
+        with ProgressStage(progress, "masking", total=stop - first + between) as stage:
+            for key in order:
+                result[key - first] = keys[key]
+                stage.advance()
+            runs = [(order[0], first - 1), (order[-1], stop)]  # beyond the outer keyframes
+            for start, end in runs:
+                for index, mask in self.chain(video, keys[start], start, end, stage):
+                    result[index - first] = mask
+            for a, b in itertools.pairwise(order):
+                ahead = dict(self.chain(video, keys[a], a, b, stage))
+                back = dict(self.chain(video, keys[b], b, a, stage))
+                for index in range(a + 1, b):
+                    weight = (b - index) / (b - a)  # of the keyframe before
+                    result[index - first] = blend(ahead[index], back[index], weight)
         return result
+
+    def chain(
+        self, video: Video, mask: np.ndarray, start: int, end: int, stage: ProgressStage
+    ) -> Iterator[tuple[int, np.ndarray]]:
+        """(frame, mask) from ``start``'s mask towards ``end`` (exclusive), frame by frame."""
+        step = 1 if end > start else -1
+        previous = video.frame(start)
+        for index in range(start + step, end, step):
+            current = video.frame(index)
+            mask = self.step(mask, previous, current)
+            previous = current
+            stage.advance()
+            yield index, mask
 
     def step(self, mask: np.ndarray, previous: np.ndarray, current: np.ndarray) -> np.ndarray:
         """The mask of ``current`` from the mask of ``previous`` (both (H, W, 3) uint8 RGB)."""
@@ -126,15 +149,27 @@ class PropagatingMasker(BaseMasker):
         return large_parts(grabcut(current, prior, band, self.options.iterations))
 
 
-def chains(keys: list[int], first: int, stop: int) -> list[tuple[int, int, int]]:
-    """(keyframe, end (exclusive), step) of each propagation: every frame is reached from its
-    nearest keyframe, forwards (step 1) or backwards (step -1)."""
-    runs = [(keys[0], first - 1, -1)]
-    for here, after in itertools.pairwise(keys):
-        middle = (here + after) // 2
-        runs += [(here, middle + 1, 1), (after, middle, -1)]
-    runs.append((keys[-1], stop, 1))
-    return runs
+def blend(before: np.ndarray, after: np.ndarray, weight: float) -> np.ndarray:
+    """The mask between two propagations of one frame, ``weight`` of ``before``'s: their signed
+    distance fields (positive inside) blended, so that the outline moves smoothly from one to
+    the other across the frames between two keyframes, with no seam where one takes over.
+
+    Where one is empty (an empty keyframe: the object left or is hidden), there is no outline
+    to move: the nearer keyframe's propagation is taken (the object is there up to halfway)."""
+    if not before.any() or not after.any():
+        return before if weight >= 0.5 else after
+    field = weight * signed_distance(before) + (1 - weight) * signed_distance(after)
+    return field > 0
+
+
+def signed_distance(mask: np.ndarray) -> np.ndarray:
+    """(H, W) float32: distance to the outline, positive inside ``mask`` (neither empty nor
+    full), negative outside."""
+    import cv2
+
+    inside = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
+    outside = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5)
+    return inside - outside
 
 
 def moved_mask(mask: np.ndarray, previous: np.ndarray, current: np.ndarray) -> np.ndarray:
