@@ -2,9 +2,14 @@
 frames, from frame 0's mask only, on the DAVIS dev clips in ../shared/data; and the sketches made
 from propagated masks against those made from the ground-truth masks (``--sketch``).
 
-    python benchmarks/masks.py [--sketch] [--auto] [--auto-sketch] [--no-propagate] [--output F]
+    python benchmarks/masks.py [--clips A,B] [--corrections] [--sketch] [--auto] [--auto-sketch]
+        [--no-propagate] [--output F]
 
-Frame 0 (the given mask) is not scored. F follows the DAVIS definition: boundary pixels matched
+Clips: every DAVIS clip in ../shared/data/davis (``--clips`` for some). Frame 0 (the given
+mask) is not scored. ``--corrections`` measures what keyframes buy with a simulated user, as
+DAVIS's interactive benchmark does: after each propagation the frame with the lowest J gets its
+true mask as a keyframe and the clip is propagated again; mean J (every frame but 0, keyframes
+included) after 1, 2, 3 and 5 keyframes. F follows the DAVIS definition: boundary pixels matched
 within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt run`` twice per
 clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and settings: frames 0:24,
 128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval`` against the ground-truth
@@ -30,7 +35,11 @@ from claims import dmt  # the benchmarks' one way to run a dmt command (benchmar
 from dmt_core import Video, get_plugin
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-CLIPS = ("blackswan", "car-roundabout", "car-shadow", "dog", "horsejump-high")
+#: The DAVIS dev clips: every folder of ../shared/data/davis with frames and masks.
+CLIPS = tuple(
+    sorted(p.name for p in (DATA / "davis").iterdir() if (p / "frames").is_dir())
+    if (DATA / "davis").is_dir() else ()
+)  # fmt: skip
 
 
 def region_j(found: np.ndarray, truth: np.ndarray) -> float:
@@ -77,6 +86,31 @@ def measure(clip: str) -> dict:
     return {"clip": clip, "frames": len(video), "J": round(float(np.mean(j)), 4),
             "F": round(float(np.mean(f)), 4), "J_last_third": round(float(np.mean(last_third)), 4),
             "seconds_per_frame": round(seconds / len(video), 3)}  # fmt: skip
+
+
+def corrections(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
+    """Mean J after each number of keyframes in ``counts``, a simulated user adding the true
+    mask of the worst frame after each propagation."""
+    import shutil
+
+    folder = DATA / "davis" / clip
+    video = Video.open(folder / "frames", fps=24)
+    truth = get_plugin("masker", "files", folder=str(folder / "masks")).masks(video)
+    names = sorted(p.name for p in (folder / "masks").iterdir())
+    scores, chosen = {}, [0]
+    with tempfile.TemporaryDirectory() as scratch:
+        keys = Path(scratch)
+        for count in range(1, max(counts) + 1):
+            for frame in chosen[len(list(keys.iterdir())) :]:
+                shutil.copy(folder / "masks" / names[frame], keys / f"{frame:05d}.png")
+            found = get_plugin("masker", "propagate", folder=str(keys)).masks(video)
+            j = np.array([region_j(f, t) for f, t in zip(found, truth, strict=True)])
+            if count in counts:
+                scores[str(count)] = round(float(j[1:].mean()), 4)
+            j[chosen] = np.inf  # a keyframe is not corrected twice
+            chosen.append(int(np.argmin(j)))
+    return {"clip": clip, "frames": len(video), "J_after_keyframes": scores,
+            "keyframes": chosen[: max(counts)]}  # fmt: skip
 
 
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
@@ -156,28 +190,43 @@ def main() -> None:
         "--auto-sketch", action="store_true", help="also compare sketches from auto and none"
     )
     parser.add_argument("--no-propagate", action="store_true", help="skip the propagation table")
+    parser.add_argument("--corrections", action="store_true", help="also count corrections")
+    parser.add_argument("--clips", default="", help="these DAVIS clips only (comma-separated)")
     args = parser.parse_args()
+    clips = tuple(args.clips.split(",")) if args.clips else CLIPS
     result: dict = {"benchmark": "masks"}
     if not args.no_propagate:
-        rows = [measure(clip) for clip in CLIPS]
+        rows = [measure(clip) for clip in clips]
+        for row in rows:
+            print(json.dumps(row), flush=True)
         result["propagate"] = {
             "masker": "propagate (from frame 0's mask)",
             "clips": rows,
             "mean_J": round(float(np.mean([r["J"] for r in rows])), 4),
             "mean_F": round(float(np.mean([r["F"] for r in rows])), 4),
         }
+    if args.corrections:
+        rows = []
+        for clip in clips:
+            rows.append(corrections(clip))
+            print(json.dumps(rows[-1]), flush=True)
+        means = {
+            count: round(float(np.mean([r["J_after_keyframes"][count] for r in rows])), 4)
+            for count in rows[0]["J_after_keyframes"]
+        }
+        result["corrections"] = {"clips": rows, "mean_J_after_keyframes": means}
     if args.sketch:
         with tempfile.TemporaryDirectory() as scratch:
-            pairs = [sketch_pair(clip, Path(scratch)) for clip in CLIPS]
+            pairs = [sketch_pair(clip, Path(scratch)) for clip in clips]
         result["sketch"] = {"settings": list(map(str, SKETCH)), "clips": pairs}
     if args.auto:
-        rows = [automatic(name) for name in (*CLIPS, *RENDERS)]
+        rows = [automatic(name) for name in (*clips, *RENDERS)]
         means = {f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
                  for k in ("J_auto", "J_none")}  # fmt: skip
         result["auto"] = {"clips": rows, **means}
     if args.auto_sketch:
         with tempfile.TemporaryDirectory() as scratch:
-            rows = [auto_sketch(name, Path(scratch)) for name in (*CLIPS, *RENDERS)]
+            rows = [auto_sketch(name, Path(scratch)) for name in (*clips, *RENDERS)]
         better = all(r["auto_better"] for r in rows)
         result["auto_sketch"] = {"settings": list(map(str, SKETCH)), "clips": rows,
                                  "auto_better_on_all": better}  # fmt: skip
