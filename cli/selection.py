@@ -36,7 +36,7 @@ import click
 
 from dmt_core.errors import DmtError, OptionError
 from dmt_core.interfaces import PLUGIN_TYPES
-from dmt_core.pipeline.run_options import put_option
+from dmt_core.pipeline.run_options import put_option, select_object
 from dmt_core.pipeline.selection import Choices
 from dmt_core.registry import default_registry
 
@@ -44,7 +44,20 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def mask_options(function: F) -> F:
-    """``--mask FILE`` and ``--masks DIR`` (see :meth:`Choices.use_masks`)."""
+    """``--mask FILE`` and ``--masks DIR`` (see :meth:`Choices.use_masks`), ``--box`` and
+    ``--point`` (the ``select`` masker)."""
+    function = click.option(
+        "--point",
+        multiple=True,
+        metavar="+X,Y|-X,Y",
+        help="A click on the box's frame: +X,Y on the object, -X,Y off it (repeatable).",
+    )(function)
+    function = click.option(
+        "--box",
+        metavar="X0,Y0,X1,Y1[@FRAME]",
+        help="The object's box in pixels, on the first frame used or on FRAME: the object "
+        "is segmented there (masker 'select') and propagated.",
+    )(function)
     function = click.option(
         "--masks",
         type=click.Path(file_okay=False, path_type=Path),
@@ -142,6 +155,12 @@ def choices_from_params(
             given.setdefault(kind, {})[key] = value
     for text in params.get("plugin_option") or ():
         _put_option(given, text, types)
+    box, points = params.pop("box", None), params.pop("point", None) or ()
+    if box or points:
+        try:
+            select_object(given, [box] if box else None, list(points))
+        except OptionError as error:
+            raise click.UsageError(str(error)) from None
     try:
         return Choices.from_values(given, config, types)
     except OptionError as error:

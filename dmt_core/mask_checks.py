@@ -47,12 +47,12 @@ class MaskProblem:
 
     def message(self) -> str:
         """One line: what the masks do, in which frames, and what to do."""
-        where = frame_runs(self.frames)
+        where = ("frame " if len(self.frames) == 1 else "frames ") + frame_runs(self.frames)
         said = {
-            "empty": f"masks are empty in frames {where}",
-            "shrink": f"masks shrink to under {SHRUNK:g}x their median area in frames {where}",
-            "grow": f"masks grow to over {GROWN:g}x their median area in frames {where}",
-            "jump": f"masks jump in size (over {JUMP:g}x from the frame before) at frames {where}",
+            "empty": f"masks are empty in {where}",
+            "shrink": f"masks shrink to under {SHRUNK:g}x their median area in {where}",
+            "grow": f"masks grow to over {GROWN:g}x their median area in {where}",
+            "jump": f"masks jump in size (over {JUMP:g}x from the frame before) at {where}",
         }[self.kind]
         return f"{said}: {REMEDY}"
 

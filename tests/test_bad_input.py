@@ -210,6 +210,13 @@ CASES = [
     ("run-zero-weights", "run {frames} -o {out} --weight semantic=0 --weight geometric=0 "
      "--weight consistency=0", 1, "every loss weight is 0"),
     ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),
+    ("mask-box-outside", "mask {frames} --box 100,100,140,140 -o {out}", 1,
+     "lies outside the 64x64 frame"),
+    ("mask-box-frame-missing", "mask {frames} --box 10,10,40,40@99 -o {out}", 1,
+     "which is not in frames 0:6"),
+    ("mask-clicks-contradict", "mask {frames} --box 10,10,40,40 --point +20,20 --point -21,20 "
+     "-o {out}", 1, "contradict each other"),
+    ("run-box-malformed", "run {frames} --box 10,10 -o {out}", 1, "is not X0,Y0,X1,Y1"),
     ("mask-keyframes-all-empty", "mask {frames} --masks {empty_keys} -o {out}", 1,
      "every keyframe mask in"),
     ("mask-preview-existing", "mask {frames} --masks {masks} -o {out} --preview {existing_svg}",

@@ -100,6 +100,9 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
         elif key == "option":
             for text in value if isinstance(value, list | tuple) else [value]:
                 put_option(values.given, str(text), RUN_TYPES)
+        elif key in ("box", "point"):
+            texts = value if isinstance(value, list | tuple) else [value]
+            select_object(values.given, **{key: [str(t) for t in texts]})
         elif key in shorthands:
             if convert(value, bool):
                 shorthand = shorthands[key]
@@ -108,7 +111,8 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             table, name, annotation = flags[key]
             _set(values.given, table, name, _value(key, value, annotation), annotation)
         else:
-            known = sorted({*PATH_OPTIONS, *RUN_TYPES, "option", *shorthands, *flags})
+            known = sorted({*PATH_OPTIONS, *RUN_TYPES, "option", "box", "point", *shorthands,
+                            *flags})  # fmt: skip
             raise OptionError(f"unknown dmt run option {raw_key!r}; options: {', '.join(known)}")
     return values
 
@@ -143,6 +147,28 @@ def _choose(given: dict[str, Any], kind: str, value: Any) -> None:
     for name in value if isinstance(value, list | tuple) else [value]:
         if str(name) not in names:
             names.append(str(name))
+
+
+def select_object(
+    given: dict[str, Any], box: list[str] | None = None, point: list[str] | None = None
+) -> None:
+    """``--box`` and ``--point`` into ``given``: the ``select`` masker with those options (a
+    later box replaces an earlier one; points add up).
+
+    Raises:
+        OptionError: another masker chosen as well.
+    """
+    table = given.setdefault("masker", {})
+    if table.get("name", "select") != "select":
+        raise OptionError(
+            f"--box/--point choose the masker ('select'); they cannot be combined with "
+            f"--masker {table['name']}"
+        )
+    table["name"] = "select"
+    if box:
+        table["box"] = box[-1]
+    if point:
+        table["points"] = " ".join(filter(None, [table.get("points", ""), *point]))
 
 
 def put_option(given: dict[str, Any], text: str, types: Iterable[str] = PLUGIN_TYPES) -> None:

@@ -34,6 +34,11 @@ def dmt_register_maskers(register: Register) -> None:
         summary="masks of every frame from one or a few keyframe masks",
     )
     register(
+        "dmt_plugins.maskers.select:SelectingMasker",
+        name="select",
+        summary="the object picked by a box and clicks on one frame, propagated",
+    )
+    register(
         "dmt_plugins.maskers.background:BackgroundMasker",
         name="background",
         summary="object masks from a plain background's colour (renders, studio)",

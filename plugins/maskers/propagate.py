@@ -106,7 +106,18 @@ class PropagatingMasker(BaseMasker):
         progress: ProgressCallback | None = None,
     ) -> np.ndarray:
         first, stop = frames.bounds(len(video), repr(str(video.path)))
-        keys = self.keyframes(video, first, stop)
+        return self.from_keyframes(video, self.keyframes(video, first, stop), first, stop, progress)
+
+    def from_keyframes(
+        self,
+        video: Video,
+        keys: dict[int, np.ndarray],
+        first: int,
+        stop: int,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
+        """(stop - first, H, W) masks of frames [first, stop) from ``keys`` (video frame ->
+        (H, W) bool mask, each inside the range): see the module."""
         order = sorted(keys)
         width, height = video.size
         result = np.zeros((stop - first, height, width), bool)

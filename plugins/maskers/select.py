@@ -1,0 +1,171 @@
+"""The ``select`` masker: the object picked by a box and a few clicks on one frame, no mask drawn.
+
+``--box X0,Y0,X1,Y1[@FRAME]`` (pixels, the first frame used unless ``@FRAME`` names another)
+and ``--point +X,Y`` / ``--point -X,Y`` (on the object / off it, on the box's frame) say which
+object. That frame's mask is segmented offline by GrabCut: outside the box (grown to take in the
+positive clicks) is background, inside it probably object, a disc around each click certain;
+then only the mask's large parts are kept, and the mask is propagated to every frame as the
+``propagate`` masker does from a keyframe.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from dmt_core.errors import InputError
+from dmt_core.frames import WHOLE, FrameRange
+from dmt_core.interfaces import BaseMasker
+from dmt_core.options import option
+from dmt_core.progress import ProgressCallback
+from dmt_core.video import Video
+from dmt_plugins.maskers.common import large_parts
+from dmt_plugins.maskers.propagate import PropagatingMasker
+
+#: A click's disc of certain object (or background): this share of the box's shorter side.
+CLICK_RADIUS = 0.03
+#: GrabCut iterations on the selected frame.
+SEGMENT_ITERATIONS = 5
+
+_BOX = re.compile(r"^\s*([-\d.]+),([-\d.]+),([-\d.]+),([-\d.]+)\s*(?:@\s*(\d+))?\s*$")
+_POINT = re.compile(r"^\s*([+-])\s*([\d.]+)\s*,\s*([\d.]+)\s*$")
+
+
+@dataclass(frozen=True)
+class SelectOptions:
+    box: str = option("", "the object's box X0,Y0,X1,Y1 in pixels, @FRAME for another frame")
+    points: str = option("", "clicks on the box's frame: +X,Y on the object, -X,Y off it")
+
+
+@dataclass(frozen=True)
+class Selection:
+    """A parsed selection: the box (x0, y0, x1, y1), its frame (None: the first used), and the
+    clicks (x, y) on and off the object."""
+
+    box: tuple[float, float, float, float]
+    frame: int | None
+    on: tuple[tuple[float, float], ...]
+    off: tuple[tuple[float, float], ...]
+
+
+def parse_selection(box: str, points: str) -> Selection:
+    """``box`` and ``points`` as the options give them.
+
+    Raises:
+        InputError: no box, a box or click not in that form, or an empty box.
+    """
+    if not box.strip():
+        raise InputError("masker 'select' needs the object's box: --box X0,Y0,X1,Y1[@FRAME]")
+    found = _BOX.match(box)
+    if found is None:
+        raise InputError(f"box {box!r} is not X0,Y0,X1,Y1[@FRAME] (e.g. 120,40,380,300@12)")
+    x0, y0, x1, y1 = (float(v) for v in found.groups()[:4])
+    if x1 <= x0 or y1 <= y0:
+        raise InputError(f"box {box!r} is empty: X1 must exceed X0 and Y1 exceed Y0")
+    frame = int(found.group(5)) if found.group(5) is not None else None
+    on, off = [], []
+    for text in points.replace(";", " ").split():
+        click = _POINT.match(text)
+        if click is None:
+            raise InputError(f"click {text!r} is not +X,Y (on the object) or -X,Y (off it)")
+        sign, x, y = click.groups()
+        (on if sign == "+" else off).append((float(x), float(y)))
+    return Selection((x0, y0, x1, y1), frame, tuple(on), tuple(off))
+
+
+class SelectingMasker(BaseMasker):
+    """Masks of every frame from a box and clicks on one frame (see the module)."""
+
+    name: ClassVar[str] = "select"
+    summary: ClassVar[str] = "the object picked by a box and clicks on one frame, propagated"
+    Options: ClassVar[type] = SelectOptions
+
+    def validate(self) -> None:
+        parse_selection(self.options.box, self.options.points)
+
+    def masks(
+        self,
+        video: Video,
+        frames: FrameRange = WHOLE,
+        progress: ProgressCallback | None = None,
+    ) -> np.ndarray:
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
+        selection = parse_selection(self.options.box, self.options.points)
+        frame = first if selection.frame is None else selection.frame
+        if not first <= frame < stop:
+            raise InputError(
+                f"the box is on frame {frame}, which is not in frames {first}:{stop}; give a "
+                "frame of the range after @"
+            )
+        key = segment(video.frame(frame), selection)
+        return PropagatingMasker().from_keyframes(video, {frame: key}, first, stop, progress)
+
+
+def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
+    """(H, W) bool: the object in ``image`` (H, W, 3 RGB) that ``selection`` picks.
+
+    Raises:
+        InputError: the box or a click outside the frame, clicks that contradict each other.
+    """
+    import cv2
+
+    height, width = image.shape[:2]
+    x0, y0, x1, y1 = _inside_frame(selection, width, height)
+    radius = max(2, round(CLICK_RADIUS * min(x1 - x0, y1 - y0)))
+    _check_clicks(selection, width, height, radius)
+    for x, y in selection.on:  # a click on the object outside the box grows the box to it
+        x0, y0 = min(x0, int(x) - radius), min(y0, int(y) - radius)
+        x1, y1 = max(x1, int(x) + radius + 1), max(y1, int(y) + radius + 1)
+    x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
+    labels = np.full((height, width), cv2.GC_BGD, np.uint8)
+    labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
+    for points, label in ((selection.off, cv2.GC_BGD), (selection.on, cv2.GC_FGD)):
+        for x, y in points:
+            cv2.circle(labels, (round(x), round(y)), radius, int(label), -1)
+    models = np.zeros((1, 65)), np.zeros((1, 65))
+    bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
+    cv2.setRNGSeed(0)  # GrabCut's k-means starts from OpenCV's global generator
+    try:
+        cv2.grabCut(bgr, labels, None, *models, SEGMENT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
+    except cv2.error:  # one colour everywhere: nothing to model; the box is the best guess
+        labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
+    mask = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
+    mask = large_parts(mask)
+    if not mask.any():
+        raise InputError(
+            "the box and clicks select nothing on their frame: draw the box around the object "
+            "and click on it (+X,Y)"
+        )
+    return mask
+
+
+def _inside_frame(selection: Selection, width: int, height: int) -> tuple[int, int, int, int]:
+    x0, y0, x1, y1 = selection.box
+    if x1 <= 0 or y1 <= 0 or x0 >= width or y0 >= height:
+        raise InputError(
+            f"box {x0:g},{y0:g},{x1:g},{y1:g} lies outside the {width}x{height} frame; give it "
+            "in the frame's pixels (x right, y down, from the top-left corner)"
+        )
+    return (
+        max(0, int(x0)),
+        max(0, int(y0)),
+        min(width, int(np.ceil(x1))),
+        min(height, int(np.ceil(y1))),
+    )
+
+
+def _check_clicks(selection: Selection, width: int, height: int, radius: int) -> None:
+    for sign, points in (("+", selection.on), ("-", selection.off)):
+        for x, y in points:
+            if not (0 <= x < width and 0 <= y < height):
+                raise InputError(f"click {sign}{x:g},{y:g} lies outside the {width}x{height} frame")
+    for xa, ya in selection.on:
+        for xb, yb in selection.off:
+            if np.hypot(xa - xb, ya - yb) <= 2 * radius:
+                raise InputError(
+                    f"clicks +{xa:g},{ya:g} and -{xb:g},{yb:g} contradict each other (within "
+                    f"{2 * radius} px: one says object, the other not); move or drop one"
+                )
