@@ -1,24 +1,27 @@
 """Mask propagation measured as DAVIS does: region similarity J (IoU) and boundary F, mean over
-frames, from frame 0's mask only, on the DAVIS dev clips in ../shared/data; and the sketches made
-from propagated masks against those made from the ground-truth masks (``--sketch``).
+frames, from frame 0's mask only, on the DAVIS dev clips in ../shared/data; and the sketches
+made from propagated masks against those made from the ground-truth masks (``--sketch``).
 
     python benchmarks/masks.py [--clips A,B] [--corrections] [--sketch] [--auto] [--auto-sketch]
         [--no-propagate] [--output F]
 
-Clips: every DAVIS clip in ../shared/data/davis (``--clips`` for some). Frame 0 (the given
-mask) is not scored. ``--corrections`` measures what keyframes buy with a simulated user, as
-DAVIS's interactive benchmark does: after each propagation the frame with the lowest J gets its
-true mask as a keyframe and the clip is propagated again; mean J (every frame but 0, keyframes
-included) after 1, 2, 3 and 5 keyframes. F follows the DAVIS definition: boundary pixels matched
-within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt run`` twice per
-clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and settings: frames 0:24,
-128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval`` against the ground-truth
-masks: edge chamfer and encoder similarity, and their ratios (target: within 10%). ``--auto``
-scores the default ``auto`` masker (no mask given) and ``none`` against the ground-truth masks on
-the DAVIS clips and the Fox renders: mean J, and which masker ``auto`` chose. ``--auto-sketch``
-sketches each of those clips with no mask (``auto``) and with ``--masker none`` (same settings as
-``--sketch``) and scores both with ``dmt eval`` against the ground-truth masks: edge precision
-(the share of ink near the object's edges; target: ``auto`` above ``none`` on every clip).
+Clips: every DAVIS clip in ../shared/data/davis (``--clips`` for some). Frame 0 (the given mask)
+is not scored. ``--corrections`` measures what keyframes buy with a simulated user, as DAVIS's
+interactive benchmark does: after each propagation the frame with the lowest J gets its true
+mask as a keyframe and the clip is propagated again; mean J (every frame but 0, keyframes
+included) after 1, 2, 3 and 5 keyframes. ``--select`` scores frame 0's mask from the object's
+box alone (the masker ``select``) and from the box and two simulated clicks (one deepest in the
+largest missed region, one in the largest false one). F follows the DAVIS definition: boundary
+pixels matched within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt
+run`` twice per clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and
+settings: frames 0:24, 128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval``
+against the ground-truth masks: edge chamfer and encoder similarity, and their ratios (target:
+within 10%). ``--auto`` scores the default ``auto`` masker (no mask given) and ``none`` against
+the ground-truth masks on the DAVIS clips and the Fox renders: mean J, and which masker ``auto``
+chose. ``--auto-sketch`` sketches each of those clips with no mask (``auto``) and with
+``--masker none`` (same settings as ``--sketch``) and scores both with ``dmt eval`` against the
+ground-truth masks: edge precision (the share of ink near the object's edges; target: ``auto``
+above ``none`` on every clip).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from claims import dmt  # the benchmarks' one way to run a dmt command (benchmarks/ is on the path)
 
-from dmt_core import Video, get_plugin
+from dmt_core import FrameRange, Video, get_plugin
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 #: The DAVIS dev clips: every folder of ../shared/data/davis with frames and masks.
@@ -113,6 +116,44 @@ def corrections(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
             "keyframes": chosen[: max(counts)]}  # fmt: skip
 
 
+def largest_region_point(region: np.ndarray) -> tuple[int, int] | None:
+    """(x, y) deepest inside the largest connected part of ``region`` (where a user would
+    click on it), or None when it is empty."""
+    import cv2
+
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(region.astype(np.uint8), 8)
+    if count < 2:
+        return None
+    largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    depth = cv2.distanceTransform((labels == largest).astype(np.uint8), cv2.DIST_L2, 5)
+    y, x = np.unravel_index(int(np.argmax(depth)), depth.shape)
+    return int(x), int(y)
+
+
+def selection(clip: str) -> dict:
+    """J of frame 0's mask from the object's box alone, and from the box plus two simulated
+    clicks: one deepest in the largest missed region, one in the largest false region (each
+    where the box-only mask has one)."""
+    from dmt_plugins.maskers.select import parse_selection, segment
+
+    folder = DATA / "davis" / clip
+    video = Video.open(folder / "frames", fps=24)
+    truth = get_plugin("masker", "files", folder=str(folder / "masks")).masks(
+        video, FrameRange(0, 1)
+    )[0]
+    ys, xs = np.nonzero(truth)
+    box = f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
+    frame = video.frame(0)
+    alone = segment(frame, parse_selection(box, ""))
+    clicks = []
+    missed, false = largest_region_point(truth & ~alone), largest_region_point(alone & ~truth)
+    clicks += [f"+{missed[0]},{missed[1]}"] if missed else []
+    clicks += [f"-{false[0]},{false[1]}"] if false else []
+    clicked = segment(frame, parse_selection(box, " ".join(clicks)))
+    return {"clip": clip, "box": box, "clicks": clicks, "J_box": round(region_j(alone, truth), 4),
+            "J_box_2_clicks": round(region_j(clicked, truth), 4)}  # fmt: skip
+
+
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
 
 
@@ -191,6 +232,7 @@ def main() -> None:
     )
     parser.add_argument("--no-propagate", action="store_true", help="skip the propagation table")
     parser.add_argument("--corrections", action="store_true", help="also count corrections")
+    parser.add_argument("--select", action="store_true", help="also score box (+ clicks) masks")
     parser.add_argument("--clips", default="", help="these DAVIS clips only (comma-separated)")
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
@@ -205,6 +247,15 @@ def main() -> None:
             "mean_J": round(float(np.mean([r["J"] for r in rows])), 4),
             "mean_F": round(float(np.mean([r["F"] for r in rows])), 4),
         }
+    if args.select:
+        rows = []
+        for clip in clips:
+            rows.append(selection(clip))
+            print(json.dumps(rows[-1]), flush=True)
+        result["select"] = {"clips": rows, **{
+            f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
+            for k in ("J_box", "J_box_2_clicks")
+        }}  # fmt: skip
     if args.corrections:
         rows = []
         for clip in clips:

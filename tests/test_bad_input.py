@@ -214,7 +214,7 @@ CASES = [
      "lies outside the 64x64 frame"),
     ("mask-box-frame-missing", "mask {frames} --box 10,10,40,40@99 -o {out}", 1,
      "which is not in frames 0:6"),
-    ("mask-clicks-contradict", "mask {frames} --box 10,10,40,40 --point +20,20 --point -21,20 "
+    ("mask-clicks-contradict", "mask {frames} --box 10,10,40,40 --point +20,20 --point -21,21 "
      "-o {out}", 1, "contradict each other"),
     ("run-box-malformed", "run {frames} --box 10,10 -o {out}", 1, "is not X0,Y0,X1,Y1"),
     ("mask-keyframes-all-empty", "mask {frames} --masks {empty_keys} -o {out}", 1,

@@ -26,7 +26,11 @@ from dmt_plugins.maskers.common import large_parts
 from dmt_plugins.maskers.propagate import PropagatingMasker
 
 #: A click's disc of certain object (or background): this share of the box's shorter side.
-CLICK_RADIUS = 0.03
+#: Chosen leave-one-out over the fifteen DAVIS dev clips from 0.03, 0.06, 0.1 and 0.15 (12 of
+#: 15 folds pick 0.06; docs/pipeline.md).
+CLICK_RADIUS = 0.06
+#: Clicks on and off the object closer than this (px) say opposite things of one spot.
+CONTRADICTION_PX = 3
 #: GrabCut iterations on the selected frame.
 SEGMENT_ITERATIONS = 5
 
@@ -115,16 +119,22 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
     height, width = image.shape[:2]
     x0, y0, x1, y1 = _inside_frame(selection, width, height)
     radius = max(2, round(CLICK_RADIUS * min(x1 - x0, y1 - y0)))
-    _check_clicks(selection, width, height, radius)
+    _check_clicks(selection, width, height)
     for x, y in selection.on:  # a click on the object outside the box grows the box to it
         x0, y0 = min(x0, int(x) - radius), min(y0, int(y) - radius)
         x1, y1 = max(x1, int(x) + radius + 1), max(y1, int(y) + radius + 1)
     x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
     labels = np.full((height, width), cv2.GC_BGD, np.uint8)
     labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
-    for points, label in ((selection.off, cv2.GC_BGD), (selection.on, cv2.GC_FGD)):
+    for points, others, label in (
+        (selection.off, selection.on, cv2.GC_BGD),
+        (selection.on, selection.off, cv2.GC_FGD),
+    ):
         for x, y in points:
-            cv2.circle(labels, (round(x), round(y)), radius, int(label), -1)
+            # Discs of opposite clicks never overlap: near a thin part both shrink.
+            nearest = min((np.hypot(x - a, y - b) for a, b in others), default=np.inf)
+            reach = int(min(radius, max(1, (nearest - 1) // 2)))
+            cv2.circle(labels, (round(x), round(y)), reach, int(label), -1)
     models = np.zeros((1, 65)), np.zeros((1, 65))
     bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
     cv2.setRNGSeed(0)  # GrabCut's k-means starts from OpenCV's global generator
@@ -157,15 +167,16 @@ def _inside_frame(selection: Selection, width: int, height: int) -> tuple[int, i
     )
 
 
-def _check_clicks(selection: Selection, width: int, height: int, radius: int) -> None:
+def _check_clicks(selection: Selection, width: int, height: int) -> None:
     for sign, points in (("+", selection.on), ("-", selection.off)):
         for x, y in points:
             if not (0 <= x < width and 0 <= y < height):
                 raise InputError(f"click {sign}{x:g},{y:g} lies outside the {width}x{height} frame")
     for xa, ya in selection.on:
         for xb, yb in selection.off:
-            if np.hypot(xa - xb, ya - yb) <= 2 * radius:
+            if np.hypot(xa - xb, ya - yb) < CONTRADICTION_PX:
                 raise InputError(
-                    f"clicks +{xa:g},{ya:g} and -{xb:g},{yb:g} contradict each other (within "
-                    f"{2 * radius} px: one says object, the other not); move or drop one"
+                    f"clicks +{xa:g},{ya:g} and -{xb:g},{yb:g} contradict each other (under "
+                    f"{CONTRADICTION_PX} px apart: one says object, the other not); move or "
+                    "drop one"
                 )
