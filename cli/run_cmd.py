@@ -27,7 +27,7 @@ TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
 
 #: ``dmt run --help`` in these groups (parameter names); a test holds every option to one.
 GROUPS = {
-    "Input": ("mask", "masks", "frames", "stride", "fps", "tracks_file"),
+    "Input": ("mask", "masks", "box", "point", "frames", "stride", "fps", "tracks_file"),
     "Plugins": ("tracker", "masker", "encoder", "rasterizer", "exporter", "plugin_option",
                 "config_file"),
     "Method": ("strokes", "iterations", "learning_rate", "degree", "basis", "size", "crop",
