@@ -13,15 +13,16 @@ included) after 1, 2, 3 and 5 keyframes. ``--select`` scores frame 0's mask from
 box alone (the masker ``select``) and from the box and two simulated clicks (one deepest in the
 largest missed region, one in the largest false one). F follows the DAVIS definition: boundary
 pixels matched within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt
-run`` twice per clip (``--masks`` ground truth, ``--mask`` frame 0's only; same seed and
-settings: frames 0:24, 128 px, 60 iterations, 16 strokes) and scores both with ``dmt eval``
-against the ground-truth masks: edge chamfer and encoder similarity, and their ratios (target:
-within 10%). ``--auto`` scores the default ``auto`` masker (no mask given) and ``none`` against
-the ground-truth masks on the DAVIS clips and the Fox renders: mean J, and which masker ``auto``
-chose. ``--auto-sketch`` sketches each of those clips with no mask (``auto``) and with
-``--masker none`` (same settings as ``--sketch``) and scores both with ``dmt eval`` against the
-ground-truth masks: edge precision (the share of ink near the object's edges; target: ``auto``
-above ``none`` on every clip).
+run`` four times per clip: (a) ``--masks`` ground truth, (b) ``--mask`` frame 0's only, (c)
+``--box`` and two simulated clicks as ``--select``, (d) no mask (same seed and settings: frames
+0:24, 128 px, 60 iterations, 16 strokes) and scores each with ``dmt eval`` against the ground-
+truth masks: edge chamfer and encoder similarity, and the ratios of (b)-(d) to (a). ``--auto``
+scores the default ``auto`` masker (no mask given) and ``none`` against the ground-truth masks
+on the DAVIS clips and the Fox renders: mean J, and which masker ``auto`` chose. ``--auto-
+sketch`` sketches each of those clips with no mask (``auto``) and with ``--masker none`` (same
+settings as ``--sketch``) and scores both with ``dmt eval`` against the ground-truth masks: edge
+precision (the share of ink near the object's edges; target: ``auto`` above ``none`` on every
+clip).
 """
 
 from __future__ import annotations
@@ -197,19 +198,29 @@ def sketch_scored(name: str, label: str, masks: list, scratch: Path) -> dict:
 
 
 def sketch_pair(clip: str, scratch: Path) -> dict:
+    """The sketches of ``clip`` from (a) its true masks, (b) frame 0's mask propagated, (c) its
+    box and two simulated clicks (as :func:`selection`), (d) no mask (``auto``), each scored
+    against the true masks; ratios of (b)-(d) to (a)."""
     truth = clip_folders(clip)[1]
+    picked = selection(clip)
+    clicks = [part for click in picked["clicks"] for part in ("--point", click)]
     scores = {
         label: sketch_scored(clip, label, masks, scratch)
         for label, masks in (
             ("truth", ["--masks", truth]),
             ("propagated", ["--mask", truth / "00000.png"]),
+            ("box_2_clicks", ["--box", picked["box"], *clicks]),
+            ("none_given", []),
         )
     }
-    ratio = {key: round(scores["propagated"][key] / scores["truth"][key], 4)
-             for key in ("edge_chamfer", "encoder_similarity")}  # fmt: skip
-    picked = ("edge_chamfer", "edge_precision", "encoder_similarity")
+    keys = ("edge_chamfer", "encoder_similarity")
+    ratio = {
+        label: {key: round(scores[label][key] / scores["truth"][key], 4) for key in keys}
+        for label in scores if label != "truth"
+    }  # fmt: skip
+    shown = ("edge_chamfer", "edge_precision", "encoder_similarity")
     return {"clip": clip, "ratio": ratio,
-            **{label: {k: scores[label][k] for k in picked} for label in scores}}  # fmt: skip
+            **{label: {k: scores[label][k] for k in shown} for label in scores}}  # fmt: skip
 
 
 def auto_sketch(name: str, scratch: Path) -> dict:
@@ -267,8 +278,11 @@ def main() -> None:
         }
         result["corrections"] = {"clips": rows, "mean_J_after_keyframes": means}
     if args.sketch:
+        pairs = []
         with tempfile.TemporaryDirectory() as scratch:
-            pairs = [sketch_pair(clip, Path(scratch)) for clip in clips]
+            for clip in clips:
+                pairs.append(sketch_pair(clip, Path(scratch)))
+                print(json.dumps(pairs[-1]), flush=True)
         result["sketch"] = {"settings": list(map(str, SKETCH)), "clips": pairs}
     if args.auto:
         rows = [automatic(name) for name in (*clips, *RENDERS)]
