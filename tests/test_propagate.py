@@ -105,13 +105,16 @@ def square(side: int, size: int = 40) -> np.ndarray:
 
 def test_keyframes_blend_with_no_seam() -> None:
     """Between a 10 px and a 30 px square the outline moves by the weights: 20 px halfway, the
-    keyframe's own at weight 1 or 0; next to an empty keyframe the nearer one is taken."""
+    keyframe's own at weight 1 or 0; next to an empty keyframe, or between two that disagree on
+    where the object is, the nearer one is taken."""
     small, large = square(10), square(30)
     assert (blend(small, large, 1.0) == small).all() and (blend(small, large, 0.0) == large).all()
     sides = [int(blend(small, large, w).sum(axis=0).max()) for w in (0.75, 0.5, 0.25)]
     assert sides == sorted(sides) and abs(sides[1] - 20) <= 1, sides
     empty = np.zeros_like(small)
     assert (blend(large, empty, 0.5) == large).all() and not blend(large, empty, 0.4).any()
+    apart = np.roll(small, 15, axis=1)  # one chain lost the object: no blob between the two
+    assert (blend(small, apart, 0.6) == small).all() and (blend(small, apart, 0.4) == apart).all()
 
 
 def test_a_frame_between_keyframes_blends_both_propagations(fish, tmp_path: Path) -> None:

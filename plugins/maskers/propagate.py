@@ -160,14 +160,22 @@ class PropagatingMasker(BaseMasker):
         return large_parts(grabcut(current, prior, band, self.options.iterations))
 
 
+#: Two propagations of a frame disagree on where the object is when less than this share of
+#: the smaller lies in the other: :func:`blend` takes the nearer keyframe's instead.
+BLEND_OVERLAP = 0.5
+
+
 def blend(before: np.ndarray, after: np.ndarray, weight: float) -> np.ndarray:
     """The mask between two propagations of one frame, ``weight`` of ``before``'s: their signed
     distance fields (positive inside) blended, so that the outline moves smoothly from one to
     the other across the frames between two keyframes, with no seam where one takes over.
 
-    Where one is empty (an empty keyframe: the object left or is hidden), there is no outline
-    to move: the nearer keyframe's propagation is taken (the object is there up to halfway)."""
-    if not before.any() or not after.any():
+    Where the two disagree on where the object is (under ``BLEND_OVERLAP`` of the smaller one
+    lies in the other: one chain lost it, and blending two separate blobs would give neither)
+    or one is empty (an empty keyframe: the object left or is hidden), there is no outline to
+    move: the nearer keyframe's propagation is taken."""
+    smaller = min(before.sum(), after.sum())
+    if smaller == 0 or (before & after).sum() < BLEND_OVERLAP * smaller:
         return before if weight >= 0.5 else after
     field = weight * signed_distance(before) + (1 - weight) * signed_distance(after)
     return field > 0
