@@ -48,17 +48,22 @@ def popping(points: np.ndarray) -> float:
 
 
 def nearest_tracks(
-    points: np.ndarray, positions: np.ndarray, usable: np.ndarray
+    points: np.ndarray, positions: np.ndarray, usable: np.ndarray, k: int | None = None
 ) -> np.ndarray | None:
     """For each of the (M, 2) ``points``, the index of the nearest track among the ``usable``
-    (N,) ones at ``positions`` (N, 2); None when none is usable."""
+    (N,) ones at ``positions`` (N, 2): (M,); with ``k``, of the ``k`` nearest (fewer where
+    fewer are usable): (M, k). None when none is usable."""
     from scipy.spatial import cKDTree
 
     seen = np.flatnonzero(usable)
     if len(seen) == 0:
         return None
-    _, nearest = cKDTree(positions[seen]).query(points)
-    return seen[nearest]
+    if k is None:
+        _, nearest = cKDTree(positions[seen]).query(points)
+        return seen[nearest]
+    k = min(k, len(seen))
+    _, nearest = cKDTree(positions[seen]).query(points, k=k)
+    return seen[np.asarray(nearest).reshape(len(points), k)]
 
 
 #: Tracks whose median motion is a stroke point's reference motion in ``popping_compensated``:
@@ -98,14 +103,9 @@ def _median_neighbour_motion(
 ) -> np.ndarray | None:
     """(M, 2) the median motion, from ``pair[0]`` to ``pair[1]`` ((2, N, 2) track positions),
     of the nearest ``POP_NEIGHBOURS`` ``usable`` tracks to each of the (M, 2) ``points``."""
-    from scipy.spatial import cKDTree
-
-    seen = np.flatnonzero(usable)
-    if len(seen) == 0:
+    nearest = nearest_tracks(points, pair[0], usable, k=POP_NEIGHBOURS)
+    if nearest is None:
         return None
-    k = min(POP_NEIGHBOURS, len(seen))
-    _, nearest = cKDTree(pair[0, seen]).query(points, k=k)
-    nearest = seen[np.asarray(nearest).reshape(len(points), k)]
     return np.median(pair[1, nearest] - pair[0, nearest], axis=1)
 
 
