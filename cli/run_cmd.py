@@ -7,7 +7,7 @@ Their settings are :class:`dmt_core.pipeline.RunConfig`'s fields, one option eac
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, get_origin
 
 import click
 
@@ -18,7 +18,7 @@ from dmt_cli.selection import choices_from_params, mask_options, plugin_options
 from dmt_core.errors import OptionError
 from dmt_core.pipeline.config import OWNER, RunConfig
 from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
-from dmt_core.pipeline.run_options import SHORTHANDS
+from dmt_core.pipeline.run_options import SHORTHANDS, settings_flags
 from dmt_core.pipeline.selection import OUTPUT_OWNER, Choices, OutputSettings, run_selected
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
@@ -58,20 +58,16 @@ def run_options(function: Any) -> Any:
 
 def selected(params: dict[str, Any]) -> Choices:
     """The command line as the core's choices: plugins, ``[run]`` and ``[output]`` values."""
-    given = given_values(RunConfig, params)
     for shorthand in SHORTHANDS:
         if params.pop(shorthand.flag.replace("-", "_"), False):
-            given[shorthand.key] = _with(given.get(shorthand.key), shorthand.value)
+            _, field, annotation = settings_flags()[shorthand.option]
+            repeated = get_origin(annotation) is dict  # given beside the flag's own values
+            params[field] = (
+                (*(params.get(field) or ()), shorthand.value) if repeated else (shorthand.value)
+            )
+    given = given_values(RunConfig, params)
     tables = {"run": given, "output": given_values(OutputSettings, params)}
     return choices_from_params(params, types=TYPES, settings=tables)
-
-
-def _with(given: Any, value: Any) -> Any:
-    """A shorthand's value over what the command line gave (weights merge: NAME=W text)."""
-    if not isinstance(value, dict):
-        return value
-    extra = ",".join(f"{name}={weight:g}" for name, weight in value.items())
-    return ",".join(filter(None, [given, extra]))
 
 
 def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:

@@ -100,3 +100,22 @@ def test_output_settings_defaults_are_the_pipeline_s() -> None:
         assert keywords[name].default == value, name
     hints = typing.get_type_hints(OutputSettings)
     assert typing.get_args(hints["placement"]) == PLACEMENTS
+
+
+def test_shorthand_flags_mean_the_same_on_the_command_line_and_in_a_manifest() -> None:
+    """--no-consistency is --weight consistency=0 and --no-motion-map is --motion-weight 0,
+    added where the flag is given, whichever way the options arrive (a manifest's
+    motion-weight beside no-motion-map once raised a TypeError)."""
+    from dmt_cli.run_cmd import run_command, selected
+    from dmt_core.pipeline.run_options import run_values
+
+    words = ["--weight", "semantic=2", "--no-consistency", "--motion-weight", "0.5",
+             "--no-motion-map"]  # fmt: skip
+    context = run_command.make_context("run", ["VIDEO", "-o", "OUT", *words])
+    from_cli = selected(dict(context.params)).run_config()
+    manifest = [("weight", ["semantic=2"]), ("no-consistency", True), ("motion-weight", 0.5),
+                ("no-motion-map", True)]  # fmt: skip
+    from_manifest = RunConfig.from_values(run_values(manifest).given["run"])
+    for config in (from_cli, from_manifest):
+        assert config.weights["consistency"] == 0 and config.weights["semantic"] == 2
+        assert config.motion_weight == 0

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_origin
@@ -31,20 +31,22 @@ PATH_OPTIONS = ("video", "mask", "masks", "tracks", "config")
 
 @dataclass(frozen=True)
 class Shorthand:
-    """A flag that stands for a setting: ``no-consistency`` is ``weight consistency=0``."""
+    """A flag that stands for another option with a value: ``no-consistency`` is ``weight
+    consistency=0`` (given where the flag is, so a repeatable option adds it)."""
 
     flag: str
-    key: str
-    value: Any
-    help: str
+    option: str
+    value: str
+
+    @property
+    def help(self) -> str:
+        return f"Shorthand for --{self.option} {self.value}."
 
 
 #: ``dmt run``'s shorthand flags (the CLI's options are made from these).
 SHORTHANDS = (
-    Shorthand(
-        "no-consistency", "weights", {"consistency": 0.0}, "Shorthand for --weight consistency=0."
-    ),
-    Shorthand("no-motion-map", "motion_weight", 0.0, "Shorthand for --motion-weight 0."),
+    Shorthand("no-consistency", "weight", "consistency=0"),
+    Shorthand("no-motion-map", "motion-weight", "0"),
 )
 
 
@@ -91,7 +93,8 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
     flags = settings_flags()
     shorthands = {s.flag: s for s in SHORTHANDS}
     values = RunValues()
-    for raw_key, value in options:
+
+    def take(raw_key: str, value: Any) -> None:
         key = raw_key.replace("_", "-")
         if key in PATH_OPTIONS:
             values.paths[key] = Path(str(value)).expanduser()
@@ -105,8 +108,7 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             select_object(values.given, **{key: [str(t) for t in texts]})
         elif key in shorthands:
             if convert(value, bool):
-                shorthand = shorthands[key]
-                _set(values.given, "run", shorthand.key, shorthand.value, Mapping)
+                take(shorthands[key].option, shorthands[key].value)
         elif key in flags:
             table, name, annotation = flags[key]
             _set(values.given, table, name, _value(key, value, annotation), annotation)
@@ -114,6 +116,9 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             known = sorted({*PATH_OPTIONS, *RUN_TYPES, "option", "box", "point", *shorthands,
                             *flags})  # fmt: skip
             raise OptionError(f"unknown dmt run option {raw_key!r}; options: {', '.join(known)}")
+
+    for raw_key, value in options:
+        take(raw_key, value)
     return values
 
 
@@ -132,7 +137,7 @@ def _value(key: str, value: Any, annotation: Any) -> Any:
 
 def _set(given: dict[str, Any], table: str, key: str, value: Any, annotation: Any) -> None:
     content = given.setdefault(table, {})
-    if (annotation is Mapping or get_origin(annotation) is dict) and key in content:
+    if get_origin(annotation) is dict and key in content:
         content[key] = {**content[key], **value}
     else:
         content[key] = value
