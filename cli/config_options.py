@@ -19,6 +19,7 @@ import click
 
 from dmt_core.frames import FrameRange
 from dmt_core.options import format_value, type_name
+from dmt_core.pipeline.run_options import flag_name
 
 
 class FrameRangeType(click.ParamType):
@@ -43,8 +44,8 @@ def frames_option(help_text: str) -> Callable[[Any], Any]:
 
 
 def flag_of(field: dataclasses.Field[Any]) -> str:
-    """The option's name on the command line."""
-    return field.metadata.get("flag") or "--" + field.name.replace("_", "-")
+    """The option's name on the command line (the core's long name, with its dashes)."""
+    return "--" + flag_name(field)
 
 
 def dataclass_options(settings: type, only: Sequence[str] | None = None) -> Callable[[Any], Any]:
