@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import InputError, PluginError
-from dmt_core.pipeline.run_options import PATH_OPTIONS, run_values
+from dmt_core.pipeline.run_options import PATH_OPTIONS, RunValues, run_values
 from dmt_core.pipeline.selection import RUN_TYPES, Choices
 from dmt_core.text_files import read_toml
 from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
@@ -99,10 +99,7 @@ def read_jobs(source: Path, leading: Sequence[tuple[str, Any]] = ()) -> list[Cli
         raise InputError(f"batch input {str(source)!r} holds no clips ({hint})")
     after = "the options after --"
     first = _resolved(leading, Path.cwd(), after)
-    try:
-        alone = run_values(first)
-    except PluginError as error:
-        raise InputError(f"{after}: {error}") from None
+    alone = _values(first, after)
     _check(ClipJob("", alone.paths, alone.given), after)  # named as theirs, not a clip's
     jobs = [
         _job(first, [*base.items(), *row.items()], folder, f"{source.name} clip {number}")
@@ -158,10 +155,7 @@ def _job(
     """The clip of one manifest row (``own``: the defaults, then the row), after ``leading``."""
     name = next((str(v) for k, v in reversed(own) if k == "name"), None)
     options = [*leading, *_resolved([(k, v) for k, v in own if k != "name"], folder, where)]
-    try:
-        values = run_values(options)
-    except PluginError as error:
-        raise InputError(f"{where}: {error}") from None
+    values = _values(options, where)
     inputs = dict(values.paths)
     if "video" not in inputs:
         raise InputError(f"{where} has no `video`")
@@ -195,6 +189,14 @@ def _resolved(
             value = path
         resolved.append((key, value))
     return resolved
+
+
+def _values(options: Sequence[tuple[str, Any]], where: str) -> RunValues:
+    """:func:`run_values` of ``options``, its errors named by ``where``."""
+    try:
+        return run_values(options)
+    except PluginError as error:
+        raise InputError(f"{where}: {error}") from None
 
 
 def _check(job: ClipJob, where: str) -> None:
