@@ -171,18 +171,16 @@ def _on(context: LossContext, dtype: Any, device: Any) -> LossContext:
         source = torch.zeros(t.shape) if t.device.type == "meta" else t.detach().cpu().float()
         return moved(original(source))
 
-    sketch, target = moved(context.sketch), moved(context.target)
     original = context.points_at
+    tensors = {
+        f.name: moved(getattr(context, f.name))
+        for f in dataclasses.fields(context)
+        if isinstance(getattr(context, f.name), torch.Tensor)
+    }
     return dataclasses.replace(
         context,
-        sketch=sketch,
-        target=target,
-        sketch_encoding=_kit_encoding(sketch),
-        target_encoding=_kit_encoding(target),
-        control_points=moved(context.control_points),
-        times=moved(context.times),
-        frame_times=moved(context.frame_times),
+        **tensors,
+        sketch_encoding=_kit_encoding(tensors["sketch"]),
+        target_encoding=_kit_encoding(tensors["target"]),
         points_at=points_at,
-        track_positions=moved(context.track_positions),
-        track_visible=moved(context.track_visible),
     )
