@@ -36,7 +36,8 @@ class Canvas:
         box: (x0, y0, side) of the square of the video the canvas shows, video pixels.
         indices: (T,) the video frame of each canvas frame.
         frame_share: the share of the video frame the masks of the frame range cover, over
-            all its frames (what the run's note says; ``masks.share`` is the canvas's).
+            all its frames (what the run's note says; run.json ``masks.canvas_share`` is the
+            canvas's).
     """
 
     frames: np.ndarray
