@@ -94,6 +94,7 @@ def track(
 ) -> None:
     """Track points through VIDEO (a video file or a folder of frames) and write TRACKS.npz."""
     from dmt_core.atomic import check_writable
+    from dmt_core.mask_checks import warn_about
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.preview import write_track_preview
     from dmt_core.video import Video
@@ -114,6 +115,8 @@ def track(
     with RichProgress(quiet) as progress:
         found = None if masker is None else object_masks(masker, video, span, progress)
         tracks = tracker.track(video, span, queries=query_rows, masks=found, progress=progress)
+        if found is not None and query_rows is None and masker.name != "none":
+            warn_about(found, span.bounds(len(video), "")[0], tracks)
         tracks.save(output, force=force)
         if preview is not None:
             write_track_preview(video, tracks, preview, force=force, progress=progress)

@@ -3,8 +3,10 @@
 A mask that shrinks onto a part of the object (a propagation that lost the body and kept the
 head), grows over the background, vanishes or jumps in size from one frame to the next makes
 strokes crowd, fade or wander in those frames, while the first frame looks fine. The checks
-compare each frame's area with the clip's median and with the frame before; their notes name the
-frames and what to do.
+compare each frame's area with the clip's median and with the frame before, and, once the clip
+is tracked, each frame's mask with the point tracks seeded on the masks: a mask that slid off
+the object onto the background keeps its size, but the tracks stay on the object and leave it.
+Their notes name the frames and what to do.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dmt_core.checks import check_shape
+from dmt_core.tracks import Tracks
 
 LOG = logging.getLogger("dmt.masks")
 
@@ -25,6 +28,16 @@ GROWN = 2.0
 #: Between two frames whose masks are both of a normal size, an area ratio beyond this (either
 #: way) is a sudden jump: a real object changes its size on screen gradually.
 JUMP = 2.0
+
+#: A frame whose mask holds under this share of the point tracks visible in it has lost the
+#: object (chosen leave-one-out on the fifteen DAVIS dev clips: 0.5 in every fold; on the held-out
+#: clip it flags frames of J < 0.5 with precision 0.74, recall 0.67; docs/pipeline.md).
+SUPPORTED = 0.5
+#: A track counts as on the mask within this share of the mask's size (the square root of its
+#: area) of it: points on the outline wobble across it.
+SUPPORT_RIM = 0.02
+#: Frames with fewer visible tracks than this are not judged.
+SUPPORT_TRACKS = 8
 
 #: What a user does about masks that fail.
 REMEDY = (
@@ -38,7 +51,8 @@ class MaskProblem:
     """Frames whose masks fail one check.
 
     Attributes:
-        kind: ``"empty"``, ``"shrink"``, ``"grow"`` or ``"jump"`` (the frame after a jump).
+        kind: ``"empty"``, ``"shrink"``, ``"grow"``, ``"jump"`` (the frame after a jump) or
+            ``"unsupported"`` (the mask holds under :data:`SUPPORTED` of the frame's tracks).
         frames: their video frame numbers.
     """
 
@@ -53,6 +67,8 @@ class MaskProblem:
             "shrink": f"masks shrink to under {SHRUNK:g}x their median area in {where}",
             "grow": f"masks grow to over {GROWN:g}x their median area in {where}",
             "jump": f"masks jump in size (over {JUMP:g}x from the frame before) at {where}",
+            "unsupported": f"masks hold under {SUPPORTED:.0%} of the object's point tracks in "
+            f"{where} (they lost the object)",
         }[self.kind]
         return f"{said}: {REMEDY}"
 
@@ -81,9 +97,63 @@ def mask_problems(masks: np.ndarray, first_frame: int = 0) -> list[MaskProblem]:
     return problems
 
 
-def warn_about(masks: np.ndarray, first_frame: int = 0) -> list[MaskProblem]:
-    """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`)."""
-    problems = mask_problems(masks, first_frame)
+def track_support(masks: np.ndarray, positions: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    """(T,) float: of the object's tracks visible in each frame, the share that lie on its mask
+    (within :data:`SUPPORT_RIM` of it); NaN where fewer than :data:`SUPPORT_TRACKS` are visible.
+    The object's tracks are those on the masks in some frame: a tracker may seed points all
+    over the frame, and those that never touch the masks say nothing about them.
+
+    Args:
+        masks: (T, H, W) bool.
+        positions: (T, N, 2) the tracks in the masks' pixels (x, y).
+        visible: (T, N) bool.
+    """
+    bound = check_shape(masks, ("T", "H", "W"), "masks")
+    check_shape(positions, ("T", "N", 2), "positions", bound)
+    check_shape(visible, ("T", "N"), "visible", bound)
+    height, width = masks.shape[1:]
+    pixels = np.rint(np.nan_to_num(positions, nan=-1.0)).astype(np.int64)
+    seen = visible & ((pixels >= 0) & (pixels < (width, height))).all(axis=-1)
+    on = np.zeros(seen.shape, bool)
+    for t, mask in enumerate(masks):
+        near = near_mask(mask)
+        on[t, seen[t]] = near[pixels[t, seen[t], 1], pixels[t, seen[t], 0]]
+    counted = seen & on.any(axis=0)  # the object's: on the masks somewhere
+    count = counted.sum(axis=1)
+    held = (on & counted).sum(axis=1) / np.maximum(count, 1)
+    return np.where(count >= SUPPORT_TRACKS, held, np.nan)
+
+
+def near_mask(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: ``mask`` grown by :data:`SUPPORT_RIM` of its size."""
+    import cv2
+
+    rim = max(1, round(SUPPORT_RIM * np.sqrt(mask.sum())))
+    kernel = np.ones((2 * rim + 1, 2 * rim + 1), np.uint8)
+    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
+
+
+def support_problems(masks: np.ndarray, tracks: Tracks, first_frame: int) -> list[MaskProblem]:
+    """The frames of a clip's (T, H, W) masks, video frame ``first_frame`` first, whose masks
+    hold under :data:`SUPPORTED` of the object's ``tracks`` (covering those frames; see
+    :func:`track_support`)."""
+    frames = np.arange(first_frame, first_frame + len(masks))
+    positions, visible = tracks.video_positions(frames, (masks.shape[2], masks.shape[1]))
+    support = track_support(masks, positions, visible)
+    lost = frames[support < SUPPORTED]  # NaN compares False: not judged
+    return [MaskProblem("unsupported", tuple(int(f) for f in lost))] if len(lost) else []
+
+
+def warn_about(
+    masks: np.ndarray, first_frame: int = 0, tracks: Tracks | None = None
+) -> list[MaskProblem]:
+    """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their own
+    (:func:`mask_problems`) or, given the ``tracks`` seeded on them, their track support
+    (:func:`support_problems`)."""
+    if tracks is None:
+        problems = mask_problems(masks, first_frame)
+    else:
+        problems = support_problems(masks, tracks, first_frame)
     for problem in problems:
         LOG.warning("%s", problem.message())
     return problems

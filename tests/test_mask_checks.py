@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import cv2
@@ -10,7 +11,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import samples
-from dmt_core.mask_checks import MaskProblem, frame_runs, mask_problems
+from dmt_core.mask_checks import MaskProblem, frame_runs, mask_problems, track_support
 
 
 def squares(sides: list[int], size: int = 48) -> np.ndarray:
@@ -41,6 +42,42 @@ def test_gradual_change_is_fine_and_sudden_or_missing_masks_are_not() -> None:
         MaskProblem("empty", (2, 3)), MaskProblem("grow", (5,))
     ]  # fmt: skip
     assert mask_problems(squares([0, 0])) == [] and mask_problems(squares([10])) == []
+
+
+def test_tracks_that_leave_the_masks_say_the_masks_lost_the_object() -> None:
+    """The masks keep their size but stay where the object was; its tracks move on. Points
+    that never touch the masks (a tracker may seed anywhere) do not count."""
+    masks = np.zeros((6, 64, 96), bool)
+    masks[:, 10:30, 10:30] = True  # stale: the object moves right 8 px a frame
+    grid = np.stack(np.meshgrid(np.arange(12, 28, 2.0), np.arange(12, 28, 2.0)), -1)
+    on_object = grid.reshape(-1, 2)
+    elsewhere = on_object + np.array([0, 30])  # on the background, below the masks
+    moved = [on_object + np.array([8 * t, 0]) for t in range(6)]
+    positions = np.stack([np.concatenate([points, elsewhere]) for points in moved])
+    visible = np.ones(positions.shape[:2], bool)
+    support = track_support(masks, positions, visible)
+    assert support[0] == 1.0 and np.all(np.diff(support) <= 0) and support[-1] == 0.0
+    assert np.isnan(track_support(masks, positions, visible & False)).all()  # too few to judge
+    following = masks.copy()
+    for t in range(6):
+        following[t] = np.roll(masks[t], 8 * t, axis=1)
+    np.testing.assert_array_equal(track_support(following, positions, visible), np.ones(6))
+
+
+def test_dmt_track_warns_where_the_masks_lose_the_tracks(tmp_path: Path) -> None:
+    frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=12, size=96)
+    stale = tmp_path / "stale"
+    stale.mkdir()
+    first = cv2.imread(str(sorted(truth.iterdir())[0]), cv2.IMREAD_GRAYSCALE)
+    for path in sorted(truth.iterdir()):
+        cv2.imwrite(str(stale / path.name), first)  # the masks stop following the fish
+    for masks, warned in ((stale, True), (truth, False)):
+        result = CliRunner().invoke(cli, ["track", str(frames), "--masks", str(masks), "-o",
+                                          str(tmp_path / f"{masks.name}.npz"), "-q"])  # fmt: skip
+        assert result.exit_code == 0, result.output
+        said = "warning: masks hold under 50% of the object's point tracks in frames"
+        assert (said in result.output) == warned, result.output
+        assert not warned or re.search(said + r" (9|10)-11 \(they lost the object\)", result.output)
 
 
 def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:

@@ -151,6 +151,8 @@ def prepare(
     masks = range_masks[indices - first]
     if tracks is None:
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
+        if masker.name != "none":
+            warn_about(range_masks, first, tracks)
     box = square_box(masks, video.size, config.crop)
     size = config.size
     frames = np.empty((len(indices), size, size, 3), np.uint8)
