@@ -14,6 +14,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from dmt_core.animation import SketchAnimation
+    from dmt_core.canvas_path import CanvasPath
 
 #: (x0, y0, side) of a square of the video, in video pixels.
 Box = tuple[float, float, float]
@@ -21,20 +22,24 @@ Box = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class CanvasBox:
-    """The square ``box`` of a video shown on a ``size`` x ``size`` canvas."""
+    """The square ``box`` of a video shown on a ``size`` x ``size`` canvas.
 
-    box: Box
+    ``box`` is one (x0, y0, side) or an array (..., 3) of them that broadcasts against the
+    points' leading axes: boxes (F, 1, 3) map points (F, N, 2) frame by frame.
+    """
+
+    box: Box | np.ndarray
     size: int
 
     @property
     def scale(self) -> float:
-        """Canvas pixels per video pixel."""
-        return self.size / self.box[2]
+        """Canvas pixels per video pixel (of a single box)."""
+        return self.size / float(np.asarray(self.box, np.float64).reshape(3)[2])
 
     def matrix(self) -> np.ndarray:
-        """(2, 3) the affine map video pixels -> canvas pixels, as ``cv2.warpAffine`` takes it
-        (the same map as :meth:`to_canvas`)."""
-        x0, y0, _ = self.box
+        """(2, 3) the affine map video pixels -> canvas pixels of a single box, as
+        ``cv2.warpAffine`` takes it (the same map as :meth:`to_canvas`)."""
+        x0, y0, _ = np.asarray(self.box, np.float64).reshape(3)
         scale = self.scale
         return np.array(
             [
@@ -43,15 +48,19 @@ class CanvasBox:
             ]
         )
 
+    def _corner_and_scale(self) -> tuple[np.ndarray, np.ndarray]:
+        box = np.asarray(self.box, np.float64)
+        return box[..., :2], self.size / box[..., 2:3]
+
     def to_canvas(self, points: np.ndarray) -> np.ndarray:
         """(..., 2) video pixels -> canvas pixels (float64)."""
-        x0, y0, _ = self.box
-        return (np.asarray(points, np.float64) - np.array([x0, y0]) + 0.5) * self.scale - 0.5
+        corner, scale = self._corner_and_scale()
+        return (np.asarray(points, np.float64) - corner + 0.5) * scale - 0.5
 
     def to_video(self, points: np.ndarray) -> np.ndarray:
         """(..., 2) canvas pixels -> video pixels (float64); the inverse of :meth:`to_canvas`."""
-        x0, y0, _ = self.box
-        return (np.asarray(points, np.float64) + 0.5) / self.scale - 0.5 + np.array([x0, y0])
+        corner, scale = self._corner_and_scale()
+        return (np.asarray(points, np.float64) + 0.5) / scale - 0.5 + corner
 
 
 #: Where exports put the sketch: ``crop``, the square canvas it was optimised on; ``video``, the
@@ -71,11 +80,14 @@ def check_placement(placement: str) -> str:
 
 def canvas_record(animation: SketchAnimation) -> dict[str, Any]:
     """The animation's record of where its canvas lies in its video (``metadata["canvas"]``:
-    ``video_indices``, ``box``, ``video_size``), refused in one line where it lacks one."""
+    ``video_indices``, ``video_size`` and ``path`` or, written before canvases could follow
+    the object, ``box``), refused in one line where it lacks one."""
     from dmt_core.errors import InputError
 
     record = dict(animation.metadata).get("canvas") or {}
-    missing = [key for key in ("video_indices", "box", "video_size") if key not in record]
+    missing = [key for key in ("video_indices", "video_size") if key not in record]
+    if "path" not in record and "box" not in record:
+        missing.append("path")
     if missing:
         raise InputError(
             f"the animation does not record {', '.join(missing)} of its video (made by an older "
@@ -84,29 +96,39 @@ def canvas_record(animation: SketchAnimation) -> dict[str, Any]:
     return record
 
 
+def canvas_path_of(record: dict[str, Any]) -> CanvasPath:
+    """The canvas path of a canvas record (:func:`canvas_record`): its ``path``, or the fixed
+    path of an older record's ``box``."""
+    from dmt_core.canvas_path import CanvasPath
+
+    if "path" in record:
+        return CanvasPath.from_record(record["path"])
+    return CanvasPath.fixed(tuple(record["box"]))  # type: ignore[arg-type]
+
+
 def in_video_frame(animation: SketchAnimation) -> SketchAnimation:
     """The same animation in its video's pixel frame: canvas = the video's (W, H), control
-    points moved by :meth:`CanvasBox.to_video`, widths scaled with them. Already placed: itself.
-
-    Exact for every basis: the map is affine, so it applies to the trajectory coefficients
-    (:func:`dmt_core.bases.constant_coefficients` carries the translation).
+    points carried along the canvas path (:func:`dmt_core.canvas_path.carry`: exact at every
+    instant, of degree n + m for a path of degree m), widths scaled with them at their
+    samples. Already placed: itself.
     """
     from dmt_core.animation import SketchAnimation
-    from dmt_core.bases import constant_coefficients
+    from dmt_core.canvas_path import bernstein_values, carry, scale_and_offset
 
     record = canvas_record(animation)
     if record.get("placement") == "video":
         return animation
-    where = CanvasBox(tuple(record["box"]), int(animation.canvas_size[0]))  # type: ignore[arg-type]
-    origin = where.to_video(np.zeros(2))
-    ones = np.asarray(constant_coefficients(animation.basis, animation.degree + 1))
-    dtype = animation.coefficients.dtype
-    coefficients = animation.coefficients / where.scale + ones[:, None] * origin
+    path = canvas_path_of(record)
+    size = int(animation.canvas_size[0])
+    coefficients = carry(animation.coefficients, animation.basis, path, size)
+    samples = len(animation.widths)
+    times = np.linspace(0.0, 1.0, samples) if samples > 1 else np.full(1, 0.5)
+    scale = bernstein_values(times, path.degree) @ scale_and_offset(path, size)[0]
     metadata = dict(animation.metadata)
     metadata["canvas"] = {**record, "placement": "video"}
     return SketchAnimation(
-        coefficients.astype(dtype),
-        (animation.widths / where.scale).astype(animation.widths.dtype),
+        coefficients.astype(animation.coefficients.dtype),
+        (animation.widths * scale[:, None]).astype(animation.widths.dtype),
         tuple(record["video_size"]),  # type: ignore[arg-type]
         animation.duration,
         animation.fps,

@@ -31,7 +31,8 @@ class Tracks:
         first_frame: the video frame of row 0 (tracks of a frame range start there).
         frame_step: video frames between two rows (a run with ``--stride k`` uses every k-th).
         box: None for video pixels; else the tracks are in canvas pixels and ``box`` is the
-            square (x0, y0, side) of the video the canvas shows (:mod:`dmt_core.placement`).
+            square (x0, y0, side) of the video the canvas shows (:mod:`dmt_core.placement`),
+            or T such squares, one per row, for a canvas that follows the object.
     """
 
     positions: np.ndarray
@@ -40,7 +41,7 @@ class Tracks:
     size: tuple[int, int]
     first_frame: int = 0
     frame_step: int = 1
-    box: Box | None = None
+    box: Box | tuple[Box, ...] | None = None
 
     def __post_init__(self) -> None:
         positions = np.asarray(self.positions)
@@ -76,7 +77,7 @@ class Tracks:
         size = tuple(int(s) for s in np.asarray(self.size).reshape(-1))
         if len(size) != 2 or min(size) <= 0:
             raise FormatError(f"Tracks.size must be (W, H) with positive sizes, got {self.size!r}")
-        _check_placement(self.first_frame, self.frame_step, self.box, size)
+        _check_placement(self.first_frame, self.frame_step, self.box, size, len(positions))
         positions.setflags(write=False)
         visible.setflags(write=False)
         object.__setattr__(self, "positions", positions)
@@ -86,7 +87,7 @@ class Tracks:
         object.__setattr__(self, "first_frame", int(self.first_frame))
         object.__setattr__(self, "frame_step", int(self.frame_step))
         if self.box is not None:
-            object.__setattr__(self, "box", tuple(float(v) for v in self.box))
+            object.__setattr__(self, "box", _box_tuple(self.box))
 
     @property
     def num_frames(self) -> int:
@@ -137,7 +138,9 @@ class Tracks:
             )
         positions = self.positions[rows].astype(np.float64)
         if self.box is not None:
-            positions = CanvasBox(self.box, self.size[0]).to_video(positions)
+            boxes = np.asarray(self.box, np.float64)
+            boxes = boxes[rows, None, :] if boxes.ndim == 2 else boxes  # one per row
+            positions = CanvasBox(boxes, self.size[0]).to_video(positions)
         elif tuple(video_size) != self.size:
             raise InputError(
                 f"the tracks are for {self.size[0]} x {self.size[1]} frames but the video is "
@@ -268,7 +271,9 @@ class Tracks:
             raise FormatError(f"{where}: {error}") from None
 
 
-def _check_placement(first_frame: int, frame_step: int, box: Box | None, size: tuple) -> None:
+def _check_placement(
+    first_frame: int, frame_step: int, box: object, size: tuple, frames: int
+) -> None:
     if int(first_frame) < 0 or int(frame_step) < 1:
         raise FormatError(
             f"Tracks: first_frame must be >= 0 and frame_step >= 1, got {first_frame} and "
@@ -276,9 +281,14 @@ def _check_placement(first_frame: int, frame_step: int, box: Box | None, size: t
         )
     if box is None:
         return
-    values = np.asarray(box, np.float64).reshape(-1)
-    if values.shape != (3,) or not np.isfinite(values).all() or values[2] <= 0:
-        raise FormatError(f"Tracks.box must be (x0, y0, side) with side > 0, got {box!r}")
+    values = np.asarray(box, np.float64)
+    if values.shape not in ((3,), (frames, 3)):
+        raise FormatError(
+            f"Tracks.box must be (x0, y0, side) or one per frame ({frames}, 3), got shape "
+            f"{values.shape}"
+        )
+    if not np.isfinite(values).all() or (values[..., 2] <= 0).any():
+        raise FormatError(f"Tracks.box must be finite (x0, y0, side) with side > 0, got {box!r}")
     if size[0] != size[1]:
         raise FormatError(f"canvas tracks have a square size, got {size[0]} x {size[1]}")
 
@@ -293,8 +303,16 @@ def _placement_of(arrays: dict[str, np.ndarray]) -> dict[str, object]:
                 raise FormatError(f"{key} must be one integer, got {value.dtype} {value.shape}")
             found[key] = int(value[0])
     if "box" in arrays:
-        found["box"] = tuple(np.asarray(arrays["box"], np.float64).reshape(-1).tolist())
+        found["box"] = _box_tuple(arrays["box"])
     return found
+
+
+def _box_tuple(box: object) -> Box | tuple[Box, ...]:
+    """One box (3,) or a box per frame (T, 3) as tuples of floats (hashable, comparable)."""
+    values = np.asarray(box, np.float64)
+    if values.ndim == 2:
+        return tuple(tuple(float(v) for v in row) for row in values)  # type: ignore[misc]
+    return tuple(float(v) for v in values.reshape(-1))  # type: ignore[return-value]
 
 
 def _check_in_frame(tracks: Tracks, where: str) -> None:

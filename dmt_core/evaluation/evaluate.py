@@ -45,12 +45,13 @@ class Placement:
 
     Attributes:
         video_indices: (F,) the video frame under each source frame of the animation.
-        box: (x0, y0, side) of the square of the video the canvas shows, video pixels.
+        boxes: (F, 3) the square (x0, y0, side) of the video the canvas shows at each of those
+            frames, video pixels.
         size: the canvas side in pixels.
     """
 
     video_indices: np.ndarray
-    box: tuple[float, float, float]
+    boxes: np.ndarray
     size: int
 
 
@@ -96,7 +97,9 @@ def placement(
 ) -> Placement:
     """From the animation's metadata or its run record; without either, the animation is taken
     to cover the video's first frames, letterboxed (as ``--crop none``)."""
+    from dmt_core.canvas_path import CanvasPath
     from dmt_core.pipeline.prepare import square_box
+    from dmt_core.placement import canvas_path_of
 
     count = animation.num_frames_at(animation.fps)
     size = int(animation.canvas_size[0])
@@ -108,10 +111,10 @@ def placement(
         )
     if canvas and "video_indices" in canvas:
         indices = np.asarray(canvas["video_indices"], int)
-        box = tuple(float(v) for v in canvas["box"])
+        path = canvas_path_of(canvas)
     else:
         indices = np.arange(count)
-        box = square_box(np.zeros((1, 1, 1), bool), video.size, "none")
+        path = CanvasPath.fixed(square_box(np.zeros((1, 1, 1), bool), video.size, "none"))
     if len(indices) != count:
         raise InputError(
             f"the animation has {count} source frames but its record places {len(indices)}"
@@ -121,7 +124,7 @@ def placement(
             f"the animation needs video frame {indices.max()} but {str(video.path)!r} has "
             f"{len(video)} frames; give the video the animation was made from"
         )
-    return Placement(indices, box, size)  # type: ignore[arg-type]
+    return Placement(indices, path.boxes(np.linspace(0.0, 1.0, len(indices))), size)
 
 
 def render_ink(
@@ -153,7 +156,10 @@ def canvas_frames(
     from dmt_core.pipeline.prepare import warp
 
     frames = np.stack(
-        [warp(video.frame(int(i)), where.box, where.size) for i in where.video_indices]
+        [
+            warp(video.frame(int(i)), tuple(box), where.size)
+            for i, box in zip(where.video_indices, where.boxes, strict=True)
+        ]
     )
     if masks is None:
         return frames, None
@@ -165,7 +171,10 @@ def canvas_frames(
             f"{video.size[0]} x {video.size[1]}"
         )
     placed = np.stack(
-        [warp(mask.astype(np.uint8), where.box, where.size, nearest=True) > 0 for mask in masks]
+        [
+            warp(mask.astype(np.uint8), tuple(box), where.size, nearest=True) > 0
+            for mask, box in zip(masks, where.boxes, strict=True)
+        ]
     )
     return frames, placed
 
@@ -197,7 +206,7 @@ def canvas_tracks(tracks: Tracks, video: Video, where: Placement) -> tuple[np.nd
     from dmt_core.pipeline.prepare import tracks_on_canvas
 
     positions, visible = tracks_on_canvas(
-        tracks, where.video_indices, where.box, where.size, video.size
+        tracks, where.video_indices, where.boxes, where.size, video.size
     )
     return np.nan_to_num(positions), visible
 

@@ -42,7 +42,9 @@ class RunConfig:
         degree: trajectory degree n; None: the paper's N_f / 4.
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation) or ``"bspline"``.
         size: square canvas side in pixels.
-        crop: ``"object"`` (a square around the masks' union) or ``"none"`` (letterbox).
+        crop: ``"object"`` (a square around the masks' union), ``"follow"`` (a square per frame
+            around that frame's mask, a smooth path: :mod:`dmt_core.pipeline.follow`) or
+            ``"none"`` (letterbox).
         frames: the frame range of the video to use (the masker and tracker see only it).
         stride: use every k-th frame of the range.
         fps: frame rate override (image folders have none).
@@ -72,7 +74,9 @@ class RunConfig:
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
     basis: Literal["bernstein", "power", "bspline"] = option("bernstein", "trajectory basis")
     size: int = option(224, "square canvas side in pixels", minimum=16)
-    crop: Literal["object", "none"] = option("object", "canvas: square around the object or all")
+    crop: Literal["object", "follow", "none"] = option(
+        "object", "canvas: square around the object, one following it, or the whole frame"
+    )
     frames: FrameRange = option(FrameRange(), "frame range of the video to use (START:END)")
     stride: int = option(1, "use every k-th frame", minimum=1)
     fps: float | None = option(None, "frame rate (image folders; overrides a file's)", above=0)

@@ -8,9 +8,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dmt_core.canvas_path import CanvasPath
 from dmt_core.errors import InputError
 from dmt_core.frames import FrameRange
 from dmt_core.mask_checks import warn_about
+from dmt_core.pipeline.follow import CROP_MARGIN, follow_path, object_boxes
 from dmt_core.placement import Box, CanvasBox
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
@@ -20,7 +22,6 @@ if TYPE_CHECKING:
     from dmt_core.interfaces import Masker, Tracker
     from dmt_core.pipeline.config import RunConfig
 
-CROP_MARGIN = 0.1
 LOG = logging.getLogger("dmt.pipeline")
 
 
@@ -33,7 +34,7 @@ class Canvas:
         masks: (T, S, S) bool.
         tracks: tracks in canvas pixels, T frames, size (S, S).
         fps: frames per second of the selected frames (the video's divided by the stride).
-        box: (x0, y0, side) of the square of the video the canvas shows, video pixels.
+        path: where the canvas lies in the video over time (fixed, or following the object).
         indices: (T,) the video frame of each canvas frame.
         frame_share: the share of the video frame the masks of the frame range cover, over
             all its frames (what the run's note says; run.json ``masks.canvas_share`` is the
@@ -44,9 +45,14 @@ class Canvas:
     masks: np.ndarray
     tracks: Tracks
     fps: float
-    box: tuple[float, float, float]
+    path: CanvasPath
     indices: np.ndarray
     frame_share: float
+
+    @property
+    def boxes(self) -> np.ndarray:
+        """(T, 3) the square (x0, y0, side) of the video each canvas frame shows."""
+        return self.path.boxes(np.linspace(0.0, 1.0, len(self.indices)))
 
 
 def select_frames(video: Video, span: FrameRange, stride: int) -> np.ndarray:
@@ -73,6 +79,42 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
     return (width - side) / 2, (height - side) / 2, side
 
 
+def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig,
+                duration: float) -> CanvasPath:  # fmt: skip
+    """Where the canvas of the run's (T, H, W) masks lies over its ``duration`` seconds
+    (first to last frame): ``config.crop``'s square, or its following path; a note says which
+    and how large the object is in it."""
+    path = None
+    if config.crop == "follow":
+        path = follow_path(masks, duration, fixed_side=config.basis == "bspline")
+        if path is None:
+            LOG.warning("the canvas cannot follow the object: under two frames have a mask")
+    if path is None:
+        crop = "object" if config.crop == "follow" else config.crop
+        path = CanvasPath.fixed(square_box(masks, video_size, crop))
+    _note_canvas(path, masks)
+    return path
+
+
+def _note_canvas(path: CanvasPath, masks: np.ndarray) -> None:
+    """Say which canvas the run uses and the object's size in it (its box side against the
+    canvas side, mean over the frames with a mask)."""
+    extents, present = object_boxes(masks)
+    if not present.any():
+        return
+    sides = (extents[:, 2:] - extents[:, :2]).max(axis=1) + 1
+    shown = path.boxes(np.linspace(0.0, 1.0, len(masks)))[:, 2]
+    share = float(np.mean((sides / shown)[present]))
+    if path.is_fixed:
+        LOG.info("canvas: one square for the clip; the object's side is %.2f of it", share)
+    else:
+        LOG.info(
+            "canvas: follows the object (path of degree %d); the object's side is %.2f of it",
+            path.degree,
+            share,
+        )
+
+
 def warp(image: np.ndarray, box: Box, size: int, nearest: bool = False) -> np.ndarray:
     """The square ``box`` of ``image`` resampled to ``size`` x ``size`` (white outside)."""
     import cv2
@@ -88,14 +130,15 @@ def warp(image: np.ndarray, box: Box, size: int, nearest: bool = False) -> np.nd
 
 
 def tracks_on_canvas(
-    tracks: Tracks, indices: np.ndarray, box: Box, size: int, video_size: tuple[int, int]
+    tracks: Tracks, indices: np.ndarray, boxes: np.ndarray, size: int, video_size: tuple[int, int]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Tracks (any pixel frame and range dmt writes) at the video frames ``indices`` -> canvas
-    positions (F, N, 2) float32 and visibility (F, N): visible where the tracks say so and on
-    the canvas. Refuses tracks that do not cover ``indices`` (see
-    :meth:`Tracks.video_positions`)."""
+    """Tracks (any pixel frame and range dmt writes) at the video frames ``indices`` (F,) ->
+    canvas positions (F, N, 2) float32 and visibility (F, N): visible where the tracks say so
+    and on the canvas, each frame's square ``boxes`` (F, 3). Refuses tracks that do not cover
+    ``indices`` (see :meth:`Tracks.video_positions`)."""
     video_positions, visible = tracks.video_positions(indices, video_size)
-    positions = CanvasBox(box, size).to_canvas(video_positions).astype(np.float32)
+    placed = CanvasBox(np.asarray(boxes, np.float64)[:, None, :], size)
+    positions = placed.to_canvas(video_positions).astype(np.float32)
     inside = ((positions >= -0.5) & (positions <= size - 0.5)).all(-1)
     return positions, visible & inside
 
@@ -153,17 +196,19 @@ def prepare(
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
         if masker.name != "none":
             warn_about(range_masks, first, tracks)
-    box = square_box(masks, video.size, config.crop)
+    fps = (config.fps or video.fps) / config.stride
+    path = canvas_path(masks, video.size, config, (len(indices) - 1) / fps)
+    boxes = path.boxes(np.linspace(0.0, 1.0, len(indices)))
     size = config.size
     frames = np.empty((len(indices), size, size, 3), np.uint8)
     for k, index in enumerate(indices):
         frame = np.where(masks[k][..., None], video.frame(int(index)), 255).astype(np.uint8)
-        frames[k] = warp(frame, box, size)
+        frames[k] = warp(frame, tuple(boxes[k]), size)
     canvas_masks = np.stack(
-        [warp(mask.astype(np.uint8), box, size, nearest=True) > 0 for mask in masks]
-    )
-    positions, visible = tracks_on_canvas(tracks, indices, box, size, video.size)
-    fps = (config.fps or video.fps) / config.stride
+        [warp(mask.astype(np.uint8), tuple(box), size, nearest=True) > 0
+         for mask, box in zip(masks, boxes, strict=True)]
+    )  # fmt: skip
+    positions, visible = tracks_on_canvas(tracks, indices, boxes, size, video.size)
     canvas_tracks = Tracks(
         np.where(visible[..., None], positions, np.nan),
         visible,
@@ -171,6 +216,6 @@ def prepare(
         (size, size),
         first_frame=int(indices[0]),
         frame_step=config.stride,
-        box=box,
+        box=path.box() if path.is_fixed else boxes,
     )
-    return Canvas(frames, canvas_masks, canvas_tracks, fps, box, indices, frame_share)
+    return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share)

@@ -248,7 +248,8 @@ def _animation(
             # Where the canvas lies in the video, so the animation alone can be evaluated.
             "canvas": {
                 "video_indices": canvas.indices.tolist(),
-                "box": list(canvas.box),
+                "path": canvas.path.record(),
+                **({"box": list(canvas.path.box())} if canvas.path.is_fixed else {}),
                 "video_size": list(video.size),
             },
         },
@@ -274,7 +275,9 @@ def run_record(
         "frames": {
             "video_indices": canvas.indices.tolist(),
             "fps": canvas.fps,
-            "box": canvas.box,
+            "path": canvas.path.record(),
+            # A fixed canvas's one square, as older records and readers have it.
+            **({"box": canvas.path.box()} if canvas.path.is_fixed else {}),
         },
         # frame_share: of the video frame, every frame of the range (the note's figure);
         # canvas_share: of the canvas, the frames used (what sets the stroke widths).

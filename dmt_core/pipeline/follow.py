@@ -1,0 +1,100 @@
+"""A canvas that follows the object (``--crop follow``): per frame a square around that frame's
+object, as one smooth path over the clip.
+
+Each frame's object box gives a centre; the centres are fitted by a Bernstein trajectory with
+the project's smoothing fit (:func:`dmt_core.fitting.fit`), and the side is fitted to what each
+frame needs around the fitted centre, then raised by the largest shortfall so the object stays
+inside in every frame. A path that would move faster than :data:`MAX_SPEED` or zoom faster than
+:data:`MAX_ZOOM` is fitted again at a lower degree (smoother, slower), down to the fixed square
+around the union of the masks (degree 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dmt_core.canvas_path import CanvasPath, bernstein_values
+
+#: Margin around the object, a share of its box's side on each side (as the fixed crop's).
+CROP_MARGIN = 0.1
+#: Highest degree of the path: a few smooth changes of direction and size over a clip.
+MAX_DEGREE = 6
+#: Fastest the canvas may move: this many of its sides per second.
+MAX_SPEED = 2.0
+#: Fastest the canvas may zoom: its side may change by this share of itself per second.
+MAX_ZOOM = 1.0
+
+
+def object_boxes(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 4) (x_min, y_min, x_max, y_max) pixel-centre extents of each frame's mask and (T,)
+    whether it has one (an empty mask has no box: its row is 0)."""
+    extents = np.zeros((len(masks), 4))
+    present = masks.reshape(len(masks), -1).any(axis=1)
+    for t in np.flatnonzero(present):
+        ys, xs = np.nonzero(masks[t])
+        extents[t] = xs.min(), ys.min(), xs.max(), ys.max()
+    return extents, present
+
+
+def follow_path(masks: np.ndarray, duration: float, fixed_side: bool = False) -> CanvasPath | None:
+    """The following canvas of (T, H, W) masks of frames evenly spread over ``duration``
+    seconds, or None where fewer than two frames have a mask (nothing to follow). With
+    ``fixed_side`` the square moves but keeps one side (for B-spline animations, which a
+    zooming canvas cannot carry exactly: :func:`dmt_core.canvas_path.carry`)."""
+    extents, present = object_boxes(masks)
+    if present.sum() < 2:
+        return None
+    times = np.linspace(0.0, 1.0, len(masks))
+    highest = min(MAX_DEGREE, max(1, (int(present.sum()) - 1) // 2), 3 if fixed_side else 99)
+    for degree in range(highest, 0, -1):
+        path = _fitted(extents, present, times, degree, fixed_side)
+        if path is not None and within_limits(path, duration):
+            return path
+    return _fitted(extents, present, times, 0, fixed_side)
+
+
+def _fitted(
+    extents: np.ndarray, present: np.ndarray, times: np.ndarray, degree: int, fixed_side: bool
+) -> CanvasPath | None:
+    """The path of ``degree`` around the boxes, or None where its side is not positive."""
+    import torch
+
+    from dmt_core.fitting import fit
+
+    centres = (extents[:, :2] + extents[:, 2:]) / 2
+    weights = torch.from_numpy(present.astype(np.float64))
+    t = torch.from_numpy(times)
+    if degree == 0:
+        shown = extents[present]
+        low, high = shown[:, :2].min(axis=0), shown[:, 2:].max(axis=0)
+        centre_coefficients = ((low + high) / 2)[None]
+    else:
+        fitted = fit(t, torch.from_numpy(centres), degree, weights)
+        centre_coefficients = fitted.numpy()
+    centre = bernstein_values(times, degree) @ centre_coefficients
+    reach = np.maximum(centre - extents[:, :2], extents[:, 2:] - centre).max(axis=1) + 0.5
+    need = 2 * reach * (1 + 2 * CROP_MARGIN)
+    if degree == 0 or fixed_side:
+        side_coefficients = np.full(degree + 1, need[present].max())
+    else:
+        samples = torch.from_numpy(np.stack([need, need], axis=1))
+        side_coefficients = fit(t, samples, degree, weights).numpy()[:, 0]
+        side = bernstein_values(times, degree) @ side_coefficients
+        side_coefficients = side_coefficients + max(0.0, float((need - side)[present].max()))
+    if (side_coefficients <= 0).any():
+        return None
+    corner = centre_coefficients - side_coefficients[:, None] / 2 + 0.5  # as square_box's
+    return CanvasPath(np.column_stack([corner, side_coefficients]))
+
+
+def within_limits(path: CanvasPath, duration: float, samples: int = 200) -> bool:
+    """Whether ``path`` moves at most :data:`MAX_SPEED` sides and zooms at most
+    :data:`MAX_ZOOM` of its side per second, anywhere over the clip's ``duration``."""
+    times = np.linspace(0.0, 1.0, samples)
+    boxes = path.boxes(times)
+    side = boxes[:, 2]
+    centre = boxes[:, :2] + side[:, None] / 2
+    dt = duration / (samples - 1)
+    speed = np.linalg.norm(np.diff(centre, axis=0), axis=1) / dt / side[:-1]
+    zoom = np.abs(np.diff(side)) / dt / side[:-1]
+    return bool(speed.max() <= MAX_SPEED and zoom.max() <= MAX_ZOOM)
