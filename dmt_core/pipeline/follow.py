@@ -4,9 +4,10 @@ object, as one smooth path over the clip.
 Each frame's object box gives a centre; the centres are fitted by a Bernstein trajectory with
 the project's smoothing fit (:func:`dmt_core.fitting.fit`), and the side is fitted to what each
 frame needs around the fitted centre, then raised by the largest shortfall so the object stays
-inside in every frame. A path that would move faster than :data:`MAX_SPEED` or zoom faster than
-:data:`MAX_ZOOM` is fitted again at a lower degree (smoother, slower), down to the fixed square
-around the union of the masks (degree 0).
+inside in every frame. A path that would move more than :data:`MAX_STEP` of its side or zoom by
+more than :data:`MAX_ZOOM_STEP` from one frame to the next is fitted again at a lower degree
+(smoother, slower), down to the fixed square around the union of the masks (degree 0): an
+object that jumps that far between frames is not one a canvas can sensibly follow.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ from dmt_core.canvas_path import CanvasPath, bernstein_values
 CROP_MARGIN = 0.1
 #: Highest degree of the path: a few smooth changes of direction and size over a clip.
 MAX_DEGREE = 6
-#: Fastest the canvas may move: this many of its sides per second.
-MAX_SPEED = 2.0
-#: Fastest the canvas may zoom: its side may change by this share of itself per second.
-MAX_ZOOM = 1.0
+#: Fastest the canvas may move: this share of its side from one frame to the next.
+MAX_STEP = 0.25
+#: Fastest the canvas may zoom: its side may change by this share of itself from one frame to
+#: the next.
+MAX_ZOOM_STEP = 0.1
 
 
 def object_boxes(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -36,9 +38,9 @@ def object_boxes(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return extents, present
 
 
-def follow_path(masks: np.ndarray, duration: float, fixed_side: bool = False) -> CanvasPath | None:
-    """The following canvas of (T, H, W) masks of frames evenly spread over ``duration``
-    seconds, or None where fewer than two frames have a mask (nothing to follow). With
+def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | None:
+    """The following canvas of the (T, H, W) masks of a run's frames (evenly spaced in time),
+    or None where fewer than two frames have a mask (nothing to follow). With
     ``fixed_side`` the square moves but keeps one side (for B-spline animations, which a
     zooming canvas cannot carry exactly: :func:`dmt_core.canvas_path.carry`)."""
     extents, present = object_boxes(masks)
@@ -48,7 +50,7 @@ def follow_path(masks: np.ndarray, duration: float, fixed_side: bool = False) ->
     highest = min(MAX_DEGREE, max(1, (int(present.sum()) - 1) // 2), 3 if fixed_side else 99)
     for degree in range(highest, 0, -1):
         path = _fitted(extents, present, times, degree, fixed_side)
-        if path is not None and within_limits(path, duration):
+        if path is not None and within_limits(path, len(masks)):
             return path
     return _fitted(extents, present, times, 0, fixed_side)
 
@@ -87,14 +89,14 @@ def _fitted(
     return CanvasPath(np.column_stack([corner, side_coefficients]))
 
 
-def within_limits(path: CanvasPath, duration: float, samples: int = 200) -> bool:
-    """Whether ``path`` moves at most :data:`MAX_SPEED` sides and zooms at most
-    :data:`MAX_ZOOM` of its side per second, anywhere over the clip's ``duration``."""
-    times = np.linspace(0.0, 1.0, samples)
-    boxes = path.boxes(times)
+def within_limits(path: CanvasPath, frames: int, substeps: int = 8) -> bool:
+    """Whether ``path`` over a clip of ``frames`` frames moves at most :data:`MAX_STEP` of its
+    side and zooms at most :data:`MAX_ZOOM_STEP` from one frame to the next (looked at
+    ``substeps`` times per frame)."""
+    samples = (frames - 1) * substeps + 1
+    boxes = path.boxes(np.linspace(0.0, 1.0, samples))
     side = boxes[:, 2]
     centre = boxes[:, :2] + side[:, None] / 2
-    dt = duration / (samples - 1)
-    speed = np.linalg.norm(np.diff(centre, axis=0), axis=1) / dt / side[:-1]
-    zoom = np.abs(np.diff(side)) / dt / side[:-1]
-    return bool(speed.max() <= MAX_SPEED and zoom.max() <= MAX_ZOOM)
+    step = np.linalg.norm(np.diff(centre, axis=0), axis=1) * substeps / side[:-1]
+    zoom = np.abs(np.diff(side)) * substeps / side[:-1]
+    return bool(step.max(initial=0) <= MAX_STEP and zoom.max(initial=0) <= MAX_ZOOM_STEP)

@@ -79,14 +79,12 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
     return (width - side) / 2, (height - side) / 2, side
 
 
-def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig,
-                duration: float) -> CanvasPath:  # fmt: skip
-    """Where the canvas of the run's (T, H, W) masks lies over its ``duration`` seconds
-    (first to last frame): ``config.crop``'s square, or its following path; a note says which
-    and how large the object is in it."""
+def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig) -> CanvasPath:
+    """Where the canvas of the run's (T, H, W) masks lies: ``config.crop``'s square, or its
+    following path; a note says which and how large the object is in it."""
     path = None
     if config.crop == "follow":
-        path = follow_path(masks, duration, fixed_side=config.basis == "bspline")
+        path = follow_path(masks, fixed_side=config.basis == "bspline")
         if path is None:
             LOG.warning("the canvas cannot follow the object: under two frames have a mask")
     if path is None:
@@ -197,7 +195,7 @@ def prepare(
         if masker.name != "none":
             warn_about(range_masks, first, tracks)
     fps = (config.fps or video.fps) / config.stride
-    path = canvas_path(masks, video.size, config, (len(indices) - 1) / fps)
+    path = canvas_path(masks, video.size, config)
     boxes = path.boxes(np.linspace(0.0, 1.0, len(indices)))
     size = config.size
     frames = np.empty((len(indices), size, size, 3), np.uint8)

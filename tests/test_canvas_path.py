@@ -1,0 +1,150 @@
+"""A canvas that follows the object: its path, strokes carried along it, and the run's use."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from click.testing import CliRunner
+
+from dmt_cli.main import cli
+from dmt_core import SketchAnimation, Tracks, samples
+from dmt_core.canvas_path import CanvasPath, carry
+from dmt_core.errors import FormatError
+from dmt_core.pipeline.follow import follow_path, within_limits
+from dmt_core.placement import CanvasBox, in_video_frame
+from dmt_core.trajectory import evaluate
+
+SIZE = 64
+
+
+def moving_path(degree: int = 3, zoom: bool = True) -> CanvasPath:
+    rng = np.random.default_rng(3)
+    sides = rng.uniform(60, 140, degree + 1) if zoom else np.full(degree + 1, 100.0)
+    return CanvasPath(np.column_stack([rng.uniform(-20, 90, (degree + 1, 2)), sides]))
+
+
+def mapped(coefficients: np.ndarray, basis: str, path: CanvasPath, t: np.ndarray) -> np.ndarray:
+    """(S, P, T, 2): the canvas points at ``t``, each moved by that instant's box."""
+    points = evaluate(torch.from_numpy(coefficients), torch.from_numpy(t), basis).numpy()
+    boxes = path.boxes(t)
+    return np.stack([CanvasBox(boxes[k], SIZE).to_video(points[:, :, k]) for k in range(len(t))], 2)
+
+
+@pytest.mark.parametrize(("basis", "zoom"), [("bernstein", True), ("power", True),
+                                             ("bspline", False)])  # fmt: skip
+def test_carried_strokes_are_the_canvas_points_moved_by_each_instants_box(
+    basis: str, zoom: bool
+) -> None:
+    coefficients = np.random.default_rng(0).uniform(0, SIZE, (3, 4, 9, 2))
+    path = moving_path(zoom=zoom)
+    carried = carry(coefficients, basis, path, SIZE)
+    t = np.linspace(0, 1, 61)  # not the source frames: any instant
+    got = evaluate(torch.from_numpy(carried), torch.from_numpy(t), basis).numpy()
+    np.testing.assert_allclose(got, mapped(coefficients, basis, path, t), atol=1e-9)
+
+
+def test_a_zooming_path_is_refused_for_b_splines_in_one_line() -> None:
+    with pytest.raises(FormatError, match="fixed side and degree <= 3 only"):
+        carry(np.zeros((1, 4, 6, 2)), "bspline", moving_path(zoom=True), SIZE)
+
+
+def test_a_fixed_path_is_one_box() -> None:
+    path = CanvasPath.fixed((1.5, -2.0, 80.0))
+    assert path.is_fixed and path.degree == 0 and path.box() == (1.5, -2.0, 80.0)
+    np.testing.assert_array_equal(path.boxes(np.linspace(0, 1, 5)), np.tile([1.5, -2.0, 80.0],
+                                                                            (5, 1)))  # fmt: skip
+    assert CanvasPath.from_record(path.record()) == path
+    with pytest.raises(FormatError, match="a box per instant"):
+        moving_path().box()
+    with pytest.raises(FormatError, match="side > 0"):
+        CanvasPath(np.array([[0.0, 0.0, -1.0]]))
+
+
+def travelling_masks(frames: int = 24, grow: bool = False) -> np.ndarray:
+    """(T, 120, 200) a square crossing the frame (and growing, with ``grow``)."""
+    masks = np.zeros((frames, 120, 200), bool)
+    for t in range(frames):
+        side = 30 + (round(20 * t / (frames - 1)) if grow else 0)
+        x = 10 + round(150 * t / (frames - 1))
+        masks[t, 50 : 50 + side, x : x + side] = True
+    return masks
+
+
+@pytest.mark.parametrize("grow", [False, True])
+def test_the_following_canvas_holds_the_object_in_every_frame(grow: bool) -> None:
+    masks = travelling_masks(grow=grow)
+    path = follow_path(masks)
+    assert path is not None and not path.is_fixed
+    boxes = path.boxes(np.linspace(0, 1, len(masks)))
+    for mask, (x0, y0, side) in zip(masks, boxes, strict=True):
+        ys, xs = np.nonzero(mask)
+        assert x0 <= xs.min() and xs.max() + 1 <= x0 + side  # pixel edges inside the square
+        assert y0 <= ys.min() and ys.max() + 1 <= y0 + side
+    assert boxes[:, 2].max() < 0.5 * 200  # a square around the object, not the union's
+    assert within_limits(path, len(masks))
+
+
+def test_an_object_that_jumps_too_far_between_frames_gets_the_fixed_canvas() -> None:
+    fast = follow_path(travelling_masks(frames=4))  # 50 px a frame, its side 30
+    assert fast is not None and fast.is_fixed and fast.box()[2] > 150  # the union's square
+    assert follow_path(np.zeros((3, 20, 20), bool)) is None  # nothing to follow
+
+
+def test_with_b_splines_the_canvas_moves_but_keeps_its_side() -> None:
+    path = follow_path(travelling_masks(grow=True), fixed_side=True)
+    assert path is not None and not path.is_fixed and path.degree <= 3
+    assert np.ptp(path.coefficients[:, 2]) == 0
+
+
+def test_canvas_tracks_with_a_box_per_frame_round_trip(tmp_path: Path) -> None:
+    boxes = np.column_stack([np.arange(4.0), np.zeros(4), np.full(4, 32.0)])
+    positions = np.tile(np.array([[[15.5, 15.5]]], np.float32), (4, 1, 1))
+    tracks = Tracks(positions, np.ones((4, 1), bool), 8.0, (32, 32), box=boxes)
+    loaded = Tracks.load(tracks.save(tmp_path / "t.npz"))
+    assert loaded == tracks and loaded.box == tracks.box
+    video, _ = loaded.video_positions(np.arange(4), (100, 100))
+    np.testing.assert_allclose(video[:, 0, 0], 15.5 + np.arange(4))  # each row its own box
+    with pytest.raises(FormatError, match=r"one per frame \(4, 3\)"):
+        Tracks(positions, np.ones((4, 1), bool), 8.0, (32, 32), box=boxes[:3])
+
+
+@pytest.fixture(scope="module")
+def followed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real run on the demo fish with --crop follow."""
+    folder = tmp_path_factory.mktemp("follow")
+    frames, masks = samples.write_demo_clip(folder / "clip", frames=12, size=96)
+    result = CliRunner().invoke(cli, ["run", str(frames), "--masks", str(masks), "--crop",
+                                      "follow", "--iterations", "4", "--size", "48", "--strokes",
+                                      "4", "-o", str(folder / "run"), "-q"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "canvas: follows the object" in result.output
+    return folder
+
+
+def test_a_followed_run_placed_in_the_video_is_exact_at_every_frame(followed: Path) -> None:
+    animation = SketchAnimation.load(followed / "run" / "animation.dmt")
+    path = CanvasPath.from_record(animation.metadata["canvas"]["path"])
+    assert not path.is_fixed
+    placed = in_video_frame(animation)
+    for fps in (animation.fps, 30.0):  # the source frames, and another output rate
+        t = animation.frame_times(fps)
+        canvas_points = animation.control_points(t).astype(np.float64)
+        boxes = path.boxes(t)[:, None, None, :]
+        want = CanvasBox(boxes, animation.canvas_size[0]).to_video(canvas_points)
+        assert np.abs(placed.control_points(t) - want).max() < 0.05
+
+
+def test_a_followed_run_round_trips_and_evaluates(followed: Path) -> None:
+    run = followed / "run"
+    animation = SketchAnimation.load(run / "animation.dmt")
+    again = SketchAnimation.load(animation.save(followed / "again.dmt"))
+    assert again == animation
+    tracks = Tracks.load(run / "tracks.npz")
+    assert np.asarray(tracks.box).shape == (12, 3)
+    evaluated = CliRunner().invoke(cli, ["eval", str(run / "animation.dmt"), "--video",
+                                         str(followed / "clip" / "frames"), "--masks",
+                                         str(followed / "clip" / "masks"), "--json"])  # fmt: skip
+    assert evaluated.exit_code == 0, evaluated.output
