@@ -12,6 +12,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
 from dmt_core.pipeline.names import RECORD_NAME
+from dmt_core.placement import CanvasBox
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.text_files import read_json
 from dmt_core.tracks import Tracks
@@ -24,16 +25,20 @@ if TYPE_CHECKING:
 SCORED_FRAMES = 24
 RENDER_CHUNK = 8
 
-#: The measures as tables show them: (key, label, unit).
+#: The measures as tables show them: (key, label, unit). "px" are canvas pixels; "video px"
+#: the video's, the same for a fixed and a following canvas (docs/metrics.md).
 MEASURES = (
     ("jitter", "temporal jitter (mean)", "px/frame^2"),
     ("jitter_p95", "temporal jitter (95th percentile)", "px/frame^2"),
+    ("jitter_video", "temporal jitter in the video (mean)", "video px/frame^2"),
     ("popping", "popping (largest jump)", "px"),
     ("popping_compensated", "popping beyond the tracks' motion", "px"),
     ("flicker", "flicker", "mean |dI|"),
     ("flicker_compensated", "flicker, motion-compensated", "mean |dI|"),
     ("track_error", "track adherence error", "px"),
+    ("track_error_video", "track adherence error in the video", "video px"),
     ("edge_chamfer", "edge chamfer distance", "px"),
+    ("edge_chamfer_video", "edge chamfer distance in the video", "video px"),
     ("edge_precision", "ink within 3 px of an edge", "share"),
     ("encoder_similarity", "encoder cosine similarity", ""),
 )
@@ -70,6 +75,9 @@ class Evaluation:
     edge_precision: float
     encoder_similarity: float | None
     frames: int
+    jitter_video: float
+    edge_chamfer_video: float
+    track_error_video: float | None
     cost: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
@@ -256,6 +264,8 @@ def evaluate(
     with ProgressStage(progress, "evaluating", total=4) as stage:
         points = metrics.stroke_samples(animation.control_points(times))
         mean_jitter, p95_jitter = metrics.jitter(points)
+        in_video = CanvasBox(where.boxes[:, None, None, :], where.size).to_video(points)
+        video_jitter, _ = metrics.jitter(in_video)
         ink = render_ink(animation, times, rasterizer, device)
         stage.advance()
         masks = None if masker is None else masks_under(masker, video, where)
@@ -264,12 +274,16 @@ def evaluate(
             placed_masks = checked_canvas_masks(canvas_masks, frames.shape[:3])
         scored = np.unique(np.linspace(0, len(times) - 1, min(SCORED_FRAMES, len(times))).round())
         scored = scored.astype(int)
-        compensated = error = pops = None
+        compensated = error = pops = video_error = None
         if tracks is not None:
             positions, visible = canvas_tracks(tracks, video, where)
             compensated = metrics.compensated_flicker(ink, positions, visible)
             error = metrics.track_error(points, positions, visible, scored)
             pops = metrics.popping_compensated(points, positions, visible)
+            video_positions, _ = tracks.video_positions(where.video_indices, video.size)
+            video_error = metrics.track_error(
+                in_video, np.nan_to_num(video_positions), visible, scored
+            )
         stage.advance()
         fidelity = [
             metrics.edge_fidelity(
@@ -285,6 +299,9 @@ def evaluate(
                                             scored, device)  # fmt: skip
         stage.advance()
     chamfers = [c for c, _ in fidelity if np.isfinite(c)]
+    video_pixels = where.boxes[scored, 2] / where.size  # per canvas pixel, frame by frame
+    video_chamfers = [c * k for (c, _), k in zip(fidelity, video_pixels, strict=True)]
+    video_chamfers = [c for c in video_chamfers if np.isfinite(c)]
     precisions = [p for _, p in fidelity if np.isfinite(p)]
     return Evaluation(
         jitter=mean_jitter,
@@ -298,6 +315,9 @@ def evaluate(
         edge_precision=float(np.mean(precisions)) if precisions else float("nan"),
         encoder_similarity=similarity,
         frames=len(times),
+        jitter_video=video_jitter,
+        edge_chamfer_video=float(np.mean(video_chamfers)) if video_chamfers else float("nan"),
+        track_error_video=video_error,
         cost=cost_of(record),
     )
 

@@ -1,0 +1,118 @@
+"""The fixed canvas against the following one (issue 30), on the DAVIS dev clips.
+
+For each clip, the object's size against the fixed canvas: the mean over frames of its box side
+(the larger of width and height) divided by the side of the box around the union of all its
+masks. The clips where that share is smallest (the object travels or changes size the most) and
+the three where it is largest are sketched twice from their true masks, ``--crop object`` and
+``--crop follow``, same seed and settings, and scored by ``dmt eval`` against the true masks:
+edge chamfer in video pixels, encoder similarity on the object, jitter in video pixels, and the
+strokes per unit of object area (strokes per 10^4 canvas pixels of object, mean over frames:
+how crowded the strokes are on the figure).
+
+    python benchmarks/canvas.py [--clips A,B] [--travelling 4] [--steady 3] [--output F]
+        [--size 128] [--iterations 150] [--stride 2]
+
+Targets: chamfer <= 0.85x the fixed canvas's where the share is under 0.6, <= 1.05x on the
+others; jitter not worse.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from claims import dmt  # the benchmarks' one way to run a dmt command (benchmarks/ is on the path)
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "davis"
+CLIPS = (
+    tuple(sorted(p.name for p in DATA.iterdir() if (p / "frames").is_dir()))
+    if DATA.is_dir()
+    else ()
+)
+CANVASES = ("object", "follow")
+
+
+def object_share(clip: str) -> float:
+    """Mean over frames of the object's box side over the side of the masks' union box."""
+    from dmt_core import Video, get_plugin
+    from dmt_core.pipeline.follow import object_boxes
+
+    video = Video.open(DATA / clip / "frames", fps=24)
+    masks = get_plugin("masker", "files", folder=str(DATA / clip / "masks")).masks(video)
+    extents, present = object_boxes(masks)
+    shown = extents[present]
+    sides = (shown[:, 2:] - shown[:, :2]).max(axis=1) + 1
+    union = (shown[:, 2:].max(axis=0) - shown[:, :2].min(axis=0)).max() + 1
+    return float(np.mean(sides / union))
+
+
+def crowding(run: Path, strokes: int) -> float:
+    """Strokes per 10^4 canvas pixels of object, mean over the run's frames."""
+    from dmt_core.pipeline.names import MASKS_NAME
+    from dmt_core.pipeline.saved_masks import load_canvas_masks
+
+    masks, _ = load_canvas_masks(run / MASKS_NAME)
+    area = masks.reshape(len(masks), -1).sum(axis=1)
+    return float(np.mean(strokes * 1e4 / np.maximum(area, 1)))
+
+
+def sketched(clip: str, crop: str, settings: list, scratch: Path) -> dict:
+    out = scratch / f"{clip}-{crop}"
+    frames, truth = DATA / clip / "frames", DATA / clip / "masks"
+    started = time.perf_counter()
+    dmt("run", frames, "--fps", 24, "--masks", truth, "--crop", crop, "-o", out, *settings)
+    seconds = time.perf_counter() - started
+    scored = json.loads(dmt("eval", out / "animation.dmt", "--video", frames, "--fps", 24,
+                            "--masks", truth, "--json"))  # fmt: skip
+    strokes = int(settings[settings.index("--strokes") + 1])
+    return {
+        "edge_chamfer_video": scored["edge_chamfer_video"],
+        "encoder_similarity": scored["encoder_similarity"],
+        "jitter_video": scored["jitter_video"],
+        "strokes_per_1e4_px": round(crowding(out, strokes), 3),
+        "run_s": round(seconds, 1),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output", type=Path, default=Path("benchmarks/results/canvas.json"))
+    parser.add_argument("--clips", default="", help="these clips (default: chosen by share)")
+    parser.add_argument("--travelling", type=int, default=4, help="clips of smallest share")
+    parser.add_argument("--steady", type=int, default=3, help="clips of largest share")
+    parser.add_argument("--size", type=int, default=128)
+    parser.add_argument("--iterations", type=int, default=150)
+    parser.add_argument("--stride", type=int, default=2)
+    parser.add_argument("--strokes", type=int, default=16)
+    args = parser.parse_args()
+    shares = {clip: round(object_share(clip), 3) for clip in CLIPS}
+    ordered = sorted(shares, key=shares.get)
+    chosen = args.clips.split(",") if args.clips else (
+        ordered[: args.travelling] + ordered[len(ordered) - args.steady :]
+    )  # fmt: skip
+    settings = ["--size", args.size, "--iterations", args.iterations, "--stride", args.stride,
+                "--strokes", args.strokes, "--seed", 0, "-q"]  # fmt: skip
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for clip in chosen:
+            row = {"clip": clip, "object_share": shares[clip]}
+            row.update({crop: sketched(clip, crop, settings, Path(scratch)) for crop in CANVASES})
+            row["ratio"] = {
+                key: round(row["follow"][key] / row["object"][key], 4)
+                for key in ("edge_chamfer_video", "encoder_similarity", "jitter_video")
+            }
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    result = {"benchmark": "canvas", "settings": list(map(str, settings)), "shares": shares,
+              "clips": rows}  # fmt: skip
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=2))
+    print(json.dumps({"shares": shares}))
+
+
+if __name__ == "__main__":
+    main()
