@@ -36,18 +36,14 @@ CLIPS = (
 CANVASES = ("object", "follow")
 
 
-def object_share(clip: str) -> float:
-    """Mean over frames of the object's box side over the side of the masks' union box."""
+def clip_share(clip: str) -> float:
+    """The clip's object share (:func:`dmt_core.pipeline.follow.object_share`), true masks."""
     from dmt_core import Video, get_plugin
-    from dmt_core.pipeline.follow import object_boxes
+    from dmt_core.pipeline.follow import object_share
 
     video = Video.open(DATA / clip / "frames", fps=24)
     masks = get_plugin("masker", "files", folder=str(DATA / clip / "masks")).masks(video)
-    extents, present = object_boxes(masks)
-    shown = extents[present]
-    sides = (shown[:, 2:] - shown[:, :2]).max(axis=1) + 1
-    union = (shown[:, 2:].max(axis=0) - shown[:, :2].min(axis=0)).max() + 1
-    return float(np.mean(sides / union))
+    return float(object_share(masks))
 
 
 def crowding(run: Path, strokes: int) -> float:
@@ -89,7 +85,7 @@ def main() -> None:
     parser.add_argument("--stride", type=int, default=2)
     parser.add_argument("--strokes", type=int, default=16)
     args = parser.parse_args()
-    shares = {clip: round(object_share(clip), 3) for clip in CLIPS}
+    shares = {clip: round(clip_share(clip), 3) for clip in CLIPS}
     ordered = sorted(shares, key=shares.get)
     chosen = args.clips.split(",") if args.clips else (
         ordered[: args.travelling] + ordered[len(ordered) - args.steady :]

@@ -148,3 +148,27 @@ def test_a_followed_run_round_trips_and_evaluates(followed: Path) -> None:
                                          str(followed / "clip" / "frames"), "--masks",
                                          str(followed / "clip" / "masks"), "--json"])  # fmt: skip
     assert evaluated.exit_code == 0, evaluated.output
+
+
+@pytest.mark.parametrize("suffix", [".json", ".svg"])
+def test_keyframes_fit_the_combined_motion_within_their_tolerance(
+    followed: Path, suffix: str
+) -> None:
+    """Exported in the video frame, the Lottie and SVG files play the strokes carried along the
+    canvas path (the canvas's motion and the strokes' together) within the tolerance."""
+    from dmt_plugins.exporters.playback import play_lottie, play_svg
+
+    out = followed / f"placed{suffix}"
+    exporter = "lottie" if suffix == ".json" else "svg"
+    result = CliRunner().invoke(cli, ["export", str(followed / "run" / "animation.dmt"),
+                                      "--exporter", exporter, "--placement", "video",
+                                      "-O", "exporter.tolerance=0.25", "-o", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    animation = SketchAnimation.load(followed / "run" / "animation.dmt")
+    path = CanvasPath.from_record(animation.metadata["canvas"]["path"])
+    t = animation.frame_times()
+    boxes = path.boxes(t)[:, None, None, :]
+    exact = CanvasBox(boxes, animation.canvas_size[0]).to_video(animation.control_points(t))
+    played = (play_lottie if suffix == ".json" else play_svg)(out)
+    assert played.points.shape == exact.shape
+    assert np.abs(played.points - exact).max() <= 0.25 + 1e-3  # the file's rounding

@@ -38,6 +38,19 @@ def object_boxes(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return extents, present
 
 
+def object_share(masks: np.ndarray) -> float | None:
+    """How large the object is in the fixed canvas: the mean over the frames with a mask of its
+    box side (the larger of width and height) over the side of the box around the union of all
+    the masks; None without a mask. Small for an object that travels or changes size."""
+    extents, present = object_boxes(masks)
+    if not present.any():
+        return None
+    shown = extents[present]
+    sides = (shown[:, 2:] - shown[:, :2]).max(axis=1) + 1
+    union = (shown[:, 2:].max(axis=0) - shown[:, :2].min(axis=0)).max() + 1
+    return float(np.mean(sides / union))
+
+
 def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | None:
     """The following canvas of the (T, H, W) masks of a run's frames (evenly spaced in time),
     or None where fewer than two frames have a mask (nothing to follow). With
