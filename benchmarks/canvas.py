@@ -10,7 +10,11 @@ strokes per unit of object area (strokes per 10^4 canvas pixels of object, mean 
 how crowded the strokes are on the figure).
 
     python benchmarks/canvas.py [--clips A,B] [--travelling 4] [--steady 3] [--output F]
-        [--size 128] [--iterations 150] [--stride 2]
+        [--size 128] [--iterations 150] [--stride 2] [--sheets DIR]
+
+``--sheets DIR`` also writes a contact sheet per clip (``DIR/canvas_<clip>.png``): six frames
+of each sketch placed in the video (ink on white, no video frame: the DAVIS frames may not be
+published), the fixed canvas's row above the following one's.
 
 Targets: chamfer <= 0.85x the fixed canvas's where the share is under 0.6, <= 1.05x on the
 others; jitter not worse.
@@ -74,6 +78,30 @@ def sketched(clip: str, crop: str, settings: list, scratch: Path) -> dict:
     }
 
 
+def contact_sheet(clip: str, scratch: Path, into: Path, frames: int = 6) -> Path:
+    """Six frames of both sketches of ``clip`` placed in the video, one row per canvas."""
+    import cv2
+
+    from dmt_core import SketchAnimation, get_plugin
+    from dmt_core.evaluation.evaluate import render_ink
+    from dmt_core.placement import in_video_frame
+
+    rows = []
+    for crop in CANVASES:
+        placed = in_video_frame(SketchAnimation.load(scratch / f"{clip}-{crop}" / "animation.dmt"))
+        times = np.linspace(0.0, 1.0, frames)
+        ink = render_ink(placed, times, get_plugin("rasterizer", "soft"))
+        tiles = [cv2.resize((255 * frame).astype(np.uint8), None, fx=0.4, fy=0.4,
+                            interpolation=cv2.INTER_AREA) for frame in ink]  # fmt: skip
+        for tile in tiles:
+            cv2.rectangle(tile, (0, 0), (tile.shape[1] - 1, tile.shape[0] - 1), 160, 1)
+        rows.append(np.concatenate(tiles, axis=1))
+    into.mkdir(parents=True, exist_ok=True)
+    path = into / f"canvas_{clip}.png"
+    cv2.imwrite(str(path), np.concatenate(rows, axis=0))
+    return path
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/canvas.json"))
@@ -84,6 +112,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=150)
     parser.add_argument("--stride", type=int, default=2)
     parser.add_argument("--strokes", type=int, default=16)
+    parser.add_argument("--sheets", type=Path, help="write contact sheets of the clips here")
     args = parser.parse_args()
     shares = {clip: round(clip_share(clip), 3) for clip in CLIPS}
     ordered = sorted(shares, key=shares.get)
@@ -103,6 +132,8 @@ def main() -> None:
             }
             rows.append(row)
             print(json.dumps(row), flush=True)
+            if args.sheets:
+                print(contact_sheet(clip, Path(scratch), args.sheets), flush=True)
     result = {"benchmark": "canvas", "settings": list(map(str, settings)), "shares": shares,
               "clips": rows}  # fmt: skip
     args.output.parent.mkdir(parents=True, exist_ok=True)

@@ -87,9 +87,8 @@ def test_the_following_canvas_holds_the_object_in_every_frame(grow: bool) -> Non
     assert within_limits(path, len(masks))
 
 
-def test_an_object_that_jumps_too_far_between_frames_gets_the_fixed_canvas() -> None:
-    fast = follow_path(travelling_masks(frames=4))  # 50 px a frame, its side 30
-    assert fast is not None and fast.is_fixed and fast.box()[2] > 150  # the union's square
+def test_an_object_that_jumps_too_far_between_frames_is_not_followed() -> None:
+    assert follow_path(travelling_masks(frames=4)) is None  # 50 px a frame, its side 30
     assert follow_path(np.zeros((3, 20, 20), bool)) is None  # nothing to follow
 
 

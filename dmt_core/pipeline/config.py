@@ -43,8 +43,9 @@ class RunConfig:
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation) or ``"bspline"``.
         size: square canvas side in pixels.
         crop: ``"object"`` (a square around the masks' union), ``"follow"`` (a square per frame
-            around that frame's mask, a smooth path: :mod:`dmt_core.pipeline.follow`) or
-            ``"none"`` (letterbox).
+            around that frame's mask, a smooth path: :mod:`dmt_core.pipeline.follow`),
+            ``"auto"`` (follow where the object is small against the union:
+            :func:`dmt_core.pipeline.follow.chosen_crop`) or ``"none"`` (letterbox).
         frames: the frame range of the video to use (the masker and tracker see only it).
         stride: use every k-th frame of the range.
         fps: frame rate override (image folders have none).
@@ -74,8 +75,10 @@ class RunConfig:
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
     basis: Literal["bernstein", "power", "bspline"] = option("bernstein", "trajectory basis")
     size: int = option(224, "square canvas side in pixels", minimum=16)
-    crop: Literal["object", "follow", "none"] = option(
-        "object", "canvas: square around the object, one following it, or the whole frame"
+    crop: Literal["auto", "object", "follow", "none"] = option(
+        "auto",
+        "canvas: a square around the object, one following it, auto (follow a travelling or "
+        "zooming object), or the whole frame",
     )
     frames: FrameRange = option(FrameRange(), "frame range of the video to use (START:END)")
     stride: int = option(1, "use every k-th frame", minimum=1)

@@ -6,20 +6,29 @@ the project's smoothing fit (:func:`dmt_core.fitting.fit`), and the side is fitt
 frame needs around the fitted centre, then raised by the largest shortfall so the object stays
 inside in every frame. A path that would move more than :data:`MAX_STEP` of its side or zoom by
 more than :data:`MAX_ZOOM_STEP` from one frame to the next is fitted again at a lower degree
-(smoother, slower), down to the fixed square around the union of the masks (degree 0): an
-object that jumps that far between frames is not one a canvas can sensibly follow.
+(smoother, slower), down to degree 1; where even that is too fast there is no following path
+(an object that jumps that far between frames is not one a canvas can sensibly follow), and
+the run keeps one square for the clip.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from dmt_core.bases import SPLINE_DEGREE
 from dmt_core.canvas_path import CanvasPath, bernstein_values
 
 #: Margin around the object, a share of its box's side on each side (as the fixed crop's).
 CROP_MARGIN = 0.1
-#: Highest degree of the path: a few smooth changes of direction and size over a clip.
-MAX_DEGREE = 6
+#: Highest degree of the path: a few smooth changes of direction and size over a clip. Chosen
+#: on horsejump-high, parkour and paragliding (not in the benchmark's table): past degree 3 the
+#: object filled at most 0.04 more of the canvas while the path's own acceleration grew 2-10x
+#: (docs/pipeline.md).
+MAX_DEGREE = 3
+#: ``--crop auto`` follows the object when its box side averages under this share of the
+#: side of the box around all its masks (:func:`object_share`), and keeps one square otherwise
+#: (measured: docs/pipeline.md, "A canvas that follows the object").
+FOLLOW_BELOW = 0.6
 #: Fastest the canvas may move: this share of its side from one frame to the next.
 MAX_STEP = 0.25
 #: Fastest the canvas may zoom: its side may change by this share of itself from one frame to
@@ -51,21 +60,38 @@ def object_share(masks: np.ndarray) -> float | None:
     return float(np.mean(sides / union))
 
 
+def chosen_crop(crop: str, masks: np.ndarray) -> tuple[str, str]:
+    """The crop a run uses for ``crop`` (``auto``: ``follow`` or ``object`` by
+    :func:`object_share` against :data:`FOLLOW_BELOW`; any other: itself) and why, for the
+    run's note."""
+    if crop != "auto":
+        return crop, f"--crop {crop}"
+    share = object_share(masks)
+    if share is None:
+        return "object", "--crop auto: no frame has a mask"
+    said = f"--crop auto: the object's side averages {share:.2f} of the square around all its masks"
+    if share < FOLLOW_BELOW:
+        return "follow", f"{said}, under {FOLLOW_BELOW:g}"
+    return "object", f"{said}, not under {FOLLOW_BELOW:g}"
+
+
 def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | None:
     """The following canvas of the (T, H, W) masks of a run's frames (evenly spaced in time),
-    or None where fewer than two frames have a mask (nothing to follow). With
+    or None where fewer than two frames have a mask or no path is within the limits. With
     ``fixed_side`` the square moves but keeps one side (for B-spline animations, which a
     zooming canvas cannot carry exactly: :func:`dmt_core.canvas_path.carry`)."""
     extents, present = object_boxes(masks)
     if present.sum() < 2:
         return None
     times = np.linspace(0.0, 1.0, len(masks))
-    highest = min(MAX_DEGREE, max(1, (int(present.sum()) - 1) // 2), 3 if fixed_side else 99)
+    # B-splines carry a path of at most their own degree exactly (canvas_path.carry).
+    cap = min(MAX_DEGREE, SPLINE_DEGREE) if fixed_side else MAX_DEGREE
+    highest = min(cap, max(1, (int(present.sum()) - 1) // 2))
     for degree in range(highest, 0, -1):
         path = _fitted(extents, present, times, degree, fixed_side)
         if path is not None and within_limits(path, len(masks)):
             return path
-    return _fitted(extents, present, times, 0, fixed_side)
+    return None
 
 
 def _fitted(
@@ -79,17 +105,11 @@ def _fitted(
     centres = (extents[:, :2] + extents[:, 2:]) / 2
     weights = torch.from_numpy(present.astype(np.float64))
     t = torch.from_numpy(times)
-    if degree == 0:
-        shown = extents[present]
-        low, high = shown[:, :2].min(axis=0), shown[:, 2:].max(axis=0)
-        centre_coefficients = ((low + high) / 2)[None]
-    else:
-        fitted = fit(t, torch.from_numpy(centres), degree, weights)
-        centre_coefficients = fitted.numpy()
+    centre_coefficients = fit(t, torch.from_numpy(centres), degree, weights).numpy()
     centre = bernstein_values(times, degree) @ centre_coefficients
     reach = np.maximum(centre - extents[:, :2], extents[:, 2:] - centre).max(axis=1) + 0.5
     need = 2 * reach * (1 + 2 * CROP_MARGIN)
-    if degree == 0 or fixed_side:
+    if fixed_side:
         side_coefficients = np.full(degree + 1, need[present].max())
     else:
         samples = torch.from_numpy(np.stack([need, need], axis=1))

@@ -12,7 +12,13 @@ from dmt_core.canvas_path import CanvasPath
 from dmt_core.errors import InputError
 from dmt_core.frames import FrameRange
 from dmt_core.mask_checks import warn_about
-from dmt_core.pipeline.follow import CROP_MARGIN, follow_path, object_boxes
+from dmt_core.pipeline.follow import (
+    CROP_MARGIN,
+    MAX_STEP,
+    chosen_crop,
+    follow_path,
+    object_boxes,
+)
 from dmt_core.placement import Box, CanvasBox
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
@@ -81,36 +87,38 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
 
 def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig) -> CanvasPath:
     """Where the canvas of the run's (T, H, W) masks lies: ``config.crop``'s square, or its
-    following path; a note says which and how large the object is in it."""
+    following path (:func:`dmt_core.pipeline.follow.chosen_crop`); a note says which, why, and
+    how large the object is in it."""
+    crop, why = chosen_crop(config.crop, masks)
     path = None
-    if config.crop == "follow":
+    if crop == "follow":
         path = follow_path(masks, fixed_side=config.basis == "bspline")
         if path is None:
-            LOG.warning("the canvas cannot follow the object: under two frames have a mask")
+            why += (
+                "; it cannot follow: under two frames have a mask, or the object moves more than "
+                f"{MAX_STEP:g} of the canvas's side a frame"
+            )
     if path is None:
-        crop = "object" if config.crop == "follow" else config.crop
-        path = CanvasPath.fixed(square_box(masks, video_size, crop))
-    _note_canvas(path, masks)
+        path = CanvasPath.fixed(
+            square_box(masks, video_size, "object" if crop == "follow" else crop)
+        )
+    _note_canvas(path, masks, why)
     return path
 
 
-def _note_canvas(path: CanvasPath, masks: np.ndarray) -> None:
-    """Say which canvas the run uses and the object's size in it (its box side against the
-    canvas side, mean over the frames with a mask)."""
+def _note_canvas(path: CanvasPath, masks: np.ndarray, why: str) -> None:
+    """Say which canvas the run uses, why, and the object's size in it (its box side against
+    the canvas side, mean over the frames with a mask)."""
     extents, present = object_boxes(masks)
-    if not present.any():
-        return
-    sides = (extents[:, 2:] - extents[:, :2]).max(axis=1) + 1
-    shown = path.boxes(np.linspace(0.0, 1.0, len(masks)))[:, 2]
-    share = float(np.mean((sides / shown)[present]))
+    fill = ""
+    if present.any():
+        sides = (extents[:, 2:] - extents[:, :2]).max(axis=1) + 1
+        shown = path.boxes(np.linspace(0.0, 1.0, len(masks)))[:, 2]
+        fill = f"; the object's side is {np.mean((sides / shown)[present]):.2f} of the canvas's"
     if path.is_fixed:
-        LOG.info("canvas: one square for the clip; the object's side is %.2f of it", share)
+        LOG.info("canvas: one square for the clip (%s)%s", why, fill)
     else:
-        LOG.info(
-            "canvas: follows the object (path of degree %d); the object's side is %.2f of it",
-            path.degree,
-            share,
-        )
+        LOG.info("canvas: follows the object, a path of degree %d (%s)%s", path.degree, why, fill)
 
 
 def warp(image: np.ndarray, box: Box, size: int, nearest: bool = False) -> np.ndarray:
