@@ -171,3 +171,38 @@ def test_keyframes_fit_the_combined_motion_within_their_tolerance(
     played = (play_lottie if suffix == ".json" else play_svg)(out)
     assert played.points.shape == exact.shape
     assert np.abs(played.points - exact).max() <= 0.25 + 1e-3  # the file's rounding
+
+
+def test_auto_follows_a_travelling_object_and_keeps_one_square_for_a_steady_one(caplog) -> None:
+    import logging
+
+    from dmt_core.pipeline.config import RunConfig
+    from dmt_core.pipeline.prepare import canvas_path
+
+    travelling, steady = travelling_masks(), travelling_masks()[:1].repeat(24, axis=0)
+    with caplog.at_level(logging.INFO, logger="dmt.pipeline"):
+        assert not canvas_path(travelling, (200, 120), RunConfig()).is_fixed
+        assert canvas_path(steady, (200, 120), RunConfig()).is_fixed
+        assert canvas_path(travelling, (200, 120), RunConfig(crop="object")).is_fixed
+    said = [r.getMessage() for r in caplog.records]
+    assert said[0].startswith("canvas: follows the object, a path of degree")
+    assert "averages 0.17 of the square around all its masks, under 0.6" in said[0]
+    assert "not under 0.6" in said[1] and "(--crop object)" in said[2]
+
+
+def test_auto_keeps_one_square_where_following_would_not_enlarge_the_object(caplog) -> None:
+    """A small object that swings back and forth twice: a smooth path cannot follow it, and the
+    square that holds it along one is about as large as the fixed one."""
+    import logging
+
+    from dmt_core.pipeline.config import RunConfig
+    from dmt_core.pipeline.prepare import canvas_path
+
+    masks = np.zeros((24, 120, 200), bool)
+    for t in range(24):
+        x = round(85 + 70 * np.sin(2 * np.pi * 2 * t / 23))
+        masks[t, 50:80, x : x + 30] = True
+    assert follow_path(masks) is not None  # a path exists, within the limits
+    with caplog.at_level(logging.INFO, logger="dmt.pipeline"):
+        assert canvas_path(masks, (200, 120), RunConfig()).is_fixed
+    assert "following would not make it larger" in caplog.records[0].getMessage()

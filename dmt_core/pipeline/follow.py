@@ -29,6 +29,10 @@ MAX_DEGREE = 3
 #: side of the box around all its masks (:func:`object_share`), and keeps one square otherwise
 #: (measured: docs/pipeline.md, "A canvas that follows the object").
 FOLLOW_BELOW = 0.6
+#: ... and where the following square's side averages under this share of the fixed one's: a
+#: smaller gain is within a run's seed-to-seed spread (about 10% in edge chamfer on the dev
+#: clips) and not worth a moving canvas.
+FOLLOW_GAIN = 0.85
 #: Fastest the canvas may move: this share of its side from one frame to the next.
 MAX_STEP = 0.25
 #: Fastest the canvas may zoom: its side may change by this share of itself from one frame to

@@ -14,6 +14,7 @@ from dmt_core.frames import FrameRange
 from dmt_core.mask_checks import warn_about
 from dmt_core.pipeline.follow import (
     CROP_MARGIN,
+    FOLLOW_GAIN,
     MAX_STEP,
     chosen_crop,
     follow_path,
@@ -88,20 +89,26 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
 def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig) -> CanvasPath:
     """Where the canvas of the run's (T, H, W) masks lies: ``config.crop``'s square, or its
     following path (:func:`dmt_core.pipeline.follow.chosen_crop`); a note says which, why, and
-    how large the object is in it."""
+    how large the object is in it. ``auto`` keeps the fixed square where the following one
+    would not make the object larger on the canvas (:data:`FOLLOW_GAIN`)."""
     crop, why = chosen_crop(config.crop, masks)
-    path = None
+    fixed = CanvasPath.fixed(square_box(masks, video_size, "object" if crop == "follow" else crop))
+    path = fixed
     if crop == "follow":
-        path = follow_path(masks, fixed_side=config.basis == "bspline")
-        if path is None:
+        path = follow_path(masks, fixed_side=config.basis == "bspline") or fixed
+        if path is fixed:
             why += (
                 "; it cannot follow: under two frames have a mask, or the object moves more than "
                 f"{MAX_STEP:g} of the canvas's side a frame"
             )
-    if path is None:
-        path = CanvasPath.fixed(
-            square_box(masks, video_size, "object" if crop == "follow" else crop)
-        )
+        elif config.crop == "auto":
+            side = float(path.boxes(np.linspace(0.0, 1.0, len(masks)))[:, 2].mean())
+            if side > FOLLOW_GAIN * fixed.box()[2]:
+                path = fixed
+                why += (
+                    f"; following would not make it larger: its square would average "
+                    f"{side / fixed.box()[2]:.2f} of the fixed one's side"
+                )
     _note_canvas(path, masks, why)
     return path
 
