@@ -10,7 +10,7 @@ strokes per unit of object area (strokes per 10^4 canvas pixels of object, mean 
 how crowded the strokes are on the figure).
 
     python benchmarks/canvas.py [--clips A,B] [--travelling 4] [--steady 3] [--output F]
-        [--size 128] [--iterations 150] [--stride 2] [--sheets DIR]
+        [--size 128] [--iterations 150] [--stride 2] [--seed 0] [--sheets DIR]
 
 ``--sheets DIR`` also writes a contact sheet per clip (``DIR/canvas_<clip>.png``): six frames
 of each sketch placed in the video (ink on white, no video frame: the DAVIS frames may not be
@@ -112,6 +112,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=150)
     parser.add_argument("--stride", type=int, default=2)
     parser.add_argument("--strokes", type=int, default=16)
+    parser.add_argument("--seed", type=int, default=0, help="seed of both runs of a clip")
     parser.add_argument("--sheets", type=Path, help="write contact sheets of the clips here")
     args = parser.parse_args()
     shares = {clip: round(clip_share(clip), 3) for clip in CLIPS}
@@ -120,7 +121,7 @@ def main() -> None:
         ordered[: args.travelling] + ordered[len(ordered) - args.steady :]
     )  # fmt: skip
     settings = ["--size", args.size, "--iterations", args.iterations, "--stride", args.stride,
-                "--strokes", args.strokes, "--seed", 0, "-q"]  # fmt: skip
+                "--strokes", args.strokes, "--seed", args.seed, "-q"]  # fmt: skip
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         for clip in chosen:

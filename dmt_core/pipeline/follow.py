@@ -8,7 +8,8 @@ inside in every frame. A path that would move more than :data:`MAX_STEP` of its 
 more than :data:`MAX_ZOOM_STEP` from one frame to the next is fitted again at a lower degree
 (smoother, slower), down to degree 1; where even that is too fast there is no following path
 (an object that jumps that far between frames is not one a canvas can sensibly follow), and
-the run keeps one square for the clip.
+the run keeps one square for the clip. Of the paths within the limits the smoothest that makes
+the object about as large as the best (:data:`CLOSE`) is taken.
 """
 
 from __future__ import annotations
@@ -33,6 +34,11 @@ FOLLOW_BELOW = 0.6
 #: smaller gain is within a run's seed-to-seed spread (about 10% in edge chamfer on the dev
 #: clips) and not worth a moving canvas.
 FOLLOW_GAIN = 0.85
+#: Paths whose mean side is within this share of the smallest one's are about as good: the
+#: lowest degree among them is taken (on horsejump-high, parkour and paragliding, not in the
+#: benchmark's table: degree 2 instead of 3, within 3% of the side, a quarter of the path's
+#: acceleration on horsejump-high).
+CLOSE = 0.05
 #: Fastest the canvas may move: this share of its side from one frame to the next.
 MAX_STEP = 0.25
 #: Fastest the canvas may zoom: its side may change by this share of itself from one frame to
@@ -91,11 +97,18 @@ def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | Non
     # B-splines carry a path of at most their own degree exactly (canvas_path.carry).
     cap = min(MAX_DEGREE, SPLINE_DEGREE) if fixed_side else MAX_DEGREE
     highest = min(cap, max(1, (int(present.sum()) - 1) // 2))
-    for degree in range(highest, 0, -1):
-        path = _fitted(extents, present, times, degree, fixed_side)
-        if path is not None and within_limits(path, len(masks)):
-            return path
-    return None
+    paths = [
+        _fitted(extents, present, times, degree, fixed_side) for degree in range(1, highest + 1)
+    ]
+    usable = [p for p in paths if p is not None and within_limits(p, len(masks))]
+    if not usable:
+        return None
+    sides = [float(p.boxes(times)[:, 2].mean()) for p in usable]
+    # The smoothest path that makes the object about as large as the best one does: a higher
+    # degree that gains little only adds the canvas's own acceleration to the strokes'.
+    return next(
+        p for p, side in zip(usable, sides, strict=True) if side <= (1 + CLOSE) * min(sides)
+    )
 
 
 def _fitted(
