@@ -252,3 +252,31 @@ def test_a_note_is_said_once_when_dmt_runs_inside_a_dmt_command(capsys) -> None:
         root.removeHandler(program_handler)
     said = capsys.readouterr().err
     assert said.count("inside") == 1 and said.count("after") == 1, said
+
+
+def test_the_run_option_table_in_the_docs_states_the_real_defaults() -> None:
+    """docs/cli.md lists dmt run's settings with their defaults: each row whose default is a
+    plain value (a number or a word) must be RunConfig's, and each row's choices its field's."""
+    import dataclasses
+    import re
+    import typing
+
+    from dmt_core.pipeline.config import RunConfig
+
+    fields = {f.name: f for f in dataclasses.fields(RunConfig)}
+    text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
+    rows = re.findall(r"^\| `(--[^`]+)` \| `(\w+)` \| ([^|]+) \|$", text, re.MULTILINE)
+    checked = 0
+    for flag, name, default in rows:
+        if name not in fields:
+            continue
+        actual, stated = fields[name].default, re.split(r"[ :]", default.strip())[0]
+        shown = ("on" if actual else "off") if isinstance(actual, bool) else str(actual)
+        if isinstance(actual, str | int | float) and re.fullmatch(r"[\w.]+", stated):
+            assert stated == shown, f"docs/cli.md says {name} defaults to {stated}"
+            checked += 1
+        choices = re.fullmatch(r"--[\w-]+ ([a-z-]+(?:\\\|[a-z-]+)+)", flag)
+        if choices:
+            allowed = typing.get_args(typing.get_type_hints(RunConfig)[name])
+            assert set(choices.group(1).split("\\|")) == set(allowed), flag
+    assert checked >= 6
