@@ -212,7 +212,12 @@ def test_svg_and_lottie_carry_the_control_points(animation, tmp_path: Path) -> N
     every_frame = LottieExporter.Options(precision=3, tolerance=0)
     LottieExporter(every_frame).export(animation, tmp_path / "a.json", fps)
     document = json.loads((tmp_path / "a.json").read_text())
-    group = document["layers"][0]["shapes"][2]
+    sketch, *strokes = document["layers"]  # a null parent, then a shape layer per stroke
+    assert sketch["ty"] == 3 and [layer["nm"] for layer in strokes[:3]] == [
+        "stroke 01", "stroke 02", "stroke 03"
+    ]  # fmt: skip
+    assert all(layer["ty"] == 4 and layer["parent"] == sketch["ind"] for layer in strokes)
+    group = strokes[2]["shapes"][0]
     key = group["it"][0]["ks"]["k"][7]
     shape = key["s"][0]
     points = sampled.points[7, 2] + 0.5
@@ -232,3 +237,14 @@ def test_lottie_validates_against_the_official_schema(animation, tmp_path: Path)
         LottieExporter(LottieExporter.Options(hold=hold)).export(animation, path, 10)
         errors = list(validator.iter_errors(json.loads(path.read_text())))
         assert not errors, errors[0].message
+
+
+def test_each_stroke_is_one_named_svg_element(animation, tmp_path: Path) -> None:
+    """Animated and static SVG: one <path> per stroke, id stroke-01 ... and class stroke."""
+    AnimatedSvgExporter().export(animation, tmp_path / "a.svg", 12)
+    SvgFramesExporter().export(animation, tmp_path / "frames", 12)
+    for file in (tmp_path / "a.svg", tmp_path / "frames" / "frame_00003.svg"):
+        paths = ElementTree.parse(file).getroot().findall(f".//{SVG}path")
+        names = [f"stroke-{s:02d}" for s in range(1, animation.num_strokes + 1)]
+        assert [p.get("id") for p in paths] == names
+        assert {p.get("class") for p in paths} == {"stroke"}

@@ -39,7 +39,8 @@ def played_error(played, animation: SketchAnimation) -> tuple[float, float]:
 
 
 def lottie_keyframes(path: Path) -> int:
-    groups = json.loads(path.read_text())["layers"][0]["shapes"]
+    layers = json.loads(path.read_text())["layers"]
+    groups = [shape for layer in layers if layer["ty"] == 4 for shape in layer["shapes"]]
     return sum(len(group["it"][0]["ks"]["k"]) for group in groups)
 
 

@@ -64,7 +64,7 @@ def test_svg_in_the_video_frame(tmp_path: Path) -> None:
     export_animation(animation, [AnimatedSvgExporter()], [path], placement="video")
     header = path.read_text().split("\n", 1)[0]
     assert 'width="200" height="120" viewBox="0 0 200 120"' in header
-    first = re.search(r'<path d="M([-\d.]+) ([-\d.]+)', path.read_text())
+    first = re.search(r'<path [^>]*?d="M([-\d.]+) ([-\d.]+)', path.read_text())
     assert first is not None
     expected = CanvasBox(BOX, 64).to_video(animation.control_points(0.0)[0, 0, 0]) + 0.5
     np.testing.assert_allclose([float(first[1]), float(first[2])], expected, atol=0.01)

@@ -164,3 +164,23 @@ def test_the_reader_plays_what_the_players_play(exported, tmp_path: Path, player
         read = iou(frame, skia_frame(played.points[k], played.widths[k], size))
         truth = iou(frame, skia_frame(exact.points[k], exact.widths[k], size))
         assert read >= 0.95 and read > truth + 0.03, (player, k, read, truth)
+
+
+def test_a_player_addresses_each_stroke_by_its_layer_name(exported) -> None:
+    """rlottie recolours one stroke by keypath (its layer, ``stroke 03``): red ink appears
+    exactly where that stroke alone is drawn; a name no layer has recolours nothing."""
+    rlottie = pytest.importorskip("rlottie_python", reason="pip install rlottie-python")
+    path, animation = exported
+    red = rlottie.LottieAnimationProperty.LOTTIE_ANIMATION_PROPERTY_STROKECOLOR
+
+    def reds(keypath: str) -> np.ndarray:
+        with rlottie.LottieAnimation.from_file(str(path)) as player:
+            player.lottie_animation_property_override(red, keypath, 1.0, 0.0, 0.0)
+            rgba = np.asarray(player.render_pillow_frame(frame_num=6).convert("RGBA"), float)
+        return (rgba[..., 3] > 128) & (rgba[..., 0] > 150) & (rgba[..., 1] < 100)
+
+    frame = sample(animation, FPS)
+    alone = skia_frame(frame.points[6, 2:3], frame.widths[6, 2:3], animation.canvas_size) < 128
+    recoloured = reds("stroke 03.**")
+    assert recoloured.sum() > 50 and iou(recoloured, alone) >= 0.8
+    assert not reds("stroke 42.**").any()

@@ -1,5 +1,5 @@
-"""What every frame-based exporter needs: the animation sampled at the output frame rate, and an
-independent raster of it.
+"""What every frame-based exporter needs: the animation sampled at the output frame rate, the
+strokes' names, and an independent raster of it.
 
 The raster is drawn with Pillow (4x supersampled polylines, round caps and joins, box-filtered
 down), deliberately not with the differentiable rasterizer, so that exported pictures are a
@@ -43,6 +43,13 @@ class Sampled:
 def sample(animation: SketchAnimation, fps: float) -> Sampled:
     times = animation.frame_times(fps)
     return Sampled(times, animation.control_points(times), animation.widths_at(times), float(fps))
+
+
+def stroke_name(index: int, count: int) -> str:
+    """The name of stroke ``index`` (0-based) of ``count`` in the files (a Lottie layer, an SVG
+    element's id with the space as a hyphen): ``stroke 01`` ..., numbered from 1 and zero-padded
+    to the count's digits (at least two), so names sort as the strokes draw."""
+    return f"stroke {index + 1:0{max(2, len(str(count)))}d}"
 
 
 def polyline(points: np.ndarray) -> np.ndarray:

@@ -1,7 +1,10 @@
 """The ``lottie`` exporter: Lottie JSON (plays in lottie-web, After Effects' Bodymovin format).
 
-One shape layer; one group per stroke holding an animated path (``sh``) and an animated stroke
-(``st``: black, round caps and joins). Keyframes only where the motion needs them
+One shape layer per stroke (``stroke 01``, ``stroke 02``, ... in drawing order, the first on
+top), each parented to one null layer (``sketch``), so an editor can select, rename and
+recolour a stroke and a player can address it by keypath (``stroke 03.stroke.ink``); each holds
+one group (``stroke``) of an animated path (``sh``) and an animated stroke (``st``: black, round
+caps and joins). Keyframes only where the motion needs them
 (:mod:`.keyframes`: every control point and width within ``tolerance`` pixels of its exact
 value at every output frame, as the file plays), each with its Bezier easing to the next
 (``o``/``i`` on every keyframe but the last, which lottie-web needs to draw at all); with
@@ -26,7 +29,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frames import sample, stroke_name
 from dmt_plugins.exporters.keyframes import (
     Easing,
     Keyframes,
@@ -122,7 +125,7 @@ def lottie_document(
         groups.append(
             {
                 "ty": "gr",
-                "nm": f"stroke {s}",
+                "nm": "stroke",
                 "it": [
                     {"ty": "sh", "nm": "path", "ks": path},
                     {
@@ -145,23 +148,18 @@ def lottie_document(
                 ],
             }
         )
-    transform = {
-        "a": {"a": 0, "k": [0, 0]},
-        "p": {"a": 0, "k": [0, 0]},
-        "s": {"a": 0, "k": [100, 100]},
-        "r": {"a": 0, "k": 0},
-        "o": {"a": 0, "k": 100},
-    }
-    layer = {
-        "ty": 4,
-        "nm": "sketch",
-        "ind": 1,
-        "ip": 0,
-        "op": count,
-        "st": 0,
-        "ks": transform,
-        "shapes": groups,
-    }
+    parent = {"ty": 3, "nm": "sketch", "ind": 1, **_layer_timing(count)}
+    layers = [parent] + [
+        {
+            "ty": 4,
+            "nm": stroke_name(s, len(groups)),
+            "ind": s + 2,
+            "parent": 1,
+            **_layer_timing(count),
+            "shapes": [group],
+        }
+        for s, group in enumerate(groups)
+    ]
     return {
         "v": "5.7.0",
         "nm": "dmt sketch",
@@ -170,8 +168,20 @@ def lottie_document(
         "op": count,
         "w": width,
         "h": height,
-        "layers": [layer],
+        "layers": layers,
     }
+
+
+def _layer_timing(count: int) -> dict[str, Any]:
+    """A layer's in and out points over the whole animation and its identity transform."""
+    transform = {
+        "a": {"a": 0, "k": [0, 0]},
+        "p": {"a": 0, "k": [0, 0]},
+        "s": {"a": 0, "k": [100, 100]},
+        "r": {"a": 0, "k": 0},
+        "o": {"a": 0, "k": 100},
+    }
+    return {"ip": 0, "op": count, "st": 0, "ks": transform}
 
 
 class LottieExporter(BaseExporter):

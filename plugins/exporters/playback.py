@@ -2,9 +2,9 @@
 the file itself: its keyframes and their easing interpolated the way the formats define it.
 
 Used to measure an export's real error against the exact animation (the benchmark, the tests),
-never by the exporters, so a fitting mistake shows up here. Reads the files dmt writes (one
-layer, one open path and one width per stroke; SMIL ``discrete`` or ``spline`` timing), not
-arbitrary Lottie or SVG.
+never by the exporters, so a fitting mistake shows up here. Reads the files dmt writes (a
+shape layer per stroke, one open path and one width in it; SMIL ``discrete`` or ``spline``
+timing), not arbitrary Lottie or SVG.
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ def play_lottie(path: Path) -> Played:
     document = json.loads(Path(path).read_text())
     frames = np.arange(document["ip"], document["op"], dtype=np.float64)
     points, widths = [], []
-    for group in document["layers"][0]["shapes"]:
+    strokes = [layer for layer in document["layers"] if layer["ty"] == 4]  # one per stroke
+    for group in (shape for layer in strokes for shape in layer["shapes"]):
         items = {item["ty"]: item for item in group["it"]}
         shapes = _lottie_property(items["sh"]["ks"], frames, _bezier_points)
         points.append(shapes)

@@ -1,6 +1,7 @@
 """SVG exporters: ``svg`` (one SMIL-animated file) and ``svg-frames`` (one static file a frame).
 
-Paths are open cubic Beziers (``M x y C ...``), black, round caps and joins, no fill, in SVG's
+One ``<path>`` per stroke, with an id (``stroke-01``, ...) and ``class="stroke"``. Paths are
+open cubic Beziers (``M x y C ...``), black, round caps and joins, no fill, in SVG's
 pixel convention (pixel (i, j) spans [i, i + 1), so dmt's coordinates get +0.5), with the canvas
 as viewBox. The animated file carries, per stroke, an ``<animate attributeName="d">`` and one for
 ``stroke-width`` that loop over the animation's duration K / fps, output frame k at time k / K of
@@ -23,7 +24,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import Sampled, sample
+from dmt_plugins.exporters.frames import Sampled, sample, stroke_name
 from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
 
 
@@ -77,12 +78,19 @@ def _header(width: int, height: int, frames: int | None = None) -> str:
     )
 
 
+def _identity(s: int, sampled: Sampled) -> str:
+    """Stroke ``s``'s ``id`` (``stroke-01``, ...) and ``class`` (``stroke``), so an editor or a
+    stylesheet can select each."""
+    return f'id="{stroke_name(s, sampled.points.shape[1]).replace(" ", "-")}" class="stroke"'
+
+
 def static_svg(sampled: Sampled, k: int, size: tuple[int, int], precision: int) -> str:
     lines = [_header(*size)]
     for s in range(sampled.points.shape[1]):
         width = number(sampled.widths[k, s], precision)
         lines.append(
-            f'<path d="{path_data(sampled.points[k, s], precision)}" stroke-width="{width}"/>\n'
+            f'<path {_identity(s, sampled)} d="{path_data(sampled.points[k, s], precision)}" '
+            f'stroke-width="{width}"/>\n'
         )
     lines.append("</g>\n</svg>\n")
     return "".join(lines)
@@ -112,7 +120,8 @@ class AnimatedSvgExporter(BaseExporter):
             "stroke-width": (sampled.widths[:, s, None, None], lambda v: number(v[0, 0], p)),
         }
         every = {key: [text(v) for v in exact] for key, (exact, text) in animated.items()}
-        lines = [f'<path d="{every["d"][0]}" stroke-width="{every["stroke-width"][0]}">\n']
+        lines = [f'<path {_identity(s, sampled)} d="{every["d"][0]}" '
+                 f'stroke-width="{every["stroke-width"][0]}">\n']  # fmt: skip
         for attribute, (exact, text) in animated.items():
             # A value that never changes needs no <animate> (tolerance 0 keeps every one).
             if len(set(every[attribute])) > 1 or self.options.tolerance == 0:
