@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from dmt_core.bases import _log_binomials
 from dmt_core.checks import check_shape
 from dmt_core.errors import FormatError
 from dmt_core.placement import Box
@@ -99,10 +100,14 @@ class CanvasPath:
 
 
 def bernstein_values(t: np.ndarray, degree: int) -> np.ndarray:
-    """(T, m + 1) float64 Bernstein basis values of degree m at times ``t`` (T,) in [0, 1]."""
-    i = np.arange(degree + 1)
-    binomials = np.array([math.comb(degree, k) for k in i], np.float64)
-    return binomials * t[:, None] ** i * (1 - t[:, None]) ** (degree - i)
+    """(T, m + 1) float64 Bernstein basis values of degree m at times ``t`` (T,) in [0, 1]: the
+    trajectories' own basis (:func:`dmt_core.bases.basis_matrix`), as numpy."""
+    import torch
+
+    from dmt_core.bases import basis_matrix
+
+    times = torch.from_numpy(np.asarray(t, np.float64))
+    return basis_matrix(times, degree + 1, "bernstein").numpy()
 
 
 def scale_and_offset(path: CanvasPath, size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -164,9 +169,10 @@ def multiply(coefficients: np.ndarray, factor: np.ndarray, basis: str) -> np.nda
     shape = (*coefficients.shape[:2], n + m + 1, 2)
     product = np.zeros(shape, np.float64)
     i = np.arange(n + 1)
+    log_n, log_m, log_nm = (_log_binomials(k).numpy() for k in (n, m, n + m))
     for j in range(m + 1):
         if basis == "bernstein":  # B_i,n B_j,m = C(n,i) C(m,j) / C(n+m,i+j) B_i+j,n+m
-            weight = np.exp(_log_comb(n, i) + _log_comb(m, j) - _log_comb(n + m, i + j))
+            weight = np.exp(log_n[i] + log_m[j] - log_nm[i + j])
         else:
             weight = np.ones(n + 1)
         product[:, :, j : j + n + 1] += coefficients * (factor[j] * weight)[:, None]
@@ -176,15 +182,14 @@ def multiply(coefficients: np.ndarray, factor: np.ndarray, basis: str) -> np.nda
 def lift(values: np.ndarray, degree: int, basis: str) -> np.ndarray:
     """(m + 1, 2) coefficients of a polynomial in ``basis`` -> (degree + 1, 2) of the same one
     (Bernstein degree elevation, or zeros appended to a power series)."""
+    import torch
+
+    from dmt_core.trajectory import elevate_degree
+
     m = len(values) - 1
     if basis == "power":
         return np.concatenate([values, np.zeros((degree - m, values.shape[1]))])
-    result = values
-    for current in range(m, degree):
-        k = np.arange(current + 2)[:, None] / (current + 1)
-        padded = np.zeros((1, values.shape[1]))
-        result = k * np.concatenate([padded, result]) + (1 - k) * np.concatenate([result, padded])
-    return result
+    return elevate_degree(torch.from_numpy(np.asarray(values, np.float64)), degree - m).numpy()
 
 
 def spline_coefficients(bernstein: np.ndarray, count: int) -> np.ndarray:
@@ -199,10 +204,3 @@ def spline_coefficients(bernstein: np.ndarray, count: int) -> np.ndarray:
     splines = basis_matrix(torch.from_numpy(times), count, "bspline").numpy()
     solution, *_ = np.linalg.lstsq(splines, values, rcond=None)
     return solution
-
-
-def _log_comb(n: int, k: np.ndarray | int) -> np.ndarray:
-    k = np.asarray(k, np.float64)
-    return (
-        math.lgamma(n + 1) - np.vectorize(math.lgamma)(k + 1) - np.vectorize(math.lgamma)(n - k + 1)
-    )
