@@ -115,8 +115,8 @@ def track(
     with RichProgress(quiet) as progress:
         found = None if masker is None else object_masks(masker, video, span, progress)
         tracks = tracker.track(video, span, queries=query_rows, masks=found, progress=progress)
-        if found is not None and query_rows is None and masker.name != "none":
-            warn_about(found, span.bounds(len(video), "")[0], tracks)
+        if found is not None and query_rows is None:  # given queries need not be on the masks
+            warn_about(found, span.bounds(len(video), repr(str(video.path)))[0], tracks)
         tracks.save(output, force=force)
         if preview is not None:
             write_track_preview(video, tracks, preview, force=force, progress=progress)

@@ -72,6 +72,11 @@ class CanvasPath:
         times = np.clip(np.atleast_1d(np.asarray(t, np.float64)), 0.0, 1.0)
         return bernstein_values(times, self.degree) @ self.coefficients
 
+    def frame_boxes(self, frames: int) -> np.ndarray:
+        """(frames, 3) boxes at the frames of a clip of ``frames`` frames, evenly spaced from
+        t = 0 (the first) to t = 1 (the last), as a run's canvas frames are."""
+        return self.boxes(np.linspace(0.0, 1.0, frames))
+
     def box(self) -> Box:
         """The one box of a fixed path (refused for a moving one)."""
         if not self.is_fixed:
@@ -82,6 +87,13 @@ class CanvasPath:
     def record(self) -> list[list[float]]:
         """The coefficients as JSON lists (an animation's ``metadata["canvas"]["path"]``)."""
         return self.coefficients.tolist()
+
+    def record_fields(self) -> dict[str, Any]:
+        """What a canvas record (an animation's ``metadata["canvas"]``, run.json's ``frames``)
+        holds of the path: ``path`` and, for a fixed one, its ``box`` as records written before
+        canvases could follow the object have it (read back by
+        :func:`dmt_core.placement.canvas_path_of`)."""
+        return {"path": self.record(), **({"box": list(self.box())} if self.is_fixed else {})}
 
     @classmethod
     def from_record(cls, record: Any) -> CanvasPath:

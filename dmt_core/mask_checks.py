@@ -149,7 +149,10 @@ def warn_about(
 ) -> list[MaskProblem]:
     """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their own
     (:func:`mask_problems`) or, given the ``tracks`` seeded on them, their track support
-    (:func:`support_problems`)."""
+    (:func:`support_problems`). Masks of the whole frame (``--masker none``) have nothing to
+    check: they are what they say."""
+    if masks.all():
+        return []
     if tracks is None:
         problems = mask_problems(masks, first_frame)
     else:

@@ -113,7 +113,7 @@ def in_video_frame(animation: SketchAnimation) -> SketchAnimation:
     samples. Already placed: itself.
     """
     from dmt_core.animation import SketchAnimation
-    from dmt_core.canvas_path import bernstein_values, carry, scale_and_offset
+    from dmt_core.canvas_path import carry
 
     record = canvas_record(animation)
     if record.get("placement") == "video":
@@ -123,7 +123,7 @@ def in_video_frame(animation: SketchAnimation) -> SketchAnimation:
     coefficients = carry(animation.coefficients, animation.basis, path, size)
     samples = len(animation.widths)
     times = np.linspace(0.0, 1.0, samples) if samples > 1 else np.full(1, 0.5)
-    scale = bernstein_values(times, path.degree) @ scale_and_offset(path, size)[0]
+    scale = path.boxes(times)[:, 2] / size  # video pixels per canvas pixel
     metadata = dict(animation.metadata)
     metadata["canvas"] = {**record, "placement": "video"}
     return SketchAnimation(

@@ -132,7 +132,7 @@ def placement(
             f"the animation needs video frame {indices.max()} but {str(video.path)!r} has "
             f"{len(video)} frames; give the video the animation was made from"
         )
-    return Placement(indices, path.boxes(np.linspace(0.0, 1.0, len(indices))), size)
+    return Placement(indices, path.frame_boxes(len(indices)), size)
 
 
 def render_ink(

@@ -57,6 +57,12 @@ def object_boxes(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return extents, present
 
 
+def box_sides(extents: np.ndarray) -> np.ndarray:
+    """(T,) the side of each box of :func:`object_boxes`: the larger of width and height,
+    pixels (both ends counted)."""
+    return (extents[:, 2:] - extents[:, :2]).max(axis=1) + 1
+
+
 def object_share(masks: np.ndarray) -> float | None:
     """How large the object is in the fixed canvas: the mean over the frames with a mask of its
     box side (the larger of width and height) over the side of the box around the union of all
@@ -65,9 +71,8 @@ def object_share(masks: np.ndarray) -> float | None:
     if not present.any():
         return None
     shown = extents[present]
-    sides = (shown[:, 2:] - shown[:, :2]).max(axis=1) + 1
-    union = (shown[:, 2:].max(axis=0) - shown[:, :2].min(axis=0)).max() + 1
-    return float(np.mean(sides / union))
+    union = np.concatenate([shown[:, :2].min(axis=0), shown[:, 2:].max(axis=0)])
+    return float(np.mean(box_sides(shown) / box_sides(union[None])[0]))
 
 
 def chosen_crop(crop: str, masks: np.ndarray) -> tuple[str, str]:
@@ -103,7 +108,7 @@ def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | Non
     usable = [p for p in paths if p is not None and within_limits(p, len(masks))]
     if not usable:
         return None
-    sides = [float(p.boxes(times)[:, 2].mean()) for p in usable]
+    sides = [float(p.frame_boxes(len(masks))[:, 2].mean()) for p in usable]
     # The smoothest path that makes the object about as large as the best one does: a higher
     # degree that gains little only adds the canvas's own acceleration to the strokes'.
     return next(

@@ -16,6 +16,7 @@ from dmt_core.pipeline.follow import (
     CROP_MARGIN,
     FOLLOW_GAIN,
     MAX_STEP,
+    box_sides,
     chosen_crop,
     follow_path,
     object_boxes,
@@ -59,7 +60,7 @@ class Canvas:
     @property
     def boxes(self) -> np.ndarray:
         """(T, 3) the square (x0, y0, side) of the video each canvas frame shows."""
-        return self.path.boxes(np.linspace(0.0, 1.0, len(self.indices)))
+        return self.path.frame_boxes(len(self.indices))
 
 
 def select_frames(video: Video, span: FrameRange, stride: int) -> np.ndarray:
@@ -102,7 +103,7 @@ def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfi
                 f"{MAX_STEP:g} of the canvas's side a frame"
             )
         elif config.crop == "auto":
-            side = float(path.boxes(np.linspace(0.0, 1.0, len(masks)))[:, 2].mean())
+            side = float(path.frame_boxes(len(masks))[:, 2].mean())
             if side > FOLLOW_GAIN * fixed.box()[2]:
                 path = fixed
                 why += (
@@ -119,9 +120,8 @@ def _note_canvas(path: CanvasPath, masks: np.ndarray, why: str) -> None:
     extents, present = object_boxes(masks)
     fill = ""
     if present.any():
-        sides = (extents[:, 2:] - extents[:, :2]).max(axis=1) + 1
-        shown = path.boxes(np.linspace(0.0, 1.0, len(masks)))[:, 2]
-        fill = f"; the object's side is {np.mean((sides / shown)[present]):.2f} of the canvas's"
+        filled = (box_sides(extents) / path.frame_boxes(len(masks))[:, 2])[present]
+        fill = f"; the object's side is {np.mean(filled):.2f} of the canvas's"
     if path.is_fixed:
         LOG.info("canvas: one square for the clip (%s)%s", why, fill)
     else:
@@ -169,8 +169,7 @@ def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np
         )
     masks = masks.astype(bool, copy=False)
     _note_share(masker.name, float(masks.mean()))
-    if masker.name != "none":  # the whole frame, by definition
-        warn_about(masks, first)
+    warn_about(masks, first)
     return masks
 
 
@@ -207,11 +206,10 @@ def prepare(
     masks = range_masks[indices - first]
     if tracks is None:
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
-        if masker.name != "none":
-            warn_about(range_masks, first, tracks)
+        warn_about(range_masks, first, tracks)
     fps = (config.fps or video.fps) / config.stride
     path = canvas_path(masks, video.size, config)
-    boxes = path.boxes(np.linspace(0.0, 1.0, len(indices)))
+    boxes = path.frame_boxes(len(indices))
     size = config.size
     frames = np.empty((len(indices), size, size, 3), np.uint8)
     for k, index in enumerate(indices):

@@ -248,8 +248,7 @@ def _animation(
             # Where the canvas lies in the video, so the animation alone can be evaluated.
             "canvas": {
                 "video_indices": canvas.indices.tolist(),
-                "path": canvas.path.record(),
-                **({"box": list(canvas.path.box())} if canvas.path.is_fixed else {}),
+                **canvas.path.record_fields(),
                 "video_size": list(video.size),
             },
         },
@@ -275,9 +274,7 @@ def run_record(
         "frames": {
             "video_indices": canvas.indices.tolist(),
             "fps": canvas.fps,
-            "path": canvas.path.record(),
-            # A fixed canvas's one square, as older records and readers have it.
-            **({"box": canvas.path.box()} if canvas.path.is_fixed else {}),
+            **canvas.path.record_fields(),
         },
         # frame_share: of the video frame, every frame of the range (the note's figure);
         # canvas_share: of the canvas, the frames used (what sets the stroke widths).
