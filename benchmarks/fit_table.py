@@ -10,7 +10,10 @@ mean and max |coefficient|, and the largest deviation between samples: the curve
 oscillation that the samples alone hide.
 
     python benchmarks/fit_table.py [--tracks ../shared/data/render3d/Fox_Survey_long/tracks.npz]
-        [--points 1728] [--output benchmarks/results/fit_table.json]
+        [--points 1728] [--output benchmarks/results/fit_table.json] [--run-degree]
+
+``--run-degree``: at ``dmt run``'s default degree (frames / 4) instead, our default fit in the
+Bernstein and B-spline bases only (the basis choice by clip length, docs/trajectories.md).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dmt_core.trajectory import evaluate, fit
+from dmt_core.trajectory import default_degree, evaluate, fit
 
 DEFAULT_TRACKS = (
     Path(__file__).resolve().parents[2] / "shared/data/render3d/Fox_Survey_long/tracks.npz"
@@ -56,9 +59,8 @@ def load_trajectories(path: Path, points: int) -> tuple[np.ndarray, tuple[int, i
     return loop[: max(ROWS), chosen].transpose(1, 0, 2), size
 
 
-def measure(samples: torch.Tensor, method: str, basis: str) -> dict[str, float]:
+def measure(samples: torch.Tensor, method: str, basis: str, degree: int) -> dict[str, float]:
     frames = samples.shape[1]
-    degree = frames // 2 - 1
     t = torch.linspace(0, 1, frames, dtype=torch.float64)
     start = time.perf_counter()
     coefficients = fit(t, samples, degree, method=method, basis=basis)
@@ -107,18 +109,25 @@ def main() -> None:
     parser.add_argument("--tracks", type=Path, default=DEFAULT_TRACKS)
     parser.add_argument("--points", type=int, default=1728)
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/fit_table.json"))
+    parser.add_argument(
+        "--run-degree",
+        action="store_true",
+        help="dmt run's default degree (frames / 4), our fit in both bases only",
+    )
     args = parser.parse_args()
+    cells = [c for c in CELLS if c[0] == "default"] if args.run_degree else CELLS
     trajectories, size = load_trajectories(args.tracks, args.points)
     rows = []
     for frames in ROWS:
         samples = torch.from_numpy(trajectories[:, :frames].copy())
-        cells = {f"{method}/{basis}": measure(samples, method, basis) for method, basis in CELLS}
+        degree = default_degree(frames) if args.run_degree else frames // 2 - 1
+        scored = {f"{m}/{b}": measure(samples, m, b, degree) for m, b in cells}
         rows.append(
             {
                 "frames": frames,
-                "degree": frames // 2 - 1,
+                "degree": degree,
                 "catmull_rom_between_samples_px": catmull_rom_between(samples),
-                "cells": cells,
+                "cells": scored,
             }
         )
         print(json.dumps(rows[-1]))

@@ -30,8 +30,8 @@ GROUPS = {
     "Input": ("mask", "masks", "box", "point", "frames", "stride", "fps", "tracks_file"),
     "Plugins": ("tracker", "masker", "encoder", "rasterizer", "exporter", "plugin_option",
                 "config_file"),
-    "Method": ("strokes", "iterations", "learning_rate", "degree", "basis", "size", "crop",
-               "weights", "no_consistency", "motion_weight", "no_motion_map", "width_max",
+    "Method": ("strokes", "iterations", "learning_rate", "degree", "basis", "loop", "size",
+               "crop", "weights", "no_consistency", "motion_weight", "no_motion_map", "width_max",
                "augmentations", "representation", "seed"),
     "Output": ("output", "fps_out", "placement", "force"),
     "Run control": ("device", "batch_frames", "chunk_frames", "cache_targets", "resume",
@@ -79,7 +79,9 @@ def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:
             if error.key in choices.given_settings.get(table, {}):
                 owner = OWNER if table == "run" else OUTPUT_OWNER
                 raise flag_error(error, settings_cls, owner) from None
-        raise click.UsageError(f"--config {error}") from None
+        if str(error).startswith("config ["):  # the --config file's table is at fault
+            raise click.UsageError(f"--{error}") from None
+        raise click.UsageError(str(error)) from None  # settings that do not go together
 
 
 def execute(

@@ -15,7 +15,7 @@ import numpy as np
 
 from dmt_core.archive import ArrayArchive, write_member
 from dmt_core.atomic import atomic_path
-from dmt_core.bases import check_basis
+from dmt_core.bases import LOOPING_BASES, check_basis
 from dmt_core.checks import check_shape
 from dmt_core.errors import DmtError, FormatError, ShapeError
 
@@ -30,7 +30,10 @@ class SketchAnimation:
     control points move along polynomial trajectories in normalised time t in [0, 1].
 
     Time: t = 0 is the first source frame and t = 1 the last; the animation lasts
-    ``duration`` seconds whatever frame rate it is played at (see :meth:`frame_times`).
+    ``duration`` seconds whatever frame rate it is played at (see :meth:`frame_times`). A
+    looping animation (a basis of :data:`~dmt_core.bases.LOOPING_BASES`, :attr:`loops`) is
+    one cycle: t = 1 is t = 0 again, so its output frames stop one step short of it and the
+    frame after the last is the first.
 
     Attributes:
         coefficients: float (S, P, n + 1, 2) trajectory coefficients in pixels, per stroke, per
@@ -41,7 +44,7 @@ class SketchAnimation:
         canvas_size: (W, H) of the canvas in pixels.
         duration: length of the animation in seconds (> 0).
         fps: frame rate of the source clip (> 0).
-        basis: trajectory basis of ``coefficients``: ``"bernstein"``, ``"power"`` or ``"bspline"``.
+        basis: trajectory basis of ``coefficients``, one of :data:`~dmt_core.bases.BASES`.
         metadata: free JSON-serialisable information (plugin names, seed, ...), stored verbatim.
     """
 
@@ -110,6 +113,11 @@ class SketchAnimation:
         """n, the trajectory degree."""
         return int(self.coefficients.shape[2]) - 1
 
+    @property
+    def loops(self) -> bool:
+        """Whether the animation is a seamless loop (its basis is periodic)."""
+        return self.basis in LOOPING_BASES
+
     def num_frames_at(self, fps: float) -> int:
         """Frames needed to play the animation at ``fps``: ``round(duration * fps)``, at least 1."""
         if not fps > 0:
@@ -117,11 +125,14 @@ class SketchAnimation:
         return max(1, round(self.duration * fps))
 
     def frame_times(self, fps: float | None = None) -> np.ndarray:
-        """Normalised times (K,) of the K = ``num_frames_at(fps)`` output frames, from 0 to 1.
+        """Normalised times (K,) of the K = ``num_frames_at(fps)`` output frames, from 0 to 1;
+        for a loop, k / K (the frame after the last is t = 1, the first again).
 
         ``fps`` defaults to the source frame rate.
         """
         count = self.num_frames_at(self.fps if fps is None else fps)
+        if self.loops:
+            return np.arange(count) / count
         if count == 1:
             return np.zeros(1)
         return np.linspace(0.0, 1.0, count)

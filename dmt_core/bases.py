@@ -1,4 +1,4 @@
-"""Basis functions of time for motion trajectories: Bernstein, power and cubic B-spline.
+"""Basis functions of time for motion trajectories: Bernstein, power, cubic B-spline, periodic.
 
 Every function takes times ``t`` (any shape, values in [0, 1]) and a number of coefficients
 ``m = n + 1``, and returns the (..., m) basis values in ``t``'s dtype and device. The values are
@@ -14,6 +14,10 @@ their precision, then cast once.
   cubic Bernstein pieces. Also non-negative with unit sum, but each coefficient acts only on four
   neighbouring pieces, so long, complex motion stays well conditioned. With m <= 4 it is the
   Bernstein basis of degree m - 1.
+- ``periodic``: a uniform periodic cubic B-spline with m coefficients (m pieces around a circle
+  of period 1, coefficient i centred at t = i / m): every curve has the same value, velocity
+  and acceleration at t = 0 as at t = 1, so an animation in it loops without a seam
+  (:data:`LOOPING_BASES`). Non-negative, unit sum, local like ``bspline``.
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import torch
 
-BASES = ("bernstein", "power", "bspline")
+BASES = ("bernstein", "power", "bspline", "periodic")
+#: Bases whose curves return to their start at t = 1 with the same velocity: animations in them
+#: loop (:attr:`dmt_core.animation.SketchAnimation.loops`).
+LOOPING_BASES = ("periodic",)
 SPLINE_DEGREE = 3
 
 
@@ -165,6 +172,36 @@ def bspline_derivative(t: torch.Tensor, count: int) -> torch.Tensor:
     return (first - second).to(t.dtype)
 
 
+def _cardinal_spline(x: torch.Tensor, derivative: bool) -> torch.Tensor:
+    """The uniform cubic B-spline centred at 0 (support [-2, 2]), or its derivative, float64."""
+    import torch
+
+    a = x.abs()
+    if derivative:
+        inner = -2 * x + 1.5 * x * a
+        outer = -torch.sign(x) * (2 - a) ** 2 / 2
+    else:
+        inner = (4 - 6 * a**2 + 3 * a**3) / 6
+        outer = (2 - a) ** 3 / 6
+    return torch.where(a < 1, inner, torch.where(a < 2, outer, torch.zeros_like(x)))
+
+
+def periodic(t: torch.Tensor, count: int, derivative: bool = False) -> torch.Tensor:
+    """Periodic uniform cubic B-spline basis with ``count`` coefficients: (..., count); with
+    ``derivative``, d/dt of it."""
+    import torch
+
+    t = _as_float_tensor(t)
+    tt = t.detach().to(torch.float64).unsqueeze(-1) * count
+    i = torch.arange(count, dtype=torch.float64, device=t.device)
+    # Each basis function is the cardinal spline wrapped around the circle; its support of 4
+    # pieces covers the circle more than once when count < 4, so sum the wraps that reach t.
+    wraps = range(-(4 // count) - 1, 4 // count + 2)
+    values = sum(_cardinal_spline(tt - i - k * count, derivative) for k in wraps)
+    scale = count if derivative else 1
+    return (scale * values).to(t.dtype)
+
+
 def check_basis(basis: str) -> str:
     """Return ``basis`` if dmt knows it, else raise a :class:`DmtError` listing the known ones."""
     from dmt_core.errors import DmtError
@@ -185,4 +222,6 @@ def basis_matrix(
         return (bernstein_derivative if derivative else bernstein)(t, count - 1)
     if basis == "power":
         return (power_derivative if derivative else power)(t, count - 1)
+    if basis == "periodic":
+        return periodic(t, count, derivative)
     return (bspline_derivative if derivative else bspline)(t, count)

@@ -140,12 +140,17 @@ def carry(coefficients: np.ndarray, basis: str, path: CanvasPath, size: int) -> 
     B-spline times a polynomial is not a B-spline of the same knots, so ``bspline`` takes fixed
     sides only (u constant, v of degree at most 3, which the cubic spline space holds exactly).
     """
-    from dmt_core.bases import SPLINE_DEGREE, constant_coefficients
+    from dmt_core.bases import LOOPING_BASES, SPLINE_DEGREE, constant_coefficients
 
     scale, offset = scale_and_offset(path, size)
     if path.is_fixed:  # affine in the coefficients: any basis
         ones = np.asarray(constant_coefficients(basis, coefficients.shape[2]))
         return coefficients * scale[0] + ones[:, None] * offset[0]
+    if basis in LOOPING_BASES:
+        raise FormatError(
+            f"a looped ({basis}) animation lies on one square canvas; this one follows a path "
+            f"of degree {path.degree}"
+        )
     if basis == "bspline":
         if not np.all(scale == scale[0]) or path.degree > SPLINE_DEGREE:
             raise FormatError(

@@ -15,7 +15,8 @@ degree closest to weighted samples (weight 0 for samples where a track is not vi
   it (the P-spline idea of Eilers and Marx) without pulling the curve anywhere; lambda is chosen
   per trajectory by generalised cross-validation (GCV) over a log grid. For the power basis,
   whose coefficients are not ordered in time, the penalty is the curve's integrated squared
-  second derivative instead (a smoothing-spline prior).
+  second derivative instead (a smoothing-spline prior); for the periodic basis, whose
+  coefficients lie around a circle, the differences wrap.
 
 All solves run in float64 on the samples' device; the result has the samples' dtype. Trajectories
 that share a weight pattern (all visible, say) share one factorisation, so thousands fit in one
@@ -58,7 +59,7 @@ def fit(
             spline coefficients).
         weights: (..., T) or (T,) non-negative sample weights; 0 ignores a sample. ``None``: all 1.
         method: ``"default"``, ``"interp"``, ``"lstsq"`` or ``"ridge"`` (see the module).
-        basis: ``"bernstein"``, ``"power"`` or ``"bspline"``.
+        basis: one of :data:`dmt_core.bases.BASES`.
         alpha: smoothing strength: ridge's alpha, or a fixed relative lambda for ``"default"``
             (skipping GCV).
 
@@ -123,7 +124,11 @@ def _interp(
     seen = (w > 0).nonzero().squeeze(-1)
     if seen.shape[0] < count:
         return _lstsq(a, w, y, basis, alpha)
-    picks = torch.linspace(0, seen.shape[0] - 1, count, device=a.device).round().long()
+    if basis == "periodic":  # t = 0 and t = 1 are one instant: spread the picks over a cycle
+        spread = torch.linspace(0, seen.shape[0] - 1, count + 1, device=a.device)[:-1]
+        picks = spread.round().long()
+    else:
+        picks = torch.linspace(0, seen.shape[0] - 1, count, device=a.device).round().long()
     rows = seen[picks]
     return torch.linalg.solve(a[rows], y[rows])
 
@@ -184,6 +189,13 @@ def penalty_matrices(
         first = a * b / (a + b - 1).clamp(min=1)
         return second * ((a >= 2) & (b >= 2)), first * ((a >= 1) & (b >= 1))
     eye = torch.eye(count, dtype=torch.float64, device=device)
+    if basis == "periodic":  # the coefficients lie around a circle: differences wrap
+        first_differences = torch.roll(eye, -1, dims=0) - eye
+        second_differences = torch.roll(eye, -1, dims=0) - 2 * eye + torch.roll(eye, 1, dims=0)
+        return (
+            second_differences.mT @ second_differences,
+            first_differences.mT @ first_differences,
+        )
     first_differences = torch.diff(eye, n=1, dim=0)
     second_differences = torch.diff(eye, n=2, dim=0)
     return (

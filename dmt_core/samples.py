@@ -101,6 +101,18 @@ def sample_animation(
     return SketchAnimation(coefficients, widths, canvas_size, duration, fps)
 
 
+def loop_animation(
+    strokes: int = 8, count: int = 7, canvas_size: tuple[int, int] = (200, 160), fps: float = 10
+) -> SketchAnimation:
+    """A one-second seamless loop: ``strokes`` single-segment cubics 3-5 px wide whose control
+    points wander in the periodic basis (``count`` coefficients, up to 25 px from their
+    place)."""
+    plain = sample_animation(strokes=strokes, degree=0, canvas_size=canvas_size, fps=fps)
+    wobble = np.random.default_rng(4).uniform(-25, 25, (strokes, 4, count, 2))
+    coefficients = (plain.coefficients + wobble).astype(np.float32)
+    return SketchAnimation(coefficients, plain.widths * 2, canvas_size, 1.0, fps, "periodic")
+
+
 def stroke_scene(kind: str, strokes: int, size: int) -> Any:
     """Single-cubic strokes (S, 4, 2) in pixels on a ``size`` x ``size`` canvas, by the recipe
     of the diffvg reference scenes (``torch.Generator().manual_seed(0)``):
@@ -220,6 +232,37 @@ def write_demo_clip(folder: Path, frames: int = 24, size: int = 256) -> tuple[Pa
         image = np.where(mask[..., None] > 0, shade, 255).astype(np.uint8)
         cv2.polylines(image, [body, tail], True, (40, 30, 20), 2, cv2.LINE_AA)
         cv2.circle(image, eye, max(2, size // 60), (10, 10, 10), -1, cv2.LINE_AA)
+        cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(mask_dir / f"{t:05d}.png"), mask * 255)
+    return frame_dir, mask_dir
+
+
+def write_loop_clip(
+    folder: Path, frames: int = 20, period: int = 14, size: int = 96
+) -> tuple[Path, Path]:
+    """Write a clip that loops: a textured disc circling in place, back where it started after
+    ``period`` frames (frame ``period`` equals frame 0), as ``folder/frames/*.png`` and its
+    exact masks as ``folder/masks/*.png``; returns both folders."""
+    import cv2
+
+    frame_dir, mask_dir = folder / "frames", folder / "masks"
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    mask_dir.mkdir(parents=True, exist_ok=True)
+    radius = size // 5
+    rng = np.random.default_rng(3)
+    texture = rng.integers(0, 256, (2 * radius, 2 * radius, 3), dtype=np.uint8)
+    texture = cv2.GaussianBlur(texture, (0, 0), 1.5)
+    disc = np.zeros((2 * radius, 2 * radius), np.uint8)
+    cv2.circle(disc, (radius, radius), radius - 1, 1, -1)
+    for t in range(frames):
+        phase = 2 * np.pi * t / period
+        x = round(size / 2 + 0.15 * size * np.cos(phase)) - radius
+        y = round(size / 2 + 0.15 * size * np.sin(phase)) - radius
+        image = np.full((size, size, 3), 255, np.uint8)
+        mask = np.zeros((size, size), np.uint8)
+        window = image[y : y + 2 * radius, x : x + 2 * radius]
+        window[disc > 0] = texture[disc > 0]
+        mask[y : y + 2 * radius, x : x + 2 * radius] = disc
         cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
         cv2.imwrite(str(mask_dir / f"{t:05d}.png"), mask * 255)
     return frame_dir, mask_dir

@@ -60,6 +60,9 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     discrete = AnimatedSvgExporter.Options(precision=3, tolerance=0)
     AnimatedSvgExporter(discrete).export(animation, root / "d.svg", FPS)
     DotLottieExporter().export(animation, root / "a.lottie", FPS)
+    looped = samples.loop_animation(fps=FPS)
+    LottieExporter().export(looped, root / "loop.json", FPS)
+    AnimatedSvgExporter().export(looped, root / "loop.svg", FPS)
     shutil.copy(LOTTIE_JS, root / "lottie.min.js")
     shutil.copy(WEB / "player.html", root / "player.html")
     if (DOTLOTTIE_WEB / "index.js").exists():
@@ -141,3 +144,25 @@ def test_animated_svg_plays_in_chromium(served, name: str, offset: float) -> Non
     shoot(root, width, height, shots)
     for k in FRAMES:
         check(root / f"svg{k}.png", animation, k)
+
+
+def test_loops_play_through_their_seam_in_chromium(served) -> None:
+    """A loop's last frame in lottie-web and its SVG in Chromium between the last frame and
+    the restart: on the way to the first frame, not the last one held."""
+    root, url, _ = served
+    looped = samples.loop_animation(fps=FPS)
+    width, height = looped.canvas_size
+    last = looped.num_frames_at(FPS) - 1
+    shoot(root, width, height, [
+        {"url": f"{url}/player.html?src=loop.json&frame={last}&w={width}&h={height}",
+         "out": str(root / "loop-last.png")},
+        {"url": f"{url}/loop.svg", "seek": (last + 0.5) / FPS, "out": str(root / "seam.png")},
+    ])  # fmt: skip
+    sampled = sample(looped, FPS)
+    last_shot = np.asarray(Image.open(root / "loop-last.png").convert("L"), dtype=np.float64)
+    truth = skia_frame(sampled.points[last], sampled.widths[last], looped.canvas_size)
+    assert iou(last_shot, truth) >= 0.95
+    seam = np.asarray(Image.open(root / "seam.png").convert("L"), dtype=np.float64)
+    midway = looped.control_points(np.array([(last + 0.5) / (last + 1)]))[0]
+    exact = skia_frame(midway, sampled.widths[last], looped.canvas_size)
+    assert iou(seam, exact) > iou(seam, truth) + 0.1

@@ -32,6 +32,8 @@ MEASURES = (
     ("jitter_p95", "temporal jitter (95th percentile)", "px/frame^2"),
     ("jitter_video", "temporal jitter in the video (mean)", "video px/frame^2"),
     ("popping", "popping (largest jump)", "px"),
+    ("seam_jump", "seam: last frame to first", "px"),
+    ("seam_ratio", "seam against the median frame step", "x"),
     ("popping_compensated", "popping beyond the tracks' motion", "px"),
     ("flicker", "flicker", "mean |dI|"),
     ("flicker_compensated", "flicker, motion-compensated", "mean |dI|"),
@@ -78,6 +80,8 @@ class Evaluation:
     jitter_video: float
     edge_chamfer_video: float
     track_error_video: float | None
+    seam_jump: float
+    seam_ratio: float
     cost: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
@@ -262,7 +266,9 @@ def evaluate(
     where = placement(animation, video, record)
     times = animation.frame_times()
     with ProgressStage(progress, "evaluating", total=4) as stage:
-        points = metrics.stroke_samples(animation.control_points(times))
+        control_points = animation.control_points(times)
+        seam_jump, seam_ratio = metrics.seam(control_points)
+        points = metrics.stroke_samples(control_points)
         mean_jitter, p95_jitter = metrics.jitter(points)
         in_video = CanvasBox(where.boxes[:, None, None, :], where.size).to_video(points)
         video_jitter, _ = metrics.jitter(in_video)
@@ -318,6 +324,8 @@ def evaluate(
         jitter_video=video_jitter,
         edge_chamfer_video=float(np.mean(video_chamfers)) if video_chamfers else float("nan"),
         track_error_video=video_error,
+        seam_jump=seam_jump,
+        seam_ratio=seam_ratio,
         cost=cost_of(record),
     )
 

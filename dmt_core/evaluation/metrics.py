@@ -47,6 +47,21 @@ def popping(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=-1).max())
 
 
+def seam(control_points: np.ndarray) -> tuple[float, float]:
+    """What a player looping the frames shows at the seam: the largest control-point move
+    from the last frame to the first, px, and that move against the median frame step (each
+    step's largest control-point move). ``control_points``: (T, S, P, 2); (0, 0) for fewer
+    than two frames, and a ratio of 0 where nothing moves."""
+    check_shape(control_points, ("T", "S", "P", 2), "control_points")
+    if control_points.shape[0] < 2:
+        return 0.0, 0.0
+    moves = np.linalg.norm(np.diff(control_points, axis=0), axis=-1)
+    steps = moves.reshape(len(moves), -1).max(axis=1)
+    jump = float(np.linalg.norm(control_points[0] - control_points[-1], axis=-1).max())
+    typical = float(np.median(steps))
+    return jump, jump / typical if typical > 0 else 0.0
+
+
 def nearest_tracks(
     points: np.ndarray, positions: np.ndarray, usable: np.ndarray, k: int | None = None
 ) -> np.ndarray | None:

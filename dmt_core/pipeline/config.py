@@ -27,6 +27,11 @@ PAPER_WEIGHTS = {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
 #: a longer clip keeps its first 42 drawn and encodes the rest again when they are drawn, so
 #: memory stays bounded whatever its length (docs/pipeline.md).
 TARGET_CACHE_MIB = 16
+#: Clips of this many frames and more get the cubic B-spline basis under ``basis="auto"``: at
+#: the default degree (frames / 4) on exact vertex tracks, from 100 frames the default fit in
+#: the B-spline basis has half the Bernstein fit's error and a twentieth of its largest
+#: coefficient, and at 50 frames the two are equal (docs/trajectories.md).
+LONG_CLIP_FRAMES = 100
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
 
@@ -40,7 +45,12 @@ class RunConfig:
         iterations: Adam steps.
         learning_rate: Adam step size, pixels (coefficients are pixel positions).
         degree: trajectory degree n; None: the paper's N_f / 4.
-        basis: ``"bernstein"`` (paper), ``"power"`` (ablation) or ``"bspline"``.
+        basis: ``"bernstein"`` (paper), ``"power"`` (ablation), ``"bspline"``, ``"periodic"``
+            (a loop; set by ``loop``) or ``"auto"`` (the default: :meth:`basis_for` the clip's
+            frames, resolved before the run starts, so run.json records the one used).
+        loop: a seamless loop: the periodic basis (``"auto"`` becomes ``"periodic"``; another
+            basis is refused), the frames cut to the clip's own cycle
+            where it has one (:mod:`dmt_core.pipeline.cycle`), and one square canvas.
         size: square canvas side in pixels.
         crop: ``"object"`` (a square around the masks' union), ``"follow"`` (a square per frame
             around that frame's mask, a smooth path: :mod:`dmt_core.pipeline.follow`),
@@ -73,7 +83,13 @@ class RunConfig:
     iterations: int = option(900, "optimisation steps (one frame each by default)", minimum=0)
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
-    basis: Literal["bernstein", "power", "bspline"] = option("bernstein", "trajectory basis")
+    basis: Literal["auto", "bernstein", "power", "bspline", "periodic"] = option(
+        "auto",
+        f"trajectory basis (auto: bernstein under {LONG_CLIP_FRAMES} frames, bspline from it)",
+    )
+    loop: bool = option(
+        False, "a seamless loop: periodic trajectories over the clip's own cycle where it has one"
+    )
     size: int = option(224, "square canvas side in pixels", minimum=16)
     crop: Literal["auto", "object", "follow", "none"] = option(
         "auto",
@@ -113,6 +129,7 @@ class RunConfig:
         elif isinstance(self.frames, str):  # "START:END", as as_dict() writes it
             object.__setattr__(self, "frames", FrameRange.parse(self.frames))
         problems = [bounds_problem(getattr(self, f.name), f) for f in dataclasses.fields(self)]
+        problems.append(self._resolve_loop())
         problems += [
             f"weight {name!r} must be a finite number, got {value!r}"
             for name, value in self.weights.items()
@@ -122,6 +139,34 @@ class RunConfig:
             problems.append(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
         if any(problems):
             raise ValueError("; ".join(p for p in problems if p))
+
+    def _resolve_loop(self) -> str:
+        """Make ``loop`` and ``basis`` agree (the periodic basis is the loop); the problem
+        where they cannot, else ''."""
+        if self.basis == "periodic":
+            object.__setattr__(self, "loop", True)
+        elif self.loop and self.basis == "auto":
+            object.__setattr__(self, "basis", "periodic")
+        if not self.loop:
+            return ""
+        if self.basis != "periodic":
+            return f"loop needs the periodic basis; drop --basis {self.basis}"
+        if self.representation != "dmt":
+            return f"loop needs trajectories; drop --representation {self.representation}"
+        if self.crop == "follow":
+            return "a loop keeps one square canvas; use --crop object, auto or none"
+        return ""
+
+    def basis_for(self, frames: int) -> str:
+        """The basis a run of ``frames`` frames uses: ``basis``, or for ``"auto"`` the paper's
+        Bernstein under :data:`LONG_CLIP_FRAMES` frames and the cubic B-spline from there."""
+        if self.basis != "auto":
+            return self.basis
+        return "bspline" if frames >= LONG_CLIP_FRAMES else "bernstein"
+
+    def resolved(self, frames: int) -> RunConfig:
+        """This configuration with ``basis`` resolved for a run of ``frames`` frames."""
+        return dataclasses.replace(self, basis=self.basis_for(frames))
 
     @classmethod
     def from_values(cls, *layers: Mapping[str, Any]) -> RunConfig:

@@ -12,6 +12,7 @@ from dmt_core.canvas_path import CanvasPath
 from dmt_core.errors import InputError
 from dmt_core.frames import FrameRange
 from dmt_core.mask_checks import warn_about
+from dmt_core.pipeline.cycle import find_cycle
 from dmt_core.pipeline.follow import (
     CROP_MARGIN,
     FOLLOW_GAIN,
@@ -44,6 +45,7 @@ class Canvas:
         fps: frames per second of the selected frames (the video's divided by the stride).
         path: where the canvas lies in the video over time (fixed, or following the object).
         indices: (T,) the video frame of each canvas frame.
+        loop: the frames are one cycle, the last closing it (``--loop``).
         frame_share: the share of the video frame the masks of the frame range cover, over
             all its frames (what the run's note says; run.json ``masks.canvas_share`` is the
             canvas's).
@@ -56,6 +58,14 @@ class Canvas:
     path: CanvasPath
     indices: np.ndarray
     frame_share: float
+
+    loop: bool = False
+
+    @property
+    def played(self) -> np.ndarray:
+        """The video frames the animation shows: all of ``indices``, but for a loop the last,
+        which closes the cycle (t = 1, shown as the first)."""
+        return self.indices[:-1] if self.loop else self.indices
 
     @property
     def boxes(self) -> np.ndarray:
@@ -87,16 +97,28 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
     return (width - side) / 2, (height - side) / 2, side
 
 
+def loop_frames(tracks: Tracks, indices: np.ndarray, video_size: tuple[int, int]) -> np.ndarray:
+    """The run's frames ``indices`` up to the one that closes the clip's cycle (its last
+    frame where it has none): :func:`dmt_core.pipeline.cycle.find_cycle`; a note says which."""
+    positions, visible = tracks.video_positions(indices, video_size)
+    cycle = find_cycle(positions, visible)
+    LOG.info(cycle.describe(indices))
+    return indices[: cycle.end + 1]
+
+
 def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig) -> CanvasPath:
     """Where the canvas of the run's (T, H, W) masks lies: ``config.crop``'s square, or its
     following path (:func:`dmt_core.pipeline.follow.chosen_crop`); a note says which, why, and
     how large the object is in it. ``auto`` keeps the fixed square where the following one
     would not make the object larger on the canvas (:data:`FOLLOW_GAIN`)."""
-    crop, why = chosen_crop(config.crop, masks)
+    if config.loop and config.crop == "auto":
+        crop, why = "object", "--loop: a loop keeps one square"
+    else:
+        crop, why = chosen_crop(config.crop, masks)
     fixed = CanvasPath.fixed(square_box(masks, video_size, "object" if crop == "follow" else crop))
     path = fixed
     if crop == "follow":
-        path = follow_path(masks, fixed_side=config.basis == "bspline") or fixed
+        path = follow_path(masks, fixed_side=config.basis_for(len(masks)) == "bspline") or fixed
         if path is fixed:
             why += (
                 "; it cannot follow: under two frames have a mask, or the object moves more than "
@@ -207,6 +229,9 @@ def prepare(
     if tracks is None:
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
         warn_about(range_masks, first, tracks)
+    if config.loop:
+        indices = loop_frames(tracks, indices, video.size)
+        masks = masks[: len(indices)]
     fps = (config.fps or video.fps) / config.stride
     path = canvas_path(masks, video.size, config)
     boxes = path.frame_boxes(len(indices))
@@ -229,4 +254,4 @@ def prepare(
         frame_step=config.stride,
         box=path.box() if path.is_fixed else boxes,
     )
-    return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share)
+    return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share, config.loop)

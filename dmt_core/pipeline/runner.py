@@ -106,6 +106,7 @@ def run(
     _check_output(output, export_targets, force or resume)
     with collect_notes() as notes:
         canvas = prepare(video, plugins.masker, plugins.tracker, tracks, config, progress)
+    config = config.resolved(len(canvas.frames))
     timings = {"prepare_s": time.perf_counter() - started}
     problem, degree = initial_problem(canvas, plugins, config)
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
@@ -164,9 +165,12 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
     chosen, offsets = initial_strokes(canvas.tracks, density, config.strokes, rng)
     degree = config.degree or default_degree(len(canvas.frames))
     coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis)
+    widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
+    if canvas.loop:  # the closing frame is the first: no width jump at the seam
+        widths[-1] = widths[0]
     problem = Problem(
         coefficients=coefficients,
-        widths=stroke_widths(canvas.masks, config.width_max, config.strokes),
+        widths=widths,
         frames=canvas.frames,
         track_positions=canvas.tracks.positions,
         track_visible=canvas.tracks.visible,
@@ -238,7 +242,7 @@ def _animation(
         result.coefficients,
         problem.widths,
         (config.size, config.size),
-        len(canvas.frames) / canvas.fps,
+        len(canvas.played) / canvas.fps,
         canvas.fps,
         basis,
         metadata={
@@ -247,7 +251,7 @@ def _animation(
             "plugins": plugins.describe_singles(),
             # Where the canvas lies in the video, so the animation alone can be evaluated.
             "canvas": {
-                "video_indices": canvas.indices.tolist(),
+                "video_indices": canvas.played.tolist(),
                 **canvas.path.record_fields(),
                 "video_size": list(video.size),
             },
@@ -272,7 +276,7 @@ def run_record(
         "losses_used": list(problem.losses),
         "loss_plugins": plugins.describe()["losses"],
         "frames": {
-            "video_indices": canvas.indices.tolist(),
+            "video_indices": canvas.played.tolist(),
             "fps": canvas.fps,
             **canvas.path.record_fields(),
         },

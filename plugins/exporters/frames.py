@@ -28,21 +28,36 @@ class Sampled:
         points: (K, S, P, 2) control points, dmt pixels (centres at integers).
         widths: (K, S) stroke widths in pixels.
         fps: the output frame rate.
+        loop: the animation loops: the frame after the last is the first (t = 1 is t = 0).
     """
 
     times: np.ndarray
     points: np.ndarray
     widths: np.ndarray
     fps: float
+    loop: bool = False
 
     @property
     def frames(self) -> int:
         return int(self.times.shape[0])
 
+    def through_seam(self) -> tuple[np.ndarray, np.ndarray]:
+        """Points (K', S, P, 2) and widths (K', S) to interpolate between keyframes: for a
+        loop, the K frames and the first again at frame K (t = 1, where the loop restarts),
+        so a player eases into the seam instead of holding the last frame; else the K
+        frames."""
+        if not self.loop:
+            return self.points, self.widths
+        return (
+            np.concatenate([self.points, self.points[:1]]),
+            np.concatenate([self.widths, self.widths[:1]]),
+        )
+
 
 def sample(animation: SketchAnimation, fps: float) -> Sampled:
     times = animation.frame_times(fps)
-    return Sampled(times, animation.control_points(times), animation.widths_at(times), float(fps))
+    points, widths = animation.control_points(times), animation.widths_at(times)
+    return Sampled(times, points, widths, float(fps), animation.loops)
 
 
 def stroke_name(index: int, count: int) -> str:

@@ -9,6 +9,8 @@ caps and joins). Keyframes only where the motion needs them
 value at every output frame, as the file plays), each with its Bezier easing to the next
 (``o``/``i`` on every keyframe but the last, which lottie-web needs to draw at all); with
 ``tolerance`` 0 a linear keyframe every frame, with ``hold`` a held one (``h``) every frame.
+A looping animation (``SketchAnimation.loops``) has its last keyframe at ``op``, holding the
+first frame's shape, so a player looping it from ``op`` back to ``ip`` eases into the seam.
 Vertices are the cubic chain's on-curve points with their in/out tangents relative to them, in
 Lottie's pixel convention (dmt's coordinates + 0.5); the control points are rounded to
 ``precision`` decimals and the tangents are differences of rounded points, so what a player
@@ -108,18 +110,19 @@ def lottie_document(
     sampled = sample(animation, fps)
     count = sampled.frames
     width, height = animation.canvas_size
-    points = sampled.points + 0.5
+    seam_points, seam_widths = sampled.through_seam()  # a loop's last keyframe sits at op
+    points = seam_points + 0.5
     precision, hold = options.precision, options.hold
     groups = []
     for s in range(points.shape[1]):
         placed = placed_keyframes(points[:, s], options)
         shapes = [[bezier_shape(value, precision)] for value in placed.values]
         path = {"a": 1, "k": keyframe_list(shapes, placed, hold, False)}
-        widths = np.round(sampled.widths[:, s].astype(np.float64), precision)
+        widths = np.round(seam_widths[:, s].astype(np.float64), precision)
         if np.all(widths == widths[0]):  # a width that never changes needs no keyframes
             width_property = {"a": 0, "k": _number(widths[0])}
         else:
-            placed = placed_keyframes(sampled.widths[:, s, None, None], options)
+            placed = placed_keyframes(seam_widths[:, s, None, None], options)
             values = [[_number(value[0, 0])] for value in placed.values]
             width_property = {"a": 1, "k": keyframe_list(values, placed, hold, True)}
         groups.append(

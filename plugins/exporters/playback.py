@@ -79,16 +79,17 @@ def _lottie_easing(key: dict[str, Any]) -> Easing:
                   first(key["i"]["y"]))  # fmt: skip
 
 
-def play_svg(path: Path) -> Played:
+def play_svg(path: Path, at: np.ndarray | None = None) -> Played:
     """Every output frame (``data-frames`` of them, else one per keyTime) of a dmt animated
     SVG: frame k at time k / K of the loop's duration, or, for ``discrete`` timing, in the
     middle of its interval (its keyTime is rounded, so at k / K exactly a player may still show
-    frame k - 1)."""
+    frame k - 1). With ``at`` (M,), at those fractions of the loop's duration instead."""
     root = ElementTree.parse(path).getroot()
-    frames = root.get("data-frames")
-    if frames is None:  # written before data-frames: discrete, a keyTime every frame
-        frames = len(root.find(f".//{SVG}animate").get("keyTimes").split(";"))
-    at = np.arange(int(frames)) / int(frames)
+    if at is None:
+        frames = root.get("data-frames")
+        if frames is None:  # written before data-frames: discrete, a keyTime every frame
+            frames = len(root.find(f".//{SVG}animate").get("keyTimes").split(";"))
+        at = np.arange(int(frames)) / int(frames)
     points, widths = [], []
     for element in root.iter(f"{SVG}path"):
         animations = {a.get("attributeName"): a for a in element.findall(f"{SVG}animate")}

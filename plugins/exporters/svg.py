@@ -7,7 +7,8 @@ as viewBox. The animated file carries, per stroke, an ``<animate attributeName="
 ``stroke-width`` that loop over the animation's duration K / fps, output frame k at time k / K of
 it. Keyframes only where the motion needs them (:mod:`.keyframes`, ``bounded``: SMIL's
 keySplines take handles in [0, 1]), ``calcMode="spline"`` between them, the last one held to the
-end; every coordinate and width within ``tolerance`` pixels of its exact value at every output
+end (for a looping animation, the last is the first frame again at time 1: the seam is exact);
+every coordinate and width within ``tolerance`` pixels of its exact value at every output
 frame. With ``tolerance`` 0, ``calcMode="discrete"`` and a keyTime every frame: frame k shows
 during [k / K, (k + 1) / K).
 """
@@ -115,9 +116,14 @@ class AnimatedSvgExporter(BaseExporter):
 
     def _stroke(self, sampled: Sampled, s: int) -> list[str]:
         p = self.options.precision
+        # Discrete timing shows the K frames; spline timing also eases into a loop's seam.
+        points, widths = (
+            (sampled.points, sampled.widths) if self.options.tolerance == 0
+            else sampled.through_seam()
+        )  # fmt: skip
         animated = {
-            "d": (sampled.points[:, s] + 0.5, lambda v: svg_path(v, p)),
-            "stroke-width": (sampled.widths[:, s, None, None], lambda v: number(v[0, 0], p)),
+            "d": (points[:, s] + 0.5, lambda v: svg_path(v, p)),
+            "stroke-width": (widths[:, s, None, None], lambda v: number(v[0, 0], p)),
         }
         every = {key: [text(v) for v in exact] for key, (exact, text) in animated.items()}
         lines = [f'<path {_identity(s, sampled)} d="{every["d"][0]}" '
@@ -142,17 +148,20 @@ class AnimatedSvgExporter(BaseExporter):
         placed = fit_keyframes(exact, self.options.tolerance, Written(self.options.precision),
                                bounded=True)  # fmt: skip
         values = [text(v) for v in placed.values]
-        return _spline_timing(placed, count, duration), [*values, values[-1]]
+        if sampled.loop:  # the last keyframe is frame K, time 1: the seam itself
+            return _spline_timing(placed, count, duration, held=False), values
+        return _spline_timing(placed, count, duration, held=True), [*values, values[-1]]
 
 
-def _spline_timing(placed: Keyframes, count: int, duration: str) -> str:
-    """Keyframes at ``placed.frames`` (time k / K), eased by keySplines; the last keyframe's
-    value held until the loop restarts (an extra key at time 1, linear between equal values)."""
-    times = ";".join([*(fraction(k / count, 6) for k in placed.frames), "1"])
-    splines = ";".join(
-        [*(" ".join(fraction(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings),
-         "0 0 1 1"]
-    )  # fmt: skip
+def _spline_timing(placed: Keyframes, count: int, duration: str, held: bool) -> str:
+    """Keyframes at ``placed.frames`` (time k / K), eased by keySplines; with ``held``, the
+    last keyframe's value held until the loop restarts (an extra key at time 1, linear between
+    equal values)."""
+    times = [fraction(k / count, 6) for k in placed.frames]
+    splines = [" ".join(fraction(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings]
+    if held:
+        times, splines = [*times, "1"], [*splines, "0 0 1 1"]
+    times, splines = ";".join(times), ";".join(splines)
     return (
         f'{duration} repeatCount="indefinite" calcMode="spline" keyTimes="{times}" '
         f'keySplines="{splines}"'
