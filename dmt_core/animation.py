@@ -137,6 +137,13 @@ class SketchAnimation:
             return np.zeros(1)
         return np.linspace(0.0, 1.0, count)
 
+    def source_positions(self, t: np.ndarray) -> np.ndarray:
+        """Where normalised times ``t`` fall among the source frames: source frame j (of
+        ``num_frames_at(fps)``) at position j, fractional in between; a loop's t = 1 is
+        position K, its frame 0 again."""
+        count = self.num_frames_at(self.fps)
+        return np.asarray(t, dtype=np.float64) * (count if self.loops else count - 1)
+
     def control_points(self, t: np.ndarray | float) -> np.ndarray:
         """Control points at normalised times ``t``.
 

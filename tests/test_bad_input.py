@@ -203,6 +203,8 @@ CASES = [
      "does not record"),
     ("export-overlay-colour", "export {good_dmt} --exporter overlay -O exporter.colour=red "
      "-o {out}.mp4", 1, "#RRGGBB"),
+    ("export-reveal-too-long", "export {good_dmt} --exporter lottie -O exporter.reveal=60 "
+     "-o {out}.json", 1, "give a shorter reveal"),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),
     ("track-text-mp4", "track {text_mp4} -o {out}.npz", 1, "text.mp4"),
     # Usage mistakes come before any decoding: the name, not the damaged video, is reported.

@@ -26,6 +26,7 @@ from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter
 from tests.test_exporters import iou, skia_frame
+from tests.test_reveal import REVEAL, SHOWN, check_reveal, reveal_animation
 
 WEB = Path(__file__).parent / "web"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -60,6 +61,12 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     discrete = AnimatedSvgExporter.Options(precision=3, tolerance=0)
     AnimatedSvgExporter(discrete).export(animation, root / "d.svg", FPS)
     DotLottieExporter().export(animation, root / "a.lottie", FPS)
+    drawn = reveal_animation()
+    for name, options in (("reveal", REVEAL), ("plain", {})):
+        LottieExporter(LottieExporter.Options(**options)).export(drawn, root / f"{name}.json", FPS)
+        AnimatedSvgExporter(AnimatedSvgExporter.Options(**options)).export(
+            drawn, root / f"{name}.svg", FPS
+        )
     looped = samples.loop_animation(fps=FPS)
     LottieExporter().export(looped, root / "loop.json", FPS)
     AnimatedSvgExporter().export(looped, root / "loop.svg", FPS)
@@ -150,6 +157,12 @@ def test_loops_play_through_their_seam_in_chromium(served) -> None:
     """A loop's last frame in lottie-web and its SVG in Chromium between the last frame and
     the restart: on the way to the first frame, not the last one held."""
     root, url, _ = served
+    drawn = reveal_animation()
+    for name, options in (("reveal", REVEAL), ("plain", {})):
+        LottieExporter(LottieExporter.Options(**options)).export(drawn, root / f"{name}.json", FPS)
+        AnimatedSvgExporter(AnimatedSvgExporter.Options(**options)).export(
+            drawn, root / f"{name}.svg", FPS
+        )
     looped = samples.loop_animation(fps=FPS)
     width, height = looped.canvas_size
     last = looped.num_frames_at(FPS) - 1
@@ -166,3 +179,24 @@ def test_loops_play_through_their_seam_in_chromium(served) -> None:
     midway = looped.control_points(np.array([(last + 0.5) / (last + 1)]))[0]
     exact = skia_frame(midway, sampled.widths[last], looped.canvas_size)
     assert iou(seam, exact) > iou(seam, truth) + 0.1
+
+
+def test_strokes_draw_themselves_on_in_chromium(served) -> None:
+    """The draw-on reveal in lottie-web (trim paths) and Chromium's SMIL (dash offsets)."""
+    root, url, _ = served
+    width, height = reveal_animation().canvas_size
+    shots, shown = [], {}
+    for name in ("reveal", "plain"):
+        for k in SHOWN:
+            shots += [
+                {"url": f"{url}/player.html?src={name}.json&frame={k}&w={width}&h={height}",
+                 "out": str(root / f"{name}-lottie{k}.png")},
+                {"url": f"{url}/{name}.svg", "seek": k / FPS,
+                 "out": str(root / f"{name}-svg{k}.png")},
+            ]  # fmt: skip
+    shoot(root, width, height, shots)
+    for player in ("lottie", "svg"):
+        for name in ("reveal", "plain"):
+            shown[name] = {k: np.asarray(Image.open(root / f"{name}-{player}{k}.png").convert("L"),
+                                         dtype=np.float64) for k in SHOWN}  # fmt: skip
+        check_reveal(shown["reveal"], shown["plain"], f"chromium {player}")

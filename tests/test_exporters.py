@@ -232,11 +232,14 @@ def test_lottie_validates_against_the_official_schema(animation, tmp_path: Path)
     jsonschema = pytest.importorskip("jsonschema")
     lottie_specs = pytest.importorskip("lottie_specs")
     validator = jsonschema.Draft202012Validator(lottie_specs.load_specs())
-    for hold in (False, True):
-        path = tmp_path / f"a{hold}.json"
-        LottieExporter(LottieExporter.Options(hold=hold)).export(animation, path, 10)
+    looped = samples.loop_animation()
+    cases = [(animation, {"hold": False}), (animation, {"hold": True}),
+             (animation, {"reveal": 0.2, "stagger": 0.01}), (looped, {})]  # fmt: skip
+    for n, (shown, options) in enumerate(cases):
+        path = tmp_path / f"a{n}.json"
+        LottieExporter(LottieExporter.Options(**options)).export(shown, path, 10)
         errors = list(validator.iter_errors(json.loads(path.read_text())))
-        assert not errors, errors[0].message
+        assert not errors, (options, errors[0].message)
 
 
 def test_each_stroke_is_one_named_svg_element(animation, tmp_path: Path) -> None:

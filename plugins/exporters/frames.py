@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dmt_core.animation import SketchAnimation
+
+if TYPE_CHECKING:
+    from dmt_plugins.exporters.reveal import Reveal
 
 SUPERSAMPLE = 4
 PIECES_PER_CUBIC = 24
@@ -75,17 +79,26 @@ def polyline(points: np.ndarray) -> np.ndarray:
     return np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])
 
 
-def draw_frame(points: np.ndarray, widths: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """(S, P, 2) strokes with (S,) widths -> (H, W) uint8 grey, 255 = paper, black ink."""
+def draw_frame(
+    points: np.ndarray,
+    widths: np.ndarray,
+    size: tuple[int, int],
+    drawn: np.ndarray | None = None,
+) -> np.ndarray:
+    """(S, P, 2) strokes with (S,) widths -> (H, W) uint8 grey, 255 = paper, black ink;
+    ``drawn`` (S,): the share of each stroke's length to draw (a reveal), else all of it."""
     from PIL import Image, ImageDraw
 
+    from dmt_plugins.exporters.reveal import cut
+
     width, height = size
+    shares = np.ones(len(points)) if drawn is None else drawn
     canvas = Image.new("L", (width * SUPERSAMPLE, height * SUPERSAMPLE), 255)
     draw = ImageDraw.Draw(canvas)
-    for stroke, stroke_width in zip(points, widths, strict=True):
-        if stroke_width <= 0:
+    for stroke, stroke_width, share in zip(points, widths, shares, strict=True):
+        if stroke_width <= 0 or share <= 0:
             continue
-        line = (polyline(stroke) + 0.5) * SUPERSAMPLE - 0.5
+        line = (cut(polyline(stroke), share) + 0.5) * SUPERSAMPLE - 0.5
         # Pillow fills polygon and ellipse boundaries inclusively: a quarter subpixel comes off.
         radius = max(0.5, stroke_width * SUPERSAMPLE / 2 - 0.25)
         # Each piece as an exact capsule (Pillow's own wide lines come out thin on diagonals).
@@ -102,7 +115,9 @@ def draw_frame(points: np.ndarray, widths: np.ndarray, size: tuple[int, int]) ->
     return np.asarray(small, dtype=np.uint8)
 
 
-def draw_frames(sampled: Sampled, size: tuple[int, int]):
-    """Yield the (H, W) uint8 grey raster of every output frame."""
+def draw_frames(sampled: Sampled, size: tuple[int, int], reveal: Reveal | None = None):
+    """Yield the (H, W) uint8 grey raster of every output frame (as far as ``reveal`` has
+    drawn each stroke)."""
     for k in range(sampled.frames):
-        yield draw_frame(sampled.points[k], sampled.widths[k], size)
+        drawn = None if reveal is None else reveal.drawn(k)
+        yield draw_frame(sampled.points[k], sampled.widths[k], size, drawn)

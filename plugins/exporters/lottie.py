@@ -9,6 +9,8 @@ caps and joins). Keyframes only where the motion needs them
 value at every output frame, as the file plays), each with its Bezier easing to the next
 (``o``/``i`` on every keyframe but the last, which lottie-web needs to draw at all); with
 ``tolerance`` 0 a linear keyframe every frame, with ``hold`` a held one (``h``) every frame.
+With a draw-on reveal (:mod:`.reveal`), each group also holds a trim path (``tm``,
+``draw-on``) between the path and the stroke, its end animated from 0 to 100 %.
 A looping animation (``SketchAnimation.loops``) has its last keyframe at ``op``, holding the
 first frame's shape, so a player looping it from ``op`` back to ``ip`` eases into the seam.
 Vertices are the cubic chain's on-curve points with their in/out tangents relative to them, in
@@ -40,10 +42,11 @@ from dmt_plugins.exporters.keyframes import (
     fit_keyframes,
     tolerance_option,
 )
+from dmt_plugins.exporters.reveal import Reveal, RevealOptions, reveal_of
 
 
 @dataclass(frozen=True)
-class LottieOptions:
+class LottieOptions(RevealOptions):
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
     tolerance: float = tolerance_option("a keyframe every frame")
     hold: bool = option(False, "hold each frame (step): a keyframe every frame, no tolerance")
@@ -113,6 +116,7 @@ def lottie_document(
     seam_points, seam_widths = sampled.through_seam()  # a loop's last keyframe sits at op
     points = seam_points + 0.5
     precision, hold = options.precision, options.hold
+    reveal = reveal_of(sampled.points, fps, options)
     groups = []
     for s in range(points.shape[1]):
         placed = placed_keyframes(points[:, s], options)
@@ -131,6 +135,7 @@ def lottie_document(
                 "nm": "stroke",
                 "it": [
                     {"ty": "sh", "nm": "path", "ks": path},
+                    *([] if reveal is None else [draw_on(reveal, s)]),
                     {
                         "ty": "st",
                         "nm": "ink",
@@ -172,6 +177,21 @@ def lottie_document(
         "w": width,
         "h": height,
         "layers": layers,
+    }
+
+
+def draw_on(reveal: Reveal, s: int) -> dict[str, Any]:
+    """Stroke ``s``'s trim path (``tm``): its end going linearly from 0 % of the path at the
+    reveal's start to 100 % at its end, then held (the whole path, as without a reveal)."""
+    linear = {"o": {"x": [0], "y": [0]}, "i": {"x": [1], "y": [1]}}
+    start, end = (_number(round(float(v), 4)) for v in (reveal.starts[s], reveal.ends[s]))
+    return {
+        "ty": "tm",
+        "nm": "draw-on",
+        "s": {"a": 0, "k": 0},
+        "e": {"a": 1, "k": [{"t": start, "s": [0], **linear}, {"t": end, "s": [100]}]},
+        "o": {"a": 0, "k": 0},
+        "m": 1,
     }
 
 

@@ -82,14 +82,15 @@ class OverlayExporter(BaseExporter):
                 f"{len(video)} frames"
             )
         sampled = sample(placed, fps)
-        write_mp4(path, self._frames(sampled, video, indices), fps, placed.canvas_size)
+        nearest = np.rint(placed.source_positions(sampled.times)).astype(int) % len(indices)
+        write_mp4(path, self._frames(sampled, video, indices[nearest]), fps, placed.canvas_size)
 
-    def _frames(self, sampled: Sampled, video: Video, indices: np.ndarray) -> Iterator[np.ndarray]:
-        """Each output frame: the nearest source frame in time, faded, the ink over it."""
+    def _frames(self, sampled: Sampled, video: Video, under: np.ndarray) -> Iterator[np.ndarray]:
+        """Each output frame: the video frame ``under`` it (the nearest source frame in time),
+        faded, the ink over it."""
         ink = parse_colour(self.options.colour)
-        nearest = np.rint(sampled.times * (len(indices) - 1)).astype(int)
-        for k, position in enumerate(nearest):
-            frame = video.frame(int(indices[position])).astype(np.float64)
+        for k, index in enumerate(under):
+            frame = video.frame(int(index)).astype(np.float64)
             paper = frame + self.options.fade * (255.0 - frame)
             grey = draw_frame(sampled.points[k], sampled.widths[k], video.size)
             cover = (1.0 - grey.astype(np.float64) / 255.0)[..., None]

@@ -17,6 +17,7 @@ from dmt_core.errors import DmtError
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.frames import draw_frames, sample
+from dmt_plugins.exporters.reveal import RevealOptions, reveal_of
 
 GIF_MAX_FPS = 50.0  # browsers clamp shorter GIF delays (10 ms) to 100 ms
 
@@ -29,7 +30,19 @@ def gif_durations_cs(frames: int, fps: float) -> list[int]:
 
 
 @dataclass(frozen=True)
-class GifOptions:
+class RasterOptions(RevealOptions):
+    """What every raster export takes (a draw-on reveal)."""
+
+
+def raster_frames(animation: SketchAnimation, fps: float, options: RasterOptions):
+    """The (H, W) uint8 grey frames of ``animation`` at ``fps``, drawn as ``options`` say."""
+    sampled = sample(animation, fps)
+    reveal = reveal_of(sampled.points, fps, options)
+    return draw_frames(sampled, animation.canvas_size, reveal)
+
+
+@dataclass(frozen=True)
+class GifOptions(RasterOptions):
     palette: Literal["bilevel", "grey4", "grey16"] = option(
         "bilevel", "colours: black and white (smallest), or 4 / 16 grey levels (anti-aliased)"
     )
@@ -47,10 +60,9 @@ class GifExporter(BaseExporter):
         from PIL import Image
 
         rate = min(float(fps), GIF_MAX_FPS)
-        sampled = sample(animation, rate)
         levels = {"bilevel": 2, "grey4": 4, "grey16": 16}[self.options.palette]
         images = []
-        for grey in draw_frames(sampled, animation.canvas_size):
+        for grey in raster_frames(animation, rate, self.options):
             if levels == 2:
                 images.append(
                     Image.fromarray(grey).point(lambda v: 255 if v >= 128 else 0).convert("1")
@@ -81,13 +93,13 @@ class PngFramesExporter(BaseExporter):
     summary: ClassVar[str] = "a folder of anti-aliased PNG frames"
     suffix: ClassVar[str] = ""
     stem: ClassVar[str] = "sketch-png"
+    Options: ClassVar[type] = RasterOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         from PIL import Image
 
-        sampled = sample(animation, fps)
         with atomic_path(path, directory=True) as folder:
-            for k, grey in enumerate(draw_frames(sampled, animation.canvas_size)):
+            for k, grey in enumerate(raster_frames(animation, fps, self.options)):
                 Image.fromarray(grey).save(Path(folder) / f"frame_{k:05d}.png", optimize=True)
 
 
@@ -97,12 +109,12 @@ class Mp4Exporter(BaseExporter):
     name: ClassVar[str] = "mp4"
     summary: ClassVar[str] = "MP4 video of the sketch (OpenCV, mp4v)"
     suffix: ClassVar[str] = ".mp4"
+    Options: ClassVar[type] = RasterOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         import cv2
 
-        sampled = sample(animation, fps)
-        frames = draw_frames(sampled, animation.canvas_size)
+        frames = raster_frames(animation, fps, self.options)
         write_mp4(
             path, (cv2.cvtColor(g, cv2.COLOR_GRAY2RGB) for g in frames), fps, animation.canvas_size
         )

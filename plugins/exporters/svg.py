@@ -10,7 +10,10 @@ keySplines take handles in [0, 1]), ``calcMode="spline"`` between them, the last
 end (for a looping animation, the last is the first frame again at time 1: the seam is exact);
 every coordinate and width within ``tolerance`` pixels of its exact value at every output
 frame. With ``tolerance`` 0, ``calcMode="discrete"`` and a keyTime every frame: frame k shows
-during [k / K, (k + 1) / K).
+during [k / K, (k + 1) / K). A draw-on reveal (:mod:`.reveal`) dashes each stroke
+(``stroke-dasharray`` D 2D, D longer than the stroke ever is) and animates its
+``stroke-dashoffset`` (linear, a keyframe every frame of its reveal; 0 once whole): absolute
+lengths rather than ``pathLength``, which some renderers (ThorVG) ignore.
 """
 
 from __future__ import annotations
@@ -21,16 +24,19 @@ from pathlib import Path
 from typing import ClassVar
 from xml.sax.saxutils import quoteattr
 
+import numpy as np
+
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.frames import Sampled, sample, stroke_name
 from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
+from dmt_plugins.exporters.reveal import RevealOptions, dash_offsets, reveal_of
 
 
 @dataclass(frozen=True)
-class SvgOptions:
+class SvgOptions(RevealOptions):
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
 
 
@@ -85,16 +91,35 @@ def _identity(s: int, sampled: Sampled) -> str:
     return f'id="{stroke_name(s, sampled.points.shape[1]).replace(" ", "-")}" class="stroke"'
 
 
-def static_svg(sampled: Sampled, k: int, size: tuple[int, int], precision: int) -> str:
+def static_svg(
+    sampled: Sampled,
+    k: int,
+    size: tuple[int, int],
+    precision: int,
+    dashes: tuple[np.ndarray, np.ndarray] | None = None,
+) -> str:
+    """Frame ``k`` as a static SVG; ``dashes`` (:func:`.reveal.dash_offsets`) draw each stroke
+    only as far as a reveal has got."""
     lines = [_header(*size)]
     for s in range(sampled.points.shape[1]):
         width = number(sampled.widths[k, s], precision)
+        dashed = ""
+        if dashes is not None and dashes[0][k, s] > 0:
+            dashed = _dash(dashes[1][s], dashes[0][k, s], precision)
         lines.append(
             f'<path {_identity(s, sampled)} d="{path_data(sampled.points[k, s], precision)}" '
-            f'stroke-width="{width}"/>\n'
+            f'stroke-width="{width}"{dashed}/>\n'
         )
     lines.append("</g>\n</svg>\n")
     return "".join(lines)
+
+
+def _dash(dash: float, offset: float, precision: int) -> str:
+    """The attributes of a stroke drawn on as far as ``offset`` shows (:mod:`.reveal`)."""
+    return (
+        f' stroke-dasharray="{number(dash, precision)} {number(2 * dash, precision)}" '
+        f'stroke-dashoffset="{number(offset, precision)}"'
+    )
 
 
 class AnimatedSvgExporter(BaseExporter):
@@ -107,12 +132,38 @@ class AnimatedSvgExporter(BaseExporter):
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         sampled = sample(animation, fps)
+        reveal = reveal_of(sampled.points, fps, self.options)
+        dashes = None if reveal is None else dash_offsets(reveal, sampled.points)
         lines = [_header(*animation.canvas_size, sampled.frames)]
         for s in range(sampled.points.shape[1]):
-            lines.extend(self._stroke(sampled, s))
+            stroke = self._stroke(sampled, s)
+            if dashes is not None:
+                stroke = self._drawn_on(stroke, sampled, dashes, s)
+            lines.extend(stroke)
         lines.append("</g>\n</svg>\n")
         with atomic_path(path) as temp:
             Path(temp).write_text("".join(lines), encoding="utf-8")
+
+    def _drawn_on(
+        self, stroke: list[str], sampled: Sampled, dashes: tuple[np.ndarray, np.ndarray], s: int
+    ) -> list[str]:
+        """Stroke ``s``'s lines with its reveal: the dash attributes on the ``<path>`` (frame
+        0's) and an ``<animate>`` of ``stroke-dashoffset``, linear between keyframes at every
+        frame of the reveal, held before and after it."""
+        offsets, dash = dashes[0][:, s], dashes[1][s]
+        p = self.options.precision
+        drawing = np.nonzero(offsets > 0)[0]
+        frames = sorted({0, *drawing.tolist(), *(drawing + 1).tolist()} & set(range(len(offsets))))
+        count = sampled.frames
+        times = [number(k / count, 6) for k in frames] + ["1"]
+        values = [number(offsets[k], p) for k in frames] + [number(offsets[frames[-1]], p)]
+        animate = (
+            f'<animate attributeName="stroke-dashoffset" dur="{number(count / sampled.fps, 6)}s" '
+            f'repeatCount="indefinite" calcMode="linear" keyTimes="{";".join(times)}" '
+            f'values="{";".join(values)}"/>\n'
+        )
+        opening = stroke[0].replace(">\n", f"{_dash(dash, offsets[0], p)}>\n", 1)
+        return [opening, animate, *stroke[1:]]
 
     def _stroke(self, sampled: Sampled, s: int) -> list[str]:
         p = self.options.precision
@@ -179,7 +230,9 @@ class SvgFramesExporter(BaseExporter):
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         sampled = sample(animation, fps)
+        reveal = reveal_of(sampled.points, fps, self.options)
+        dashes = None if reveal is None else dash_offsets(reveal, sampled.points)
         with atomic_path(path, directory=True) as folder:
             for k in range(sampled.frames):
-                text = static_svg(sampled, k, animation.canvas_size, self.options.precision)
+                text = static_svg(sampled, k, animation.canvas_size, self.options.precision, dashes)
                 (Path(folder) / f"frame_{k:05d}.svg").write_text(text, encoding="utf-8")
