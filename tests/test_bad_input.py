@@ -203,6 +203,10 @@ CASES = [
      "does not record"),
     ("export-overlay-colour", "export {good_dmt} --exporter overlay -O exporter.colour=red "
      "-o {out}.mp4", 1, "#RRGGBB"),
+    ("export-colour-bad", "export {good_dmt} --exporter svg -O exporter.colour=#000000,red "
+     "-o {out}.svg", 1, "colour 'red' is not #RRGGBB"),
+    ("export-mp4-transparent", "export {good_dmt} --exporter mp4 -O exporter.background="
+     "transparent -o {out}.mp4", 1, "no transparency"),
     ("export-reveal-too-long", "export {good_dmt} --exporter lottie -O exporter.reveal=60 "
      "-o {out}.json", 1, "give a shorter reveal"),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),

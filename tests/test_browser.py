@@ -27,6 +27,7 @@ from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter
 from tests.test_exporters import iou, skia_frame
 from tests.test_reveal import REVEAL, SHOWN, check_reveal, reveal_animation
+from tests.test_style import SIZE, STYLED, bars, check_styled, rgb_over_white
 
 WEB = Path(__file__).parent / "web"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -67,6 +68,7 @@ def served(tmp_path_factory: pytest.TempPathFactory):
         AnimatedSvgExporter(AnimatedSvgExporter.Options(**options)).export(
             drawn, root / f"{name}.svg", FPS
         )
+    AnimatedSvgExporter(AnimatedSvgExporter.Options(**STYLED)).export(bars(), root / "bars.svg", 4)
     looped = samples.loop_animation(fps=FPS)
     LottieExporter().export(looped, root / "loop.json", FPS)
     AnimatedSvgExporter().export(looped, root / "loop.svg", FPS)
@@ -200,3 +202,9 @@ def test_strokes_draw_themselves_on_in_chromium(served) -> None:
             shown[name] = {k: np.asarray(Image.open(root / f"{name}-{player}{k}.png").convert("L"),
                                          dtype=np.float64) for k in SHOWN}  # fmt: skip
         check_reveal(shown["reveal"], shown["plain"], f"chromium {player}")
+
+
+def test_chromium_draws_the_svg_in_its_style(served) -> None:
+    root, url, _ = served
+    shoot(root, *SIZE, [{"url": f"{url}/bars.svg", "seek": 0.0, "out": str(root / "bars.png")}])
+    check_styled(rgb_over_white(Image.open(root / "bars.png")), "chromium svg")

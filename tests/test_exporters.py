@@ -212,7 +212,8 @@ def test_svg_and_lottie_carry_the_control_points(animation, tmp_path: Path) -> N
     every_frame = LottieExporter.Options(precision=3, tolerance=0)
     LottieExporter(every_frame).export(animation, tmp_path / "a.json", fps)
     document = json.loads((tmp_path / "a.json").read_text())
-    sketch, *strokes = document["layers"]  # a null parent, then a shape layer per stroke
+    sketch, *on_top = document["layers"]  # a null parent, then a layer per stroke, top first
+    strokes = on_top[::-1]  # in drawing order: the last stroke is on top, as SVG paints it
     assert sketch["ty"] == 3 and [layer["nm"] for layer in strokes[:3]] == [
         "stroke 01", "stroke 02", "stroke 03"
     ]  # fmt: skip

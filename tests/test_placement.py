@@ -16,7 +16,8 @@ from dmt_core import SketchAnimation, samples
 from dmt_core.errors import InputError
 from dmt_core.export import export_animation
 from dmt_core.placement import CanvasBox, in_video_frame, place
-from dmt_plugins.exporters.overlay import OverlayExporter, parse_colour
+from dmt_plugins.exporters.overlay import OverlayExporter
+from dmt_plugins.exporters.style import parse_colour
 from dmt_plugins.exporters.svg import AnimatedSvgExporter
 
 BOX = (30.5, -12.0, 160.0)

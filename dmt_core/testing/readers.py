@@ -80,7 +80,8 @@ def _lottie(document: dict[str, Any]) -> ReadBack:
     points = None
     layers = document.get("layers", [])
     if layers and all(_identity_transform(layer.get("ks", {})) for layer in layers):
-        paths = [p for layer in layers for p in _lottie_paths(layer.get("shapes", []))]
+        # Lottie lists its layers top first: in painting order they are the other way round.
+        paths = [p for layer in layers[::-1] for p in _lottie_paths(layer.get("shapes", []))]
         points = np.array(paths, np.float64) + CORNER_TO_CENTRE if paths else None
     size = (int(document["w"]), int(document["h"]))
     return ReadBack(frames, size, frames / float(document["fr"]), points)

@@ -20,6 +20,7 @@ from dmt_core.archive import write_member
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_plugins.exporters.lottie import LottieOptions, lottie_json
+from dmt_plugins.exporters.style import check_style
 
 ANIMATION_ID = "sketch"
 
@@ -39,6 +40,9 @@ class DotLottieExporter(BaseExporter):
     summary: ClassVar[str] = "dotLottie (.lottie): the Lottie export zipped with its manifest"
     suffix: ClassVar[str] = ".lottie"
     Options: ClassVar[type] = LottieOptions
+
+    def validate(self) -> None:
+        check_style(self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         members = {

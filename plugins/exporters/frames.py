@@ -1,25 +1,21 @@
 """What every frame-based exporter needs: the animation sampled at the output frame rate, the
-strokes' names, and an independent raster of it.
-
-The raster is drawn with Pillow (4x supersampled polylines, round caps and joins, box-filtered
-down), deliberately not with the differentiable rasterizer, so that exported pictures are a
-second opinion on the optimised strokes rather than a copy of them.
-"""
+strokes' names, and an independent raster of it (:mod:`.paint`)."""
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dmt_core.animation import SketchAnimation
+from dmt_plugins.exporters.reveal import RevealOptions
+from dmt_plugins.exporters.style import StyleOptions
 
 if TYPE_CHECKING:
     from dmt_plugins.exporters.reveal import Reveal
+    from dmt_plugins.exporters.style import Style
 
-SUPERSAMPLE = 4
 PIECES_PER_CUBIC = 24
 
 
@@ -58,10 +54,17 @@ class Sampled:
         )
 
 
-def sample(animation: SketchAnimation, fps: float) -> Sampled:
+def sample(animation: SketchAnimation, fps: float, width_scale: float = 1.0) -> Sampled:
+    """The animation at ``fps``, its widths times ``width_scale`` (a style's)."""
     times = animation.frame_times(fps)
-    points, widths = animation.control_points(times), animation.widths_at(times)
+    points, widths = animation.control_points(times), animation.widths_at(times) * width_scale
     return Sampled(times, points, widths, float(fps), animation.loops)
+
+
+@dataclass(frozen=True)
+class DrawingOptions(StyleOptions, RevealOptions):
+    """What every exporter that draws strokes takes: a style (:mod:`.style`) and a draw-on
+    reveal (:mod:`.reveal`)."""
 
 
 def stroke_name(index: int, count: int) -> str:
@@ -85,39 +88,28 @@ def draw_frame(
     size: tuple[int, int],
     drawn: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(S, P, 2) strokes with (S,) widths -> (H, W) uint8 grey, 255 = paper, black ink;
-    ``drawn`` (S,): the share of each stroke's length to draw (a reveal), else all of it."""
-    from PIL import Image, ImageDraw
+    """(S, P, 2) strokes with (S,) widths -> (H, W) uint8 grey, 255 = paper, black ink
+    (:func:`.paint.paint_frame` in the plain style); ``drawn`` (S,): the share of each
+    stroke's length to draw (a reveal), else all of it."""
+    from dmt_plugins.exporters.paint import paint_frame
+    from dmt_plugins.exporters.style import plain_style
 
-    from dmt_plugins.exporters.reveal import cut
-
-    width, height = size
-    shares = np.ones(len(points)) if drawn is None else drawn
-    canvas = Image.new("L", (width * SUPERSAMPLE, height * SUPERSAMPLE), 255)
-    draw = ImageDraw.Draw(canvas)
-    for stroke, stroke_width, share in zip(points, widths, shares, strict=True):
-        if stroke_width <= 0 or share <= 0:
-            continue
-        line = (cut(polyline(stroke), share) + 0.5) * SUPERSAMPLE - 0.5
-        # Pillow fills polygon and ellipse boundaries inclusively: a quarter subpixel comes off.
-        radius = max(0.5, stroke_width * SUPERSAMPLE / 2 - 0.25)
-        # Each piece as an exact capsule (Pillow's own wide lines come out thin on diagonals).
-        direction = np.diff(line, axis=0)
-        length = np.linalg.norm(direction, axis=1, keepdims=True)
-        normal = (
-            np.stack([-direction[:, 1], direction[:, 0]], -1) / np.maximum(length, 1e-9) * radius
-        )
-        for (a, b), n in zip(itertools.pairwise(line), normal, strict=True):
-            draw.polygon([tuple(a + n), tuple(b + n), tuple(b - n), tuple(a - n)], fill=0)
-        for x, y in line:
-            draw.ellipse([x - radius, y - radius, x + radius, y + radius], fill=0)
-    small = canvas.resize((width, height), Image.Resampling.BOX)
-    return np.asarray(small, dtype=np.uint8)
+    return paint_frame(points, widths, size, plain_style(len(points)), drawn)[..., 0]
 
 
-def draw_frames(sampled: Sampled, size: tuple[int, int], reveal: Reveal | None = None):
-    """Yield the (H, W) uint8 grey raster of every output frame (as far as ``reveal`` has
-    drawn each stroke)."""
+def draw_frames(
+    sampled: Sampled,
+    size: tuple[int, int],
+    reveal: Reveal | None = None,
+    style: Style | None = None,
+):
+    """Yield every output frame: (H, W) uint8 grey (black on white), or with ``style``
+    (:mod:`.style`) (H, W, 4) RGBA; each stroke as far as ``reveal`` has drawn it."""
+    from dmt_plugins.exporters.paint import paint_frame
+
     for k in range(sampled.frames):
         drawn = None if reveal is None else reveal.drawn(k)
-        yield draw_frame(sampled.points[k], sampled.widths[k], size, drawn)
+        if style is None:
+            yield draw_frame(sampled.points[k], sampled.widths[k], size, drawn)
+        else:
+            yield paint_frame(sampled.points[k], sampled.widths[k], size, style, drawn)

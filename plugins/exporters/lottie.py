@@ -1,10 +1,12 @@
 """The ``lottie`` exporter: Lottie JSON (plays in lottie-web, After Effects' Bodymovin format).
 
-One shape layer per stroke (``stroke 01``, ``stroke 02``, ... in drawing order, the first on
-top), each parented to one null layer (``sketch``), so an editor can select, rename and
-recolour a stroke and a player can address it by keypath (``stroke 03.stroke.ink``); each holds
-one group (``stroke``) of an animated path (``sh``) and an animated stroke (``st``: black, round
-caps and joins). Keyframes only where the motion needs them
+One shape layer per stroke (``stroke 01``, ``stroke 02``, ...), each parented to one null
+layer (``sketch``), so an editor can select, rename and recolour a stroke and a player can
+address it by keypath (``stroke 03.stroke.ink``); the layers are listed last stroke first, so
+that stroke 01 is drawn first and the last on top, as SVG and the rasters paint them. Each
+holds one group (``stroke``) of an animated path (``sh``) and an animated stroke (``st``: the
+style's colour, opacity, caps and joins, :mod:`.style`; a ``background`` colour is a solid
+layer under them all). Keyframes only where the motion needs them
 (:mod:`.keyframes`: every control point and width within ``tolerance`` pixels of its exact
 value at every output frame, as the file plays), each with its Bezier easing to the next
 (``o``/``i`` on every keyframe but the last, which lottie-web needs to draw at all); with
@@ -33,7 +35,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import sample, stroke_name
+from dmt_plugins.exporters.frames import DrawingOptions, sample, stroke_name
 from dmt_plugins.exporters.keyframes import (
     Easing,
     Keyframes,
@@ -42,11 +44,12 @@ from dmt_plugins.exporters.keyframes import (
     fit_keyframes,
     tolerance_option,
 )
-from dmt_plugins.exporters.reveal import Reveal, RevealOptions, reveal_of
+from dmt_plugins.exporters.reveal import Reveal, reveal_of
+from dmt_plugins.exporters.style import Style, check_style, hex_colour, style_of
 
 
 @dataclass(frozen=True)
-class LottieOptions(RevealOptions):
+class LottieOptions(DrawingOptions):
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
     tolerance: float = tolerance_option("a keyframe every frame")
     hold: bool = option(False, "hold each frame (step): a keyframe every frame, no tolerance")
@@ -107,57 +110,25 @@ def placed_keyframes(values: np.ndarray, options: LottieOptions) -> Keyframes:
     return fit_keyframes(values, options.tolerance, Written(options.precision))
 
 
+CAPS = {"butt": 1, "round": 2, "square": 3}
+JOINS = {"miter": 1, "round": 2, "bevel": 3}
+
+
 def lottie_document(
     animation: SketchAnimation, fps: float, options: LottieOptions
 ) -> dict[str, Any]:
-    sampled = sample(animation, fps)
+    style = style_of(animation, options, lottie=True)
+    sampled = sample(animation, fps, style.width_scale)
     count = sampled.frames
     width, height = animation.canvas_size
-    seam_points, seam_widths = sampled.through_seam()  # a loop's last keyframe sits at op
-    points = seam_points + 0.5
-    precision, hold = options.precision, options.hold
     reveal = reveal_of(sampled.points, fps, options)
-    groups = []
-    for s in range(points.shape[1]):
-        placed = placed_keyframes(points[:, s], options)
-        shapes = [[bezier_shape(value, precision)] for value in placed.values]
-        path = {"a": 1, "k": keyframe_list(shapes, placed, hold, False)}
-        widths = np.round(seam_widths[:, s].astype(np.float64), precision)
-        if np.all(widths == widths[0]):  # a width that never changes needs no keyframes
-            width_property = {"a": 0, "k": _number(widths[0])}
-        else:
-            placed = placed_keyframes(seam_widths[:, s, None, None], options)
-            values = [[_number(value[0, 0])] for value in placed.values]
-            width_property = {"a": 1, "k": keyframe_list(values, placed, hold, True)}
-        groups.append(
-            {
-                "ty": "gr",
-                "nm": "stroke",
-                "it": [
-                    {"ty": "sh", "nm": "path", "ks": path},
-                    *([] if reveal is None else [draw_on(reveal, s)]),
-                    {
-                        "ty": "st",
-                        "nm": "ink",
-                        "c": {"a": 0, "k": [0, 0, 0, 1]},
-                        "o": {"a": 0, "k": 100},
-                        "w": width_property,
-                        "lc": 2,
-                        "lj": 2,
-                    },
-                    {
-                        "ty": "tr",
-                        "a": {"a": 0, "k": [0, 0]},
-                        "p": {"a": 0, "k": [0, 0]},
-                        "s": {"a": 0, "k": [100, 100]},
-                        "r": {"a": 0, "k": 0},
-                        "o": {"a": 0, "k": 100},
-                    },
-                ],
-            }
-        )
+    seam_points, seam_widths = sampled.through_seam()  # a loop's last keyframe sits at op
+    groups = [
+        _stroke_group(seam_points[:, s] + 0.5, seam_widths[:, s], options, style, s, reveal)
+        for s in range(sampled.points.shape[1])
+    ]
     parent = {"ty": 3, "nm": "sketch", "ind": 1, **_layer_timing(count)}
-    layers = [parent] + [
+    strokes = [
         {
             "ty": 4,
             "nm": stroke_name(s, len(groups)),
@@ -168,6 +139,10 @@ def lottie_document(
         }
         for s, group in enumerate(groups)
     ]
+    # Lottie draws its first layer on top: the last stroke comes first, as SVG paints it last.
+    layers = [parent, *reversed(strokes)]
+    if style.background is not None:
+        layers.append(_background(style.background, width, height, count))
     return {
         "v": "5.7.0",
         "nm": "dmt sketch",
@@ -178,6 +153,57 @@ def lottie_document(
         "h": height,
         "layers": layers,
     }
+
+
+def _stroke_group(
+    points: np.ndarray,
+    widths: np.ndarray,
+    options: LottieOptions,
+    style: Style,
+    s: int,
+    reveal: Reveal | None,
+) -> dict[str, Any]:
+    """Stroke ``s``'s group: its path (``points`` (K, P, 2), Lottie pixels), its draw-on
+    trim where there is a reveal, its stroke (``widths`` (K,)) and an identity transform."""
+    precision, hold = options.precision, options.hold
+    placed = placed_keyframes(points, options)
+    shapes = [[bezier_shape(value, precision)] for value in placed.values]
+    path = {"a": 1, "k": keyframe_list(shapes, placed, hold, False)}
+    rounded = np.round(widths.astype(np.float64), precision)
+    if np.all(rounded == rounded[0]):  # a width that never changes needs no keyframes
+        width_property = {"a": 0, "k": _number(rounded[0])}
+    else:
+        placed = placed_keyframes(widths[:, None, None], options)
+        values = [[_number(value[0, 0])] for value in placed.values]
+        width_property = {"a": 1, "k": keyframe_list(values, placed, hold, True)}
+    colour = [_number(round(c / 255, 4)) for c in style.colours[s]] + [1]
+    ink = {
+        "ty": "st",
+        "nm": "ink",
+        "c": {"a": 0, "k": colour},
+        "o": {"a": 0, "k": _number(round(100 * style.opacity, 2))},
+        "w": width_property,
+        "lc": CAPS[style.cap],
+        "lj": JOINS[style.join],
+        **({"ml": 4} if style.join == "miter" else {}),
+    }
+    transform = {
+        "ty": "tr",
+        "a": {"a": 0, "k": [0, 0]},
+        "p": {"a": 0, "k": [0, 0]},
+        "s": {"a": 0, "k": [100, 100]},
+        "r": {"a": 0, "k": 0},
+        "o": {"a": 0, "k": 100},
+    }
+    trim = [] if reveal is None else [draw_on(reveal, s)]
+    items = [{"ty": "sh", "nm": "path", "ks": path}, *trim, ink, transform]
+    return {"ty": "gr", "nm": "stroke", "it": items}
+
+
+def _background(colour: tuple[int, int, int], width: int, height: int, count: int) -> dict:
+    """A solid layer of the page's colour under the strokes."""
+    return {"ty": 1, "nm": "background", "ind": 0, "sc": hex_colour(colour), "sw": width,
+            "sh": height, **_layer_timing(count)}  # fmt: skip
 
 
 def draw_on(reveal: Reveal, s: int) -> dict[str, Any]:
@@ -214,6 +240,9 @@ class LottieExporter(BaseExporter):
     summary: ClassVar[str] = "Lottie JSON (lottie-web, Bodymovin), keyframes fitted to the motion"
     suffix: ClassVar[str] = ".json"
     Options: ClassVar[type] = LottieOptions
+
+    def validate(self) -> None:
+        check_style(self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         with atomic_path(path) as temp:

@@ -22,6 +22,7 @@ from dmt_core.options import option
 from dmt_core.placement import canvas_record, in_video_frame
 from dmt_plugins.exporters.frames import Sampled, draw_frame, sample
 from dmt_plugins.exporters.raster import write_mp4
+from dmt_plugins.exporters.style import parse_colour
 
 if TYPE_CHECKING:
     from dmt_core.video import Video
@@ -34,14 +35,6 @@ class OverlayOptions:
         0.35, "how far the video is washed towards white (0: as shot)", minimum=0, maximum=1
     )
     video: str = option("", "the source video (default: the one the animation records)")
-
-
-def parse_colour(text: str) -> np.ndarray:
-    """``#RRGGBB`` -> (3,) float RGB in [0, 255]."""
-    digits = text.removeprefix("#")
-    if len(digits) != 6 or any(c not in "0123456789abcdefABCDEF" for c in digits):
-        raise InputError(f"overlay colour {text!r} is not #RRGGBB (for example '#0050ff')")
-    return np.array([int(digits[i : i + 2], 16) for i in (0, 2, 4)], np.float64)
 
 
 class OverlayExporter(BaseExporter):
@@ -88,7 +81,7 @@ class OverlayExporter(BaseExporter):
     def _frames(self, sampled: Sampled, video: Video, under: np.ndarray) -> Iterator[np.ndarray]:
         """Each output frame: the video frame ``under`` it (the nearest source frame in time),
         faded, the ink over it."""
-        ink = parse_colour(self.options.colour)
+        ink = np.asarray(parse_colour(self.options.colour), np.float64)
         for k, index in enumerate(under):
             frame = video.frame(int(index)).astype(np.float64)
             paper = frame + self.options.fade * (255.0 - frame)

@@ -41,7 +41,8 @@ def play_lottie(path: Path) -> Played:
     document = json.loads(Path(path).read_text())
     frames = np.arange(document["ip"], document["op"], dtype=np.float64)
     points, widths = [], []
-    strokes = [layer for layer in document["layers"] if layer["ty"] == 4]  # one per stroke
+    # One layer per stroke, listed top first: the painting order is the other way round.
+    strokes = [layer for layer in document["layers"][::-1] if layer["ty"] == 4]
     for group in (shape for layer in strokes for shape in layer["shapes"]):
         items = {item["ty"]: item for item in group["it"]}
         shapes = _lottie_property(items["sh"]["ks"], frames, _bezier_points)

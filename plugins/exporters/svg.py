@@ -30,13 +30,14 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import Sampled, sample, stroke_name
+from dmt_plugins.exporters.frames import DrawingOptions, Sampled, sample, stroke_name
 from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
-from dmt_plugins.exporters.reveal import RevealOptions, dash_offsets, reveal_of
+from dmt_plugins.exporters.reveal import dash_offsets, reveal_of
+from dmt_plugins.exporters.style import WHITE, Style, check_style, hex_colour, style_of
 
 
 @dataclass(frozen=True)
-class SvgOptions(RevealOptions):
+class SvgOptions(DrawingOptions):
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
 
 
@@ -73,22 +74,36 @@ def svg_path(q, precision: int) -> str:
     return "".join(parts)
 
 
-def _header(width: int, height: int, frames: int | None = None) -> str:
-    """The document's start; an animated one records its output frames in ``data-frames`` (its
-    keyTimes list only the keyframes)."""
+def _header(width: int, height: int, style: Style, frames: int | None = None) -> str:
+    """The document's start: the page (``style.background``; none where transparent) and the
+    group whose attributes every stroke shares; an animated document records its output frames
+    in ``data-frames`` (its keyTimes list only the keyframes)."""
     counted = f' data-frames="{frames}"' if frames is not None else ""
+    page = ""
+    if style.background is not None:
+        fill = "white" if style.background == WHITE else hex_colour(style.background)
+        page = f'<rect width="100%" height="100%" fill="{fill}"/>\n'
+    shared = style.one_colour
+    ink = (
+        ""
+        if shared is None
+        else f' stroke="{"black" if shared == (0, 0, 0) else hex_colour(shared)}"'
+    )
+    opacity = "" if style.opacity == 1 else f' stroke-opacity="{number(style.opacity, 4)}"'
     return (
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-        f'viewBox="0 0 {width} {height}"{counted}>\n'
-        '<rect width="100%" height="100%" fill="white"/>\n'
-        '<g fill="none" stroke="black" stroke-linecap="round" stroke-linejoin="round">\n'
+        f'viewBox="0 0 {width} {height}"{counted}>\n{page}'
+        f'<g fill="none"{ink} stroke-linecap="{style.cap}" stroke-linejoin="{style.join}"'
+        f"{opacity}>\n"
     )
 
 
-def _identity(s: int, sampled: Sampled) -> str:
+def _identity(s: int, sampled: Sampled, style: Style) -> str:
     """Stroke ``s``'s ``id`` (``stroke-01``, ...) and ``class`` (``stroke``), so an editor or a
-    stylesheet can select each."""
-    return f'id="{stroke_name(s, sampled.points.shape[1]).replace(" ", "-")}" class="stroke"'
+    stylesheet can select each; its own ``stroke`` colour where the strokes' colours differ."""
+    name = stroke_name(s, sampled.points.shape[1]).replace(" ", "-")
+    own = "" if style.one_colour is not None else f' stroke="{hex_colour(style.colours[s])}"'
+    return f'id="{name}" class="stroke"{own}'
 
 
 def static_svg(
@@ -96,18 +111,20 @@ def static_svg(
     k: int,
     size: tuple[int, int],
     precision: int,
+    style: Style,
     dashes: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> str:
-    """Frame ``k`` as a static SVG; ``dashes`` (:func:`.reveal.dash_offsets`) draw each stroke
-    only as far as a reveal has got."""
-    lines = [_header(*size)]
+    """Frame ``k`` as a static SVG in ``style``; ``dashes`` (:func:`.reveal.dash_offsets`) draw
+    each stroke only as far as a reveal has got."""
+    lines = [_header(*size, style)]
     for s in range(sampled.points.shape[1]):
         width = number(sampled.widths[k, s], precision)
         dashed = ""
         if dashes is not None and dashes[0][k, s] > 0:
             dashed = _dash(dashes[1][s], dashes[0][k, s], precision)
         lines.append(
-            f'<path {_identity(s, sampled)} d="{path_data(sampled.points[k, s], precision)}" '
+            f"<path {_identity(s, sampled, style)} "
+            f'd="{path_data(sampled.points[k, s], precision)}" '
             f'stroke-width="{width}"{dashed}/>\n'
         )
     lines.append("</g>\n</svg>\n")
@@ -130,13 +147,17 @@ class AnimatedSvgExporter(BaseExporter):
     suffix: ClassVar[str] = ".svg"
     Options: ClassVar[type] = AnimatedSvgOptions
 
+    def validate(self) -> None:
+        check_style(self.options)
+
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        sampled = sample(animation, fps)
+        style = style_of(animation, self.options)
+        sampled = sample(animation, fps, style.width_scale)
         reveal = reveal_of(sampled.points, fps, self.options)
         dashes = None if reveal is None else dash_offsets(reveal, sampled.points)
-        lines = [_header(*animation.canvas_size, sampled.frames)]
+        lines = [_header(*animation.canvas_size, style, sampled.frames)]
         for s in range(sampled.points.shape[1]):
-            stroke = self._stroke(sampled, s)
+            stroke = self._stroke(sampled, s, style)
             if dashes is not None:
                 stroke = self._drawn_on(stroke, sampled, dashes, s)
             lines.extend(stroke)
@@ -165,7 +186,7 @@ class AnimatedSvgExporter(BaseExporter):
         opening = stroke[0].replace(">\n", f"{_dash(dash, offsets[0], p)}>\n", 1)
         return [opening, animate, *stroke[1:]]
 
-    def _stroke(self, sampled: Sampled, s: int) -> list[str]:
+    def _stroke(self, sampled: Sampled, s: int, style: Style) -> list[str]:
         p = self.options.precision
         # Discrete timing shows the K frames; spline timing also eases into a loop's seam.
         points, widths = (
@@ -177,7 +198,7 @@ class AnimatedSvgExporter(BaseExporter):
             "stroke-width": (widths[:, s, None, None], lambda v: number(v[0, 0], p)),
         }
         every = {key: [text(v) for v in exact] for key, (exact, text) in animated.items()}
-        lines = [f'<path {_identity(s, sampled)} d="{every["d"][0]}" '
+        lines = [f'<path {_identity(s, sampled, style)} d="{every["d"][0]}" '
                  f'stroke-width="{every["stroke-width"][0]}">\n']  # fmt: skip
         for attribute, (exact, text) in animated.items():
             # A value that never changes needs no <animate> (tolerance 0 keeps every one).
@@ -228,11 +249,17 @@ class SvgFramesExporter(BaseExporter):
     stem: ClassVar[str] = "sketch-svg-frames"
     Options: ClassVar[type] = SvgOptions
 
+    def validate(self) -> None:
+        check_style(self.options)
+
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        sampled = sample(animation, fps)
+        style = style_of(animation, self.options)
+        sampled = sample(animation, fps, style.width_scale)
         reveal = reveal_of(sampled.points, fps, self.options)
         dashes = None if reveal is None else dash_offsets(reveal, sampled.points)
         with atomic_path(path, directory=True) as folder:
             for k in range(sampled.frames):
-                text = static_svg(sampled, k, animation.canvas_size, self.options.precision, dashes)
+                text = static_svg(
+                    sampled, k, animation.canvas_size, self.options.precision, style, dashes
+                )
                 (Path(folder) / f"frame_{k:05d}.svg").write_text(text, encoding="utf-8")
