@@ -85,6 +85,11 @@ class SketchAnimation:
                 raise FormatError(f"SketchAnimation.{key} must be positive, got {value!r}")
             object.__setattr__(self, key, value)
         check_basis(self.basis)
+        if self.basis in LOOPING_BASES and not np.array_equal(widths[0], widths[-1]):
+            raise FormatError(
+                "SketchAnimation: a looping animation's widths must end as they start "
+                "(widths[-1] == widths[0]: t = 1 is t = 0)"
+            )
         try:
             metadata = json.loads(json.dumps(dict(self.metadata)))
         except (TypeError, ValueError) as error:

@@ -102,15 +102,20 @@ def sample_animation(
 
 
 def loop_animation(
-    strokes: int = 8, count: int = 7, canvas_size: tuple[int, int] = (200, 160), fps: float = 10
+    strokes: int = 8,
+    count: int = 7,
+    canvas_size: tuple[int, int] = (200, 160),
+    fps: float = 10,
+    reach: float = 25,
 ) -> SketchAnimation:
     """A one-second seamless loop: ``strokes`` single-segment cubics 3-5 px wide whose control
-    points wander in the periodic basis (``count`` coefficients, up to 25 px from their
+    points wander in the periodic basis (``count`` coefficients, up to ``reach`` px from their
     place)."""
     plain = sample_animation(strokes=strokes, degree=0, canvas_size=canvas_size, fps=fps)
-    wobble = np.random.default_rng(4).uniform(-25, 25, (strokes, 4, count, 2))
+    wobble = np.random.default_rng(4).uniform(-reach, reach, (strokes, 4, count, 2))
     coefficients = (plain.coefficients + wobble).astype(np.float32)
-    return SketchAnimation(coefficients, plain.widths * 2, canvas_size, 1.0, fps, "periodic")
+    widths = np.full((1, strokes), 4.0, np.float32)  # a loop's widths end as they start
+    return SketchAnimation(coefficients, widths, canvas_size, 1.0, fps, "periodic")
 
 
 def stroke_scene(kind: str, strokes: int, size: int) -> Any:

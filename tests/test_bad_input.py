@@ -207,6 +207,10 @@ CASES = [
      "-o {out}.svg", 1, "colour 'red' is not #RRGGBB"),
     ("export-mp4-transparent", "export {good_dmt} --exporter mp4 -O exporter.background="
      "transparent -o {out}.mp4", 1, "no transparency"),
+    ("export-sticker-page", "export {good_dmt} --exporter sticker -O exporter.background="
+     "#ffffff -o {out}.tgs", 1, "Telegram refuses solid layers"),
+    ("export-sticker-budget", "export {good_dmt} --exporter sticker -O exporter.max_bytes="
+     "100000 -o {out}.tgs", 2, "max_bytes"),
     ("export-reveal-too-long", "export {good_dmt} --exporter lottie -O exporter.reveal=60 "
      "-o {out}.json", 1, "give a shorter reveal"),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),

@@ -27,6 +27,7 @@ from dmt_plugins.exporters.raster import (
     PngFramesExporter,
     gif_durations_cs,
 )
+from dmt_plugins.exporters.sticker import StickerExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter, SvgFramesExporter
 
 SVG = "{http://www.w3.org/2000/svg}"
@@ -69,6 +70,20 @@ class TestDotLottie(ExporterContract):
     def test_holds_the_manifest_and_one_animation(self, instance, tmp_path) -> None:
         with zipfile.ZipFile(self._export(instance, tmp_path)) as archive:
             assert archive.namelist() == ["manifest.json", "a/sketch.json"]
+
+
+class TestSticker(ExporterContract):
+    """A sticker is 512 px at 60 fps whatever it is given: the kit's checks at 60 fps."""
+
+    plugin = StickerExporter
+    distribution = "dmt-sketch"
+    export_fps = 60
+
+    def expected_canvas_size(self, animation: SketchAnimation) -> tuple[int, int]:
+        return (512, 512)
+
+    def test_follows_the_frame_rate(self, instance, tmp_path) -> None:
+        pytest.skip("a sticker plays at 60 fps whatever rate it is given (Telegram's rule)")
 
 
 class TestGif(ExporterContract):

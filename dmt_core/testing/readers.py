@@ -2,10 +2,10 @@
 class does not override ``read_back``: what a file says about its frames, canvas and duration,
 and where it draws its first frame.
 
-Known: ``.dmt``; Lottie (``.json``, ``.lottie``); SVG (a file, animated with SMIL or not); GIF;
-MP4; and folders of numbered PNG or SVG frames. Vector formats put pixel (i, j) over
-[i, i + 1) x [j, j + 1); the points read here are converted to dmt's (pixel centres at
-integers) by subtracting 0.5.
+Known: ``.dmt``; Lottie (``.json``, ``.lottie``, Telegram's gzipped ``.tgs``); SVG (a file,
+animated with SMIL or not); GIF; MP4; and folders of numbered PNG or SVG frames. Vector formats
+put pixel (i, j) over [i, i + 1) x [j, j + 1); the points read here are converted to dmt's
+(pixel centres at integers) by subtracting 0.5.
 """
 
 from __future__ import annotations
@@ -66,6 +66,13 @@ def _read_dmt(path: Path) -> ReadBack:
 def _read_lottie_json(path: Path) -> ReadBack | None:
     document = json.loads(path.read_text(encoding="utf-8"))
     return _lottie(document) if isinstance(document, dict) and "fr" in document else None
+
+
+def _read_tgs(path: Path) -> ReadBack:
+    """A Telegram sticker: a gzipped Lottie document."""
+    import gzip
+
+    return _lottie(json.loads(gzip.decompress(path.read_bytes())))
 
 
 def _read_dotlottie(path: Path) -> ReadBack | None:
@@ -218,6 +225,7 @@ _READERS = {
     ".dmt": _read_dmt,
     ".json": _read_lottie_json,
     ".lottie": _read_dotlottie,
+    ".tgs": _read_tgs,
     ".svg": _read_svg,
     ".gif": _read_gif,
     ".mp4": _read_mp4,

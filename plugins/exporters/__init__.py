@@ -27,6 +27,11 @@ _EXPORTERS = (
         "dotlottie",
         "dotLottie (.lottie): the Lottie export zipped with its manifest",
     ),
+    (
+        "sticker:StickerExporter",
+        "sticker",
+        "Telegram animated sticker (.tgs): 512 px, 60 fps, <= 3 s, <= 64 KB",
+    ),
     ("raster:GifExporter", "gif", "animated GIF, looping, exact frame timing, compact palette"),
     ("raster:PngFramesExporter", "png", "a folder of anti-aliased PNG frames"),
     ("raster:Mp4Exporter", "mp4", "MP4 video of the sketch (OpenCV, mp4v)"),

@@ -8,6 +8,8 @@ timestamp, so the same animation gives the same bytes. Options are the Lottie ex
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
 import os
 import zipfile
@@ -19,7 +21,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.archive import write_member
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
-from dmt_plugins.exporters.lottie import LottieOptions, lottie_json
+from dmt_plugins.exporters.lottie import LottieOptions, budgeted, lottie_json
 from dmt_plugins.exporters.style import check_style
 
 ANIMATION_ID = "sketch"
@@ -45,10 +47,21 @@ class DotLottieExporter(BaseExporter):
         check_style(self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        members = {
-            "manifest.json": json.dumps(manifest(), separators=(",", ":")),
-            f"a/{ANIMATION_ID}.json": lottie_json(animation, fps, self.options),
-        }
-        with atomic_path(path) as temp, zipfile.ZipFile(Path(temp), "w") as archive:
-            for name, text in members.items():
-                write_member(archive, name, text, compresslevel=9)
+        def write(tolerance: float, precision: int) -> bytes:
+            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+            return dotlottie_bytes(lottie_json(animation, fps, options))
+
+        fitted = budgeted(write, self.options, Path(path).name)
+        with atomic_path(path) as temp:
+            Path(temp).write_bytes(fitted.data)
+
+
+def dotlottie_bytes(lottie: str) -> bytes:
+    """The dotLottie archive of one Lottie document."""
+    members = {"manifest.json": json.dumps(manifest(), separators=(",", ":")),
+               f"a/{ANIMATION_ID}.json": lottie}  # fmt: skip
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        for name, text in members.items():
+            write_member(archive, name, text, compresslevel=9)
+    return buffer.getvalue()

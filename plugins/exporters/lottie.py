@@ -23,8 +23,10 @@ draws at a keyframe is the rounded point itself.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -35,6 +37,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
+from dmt_plugins.exporters.budget import Fitted, budget_option, within_budget
 from dmt_plugins.exporters.frames import DrawingOptions, sample, stroke_name
 from dmt_plugins.exporters.keyframes import (
     Easing,
@@ -53,6 +56,7 @@ class LottieOptions(DrawingOptions):
     precision: int = option(2, "decimals kept in coordinates and widths", minimum=0, maximum=6)
     tolerance: float = tolerance_option("a keyframe every frame")
     hold: bool = option(False, "hold each frame (step): a keyframe every frame, no tolerance")
+    max_bytes: int = budget_option()
 
 
 def bezier_shape(points: np.ndarray, precision: int) -> dict[str, Any]:
@@ -245,8 +249,18 @@ class LottieExporter(BaseExporter):
         check_style(self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+        def write(tolerance: float, precision: int) -> bytes:
+            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+            return lottie_json(animation, fps, options).encode("utf-8")
+
+        fitted = budgeted(write, self.options, Path(path).name)
         with atomic_path(path) as temp:
-            Path(temp).write_text(lottie_json(animation, fps, self.options), encoding="utf-8")
+            Path(temp).write_bytes(fitted.data)
+
+
+def budgeted(write: Callable[[float, int], bytes], options: LottieOptions, what: str) -> Fitted:
+    """``write``'s bytes within ``options.max_bytes`` (:mod:`.budget`)."""
+    return within_budget(write, options.max_bytes, options.tolerance, options.precision, what)
 
 
 def lottie_json(animation: SketchAnimation, fps: float, options: LottieOptions) -> str:

@@ -18,6 +18,7 @@ lengths rather than ``pathLength``, which some renderers (ThorVG) ignore.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
+from dmt_plugins.exporters.budget import budget_option, within_budget
 from dmt_plugins.exporters.frames import DrawingOptions, Sampled, sample, stroke_name
 from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
 from dmt_plugins.exporters.reveal import dash_offsets, reveal_of
@@ -44,6 +46,7 @@ class SvgOptions(DrawingOptions):
 @dataclass(frozen=True)
 class AnimatedSvgOptions(SvgOptions):
     tolerance: float = tolerance_option("a discrete keyframe every frame")
+    max_bytes: int = budget_option()
 
 
 def number(value: float, precision: int) -> str:
@@ -151,6 +154,18 @@ class AnimatedSvgExporter(BaseExporter):
         check_style(self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+        def write(tolerance: float, precision: int) -> bytes:
+            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+            return AnimatedSvgExporter(options).text(animation, fps).encode("utf-8")
+
+        options = self.options
+        fitted = within_budget(write, options.max_bytes, options.tolerance, options.precision,
+                               Path(path).name)  # fmt: skip
+        with atomic_path(path) as temp:
+            Path(temp).write_bytes(fitted.data)
+
+    def text(self, animation: SketchAnimation, fps: float) -> str:
+        """The SVG document of ``animation`` at ``fps`` under this exporter's options."""
         style = style_of(animation, self.options)
         sampled = sample(animation, fps, style.width_scale)
         reveal = reveal_of(sampled.points, fps, self.options)
@@ -162,8 +177,7 @@ class AnimatedSvgExporter(BaseExporter):
                 stroke = self._drawn_on(stroke, sampled, dashes, s)
             lines.extend(stroke)
         lines.append("</g>\n</svg>\n")
-        with atomic_path(path) as temp:
-            Path(temp).write_text("".join(lines), encoding="utf-8")
+        return "".join(lines)
 
     def _drawn_on(
         self, stroke: list[str], sampled: Sampled, dashes: tuple[np.ndarray, np.ndarray], s: int
