@@ -32,6 +32,15 @@ def output_paths(exporters: Sequence[Any], folder: Path) -> list[Path]:
     return paths
 
 
+def check_exports(animation: SketchAnimation, exporters: Sequence[Any], fps: float) -> None:
+    """Each exporter's optional ``check`` (:meth:`dmt_core.interfaces.BaseExporter.check`):
+    refuses, before anything is written, an animation one of them could not write."""
+    for exporter in exporters:
+        check = getattr(exporter, "check", None)
+        if check is not None:
+            check(animation, fps)
+
+
 def export_animation(
     animation: SketchAnimation,
     exporters: Sequence[Any],
@@ -59,6 +68,7 @@ def export_animation(
         raise InputError(f"output frame rate must be positive, got {fps!r}")
     targets = [check_writable(p, force) for p in paths]
     placed = place(animation, placement)
+    check_exports(placed, exporters, rate)
     with ProgressStage(progress, "exporting", total=len(targets)) as stage:
         for exporter, target in zip(exporters, targets, strict=True):
             exporter.export(placed, target, rate)

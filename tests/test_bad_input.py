@@ -171,6 +171,8 @@ CASES = [
      "is 12000x12000 but the frames are 64x64"),
     ("run-config-unknown-setting", "run {frames} --config {run_key_toml} -o {out}", 2,
      "strokez"),
+    ("run-reveal-too-long", "run {frames} -o {out} --exporter lottie -O exporter.reveal=60 "
+     + FAST, 1, "give a shorter reveal"),
     ("run-loop-basis", "run {frames} --loop --basis power -o {out}", 2,
      "loop needs the periodic basis"),
     ("run-loop-follow", "run {frames} --loop --crop follow -o {out}", 2, "one square canvas"),

@@ -19,7 +19,7 @@ from dmt_core import __version__
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path, check_writable
 from dmt_core.errors import DmtError, InputError
-from dmt_core.export import export_animation, output_paths
+from dmt_core.export import check_exports, export_animation, output_paths
 from dmt_core.memory import peak_rss_mib, torch_peak_mib
 from dmt_core.notes import collect_notes
 from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
@@ -42,7 +42,7 @@ from dmt_core.pipeline.per_frame import optimise_per_frame
 from dmt_core.pipeline.plugins import Plugins
 from dmt_core.pipeline.prepare import Canvas, prepare
 from dmt_core.pipeline.saved_masks import save_canvas_masks
-from dmt_core.placement import DEFAULT_PLACEMENT, check_placement
+from dmt_core.placement import DEFAULT_PLACEMENT, check_placement, place
 from dmt_core.progress import ProgressCallback
 from dmt_core.tracks import Tracks
 from dmt_core.trajectory import default_degree
@@ -109,12 +109,17 @@ def run(
     config = config.resolved(len(canvas.frames))
     timings = {"prepare_s": time.perf_counter() - started}
     problem, degree = initial_problem(canvas, plugins, config)
+    # The exports refuse what they cannot write now, not after the optimisation: the initial
+    # trajectories have the final animation's strokes, duration and frame rate.
+    initial = _animation(problem.coefficients, problem, canvas, config, video, plugins,
+                         config.basis)  # fmt: skip
+    check_exports(place(initial, placement), plugins.exporters, fps_out or canvas.fps)
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     output.mkdir(parents=True, exist_ok=True)
     result, basis = _optimise(problem, canvas, plugins, config, output, checkpoint_every,
                               resume, progress)  # fmt: skip
     timings["optimise_s"] = sum(h["seconds"] for h in result.history)
-    animation = _animation(result, problem, canvas, config, video, plugins, basis)
+    animation = _animation(result.coefficients, problem, canvas, config, video, plugins, basis)
     animation.save(output / ANIMATION_NAME, force=True)
     canvas.tracks.save(output / TRACKS_NAME, force=True)
     save_canvas_masks(output / MASKS_NAME, canvas.masks, plugins.masker.name)
@@ -230,7 +235,7 @@ def _optimise(
 
 
 def _animation(
-    result: OptimisationResult,
+    coefficients: np.ndarray,
     problem: Problem,
     canvas: Canvas,
     config: RunConfig,
@@ -239,7 +244,7 @@ def _animation(
     basis: str,
 ) -> SketchAnimation:
     return SketchAnimation(
-        result.coefficients,
+        coefficients,
         problem.widths,
         (config.size, config.size),
         len(canvas.played) / canvas.fps,

@@ -21,6 +21,7 @@ from dmt_core.animation import SketchAnimation
 from dmt_core.archive import write_member
 from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
+from dmt_plugins.exporters.frames import check_drawing
 from dmt_plugins.exporters.lottie import LottieOptions, budgeted, lottie_json
 from dmt_plugins.exporters.style import check_style
 
@@ -45,6 +46,9 @@ class DotLottieExporter(BaseExporter):
 
     def validate(self) -> None:
         check_style(self.options)
+
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        check_drawing(animation, fps, self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         def write(tolerance: float, precision: int) -> bytes:

@@ -67,6 +67,14 @@ class DrawingOptions(StyleOptions, RevealOptions):
     reveal (:mod:`.reveal`)."""
 
 
+def check_drawing(animation: SketchAnimation, fps: float, options: DrawingOptions) -> None:
+    """What an exporter's ``check`` refuses for its drawing options: a reveal that would not
+    end within the animation played at ``fps``."""
+    from dmt_plugins.exporters.reveal import check_reveal
+
+    check_reveal(animation.num_strokes, animation.num_frames_at(fps), fps, options)
+
+
 def stroke_name(index: int, count: int) -> str:
     """The name of stroke ``index`` (0-based) of ``count`` in the files (a Lottie layer, an SVG
     element's id with the space as a hyphen): ``stroke 01`` ..., numbered from 1 and zero-padded

@@ -38,7 +38,7 @@ from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.budget import Fitted, budget_option, within_budget
-from dmt_plugins.exporters.frames import DrawingOptions, sample, stroke_name
+from dmt_plugins.exporters.frames import DrawingOptions, check_drawing, sample, stroke_name
 from dmt_plugins.exporters.keyframes import (
     Easing,
     Keyframes,
@@ -247,6 +247,9 @@ class LottieExporter(BaseExporter):
 
     def validate(self) -> None:
         check_style(self.options)
+
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        check_drawing(animation, fps, self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         def write(tolerance: float, precision: int) -> bytes:

@@ -16,7 +16,7 @@ from dmt_core.atomic import atomic_path
 from dmt_core.errors import DmtError, InputError
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import DrawingOptions, draw_frames, sample
+from dmt_plugins.exporters.frames import DrawingOptions, check_drawing, draw_frames, sample
 from dmt_plugins.exporters.reveal import reveal_of
 from dmt_plugins.exporters.style import check_style, style_of
 
@@ -54,6 +54,9 @@ class RasterExporter(BaseExporter):
 
     def validate(self) -> None:
         check_style(self.options)
+
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        check_drawing(animation, fps, self.options)
 
 
 @dataclass(frozen=True)
@@ -101,8 +104,10 @@ class GifExporter(RasterExporter):
     suffix: ClassVar[str] = ".gif"
     Options: ClassVar[type] = GifOptions
 
-    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        super().check(animation, min(float(fps), GIF_MAX_FPS))
 
+    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         rate = min(float(fps), GIF_MAX_FPS)
         levels = {"bilevel": 2, "grey4": 4, "grey16": 16}[self.options.palette]
         images = [

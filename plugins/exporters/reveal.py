@@ -85,18 +85,33 @@ def reveal_of(points: np.ndarray, fps: float, options: RevealOptions) -> Reveal 
     if options.reveal == 0 and options.stagger == 0:
         return None
     count, strokes = points.shape[:2]
+    check_reveal(strokes, count, fps, options)
     starts = ranks(points[0], options.order) * options.stagger * fps
-    # At least a frame per stroke, so a stroke is never whole on the frame it starts.
-    ends = starts + max(options.reveal * fps, 1.0)
-    reveal = Reveal(starts.astype(np.float64), ends.astype(np.float64))
-    if reveal.last_frame > count - 1:
+    return Reveal(starts.astype(np.float64), starts + stroke_frames(fps, options))
+
+
+def stroke_frames(fps: float, options: RevealOptions) -> float:
+    """Frames one stroke takes to draw on: at least one, so that it is never whole on the
+    frame it starts."""
+    return max(options.reveal * fps, 1.0)
+
+
+def check_reveal(strokes: int, frames: int, fps: float, options: RevealOptions) -> None:
+    """Refuse a reveal of ``strokes`` that would not end within ``frames`` output frames.
+
+    Raises:
+        InputError: naming the reveal's length and the animation's.
+    """
+    if options.reveal == 0 and options.stagger == 0:
+        return
+    last = (strokes - 1) * options.stagger * fps + stroke_frames(fps, options)
+    if np.ceil(last - 1e-9) > frames - 1:
         total = (strokes - 1) * options.stagger + options.reveal
         raise InputError(
             f"the draw-on reveal takes {total:g} s ({strokes} strokes, stagger "
             f"{options.stagger:g} s, reveal {options.reveal:g} s) but the animation lasts "
-            f"{count / fps:g} s; give a shorter reveal or stagger"
+            f"{frames / fps:g} s; give a shorter reveal or stagger"
         )
-    return reveal
 
 
 def cut(line: np.ndarray, share: float) -> np.ndarray:

@@ -28,6 +28,7 @@ from dmt_core.atomic import atomic_path
 from dmt_core.errors import InputError
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
+from dmt_plugins.exporters.frames import check_drawing
 from dmt_plugins.exporters.lottie import LottieOptions, budgeted, lottie_document
 from dmt_plugins.exporters.style import check_style
 
@@ -72,13 +73,17 @@ class StickerExporter(BaseExporter):
                 f"background={self.options.background}"
             )
 
-    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+    def check(self, animation: SketchAnimation, fps: float) -> None:
         if animation.duration > MAX_SECONDS + 1e-9:
             raise InputError(
                 f"a sticker lasts at most {MAX_SECONDS:g} s and this animation "
                 f"{animation.duration:.2f} s; make it from fewer frames (dmt run --frames, or "
                 "--loop to keep one cycle)"
             )
+        check_drawing(animation, STICKER_FPS, self.options)
+
+    def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
+        self.check(animation, fps)
         if not animation.loops:
             LOG.warning("the animation does not loop (dmt run --loop): the sticker jumps "
                         "each time it restarts")  # fmt: skip

@@ -32,7 +32,13 @@ from dmt_core.atomic import atomic_path
 from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
 from dmt_plugins.exporters.budget import budget_option, within_budget
-from dmt_plugins.exporters.frames import DrawingOptions, Sampled, sample, stroke_name
+from dmt_plugins.exporters.frames import (
+    DrawingOptions,
+    Sampled,
+    check_drawing,
+    sample,
+    stroke_name,
+)
 from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
 from dmt_plugins.exporters.reveal import dash_offsets, reveal_of
 from dmt_plugins.exporters.style import WHITE, Style, check_style, hex_colour, style_of
@@ -153,6 +159,9 @@ class AnimatedSvgExporter(BaseExporter):
     def validate(self) -> None:
         check_style(self.options)
 
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        check_drawing(animation, fps, self.options)
+
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         def write(tolerance: float, precision: int) -> bytes:
             options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
@@ -265,6 +274,9 @@ class SvgFramesExporter(BaseExporter):
 
     def validate(self) -> None:
         check_style(self.options)
+
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        check_drawing(animation, fps, self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         style = style_of(animation, self.options)
