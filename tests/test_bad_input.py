@@ -302,13 +302,13 @@ def test_a_full_disk_leaves_no_partial_file(files, tmp_path: Path, monkeypatch) 
     """The SVG writer hits ENOSPC half way: one-line error, no file, no temporary left."""
     import errno
 
-    real = Path.write_text
+    real = Path.write_bytes
 
-    def full(self: Path, text: str, *args: object, **kwargs: object) -> int:
-        real(self, text[: len(text) // 2], *args, **kwargs)
+    def full(self: Path, data: bytes, *args: object, **kwargs: object) -> int:
+        real(self, data[: len(data) // 2], *args, **kwargs)
         raise OSError(errno.ENOSPC, "No space left on device", str(self))
 
-    monkeypatch.setattr(Path, "write_text", full)
+    monkeypatch.setattr(Path, "write_bytes", full)
     target = tmp_path / "a.svg"
     result = CliRunner().invoke(cli, ["export", files["good_dmt"], "--exporter", "svg", "-o",
                                       str(target)])  # fmt: skip

@@ -117,11 +117,15 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
         "motion_weight": 0.25, "width_max": 2.0, "augmentations": 1, "cache_targets": False,
         "representation": "per-frame", "seed": 3, "device": "cpu:0",
     }  # fmt: skip
-    assert set(values) == {f.name for f in fields}, "add the new field to this table"
+    # loop takes the periodic basis and trajectories, which the values above change: alone.
+    assert set(values) | {"loop"} == {f.name for f in fields}, "add the new field to this table"
     config = RunConfig.from_values(values)
     for field in fields:
+        if field.name == "loop":
+            continue
         default = RunConfig().__getattribute__(field.name)
         assert getattr(config, field.name) != default, f"[run] {field.name} had no effect"
+    assert RunConfig.from_values({"loop": True}).loop is not RunConfig().loop
 
 
 def test_a_run_table_and_the_command_line_layer(clip, tmp_path: Path) -> None:
