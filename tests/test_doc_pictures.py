@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from dmt_core import samples
@@ -84,3 +85,34 @@ def test_the_style_picture(tmp_path: Path) -> None:
         page = Image.new("RGBA", image.size, (255, 255, 255, 255))
         tiles.append(np.asarray(Image.alpha_composite(page, image).convert("RGB")))
     check_picture("style.png", strip(tiles))
+
+
+def test_the_layers_picture(tmp_path: Path) -> None:
+    """A Lottie as exported, and stroke 03 recoloured by its layer's keypath in rlottie."""
+    rlottie = pytest.importorskip("rlottie_python", reason="pip install rlottie-python")
+    path = tmp_path / "layers.json"
+    LottieExporter().export(reveal_animation(), path, 10)
+    red = rlottie.LottieAnimationProperty.LOTTIE_ANIMATION_PROPERTY_STROKECOLOR
+    tiles = []
+    for keypath in (None, "stroke 03.**"):
+        with rlottie.LottieAnimation.from_file(str(path)) as player:
+            if keypath:
+                player.lottie_animation_property_override(red, keypath, 0.9, 0.1, 0.1)
+            image = player.render_pillow_frame(frame_num=12).convert("RGBA")
+        page = Image.new("RGBA", image.size, (255, 255, 255, 255))
+        tiles.append(np.asarray(Image.alpha_composite(page, image).convert("RGB")))
+    check_picture("layers.png", strip(tiles))
+
+
+def test_the_budget_picture(tmp_path: Path) -> None:
+    """The sample loop at 30 fps, one frame at the default tolerance and precision (39 KB)
+    and at the coarsest pair a budget search falls back to (4 px, no decimals: 12 KB), as
+    rlottie plays them."""
+    tiles, sizes = [], []
+    for name, options in (("fine", {}), ("coarse", {"tolerance": 4.0, "precision": 0})):
+        path = tmp_path / f"{name}.json"
+        LottieExporter(LottieExporter.Options(**options)).export(samples.loop_animation(), path, 30)
+        tiles.append(rlottie_frames(path, (13,))[13])
+        sizes.append(path.stat().st_size)
+    assert sizes[1] < 0.4 * sizes[0], sizes  # what the caption in docs/formats.md says
+    check_picture("budget.png", strip(tiles))
