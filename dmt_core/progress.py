@@ -18,6 +18,7 @@ import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import TracebackType
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,9 @@ class ProgressUpdate:
         total: units in all, or ``None`` when unknown.
         info: short live figures to show beside the bar (``{"loss": 0.31}``).
         done: True on the stage's last update.
+        snapshot: where the stage can show its result as it stands, a function returning it
+            (``dmt run``'s optimisation: the sketch animation now), to call only when wanted
+            (a front end drawing the sketch as it forms every second or two); else None.
     """
 
     stage: str
@@ -37,6 +41,7 @@ class ProgressUpdate:
     total: float | None = None
     info: Mapping[str, float | int | str] = field(default_factory=dict)
     done: bool = False
+    snapshot: Callable[[], Any] | None = None
 
 
 ProgressCallback = Callable[[ProgressUpdate], None]
@@ -58,11 +63,16 @@ class ProgressStage:
     """Counts the units of one stage and reports each step to a callback (which may be None)."""
 
     def __init__(
-        self, callback: ProgressCallback | None, stage: str, total: float | None = None
+        self,
+        callback: ProgressCallback | None,
+        stage: str,
+        total: float | None = None,
+        snapshot: Callable[[], Any] | None = None,
     ) -> None:
         self.callback = callback
         self.stage = stage
         self.total = total
+        self.snapshot = snapshot
         self.completed = 0.0
 
     def advance(self, amount: float = 1, **info: float | int | str) -> None:
@@ -76,7 +86,9 @@ class ProgressStage:
 
     def _send(self, info: Mapping[str, float | int | str], done: bool) -> None:
         if self.callback is not None:
-            self.callback(ProgressUpdate(self.stage, self.completed, self.total, dict(info), done))
+            update = ProgressUpdate(self.stage, self.completed, self.total, dict(info), done,
+                                    self.snapshot)  # fmt: skip
+            self.callback(update)
 
     def __enter__(self) -> ProgressStage:
         self._send({}, done=False)

@@ -362,3 +362,25 @@ def test_every_interrupt_point_resumes_to_the_uninterrupted_result(
         json.loads((tmp_path / n / "run.json").read_text())["losses"] for n in ("whole", "parts")
     ]
     assert [r["total"] for r in losses[0]] == [r["total"] for r in losses[1]]
+
+
+def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) -> None:
+    """A library caller's progress callback can ask for the sketch mid-run: a whole
+    SketchAnimation that changes as the optimisation goes and ends as the run's result."""
+    from dmt_core.pipeline.selection import Choices, run_selected
+
+    frames, masks = clip
+    shots = []
+
+    def watch(update) -> None:
+        if update.stage == "optimising" and update.snapshot is not None:
+            shots.append(update.snapshot())
+
+    given = {"run": {"iterations": 6, "strokes": 5, "size": 64, "fps": 8}}
+    run_selected(frames, tmp_path / "out", Choices.from_values(given), masks=masks,
+                 progress=watch)  # fmt: skip
+    final = SketchAnimation.load(tmp_path / "out" / "animation.dmt")
+    assert len(shots) >= 6 and all(isinstance(s, SketchAnimation) for s in shots)
+    assert shots[0].coefficients.shape == final.coefficients.shape
+    assert not np.array_equal(shots[0].coefficients, shots[-1].coefficients)
+    np.testing.assert_array_equal(shots[-1].coefficients, final.coefficients)

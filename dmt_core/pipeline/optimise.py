@@ -347,9 +347,15 @@ class Optimisation:
         self._good = self._snapshot()
         self._settled = self._settle()
 
+    def current(self) -> np.ndarray:
+        """A copy of the coefficients as they are now, (S, P, n + 1, 2)."""
+        return self.parameters.detach().cpu().numpy().copy()
+
     def run(self, progress: ProgressCallback | None = None) -> OptimisationResult:
-        """Step until ``config.iterations`` are accepted or the loop gives up."""
-        with ProgressStage(progress, "optimising", total=self.config.iterations) as stage:
+        """Step until ``config.iterations`` are accepted or the loop gives up; each progress
+        update's ``snapshot`` returns :meth:`current`."""
+        with ProgressStage(progress, "optimising", total=self.config.iterations,
+                           snapshot=self.current) as stage:  # fmt: skip
             if self.iteration:
                 stage.advance(self.iteration)
             try:

@@ -6,9 +6,11 @@ created, so a run refused for a bad input leaves nothing behind.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,7 +45,7 @@ from dmt_core.pipeline.plugins import Plugins
 from dmt_core.pipeline.prepare import Canvas, prepare
 from dmt_core.pipeline.saved_masks import save_canvas_masks
 from dmt_core.placement import DEFAULT_PLACEMENT, check_placement, place
-from dmt_core.progress import ProgressCallback
+from dmt_core.progress import ProgressCallback, ProgressUpdate
 from dmt_core.tracks import Tracks
 from dmt_core.trajectory import default_degree
 from dmt_core.video import Video
@@ -116,8 +118,13 @@ def run(
     check_exports(place(initial, placement), plugins.exporters, fps_out or canvas.fps)
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     output.mkdir(parents=True, exist_ok=True)
+
+    def sketch_of(coefficients: np.ndarray) -> SketchAnimation:
+        return _animation(coefficients, problem, canvas, config, video, plugins, config.basis)
+
+    watched = _showing_animations(progress, sketch_of)
     result, basis = _optimise(problem, canvas, plugins, config, output, checkpoint_every,
-                              resume, progress)  # fmt: skip
+                              resume, watched)  # fmt: skip
     timings["optimise_s"] = sum(h["seconds"] for h in result.history)
     animation = _animation(result.coefficients, problem, canvas, config, video, plugins, basis)
     animation.save(output / ANIMATION_NAME, force=True)
@@ -232,6 +239,23 @@ def _optimise(
     if resume:
         loop.resume()
     return loop.run(progress), config.basis
+
+
+def _showing_animations(
+    progress: ProgressCallback | None, animation: Callable[[np.ndarray], SketchAnimation]
+) -> ProgressCallback | None:
+    """``progress`` whose updates' snapshots return the sketch ``animation`` of the
+    coefficients the optimisation's snapshots return."""
+    if progress is None:
+        return None
+
+    def report(update: ProgressUpdate) -> None:
+        taken = update.snapshot
+        if taken is not None:
+            update = dataclasses.replace(update, snapshot=lambda: animation(taken()))
+        progress(update)
+
+    return report
 
 
 def _animation(
