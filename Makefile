@@ -12,7 +12,7 @@ DEMO_OUT ?= out/demo
 $(STAMP): pyproject.toml constraints.txt examples/dmt-plugin-example/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,batch]' -e examples/dmt-plugin-example
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,batch,studio]' -e examples/dmt-plugin-example
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -10,18 +10,7 @@ from dmt_cli.config_options import frames_option
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import choices_from_params, mask_options, plugin_options
 from dmt_core.frames import FrameRange
-
-
-def mask_names(video, first: int, stop: int) -> list[str]:
-    """The file name of each frame's mask: the frame's own stem for an image folder, else its
-    number (``00042.png``), so that the folder reads back as keyframes or as masks."""
-    from dmt_core.video import ImageFolder
-
-    if isinstance(video, ImageFolder):
-        names = [f"{video.files[i].stem}.png" for i in range(first, stop)]
-        if len(set(names)) == len(names):
-            return names
-    return [f"{i:05d}.png" for i in range(first, stop)]
+from dmt_core.video import mask_file_names
 
 
 @click.command(name="mask", short_help="Write the masks a run would use, one PNG per frame.")
@@ -84,7 +73,7 @@ def mask(
     with RichProgress(quiet) as progress:
         found = object_masks(masker, video, span, progress)
         with atomic_path(output, force=force, directory=True) as folder:
-            for name, image in zip(mask_names(video, first, stop), found, strict=True):
+            for name, image in zip(mask_file_names(video, first, stop), found, strict=True):
                 if not cv2.imwrite(str(folder / name), image.astype(np.uint8) * 255):
                     raise click.ClickException(f"cannot write {str(output / name)!r}")
             if preview is not None:  # before the folder is renamed: both or neither

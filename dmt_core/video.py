@@ -262,3 +262,13 @@ def natural_key(path: Path) -> tuple[object, ...]:
     """Sort key comparing digit runs as numbers: ``frame2`` < ``frame10``."""
     parts = re.split(r"(\d+)", path.name.lower())
     return tuple(int(p) if p.isdigit() else p for p in parts)
+
+
+def mask_file_names(video: Video, first: int, stop: int) -> list[str]:
+    """The file name of each frame's mask: the frame's own stem for an image folder, else its
+    number (``00042.png``), so that the folder reads back as keyframes or as masks."""
+    if isinstance(video, ImageFolder):
+        names = [f"{video.files[i].stem}.png" for i in range(first, stop)]
+        if len(set(names)) == len(names):
+            return names
+    return [f"{i:05d}.png" for i in range(first, stop)]

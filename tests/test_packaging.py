@@ -22,8 +22,9 @@ def test_every_package_folder_is_listed() -> None:
     listed = set(load_pyproject()["tool"]["setuptools"]["packages"])
     found = set()
     for package, folder in FOLDERS.items():
-        # Packages, and the data folders inside them (the scaffold's templates).
-        for marker in ("__init__.py", "*.tmpl"):
+        # Packages, and the data folders inside them (the scaffold's templates, the studio's
+        # page).
+        for marker in ("__init__.py", "*.tmpl", "index.html"):
             for path in (ROOT / folder).rglob(marker):
                 relative = path.parent.relative_to(ROOT / folder)
                 found.add(".".join([package, *relative.parts]))
@@ -85,6 +86,8 @@ def test_the_wheels_build_without_a_warning_and_ship_their_files(tmp_path: Path)
     names = zipfile.ZipFile(wheel).namelist()
     templates = {p.relative_to(ROOT / "cli").as_posix() for p in (ROOT / "cli").rglob("*.tmpl")}
     assert {f"dmt_cli/{t}" for t in templates} <= set(names), "templates missing"
+    page = {f"dmt_plugins/studio/page/{n}" for n in ("index.html", "app.js", "style.css")}
+    assert page <= set(names), "the studio's page is missing"
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     origin = ROOT / "examples" / "dmt-plugin-example"
     example = copied(("src", "pyproject.toml", "LICENSE"), origin, tmp_path / "example")

@@ -1,0 +1,339 @@
+"""The studio's web application: a Starlette app over a :class:`Workspace` and its runs.
+
+Every endpoint answers JSON (or the picture it names); a user's mistake is a 400 with
+``{"error": "one line"}``, a missing thing a 404, and the server keeps serving whatever a run
+does. Where the studio is bound to another address than the loopback one, every request needs
+the token (``X-Dmt-Token`` header or ``?token=``). The page is served from this package and
+requests nothing but this server.
+"""
+
+from __future__ import annotations
+
+import base64
+import hmac
+import io
+import json
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmt_core.errors import DmtError, InputError
+from dmt_plugins.studio import masks
+from dmt_plugins.studio.jobs import Runs
+from dmt_plugins.studio.workspace import Workspace
+
+PAGE = Path(__file__).with_name("page")
+#: Snapshots of a running sketch are drawn at most this often, seconds.
+SNAPSHOT_EVERY = 1.0
+
+
+def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None = None):
+    """The ASGI app; ``token``: required on every request (None: none asked)."""
+    from starlette.applications import Starlette
+    from starlette.middleware import Middleware
+    from starlette.routing import Mount, Route
+    from starlette.staticfiles import StaticFiles
+
+    runs = runs or Runs(workspace.work)
+    api = Api(workspace, runs)
+    routes = [
+        Route("/", api.page),
+        Route("/api/clips", api.clips),
+        Route("/api/clips/open", api.open_clip, methods=["POST"]),
+        Route("/api/clips/upload", api.upload, methods=["POST"]),
+        Route("/api/clips/{clip}/frames/{frame:int}.jpg", api.frame),
+        Route("/api/clips/{clip}/masks/{frame:int}.png", api.mask),
+        Route("/api/clips/{clip}/select", api.select, methods=["POST"]),
+        Route("/api/clips/{clip}/correct", api.correct, methods=["POST"]),
+        Route("/api/runs", api.runs_list),
+        Route("/api/runs/new", api.new_run, methods=["POST"]),
+        Route("/api/runs/{run}", api.run_state),
+        Route("/api/runs/{run}/sketch.svg", api.sketch),
+        Route("/api/runs/{run}/stop", api.stop, methods=["POST"]),
+        Route("/api/runs/{run}/resume", api.resume, methods=["POST"]),
+        Route("/api/runs/{run}/export", api.export, methods=["POST"]),
+        Route("/api/runs/{run}/files/{name}", api.file),
+        Mount("/static", StaticFiles(directory=PAGE), name="static"),
+    ]
+    middleware = [Middleware(TokenCheck, token=token)] if token else []
+    return Starlette(routes=routes, middleware=middleware, exception_handlers={
+        DmtError: _refused, json.JSONDecodeError: _bad_json, KeyError: _missing_field})  # fmt: skip
+
+
+class TokenCheck:
+    """Refuse (403) every request without the studio's token."""
+
+    def __init__(self, app: Any, token: str) -> None:
+        self.app, self.token = app, token
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        from starlette.requests import Request
+        from starlette.responses import JSONResponse
+
+        if scope["type"] == "http":
+            request = Request(scope)
+            given = request.headers.get("x-dmt-token") or request.query_params.get("token", "")
+            if not hmac.compare_digest(given, self.token):
+                response = JSONResponse({"error": "this studio needs its token"}, 403)
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
+async def _refused(request: Any, error: Exception):
+    from starlette.responses import JSONResponse
+
+    status = 404 if str(error).startswith(("no clip", "no run", "no file")) else 400
+    return JSONResponse({"error": str(error)}, status)
+
+
+async def _bad_json(request: Any, error: Exception):
+    from starlette.responses import JSONResponse
+
+    return JSONResponse({"error": f"the request body is not JSON: {error}"}, 400)
+
+
+async def _missing_field(request: Any, error: Exception):
+    from starlette.responses import JSONResponse
+
+    return JSONResponse({"error": f"the request lacks the field {error}"}, 400)
+
+
+class Api:
+    """The endpoints (see :func:`create_app` for their routes)."""
+
+    def __init__(self, workspace: Workspace, runs: Runs) -> None:
+        self.workspace, self.runs = workspace, runs
+        self._drawn: dict[str, tuple[float, bytes]] = {}
+
+    async def page(self, request: Any):
+        from starlette.responses import FileResponse
+
+        return FileResponse(PAGE / "index.html")
+
+    async def clips(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        opened = [clip.describe() for clip in self.workspace.clips.values()]
+        return JSONResponse({"available": self.workspace.listing(), "open": opened})
+
+    async def open_clip(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        body = await request.json()
+        return JSONResponse(self.workspace.open(str(body["path"])).describe())
+
+    async def upload(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        name = Path(request.query_params.get("name", "upload.mp4")).name
+        suffix = Path(name).suffix.lower()
+        from dmt_core.video import VIDEO_SUFFIXES
+
+        if suffix not in VIDEO_SUFFIXES:
+            raise InputError(f"{name!r} is not a video file ({', '.join(sorted(VIDEO_SUFFIXES))})")
+        declared = int(request.headers.get("content-length", "0") or 0)
+        limit = self.workspace.max_upload_bytes
+        if declared > limit:
+            raise InputError(f"the upload is {declared} bytes, over the limit of {limit}")
+        self.workspace.uploads.mkdir(parents=True, exist_ok=True)
+        target = self.workspace.uploads / f"{uuid.uuid4().hex[:12]}{suffix}"
+        size = 0
+        try:
+            with target.open("wb") as out:
+                async for chunk in request.stream():
+                    size += len(chunk)
+                    if size > limit:
+                        raise InputError(f"the upload is over the limit of {limit} bytes")
+                    out.write(chunk)
+            clip = self.workspace.open(str(target))
+        except Exception:
+            target.unlink(missing_ok=True)
+            raise
+        return JSONResponse(clip.describe())
+
+    async def frame(self, request: Any):
+        import cv2
+        from starlette.responses import Response
+
+        clip = self.workspace.clip(request.path_params["clip"])
+        index = request.path_params["frame"]
+        if not 0 <= index < len(clip.video):
+            raise InputError(f"frame {index} is not in the clip (0-{len(clip.video) - 1})")
+        image = _fitted(clip.video.frame(index), request)
+        _, data = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        return Response(data.tobytes(), media_type="image/jpeg")
+
+    async def mask(self, request: Any):
+        import cv2
+        from starlette.responses import Response
+
+        clip = self.workspace.clip(request.path_params["clip"])
+        shown = masks.load_mask(clip, request.path_params["frame"]).astype(np.uint8) * 255
+        _, data = cv2.imencode(".png", _fitted(shown, request))
+        return Response(data.tobytes(), media_type="image/png")
+
+    async def select(self, request: Any):
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import JSONResponse
+
+        clip = self.workspace.clip(request.path_params["clip"])
+        body = await request.json()
+        box = [float(v) for v in body["box"]]
+        points = [list(map(float, p)) for p in body.get("points", [])]
+        found = await run_in_threadpool(masks.select, clip, int(body["frame"]), box, points)
+        return JSONResponse(found)
+
+    async def correct(self, request: Any):
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import JSONResponse
+
+        clip = self.workspace.clip(request.path_params["clip"])
+        body = await request.json()
+        frame = int(body["frame"])
+        if "mask" in body:  # a brushed mask, as a PNG data URL
+            mask = _decoded_mask(body["mask"], clip.video.size)
+        else:
+            points = [list(map(float, p)) for p in body["points"]]
+            mask = await run_in_threadpool(masks.corrected_by_clicks, clip, frame, points)
+        return JSONResponse(await run_in_threadpool(masks.correct, clip, frame, mask))
+
+    async def runs_list(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        return JSONResponse({"runs": [run.describe() for run in self.runs.runs.values()]})
+
+    async def new_run(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        body = await request.json()
+        clip = self.workspace.clip(str(body["clip"]))
+        options = body.get("options", {})
+        if not isinstance(options, dict):
+            raise InputError("options must be an object of dmt run settings")
+        return JSONResponse(self.runs.submit(clip, options).describe())
+
+    async def run_state(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        return JSONResponse(self.runs.get(request.path_params["run"]).describe())
+
+    async def stop(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        run = self.runs.get(request.path_params["run"])
+        run.stop_asked.set()
+        return JSONResponse(run.describe())
+
+    async def resume(self, request: Any):
+        from starlette.responses import JSONResponse
+
+        return JSONResponse(self.runs.resume(self.runs.get(request.path_params["run"])).describe())
+
+    async def sketch(self, request: Any):
+        """The run's sketch as an animated SVG: as it stands while it optimises (drawn from
+        the latest snapshot at most every :data:`SNAPSHOT_EVERY` s), else its result."""
+        import time
+
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import Response
+
+        run = self.runs.get(request.path_params["run"])
+        taken = run.snapshot
+        if taken is not None:
+            when, data = self._drawn.get(run.id, (0.0, b""))
+            if time.monotonic() - when >= SNAPSHOT_EVERY or not data:
+                data = await run_in_threadpool(_animated_svg, taken())
+                self._drawn[run.id] = (time.monotonic(), data)
+            return Response(data, media_type="image/svg+xml",
+                            headers={"Cache-Control": "no-store"})  # fmt: skip
+        result = run.folder / "animation.dmt"
+        if not result.is_file():
+            if run.id in self._drawn:  # stopped: the sketch as it was last drawn
+                return Response(self._drawn[run.id][1], media_type="image/svg+xml")
+            raise DmtError(f"no sketch of {run.id} yet ({run.state})")
+        from dmt_core import SketchAnimation
+
+        data = await run_in_threadpool(_animated_svg, SketchAnimation.load(result))
+        return Response(data, media_type="image/svg+xml", headers={"Cache-Control": "no-store"})
+
+    async def export(self, request: Any):
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import JSONResponse
+
+        run = self.runs.get(request.path_params["run"])
+        body = await request.json()
+        name = _exported(run.folder, str(body["exporter"]), body.get("options", {}))
+        written = await run_in_threadpool(name)
+        return JSONResponse(
+            {"file": written.name, "url": f"/api/runs/{run.id}/files/{written.name}"}
+        )
+
+    async def file(self, request: Any):
+        from starlette.responses import FileResponse
+
+        run = self.runs.get(request.path_params["run"])
+        name = Path(request.path_params["name"]).name
+        path = (run.folder / "exports" / name).resolve()
+        if not path.is_relative_to(run.folder.resolve()) or not path.is_file():
+            raise DmtError(f"no file {name!r} in {run.id}'s exports")
+        return FileResponse(path, filename=name)
+
+
+def _fitted(image: np.ndarray, request: Any) -> np.ndarray:
+    """``image`` scaled to the request's ``?width=`` (at most its own)."""
+    import cv2
+
+    width = int(request.query_params.get("width", 0) or 0)
+    if not 0 < width < image.shape[1]:
+        return image
+    height = max(1, round(image.shape[0] * width / image.shape[1]))
+    return cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA)
+
+
+def _decoded_mask(data_url: str, size: tuple[int, int]) -> np.ndarray:
+    """A brushed mask (a PNG data URL, any colour on transparent or black) as (H, W) bool,
+    scaled to the clip's ``size``."""
+    from PIL import Image
+
+    try:
+        encoded = data_url.split(",", 1)[1] if data_url.startswith("data:") else data_url
+        image = Image.open(io.BytesIO(base64.b64decode(encoded))).convert("RGBA")
+    except Exception:
+        raise InputError("the mask is not a PNG image (a data URL of the painted frame)") from None
+    image = image.resize(size, Image.Resampling.NEAREST)
+    rgba = np.asarray(image)
+    return (rgba[..., 3] > 127) & (rgba[..., :3].max(axis=-1) > 127)
+
+
+def _animated_svg(animation: Any) -> bytes:
+    from dmt_plugins.exporters.svg import AnimatedSvgExporter
+
+    return AnimatedSvgExporter().text(animation, animation.fps).encode("utf-8")
+
+
+def _exported(folder: Path, exporter: str, options: dict[str, Any]):
+    """A function writing the run's animation through ``exporter`` with ``options`` into
+    ``folder/exports``; checks the exporter and options now (unknown ones refused)."""
+    from dmt_core import SketchAnimation, get_plugin
+    from dmt_core.export import export_animation
+
+    if not isinstance(options, dict):
+        raise InputError("export options must be an object of the exporter's options")
+    plugin = get_plugin("exporter", exporter, **options)
+    if not plugin.suffix:
+        raise InputError(f"the {exporter} exporter writes a folder; export it with dmt export")
+    plugin.validate()
+    source = folder / "animation.dmt"
+    if not source.is_file():
+        raise InputError("the run has no animation yet; export it once it is done")
+
+    def write() -> Path:
+        target = folder / "exports" / f"{plugin.stem}{plugin.suffix}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        animation = SketchAnimation.load(source)
+        return export_animation(animation, [plugin], [target], force=True)[0]
+
+    return write

@@ -1,0 +1,66 @@
+"""``dmt studio FOLDER... [--host] [--port] [--token] [--work DIR] [--max-upload-mb N]``."""
+
+from __future__ import annotations
+
+import ipaddress
+import secrets
+from pathlib import Path
+
+import click
+
+from dmt_core.errors import DmtError
+from dmt_plugins.studio.workspace import MAX_UPLOAD_MIB
+
+INSTALL = "dmt studio needs the studio extra: pip install 'dmt-sketch[studio]'"
+
+
+def require_server() -> None:
+    """Starlette and uvicorn, or a one-line :class:`DmtError` naming the extra to install."""
+    try:
+        import starlette  # noqa: F401
+        import uvicorn  # noqa: F401
+    except ImportError:
+        raise DmtError(INSTALL) from None
+
+
+def loopback(host: str) -> bool:
+    """Whether ``host`` is this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@click.command(short_help="A local web studio: masks, live runs, exports (extra: studio).")
+@click.argument("folders", nargs=-1, required=True, metavar="FOLDER...",
+                type=click.Path(exists=True, file_okay=False, path_type=Path))  # fmt: skip
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to bind; any but the loopback one needs the token.")  # fmt: skip
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True)
+@click.option("--token", help="Token every request must carry (default: made up when needed).")
+@click.option("--work", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("dmt-studio"), show_default=True,
+              help="Folder for uploads, masks and runs.")  # fmt: skip
+@click.option("--max-upload-mb", type=click.FloatRange(min=0, min_open=True),
+              default=MAX_UPLOAD_MIB, show_default=True, help="Largest upload, MiB.")  # fmt: skip
+def studio(folders: tuple[Path, ...], host: str, port: int, token: str | None, work: Path,
+           max_upload_mb: float) -> None:  # fmt: skip
+    """Serve the studio for the clips under FOLDER... (only files there are read): open a
+    clip, pick the object with a box and clicks, correct its masks, run and watch the sketch
+    form, export it. Binds 127.0.0.1 unless --host says otherwise."""
+    require_server()
+    import uvicorn
+
+    from dmt_plugins.studio.app import create_app
+    from dmt_plugins.studio.workspace import Workspace
+
+    if not loopback(host) and not token:
+        token = secrets.token_urlsafe(16)
+    workspace = Workspace(list(folders), work, max_upload_mb)
+    app = create_app(workspace, token=token)
+    query = f"/?token={token}" if token else "/"
+    click.echo(f"dmt studio: http://{host}:{port}{query}  (clips under "
+               f"{', '.join(map(str, workspace.roots))}; Ctrl-C stops)")  # fmt: skip
+    uvicorn.run(app, host=host, port=port, log_level="warning")

@@ -1,0 +1,146 @@
+"""The studio's runs: queued, one at a time, each a plain ``dmt run`` through the library.
+
+A run is the library's :func:`~dmt_core.pipeline.selection.run_selected` on the clip and its
+masks, with the options the page gave checked by the same :class:`Choices` the command line
+uses before it is queued (an unknown option is refused at once). One worker thread takes the
+runs in order, so a clip never has two at once and the two cores are not shared. While a run
+optimises, its progress keeps the loss curve and the latest snapshot of the sketch
+(:attr:`dmt_core.progress.ProgressUpdate.snapshot`); stopping it raises the interrupt the
+optimisation already turns into a checkpoint, so it can be resumed. A failed run keeps its
+one-line error; the server goes on.
+"""
+
+from __future__ import annotations
+
+import itertools
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dmt_core.errors import DmtError
+from dmt_core.pipeline.selection import Choices
+from dmt_core.progress import ProgressUpdate
+from dmt_plugins.studio.workspace import Clip
+
+STATES = ("queued", "running", "stopped", "done", "failed")
+
+
+@dataclass
+class Run:
+    """One run and what the page shows of it."""
+
+    id: str
+    clip: Clip
+    options: dict[str, Any]
+    folder: Path
+    state: str = "queued"
+    stage: str = ""
+    iteration: int = 0
+    iterations: int = 0
+    losses: list[float] = field(default_factory=list)
+    error: str = ""
+    started: float = 0.0
+    snapshot: Callable[[], Any] | None = None
+    stop_asked: threading.Event = field(default_factory=threading.Event)
+
+    def describe(self) -> dict[str, Any]:
+        return {"id": self.id, "clip": self.clip.id, "clip_name": self.clip.path.name,
+                "options": self.options, "state": self.state, "stage": self.stage,
+                "iteration": self.iteration, "iterations": self.iterations,
+                "losses": self.losses, "error": self.error,
+                "outputs": sorted(p.name for p in self.folder.glob("sketch*"))
+                if self.folder.is_dir() else []}  # fmt: skip
+
+
+def run_choices(options: dict[str, Any]) -> Choices:
+    """The run's plugins and settings from the page's options: ``[run]`` fields, checked now.
+
+    Raises:
+        OptionError: an unknown option or a value its field cannot take.
+    """
+    choices = Choices.from_values({"run": dict(options)})
+    choices.run_config()
+    choices.check()
+    return choices
+
+
+class Runs:
+    """The queue of runs and the thread that works through it."""
+
+    def __init__(self, work: Path) -> None:
+        self.work = work
+        self.runs: dict[str, Run] = {}
+        self._queue: queue.Queue[Run] = queue.Queue()
+        self._numbers = itertools.count(1)
+        self._worker = threading.Thread(target=self._work, name="dmt-studio-runs", daemon=True)
+        self._worker.start()
+
+    def submit(self, clip: Clip, options: dict[str, Any]) -> Run:
+        """Queue a run of ``clip`` with ``options`` (checked first, see :func:`run_choices`)."""
+        if not clip.has_masks:
+            raise DmtError("pick the object first: the clip has no masks yet")
+        run_choices(options)
+        key = f"run-{next(self._numbers):03d}"
+        run = Run(key, clip, dict(options), self.work / "runs" / key)
+        self.runs[key] = run
+        self._queue.put(run)
+        return run
+
+    def resume(self, run: Run) -> Run:
+        """Queue a stopped run again; it continues from its checkpoint."""
+        if run.state != "stopped":
+            raise DmtError(f"{run.id} is {run.state}; only a stopped run resumes")
+        run.state, run.error = "queued", ""
+        run.stop_asked.clear()
+        self._queue.put(run)
+        return run
+
+    def get(self, key: str) -> Run:
+        try:
+            return self.runs[key]
+        except KeyError:
+            raise DmtError(f"no run {key!r}") from None
+
+    def _work(self) -> None:
+        while True:
+            run = self._queue.get()
+            if run.stop_asked.is_set():
+                run.state = "stopped"
+                continue
+            self._execute(run)
+
+    def _execute(self, run: Run) -> None:
+        from dmt_core.pipeline.optimise import Interrupted
+        from dmt_core.pipeline.selection import run_selected
+
+        resume = run.state == "queued" and (run.folder / "checkpoint.npz").exists()
+        run.state, run.started = "running", time.monotonic()
+        choices = run_choices(run.options)
+        if resume:
+            choices = Choices.from_values({"run": run.options, "output": {"resume": True}})
+        try:
+            run_selected(run.clip.path, run.folder, choices, masks=run.clip.masks_folder,
+                         progress=lambda update: self._progress(run, update))  # fmt: skip
+        except (Interrupted, KeyboardInterrupt):  # stopped: in the optimisation, or before it
+            run.state = "stopped"
+        except DmtError as error:
+            run.state, run.error = "failed", str(error)
+        except Exception as error:  # a bug must not stop the server: the page shows it
+            run.state, run.error = "failed", f"{type(error).__name__}: {error}"
+        else:
+            run.state = "done"
+        run.snapshot = None
+
+    def _progress(self, run: Run, update: ProgressUpdate) -> None:
+        run.stage = update.stage
+        if update.stage == "optimising":
+            run.iteration, run.iterations = int(update.completed), int(update.total or 0)
+            if "loss" in update.info:
+                run.losses.append(float(update.info["loss"]))
+            run.snapshot = update.snapshot
+        if run.stop_asked.is_set():
+            raise KeyboardInterrupt  # the optimisation checkpoints and raises Interrupted

@@ -1,0 +1,136 @@
+"""A clip's masks in the studio: picked with a box and clicks, corrected frame by frame,
+propagated, checked; each step through the library's own maskers.
+
+The masks of every frame live in the clip's ``masks/`` folder, one PNG per frame named as
+``dmt mask`` names them, so a run reads them with ``--masks`` exactly as from the command line;
+the keyframes (the frames the user picked or corrected) in ``keyframes/``, which the masker that
+``--masks DIR`` chooses for some frames' masks propagates to the rest.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmt_core import get_plugin
+from dmt_core.atomic import atomic_path
+from dmt_core.errors import InputError
+from dmt_core.mask_checks import mask_problems
+from dmt_core.pipeline.selection import Choices
+from dmt_core.video import mask_file_names
+from dmt_plugins.studio.workspace import Clip
+
+
+def select(clip: Clip, frame: int, box: list[float], points: list[list[float]]) -> dict:
+    """The object picked on ``frame`` by ``box`` (x0, y0, x1, y1) and ``points`` ([x, y, 1]
+    on it, [x, y, 0] off it): that frame becomes the only keyframe, and every frame's mask is
+    the ``select`` masker's (segmented there, propagated)."""
+    _check_frame(clip, frame)
+    if len(box) != 4:
+        raise InputError(f"a box is [x0, y0, x1, y1], got {box!r}")
+    clicks = " ".join(f"{'+' if on else '-'}{x:g},{y:g}" for x, y, on in points)
+    masker = get_plugin("masker", "select", box=",".join(f"{v:g}" for v in box) + f"@{frame}",
+                        points=clicks)  # fmt: skip
+    masker.validate()
+    with clip.lock:
+        masks = np.asarray(masker.masks(clip.video), bool)
+        clip.keyframes = {frame: masks[frame]}
+        _save_keyframes(clip)
+        _save_masks(clip, masks)
+    return summary(masks)
+
+
+def correct(clip: Clip, frame: int, mask: np.ndarray) -> dict:
+    """``mask`` (H, W) is the object on ``frame`` (a brushed or re-clicked correction): it
+    joins the keyframes (an empty one says the object is not there) and every frame's mask is
+    propagated from them again."""
+    _check_frame(clip, frame)
+    width, height = clip.video.size
+    if mask.shape != (height, width):
+        raise InputError(f"a mask of frame {frame} must be {width} x {height}, got "
+                         f"{mask.shape[1]} x {mask.shape[0]}")  # fmt: skip
+    with clip.lock:
+        if not clip.keyframes:
+            raise InputError("pick the object first (a box on a frame), then correct frames")
+        clip.keyframes[frame] = mask.astype(bool)
+        folder = _save_keyframes(clip)
+        choices = Choices.from_values({})
+        choices.use_masks(None, folder, len(clip.video))
+        masker = choices.create_one("masker")
+        masker.validate()
+        masks = np.asarray(masker.masks(clip.video), bool)
+        _save_masks(clip, masks)
+    return summary(masks)
+
+
+def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np.ndarray:
+    """Frame ``frame``'s mask segmented again from its current mask's box and ``points``."""
+    current = load_mask(clip, frame)
+    ys, xs = np.nonzero(current)
+    on = [(x, y) for x, y, inside in points if inside]
+    if len(xs) == 0 and not on:
+        raise InputError(f"frame {frame} has no mask to correct; click on the object (+) first")
+    xs = np.concatenate([xs, [x for x, _ in on]])
+    ys = np.concatenate([ys, [y for _, y in on]])
+    margin = 0.1 * max(np.ptp(xs), np.ptp(ys), 8)
+    width, height = clip.video.size
+    box = [max(0, xs.min() - margin), max(0, ys.min() - margin),
+           min(width - 1, xs.max() + margin), min(height - 1, ys.max() + margin)]  # fmt: skip
+    clicks = " ".join(f"{'+' if on else '-'}{x:g},{y:g}" for x, y, on in points)
+    masker = get_plugin("masker", "select", box=",".join(f"{v:g}" for v in box) + f"@{frame}",
+                        points=clicks)  # fmt: skip
+    masks = masker.masks(clip.video, _one_frame(frame))
+    return np.asarray(masks[0], bool)
+
+
+def _one_frame(frame: int):
+    from dmt_core.frames import FrameRange
+
+    return FrameRange(frame, frame + 1)
+
+
+def summary(masks: np.ndarray) -> dict[str, Any]:
+    """Each frame's share of the picture and the frames the checks flag, with why."""
+    problems = [{"frames": list(p.frames), "what": p.message()} for p in mask_problems(masks)]
+    coverage = masks.reshape(len(masks), -1).mean(axis=1)
+    return {"coverage": [round(float(c), 5) for c in coverage], "problems": problems}
+
+
+def load_mask(clip: Clip, frame: int) -> np.ndarray:
+    """Frame ``frame``'s current mask (H, W) bool."""
+    import cv2
+
+    _check_frame(clip, frame)
+    name = mask_file_names(clip.video, frame, frame + 1)[0]
+    path = clip.masks_folder / name
+    if not path.is_file():
+        raise InputError("the clip has no masks yet: pick the object with a box first")
+    return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) > 127
+
+
+def _check_frame(clip: Clip, frame: int) -> None:
+    if not 0 <= frame < len(clip.video):
+        raise InputError(f"frame {frame} is not in the clip (frames 0-{len(clip.video) - 1})")
+
+
+def _save_keyframes(clip: Clip) -> Path:
+    folder = clip.folder / "keyframes"
+    names = mask_file_names(clip.video, 0, len(clip.video))
+    _write_pngs(folder, {names[k]: mask for k, mask in clip.keyframes.items()})
+    return folder
+
+
+def _save_masks(clip: Clip, masks: np.ndarray) -> None:
+    names = mask_file_names(clip.video, 0, len(clip.video))
+    _write_pngs(clip.masks_folder, dict(zip(names, masks, strict=True)))
+
+
+def _write_pngs(folder: Path, masks: dict[str, np.ndarray]) -> None:
+    """Replace ``folder`` with one 0/255 PNG per mask, atomically."""
+    import cv2
+
+    with atomic_path(folder, force=True, directory=True) as temp:
+        for name, mask in masks.items():
+            cv2.imwrite(str(Path(temp) / name), mask.astype(np.uint8) * 255)

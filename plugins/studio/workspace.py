@@ -1,0 +1,132 @@
+"""What the studio serves: the folders it may read, the clips opened from them, their masks.
+
+Files are read only under the folders ``dmt studio`` was given (:meth:`Workspace.allowed`
+resolves every path, symbolic links included, before it compares), and written only under its
+work folder: uploads, each clip's masks, each run. A clip's masks come from the library's own
+plugins: the ``select`` masker for a box and clicks on a frame, keyframe masks propagated by
+the masker ``dmt run --masks DIR`` chooses, and the masks' checks (:mod:`dmt_core.mask_checks`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmt_core.errors import InputError
+from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES, Video
+
+#: Largest upload, MiB, unless ``dmt studio --max-upload-mb`` says otherwise.
+MAX_UPLOAD_MIB = 200
+
+
+@dataclass
+class Clip:
+    """A clip the studio opened.
+
+    Attributes:
+        id: its handle in the API (a digest of its resolved path).
+        path: the video file or frame folder.
+        video: the opened video.
+        folder: the clip's own folder under the work folder (keyframes, masks).
+        keyframes: frame -> (H, W) bool mask the user gave or corrected there.
+    """
+
+    id: str
+    path: Path
+    video: Video
+    folder: Path
+    keyframes: dict[int, np.ndarray] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    @property
+    def masks_folder(self) -> Path:
+        return self.folder / "masks"
+
+    @property
+    def has_masks(self) -> bool:
+        return self.masks_folder.is_dir() and any(self.masks_folder.iterdir())
+
+    def describe(self) -> dict[str, Any]:
+        width, height = self.video.size
+        return {"id": self.id, "name": self.path.name, "frames": len(self.video),
+                "fps": self.video.fps, "width": width, "height": height,
+                "masks": self.has_masks, "keyframes": sorted(self.keyframes)}  # fmt: skip
+
+
+class Workspace:
+    """The studio's folders and clips (see the module)."""
+
+    def __init__(self, roots: list[Path], work: Path, max_upload_mib: float = MAX_UPLOAD_MIB):
+        if not roots:
+            raise InputError("dmt studio needs at least one folder to serve clips from")
+        for root in roots:
+            if not root.is_dir():
+                raise InputError(f"dmt studio: {str(root)!r} is not a folder")
+        self.roots = [root.resolve() for root in roots]
+        self.work = work.resolve()
+        self.uploads = self.work / "uploads"
+        self.max_upload_bytes = int(max_upload_mib * 1024 * 1024)
+        self.clips: dict[str, Clip] = {}
+        self._lock = threading.Lock()
+
+    def allowed(self, text: str) -> Path:
+        """``text`` as a path the studio may read: under one of its folders (or an upload).
+
+        Raises:
+            InputError: anything else, or a path that does not exist.
+        """
+        path = Path(text).expanduser()
+        if not path.is_absolute():
+            path = self.roots[0] / path
+        resolved = path.resolve()
+        if not any(resolved.is_relative_to(root) for root in [*self.roots, self.uploads]):
+            raise InputError(f"{text!r} is outside the folders this studio serves")
+        if not resolved.exists():
+            raise InputError(f"{text!r} does not exist")
+        return resolved
+
+    def listing(self) -> list[dict[str, str]]:
+        """The clips under the folders: video files and folders of frames, at most two
+        folders deep."""
+        found = []
+        for root in self.roots:
+            for path in sorted(root.rglob("*")):
+                depth = len(path.relative_to(root).parts)
+                if depth > 3 or any(part.startswith(".") for part in path.parts):
+                    continue
+                if (path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES) or (
+                    path.is_dir() and _frame_folder(path)
+                ):
+                    found.append({"path": str(path.relative_to(root)), "root": str(root)})
+        return found
+
+    def open(self, text: str) -> Clip:
+        """The clip at ``text`` (checked by :meth:`allowed`), opened once."""
+        path = self.allowed(text)
+        key = hashlib.sha1(str(path).encode()).hexdigest()[:12]
+        with self._lock:
+            if key not in self.clips:
+                video = Video.open(path)
+                folder = self.work / "clips" / key
+                folder.mkdir(parents=True, exist_ok=True)
+                self.clips[key] = Clip(key, path, video, folder)
+            return self.clips[key]
+
+    def clip(self, key: str) -> Clip:
+        try:
+            return self.clips[key]
+        except KeyError:
+            raise InputError(f"no clip {key!r} is open; open it first") from None
+
+
+def _frame_folder(path: Path) -> bool:
+    """Whether ``path`` holds frames (images) directly."""
+    try:
+        return any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir())
+    except OSError:
+        return False

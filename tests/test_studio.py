@@ -1,0 +1,230 @@
+"""``dmt studio``'s endpoints through Starlette's test client: a clip opened, its object picked
+and corrected, a run watched, stopped, resumed and exported; and the bad inputs: paths outside
+the served folders, files that are not videos, boxes outside the frame, unknown options, a
+missing token; each a clear error, nothing left behind, the server still serving."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from dmt_core import SketchAnimation, samples
+
+pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
+pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")
+
+from starlette.testclient import TestClient
+
+from dmt_plugins.studio.app import create_app
+from dmt_plugins.studio.workspace import Workspace
+
+FAST = {"iterations": 4, "strokes": 3, "size": 32, "fps": 8}
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory: pytest.TempPathFactory):
+    root = tmp_path_factory.mktemp("studio")
+    clips = root / "clips"
+    samples.write_demo_clip(clips / "fish", frames=8, size=96)
+    (root / "secret.txt").write_text("not yours")
+    (clips / "link").symlink_to(root / "secret.txt")
+    workspace = Workspace([clips], root / "work", max_upload_mib=0.05)
+    with TestClient(create_app(workspace)) as client:
+        yield client, clips, root
+
+
+def opened(client) -> dict:
+    answer = client.post("/api/clips/open", json={"path": "fish/frames"})
+    assert answer.status_code == 200, answer.text
+    return answer.json()
+
+
+def picked(client, clip: dict) -> dict:
+    body = {"frame": 0, "box": [10, 25, 70, 72], "points": [[40, 48, 1]]}
+    answer = client.post(f"/api/clips/{clip['id']}/select", json=body)
+    assert answer.status_code == 200, answer.text
+    return answer.json()
+
+
+def finished(client, key: str, timeout: float = 120) -> dict:
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        state = client.get(f"/api/runs/{key}").json()
+        if state["state"] in ("done", "failed", "stopped"):
+            return state
+        time.sleep(0.2)
+    raise AssertionError(f"{key} did not finish in {timeout} s: {state}")
+
+
+def test_the_page_and_its_files_are_served_from_the_package(served) -> None:
+    client, _, _ = served
+    page = client.get("/")
+    assert page.status_code == 200 and "dmt studio" in page.text
+    assert client.get("/static/app.js").status_code == 200
+    # The page asks for nothing but its own server.
+    for text in (page.text, client.get("/static/app.js").text):
+        assert "http://" not in text and "https://" not in text
+
+
+def test_a_clip_opens_lists_and_shows_its_frames(served) -> None:
+    client, _, _ = served
+    listed = client.get("/api/clips").json()["available"]
+    assert any(item["path"] == "fish/frames" for item in listed)
+    clip = opened(client)
+    assert (clip["frames"], clip["width"], clip["height"]) == (8, 96, 96)
+    frame = client.get(f"/api/clips/{clip['id']}/frames/3.jpg?width=48")
+    assert frame.status_code == 200 and Image.open(io.BytesIO(frame.content)).size == (48, 48)
+
+
+@pytest.mark.parametrize("path", ["../secret.txt", "/etc/passwd", "link", "fish/../../secret.txt",
+                                  "nowhere.mp4"])  # fmt: skip
+def test_paths_outside_the_served_folders_are_refused(served, path: str) -> None:
+    client, _, root = served
+    answer = client.post("/api/clips/open", json={"path": path})
+    assert answer.status_code == 400
+    error = answer.json()["error"]
+    assert "outside the folders" in error or "does not exist" in error
+    assert (
+        not (root / "work" / "clips").exists()
+        or len(list((root / "work" / "clips").iterdir())) <= 1
+    )
+
+
+def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    found = picked(client, clip)
+    assert len(found["coverage"]) == 8 and min(found["coverage"]) > 0.02
+    mask = np.asarray(
+        Image.open(io.BytesIO(client.get(f"/api/clips/{clip['id']}/masks/5.png").content))
+    )
+    assert mask.shape == (96, 96) and 0.02 < (mask > 127).mean() < 0.6
+    # A brushed correction of frame 4: the whole left half is the object now.
+    painted = np.zeros((96, 96, 4), np.uint8)
+    painted[:, :48] = 255
+    buffer = io.BytesIO()
+    Image.fromarray(painted).save(buffer, format="PNG")
+    url = "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode()
+    corrected = client.post(f"/api/clips/{clip['id']}/correct", json={"frame": 4, "mask": url})
+    assert corrected.status_code == 200, corrected.text
+    assert abs(corrected.json()["coverage"][4] - 0.5) < 0.01
+    assert client.get("/api/clips").json()["open"][0]["keyframes"] == [0, 4]
+    clicked = client.post(f"/api/clips/{clip['id']}/correct",
+                          json={"frame": 4, "points": [[40, 48, 1], [90, 5, 0]]})  # fmt: skip
+    assert clicked.status_code == 200, clicked.text
+    assert clicked.json()["coverage"][4] < 0.45  # the click segmentation replaced the brush
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [({"frame": 0, "box": [200, 200, 300, 300]}, "outside"),
+     ({"frame": 99, "box": [10, 10, 50, 50]}, "frame 99 is not in the clip"),
+     ({"frame": 0, "box": [10, 10]}, "a box is [x0, y0, x1, y1]"),
+     ({"box": [10, 10, 50, 50]}, "lacks the field 'frame'")],
+)  # fmt: skip
+def test_bad_selections_are_refused(served, body: dict, message: str) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    answer = client.post(f"/api/clips/{clip['id']}/select", json=body)
+    assert answer.status_code == 400 and message in answer.json()["error"], answer.text
+
+
+def test_a_run_is_watched_forming_and_exported(served) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    picked(client, clip)
+    run = client.post("/api/runs/new", json={"clip": clip["id"], "options": FAST}).json()
+    state = finished(client, run["id"])
+    assert state["state"] == "done", state
+    assert len(state["losses"]) == FAST["iterations"]
+    sketch = client.get(f"/api/runs/{run['id']}/sketch.svg")
+    assert sketch.status_code == 200 and sketch.text.startswith("<svg")
+    red = {"exporter": "lottie", "options": {"colour": "#ff0000"}}
+    written = client.post(f"/api/runs/{run['id']}/export", json=red)
+    assert written.status_code == 200, written.text
+    download = client.get(written.json()["url"])
+    document = json.loads(download.content)
+    assert document["layers"][1]["nm"].startswith("stroke")
+    refused = [({"exporter": "nope"}, "unknown exporter"), ({"exporter": "png"}, "writes a folder"),
+               ({"exporter": "lottie", "options": {"colur": "red"}}, "colur")]  # fmt: skip
+    for body, message in refused:
+        answer = client.post(f"/api/runs/{run['id']}/export", json=body)
+        assert answer.status_code == 400 and message in answer.json()["error"], answer.text
+    escape = client.get(f"/api/runs/{run['id']}/files/..%2F..%2Fsecret.txt")
+    assert escape.status_code == 404
+
+
+def test_a_run_stops_and_resumes_to_its_end(served) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    picked(client, clip)
+    options = {**FAST, "iterations": 400}
+    run = client.post("/api/runs/new", json={"clip": clip["id"], "options": options}).json()
+    start = time.monotonic()
+    while client.get(f"/api/runs/{run['id']}").json()["iteration"] < 3:
+        assert time.monotonic() - start < 60
+        time.sleep(0.05)
+    live = client.get(f"/api/runs/{run['id']}/sketch.svg")
+    assert live.status_code == 200 and live.text.startswith("<svg")  # the sketch as it forms
+    client.post(f"/api/runs/{run['id']}/stop", json={})
+    stopped = finished(client, run["id"])
+    assert stopped["state"] == "stopped" and 3 <= stopped["iteration"] < 400
+    assert client.post(f"/api/runs/{run['id']}/resume", json={}).status_code == 200
+    done = finished(client, run["id"], timeout=180)
+    assert done["state"] == "done" and done["iteration"] == 400, done
+    _, _, root = served
+    result = SketchAnimation.load(root / "work" / "runs" / run["id"] / "animation.dmt")
+    assert result.num_strokes == 3
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [({"strokez": 3}, "strokez"), ({"strokes": 0}, "strokes"), ("many", "options must be")],
+)  # fmt: skip
+def test_bad_run_options_are_refused_before_anything_runs(served, options, message) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    before = len(client.get("/api/runs").json()["runs"])
+    answer = client.post("/api/runs/new", json={"clip": clip["id"], "options": options})
+    assert answer.status_code == 400 and message in answer.json()["error"], answer.text
+    assert len(client.get("/api/runs").json()["runs"]) == before
+
+
+def test_a_failing_run_shows_its_error_and_the_server_goes_on(served) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    picked(client, clip)
+    bad = {**FAST, "frames": "40:50"}  # valid as a setting, but the clip has 8 frames
+    run = client.post("/api/runs/new", json={"clip": clip["id"], "options": bad}).json()
+    state = finished(client, run["id"])
+    assert state["state"] == "failed" and "select no frame" in state["error"]
+    assert client.get("/api/clips").status_code == 200
+
+
+def test_uploads_are_limited_and_must_be_videos(served) -> None:
+    client, _, root = served
+    uploads = root / "work" / "uploads"
+    answer = client.post("/api/clips/upload?name=notes.txt", content=b"hello")
+    assert answer.status_code == 400 and "is not a video file" in answer.json()["error"]
+    answer = client.post("/api/clips/upload?name=clip.mp4", content=b"not a video at all")
+    assert answer.status_code == 400 and "cannot read video" in answer.json()["error"]
+    answer = client.post("/api/clips/upload?name=big.mp4", content=b"x" * 100_000)
+    assert answer.status_code == 400 and "over the limit" in answer.json()["error"]
+    assert not uploads.exists() or list(uploads.iterdir()) == []
+
+
+def test_a_token_is_required_when_one_is_set(tmp_path: Path) -> None:
+    (tmp_path / "clips").mkdir()
+    app = create_app(Workspace([tmp_path / "clips"], tmp_path / "work"), token="s3cret")
+    with TestClient(app) as client:
+        assert client.get("/api/clips").status_code == 403
+        assert client.get("/api/clips", headers={"X-Dmt-Token": "s3cret"}).status_code == 200
+        assert client.get("/api/clips?token=s3cret").status_code == 200
+        assert client.get("/api/clips?token=wrong").status_code == 403
