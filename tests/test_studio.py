@@ -75,8 +75,8 @@ def test_the_page_and_its_files_are_served_from_the_package(served) -> None:
 
 def test_a_clip_opens_lists_and_shows_its_frames(served) -> None:
     client, _, _ = served
-    listed = client.get("/api/clips").json()["available"]
-    assert any(item["path"] == "fish/frames" for item in listed)
+    listed = [item["path"] for item in client.get("/api/clips").json()["available"]]
+    assert "fish/frames" in listed and "fish/masks" not in listed  # masks are not clips
     clip = opened(client)
     assert (clip["frames"], clip["width"], clip["height"]) == (8, 96, 96)
     frame = client.get(f"/api/clips/{clip['id']}/frames/3.jpg?width=48")
@@ -106,6 +106,11 @@ def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
         Image.open(io.BytesIO(client.get(f"/api/clips/{clip['id']}/masks/5.png").content))
     )
     assert mask.shape == (96, 96) and 0.02 < (mask > 127).mean() < 0.6
+    for view, shape in (("tint", (96, 96, 4)), ("overlay", (96, 96, 3))):
+        shown = client.get(f"/api/clips/{clip['id']}/masks/5.png?view={view}")
+        assert np.asarray(Image.open(io.BytesIO(shown.content))).shape == shape, view
+    wrong = client.get(f"/api/clips/{clip['id']}/masks/5.png?view=x-ray")
+    assert wrong.status_code == 400 and "view 'x-ray'" in wrong.json()["error"]
     # A brushed correction of frame 4: the whole left half is the object now.
     painted = np.zeros((96, 96, 4), np.uint8)
     painted[:, :48] = 255

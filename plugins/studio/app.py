@@ -171,7 +171,21 @@ class Api:
         from starlette.responses import Response
 
         clip = self.workspace.clip(request.path_params["clip"])
-        shown = masks.load_mask(clip, request.path_params["frame"]).astype(np.uint8) * 255
+        frame = request.path_params["frame"]
+        mask = masks.load_mask(clip, frame)
+        view = request.query_params.get("view", "mask")
+        if view == "mask":  # white on black, what the runs read
+            shown = mask.astype(np.uint8) * 255
+        elif view == "tint":  # the object tinted, the rest transparent (over the frame)
+            shown = np.zeros((*mask.shape, 4), np.uint8)
+            shown[mask] = (255, 120, 0, 120)  # BGRA
+        elif view == "overlay":  # the frame with the object tinted (the strip's thumbnails)
+            picture = cv2.cvtColor(clip.video.frame(frame), cv2.COLOR_RGB2BGR).astype(float)
+            picture[mask] = 0.5 * picture[mask] + 0.5 * np.array([255.0, 120.0, 0.0])
+            picture[~mask] *= 0.55
+            shown = picture.astype(np.uint8)
+        else:
+            raise InputError(f"view {view!r} is not mask, tint or overlay")
         _, data = cv2.imencode(".png", _fitted(shown, request))
         return Response(data.tobytes(), media_type="image/png")
 

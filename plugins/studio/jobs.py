@@ -136,11 +136,11 @@ class Runs:
         run.snapshot = None
 
     def _progress(self, run: Run, update: ProgressUpdate) -> None:
-        run.stage = update.stage
-        if update.stage == "optimising":
+        if update.stage == "optimising":  # the snapshot first: the page asks once it sees this
+            run.snapshot = update.snapshot
             run.iteration, run.iterations = int(update.completed), int(update.total or 0)
             if "loss" in update.info:
                 run.losses.append(float(update.info["loss"]))
-            run.snapshot = update.snapshot
+        run.stage = update.stage
         if run.stop_asked.is_set():
             raise KeyboardInterrupt  # the optimisation checkpoints and raises Interrupted

@@ -20,6 +20,8 @@ import numpy as np
 from dmt_core.errors import InputError
 from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES, Video
 
+#: Folders of images that hold masks, not frames (not listed as clips).
+MASK_FOLDERS = ("mask", "masks")
 #: Largest upload, MiB, unless ``dmt studio --max-upload-mb`` says otherwise.
 MAX_UPLOAD_MIB = 200
 
@@ -100,7 +102,7 @@ class Workspace:
                 if depth > 3 or any(part.startswith(".") for part in path.parts):
                     continue
                 if (path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES) or (
-                    path.is_dir() and _frame_folder(path)
+                    path.is_dir() and path.name not in MASK_FOLDERS and _frame_folder(path)
                 ):
                     found.append({"path": str(path.relative_to(root)), "root": str(root)})
         return found

@@ -79,7 +79,7 @@ function showFrame(frame) {
   $("frame-number").textContent = "frame " + frame;
   $("frame").src = withToken(`/api/clips/${state.clip.id}/frames/${frame}.jpg`);
   $("mask-over").src = state.clip.masks
-    ? withToken(`/api/clips/${state.clip.id}/masks/${frame}.png?t=${Date.now()}`) : "";
+    ? withToken(`/api/clips/${state.clip.id}/masks/${frame}.png?view=tint&t=${Date.now()}`) : "";
   $("mask-over").hidden = !state.clip.masks;
   state.brush = null;
   drawMarks();
@@ -207,7 +207,8 @@ function refreshMasks(flagged) {
   for (let i = 0; i < shown; i++) {
     const frame = Math.round(i * (count - 1) / Math.max(1, shown - 1));
     const image = document.createElement("img");
-    image.src = withToken(`/api/clips/${state.clip.id}/masks/${frame}.png?width=96&t=${Date.now()}`);
+    image.src = withToken(
+      `/api/clips/${state.clip.id}/masks/${frame}.png?view=overlay&width=96&t=${Date.now()}`);
     image.title = "frame " + frame;
     image.dataset.frame = frame;
     if (flagged && flagged.has(frame)) image.className = "flagged";

@@ -1,0 +1,94 @@
+// The studio's whole flow in Chromium, as a user does it, for tests/test_studio_browser.py.
+// Usage: node studio.js SPEC.json  where SPEC = {chromium, url, out, clip, iterations}.
+// Writes screenshots (OUT/studio-*.png), the downloaded Lottie (OUT/sketch.json) and
+// OUT/report.json: how many different live pictures were seen, every request, every error.
+const fs = require("fs");
+const path = require("path");
+const crypto = require("crypto");
+const { open, watch } = require("./browser");
+
+async function drag(page, from, to) {
+  const box = await page.locator("#draw").boundingBox();
+  const at = ([x, y]) => [box.x + x * box.width, box.y + y * box.height];
+  await page.mouse.move(...at(from));
+  await page.mouse.down();
+  await page.mouse.move(...at(to), { steps: 8 });
+  await page.mouse.up();
+}
+
+async function clickAt(page, where) {
+  const box = await page.locator("#draw").boundingBox();
+  await page.mouse.click(box.x + where[0] * box.width, box.y + where[1] * box.height);
+}
+
+async function statusSays(page, text, timeout = 60000) {
+  await page.waitForFunction((t) => document.getElementById("status").textContent.includes(t),
+                             text, { timeout });
+}
+
+(async () => {
+  const spec = JSON.parse(fs.readFileSync(process.argv[2], "utf8"));
+  const { browser, page } = await open({ ...spec, width: 1400, height: 900 });
+  const seen = watch(page);
+  const refused = [];
+  page.on("response", (response) => {
+    if (response.status() >= 400) refused.push(`${response.status()} ${response.url()}`);
+  });
+  const shot = (name) => page.screenshot({ path: path.join(spec.out, `studio-${name}.png`) });
+
+  await page.goto(spec.url);
+  await page.locator(`#available button[data-path$="${spec.clip}"]`).click();
+  await statusSays(page, "opened");
+  await page.waitForFunction(() => document.getElementById("frame").complete &&
+                             document.getElementById("frame").naturalWidth > 0);
+  await drag(page, [0.1, 0.26], [0.73, 0.75]);                  // the object's box
+  await page.locator("input[name=tool][value=on]").check();
+  await clickAt(page, [0.42, 0.5]);                              // a click on it
+  await shot("1-box");
+  await page.locator("#find").click();
+  await statusSays(page, "masks found");
+  await page.waitForFunction(() => [...document.querySelectorAll("#strip img")]
+    .every((image) => image.complete && image.naturalWidth > 0));
+  await shot("2-masks");
+
+  await page.locator("#scrub").evaluate((range) => {            // correct frame 4 by brush
+    range.value = "4";
+    range.dispatchEvent(new Event("input"));
+  });
+  await page.locator("input[name=tool][value=brush]").check();
+  await drag(page, [0.12, 0.52], [0.26, 0.55]);                 // over the fish's tail
+  await page.locator("#correct").click();
+  await statusSays(page, "corrected");
+  await shot("3-corrected");
+
+  await page.locator("input[name=iterations]").fill(String(spec.iterations));
+  await page.locator("input[name=size]").fill("64");
+  await page.locator("input[name=strokes]").fill("8");
+  await page.locator("#start").click();
+  const pictures = new Set();
+  let running = true;
+  while (running) {
+    await page.waitForTimeout(600);
+    const drawn = await page.locator("#sketch").evaluate((image) => image.complete &&
+                                                         image.naturalWidth > 0);
+    if (drawn) {
+      const picture = await page.locator("#sketch").screenshot();
+      pictures.add(crypto.createHash("sha1").update(picture).digest("hex"));
+      if (pictures.size === 2) await shot("4-running");
+    }
+    const status = await page.locator("#status").textContent();
+    running = !/: (done|failed|stopped)/.test(status);
+    if (/failed/.test(status)) throw new Error(status);
+  }
+  await page.waitForTimeout(1200);  // the finished sketch
+  await page.locator("#exporter").selectOption("lottie");
+  await page.locator("#export").click();
+  await statusSays(page, "exported");
+  const href = await page.locator("#download").getAttribute("href");
+  const text = await page.evaluate((url) => fetch(url).then((r) => r.text()), href);
+  fs.writeFileSync(path.join(spec.out, "sketch.json"), text);
+  await shot("5-exported");
+  fs.writeFileSync(path.join(spec.out, "report.json"), JSON.stringify({
+    pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused }));
+  await browser.close();
+})().catch((error) => { console.error(error); process.exit(1); });
