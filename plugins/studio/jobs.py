@@ -48,7 +48,7 @@ class Run:
     stop_asked: threading.Event = field(default_factory=threading.Event)
 
     def describe(self) -> dict[str, Any]:
-        return {"id": self.id, "clip": self.clip.id, "clip_name": self.clip.path.name,
+        return {"id": self.id, "clip": self.clip.id, "clip_name": self.clip.name,
                 "options": self.options, "state": self.state, "stage": self.stage,
                 "iteration": self.iteration, "iterations": self.iterations,
                 "losses": self.losses, "error": self.error,

@@ -46,6 +46,11 @@ class Clip:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     @property
+    def name(self) -> str:
+        """What the page calls it: a frame folder by its clip's folder too (``bear/frames``)."""
+        return f"{self.path.parent.name}/{self.path.name}" if self.path.is_dir() else self.path.name
+
+    @property
     def masks_folder(self) -> Path:
         return self.folder / "masks"
 
@@ -55,7 +60,7 @@ class Clip:
 
     def describe(self) -> dict[str, Any]:
         width, height = self.video.size
-        return {"id": self.id, "name": self.path.name, "frames": len(self.video),
+        return {"id": self.id, "name": self.name, "frames": len(self.video),
                 "fps": self.video.fps, "width": width, "height": height,
                 "masks": self.has_masks, "keyframes": sorted(self.keyframes)}  # fmt: skip
 
