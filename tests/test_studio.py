@@ -233,3 +233,49 @@ def test_a_token_is_required_when_one_is_set(tmp_path: Path) -> None:
         assert client.get("/api/clips", headers={"X-Dmt-Token": "s3cret"}).status_code == 200
         assert client.get("/api/clips?token=s3cret").status_code == 200
         assert client.get("/api/clips?token=wrong").status_code == 403
+
+
+def done_runs(client, clip: dict, count: int = 2) -> list[str]:
+    """Keys of ``count`` finished runs of ``clip`` (made here where there are not enough)."""
+    keys = [r["id"] for r in client.get("/api/runs").json()["runs"]
+            if r["state"] == "done" and r["clip"] == clip["id"]]  # fmt: skip
+    while len(keys) < count:
+        options = {**FAST, "seed": len(keys) + 7}
+        run = client.post("/api/runs/new", json={"clip": clip["id"], "options": options}).json()
+        assert finished(client, run["id"])["state"] == "done"
+        keys.append(run["id"])
+    return keys[:count]
+
+
+def test_two_runs_are_compared_side_by_side(served) -> None:
+    client, _, _ = served
+    clip = opened(client)
+    picked(client, clip)
+    first, second = done_runs(client, clip)
+    rows = client.get(f"/api/compare?runs={first},{second}").json()["runs"]
+    assert [row["id"] for row in rows] == [first, second]
+    for row in rows:
+        assert row["edge_chamfer_video"] > 0 and row["jitter_video"] >= 0 and row["seconds"] > 0
+    alone = client.get(f"/api/compare?runs={first}")
+    assert alone.status_code == 400 and "two runs or more" in alone.json()["error"]
+    missing = client.get(f"/api/compare?runs={first},run-999")
+    assert missing.status_code == 404
+
+
+def test_an_earlier_session_s_runs_reopen_with_their_options(served) -> None:
+    client, clips, root = served
+    clip = opened(client)
+    picked(client, clip)
+    keys = done_runs(client, clip)
+    again = create_app(Workspace([clips], root / "work"))
+    with TestClient(again) as later:
+        runs = {r["id"]: r for r in later.get("/api/runs").json()["runs"]}
+        report = later.get(f"/api/runs/{keys[0]}/report")
+        assert report.status_code == 200 and "<html" in report.text.lower()
+        for key in keys:
+            assert runs[key]["state"] == "done" and runs[key]["options"]["strokes"] == 3
+            assert len(runs[key]["losses"]) == runs[key]["options"]["iterations"]
+            assert later.get(f"/api/runs/{key}/sketch.svg").text.startswith("<svg")
+        fresh = later.post("/api/runs/new", json={"clip": clip["id"], "options": FAST}).json()
+        later.post(f"/api/runs/{fresh['id']}/stop", json={})
+        assert int(fresh["id"].split("-")[1]) > max(int(k.split("-")[1]) for k in keys)

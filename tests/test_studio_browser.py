@@ -1,6 +1,7 @@
 """The studio's whole flow in real Chromium (tests/web/studio.js): open a clip, a box and a
 click, every frame's mask shown, a frame corrected by brush and propagated, a short run whose
-live picture changes at least twice, a Lottie downloaded that rlottie plays. The screenshots
+live picture changes at least twice, a Lottie downloaded that rlottie plays, and a second run
+compared with the first side by side. The screenshots
 go to docs/studio.md with ``DMT_WRITE_DOC_PICTURES=1``."""
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["pictures"] >= 3, report["pictures"]  # the live sketch changed twice or more
+    assert report["compared"] == 5  # the two runs' measures, a row each
     assert report["errors"] == [], (report["errors"], report["refused"])
     assert all(url.startswith(studio_url) for url in report["requests"]), report["requests"]
     shown = rlottie_frames(out / "sketch.json", (0,))[0]
@@ -75,4 +77,5 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
         for shot in sorted(out.glob("studio-*.png")):
             shutil.copy(shot, IMAGES / shot.name)
     assert np.all([(out / f"studio-{n}.png").exists() for n in
-                   ("1-box", "2-masks", "3-corrected", "4-running", "5-exported")])  # fmt: skip
+                   ("1-box", "2-masks", "3-corrected", "4-running", "5-exported",
+                    "6-compare")])  # fmt: skip

@@ -27,6 +27,8 @@ from dmt_plugins.studio.workspace import Workspace
 PAGE = Path(__file__).with_name("page")
 #: Snapshots of a running sketch are drawn at most this often, seconds.
 SNAPSHOT_EVERY = 1.0
+#: The measures two runs are compared by (docs/metrics.md).
+COMPARED = ("edge_chamfer_video", "jitter_video", "seam_ratio")
 
 
 def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None = None):
@@ -36,7 +38,7 @@ def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None
     from starlette.routing import Mount, Route
     from starlette.staticfiles import StaticFiles
 
-    runs = runs or Runs(workspace.work)
+    runs = runs or Runs(workspace.work, reopen=workspace.open)
     api = Api(workspace, runs)
     routes = [
         Route("/", api.page),
@@ -48,6 +50,7 @@ def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None
         Route("/api/clips/{clip}/select", api.select, methods=["POST"]),
         Route("/api/clips/{clip}/correct", api.correct, methods=["POST"]),
         Route("/api/runs", api.runs_list),
+        Route("/api/compare", api.compare),
         Route("/api/runs/new", api.new_run, methods=["POST"]),
         Route("/api/runs/{run}", api.run_state),
         Route("/api/runs/{run}/sketch.svg", api.sketch),
@@ -55,6 +58,7 @@ def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None
         Route("/api/runs/{run}/resume", api.resume, methods=["POST"]),
         Route("/api/runs/{run}/export", api.export, methods=["POST"]),
         Route("/api/runs/{run}/files/{name}", api.file),
+        Route("/api/runs/{run}/report", api.report),
         Mount("/static", StaticFiles(directory=PAGE), name="static"),
     ]
     middleware = [Middleware(TokenCheck, token=token)] if token else []
@@ -107,6 +111,7 @@ class Api:
     def __init__(self, workspace: Workspace, runs: Runs) -> None:
         self.workspace, self.runs = workspace, runs
         self._drawn: dict[str, tuple[float, bytes]] = {}
+        self._measures: dict[str, dict[str, Any]] = {}
 
     async def page(self, request: Any):
         from starlette.responses import FileResponse
@@ -229,6 +234,40 @@ class Api:
             raise InputError("options must be an object of dmt run settings")
         return JSONResponse(self.runs.submit(clip, options).describe())
 
+    async def compare(self, request: Any):
+        """Finished runs' measures side by side (``?runs=A,B``): edge chamfer, jitter and
+        seam in video pixels (docs/metrics.md), the last loss and the run's time."""
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import JSONResponse
+
+        keys = [k for k in request.query_params.get("runs", "").split(",") if k]
+        if len(keys) < 2:
+            raise InputError("compare needs two runs or more: ?runs=run-001,run-002")
+        rows = [await run_in_threadpool(self._measured, self.runs.get(key)) for key in keys]
+        return JSONResponse({"runs": rows})
+
+    def _measured(self, run: Any) -> dict[str, Any]:
+        cached = self._measures.get(run.id)
+        if cached is not None:
+            return cached
+        if run.state != "done":
+            raise InputError(f"{run.id} is {run.state}; compare finished runs")
+        from dmt_core import SketchAnimation, get_plugin
+        from dmt_core.evaluation.evaluate import evaluate
+        from dmt_core.pipeline.saved_masks import load_canvas_masks
+
+        record = json.loads((run.folder / "run.json").read_text())
+        canvas_masks, _ = load_canvas_masks(run.folder / "masks.npz")
+        scored = evaluate(SketchAnimation.load(run.folder / "animation.dmt"), run.clip.video,
+                          get_plugin("rasterizer", "soft"), record=record,
+                          canvas_masks=canvas_masks).as_dict()  # fmt: skip
+        row = {"id": run.id, "clip": run.clip.name, "options": run.options,
+               **{key: scored[key] for key in COMPARED},
+               "loss": run.losses[-1] if run.losses else None,
+               "seconds": record["timings"]["total_s"]}  # fmt: skip
+        self._measures[run.id] = row
+        return row
+
     async def run_state(self, request: Any):
         from starlette.responses import JSONResponse
 
@@ -284,6 +323,21 @@ class Api:
         return JSONResponse(
             {"file": written.name, "url": f"/api/runs/{run.id}/files/{written.name}"}
         )
+
+    async def report(self, request: Any):
+        """The run's ``dmt report`` page (one offline HTML file), written once."""
+        from starlette.concurrency import run_in_threadpool
+        from starlette.responses import FileResponse
+
+        from dmt_core.evaluation.run_report import write_report
+
+        run = self.runs.get(request.path_params["run"])
+        if run.state != "done":
+            raise InputError(f"{run.id} is {run.state}; its report comes when it is done")
+        page = run.folder / "report.html"
+        if not page.is_file():
+            await run_in_threadpool(write_report, run.folder, run.clip.path)
+        return FileResponse(page, media_type="text/html")
 
     async def file(self, request: Any):
         from starlette.responses import FileResponse

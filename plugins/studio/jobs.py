@@ -27,6 +27,8 @@ from dmt_core.progress import ProgressUpdate
 from dmt_plugins.studio.workspace import Clip
 
 STATES = ("queued", "running", "stopped", "done", "failed")
+#: The ``[run]`` settings the page sets (what a reopened run shows of its options).
+PAGE_OPTIONS = ("strokes", "iterations", "size", "crop", "loop", "fps")
 
 
 @dataclass
@@ -71,13 +73,40 @@ def run_choices(options: dict[str, Any]) -> Choices:
 class Runs:
     """The queue of runs and the thread that works through it."""
 
-    def __init__(self, work: Path) -> None:
+    def __init__(self, work: Path, reopen: Callable[[str], Clip] | None = None) -> None:
         self.work = work
         self.runs: dict[str, Run] = {}
         self._queue: queue.Queue[Run] = queue.Queue()
-        self._numbers = itertools.count(1)
+        if reopen is not None:
+            self._reopen_finished(reopen)
+        last = max((int(key.split("-")[1]) for key in self.runs), default=0)
+        self._numbers = itertools.count(last + 1)
         self._worker = threading.Thread(target=self._work, name="dmt-studio-runs", daemon=True)
         self._worker.start()
+
+    def _reopen_finished(self, reopen: Callable[[str], Clip]) -> None:
+        """The runs an earlier session finished in the work folder, with their options (the
+        ones the page sets, from run.json) and outputs; runs of clips no longer served are
+        left out."""
+        import json
+
+        from dmt_core.animation import SketchAnimation
+
+        for record_path in sorted((self.work / "runs").glob("run-*/run.json")):
+            folder = record_path.parent
+            try:
+                record = json.loads(record_path.read_text())
+                source = SketchAnimation.load(folder / "animation.dmt").metadata["source"]
+                clip = reopen(source)
+            except (DmtError, OSError, KeyError, ValueError):
+                continue
+            config = record["config"]
+            options = {key: config[key] for key in PAGE_OPTIONS if key in config}
+            losses = [round(float(h["total"]), 5) for h in record.get("losses", [])]
+            iterations = int(config.get("iterations", len(losses)))
+            self.runs[folder.name] = Run(folder.name, clip, options, folder, state="done",
+                                         iteration=len(losses), iterations=iterations,
+                                         losses=losses)  # fmt: skip
 
     def submit(self, clip: Clip, options: dict[str, Any]) -> Run:
         """Queue a run of ``clip`` with ``options`` (checked first, see :func:`run_choices`)."""

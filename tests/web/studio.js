@@ -88,7 +88,22 @@ async function statusSays(page, text, timeout = 60000) {
   const text = await page.evaluate((url) => fetch(url).then((r) => r.text()), href);
   fs.writeFileSync(path.join(spec.out, "sketch.json"), text);
   await shot("5-exported");
+
+  await page.locator("input[name=strokes]").fill("16");           // a second run, compared
+  await page.locator("input[name=iterations]").fill(String(Math.round(spec.iterations / 2)));
+  await page.locator("#start").click();
+  await page.waitForFunction(() => /run-002: done/.test(
+    document.getElementById("status").textContent), null, { timeout: 120000 });
+  await page.waitForFunction(() => document.querySelectorAll("#runs tbody tr").length === 2);
+  for (const box of await page.locator("#runs tbody input[type=checkbox]").all()) await box.check();
+  await page.locator("#compare").click();
+  await statusSays(page, "compared");
+  await page.waitForFunction(() => [...document.querySelectorAll("#pair img")]
+    .every((image) => image.complete && image.naturalWidth > 0));
+  await page.waitForTimeout(500);
+  await shot("6-compare");
+  const compared = await page.locator("#measures tbody tr").count();
   fs.writeFileSync(path.join(spec.out, "report.json"), JSON.stringify({
-    pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused }));
+    pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused, compared }));
   await browser.close();
 })().catch((error) => { console.error(error); process.exit(1); });

@@ -4,7 +4,7 @@
 const token = new URLSearchParams(location.search).get("token") || "";
 const $ = (id) => document.getElementById(id);
 const state = { clip: null, frame: 0, marks: [], box: null, drag: null, run: null, brush: null,
-                timer: null, drawnSketches: 0 };
+                timer: null, drawnSketches: 0, ticked: new Set() };
 
 function withToken(url) {
   if (!token) return url;
@@ -272,12 +272,43 @@ async function listRuns() {
   for (const run of found.runs) {
     const row = document.createElement("tr");
     const last = run.losses.length ? run.losses[run.losses.length - 1].toFixed(4) : "";
-    row.innerHTML = `<td>${run.id}</td><td></td><td>${run.state}</td>` +
-      `<td>${run.iteration}/${run.iterations}</td><td>${last}</td><td><button>open</button></td>`;
-    row.children[1].textContent = run.clip_name;
+    const ticked = state.ticked.has(run.id) ? " checked" : "";
+    row.innerHTML = `<td><input type="checkbox" aria-label="compare ${run.id}"${ticked}></td>` +
+      `<td>${run.id}</td><td></td><td>${run.state}</td>` +
+      `<td>${run.iteration}/${run.iterations}</td><td>${last}</td><td><button>open</button>` +
+      (run.state === "done" ? ` <a target="_blank" href="${withToken(`/api/runs/${run.id}/report`)}">report</a>` : "") +
+      "</td>";
+    row.children[2].textContent = run.clip_name;
+    row.querySelector("input").onchange = (event) => {
+      if (event.target.checked) state.ticked.add(run.id); else state.ticked.delete(run.id);
+    };
     row.querySelector("button").onclick = () => { state.run = run.id; watch(); };
     body.appendChild(row);
   }
+}
+
+async function compareRuns() {
+  const keys = [...state.ticked];
+  if (keys.length < 2) throw new Error("tick two finished runs to compare");
+  const found = await api("/api/compare?runs=" + keys.join(","));
+  const pair = $("pair");
+  pair.innerHTML = "";
+  const stamp = Date.now();  // both sketches load together, so their loops play in step
+  for (const run of found.runs) {
+    const image = document.createElement("img");
+    image.className = "compared";
+    image.alt = run.id;
+    image.src = withToken(`/api/runs/${run.id}/sketch.svg?t=${stamp}`);
+    pair.appendChild(image);
+  }
+  const measures = ["edge_chamfer_video", "jitter_video", "seam_ratio", "loss", "seconds"];
+  $("measures").tHead.innerHTML = "<tr><th>measure</th>" +
+    found.runs.map((run) => `<th>${run.id}</th>`).join("") + "</tr>";
+  $("measures").tBodies[0].innerHTML = measures.map((key) => `<tr><td>${key}</td>` +
+    found.runs.map((run) => `<td>${run[key] == null ? "-" : (+run[key]).toFixed(4)}</td>`)
+      .join("") + "</tr>").join("");
+  $("side-by-side").hidden = false;
+  say(`compared ${keys.join(" and ")}`);
 }
 
 async function exportRun() {
@@ -312,6 +343,7 @@ window.addEventListener("DOMContentLoaded", () => {
   $("stop").onclick = () => guarded(() => api(`/api/runs/${state.run}/stop`, {}));
   $("resume").onclick = () => guarded(async () => { await api(`/api/runs/${state.run}/resume`, {}); watch(); });
   $("export").onclick = () => guarded(exportRun, "exporting...");
+  $("compare").onclick = () => guarded(compareRuns, "measuring the runs...");
   $("upload").onchange = () => guarded(uploadClip, "uploading...");
   guarded(listClips);
   guarded(listRuns);
