@@ -282,7 +282,11 @@ async function listRuns() {
     row.querySelector("input").onchange = (event) => {
       if (event.target.checked) state.ticked.add(run.id); else state.ticked.delete(run.id);
     };
-    row.querySelector("button").onclick = () => { state.run = run.id; watch(); };
+    row.querySelector("button").onclick = () => {
+      state.run = run.id;
+      showOptions(run.options);
+      watch();
+    };
     body.appendChild(row);
   }
 }
@@ -309,6 +313,16 @@ async function compareRuns() {
       .join("") + "</tr>").join("");
   $("side-by-side").hidden = false;
   say(`compared ${keys.join(" and ")}`);
+}
+
+function showOptions(options) {
+  // A reopened run's options back in the form, so the next run starts from them.
+  const form = $("run-form");
+  for (const [key, value] of Object.entries(options)) {
+    const field = form.elements.namedItem(key);
+    if (!field) continue;
+    if (field.type === "checkbox") field.checked = Boolean(value); else field.value = value;
+  }
 }
 
 async function exportRun() {
