@@ -102,6 +102,8 @@ def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
     clip = opened(client)
     found = picked(client, clip)
     assert len(found["coverage"]) == 8 and min(found["coverage"]) > 0.02
+    masking = client.get(f"/api/clips/{clip['id']}/masking").json()  # what the page polls
+    assert masking["done"] and masking["completed"] == masking["total"] == 8
     mask = np.asarray(
         Image.open(io.BytesIO(client.get(f"/api/clips/{clip['id']}/masks/5.png").content))
     )

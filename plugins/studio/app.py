@@ -49,6 +49,7 @@ def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None
         Route("/api/clips/{clip}/masks/{frame:int}.png", api.mask),
         Route("/api/clips/{clip}/select", api.select, methods=["POST"]),
         Route("/api/clips/{clip}/correct", api.correct, methods=["POST"]),
+        Route("/api/clips/{clip}/masking", api.masking),
         Route("/api/runs", api.runs_list),
         Route("/api/compare", api.compare),
         Route("/api/runs/new", api.new_run, methods=["POST"]),
@@ -202,7 +203,8 @@ class Api:
         body = await request.json()
         box = [float(v) for v in body["box"]]
         points = [list(map(float, p)) for p in body.get("points", [])]
-        found = await run_in_threadpool(masks.select, clip, int(body["frame"]), box, points)
+        found = await run_in_threadpool(masks.select, clip, int(body["frame"]), box, points,
+                                        clip.note_masking)  # fmt: skip
         return JSONResponse(found)
 
     async def correct(self, request: Any):
@@ -217,7 +219,15 @@ class Api:
         else:
             points = [list(map(float, p)) for p in body["points"]]
             mask = await run_in_threadpool(masks.corrected_by_clicks, clip, frame, points)
-        return JSONResponse(await run_in_threadpool(masks.correct, clip, frame, mask))
+        found = await run_in_threadpool(masks.correct, clip, frame, mask, clip.note_masking)
+        return JSONResponse(found)
+
+    async def masking(self, request: Any):
+        """How far the clip's masks being made have got (poll it while a select or correct
+        request is answered)."""
+        from starlette.responses import JSONResponse
+
+        return JSONResponse(self.workspace.clip(request.path_params["clip"]).masking)
 
     async def runs_list(self, request: Any):
         from starlette.responses import JSONResponse

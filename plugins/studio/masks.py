@@ -19,11 +19,18 @@ from dmt_core.atomic import atomic_path
 from dmt_core.errors import InputError
 from dmt_core.mask_checks import mask_problems
 from dmt_core.pipeline.selection import Choices
+from dmt_core.progress import ProgressCallback
 from dmt_core.video import mask_file_names
 from dmt_plugins.studio.workspace import Clip
 
 
-def select(clip: Clip, frame: int, box: list[float], points: list[list[float]]) -> dict:
+def select(
+    clip: Clip,
+    frame: int,
+    box: list[float],
+    points: list[list[float]],
+    progress: ProgressCallback | None = None,
+) -> dict:
     """The object picked on ``frame`` by ``box`` (x0, y0, x1, y1) and ``points`` ([x, y, 1]
     on it, [x, y, 0] off it): that frame becomes the only keyframe, and every frame's mask is
     the ``select`` masker's (segmented there, propagated)."""
@@ -35,14 +42,16 @@ def select(clip: Clip, frame: int, box: list[float], points: list[list[float]]) 
                         points=clicks)  # fmt: skip
     masker.validate()
     with clip.lock:
-        masks = np.asarray(masker.masks(clip.video), bool)
+        masks = np.asarray(masker.masks(clip.video, progress=progress), bool)
         clip.keyframes = {frame: masks[frame]}
         _save_keyframes(clip)
         _save_masks(clip, masks)
     return summary(masks)
 
 
-def correct(clip: Clip, frame: int, mask: np.ndarray) -> dict:
+def correct(
+    clip: Clip, frame: int, mask: np.ndarray, progress: ProgressCallback | None = None
+) -> dict:
     """``mask`` (H, W) is the object on ``frame`` (a brushed or re-clicked correction): it
     joins the keyframes (an empty one says the object is not there) and every frame's mask is
     propagated from them again."""
@@ -60,7 +69,7 @@ def correct(clip: Clip, frame: int, mask: np.ndarray) -> dict:
         choices.use_masks(None, folder, len(clip.video))
         masker = choices.create_one("masker")
         masker.validate()
-        masks = np.asarray(masker.masks(clip.video), bool)
+        masks = np.asarray(masker.masks(clip.video, progress=progress), bool)
         _save_masks(clip, masks)
     return summary(masks)
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from dmt_core.errors import InputError
+from dmt_core.progress import ProgressUpdate
 from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES, Video
 
 #: Folders of images that hold masks, not frames (not listed as clips).
@@ -44,6 +45,13 @@ class Clip:
     folder: Path
     keyframes: dict[int, np.ndarray] = field(default_factory=dict)
     lock: threading.Lock = field(default_factory=threading.Lock)
+    #: How far the masks being made have got: stage, completed, total (the page polls it).
+    masking: dict[str, Any] = field(default_factory=dict)
+
+    def note_masking(self, update: ProgressUpdate) -> None:
+        """A masker's progress, as :attr:`masking` shows it."""
+        self.masking = {"stage": update.stage, "completed": update.completed,
+                        "total": update.total, "done": update.done}  # fmt: skip
 
     @property
     def name(self) -> str:

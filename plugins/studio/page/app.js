@@ -150,10 +150,19 @@ function setUpDrawing() {
 }
 
 // -- masks -----------------------------------------------------------------------------------
+async function whileMasking(request, what) {
+  // Say how far the masks have got while the request is answered.
+  const timer = setInterval(async () => {
+    const done = await api(`/api/clips/${state.clip.id}/masking`).catch(() => ({}));
+    if (done.total) say(`${what}: ${done.stage} ${Math.round(done.completed)}/${done.total}`);
+  }, 500);
+  try { return await request; } finally { clearInterval(timer); }
+}
+
 async function findObject() {
   if (!state.box) throw new Error("draw the object's box first (the box tool)");
-  const found = await api(`/api/clips/${state.clip.id}/select`,
-                          { frame: state.frame, box: state.box, points: state.marks });
+  const found = await whileMasking(api(`/api/clips/${state.clip.id}/select`,
+    { frame: state.frame, box: state.box, points: state.marks }), "finding the object");
   state.clip.masks = true;
   state.marks = []; state.box = null;
   showMasks(found);
@@ -165,7 +174,8 @@ async function correctFrame() {
   if (state.brush) body.mask = await maskFromBrush();
   else if (state.marks.length) body.points = state.marks;
   else throw new Error("click on or off the object, or paint it with the brush, first");
-  const found = await api(`/api/clips/${state.clip.id}/correct`, body);
+  const found = await whileMasking(api(`/api/clips/${state.clip.id}/correct`, body),
+                                   "propagating the correction");
   state.marks = []; state.brush = null;
   showMasks(found);
   say(`frame ${state.frame} corrected, masks propagated again`);
