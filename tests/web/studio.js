@@ -60,6 +60,27 @@ async function statusSays(page, text, timeout = 60000) {
   await page.locator("#correct").click();
   await statusSays(page, "corrected");
   await shot("3-corrected");
+  const inked = async () => {                                     // frame 4's mask, in pixels
+    const src = (await page.locator("#mask-over").getAttribute("src"))
+      .replace("view=tint", "view=mask");
+    return page.evaluate(async (url) => {
+      const image = new Image();
+      image.src = url + "&t=" + Date.now();
+      await image.decode();
+      const canvas = Object.assign(document.createElement("canvas"),
+                                   { width: image.width, height: image.height });
+      const g = canvas.getContext("2d");
+      g.drawImage(image, 0, 0);
+      return g.getImageData(0, 0, image.width, image.height).data
+        .filter((v, i) => i % 4 === 0 && v > 127).length;
+    }, src);
+  };
+  const before = await inked();
+  await page.locator("input[name=tool][value=erase]").check();   // erase the tail again
+  await drag(page, [0.1, 0.5], [0.3, 0.56]);
+  await page.locator("#correct").click();
+  await statusSays(page, "corrected");
+  const erased = before - await inked();
 
   await page.locator("input[name=iterations]").fill(String(spec.iterations));
   await page.locator("input[name=size]").fill("64");
@@ -104,6 +125,7 @@ async function statusSays(page, text, timeout = 60000) {
   await shot("6-compare");
   const compared = await page.locator("#measures tbody tr").count();
   fs.writeFileSync(path.join(spec.out, "report.json"), JSON.stringify({
-    pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused, compared }));
+    pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused, compared,
+    erased }));
   await browser.close();
 })().catch((error) => { console.error(error); process.exit(1); });

@@ -122,9 +122,11 @@ function brushLayer() {
   return state.brush;
 }
 
-function paint(point) {
+function paint(point, erase) {
+  // The brush paints the object white, the eraser paints it out in black: over the frame's
+  // mask they make the corrected mask (maskFromBrush).
   const g = brushLayer().getContext("2d");
-  g.fillStyle = "rgba(255, 255, 255, 1)";
+  g.fillStyle = erase ? "rgba(0, 0, 0, 1)" : "rgba(255, 255, 255, 1)";
   g.beginPath(); g.arc(point[0], point[1], state.clip.width / 40, 0, 2 * Math.PI); g.fill();
   drawMarks();
 }
@@ -135,13 +137,16 @@ function setUpDrawing() {
     const point = canvasPoint(event);
     const chosen = tool();
     if (chosen === "box") state.drag = point;
-    else if (chosen === "brush") { state.drag = point; paint(point); }
+    else if (chosen === "brush" || chosen === "erase") {
+      state.drag = point;
+      paint(point, chosen === "erase");
+    }
     else { state.marks.push([point[0], point[1], chosen === "on" ? 1 : 0]); drawMarks(); }
   });
   canvas.addEventListener("pointermove", (event) => {
     if (!state.drag) return;
     const point = canvasPoint(event);
-    if (tool() === "brush") { paint(point); return; }
+    if (tool() === "brush" || tool() === "erase") { paint(point, tool() === "erase"); return; }
     state.box = [Math.min(state.drag[0], point[0]), Math.min(state.drag[1], point[1]),
                  Math.max(state.drag[0], point[0]), Math.max(state.drag[1], point[1])];
     drawMarks();
