@@ -111,17 +111,16 @@ def run(
     config = config.resolved(len(canvas.frames))
     timings = {"prepare_s": time.perf_counter() - started}
     problem, degree = initial_problem(canvas, plugins, config)
-    # The exports refuse what they cannot write now, not after the optimisation: the initial
-    # trajectories have the final animation's strokes, duration and frame rate.
-    initial = _animation(problem.coefficients, problem, canvas, config, video, plugins,
-                         config.basis)  # fmt: skip
-    check_exports(place(initial, placement), plugins.exporters, fps_out or canvas.fps)
-    timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
-    output.mkdir(parents=True, exist_ok=True)
 
     def sketch_of(coefficients: np.ndarray) -> SketchAnimation:
         return _animation(coefficients, problem, canvas, config, video, plugins, config.basis)
 
+    # The exports refuse what they cannot write now, not after the optimisation: the initial
+    # trajectories have the final animation's strokes, duration and frame rate.
+    initial = place(sketch_of(problem.coefficients), placement)
+    check_exports(initial, plugins.exporters, fps_out or canvas.fps)
+    timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
+    output.mkdir(parents=True, exist_ok=True)
     watched = _showing_animations(progress, sketch_of)
     result, basis = _optimise(problem, canvas, plugins, config, output, checkpoint_every,
                               resume, watched)  # fmt: skip

@@ -10,11 +10,15 @@ even the coarsest pair is over, the export fails in one line with the smallest s
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from dmt_core.atomic import atomic_path
 from dmt_core.errors import InputError
 from dmt_core.options import option
 
@@ -92,3 +96,19 @@ def within_budget(
         what, len(best.data), budget, best.tolerance, best.precision,
     )  # fmt: skip
     return best
+
+
+def write_within_budget(
+    path: os.PathLike[str], options: Any, render: Callable[[Any], bytes]
+) -> None:
+    """Write ``render(options)``'s bytes to ``path`` atomically, at the options' ``tolerance``
+    and ``precision`` or, over ``options.max_bytes``, at the most accurate coarser pair that
+    fits (:func:`within_budget`; ``render`` is called with the options of each pair tried)."""
+
+    def write(tolerance: float, precision: int) -> bytes:
+        return render(dataclasses.replace(options, tolerance=tolerance, precision=precision))
+
+    fitted = within_budget(write, options.max_bytes, options.tolerance, options.precision,
+                           Path(path).name)  # fmt: skip
+    with atomic_path(path) as temp:
+        Path(temp).write_bytes(fitted.data)

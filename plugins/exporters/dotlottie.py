@@ -8,22 +8,18 @@ timestamp, so the same animation gives the same bytes. Options are the Lottie ex
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import json
 import os
 import zipfile
-from pathlib import Path
 from typing import ClassVar
 
 from dmt_core import __version__
 from dmt_core.animation import SketchAnimation
 from dmt_core.archive import write_member
-from dmt_core.atomic import atomic_path
-from dmt_core.interfaces import BaseExporter
-from dmt_plugins.exporters.frames import check_drawing
-from dmt_plugins.exporters.lottie import LottieOptions, budgeted, lottie_json
-from dmt_plugins.exporters.style import check_style
+from dmt_plugins.exporters.budget import write_within_budget
+from dmt_plugins.exporters.frames import DrawingExporter
+from dmt_plugins.exporters.lottie import LottieOptions, lottie_json
 
 ANIMATION_ID = "sketch"
 
@@ -36,7 +32,7 @@ def manifest() -> dict:
     }
 
 
-class DotLottieExporter(BaseExporter):
+class DotLottieExporter(DrawingExporter):
     """dotLottie; see the module."""
 
     name: ClassVar[str] = "dotlottie"
@@ -44,20 +40,11 @@ class DotLottieExporter(BaseExporter):
     suffix: ClassVar[str] = ".lottie"
     Options: ClassVar[type] = LottieOptions
 
-    def validate(self) -> None:
-        check_style(self.options)
-
-    def check(self, animation: SketchAnimation, fps: float) -> None:
-        check_drawing(animation, fps, self.options)
-
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        def write(tolerance: float, precision: int) -> bytes:
-            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+        def render(options: LottieOptions) -> bytes:
             return dotlottie_bytes(lottie_json(animation, fps, options))
 
-        fitted = budgeted(write, self.options, Path(path).name)
-        with atomic_path(path) as temp:
-            Path(temp).write_bytes(fitted.data)
+        write_within_budget(path, self.options, render)
 
 
 def dotlottie_bytes(lottie: str) -> bytes:

@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dmt_core.animation import SketchAnimation
+from dmt_core.interfaces import BaseExporter
 from dmt_plugins.exporters.reveal import RevealOptions
-from dmt_plugins.exporters.style import StyleOptions
+from dmt_plugins.exporters.style import StyleOptions, check_style
 
 if TYPE_CHECKING:
     from dmt_plugins.exporters.reveal import Reveal
@@ -67,12 +68,18 @@ class DrawingOptions(StyleOptions, RevealOptions):
     reveal (:mod:`.reveal`)."""
 
 
-def check_drawing(animation: SketchAnimation, fps: float, options: DrawingOptions) -> None:
-    """What an exporter's ``check`` refuses for its drawing options: a reveal that would not
-    end within the animation played at ``fps``."""
-    from dmt_plugins.exporters.reveal import check_reveal
+class DrawingExporter(BaseExporter):
+    """What the exporters that draw strokes share: their style checked before any work
+    (:func:`.style.check_style`), and a reveal refused where it would not end within the
+    animation played at ``fps``."""
 
-    check_reveal(animation.num_strokes, animation.num_frames_at(fps), fps, options)
+    def validate(self) -> None:
+        check_style(self.options)
+
+    def check(self, animation: SketchAnimation, fps: float) -> None:
+        from dmt_plugins.exporters.reveal import check_reveal
+
+        check_reveal(animation.num_strokes, animation.num_frames_at(fps), fps, self.options)
 
 
 def stroke_name(index: int, count: int) -> str:

@@ -23,22 +23,17 @@ draws at a keyframe is the rounded point itself.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
 from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path
-from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.budget import Fitted, budget_option, within_budget
-from dmt_plugins.exporters.frames import DrawingOptions, check_drawing, sample, stroke_name
+from dmt_plugins.exporters.budget import budget_option, write_within_budget
+from dmt_plugins.exporters.frames import DrawingExporter, DrawingOptions, sample, stroke_name
 from dmt_plugins.exporters.keyframes import (
     Easing,
     Keyframes,
@@ -48,7 +43,7 @@ from dmt_plugins.exporters.keyframes import (
     tolerance_option,
 )
 from dmt_plugins.exporters.reveal import Reveal, reveal_of
-from dmt_plugins.exporters.style import Style, check_style, hex_colour, style_of
+from dmt_plugins.exporters.style import Style, hex_colour, style_of
 
 
 @dataclass(frozen=True)
@@ -237,7 +232,7 @@ def _layer_timing(count: int) -> dict[str, Any]:
     return {"ip": 0, "op": count, "st": 0, "ks": transform}
 
 
-class LottieExporter(BaseExporter):
+class LottieExporter(DrawingExporter):
     """Lottie JSON; see the module."""
 
     name: ClassVar[str] = "lottie"
@@ -245,25 +240,11 @@ class LottieExporter(BaseExporter):
     suffix: ClassVar[str] = ".json"
     Options: ClassVar[type] = LottieOptions
 
-    def validate(self) -> None:
-        check_style(self.options)
-
-    def check(self, animation: SketchAnimation, fps: float) -> None:
-        check_drawing(animation, fps, self.options)
-
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        def write(tolerance: float, precision: int) -> bytes:
-            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+        def render(options: LottieOptions) -> bytes:
             return lottie_json(animation, fps, options).encode("utf-8")
 
-        fitted = budgeted(write, self.options, Path(path).name)
-        with atomic_path(path) as temp:
-            Path(temp).write_bytes(fitted.data)
-
-
-def budgeted(write: Callable[[float, int], bytes], options: LottieOptions, what: str) -> Fitted:
-    """``write``'s bytes within ``options.max_bytes`` (:mod:`.budget`)."""
-    return within_budget(write, options.max_bytes, options.tolerance, options.precision, what)
+        write_within_budget(path, self.options, render)
 
 
 def lottie_json(animation: SketchAnimation, fps: float, options: LottieOptions) -> str:

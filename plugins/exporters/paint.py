@@ -95,12 +95,11 @@ def _draw_stroke(draw, line: np.ndarray, radius: float, cap: str, join: str) -> 
         line[-1] += unit[-1] * radius
     for (a, b), n in zip(itertools.pairwise(line), normal, strict=True):
         draw.polygon([tuple(a + n), tuple(b + n), tuple(b - n), tuple(a - n)], fill=255)
-    inner = range(1, len(line) - 1)
     if join == "round":
         for x, y in line[1:-1]:
             draw.ellipse([x - radius, y - radius, x + radius, y + radius], fill=255)
     else:
-        for k in inner:
+        for k in range(1, len(line) - 1):
             v, before, after = line[k], normal[k - 1], normal[k]
             for sign in (1, -1):
                 draw.polygon([tuple(v), tuple(v + sign * before), tuple(v + sign * after)],

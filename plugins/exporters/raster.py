@@ -14,11 +14,10 @@ import numpy as np
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
 from dmt_core.errors import DmtError, InputError
-from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import DrawingOptions, check_drawing, draw_frames, sample
+from dmt_plugins.exporters.frames import DrawingExporter, DrawingOptions, draw_frames, sample
 from dmt_plugins.exporters.reveal import reveal_of
-from dmt_plugins.exporters.style import check_style, style_of
+from dmt_plugins.exporters.style import style_of
 
 GIF_MAX_FPS = 50.0  # browsers clamp shorter GIF delays (10 ms) to 100 ms
 
@@ -45,18 +44,6 @@ def raster_frames(animation: SketchAnimation, fps: float, options: DrawingOption
 def as_rgb(frame: np.ndarray) -> np.ndarray:
     """A grey (H, W) or RGBA (H, W, 4) frame on a page as (H, W, 3) RGB."""
     return np.repeat(frame[..., None], 3, axis=-1) if frame.ndim == 2 else frame[..., :3]
-
-
-class RasterExporter(BaseExporter):
-    """What the raster exporters share: the drawing options, checked before any work."""
-
-    Options: ClassVar[type] = RasterOptions
-
-    def validate(self) -> None:
-        check_style(self.options)
-
-    def check(self, animation: SketchAnimation, fps: float) -> None:
-        check_drawing(animation, fps, self.options)
 
 
 @dataclass(frozen=True)
@@ -96,7 +83,7 @@ def gif_image(frame: np.ndarray, levels: int):
     return Image.fromarray(quantised).convert("P", palette=Image.Palette.ADAPTIVE, colors=levels)
 
 
-class GifExporter(RasterExporter):
+class GifExporter(DrawingExporter):
     """An animated GIF, looping forever; frame rates above 50 are resampled to 50."""
 
     name: ClassVar[str] = "gif"
@@ -126,7 +113,7 @@ class GifExporter(RasterExporter):
             )
 
 
-class PngFramesExporter(RasterExporter):
+class PngFramesExporter(DrawingExporter):
     """A folder of PNG frames, ``frame_00000.png`` ..., anti-aliased: grey for black ink on
     white, else RGB (RGBA on a transparent page)."""
 
@@ -134,6 +121,7 @@ class PngFramesExporter(RasterExporter):
     summary: ClassVar[str] = "a folder of anti-aliased PNG frames"
     suffix: ClassVar[str] = ""
     stem: ClassVar[str] = "sketch-png"
+    Options: ClassVar[type] = RasterOptions
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         from PIL import Image
@@ -145,12 +133,13 @@ class PngFramesExporter(RasterExporter):
                 Image.fromarray(frame).save(Path(folder) / f"frame_{k:05d}.png", optimize=True)
 
 
-class Mp4Exporter(RasterExporter):
+class Mp4Exporter(DrawingExporter):
     """An MP4 video (OpenCV, mp4v codec)."""
 
     name: ClassVar[str] = "mp4"
     summary: ClassVar[str] = "MP4 video of the sketch (OpenCV, mp4v)"
     suffix: ClassVar[str] = ".mp4"
+    Options: ClassVar[type] = RasterOptions
 
     def validate(self) -> None:
         super().validate()

@@ -20,17 +20,14 @@ import json
 import logging
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, ClassVar
 
 from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path
 from dmt_core.errors import InputError
-from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.frames import check_drawing
-from dmt_plugins.exporters.lottie import LottieOptions, budgeted, lottie_document
-from dmt_plugins.exporters.style import check_style
+from dmt_plugins.exporters.budget import write_within_budget
+from dmt_plugins.exporters.frames import DrawingExporter
+from dmt_plugins.exporters.lottie import LottieOptions, lottie_document
 
 LOG = logging.getLogger("dmt.export")
 STICKER_SIZE = 512
@@ -57,7 +54,7 @@ class StickerOptions(LottieOptions):
     )
 
 
-class StickerExporter(BaseExporter):
+class StickerExporter(DrawingExporter):
     """A Telegram animated sticker; see the module."""
 
     name: ClassVar[str] = "sticker"
@@ -66,7 +63,7 @@ class StickerExporter(BaseExporter):
     Options: ClassVar[type] = StickerOptions
 
     def validate(self) -> None:
-        check_style(self.options)
+        super().validate()
         if self.options.background not in ("auto", "transparent"):
             raise InputError(
                 f"a sticker's page is transparent (Telegram refuses solid layers); drop "
@@ -80,7 +77,7 @@ class StickerExporter(BaseExporter):
                 f"{animation.duration:.2f} s; make it from fewer frames (dmt run --frames, or "
                 "--loop to keep one cycle)"
             )
-        check_drawing(animation, STICKER_FPS, self.options)
+        super().check(animation, STICKER_FPS)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         self.check(animation, fps)
@@ -90,13 +87,10 @@ class StickerExporter(BaseExporter):
         sized = scaled(animation, STICKER_SIZE)
         warn_if_off_canvas(sized)
 
-        def write(tolerance: float, precision: int) -> bytes:
-            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+        def render(options: StickerOptions) -> bytes:
             return tgs_bytes(sticker_document(sized, options))
 
-        fitted = budgeted(write, self.options, Path(path).name)
-        with atomic_path(path) as temp:
-            Path(temp).write_bytes(fitted.data)
+        write_within_budget(path, self.options, render)
 
 
 def scaled(animation: SketchAnimation, side: int) -> SketchAnimation:

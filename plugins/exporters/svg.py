@@ -18,7 +18,6 @@ lengths rather than ``pathLength``, which some renderers (ThorVG) ignore.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,19 +28,18 @@ import numpy as np
 
 from dmt_core.animation import SketchAnimation
 from dmt_core.atomic import atomic_path
-from dmt_core.interfaces import BaseExporter
 from dmt_core.options import option
-from dmt_plugins.exporters.budget import budget_option, within_budget
+from dmt_plugins.exporters.budget import budget_option, write_within_budget
 from dmt_plugins.exporters.frames import (
+    DrawingExporter,
     DrawingOptions,
     Sampled,
-    check_drawing,
     sample,
     stroke_name,
 )
 from dmt_plugins.exporters.keyframes import Keyframes, Written, fit_keyframes, tolerance_option
 from dmt_plugins.exporters.reveal import dash_offsets, reveal_of
-from dmt_plugins.exporters.style import WHITE, Style, check_style, hex_colour, style_of
+from dmt_plugins.exporters.style import WHITE, Style, hex_colour, style_of
 
 
 @dataclass(frozen=True)
@@ -148,7 +146,7 @@ def _dash(dash: float, offset: float, precision: int) -> str:
     )
 
 
-class AnimatedSvgExporter(BaseExporter):
+class AnimatedSvgExporter(DrawingExporter):
     """One SVG file that plays the animation in a browser (SMIL)."""
 
     name: ClassVar[str] = "svg"
@@ -156,22 +154,11 @@ class AnimatedSvgExporter(BaseExporter):
     suffix: ClassVar[str] = ".svg"
     Options: ClassVar[type] = AnimatedSvgOptions
 
-    def validate(self) -> None:
-        check_style(self.options)
-
-    def check(self, animation: SketchAnimation, fps: float) -> None:
-        check_drawing(animation, fps, self.options)
-
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        def write(tolerance: float, precision: int) -> bytes:
-            options = dataclasses.replace(self.options, tolerance=tolerance, precision=precision)
+        def render(options: AnimatedSvgOptions) -> bytes:
             return AnimatedSvgExporter(options).text(animation, fps).encode("utf-8")
 
-        options = self.options
-        fitted = within_budget(write, options.max_bytes, options.tolerance, options.precision,
-                               Path(path).name)  # fmt: skip
-        with atomic_path(path) as temp:
-            Path(temp).write_bytes(fitted.data)
+        write_within_budget(path, self.options, render)
 
     def text(self, animation: SketchAnimation, fps: float) -> str:
         """The SVG document of ``animation`` at ``fps`` under this exporter's options."""
@@ -263,7 +250,7 @@ def _spline_timing(placed: Keyframes, count: int, duration: str, held: bool) -> 
     )
 
 
-class SvgFramesExporter(BaseExporter):
+class SvgFramesExporter(DrawingExporter):
     """A folder of static SVGs, ``frame_00000.svg`` ..., one per output frame."""
 
     name: ClassVar[str] = "svg-frames"
@@ -271,12 +258,6 @@ class SvgFramesExporter(BaseExporter):
     suffix: ClassVar[str] = ""
     stem: ClassVar[str] = "sketch-svg-frames"
     Options: ClassVar[type] = SvgOptions
-
-    def validate(self) -> None:
-        check_style(self.options)
-
-    def check(self, animation: SketchAnimation, fps: float) -> None:
-        check_drawing(animation, fps, self.options)
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         style = style_of(animation, self.options)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import itertools
 import queue
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,14 +25,14 @@ from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressUpdate
 from dmt_plugins.studio.workspace import Clip
 
-STATES = ("queued", "running", "stopped", "done", "failed")
 #: The ``[run]`` settings the page sets (what a reopened run shows of its options).
 PAGE_OPTIONS = ("strokes", "iterations", "size", "crop", "loop", "fps")
 
 
 @dataclass
 class Run:
-    """One run and what the page shows of it."""
+    """One run and what the page shows of it; ``state`` is queued, running, stopped, done or
+    failed."""
 
     id: str
     clip: Clip
@@ -45,7 +44,6 @@ class Run:
     iterations: int = 0
     losses: list[float] = field(default_factory=list)
     error: str = ""
-    started: float = 0.0
     snapshot: Callable[[], Any] | None = None
     stop_asked: threading.Event = field(default_factory=threading.Event)
 
@@ -146,11 +144,11 @@ class Runs:
         from dmt_core.pipeline.optimise import Interrupted
         from dmt_core.pipeline.selection import run_selected
 
-        resume = run.state == "queued" and (run.folder / "checkpoint.npz").exists()
-        run.state, run.started = "running", time.monotonic()
-        choices = run_choices(run.options)
-        if resume:
-            choices = Choices.from_values({"run": run.options, "output": {"resume": True}})
+        # A stopped run queued again continues from its checkpoint (a run stopped before it
+        # optimised has none and starts again).
+        resume = (run.folder / "checkpoint.npz").exists()
+        run.state = "running"
+        choices = Choices.from_values({"run": run.options, "output": {"resume": resume}})
         try:
             run_selected(run.clip.path, run.folder, choices, masks=run.clip.masks_folder,
                          progress=lambda update: self._progress(run, update))  # fmt: skip

@@ -37,9 +37,7 @@ def select(
     _check_frame(clip, frame)
     if len(box) != 4:
         raise InputError(f"a box is [x0, y0, x1, y1], got {box!r}")
-    clicks = " ".join(f"{'+' if on else '-'}{x:g},{y:g}" for x, y, on in points)
-    masker = get_plugin("masker", "select", box=",".join(f"{v:g}" for v in box) + f"@{frame}",
-                        points=clicks)  # fmt: skip
+    masker = _select_masker(frame, box, points)
     masker.validate()
     with clip.lock:
         masks = np.asarray(masker.masks(clip.video, progress=progress), bool)
@@ -87,11 +85,16 @@ def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np
     width, height = clip.video.size
     box = [max(0, xs.min() - margin), max(0, ys.min() - margin),
            min(width - 1, xs.max() + margin), min(height - 1, ys.max() + margin)]  # fmt: skip
-    clicks = " ".join(f"{'+' if on else '-'}{x:g},{y:g}" for x, y, on in points)
-    masker = get_plugin("masker", "select", box=",".join(f"{v:g}" for v in box) + f"@{frame}",
-                        points=clicks)  # fmt: skip
-    masks = masker.masks(clip.video, _one_frame(frame))
+    masks = _select_masker(frame, box, points).masks(clip.video, _one_frame(frame))
     return np.asarray(masks[0], bool)
+
+
+def _select_masker(frame: int, box: list[float], points: list[list[float]]) -> Any:
+    """The ``select`` masker of ``box`` (x0, y0, x1, y1) on ``frame`` and its ``points``
+    ([x, y, 1] on the object, [x, y, 0] off it), as ``--box`` and ``--point`` write them."""
+    clicks = " ".join(f"{'+' if on else '-'}{x:g},{y:g}" for x, y, on in points)
+    corners = ",".join(f"{v:g}" for v in box)
+    return get_plugin("masker", "select", box=f"{corners}@{frame}", points=clicks)
 
 
 def _one_frame(frame: int):
