@@ -152,7 +152,7 @@ def test_a_run_table_and_the_command_line_layer(clip, tmp_path: Path) -> None:
         (["-O", "encoder.scales=1,2"], "plugins.encoder.options.scales"),
         (["--encoder", "clip-onnx"], None),  # refused earlier: clip-onnx needs its model
         (["-O", "tracker.points=300"], "plugins.tracker.options.points"),
-        (["--weight", "semantic=0.3"], "config.weights.semantic"),
+        (["--weight", "consistency=0"], "plugins.losses.consistency"),  # a loss dropped
     ],
 )
 def test_resume_refuses_a_run_made_otherwise(clip, tmp_path: Path, change, differs) -> None:
@@ -166,6 +166,19 @@ def test_resume_refuses_a_run_made_otherwise(clip, tmp_path: Path, change, diffe
     if differs:
         assert "was made otherwise" in result.output and differs in result.output, result.output
     assert CliRunner().invoke(cli, [*base, "--resume"]).exit_code == 0
+
+
+def test_resume_takes_the_settings_a_run_may_change(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    out = tmp_path / "out"
+    base = ["run", str(frames), "--masks", str(masks), "-o", str(out), *FAST,
+            "--checkpoint-every", "1"]  # fmt: skip
+    assert CliRunner().invoke(cli, base).exit_code == 0
+    changed = ["--weight", "semantic=0.3", "--lr", "0.5", "--chunk-frames", "1"]
+    result = CliRunner().invoke(cli, [*base, "--resume", *changed])
+    assert result.exit_code == 0, result.output
+    config = json.loads((out / "run.json").read_text())["config"]
+    assert (config["weights"]["semantic"], config["learning_rate"]) == (0.3, 0.5)
 
 
 def test_resume_refuses_other_tracks(clip, tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from dmt_core import get_plugin, samples
+from dmt_core.errors import DmtError
 from dmt_core.interfaces import BaseLoss
 from dmt_core.pipeline import OptimisationStopped, Plugins, RunConfig, run
 from dmt_core.pipeline.optimise import MAX_FAILED_STEPS
@@ -103,3 +104,20 @@ def test_the_cli_says_what_happened(clip: Path, tmp_path: Path, monkeypatch) -> 
     assert result.exit_code == 1, result.output
     assert "optimisation stopped" in result.output and "--lr" in result.output
     assert (out / "animation.dmt").is_file() and (out / "run.json").is_file()
+
+
+def test_a_resumed_run_takes_a_new_learning_rate_and_keeps_its_lowering(clip: Path, tmp_path):
+    out = tmp_path / "out"
+    first = RunConfig(**{**CONFIG.as_dict(), "iterations": 4})
+    run(Video.open(clip), out, plugins(PoisonedLoss(bad={4}), clip), first, checkpoint_every=2)
+    # Halved once at iteration 2 (1.0 -> 0.5); resumed at twice the rate, the step is 2 x 0.5,
+    # and a failure in the resumed run halves that again.
+    again = RunConfig(**{**CONFIG.as_dict(), "learning_rate": 2.0})
+    result = run(Video.open(clip), out, plugins(PoisonedLoss(bad={0}), clip), again,
+                 resume=True, force=True)  # fmt: skip
+    assert result.record["events"][-1] == {
+        "iteration": 4, "event": "non-finite loss or gradient", "learning_rate": 0.5
+    }  # fmt: skip
+    with pytest.raises(DmtError, match=r"made otherwise \(config.strokes: 3 -> 4\)"):
+        run(Video.open(clip), out, plugins(PoisonedLoss(), clip),
+            RunConfig(**{**CONFIG.as_dict(), "strokes": 4}), resume=True, force=True)  # fmt: skip

@@ -19,6 +19,7 @@ import torch
 from dmt_core.archive import read_arrays
 from dmt_core.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError, InputError
+from dmt_core.pipeline.config import RESUMABLE
 
 
 @dataclass
@@ -33,6 +34,8 @@ class LoopState:
     events: list[dict[str, Any]] = field(default_factory=list)
     #: Non-finite steps in a row so far (the loop stops at MAX_FAILED_STEPS).
     failures: int = 0
+    #: The configured learning rate (the optimiser's may be lower after non-finite steps).
+    rate_setting: float | None = None
 
 
 def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
@@ -51,6 +54,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         "failures": state.failures,
         # Lowered after non-finite steps; the rest of Adam's settings come from the config.
         "learning_rate": state.optimiser.param_groups[0]["lr"],
+        "learning_rate_setting": state.rate_setting,
         "config": config,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
@@ -60,7 +64,8 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
 
 def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
     """The saved state, checked against what the run is made with: ``identity`` (its
-    configuration, plugins with their options, tracks; the iteration count may differ).
+    configuration, plugins with their options, tracks; the settings in
+    :data:`~dmt_core.pipeline.config.RESUMABLE` may differ).
 
     Raises:
         InputError: no checkpoint, or one made otherwise (the message lists what differs).
@@ -86,10 +91,11 @@ def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
 
 
 def _comparable(identity: dict[str, Any]) -> Any:
-    """``identity`` as JSON sees it, without the iteration count (a resumed run may go on)."""
+    """``identity`` as JSON sees it, without the settings a resumed run may change."""
     plain = json.loads(json.dumps(identity))
     if isinstance(plain.get("config"), dict):
-        plain["config"].pop("iterations", None)
+        for name in RESUMABLE:
+            plain["config"].pop(name, None)
     return plain
 
 
@@ -123,8 +129,11 @@ def restore(
             "exp_avg_sq": torch.from_numpy(saved["exp_avg_sq"]).to(device),
         }
     if "learning_rate" in saved:
+        # The saved rate as a share of its setting, applied to the optimiser's (the setting
+        # now), so a resumed run with another learning rate keeps any lowering since.
+        setting = saved.get("learning_rate_setting") or saved["learning_rate"]
         for group in optimiser.param_groups:
-            group["lr"] = float(saved["learning_rate"])
+            group["lr"] *= float(saved["learning_rate"]) / float(setting)
     generator.bit_generator.state = saved["numpy_rng"]
     torch.set_rng_state(torch.from_numpy(saved["torch_rng"]))
     return int(saved["iteration"]), list(saved["history"])

@@ -34,6 +34,13 @@ TARGET_CACHE_MIB = 16
 LONG_CLIP_FRAMES = 100
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
+#: The settings a resumed run may change: how long it goes on, its step size (scaled with any
+#: lowering after non-finite steps), the weights of the losses it already has, and how and
+#: where it computes. Any other setting makes the checkpoint another run's, which a resume
+#: refuses (:func:`dmt_core.pipeline.checkpoint.load_checkpoint`).
+RESUMABLE = frozenset(
+    {"iterations", "learning_rate", "weights", "chunk_frames", "cache_targets", "device"}
+)
 
 
 @dataclass(frozen=True)

@@ -331,7 +331,7 @@ class Optimisation:
         """The loop's whole state between two iterations (what a checkpoint holds)."""
         return LoopState(
             self.iteration, self.parameters, self.optimiser, self.generator, self.history,
-            self.outcome.events, self.failures,
+            self.outcome.events, self.failures, self.config.learning_rate,
         )  # fmt: skip
 
     def resume(self) -> None:

@@ -54,7 +54,9 @@ class OutputSettings:
     """
 
     force: bool = option(False, "overwrite existing outputs")
-    resume: bool = option(False, "continue from OUTDIR/checkpoint.npz (same options)")
+    resume: bool = option(
+        False, "continue from OUTDIR/checkpoint.npz (same options but iterations, lr, weights)"
+    )
     checkpoint_every: int = option(CHECKPOINT_EVERY, "iterations between checkpoints", minimum=1)
     fps_out: float | None = option(None, "frame rate of the exports (none: the clip's)", above=0)
     placement: Literal["crop", "video"] = option(
