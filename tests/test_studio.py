@@ -23,7 +23,7 @@ pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")
 from starlette.testclient import TestClient
 
 from dmt_plugins.studio.app import create_app
-from dmt_plugins.studio.workspace import Workspace
+from dmt_plugins.studio.workspace import MaskingCancelled, Workspace
 
 FAST = {"iterations": 4, "strokes": 3, "size": 32, "fps": 8}
 
@@ -37,6 +37,7 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     (clips / "link").symlink_to(root / "secret.txt")
     workspace = Workspace([clips], root / "work", max_upload_mib=0.05)
     with TestClient(create_app(workspace)) as client:
+        client.workspace = workspace  # the clips' state, for what the page cannot time
         yield client, clips, root
 
 
@@ -168,6 +169,35 @@ def test_a_run_is_watched_forming_and_exported(served) -> None:
     assert escape.status_code == 404
 
 
+def test_masks_being_made_are_cancelled_and_nothing_of_them_kept(served) -> None:
+    from dmt_plugins.studio import masks
+
+    client, _, _ = served
+    clip = opened(client)
+    cancel = f"/api/clips/{clip['id']}/masking/cancel"
+    idle = client.post(cancel, json={})
+    assert idle.status_code == 400 and "nothing to cancel" in idle.json()["error"]
+    picked(client, clip)
+    state = client.workspace.clip(clip["id"])
+    keyframes, before = sorted(state.keyframes), np.stack([masks.load_mask(state, k)
+                                                           for k in range(8)])  # fmt: skip
+
+    def cancelled_midway(update) -> None:  # the page's cancel, at the third frame
+        if update.completed >= 3:
+            with_lock = client.post(cancel, json={})  # the request is being answered
+            assert with_lock.status_code == 200
+        state.note_masking(update)
+
+    with pytest.raises(MaskingCancelled, match="cancelled; the clip's masks are as"):
+        masks.correct(state, 4, np.ones((96, 96), bool), cancelled_midway)
+    assert sorted(state.keyframes) == keyframes
+    after = np.stack([masks.load_mask(state, k) for k in range(8)])
+    np.testing.assert_array_equal(after, before)
+    assert len(list((state.folder / "keyframes").iterdir())) == len(keyframes)
+    assert client.post(f"/api/clips/{clip['id']}/correct",  # the next one is not cancelled
+                       json={"frame": 4, "points": [[40, 48, 1]]}).status_code == 200  # fmt: skip
+
+
 def test_a_run_stops_and_resumes_to_its_end(served) -> None:
     client, _, _ = served
     clip = opened(client)
@@ -183,12 +213,25 @@ def test_a_run_stops_and_resumes_to_its_end(served) -> None:
     client.post(f"/api/runs/{run['id']}/stop", json={})
     stopped = finished(client, run["id"])
     assert stopped["state"] == "stopped" and 3 <= stopped["iteration"] < 400
-    assert client.post(f"/api/runs/{run['id']}/resume", json={}).status_code == 200
+    resume = f"/api/runs/{run['id']}/resume"
+    shaped = client.post(resume, json={"options": {"strokes": 4}})
+    assert shaped.status_code == 400 and "strokes shapes the sketch" in shaped.json()["error"]
+    changed = {"options": {"iterations": 420, "learning_rate": 0.5}}
+    assert client.post(resume, json=changed).status_code == 200
     done = finished(client, run["id"], timeout=180)
-    assert done["state"] == "done" and done["iteration"] == 400, done
+    assert done["state"] == "done" and done["iteration"] == 420, done
+    assert len(done["losses"]) == 420  # the curve goes on where it stopped
     _, _, root = served
-    result = SketchAnimation.load(root / "work" / "runs" / run["id"] / "animation.dmt")
+    folder = root / "work" / "runs" / run["id"]
+    assert json.loads((folder / "run.json").read_text())["config"]["learning_rate"] == 0.5
+    result = SketchAnimation.load(folder / "animation.dmt")
     assert result.num_strokes == 3
+    # A finished run goes on when asked for more iterations, and only then.
+    again = client.post(resume, json={"options": {"iterations": 420}})
+    assert again.status_code == 400 and "done its 420 iterations" in again.json()["error"]
+    assert client.post(resume, json={"options": {"iterations": 424}}).status_code == 200
+    assert finished(client, run["id"])["iteration"] == 424
+    assert client.post(resume, json=["x"]).status_code == 400
 
 
 @pytest.mark.parametrize(

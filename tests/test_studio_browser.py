@@ -69,6 +69,7 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
     report = json.loads((out / "report.json").read_text())
     assert report["pictures"] >= 3, report["pictures"]  # the live sketch changed twice or more
     assert report["compared"] == 5  # the two runs' measures, a row each
+    assert report["resumed"] == 85  # run-002 went on from 75 to 85 iterations
     assert report["erased"] > 50  # the eraser took pixels out of frame 4's mask
     assert report["errors"] == [], (report["errors"], report["refused"])
     assert all(url.startswith(studio_url) for url in report["requests"]), report["requests"]

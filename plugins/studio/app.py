@@ -50,6 +50,7 @@ def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None
         Route("/api/clips/{clip}/select", api.select, methods=["POST"]),
         Route("/api/clips/{clip}/correct", api.correct, methods=["POST"]),
         Route("/api/clips/{clip}/masking", api.masking),
+        Route("/api/clips/{clip}/masking/cancel", api.cancel_masking, methods=["POST"]),
         Route("/api/runs", api.runs_list),
         Route("/api/compare", api.compare),
         Route("/api/runs/new", api.new_run, methods=["POST"]),
@@ -222,6 +223,14 @@ class Api:
         found = await run_in_threadpool(masks.correct, clip, frame, mask, clip.note_masking)
         return JSONResponse(found)
 
+    async def cancel_masking(self, request: Any):
+        """Stop the masks being made for the clip (its select or correct request then answers
+        with the one-line error that they were cancelled)."""
+        from starlette.responses import JSONResponse
+
+        masks.cancel(self.workspace.clip(request.path_params["clip"]))
+        return JSONResponse({"cancelled": True})
+
     async def masking(self, request: Any):
         """How far the clip's masks being made have got (poll it while a select or correct
         request is answered)."""
@@ -293,7 +302,11 @@ class Api:
     async def resume(self, request: Any):
         from starlette.responses import JSONResponse
 
-        return JSONResponse(self.runs.resume(self.runs.get(request.path_params["run"])).describe())
+        run = self.runs.get(request.path_params["run"])
+        body = await request.json() if await request.body() else {}
+        if not isinstance(body, dict):
+            raise InputError('resume takes {"options": {...}}: the settings to change')
+        return JSONResponse(self.runs.resume(run, body.get("options", {})).describe())
 
     async def sketch(self, request: Any):
         """The run's sketch as an animated SVG: as it stands while it optimises (drawn from

@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dmt_core.errors import DmtError
+from dmt_core.errors import DmtError, InputError
 from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressUpdate
 from dmt_plugins.studio.workspace import Clip
 
 #: The ``[run]`` settings the page sets (what a reopened run shows of its options).
-PAGE_OPTIONS = ("strokes", "iterations", "size", "crop", "loop", "fps")
+PAGE_OPTIONS = ("strokes", "iterations", "learning_rate", "size", "crop", "loop", "fps")
 
 
 @dataclass
@@ -66,6 +66,32 @@ def run_choices(options: dict[str, Any]) -> Choices:
     choices.run_config()
     choices.check()
     return choices
+
+
+def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
+    """``run``'s options with ``changes``, checked: only settings a resumed run may change.
+
+    Raises:
+        DmtError: a change to another setting (it would make another run), or a bad value.
+    """
+    from dmt_core.pipeline.config import RESUMABLE
+
+    if not isinstance(changes, dict):
+        raise InputError("options must be an object of dmt run settings")
+    options = {**run.options, **changes}
+    before, after = run_choices(run.options).run_config(), run_choices(options).run_config()
+    fixed = [
+        name
+        for name in before.__dataclass_fields__
+        if getattr(before, name) != getattr(after, name) and name not in RESUMABLE
+    ]
+    if fixed:
+        raise InputError(
+            f"{', '.join(fixed)} shape{'s' if len(fixed) == 1 else ''} the sketch, so "
+            f"{run.id} cannot resume with another; start a new run (a resumed run may change "
+            f"{', '.join(sorted(RESUMABLE))})"
+        )
+    return options
 
 
 class Runs:
@@ -117,10 +143,23 @@ class Runs:
         self._queue.put(run)
         return run
 
-    def resume(self, run: Run) -> Run:
-        """Queue a stopped run again; it continues from its checkpoint."""
-        if run.state != "stopped":
-            raise DmtError(f"{run.id} is {run.state}; only a stopped run resumes")
+    def resume(self, run: Run, changes: dict[str, Any] | None = None) -> Run:
+        """Queue a stopped run again, or a finished one for more iterations; it continues from
+        its checkpoint with ``changes`` to the settings a resumed run may change
+        (:data:`~dmt_core.pipeline.config.RESUMABLE`).
+
+        Raises:
+            DmtError: the run is neither stopped nor done, a finished run is not asked for more
+                iterations, or a change is to a setting that shapes the sketch (start a new
+                run for that).
+        """
+        options = resumed_options(run, changes or {})
+        if run.state not in ("stopped", "done"):
+            raise DmtError(f"{run.id} is {run.state}; only a stopped or finished run resumes")
+        if run.state == "done" and int(options.get("iterations", 0)) <= run.iteration:
+            raise DmtError(f"{run.id} has done its {run.iteration} iterations; ask for more "
+                           "to go on")  # fmt: skip
+        run.options = options
         run.state, run.error = "queued", ""
         run.stop_asked.clear()
         self._queue.put(run)

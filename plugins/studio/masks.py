@@ -40,6 +40,7 @@ def select(
     masker = _select_masker(frame, box, points)
     masker.validate()
     with clip.lock:
+        clip.cancel_masking.clear()
         masks = np.asarray(masker.masks(clip.video, progress=progress), bool)
         clip.keyframes = {frame: masks[frame]}
         _save_keyframes(clip)
@@ -61,15 +62,39 @@ def correct(
     with clip.lock:
         if not clip.keyframes:
             raise InputError("pick the object first (a box on a frame), then correct frames")
+        clip.cancel_masking.clear()
+        before = dict(clip.keyframes)
         clip.keyframes[frame] = mask.astype(bool)
-        folder = _save_keyframes(clip)
-        choices = Choices.from_values({})
-        choices.use_masks(None, folder, len(clip.video))
-        masker = choices.create_one("masker")
-        masker.validate()
-        masks = np.asarray(masker.masks(clip.video, progress=progress), bool)
+        try:
+            masks = _propagated(clip, _save_keyframes(clip), progress)
+        except BaseException:  # cancelled or failed: the keyframes as they were
+            clip.keyframes = before
+            _save_keyframes(clip)
+            raise
         _save_masks(clip, masks)
     return summary(masks)
+
+
+def cancel(clip: Clip) -> None:
+    """Stop the masks being made for ``clip`` (the request making them answers that they
+    were cancelled; the clip's masks and keyframes stay as they were).
+
+    Raises:
+        InputError: no masks are being made for it.
+    """
+    if not clip.lock.locked():
+        raise InputError("no masks are being made for this clip; nothing to cancel")
+    clip.cancel_masking.set()
+
+
+def _propagated(clip: Clip, keyframes: Path, progress: ProgressCallback | None) -> np.ndarray:
+    """Every frame's mask from the keyframe PNGs in ``keyframes``, by the masker ``--masks
+    DIR`` chooses for them."""
+    choices = Choices.from_values({})
+    choices.use_masks(None, keyframes, len(clip.video))
+    masker = choices.create_one("masker")
+    masker.validate()
+    return np.asarray(masker.masks(clip.video, progress=progress), bool)
 
 
 def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np.ndarray:

@@ -27,6 +27,10 @@ MASK_FOLDERS = ("mask", "masks")
 MAX_UPLOAD_MIB = 200
 
 
+class MaskingCancelled(InputError):
+    """The user cancelled the masks being made (nothing of them was kept)."""
+
+
 @dataclass
 class Clip:
     """A clip the studio opened.
@@ -47,9 +51,15 @@ class Clip:
     lock: threading.Lock = field(default_factory=threading.Lock)
     #: How far the masks being made have got: stage, completed, total (the page polls it).
     masking: dict[str, Any] = field(default_factory=dict)
+    #: Set to stop the masks being made at the masker's next progress update.
+    cancel_masking: threading.Event = field(default_factory=threading.Event)
 
     def note_masking(self, update: ProgressUpdate) -> None:
-        """A masker's progress, as :attr:`masking` shows it."""
+        """A masker's progress, as :attr:`masking` shows it; where a cancel was asked, raises
+        :class:`MaskingCancelled` instead (the masker stops there)."""
+        if self.cancel_masking.is_set():
+            raise MaskingCancelled("making the masks was cancelled; the clip's masks are as "
+                                   "they were")  # fmt: skip
         self.masking = {"stage": update.stage, "completed": update.completed,
                         "total": update.total, "done": update.done}  # fmt: skip
 

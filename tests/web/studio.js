@@ -22,8 +22,13 @@ async function clickAt(page, where) {
 }
 
 async function statusSays(page, text, timeout = 60000) {
-  await page.waitForFunction((t) => document.getElementById("status").textContent.includes(t),
-                             text, { timeout });
+  try {
+    await page.waitForFunction((t) => document.getElementById("status").textContent.includes(t),
+                               text, { timeout });
+  } catch (error) {  // say what the page said instead
+    const said = await page.locator("#status").textContent();
+    throw new Error(`waited for "${text}", the page says "${said}"`);
+  }
 }
 
 (async () => {
@@ -124,8 +129,15 @@ async function statusSays(page, text, timeout = 60000) {
   await page.waitForTimeout(500);
   await shot("6-compare");
   const compared = await page.locator("#measures tbody tr").count();
+
+  const more = Math.round(spec.iterations / 2) + 10;               // go on: 10 more iterations
+  await page.locator("input[name=iterations]").fill(String(more));
+  await page.locator("#resume").click();
+  await page.waitForFunction((n) => new RegExp(`run-002: done.* ${n}/${n}`).test(
+    document.getElementById("status").textContent), more, { timeout: 120000 });
+  const resumed = +/ (\d+)\/\d+/.exec(await page.locator("#status").textContent())[1];
   fs.writeFileSync(path.join(spec.out, "report.json"), JSON.stringify({
     pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused, compared,
-    erased }));
+    erased, resumed }));
   await browser.close();
 })().catch((error) => { console.error(error); process.exit(1); });

@@ -161,7 +161,16 @@ async function whileMasking(request, what) {
     const done = await api(`/api/clips/${state.clip.id}/masking`).catch(() => ({}));
     if (done.total) say(`${what}: ${done.stage} ${Math.round(done.completed)}/${done.total}`);
   }, 500);
-  try { return await request; } finally { clearInterval(timer); }
+  $("cancel-masks").disabled = false;
+  try { return await request; } finally {
+    clearInterval(timer);
+    $("cancel-masks").disabled = true;
+  }
+}
+
+async function cancelMasks() {
+  // The request making the masks then answers that they were cancelled (and the page says so).
+  await api(`/api/clips/${state.clip.id}/masking/cancel`, {});
 }
 
 async function findObject() {
@@ -233,12 +242,16 @@ function refreshMasks(flagged) {
 }
 
 // -- runs --------------------------------------------------------------------------------------
+function formOptions() {
+  const form = new FormData($("run-form"));
+  return { strokes: +form.get("strokes"), iterations: +form.get("iterations"),
+           learning_rate: +form.get("learning_rate"), size: +form.get("size"),
+           crop: form.get("crop"), loop: form.has("loop") };
+}
+
 async function startRun(event) {
   event.preventDefault();
-  const form = new FormData($("run-form"));
-  const options = { strokes: +form.get("strokes"), iterations: +form.get("iterations"),
-                    size: +form.get("size"), crop: form.get("crop"), loop: form.has("loop") };
-  const run = await api("/api/runs/new", { clip: state.clip.id, options });
+  const run = await api("/api/runs/new", { clip: state.clip.id, options: formOptions() });
   state.run = run.id;
   state.drawnSketches = 0;
   say(`${run.id} queued`);
@@ -340,6 +353,14 @@ function showOptions(options) {
   }
 }
 
+async function resumeRun() {
+  // Resumes with the form's iterations and learning rate (what a resumed run may change);
+  // another change is refused in one line: it would be another run.
+  const run = await api(`/api/runs/${state.run}/resume`, { options: formOptions() });
+  say(`${run.id} resumes to ${run.options.iterations} iterations`);
+  watch();
+}
+
 async function exportRun() {
   if (!state.run) throw new Error("run the clip first");
   const exporter = $("exporter").value;
@@ -367,10 +388,11 @@ window.addEventListener("DOMContentLoaded", () => {
   $("scrub").oninput = () => showFrame(+$("scrub").value);
   $("find").onclick = () => guarded(findObject, "finding the object in every frame...");
   $("correct").onclick = () => guarded(correctFrame, "propagating the correction...");
+  $("cancel-masks").onclick = () => guarded(cancelMasks);
   $("clear").onclick = () => { state.marks = []; state.box = null; state.brush = null; drawMarks(); };
   $("run-form").onsubmit = (event) => guarded(() => startRun(event));
   $("stop").onclick = () => guarded(() => api(`/api/runs/${state.run}/stop`, {}));
-  $("resume").onclick = () => guarded(async () => { await api(`/api/runs/${state.run}/resume`, {}); watch(); });
+  $("resume").onclick = () => guarded(resumeRun);
   $("export").onclick = () => guarded(exportRun, "exporting...");
   $("compare").onclick = () => guarded(compareRuns, "measuring the runs...");
   $("upload").onchange = () => guarded(uploadClip, "uploading...");
