@@ -157,3 +157,145 @@ def export_border_contrast(path: Path, size: int = 32) -> Path:
             output_names=["logits"],
         )
     return path
+
+
+# -- a promptable segmenter, SAM 2's interface ---------------------------------------------------
+
+#: The tiny segmenter's fixed input side S (SAM 2's is 1024).
+SEGMENTER_SIDE = 128
+
+
+class TinyImageEncoder(torch.nn.Module):
+    """SAM 2's encoder interface: (1, 3, S, S) RGB 0..255 -> three feature maps (image_embed at
+    S / 8, then two finer maps). Its features are the mean colour around each 2 x 2 cell and
+    its grey-level texture (local standard deviation, times ``texture``), the finest at S / 2."""
+
+    def __init__(self, texture: float = 2.0) -> None:
+        super().__init__()
+        self.texture = texture
+
+    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        pool = torch.nn.functional.avg_pool2d
+        x = image / 255.0
+        grey = x.mean(1, keepdim=True)
+        mean, square = pool(grey, 2), pool(grey * grey, 2)
+        texture = self.texture * torch.sqrt(torch.clamp(square - mean * mean, min=0))
+        fine = torch.cat([pool(x, 2), texture], 1)
+        return pool(fine, 4), fine, pool(fine, 2)
+
+
+class TinyMaskDecoder(torch.nn.Module):
+    """SAM 2's decoder interface: the encoder's maps, points (1, N, 2) in S x S pixels and labels
+    (1, N) (1 on, 0 off, 2 / 3 a box's corners) -> mask logits (1, 1, S/2, S/2) and a score
+    (1, 1). The object is what inside the box (grown by ``grow`` of its size) differs by more
+    than ``tolerance`` from the ground along the grown box's edges; the score is how much of
+    the box it fills, up to a quarter (1: an object is there; 0: the box holds only ground, the
+    object was lost)."""
+
+    def __init__(self, side: int = SEGMENTER_SIDE, tolerance: float = 0.02, grow: float = 0.15):
+        super().__init__()
+        self.side, self.tolerance, self.grow = side, tolerance, grow
+        self.register_buffer("centres", (torch.arange(side // 2, dtype=torch.float32) + 0.5) * 2)
+        self.register_buffer("along", torch.linspace(0, 1, 16))
+
+    def forward(self, embed, fine, middle, coords, labels):
+        corner = [(coords * (labels == k).float()[..., None]).sum(1)[0] for k in (2, 3)]
+        has_box = torch.clamp((labels >= 2).float().sum(), max=1.0)
+        full = torch.full((2,), float(self.side))
+        low = has_box * corner[0]
+        high = has_box * corner[1] + (1 - has_box) * full
+        margin = (high - low) * self.grow
+        low, high = low - margin, high + margin
+        x = low[0] + self.along * (high[0] - low[0])
+        y = low[1] + self.along * (high[1] - low[1])
+        edges = torch.cat([torch.stack([x, torch.full_like(x, 1.0) * low[1]], -1),
+                           torch.stack([x, torch.full_like(x, 1.0) * high[1]], -1),
+                           torch.stack([torch.full_like(y, 1.0) * low[0], y], -1),
+                           torch.stack([torch.full_like(y, 1.0) * high[0], y], -1)])  # fmt: skip
+        grid = torch.clamp(edges / self.side * 2 - 1, -1, 1)[None, None]
+        ground = torch.nn.functional.grid_sample(fine, grid, align_corners=False)[0, :, 0]
+        # The median: where the grown box leaves the frame its edge may run over the object.
+        middle_value = ground.sort(-1).values[:, ground.shape[-1] // 2]  # (aten.median: no ONNX)
+        distance = ((fine[0] - middle_value[:, None, None]) ** 2).sum(0)  # (h, w)
+        inside_x = (self.centres >= low[0]) & (self.centres <= high[0])
+        inside_y = (self.centres >= low[1]) & (self.centres <= high[1])
+        inside = (inside_y[:, None] & inside_x[None, :]).float()
+        looks = (distance - self.tolerance) * 200
+        found = (looks > 0).float() * inside
+        score = torch.clamp(found.sum() / (0.25 * inside.sum() + 1.0), max=1.0)
+        # Every input takes part in the graph (an exporter drops inputs nothing reads).
+        keep = 1e-6 * (embed.mean() + middle.mean() + (labels == 1).float().sum())
+        logits = torch.where(inside > 0, looks, torch.full_like(looks, -10.0)) + keep
+        return logits[None, None], score.reshape(1, 1)
+
+
+class TorchSegmenter:
+    """The prompting code's :class:`~dmt_plugins.maskers.segmenter.Segmenter` over torch
+    modules of the ONNX contract (the model the files were exported from), resizing and
+    choosing the mask as the ONNX segmenter does, for parity checks."""
+
+    def __init__(self, encoder: torch.nn.Module, decoder: torch.nn.Module, side: int) -> None:
+        self.encoder, self.decoder, self.side = encoder.eval(), decoder.eval(), side
+
+    def encode(self, frame):
+        import cv2
+        import numpy as np
+
+        image = cv2.resize(frame, (self.side, self.side), interpolation=cv2.INTER_LINEAR)
+        batch = torch.from_numpy(image.astype(np.float32).transpose(2, 0, 1)[None].copy())
+        with torch.no_grad():
+            return self.encoder(batch)
+
+    def decode(self, features, prompt, size):
+        import numpy as np
+
+        from dmt_plugins.maskers.segmenter import best_mask
+
+        coords, labels = prompt.coded()
+        width, height = size
+        scaled = coords * np.array([self.side / width, self.side / height], np.float32)
+        with torch.no_grad():
+            masks, scores = self.decoder(*features, torch.from_numpy(scaled[None]),
+                                         torch.from_numpy(labels[None]))[:2]  # fmt: skip
+        return best_mask(masks.numpy(), scores.numpy(), size)
+
+
+def segmenter_inputs(side: int = SEGMENTER_SIDE) -> tuple[torch.Tensor, ...]:
+    return (torch.rand(1, 3, side, side) * 255,)
+
+
+def export_by_the_sam2_recipe(
+    encoder: torch.nn.Module, decoder: torch.nn.Module, folder: Path, side: int = SEGMENTER_SIDE
+) -> tuple[Path, Path]:
+    """Export a promptable segmenter exactly as docs/pipeline.md tells a SAM 2 user to: torch's
+    current (dynamo) exporter, opset 18, the encoder's input side fixed, the decoder's point
+    count open (``dynamic_shapes``), weights as external data beside each file. Returns the
+    encoder's and the decoder's paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    encoder_path, decoder_path = folder / "encoder.onnx", folder / "decoder.onnx"
+    image = segmenter_inputs(side)[0]
+    with torch.no_grad():
+        features = encoder(image)
+    coords = torch.tensor([[[10.0, 12.0], [60.0, 70.0], [30.0, 40.0]]])
+    labels = torch.tensor([[2, 3, 1]], dtype=torch.int64)
+    points = torch.export.Dim("points", min=1, max=64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(encoder, (image,), str(encoder_path), opset_version=18,
+                          input_names=["image"],
+                          output_names=["image_embed", "high_res_0", "high_res_1"],
+                          external_data=True)  # fmt: skip
+        torch.onnx.export(decoder, (*features, coords, labels), str(decoder_path),
+                          opset_version=18,
+                          input_names=["image_embed", "high_res_0", "high_res_1",
+                                       "point_coords", "point_labels"],
+                          output_names=["masks", "scores"],
+                          dynamic_shapes=(None, None, None, {1: points}, {1: points}),
+                          external_data=True)  # fmt: skip
+    return encoder_path, decoder_path
+
+
+def export_tiny_segmenter(folder: Path, tolerance: float = 0.02) -> tuple[Path, Path]:
+    return export_by_the_sam2_recipe(
+        TinyImageEncoder().eval(), TinyMaskDecoder(tolerance=tolerance).eval(), folder
+    )

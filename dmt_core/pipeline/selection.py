@@ -153,7 +153,9 @@ class Choices:
     def use_masks(self, mask: Path | None, folder: Path | None, frame_count: int) -> None:
         """``--mask FILE`` / ``--masks DIR``, with the same meaning in every command: a folder
         with one image per frame is read as it is (masker ``files``); one mask, or a folder
-        holding masks of some frames named by frame number, is propagated (``propagate``).
+        holding masks of some frames named by frame number, is propagated (``propagate``), or
+        given to the masker chosen with ``--masker`` where it takes keyframes itself (its
+        options have ``first`` and ``folder``, as ``sam``'s).
 
         Raises:
             OptionError: both given, or another masker chosen as well.
@@ -169,13 +171,24 @@ class Choices:
             complete = folder.is_dir() and len(list_images(folder)) == frame_count
             name, key, value = ("files" if complete else "propagate"), "folder", folder
         chosen = self.names.get("masker", [name])
-        if chosen != [name]:
+        if chosen != [name] and self._takes("masker", chosen, key):
+            name = chosen[0]  # a masker of keyframes of its own (``sam``) takes them
+        elif chosen != [name]:
             raise OptionError(
                 f"--mask/--masks choose the masker ({name!r}); they cannot be combined with "
                 f"--masker {chosen[0]}"
             )
         self.names["masker"] = [name]
         self.given_options.setdefault(f"masker.{name}", {}).setdefault(key, str(value))
+
+    def _takes(self, kind: str, names: list[str], key: str) -> bool:
+        """Whether the one plugin ``names`` holds has option ``key``."""
+        from dmt_core.registry import default_registry
+
+        if len(names) != 1:
+            return False
+        cls = default_registry().plugin_class(kind, names[0])
+        return key in getattr(cls.Options, "__dataclass_fields__", {})
 
     def chosen(self, kind: str, default: str | Sequence[str] | None = None) -> list[str]:
         """The names chosen for ``kind``, else ``default``, else the kind's default plugin."""

@@ -39,6 +39,11 @@ def dmt_register_maskers(register: Register) -> None:
         summary="the object picked by a box and clicks on one frame, propagated",
     )
     register(
+        "dmt_plugins.maskers.sam:SamMasker",
+        name="sam",
+        summary="a promptable segmenter's masks (SAM 2 in ONNX), prompted by tracks",
+    )
+    register(
         "dmt_plugins.maskers.background:BackgroundMasker",
         name="background",
         summary="object masks from a plain background's colour (renders, studio)",

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dmt_core.errors import InputError
-from dmt_core.video import list_images
+from dmt_core.video import Video, list_images
 from dmt_plugins.maskers.common import read_mask_image
 
 #: A mask pixel counts as binary when its grey level is within this of 0 or of 255.
@@ -79,3 +79,40 @@ def read_mask(
     if not mask.any() and not allow_empty:
         raise InputError(f"mask {str(path)!r} is empty: it marks no pixel as the object")
     return mask
+
+
+def read_keyframes(
+    video: Video,
+    first_file: Path | None,
+    folder: Path | None,
+    threshold: int,
+    first: int,
+    stop: int,
+) -> dict[int, np.ndarray]:
+    """Video frame -> (H, W) bool mask of the keyframes inside [first, stop): ``first_file``
+    for the range's first frame (``--mask FILE``), or the masks in ``folder`` (``--masks DIR``),
+    where an empty mask says the object is not in that frame.
+
+    Raises:
+        InputError: no keyframe in the range, a bad mask file, or every keyframe empty.
+    """
+    files = {first: Path(first_file)} if first_file is not None else keyframe_files(Path(folder))
+    inside = {t: f for t, f in files.items() if first <= t < stop}
+    if not inside:
+        raise InputError(
+            f"no keyframe mask lies in frames {first}:{stop} (masks given for frames "
+            f"{', '.join(str(t) for t in sorted(files)[:5])}); give a mask of a frame in the "
+            "range"
+        )
+    # In a folder an empty keyframe says the object is not in that frame.
+    empty_allowed = folder is not None
+    keys = {
+        t: read_mask(f, video.size, threshold, allow_empty=empty_allowed)
+        for t, f in sorted(inside.items())
+    }
+    if not any(mask.any() for mask in keys.values()):
+        raise InputError(
+            f"every keyframe mask in {str(folder)!r} for frames {first}:{stop} is empty: at "
+            "least one must mark the object"
+        )
+    return keys

@@ -38,7 +38,7 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
 from dmt_plugins.maskers.common import large_parts
-from dmt_plugins.maskers.keyframes import keyframe_files, read_mask
+from dmt_plugins.maskers.keyframes import keyframe_files, read_keyframes
 
 
 @dataclass(frozen=True)
@@ -78,26 +78,7 @@ class PropagatingMasker(BaseMasker):
         """Video frame -> (H, W) bool mask of the keyframes inside [first, stop), checked."""
         self.validate()
         o = self.options
-        files = {first: Path(o.first)} if o.first is not None else keyframe_files(Path(o.folder))
-        inside = {t: f for t, f in files.items() if first <= t < stop}
-        if not inside:
-            raise InputError(
-                f"no keyframe mask lies in frames {first}:{stop} (masks given for frames "
-                f"{', '.join(str(t) for t in sorted(files)[:5])}); give a mask of a frame in the "
-                "range"
-            )
-        # In a folder an empty keyframe says the object is not in that frame.
-        empty_allowed = o.folder is not None
-        keys = {
-            t: read_mask(f, video.size, o.threshold, allow_empty=empty_allowed)
-            for t, f in sorted(inside.items())
-        }
-        if not any(mask.any() for mask in keys.values()):
-            raise InputError(
-                f"every keyframe mask in {str(o.folder)!r} for frames {first}:{stop} is empty: at "
-                "least one must mark the object"
-            )
-        return keys
+        return read_keyframes(video, o.first, o.folder, o.threshold, first, stop)
 
     def masks(
         self,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -23,7 +24,10 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
 from dmt_plugins.maskers.common import large_parts
+from dmt_plugins.maskers.prompting import Follower
 from dmt_plugins.maskers.propagate import PropagatingMasker
+from dmt_plugins.maskers.sam import segmenter_of
+from dmt_plugins.maskers.segmenter import OFF, ON, OnnxSegmenter, Prompt
 
 #: A click's disc of certain object (or background): this share of the box's shorter side.
 #: Chosen leave-one-out over the fifteen DAVIS dev clips from 0.03, 0.06, 0.1 and 0.15 (12 of
@@ -42,6 +46,8 @@ _POINT = re.compile(r"^\s*([+-])\s*([\d.]+)\s*,\s*([\d.]+)\s*$")
 class SelectOptions:
     box: str = option("", "the object's box X0,Y0,X1,Y1 in pixels, @FRAME for another frame")
     points: str = option("", "clicks on the box's frame: +X,Y on the object, -X,Y off it")
+    encoder: Path | None = option(None, "a promptable segmenter's encoder (see masker 'sam')")
+    decoder: Path | None = option(None, "its decoder; with both, it segments and follows")
 
 
 @dataclass(frozen=True)
@@ -89,6 +95,16 @@ class SelectingMasker(BaseMasker):
 
     def validate(self) -> None:
         parse_selection(self.options.box, self.options.points)
+        self.segmenter()
+
+    def segmenter(self) -> OnnxSegmenter | None:
+        """The promptable segmenter's files, opened and checked once; None without them."""
+        o = self.options
+        if o.encoder is None and o.decoder is None:
+            return None
+        if "_segmenter" not in self.__dict__:
+            self.__dict__["_segmenter"] = segmenter_of(o.encoder, o.decoder, 0, self.name)
+        return self.__dict__["_segmenter"]
 
     def masks(
         self,
@@ -104,8 +120,37 @@ class SelectingMasker(BaseMasker):
                 f"the box is on frame {frame}, which is not in frames {first}:{stop}; give a "
                 "frame of the range after @"
             )
-        key = segment(video.frame(frame), selection)
-        return PropagatingMasker().from_keyframes(video, {frame: key}, first, stop, progress)
+        segmenter = self.segmenter()
+        if segmenter is None:
+            key = segment(video.frame(frame), selection)
+            return PropagatingMasker().from_keyframes(video, {frame: key}, first, stop, progress)
+        key = segmented_by_prompt(segmenter, video.frame(frame), selection, frame)
+        return Follower(segmenter).masks(video, {frame: key}, first, stop, progress)
+
+
+def segmented_by_prompt(
+    segmenter: OnnxSegmenter, image: np.ndarray, selection: Selection, frame: int
+) -> np.ndarray:
+    """(H, W) bool: the object the promptable segmenter finds from ``selection``'s box and
+    clicks on ``image`` (frame ``frame``).
+
+    Raises:
+        InputError: the box or a click outside the frame, or nothing found in the box.
+    """
+    height, width = image.shape[:2]
+    _inside_frame(selection, width, height)
+    _check_clicks(selection, width, height)
+    clicks = [*selection.on, *selection.off]
+    labels = [ON] * len(selection.on) + [OFF] * len(selection.off)
+    prompt = Prompt(selection.box, np.array(clicks, np.float32).reshape(-1, 2),
+                    np.array(labels, np.int64))  # fmt: skip
+    logits, _ = segmenter.decode(segmenter.encode(image), prompt, (width, height))
+    if not (logits > 0).any():
+        raise InputError(
+            f"the segmenter found no object in the box on frame {frame}; draw the box around "
+            "the object, or click on it (+X,Y)"
+        )
+    return logits > 0
 
 
 def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
