@@ -324,3 +324,33 @@ def test_an_earlier_session_s_runs_reopen_with_their_options(served) -> None:
         fresh = later.post("/api/runs/new", json={"clip": clip["id"], "options": FAST}).json()
         later.post(f"/api/runs/{fresh['id']}/stop", json={})
         assert int(fresh["id"].split("-")[1]) > max(int(k.split("-")[1]) for k in keys)
+
+
+def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -> None:
+    """With ``--segmenter``'s files the box and clicks prompt it, and corrections are followed
+    by the ``sam`` masker (a small segmenter of SAM 2's interface, tests/onnx_models.py)."""
+    from dmt_plugins.maskers.segmenter import OnnxSegmenter
+    from dmt_plugins.studio import masks
+    from tests.onnx_models import export_tiny_segmenter
+
+    files = export_tiny_segmenter(tmp_path / "segmenter")
+    frames, truth_folder = samples.write_demo_clip(tmp_path / "clips" / "fish", frames=8, size=96)
+    truth = np.stack([np.asarray(Image.open(p)) > 127 for p in sorted(truth_folder.iterdir())])
+    workspace = Workspace([tmp_path / "clips"], tmp_path / "work", segmenter=files)
+    decoded = []  # the segmenter's answers, so the test sees it (not GrabCut) made the masks
+    original = OnnxSegmenter.decode
+    monkeypatch.setattr(OnnxSegmenter, "decode", lambda *a: decoded.append(1) or original(*a))
+    with TestClient(create_app(workspace)) as client:
+        clip = opened(client)
+        body = {"frame": 0, "box": [0, 35, 52, 62], "points": [[25, 48, 1]]}
+        assert client.post(f"/api/clips/{clip['id']}/select", json=body).status_code == 200
+        state = workspace.clip(clip["id"])
+        found = np.stack([masks.load_mask(state, k) for k in range(8)])
+        shared = (found & truth).sum(axis=(1, 2)) / (found | truth).sum(axis=(1, 2))
+        assert shared.min() > 0.5, shared
+        assert len(decoded) >= 8  # the box's frame and every frame followed
+        corrected = client.post(f"/api/clips/{clip['id']}/correct",
+                                json={"frame": 5, "points": [[56, 48, 1]]})  # fmt: skip
+        assert corrected.status_code == 200, corrected.text
+        assert sorted(state.keyframes) == [0, 5]
+        assert len(decoded) >= 8 + 1 + 6  # the clicks on frame 5, then the frames followed

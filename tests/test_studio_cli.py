@@ -35,3 +35,16 @@ def test_only_the_loopback_address_goes_without_a_token(host: str, alone: bool) 
 def test_a_folder_that_does_not_exist_is_a_usage_error(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["studio", str(tmp_path / "nowhere")])
     assert result.exit_code == 2 and "does not exist" in result.output
+
+
+def test_bad_segmenter_files_are_refused_before_serving(tmp_path: Path, monkeypatch) -> None:
+    pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
+    import uvicorn
+
+    monkeypatch.setattr(uvicorn, "run", lambda *a, **k: pytest.fail("served with bad files"))
+    junk = tmp_path / "junk.onnx"
+    junk.write_bytes(b"not a model")
+    result = CliRunner().invoke(cli, ["studio", str(tmp_path), "--work", str(tmp_path / "w"),
+                                      "--segmenter", str(junk), str(junk)])  # fmt: skip
+    assert result.exit_code == 1 and len(result.output.strip().splitlines()) == 1
+    assert "segmenter encoder" in result.output and "is not an ONNX model" in result.output

@@ -1,4 +1,5 @@
-"""``dmt studio FOLDER... [--host] [--port] [--token] [--work DIR] [--max-upload-mb N]``."""
+"""``dmt studio FOLDER... [--host] [--port] [--token] [--work DIR] [--max-upload-mb N]
+[--segmenter ENCODER DECODER]``."""
 
 from __future__ import annotations
 
@@ -45,8 +46,12 @@ def loopback(host: str) -> bool:
               help="Folder for uploads, masks and runs.")  # fmt: skip
 @click.option("--max-upload-mb", type=click.FloatRange(min=0, min_open=True),
               default=MAX_UPLOAD_MIB, show_default=True, help="Largest upload, MiB.")  # fmt: skip
+@click.option("--segmenter", nargs=2, metavar="ENCODER DECODER", default=None,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="A promptable segmenter's ONNX files (SAM 2, docs/pipeline.md) to pick "
+              "and follow the object with.")  # fmt: skip
 def studio(folders: tuple[Path, ...], host: str, port: int, token: str | None, work: Path,
-           max_upload_mb: float) -> None:  # fmt: skip
+           max_upload_mb: float, segmenter: tuple[Path, Path] | None) -> None:  # fmt: skip
     """Serve the studio for the clips under FOLDER... (only files there are read): open a
     clip, pick the object with a box and clicks, correct its masks, run and watch the sketch
     form, export it. Binds 127.0.0.1 unless --host says otherwise."""
@@ -58,7 +63,7 @@ def studio(folders: tuple[Path, ...], host: str, port: int, token: str | None, w
 
     if not loopback(host) and not token:
         token = secrets.token_urlsafe(16)
-    workspace = Workspace(list(folders), work, max_upload_mb)
+    workspace = Workspace(list(folders), work, max_upload_mb, segmenter or None)
     app = create_app(workspace, token=token)
     query = f"/?token={token}" if token else "/"
     click.echo(f"dmt studio: http://{host}:{port}{query}  (clips under "

@@ -37,7 +37,7 @@ def select(
     _check_frame(clip, frame)
     if len(box) != 4:
         raise InputError(f"a box is [x0, y0, x1, y1], got {box!r}")
-    masker = _select_masker(frame, box, points)
+    masker = _select_masker(clip, frame, box, points)
     masker.validate()
     with clip.lock:
         clip.cancel_masking.clear()
@@ -89,8 +89,12 @@ def cancel(clip: Clip) -> None:
 
 def _propagated(clip: Clip, keyframes: Path, progress: ProgressCallback | None) -> np.ndarray:
     """Every frame's mask from the keyframe PNGs in ``keyframes``, by the masker ``--masks
-    DIR`` chooses for them."""
-    choices = Choices.from_values({})
+    DIR`` chooses for them (``sam`` where the studio has a segmenter's files)."""
+    given = {}
+    if clip.segmenter is not None:  # the keyframes go to the segmenter's own masker
+        encoder, decoder = clip.segmenter
+        given = {"masker": {"name": "sam", "encoder": str(encoder), "decoder": str(decoder)}}
+    choices = Choices.from_values(given)
     choices.use_masks(None, keyframes, len(clip.video))
     masker = choices.create_one("masker")
     masker.validate()
@@ -110,16 +114,18 @@ def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np
     width, height = clip.video.size
     box = [max(0, xs.min() - margin), max(0, ys.min() - margin),
            min(width - 1, xs.max() + margin), min(height - 1, ys.max() + margin)]  # fmt: skip
-    masks = _select_masker(frame, box, points).masks(clip.video, _one_frame(frame))
+    masks = _select_masker(clip, frame, box, points).masks(clip.video, _one_frame(frame))
     return np.asarray(masks[0], bool)
 
 
-def _select_masker(frame: int, box: list[float], points: list[list[float]]) -> Any:
+def _select_masker(clip: Clip, frame: int, box: list[float], points: list[list[float]]) -> Any:
     """The ``select`` masker of ``box`` (x0, y0, x1, y1) on ``frame`` and its ``points``
-    ([x, y, 1] on the object, [x, y, 0] off it), as ``--box`` and ``--point`` write them."""
+    ([x, y, 1] on the object, [x, y, 0] off it), as ``--box`` and ``--point`` write them, with
+    the clip's segmenter files where the studio has them."""
     clicks = " ".join(f"{'+' if on else '-'}{x:g},{y:g}" for x, y, on in points)
     corners = ",".join(f"{v:g}" for v in box)
-    return get_plugin("masker", "select", box=f"{corners}@{frame}", points=clicks)
+    files = dict(zip(("encoder", "decoder"), clip.segmenter or (), strict=False))
+    return get_plugin("masker", "select", box=f"{corners}@{frame}", points=clicks, **files)
 
 
 def _one_frame(frame: int):

@@ -51,6 +51,8 @@ class Clip:
     lock: threading.Lock = field(default_factory=threading.Lock)
     #: How far the masks being made have got: stage, completed, total (the page polls it).
     masking: dict[str, Any] = field(default_factory=dict)
+    #: A promptable segmenter's encoder and decoder files, or None (the classical maskers).
+    segmenter: tuple[Path, Path] | None = None
     #: Set to stop the masks being made at the masker's next progress update.
     cancel_masking: threading.Event = field(default_factory=threading.Event)
 
@@ -86,7 +88,16 @@ class Clip:
 class Workspace:
     """The studio's folders and clips (see the module)."""
 
-    def __init__(self, roots: list[Path], work: Path, max_upload_mib: float = MAX_UPLOAD_MIB):
+    def __init__(
+        self,
+        roots: list[Path],
+        work: Path,
+        max_upload_mib: float = MAX_UPLOAD_MIB,
+        segmenter: tuple[Path, Path] | None = None,
+    ) -> None:
+        """``segmenter``: a promptable segmenter's encoder and decoder files (the ``sam``
+        masker's), which then pick the object and follow it; checked here, so a bad file is
+        refused before the studio serves anything."""
         if not roots:
             raise InputError("dmt studio needs at least one folder to serve clips from")
         for root in roots:
@@ -98,6 +109,11 @@ class Workspace:
         self.max_upload_bytes = int(max_upload_mib * 1024 * 1024)
         self.clips: dict[str, Clip] = {}
         self._lock = threading.Lock()
+        self.segmenter = segmenter
+        if segmenter is not None:
+            from dmt_plugins.maskers.segmenter import OnnxSegmenter
+
+            OnnxSegmenter(*segmenter)
 
     def allowed(self, text: str) -> Path:
         """``text`` as a path the studio may read: under one of its folders (or an upload).
@@ -139,7 +155,7 @@ class Workspace:
                 video = Video.open(path)
                 folder = self.work / "clips" / key
                 folder.mkdir(parents=True, exist_ok=True)
-                self.clips[key] = Clip(key, path, video, folder)
+                self.clips[key] = Clip(key, path, video, folder, segmenter=self.segmenter)
             return self.clips[key]
 
     def clip(self, key: str) -> Clip:
