@@ -232,6 +232,15 @@ CASES = [
     ("mask-clicks-contradict", "mask {frames} --box 10,10,40,40 --point +20,20 --point -21,21 "
      "-o {out}", 1, "contradict each other"),
     ("run-box-malformed", "run {frames} --box 10,10 -o {out}", 1, "is not X0,Y0,X1,Y1"),
+    ("mask-sam-no-files", "mask {frames} --masker sam --mask {masks}/00000.png -o {out}", 1,
+     "needs both segmenter files"),
+    ("mask-sam-not-onnx", "mask {frames} --masker sam --mask {masks}/00000.png -O "
+     "masker.encoder={not_onnx} -O masker.decoder={not_onnx} -o {out}", 1, "is not an ONNX model"),
+    ("mask-sam-wrong-io", "mask {frames} --masker sam --mask {masks}/00000.png -O "
+     "masker.encoder={wrong_onnx} -O masker.decoder={wrong_onnx} -o {out}", 1,
+     "must return feature maps"),
+    ("mask-sam-no-keyframe", "mask {frames} --masker sam -O masker.encoder={wrong_onnx} "
+     "-O masker.decoder={wrong_onnx} -o {out}", 1, "needs either a first-frame mask"),
     ("mask-keyframes-all-empty", "mask {frames} --masks {empty_keys} -o {out}", 1,
      "every keyframe mask in"),
     ("mask-preview-existing", "mask {frames} --masks {masks} -o {out} --preview {existing_svg}",

@@ -334,7 +334,7 @@ def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -
     from tests.onnx_models import export_tiny_segmenter
 
     files = export_tiny_segmenter(tmp_path / "segmenter")
-    frames, truth_folder = samples.write_demo_clip(tmp_path / "clips" / "fish", frames=8, size=96)
+    _, truth_folder = samples.write_demo_clip(tmp_path / "clips" / "fish", frames=8, size=96)
     truth = np.stack([np.asarray(Image.open(p)) > 127 for p in sorted(truth_folder.iterdir())])
     workspace = Workspace([tmp_path / "clips"], tmp_path / "work", segmenter=files)
     decoded = []  # the segmenter's answers, so the test sees it (not GrabCut) made the masks

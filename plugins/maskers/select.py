@@ -5,7 +5,9 @@ and ``--point +X,Y`` / ``--point -X,Y`` (on the object / off it, on the box's fr
 object. That frame's mask is segmented offline by GrabCut: outside the box (grown to take in the
 positive clicks) is background, inside it probably object, a disc around each click certain;
 then only the mask's large parts are kept, and the mask is propagated to every frame as the
-``propagate`` masker does from a keyframe.
+``propagate`` masker does from a keyframe. With a promptable segmenter's files (``encoder`` and
+``decoder``, the ``sam`` masker's contract) the box and clicks are its prompt on that frame
+instead, and the object is followed by it as ``sam`` does.
 """
 
 from __future__ import annotations
