@@ -200,3 +200,13 @@ def test_bad_segmenter_files_are_one_line_errors(files, tmp_path: Path) -> None:
                                       tmp_path / "small", side=64)  # fmt: skip
     with pytest.raises(PluginError, match="but the encoder returns"):
         OnnxSegmenter(encoder, other[1])
+
+
+def test_an_empty_keyframe_says_the_object_is_gone_without_asking(files, fish, caplog) -> None:
+    frames, masks = fish
+    truth = truth_of(masks)
+    keys = {0: truth[0], 10: np.zeros_like(truth[0])}  # from frame 10 the object is not there
+    with caplog.at_level(logging.INFO, logger="dmt.maskers"):
+        found = Follower(OnnxSegmenter(*files)).masks(Video.open(frames), keys, 0, 16)
+    assert not found[6:].any() and found[:5].any(axis=(1, 2)).all()
+    assert "scored" not in caplog.text  # nothing doubted: frames 6-15 were never segmented

@@ -48,8 +48,9 @@ class FollowSettings:
 
 @dataclass(frozen=True)
 class Followed:
-    """One frame's result: its mask (H, W) bool, its score, and whether the last good prompt
-    gave it."""
+    """One frame's result: its mask (H, W) bool, its score (NaN where nothing was segmented:
+    an empty keyframe says the object is not there), and whether the last good prompt gave
+    it."""
 
     index: int
     mask: np.ndarray
@@ -170,7 +171,7 @@ class Follower:
             frame = video.frame(index)
             current = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
             if anchor is None:  # the keyframe is empty: the object is not there
-                yield Followed(index, np.zeros(current.shape, bool), 0.0, False)
+                yield Followed(index, np.zeros(current.shape, bool), float("nan"), False)
                 continue
             same = prompt is None or prompt is anchor
             anchor = moved_prompt(anchor, previous, current)
