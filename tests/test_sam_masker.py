@@ -18,7 +18,7 @@ from dmt_cli.main import cli
 from dmt_core.errors import InputError, PluginError
 from dmt_core.testing import MaskerContract, samples
 from dmt_core.video import Video
-from dmt_plugins.maskers.prompting import Follower, FollowSettings, interior_points, prompt_of_mask
+from dmt_plugins.maskers.prompting import Follower, FollowSettings, interior_points
 from dmt_plugins.maskers.sam import SamMasker
 from dmt_plugins.maskers.segmenter import OnnxSegmenter, Prompt
 from tests.onnx_models import (
@@ -106,21 +106,37 @@ def test_a_box_and_a_click_use_the_segmenter_when_given(files, fish, tmp_path: P
     assert not (tmp_path / "none").exists()
 
 
+class Recording:
+    """A segmenter that keeps every answer of the one it wraps."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner, self.answers = inner, []
+
+    def encode(self, frame: np.ndarray) -> Any:
+        return self.inner.encode(frame)
+
+    def decode(self, features: Any, prompt: Prompt, size: tuple[int, int]):
+        answer = self.inner.decode(features, prompt, size)
+        self.answers.append(answer)
+        return answer
+
+
 def test_the_files_follow_as_the_torch_model_does(files, fish) -> None:
     """Parity: the same prompting code driving the exported files and the torch modules they
-    came from gives the same masks on every frame, and logits within 1e-4."""
+    came from asks the same questions and gets the same answers: logits within 1e-3 (they are
+    200 x a feature distance, so 5e-6 in float32 distances), scores within 1e-6, masks equal
+    but where a logit is within that of 0 (whichever CPU)."""
     frames, masks = fish
     video, key = Video.open(frames), truth_of(masks)[0]
-    onnx = OnnxSegmenter(*files)
-    torch_model = TorchSegmenter(TinyImageEncoder(), TinyMaskDecoder(), SEGMENTER_SIDE)
+    onnx = Recording(OnnxSegmenter(*files))
+    torch_model = Recording(TorchSegmenter(TinyImageEncoder(), TinyMaskDecoder(), SEGMENTER_SIDE))
     exported = Follower(onnx).masks(video, {0: key}, 0, len(video))
     original = Follower(torch_model).masks(video, {0: key}, 0, len(video))
-    np.testing.assert_array_equal(exported, original)
-    prompt = prompt_of_mask(key, 8)
-    frame = video.frame(3)
-    a, score_a = onnx.decode(onnx.encode(frame), prompt, video.size)
-    b, score_b = torch_model.decode(torch_model.encode(frame), prompt, video.size)
-    assert np.abs(a - b).max() < 1e-4 and abs(score_a - score_b) < 1e-6
+    assert len(onnx.answers) == len(torch_model.answers) >= len(video) - 1
+    for (a, score_a), (b, score_b) in zip(onnx.answers, torch_model.answers, strict=True):
+        assert np.abs(a - b).max() < 1e-3 and abs(score_a - score_b) < 1e-6
+        assert np.abs(b[(a > 0) != (b > 0)]).max(initial=0) < 1e-3
+    assert (exported != original).sum() <= 0.001 * exported.size
 
 
 def test_a_lost_object_is_noticed_and_found_again(files, fish, tmp_path, caplog) -> None:
