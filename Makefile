@@ -36,7 +36,8 @@ web-tools:
 NUMERIC_TESTS := tests/test_contracts_builtin.py tests/test_contracts_reference.py \
 	tests/test_contract_kit.py tests/test_planted_bugs.py tests/test_scaffold.py \
 	tests/test_soft_rasterizer.py tests/test_trajectory.py tests/test_losses.py \
-	tests/test_encoders.py tests/test_metrics.py examples/dmt-plugin-example/tests
+	tests/test_encoders.py tests/test_metrics.py tests/test_sam_masker.py \
+	examples/dmt-plugin-example/tests
 AVX2 := MKL_ENABLE_INSTRUCTIONS=AVX2 ATEN_CPU_CAPABILITY=avx2
 
 test: lint web-tools
