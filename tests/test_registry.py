@@ -54,9 +54,9 @@ def test_get_plugin_validates_options() -> None:
     assert masker.options.threshold == 20
     with pytest.raises(PluginError, match="has no option 'thresh'"):
         get_plugin("masker", "files", thresh=3)
-    known = r"unknown masker 'sam'; available: auto, background, files, none"
+    known = r"unknown masker 'lasso'; available: auto, background, files, none"
     with pytest.raises(UnknownPluginError, match=known):
-        get_plugin("masker", "sam")
+        get_plugin("masker", "lasso")
     with pytest.raises(PluginError, match="unknown plugin type"):
         list_plugins("painter")
 

@@ -56,6 +56,6 @@ def test_config_then_command_line(tmp_path: Path) -> None:
 def test_out_of_range_and_unknown_are_usage_errors() -> None:
     result = invoke("--masker", "files", "-O", "masker.threshold=900")
     assert result.exit_code == 2 and "must be <= 254, got 900" in result.output
-    result = invoke("--masker", "sam")
+    result = invoke("--masker", "lasso")
     assert result.exit_code == 2 and "available: auto, background, files, none" in result.output
     assert "dmt plugins" in result.output
