@@ -354,3 +354,36 @@ def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -
         assert corrected.status_code == 200, corrected.text
         assert sorted(state.keyframes) == [0, 5]
         assert len(decoded) >= 8 + 1 + 6  # the clicks on frame 5, then the frames followed
+
+
+def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path: Path) -> None:
+    """A correction between two keyframes propagates that stretch alone, and the masks come out
+    as a propagation of every frame from the same keyframes would make them."""
+    from dmt_core.pipeline.selection import Choices
+    from dmt_plugins.studio import masks
+
+    samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=96)
+    workspace = Workspace([tmp_path / "clips"], tmp_path / "work")
+    with TestClient(create_app(workspace)) as client:
+        clip = opened(client)
+        picked(client, clip)
+        key = f"/api/clips/{clip['id']}/correct"
+        assert client.post(key, json={"frame": 8, "points": [[70, 48, 1]]}).status_code == 200
+        assert client.post(key, json={"frame": 4, "points": [[50, 48, 1]]}).status_code == 200
+        state = workspace.clip(clip["id"])
+        assert sorted(state.keyframes) == [0, 4, 8]
+        # Frames 0-8: nine, and the six between keyframes propagated from both sides.
+        assert state.masking["total"] == 9 + 6
+        choices = Choices.from_values({})
+        choices.use_masks(None, state.folder / "keyframes", 12)
+        whole = choices.create_one("masker").masks(state.video)
+        np.testing.assert_array_equal(masks.load_masks(state), whole)
+
+
+def test_affected_frames_reach_the_neighbouring_keyframes() -> None:
+    from dmt_plugins.studio.masks import affected_frames
+
+    assert affected_frames([0, 8], 4, 12) == (0, 9)
+    assert affected_frames([0], 8, 12) == (0, 12)
+    assert affected_frames([5], 2, 12) == (0, 6)
+    assert affected_frames([0, 4, 8], 4, 12) == (0, 9)  # a keyframe corrected again

@@ -9,6 +9,7 @@ the keyframes (the frames the user picked or corrected) in ``keyframes/``, which
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -52,8 +53,8 @@ def correct(
     clip: Clip, frame: int, mask: np.ndarray, progress: ProgressCallback | None = None
 ) -> dict:
     """``mask`` (H, W) is the object on ``frame`` (a brushed or re-clicked correction): it
-    joins the keyframes (an empty one says the object is not there) and every frame's mask is
-    propagated from them again."""
+    joins the keyframes (an empty one says the object is not there) and the frames out to its
+    neighbouring keyframes are propagated from them again (:func:`affected_frames`)."""
     _check_frame(clip, frame)
     width, height = clip.video.size
     if mask.shape != (height, width):
@@ -65,14 +66,27 @@ def correct(
         clip.cancel_masking.clear()
         before = dict(clip.keyframes)
         clip.keyframes[frame] = mask.astype(bool)
+        start, stop = affected_frames(before, frame, len(clip.video))
         try:
-            masks = _propagated(clip, _save_keyframes(clip), progress)
+            masks = load_masks(clip)
+            masks[start:stop] = _propagated(clip, _save_keyframes(clip), start, stop, progress)
         except BaseException:  # cancelled or failed: the keyframes as they were
             clip.keyframes = before
             _save_keyframes(clip)
             raise
         _save_masks(clip, masks)
     return summary(masks)
+
+
+def affected_frames(keyframes: Iterable[int], frame: int, count: int) -> tuple[int, int]:
+    """[start, stop) of the frames a keyframe on ``frame`` changes: out to the keyframes on
+    either side of it (which keep their masks), or the clip's ends where there is none. The
+    maskers of keyframes (``propagate``, ``sam``) make each frame's mask from its nearest
+    keyframes on each side alone, so the frames beyond keep theirs, and a correction between
+    two keyframes propagates that stretch only."""
+    before = [k for k in keyframes if k < frame]
+    after = [k for k in keyframes if k > frame]
+    return (max(before) if before else 0, min(after) + 1 if after else count)
 
 
 def cancel(clip: Clip) -> None:
@@ -87,9 +101,13 @@ def cancel(clip: Clip) -> None:
     clip.cancel_masking.set()
 
 
-def _propagated(clip: Clip, keyframes: Path, progress: ProgressCallback | None) -> np.ndarray:
-    """Every frame's mask from the keyframe PNGs in ``keyframes``, by the masker ``--masks
-    DIR`` chooses for them (``sam`` where the studio has a segmenter's files)."""
+def _propagated(
+    clip: Clip, keyframes: Path, start: int, stop: int, progress: ProgressCallback | None
+) -> np.ndarray:
+    """Frames [start, stop)'s masks from the keyframe PNGs in ``keyframes``, by the masker
+    ``--masks DIR`` chooses for them (``sam`` where the studio has a segmenter's files)."""
+    from dmt_core.frames import FrameRange
+
     given = {}
     if clip.segmenter is not None:  # the keyframes go to the segmenter's own masker
         encoder, decoder = clip.segmenter
@@ -98,7 +116,7 @@ def _propagated(clip: Clip, keyframes: Path, progress: ProgressCallback | None) 
     choices.use_masks(None, keyframes, len(clip.video))
     masker = choices.create_one("masker")
     masker.validate()
-    return np.asarray(masker.masks(clip.video, progress=progress), bool)
+    return np.asarray(masker.masks(clip.video, FrameRange(start, stop), progress), bool)
 
 
 def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np.ndarray:
@@ -139,6 +157,11 @@ def summary(masks: np.ndarray) -> dict[str, Any]:
     problems = [{"frames": list(p.frames), "what": p.message()} for p in mask_problems(masks)]
     coverage = masks.reshape(len(masks), -1).mean(axis=1)
     return {"coverage": [round(float(c), 5) for c in coverage], "problems": problems}
+
+
+def load_masks(clip: Clip) -> np.ndarray:
+    """Every frame's current mask, (T, H, W) bool."""
+    return np.stack([load_mask(clip, frame) for frame in range(len(clip.video))])
 
 
 def load_mask(clip: Clip, frame: int) -> np.ndarray:
