@@ -231,32 +231,25 @@ class TinyMaskDecoder(torch.nn.Module):
 
 class TorchSegmenter:
     """The prompting code's :class:`~dmt_plugins.maskers.segmenter.Segmenter` over torch
-    modules of the ONNX contract (the model the files were exported from), resizing and
-    choosing the mask as the ONNX segmenter does, for parity checks."""
+    modules of the ONNX contract (the model the files were exported from), with the ONNX
+    segmenter's own image, points and choice of mask, for parity checks."""
 
     def __init__(self, encoder: torch.nn.Module, decoder: torch.nn.Module, side: int) -> None:
         self.encoder, self.decoder, self.side = encoder.eval(), decoder.eval(), side
 
     def encode(self, frame):
-        import cv2
-        import numpy as np
+        from dmt_plugins.maskers.segmenter import model_image
 
-        image = cv2.resize(frame, (self.side, self.side), interpolation=cv2.INTER_LINEAR)
-        batch = torch.from_numpy(image.astype(np.float32).transpose(2, 0, 1)[None].copy())
         with torch.no_grad():
-            return self.encoder(batch)
+            return self.encoder(torch.from_numpy(model_image(frame, self.side)))
 
     def decode(self, features, prompt, size):
-        import numpy as np
+        from dmt_plugins.maskers.segmenter import best_mask, model_points
 
-        from dmt_plugins.maskers.segmenter import best_mask
-
-        coords, labels = prompt.coded()
-        width, height = size
-        scaled = coords * np.array([self.side / width, self.side / height], np.float32)
+        coords, labels = model_points(prompt, self.side, size)
         with torch.no_grad():
-            masks, scores = self.decoder(*features, torch.from_numpy(scaled[None]),
-                                         torch.from_numpy(labels[None]))[:2]  # fmt: skip
+            masks, scores = self.decoder(*features, torch.from_numpy(coords),
+                                         torch.from_numpy(labels))[:2]  # fmt: skip
         return best_mask(masks.numpy(), scores.numpy(), size)
 
 

@@ -90,25 +90,39 @@ class OnnxSegmenter:
         self.encoder = cpu_session(encoder, f"segmenter encoder {str(encoder)!r}", threads)
         self.decoder = cpu_session(decoder, f"segmenter decoder {str(decoder)!r}", threads)
         self.side, self.label_type = check_contract(self.encoder, self.decoder, encoder, decoder)
+        self.image_name = self.encoder.get_inputs()[0].name
+        self.decoder_names = [item.name for item in self.decoder.get_inputs()]
 
     def encode(self, frame: np.ndarray) -> list[np.ndarray]:
-        import cv2
-
-        image = cv2.resize(frame, (self.side, self.side), interpolation=cv2.INTER_LINEAR)
-        batch = image.astype(np.float32).transpose(2, 0, 1)[None]
-        return self.encoder.run(None, {self.encoder.get_inputs()[0].name: batch})
+        return self.encoder.run(None, {self.image_name: model_image(frame, self.side)})
 
     def decode(
         self, features: list[np.ndarray], prompt: Prompt, size: tuple[int, int]
     ) -> tuple[np.ndarray, float]:
-        coords, labels = prompt.coded()
-        width, height = size
-        scaled = coords * np.array([self.side / width, self.side / height], np.float32)
-        names = [item.name for item in self.decoder.get_inputs()]
-        feeds = dict(zip(names, [*features, scaled[None], labels.astype(self.label_type)[None]],
-                         strict=True))  # fmt: skip
-        masks, scores = self.decoder.run(None, feeds)[:2]
+        coords, labels = model_points(prompt, self.side, size)
+        values = [*features, coords, labels.astype(self.label_type)]
+        masks, scores = self.decoder.run(None, dict(zip(self.decoder_names, values, strict=True)))[
+            :2
+        ]
         return best_mask(masks, scores, size)
+
+
+def model_image(frame: np.ndarray, side: int) -> np.ndarray:
+    """(1, 3, S, S) float32 RGB 0..255: the (H, W, 3) uint8 ``frame`` resized (bilinear) to the
+    encoder's square of side S = ``side``."""
+    import cv2
+
+    image = cv2.resize(frame, (side, side), interpolation=cv2.INTER_LINEAR)
+    return np.ascontiguousarray(image.astype(np.float32).transpose(2, 0, 1)[None])
+
+
+def model_points(prompt: Prompt, side: int, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """``prompt`` (frame pixels of a frame of ``size`` (W, H)) as the decoder takes it: (1, N, 2)
+    float32 coordinates in the S x S image's pixels and (1, N) int64 labels."""
+    coords, labels = prompt.coded()
+    width, height = size
+    scaled = coords * np.array([side / width, side / height], np.float32)
+    return scaled[None], labels[None]
 
 
 def best_mask(
