@@ -81,6 +81,26 @@ def read_mask(
     return mask
 
 
+def check_keyframe_source(
+    first_file: Path | None, folder: Path | None, masker: str, otherwise: str = ""
+) -> None:
+    """Exactly one of a first-frame mask (``--mask FILE``) and a keyframe folder (``--masks
+    DIR``) is given, and it is there; ``otherwise`` adds what else the masker takes.
+
+    Raises:
+        InputError: neither or both, a missing file, or a folder without keyframe masks.
+    """
+    if (first_file is None) == (folder is None):
+        raise InputError(
+            f"masker {masker!r} needs either a first-frame mask (--mask FILE) or a folder of "
+            f"keyframe masks (--masks DIR), not both{otherwise}"
+        )
+    if first_file is not None and not Path(first_file).is_file():
+        raise InputError(f"mask {str(first_file)!r} does not exist")
+    if folder is not None:
+        keyframe_files(Path(folder))
+
+
 def read_keyframes(
     video: Video,
     first_file: Path | None,

@@ -31,14 +31,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from dmt_core.errors import InputError
 from dmt_core.frames import WHOLE, FrameRange
 from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
 from dmt_plugins.maskers.common import large_parts
-from dmt_plugins.maskers.keyframes import keyframe_files, read_keyframes
+from dmt_plugins.maskers.keyframes import check_keyframe_source, read_keyframes
 
 
 @dataclass(frozen=True)
@@ -63,16 +62,7 @@ class PropagatingMasker(BaseMasker):
     Options: ClassVar[type] = PropagateOptions
 
     def validate(self) -> None:
-        o = self.options
-        if (o.first is None) == (o.folder is None):
-            raise InputError(
-                "masker 'propagate' needs either a first-frame mask (--mask FILE) or a folder "
-                "of keyframe masks (--masks DIR), not both"
-            )
-        if o.first is not None and not Path(o.first).is_file():
-            raise InputError(f"mask {str(o.first)!r} does not exist")
-        if o.folder is not None:
-            keyframe_files(Path(o.folder))
+        check_keyframe_source(self.options.first, self.options.folder, self.name)
 
     def keyframes(self, video: Video, first: int, stop: int) -> dict[int, np.ndarray]:
         """Video frame -> (H, W) bool mask of the keyframes inside [first, stop), checked."""

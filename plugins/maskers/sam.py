@@ -23,7 +23,7 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
-from dmt_plugins.maskers.keyframes import keyframe_files, read_keyframes
+from dmt_plugins.maskers.keyframes import check_keyframe_source, read_keyframes
 from dmt_plugins.maskers.prompting import Follower, FollowSettings
 from dmt_plugins.maskers.segmenter import OnnxSegmenter
 
@@ -79,15 +79,7 @@ class SamMasker(BaseMasker):
 
     def validate(self) -> None:
         o = self.options
-        if (o.first is None) == (o.folder is None):
-            raise InputError(
-                "masker 'sam' needs either a first-frame mask (--mask FILE) or a folder of "
-                "keyframe masks (--masks DIR), not both; or a box: --box X0,Y0,X1,Y1"
-            )
-        if o.first is not None and not Path(o.first).is_file():
-            raise InputError(f"mask {str(o.first)!r} does not exist")
-        if o.folder is not None:
-            keyframe_files(Path(o.folder))
+        check_keyframe_source(o.first, o.folder, self.name, "; or a box: --box X0,Y0,X1,Y1")
         self.segmenter()
 
     def masks(
