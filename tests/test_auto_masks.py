@@ -16,12 +16,9 @@ from dmt_cli.main import cli
 from dmt_core import Video, samples
 from dmt_core.notes import collect_notes
 from dmt_core.testing import MaskerContract
+from dmt_core.testing.maskers import region_j
 from dmt_plugins.maskers.auto import AutoMasker
 from dmt_plugins.maskers.background import BackgroundMasker, plain_background
-
-
-def region_j(found: np.ndarray, truth: np.ndarray) -> float:
-    return float((found & truth).sum() / max(1, (found | truth).sum()))
 
 
 class TestBackgroundMasker(MaskerContract):

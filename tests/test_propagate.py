@@ -13,11 +13,8 @@ from click.testing import CliRunner
 from dmt_cli.main import cli
 from dmt_core import FrameRange, InputError, Video, samples
 from dmt_core.testing import MaskerContract
+from dmt_core.testing.maskers import region_j
 from dmt_plugins.maskers.propagate import PropagatingMasker, blend
-
-
-def region_j(found: np.ndarray, truth: np.ndarray) -> float:
-    return float((found & truth).sum() / max(1, (found | truth).sum()))
 
 
 class TestPropagatingMasker(MaskerContract):

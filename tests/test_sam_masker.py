@@ -17,6 +17,7 @@ from click.testing import CliRunner
 from dmt_cli.main import cli
 from dmt_core.errors import InputError, PluginError
 from dmt_core.testing import MaskerContract, samples
+from dmt_core.testing.maskers import region_j
 from dmt_core.video import Video
 from dmt_plugins.maskers.prompting import Follower, FollowSettings, interior_points
 from dmt_plugins.maskers.sam import SamMasker
@@ -30,6 +31,7 @@ from tests.onnx_models import (
     export_tiny_segmenter,
     export_wrong_model,
 )
+from tests.test_propagate import truth_of
 
 
 @pytest.fixture(scope="module")
@@ -40,14 +42,6 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 @pytest.fixture(scope="module")
 def fish(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return samples.write_demo_clip(tmp_path_factory.mktemp("fish"), frames=16, size=160)
-
-
-def truth_of(masks: Path) -> np.ndarray:
-    return np.stack([cv2.imread(str(p), 0) > 127 for p in sorted(masks.iterdir())])
-
-
-def region_j(found: np.ndarray, truth: np.ndarray) -> float:
-    return float((found & truth).sum() / max(1, (found | truth).sum()))
 
 
 class TestSamMasker(MaskerContract):

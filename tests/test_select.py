@@ -6,18 +6,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import InputError, Video, samples
 from dmt_core.testing import MaskerContract
+from dmt_core.testing.maskers import region_j
 from dmt_plugins.maskers.select import SelectingMasker, Selection, parse_selection, segment
-
-
-def region_j(found: np.ndarray, truth: np.ndarray) -> float:
-    return float((found & truth).sum() / max(1, (found | truth).sum()))
 
 
 class TestSelectingMasker(MaskerContract):

@@ -13,6 +13,12 @@ from dmt_core.testing.inputs import SAMPLE_RANGE, CountingVideo, ProgressRecorde
 from dmt_core.video import Video
 
 
+def region_j(found: np.ndarray, truth: np.ndarray) -> float:
+    """Region similarity J of two (H, W) bool masks: intersection over union (0 when both are
+    empty)."""
+    return float((found & truth).sum() / max(1, (found | truth).sum()))
+
+
 class MaskerContract(VideoInput, PluginContract):
     """Checks for ``masker`` plugins: one (H, W) bool mask per frame, deterministic."""
 
@@ -50,7 +56,7 @@ class MaskerContract(VideoInput, PluginContract):
             pytest.skip("declared not to look for objects (finds_objects = False)")
         found, truth = instance.masks(video), samples.sample_masks(len(video), video.size)
         for t, (mask, square) in enumerate(zip(found, truth, strict=True)):
-            overlap = (mask & square).sum() / max(1, (mask | square).sum())
+            overlap = region_j(mask, square)
             assert overlap >= self.min_overlap, (
                 f"frame {t}: the mask overlaps the square by {overlap:.2f} (IoU; at least "
                 f"{self.min_overlap}): is it the object, not the background?"
