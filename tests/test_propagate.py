@@ -17,19 +17,25 @@ from dmt_core.testing.maskers import region_j
 from dmt_plugins.maskers.propagate import PropagatingMasker, blend
 
 
+def sample_keyframes(tmp_path: Path) -> Path:
+    """A folder of the sample clip's keyframe masks 0 and 4 (the contract's range 2:6 holds
+    keyframe 4), for the maskers of keyframes' contract tests."""
+    every = samples.write_sample_masks(tmp_path / "all")
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    for frame in (0, 4):
+        name = f"{frame:05d}.png"
+        (keys / name).write_bytes((every / name).read_bytes())
+    return keys
+
+
 class TestPropagatingMasker(MaskerContract):
     plugin = PropagatingMasker
     distribution = "dmt-sketch"
     masks_are_per_frame = False  # a range is propagated from its own keyframes
 
     def make_options(self, tmp_path: Path) -> Any:
-        folder = samples.write_sample_masks(tmp_path / "all")
-        keys = tmp_path / "keys"
-        keys.mkdir()
-        for frame in (0, 4):  # the contract's range 2:6 holds keyframe 4
-            name = f"{frame:05d}.png"
-            (keys / name).write_bytes((folder / name).read_bytes())
-        return PropagatingMasker.Options(folder=keys)
+        return PropagatingMasker.Options(folder=sample_keyframes(tmp_path))
 
     def test_follows_the_square(self, instance: Any, video: Video) -> None:
         found, truth = instance.masks(video), samples.sample_masks()

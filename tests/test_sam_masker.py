@@ -31,7 +31,7 @@ from tests.onnx_models import (
     export_tiny_segmenter,
     export_wrong_model,
 )
-from tests.test_propagate import truth_of
+from tests.test_propagate import sample_keyframes, truth_of
 
 
 @pytest.fixture(scope="module")
@@ -54,12 +54,7 @@ class TestSamMasker(MaskerContract):
         self.encoder, self.decoder = files
 
     def make_options(self, tmp_path: Path) -> Any:
-        every = samples.write_sample_masks(tmp_path / "all")
-        keys = tmp_path / "keys"
-        keys.mkdir()
-        for frame in (0, 4):  # the contract's range 2:6 holds keyframe 4
-            name = f"{frame:05d}.png"
-            (keys / name).write_bytes((every / name).read_bytes())
+        keys = sample_keyframes(tmp_path)
         return SamMasker.Options(encoder=self.encoder, decoder=self.decoder, folder=keys)
 
     def test_follows_the_square(self, instance: Any, video: Video) -> None:
