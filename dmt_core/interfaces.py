@@ -143,8 +143,8 @@ class Encoder(PluginProtocol, Protocol):
     """Maps images to embeddings and feature maps, differentiably.
 
     Besides :meth:`encode`, the core calls :meth:`encode_targets` (video frames, no gradient
-    needed), :meth:`saliency` (the initial density map) and reads :attr:`input_size`; each has
-    a default here, which :class:`BaseEncoder` inherits.
+    needed), :meth:`saliency` (the initial density map) and reads :attr:`input_size` and
+    :attr:`prefers_drawings`; each has a default here, which :class:`BaseEncoder` inherits.
     """
 
     @abstractmethod
@@ -170,6 +170,15 @@ class Encoder(PluginProtocol, Protocol):
         """(H, W) the encoder resizes its input to, or None where it takes any size (the
         contract kit feeds it images of this size). Default: None."""
         return None
+
+    @property
+    def prefers_drawings(self) -> bool:
+        """Whether a run (``--targets auto``) shows this encoder each frame's shape drawing
+        (:func:`dmt_core.pipeline.drawing.shape_drawing`: the silhouette's outline and the
+        structure lines inside it) instead of the photo, as what the sketch should match.
+        True for encoders of line structure, which a photo's texture pulls into knots;
+        False (the default) for learned encoders such as CLIP, which see shape in a photo."""
+        return False
 
 
 @runtime_checkable

@@ -69,9 +69,17 @@ class RunConfig:
         batch_frames: frames per iteration (all when the clip is shorter).
         chunk_frames: frames rendered and backpropagated together (bounds memory).
         weights: loss name -> weight (the paper: semantic 0.1, geometric 1, consistency 2).
+        initialisation: ``"shape"``: strokes laid along the first frame's outline and structure
+            lines, spread by arc length weighted by motion
+            (:func:`dmt_core.pipeline.initialise.shape_strokes`); ``"density"``: the paper's
+            tracks sampled from the density map, a random walk around each.
         motion_weight: b in M = XDoG x ((1 - b) saliency + b motion).
         width_max: the paper's W_max in its (half-width) convention at 224 px; full stroke widths
             here are 2 * W_max * sqrt(mask area share) * size / 224.
+        targets: what the encoder compares the sketch with: ``"frames"`` (the photo, background
+            removed), ``"drawings"`` (each frame's shape drawing: silhouette outline and
+            structure lines, :mod:`dmt_core.pipeline.drawing`) or ``"auto"`` (the encoder's
+            :attr:`~dmt_core.interfaces.Encoder.prefers_drawings`).
         augmentations: random views (CLIPasso's perspective + crop, the same for sketch and
             frame) the encoder compares besides the original; 0 (default) compares the original
             only. Views make every target encoding be recomputed per iteration.
@@ -111,10 +119,21 @@ class RunConfig:
     weights: dict[str, float] = option(
         PAPER_WEIGHTS, "loss weights NAME=W (repeatable; merged over the defaults)", flag="--weight"
     )
+    initialisation: Literal["shape", "density"] = option(
+        "shape",
+        "where strokes start: along the object's outline and structure lines (shape), or on "
+        "tracks sampled from the paper's density map (density)",
+        flag="--init",
+    )
     motion_weight: float = option(
         0.5, "share b of the motion heatmap in the density map", minimum=0, maximum=1
     )
     width_max: float = option(3.0, "W_max, the paper's largest half-width at 224 px", above=0)
+    targets: Literal["auto", "drawings", "frames"] = option(
+        "auto",
+        "what the encoder compares the sketch with: the frames, their shape drawings (outline "
+        "and structure lines), or auto (the encoder's preference: drawings for kornia)",
+    )
     augmentations: int = option(
         0, "random views (CLIPasso perspective + crop) compared besides the original", minimum=0
     )

@@ -108,6 +108,113 @@ def initial_strokes(
     return chosen, offsets
 
 
+#: Pieces of line a shape stroke starts on are this share of the lines' length per stroke (a
+#: little under 1, so neighbouring strokes do not start on each other's ends).
+PIECE_SHARE = 0.8
+#: Structure lines are found as the outlines of thin line regions, so each is walked twice:
+#: half weight per walk makes their arc length count once.
+STRUCTURE_WEIGHT = 0.5
+
+
+def shape_strokes(
+    tracks: Tracks,
+    frame: np.ndarray,
+    mask: np.ndarray,
+    motion: np.ndarray,
+    strokes: int,
+    rng: np.random.Generator,
+    b: float,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Strokes laid along the object's shape on the first frame: its outline and structure
+    lines (:mod:`dmt_core.pipeline.drawing`), one piece of line per stroke, spread evenly by
+    arc length weighted ``(1 - b) + b x motion`` (so moving parts get more strokes, as the
+    paper's motion-aware density gives them). Each cubic is fitted to its piece; each of its
+    control points follows its nearest track. Returns track indices (S, P) and offsets from
+    them (S, P, 2), or None where the first frame has no lines (an empty mask).
+
+    Args:
+        frame: (S, S, 3) uint8 canvas frame; mask: (S, S) bool; motion: (S, S) in [0, 1].
+    """
+    from dmt_core.pipeline.drawing import outline_polylines, structure_lines
+
+    lines = [(line, 1.0) for line in outline_polylines(mask)]
+    lines += [(line, STRUCTURE_WEIGHT) for line in _line_walks(structure_lines(frame, mask))]
+    lines = [(line, share) for line, share in lines if len(line) >= 4]
+    if not lines:
+        return None
+    length = sum(share * _arc(line)[-1] for line, share in lines)
+    piece = PIECE_SHARE * length / strokes
+    weighted = [(line, share * ((1 - b) + b * _at(motion, line))) for line, share in lines]
+    controls = np.stack([_piece_cubic(*_sample(weighted, u), piece) for u in
+                         (np.arange(strokes) + rng.uniform()) / strokes])  # fmt: skip
+    return _follow_nearest(tracks, controls)
+
+
+def _line_walks(lines: np.ndarray) -> list[np.ndarray]:
+    """The outlines of the (H, W) bool line regions, as closed (M, 2) float polylines."""
+    import cv2
+
+    found, _ = cv2.findContours(lines.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    return [np.vstack([c[:, 0], c[:1, 0]]).astype(np.float64) for c in found]
+
+
+def _arc(line: np.ndarray) -> np.ndarray:
+    """(M,) arc length from the first point of an (M, 2) polyline."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+
+
+def _at(image: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(M,) values of an (H, W) image at the nearest pixels of (M, 2) points."""
+    x = np.clip(np.round(points[:, 0]).astype(int), 0, image.shape[1] - 1)
+    y = np.clip(np.round(points[:, 1]).astype(int), 0, image.shape[0] - 1)
+    return image[y, x]
+
+
+def _sample(weighted: list[tuple[np.ndarray, np.ndarray]], u: float) -> tuple[np.ndarray, float]:
+    """The polyline and the arc length along it at share ``u`` of all lines' weighted length
+    (each point's weight (M,) applies to the segment after it)."""
+    totals = [np.concatenate([[0.0], np.cumsum(w[:-1] * np.diff(_arc(line)))])
+              for line, w in weighted]  # fmt: skip
+    ends = np.cumsum([t[-1] for t in totals])
+    which = min(int(np.searchsorted(ends, u * ends[-1])), len(weighted) - 1)
+    within = u * ends[-1] - (ends[which - 1] if which else 0.0)
+    line = weighted[which][0]
+    return line, float(np.interp(within, totals[which], _arc(line)))
+
+
+def _piece_cubic(line: np.ndarray, centre: float, length: float) -> np.ndarray:
+    """(4, 2) the cubic Bezier fitted (least squares, chord-length parameters, ends fixed) to
+    the stretch of ``line`` of ``length`` around arc length ``centre``; a closed line wraps."""
+    arc = _arc(line)
+    closed = np.allclose(line[0], line[-1])
+    half = min(length, arc[-1]) / 2
+    at = np.linspace(centre - half, centre + half, 16)
+    if closed:
+        at = np.mod(at, arc[-1])
+    else:
+        at = np.clip(at - min(0.0, centre - half) - max(0.0, centre + half - arc[-1]), 0, arc[-1])
+    points = np.stack([np.interp(at, arc, line[:, k]) for k in (0, 1)], axis=1)
+    t = np.linspace(0, 1, len(points))[:, None]
+    basis = np.hstack([(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t**2 * (1 - t), t**3])
+    ends = basis[:, [0]] * points[0] + basis[:, [3]] * points[-1]
+    inner, *_ = np.linalg.lstsq(basis[:, 1:3], points - ends, rcond=None)
+    return np.vstack([points[0], inner, points[-1]])
+
+
+def _follow_nearest(tracks: Tracks, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each of the (S, P, 2) control points' nearest track (seen on two frames or more) at its
+    first position, and the offsets from it: (S, P), (S, P, 2)."""
+    from scipy.spatial import cKDTree
+
+    points, seen = first_positions(tracks)
+    candidates = np.flatnonzero(seen & (tracks.visible.sum(axis=0) >= 2))
+    if len(candidates) == 0:
+        raise InputError("no track is visible on two frames or more: cannot place strokes")
+    _, nearest = cKDTree(points[candidates]).query(controls.reshape(-1, 2))
+    chosen = candidates[nearest].reshape(controls.shape[:2])
+    return chosen, controls - points[chosen]
+
+
 #: Weight of a filled-in sample (where the track is lost) against a tracked one in the fit.
 FILLED_WEIGHT = 0.05
 
@@ -132,16 +239,19 @@ def filled_paths(tracks: Tracks, chosen: np.ndarray) -> tuple[np.ndarray, np.nda
 def initial_coefficients(
     tracks: Tracks, chosen: np.ndarray, offsets: np.ndarray, degree: int, basis: str
 ) -> np.ndarray:
-    """Trajectory coefficients (S, P, n + 1, 2): each control point follows its stroke's track
-    (lost stretches filled, see :func:`filled_paths`) plus its offset, by the default fitter."""
+    """Trajectory coefficients (S, P, n + 1, 2): each control point follows its track
+    (``chosen``: one per stroke (S,), or one per control point (S, P); lost stretches filled,
+    see :func:`filled_paths`) plus its offset (S, P, 2), by the default fitter."""
     import torch
 
     from dmt_core.trajectory import fit
 
     t = torch.linspace(0, 1, tracks.num_frames, dtype=torch.float64)
-    path, trust = filled_paths(tracks, chosen)  # (T, S, 2), (T, S)
-    samples = path.transpose(1, 0, 2)[:, None] + offsets[:, :, None]  # (S, P, T, 2)
-    weights = np.broadcast_to(trust.T[:, None], samples.shape[:3]).copy()
+    per_point = np.broadcast_to(chosen.reshape(len(chosen), -1), offsets.shape[:2])
+    path, trust = filled_paths(tracks, per_point.ravel())  # (T, S x P, 2), (T, S x P)
+    frames = tracks.num_frames
+    samples = path.reshape(frames, *offsets.shape).transpose(1, 2, 0, 3) + offsets[:, :, None]
+    weights = trust.reshape(frames, *offsets.shape[:2]).transpose(1, 2, 0).copy()
     coefficients = fit(
         t, torch.from_numpy(samples), degree, weights=torch.from_numpy(weights), basis=basis
     )

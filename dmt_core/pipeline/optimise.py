@@ -99,6 +99,8 @@ class Problem:
         track_visible: (T, N) bool.
         rasterizer, encoder: the plugins.
         losses: name -> loss, each weighted by ``weights[name]``.
+        targets: (T, C, C, 3) uint8 what the encoder compares each frame's sketch with, where
+            it is not the frame itself (the frames' shape drawings); None: ``frames``.
     """
 
     coefficients: np.ndarray
@@ -110,6 +112,7 @@ class Problem:
     encoder: Encoder
     losses: Mapping[str, Loss]
     weights: Mapping[str, float]
+    targets: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -247,6 +250,7 @@ class Optimisation:
         problem, device = self.problem, self.device
         index = torch.from_numpy(chunk).to(device)
         images = to_images(problem.frames[chunk], device)
+        targets = images if problem.targets is None else to_images(problem.targets[chunk], device)
         clock = time.perf_counter()
         points = self.points_at(self.times[index])
         sketch = problem.rasterizer.render(points, self.widths[index], (self.size, self.size))
@@ -256,10 +260,10 @@ class Optimisation:
         clock = time.perf_counter()
         if homographies is not None:
             sketch_encoding = problem.encoder.encode(with_views(sketch, homographies))
-            target_encoding = encode_targets(problem.encoder, with_views(images, homographies))
+            target_encoding = encode_targets(problem.encoder, with_views(targets, homographies))
         else:
             sketch_encoding = problem.encoder.encode(sketch)
-            target_encoding = self._targets(chunk, images, record)
+            target_encoding = self._targets(chunk, targets, record)
         split["encode_s"] += time.perf_counter() - clock
         clock = time.perf_counter()
         context = LossContext(

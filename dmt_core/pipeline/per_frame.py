@@ -48,6 +48,7 @@ def optimise_per_frame(
             coefficients=current,
             widths=widths[index : index + 1],
             frames=frames_rgb[index : index + 1],
+            targets=None if problem.targets is None else problem.targets[index : index + 1],
             track_positions=empty_tracks,
             track_visible=np.zeros((1, 0), bool),
             losses=kept,

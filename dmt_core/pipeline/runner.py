@@ -30,6 +30,7 @@ from dmt_core.pipeline.initialise import (
     initial_coefficients,
     initial_strokes,
     motion_heatmap,
+    shape_strokes,
     stroke_widths,
 )
 from dmt_core.pipeline.names import (
@@ -166,14 +167,16 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
     trajectory degree used."""
     rng = np.random.default_rng(config.seed)
     first = canvas.frames[0]
-    density = density_map(
-        first,
-        plugins.encoder.saliency(first),
-        motion_heatmap(canvas.tracks, config.size),
-        canvas.masks[0],
-        config.motion_weight,
-    )
-    chosen, offsets = initial_strokes(canvas.tracks, density, config.strokes, rng)
+    motion = motion_heatmap(canvas.tracks, config.size)
+    placed = None
+    if config.initialisation == "shape":
+        placed = shape_strokes(canvas.tracks, first, canvas.masks[0], motion, config.strokes,
+                               rng, config.motion_weight)  # fmt: skip
+    if placed is None:  # the paper's density, also where the first frame shows no shape
+        saliency = plugins.encoder.saliency(first)
+        density = density_map(first, saliency, motion, canvas.masks[0], config.motion_weight)
+        placed = initial_strokes(canvas.tracks, density, config.strokes, rng)
+    chosen, offsets = placed
     degree = config.degree or default_degree(len(canvas.frames))
     coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis)
     widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
@@ -189,8 +192,23 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
         encoder=plugins.encoder,
         losses=used_losses(plugins, config),
         weights=config.weights,
+        targets=shape_drawings(canvas) if uses_drawings(plugins, config) else None,
     )
     return problem, degree
+
+
+def uses_drawings(plugins: Plugins, config: RunConfig) -> bool:
+    """Whether the encoder compares the sketch with the frames' shape drawings."""
+    if config.targets == "auto":
+        return bool(plugins.encoder.prefers_drawings)
+    return config.targets == "drawings"
+
+
+def shape_drawings(canvas: Canvas) -> np.ndarray:
+    """(T, S, S, 3) uint8: each canvas frame's shape drawing (:mod:`dmt_core.pipeline.drawing`)."""
+    from dmt_core.pipeline.drawing import shape_drawing
+
+    return np.stack([shape_drawing(f, m) for f, m in zip(canvas.frames, canvas.masks, strict=True)])
 
 
 def used_losses(plugins: Plugins, config: RunConfig) -> dict[str, Any]:
@@ -302,6 +320,7 @@ def run_record(
         "plugins": plugins.describe_singles(),
         "exporters": [e.name for e in plugins.exporters],
         "losses_used": list(problem.losses),
+        "targets": "frames" if problem.targets is None else "drawings",
         "loss_plugins": plugins.describe()["losses"],
         "frames": {
             "video_indices": canvas.played.tolist(),

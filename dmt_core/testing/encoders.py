@@ -40,6 +40,12 @@ class EncoderContract(PluginContract):
             len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)
         ), f"input_size must be None or (H, W) positive ints, got {size!r}"
 
+    def test_says_whether_it_prefers_drawings(self, instance: Any) -> None:
+        """``prefers_drawings`` is a bool (what ``--targets auto`` shows the encoder)."""
+        assert isinstance(instance.prefers_drawings, bool), (
+            f"prefers_drawings must be a bool, got {instance.prefers_drawings!r}"
+        )
+
     def test_encode_targets_equals_encode(self, instance: Any) -> None:
         """``encode_targets`` (the frames' path, without gradients) gives ``encode``'s result
         within ``target_tolerance``."""

@@ -58,6 +58,12 @@ class StructureEncoder(BaseEncoder):
     Options: ClassVar[type] = StructureOptions
 
     @property
+    def prefers_drawings(self) -> bool:
+        """Line energy is strongest on texture (fur, folds, faces): shown the photo, the
+        strokes knot there; shown the shape drawing, they draw the outline and structure."""
+        return True
+
+    @property
     def input_size(self) -> tuple[int, int]:
         """(H, W) the encoder works at."""
         return (self.options.size, self.options.size)
