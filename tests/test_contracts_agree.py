@@ -115,6 +115,7 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
         "size": 40, "crop": "none", "frames": "1:9", "stride": 2, "fps": 6.0,
         "batch_frames": 3, "chunk_frames": 1, "weights": {"consistency": 0.0},
         "motion_weight": 0.25, "width_max": 2.0, "augmentations": 1, "cache_targets": False,
+        "initialisation": "density", "targets": "frames",
         "representation": "per-frame", "seed": 3, "device": "cpu:0",
     }  # fmt: skip
     # loop takes the periodic basis and trajectories, which the values above change: alone.
