@@ -169,7 +169,7 @@ def evaluate_cli(folder: Path, name: str, *extra: str) -> dict:
     args = ["eval", str(folder / f"{name}.dmt"), "--video", str(folder / "frames"), "--fps", "8"]
     result = CliRunner().invoke(cli, [*args, "--json", *extra])
     assert result.exit_code == 0, result.output
-    return json.loads(result.output)
+    return json.loads(result.stdout)  # notes (on stderr) are left out
 
 
 def test_eval_tells_smooth_from_shaky(clip_and_animation: Path) -> None:
@@ -205,3 +205,22 @@ def test_eval_table_and_errors(clip_and_animation: Path, tmp_path: Path) -> None
     assert result.exit_code == 1 and "has 3 frames" in result.output
     result = CliRunner().invoke(cli, [*base, "--video", str(tmp_path / "none")])
     assert result.exit_code != 0 and "Traceback" not in result.output
+
+
+def test_eval_shape_measures_need_masks(clip_and_animation: Path, tmp_path: Path) -> None:
+    """With the bar's masks, the stroke along its top edge draws that edge (a share of the
+    outline), nothing outside and no dot; a line has no spread. Without masks: none."""
+    import cv2
+
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    for t in range(8):
+        mask = np.zeros((64, 64), np.uint8)
+        mask[28:36, 10 + 2 * t : 40 + 2 * t] = 255
+        cv2.imwrite(str(masks / f"{t:03d}.png"), mask)
+    found = evaluate_cli(clip_and_animation, "smooth", "--masks", str(masks), "--no-encoder")
+    assert found["ink_outside"] == 0.0 and found["dots"] == 0 and found["crossings"] == 0.0
+    assert 0.3 < found["outline_coverage"] < 0.5  # the top edge: 30 of the outline's 72 px
+    assert found["spread"] < 0.05
+    unmasked = evaluate_cli(clip_and_animation, "smooth", "--no-encoder")
+    assert unmasked["spread"] is None and unmasked["dots"] is None

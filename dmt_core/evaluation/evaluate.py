@@ -11,6 +11,7 @@ import numpy as np
 from dmt_core.animation import SketchAnimation
 from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
+from dmt_core.evaluation.shape import ShapeScores, shape_scores
 from dmt_core.pipeline.names import RECORD_NAME
 from dmt_core.placement import CanvasBox
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -24,6 +25,9 @@ if TYPE_CHECKING:
 #: Frames scored by the per-frame measures (edges, encoder, track error) at most.
 SCORED_FRAMES = 24
 RENDER_CHUNK = 8
+#: Points per cubic the shape measures sample (fine enough that a stroke's share outside the
+#: object is measured to a few per cent).
+SHAPE_SAMPLES = 32
 
 #: The measures as tables show them: (key, label, unit). "px" are canvas pixels; "video px"
 #: the video's, the same for a fixed and a following canvas (docs/metrics.md).
@@ -43,6 +47,13 @@ MEASURES = (
     ("edge_chamfer_video", "edge chamfer distance in the video", "video px"),
     ("edge_precision", "ink within 3 px of an edge", "share"),
     ("encoder_similarity", "encoder cosine similarity", ""),
+    ("spread", "shape: ink spread over the object", "x"),
+    ("outline_coverage", "shape: outline drawn", "share"),
+    ("ink_outside", "shape: ink outside the object", "share"),
+    ("knot", "shape: ink in the densest tenth", "share"),
+    ("crossings", "shape: crossings per stroke", ""),
+    ("reaching", "shape: strokes reaching out", "share"),
+    ("dots", "shape: strokes that are dots", "strokes"),
 )
 
 
@@ -64,7 +75,8 @@ class Placement:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """The measures of docs/metrics.md; None where an input they need was not given."""
+    """The measures of docs/metrics.md; None where an input they need was not given (the
+    shape measures need masks: :class:`dmt_core.evaluation.shape.ShapeScores`)."""
 
     jitter: float
     jitter_p95: float
@@ -82,6 +94,13 @@ class Evaluation:
     track_error_video: float | None
     seam_jump: float
     seam_ratio: float
+    spread: float | None = None
+    outline_coverage: float | None = None
+    ink_outside: float | None = None
+    knot: float | None = None
+    crossings: float | None = None
+    reaching: float | None = None
+    dots: int | None = None
     cost: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
@@ -299,6 +318,8 @@ def evaluate(
             for i in scored
         ]
         stage.advance()
+        shape = _shape(control_points[scored], animation.widths_at(times)[scored], masks,
+                       placed_masks, where, scored)  # fmt: skip
         similarity = None
         if encoder is not None:
             similarity = encoder_similarity(encoder, ink[scored], frames[scored], placed_masks,
@@ -326,8 +347,30 @@ def evaluate(
         track_error_video=video_error,
         seam_jump=seam_jump,
         seam_ratio=seam_ratio,
+        **(shape.as_dict() if shape is not None else {}),
         cost=cost_of(record),
     )
+
+
+def _shape(
+    control_points: np.ndarray,
+    widths: np.ndarray,
+    masks: np.ndarray | None,
+    placed_masks: np.ndarray | None,
+    where: Placement,
+    scored: np.ndarray,
+) -> ShapeScores | None:
+    """The shape measures of the ``scored`` frames' (F, S, P, 2) control points and (F, S)
+    widths (canvas pixels): in video pixels against the video's masks, else on the canvas
+    against the masks placed there, else None."""
+    points = metrics.stroke_samples(control_points, per_segment=SHAPE_SAMPLES)
+    if masks is not None:
+        boxes = where.boxes[scored]
+        in_video = CanvasBox(boxes[:, None, None, :], where.size).to_video(points)
+        return shape_scores(in_video, widths * boxes[:, 2:3] / where.size, masks[scored])
+    if placed_masks is not None:
+        return shape_scores(points, widths, placed_masks[scored])
+    return None
 
 
 def encoder_similarity(

@@ -1,0 +1,168 @@
+"""Sketches that read as the object (issue 40): shape measures and contact sheets per clip.
+
+Each clip runs ``dmt run`` with its true masks at the run defaults (plus ``--run-args``), into
+``benchmarks/results/shape/VARIANT/CLIP`` (kept, so variants can be compared and looked at
+later); ``dmt eval --masks`` then scores it against the same masks, in video pixels (the shape
+measures of docs/metrics.md, with jitter and track error against the run's own tracks). Clips:
+the fifteen DAVIS dev clips, the Fox_Walk and Fox_Run renders and the generated demo clip.
+
+    python benchmarks/shape.py run --variant base [--run-args "..."] [--clips bear,...] [--jobs 2]
+    python benchmarks/shape.py score --variant base [--jobs 2]  # -> results/shape/base.json
+    python benchmarks/shape.py sheet --variants base,shape  # -> results/shape/sheets/CLIP.png
+
+Later variants reuse the first variant's tracks (``--tracks-from base``), so that they differ
+only in what the optimisation does. ``--jobs 2`` runs two clips at once, each on one thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+# The benchmarks' one way to name the data (benchmarks/ is on the path).
+from claims import DATA
+
+RESULTS = Path("benchmarks/results/shape")
+DAVIS15 = tuple(sorted(p.name for p in (DATA / "davis").iterdir() if p.is_dir()))
+RENDERS = ("Fox_Walk", "Fox_Run")
+GENERATED = ("demo",)
+CLIPS = (*DAVIS15, *RENDERS, *GENERATED)
+#: Measures the table reports per clip (dmt eval's keys).
+SHAPE_KEYS = ("spread", "outline_coverage", "ink_outside", "knot", "crossings", "reaching",
+              "dots")  # fmt: skip
+OTHER_KEYS = ("jitter_video", "track_error_video", "edge_chamfer_video")
+
+
+def clip_source(name: str) -> tuple[Path, Path, float]:
+    """(frames folder, masks folder, frame rate) of a clip; the demo clip is generated once."""
+    if name in DAVIS15:
+        return DATA / "davis" / name / "frames", DATA / "davis" / name / "masks", 24.0
+    if name in RENDERS:
+        folder = DATA / "render3d" / name
+        return folder / "frames", folder / "mask", 30.0
+    from dmt_core.samples import write_demo_clip
+
+    folder = RESULTS / "clips" / name
+    if not (folder / "frames").is_dir():
+        write_demo_clip(folder)
+    return folder / "frames", folder / "masks", 12.0
+
+
+def dmt(*args: object, threads: int | None = None) -> str:
+    env = dict(os.environ)
+    if threads:
+        env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+    done = subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, args)],
+                          capture_output=True, text=True, env=env)  # fmt: skip
+    if done.returncode:
+        raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
+    return done.stdout
+
+
+def run_clip(name: str, variant: str, run_args: list[str], tracks_from: str | None,
+             threads: int | None) -> None:  # fmt: skip
+    frames, masks, fps = clip_source(name)
+    out = RESULTS / variant / name
+    tracks = []
+    if tracks_from and (RESULTS / tracks_from / name / "tracks.npz").is_file():
+        tracks = ["--tracks", RESULTS / tracks_from / name / "tracks.npz"]
+    dmt("run", frames, "--masks", masks, "--fps", fps, *tracks, *run_args, "-o", out,
+        "--exporter", "dmt", "-q", "--force", threads=threads)  # fmt: skip
+    print(f"{variant}/{name} done", flush=True)
+
+
+def score_clip(name: str, variant: str) -> dict:
+    frames, masks, fps = clip_source(name)
+    out = RESULTS / variant / name
+    found = json.loads(dmt("eval", out / "animation.dmt", "--video", frames, "--masks", masks,
+                           "--fps", fps, "--tracks", out / "tracks.npz", "--json",
+                           "-q"))  # fmt: skip
+    record = json.loads((out / "run.json").read_text())
+    row = {"clip": name, **{k: found.get(k) for k in (*SHAPE_KEYS, *OTHER_KEYS)}}
+    row["optimise_s"] = record["timings"]["optimise_s"]
+    row["total_s"] = record["timings"]["total_s"]
+    row["meets"] = meets(row)
+    return row
+
+
+def meets(row: dict) -> bool:
+    """The issue's per-clip target: spread >= 0.75, outline >= 0.35, outside <= 0.15, no dots."""
+    return bool(row["spread"] >= 0.75 and row["outline_coverage"] >= 0.35
+                and row["ink_outside"] <= 0.15 and row["dots"] == 0)  # fmt: skip
+
+
+def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
+    """Sketch-only frames of one clip, a row per variant: white paper, black ink."""
+    import cv2
+
+    from dmt_core import SketchAnimation, get_plugin
+    from dmt_core.evaluation.evaluate import render_ink
+
+    rasterizer = get_plugin("rasterizer", "soft")
+    rows = []
+    for variant in variants:
+        animation = SketchAnimation.load(RESULTS / variant / name / "animation.dmt")
+        times = animation.frame_times()
+        picked = times[np.linspace(0, len(times) - 1, columns).round().astype(int)]
+        ink = render_ink(animation, picked, rasterizer)
+        tiles = [(np.clip(frame, 0, 1) * 255).astype(np.uint8) for frame in ink]
+        row = np.concatenate([np.pad(t, 2, constant_values=160) for t in tiles], axis=1)
+        label = np.full((22, row.shape[1]), 255, np.uint8)
+        cv2.putText(label, f"{name}: {variant}", (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, 0, 1)
+        rows.append(np.concatenate([label, row]))
+    path = RESULTS / "sheets" / f"{name}.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), np.concatenate(rows))
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("action", choices=("run", "score", "sheet"))
+    parser.add_argument("--variant", default="base")
+    parser.add_argument("--variants", default="base")
+    parser.add_argument("--run-args", default="")
+    parser.add_argument("--clips", default=",".join(CLIPS))
+    parser.add_argument("--tracks-from", default="base")
+    parser.add_argument("--jobs", type=int, default=1)
+    args = parser.parse_args()
+    clips = args.clips.split(",")
+    if args.action == "run":
+        threads = 1 if args.jobs > 1 else None
+        with ThreadPoolExecutor(args.jobs) as pool:
+            done = [pool.submit(run_clip, name, args.variant, shlex.split(args.run_args),
+                                args.tracks_from, threads) for name in clips]  # fmt: skip
+            for future in done:
+                future.result()
+    elif args.action == "score":
+        with ThreadPoolExecutor(args.jobs) as pool:
+            rows = list(pool.map(lambda name: score_clip(name, args.variant), clips))
+        for row in rows:
+            print(json.dumps(row), flush=True)
+        davis = [row for row in rows if row["clip"] in DAVIS15]
+        summary = {
+            "variant": args.variant,
+            "davis_meeting_target": sum(row["meets"] for row in davis),
+            "davis_clips": len(davis),
+            **{f"median_{k}": float(np.median([row[k] for row in davis]))
+               for k in (*SHAPE_KEYS, *OTHER_KEYS, "optimise_s") if davis},
+        }  # fmt: skip
+        print(json.dumps(summary))
+        (RESULTS / f"{args.variant}.json").write_text(
+            json.dumps({"summary": summary, "rows": rows}, indent=1) + "\n"
+        )
+    else:
+        for name in clips:
+            print(sheet(name, args.variants.split(",")))
+
+
+if __name__ == "__main__":
+    main()
