@@ -147,6 +147,10 @@ def main() -> None:
             rows = list(pool.map(lambda name: score_clip(name, args.variant), clips))
         for row in rows:
             print(json.dumps(row), flush=True)
+        saved = RESULTS / f"{args.variant}.json"
+        if saved.is_file():  # a partial score adds to the clips scored before
+            scored = {row["clip"] for row in rows}
+            rows += [r for r in json.loads(saved.read_text())["rows"] if r["clip"] not in scored]
         davis = [row for row in rows if row["clip"] in DAVIS15]
         summary = {
             "variant": args.variant,
@@ -156,9 +160,7 @@ def main() -> None:
                for k in (*SHAPE_KEYS, *OTHER_KEYS, "optimise_s") if davis},
         }  # fmt: skip
         print(json.dumps(summary))
-        (RESULTS / f"{args.variant}.json").write_text(
-            json.dumps({"summary": summary, "rows": rows}, indent=1) + "\n"
-        )
+        saved.write_text(json.dumps({"summary": summary, "rows": rows}, indent=1) + "\n")
     else:
         for name in clips:
             print(sheet(name, args.variants.split(",")))
