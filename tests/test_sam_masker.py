@@ -215,3 +215,18 @@ def test_an_empty_keyframe_says_the_object_is_gone_without_asking(files, fish, c
         found = Follower(OnnxSegmenter(*files)).masks(Video.open(frames), keys, 0, 16)
     assert not found[6:].any() and found[:5].any(axis=(1, 2)).all()
     assert "scored" not in caplog.text  # nothing doubted: frames 6-15 were never segmented
+
+
+def test_the_segmenters_answer_keeps_the_clicks_on_their_side(files, fish) -> None:
+    """Whatever the segmenter answers, a click on the object is in the mask and one off it is
+    not (here a + click on the water and a - click on the fish)."""
+    from dmt_plugins.maskers.select import parse_selection, segmented_by_prompt
+
+    frames, masks = fish
+    image, truth = Video.open(frames).frame(0), truth_of(masks)[0]
+    ys, xs = np.nonzero(truth)
+    on_fish = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
+    water = next((x, y) for x, y in ((5, 5), (150, 5), (5, 150), (150, 150)) if not truth[y, x])
+    selection = parse_selection("0,0,159,159", f"-{on_fish[0]},{on_fish[1]} +{water[0]},{water[1]}")
+    found = segmented_by_prompt(OnnxSegmenter(*files), image, selection, 0)
+    assert found[water[1], water[0]] and not found[on_fish[1], on_fish[0]]

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -70,3 +71,42 @@ def test_box_and_point_choose_select_on_the_commands(tmp_path: Path) -> None:
                                     "tracks", "-o", str(tmp_path / "x")])  # fmt: skip
     assert both.exit_code == 2 and "cannot be combined with --masker tracks" in both.output
     assert not (tmp_path / "x").exists()
+
+
+def two_parts_frame() -> tuple[np.ndarray, np.ndarray]:
+    """(48, 64, 3) a red square and, 6 px from it, a small red patch (6% of its area) on a
+    noisy grey ground; (48, 64) bool the two."""
+    rng = np.random.default_rng(0)
+    frame = rng.normal(120, 8, (48, 64, 3)).clip(0, 255).astype(np.uint8)
+    truth = np.zeros((48, 64), bool)
+    truth[10:40, 8:38] = True
+    truth[20:27, 44:51] = True
+    frame[truth] = (200, 30, 30)
+    return frame, truth
+
+
+def test_a_click_keeps_a_separate_part_and_a_negative_click_cuts() -> None:
+    """Clicks bind: the disc of a click on the object is in the mask, a separate part it
+    touches included (the small-parts cleaning would drop it); a click off it cuts a hole,
+    also in the middle of the object."""
+    frame, truth = two_parts_frame()
+    alone = segment(frame, parse_selection("4,6,56,44", ""))
+    assert not alone[23, 47], "the small patch is dropped without a click (else no test)"
+    kept = segment(frame, parse_selection("4,6,56,44", "+47,23"))
+    assert kept[20:27, 44:51].all() and region_j(kept, truth) > 0.9
+    cut = segment(frame, parse_selection("4,6,56,44", "-22,25"))
+    assert not cut[25, 22] and cut[12, 10]
+    assert cut.sum() < alone.sum()
+
+
+def test_the_clicked_pixels_stay_on_their_side_through_the_masker(tmp_path: Path) -> None:
+    import cv2
+
+    frame, _ = two_parts_frame()
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for index in range(3):
+        cv2.imwrite(str(folder / f"{index:03d}.png"), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+    masker = SelectingMasker(SelectingMasker.Options(box="4,6,56,44", points="+47,23 -22,25"))
+    masks = masker.masks(Video.open(folder))
+    assert masks[0, 23, 47] and not masks[0, 25, 22]

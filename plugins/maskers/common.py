@@ -73,12 +73,16 @@ def filled_outlines(mask: np.ndarray, largest_only: bool = False) -> np.ndarray:
     return filled > 0
 
 
-def large_parts(mask: np.ndarray) -> np.ndarray:
-    """``mask`` without parts smaller than ``MIN_PART`` of its largest part."""
+def large_parts(mask: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+    """``mask`` without parts smaller than ``MIN_PART`` of its largest part, except the parts
+    that touch ``keep`` ((H, W) bool: where the user said the object is)."""
     import cv2
 
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
     if count <= 2:
         return mask
     areas = stats[1:, cv2.CC_STAT_AREA]
-    return np.isin(labels, 1 + np.flatnonzero(areas >= MIN_PART * areas.max()))
+    kept = 1 + np.flatnonzero(areas >= MIN_PART * areas.max())
+    if keep is not None:
+        kept = np.union1d(kept, np.unique(labels[keep & mask]))
+    return np.isin(labels, kept)

@@ -140,7 +140,7 @@ def segmented_by_prompt(
         InputError: the box or a click outside the frame, or nothing found in the box.
     """
     height, width = image.shape[:2]
-    _inside_frame(selection, width, height)
+    x0, y0, x1, y1 = _inside_frame(selection, width, height)
     _check_clicks(selection, width, height)
     clicks = [*selection.on, *selection.off]
     labels = [ON] * len(selection.on) + [OFF] * len(selection.off)
@@ -152,7 +152,37 @@ def segmented_by_prompt(
             f"the segmenter found no object in the box on frame {frame}; draw the box around "
             "the object, or click on it (+X,Y)"
         )
-    return logits > 0
+    on, off = click_discs(selection, (height, width), click_radius(x1 - x0, y1 - y0))
+    return ((logits > 0) | on) & ~off
+
+
+def click_discs(
+    selection: Selection, shape: tuple[int, int], radius: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) bool discs of ``radius`` px around the clicks on the object and off it. Discs of
+    opposite clicks never overlap: near a thin part both shrink (to 1 px at least)."""
+    import cv2
+
+    discs = []
+    for points, others in ((selection.on, selection.off), (selection.off, selection.on)):
+        disc = np.zeros(shape, np.uint8)
+        for x, y in points:
+            nearest = min((np.hypot(x - a, y - b) for a, b in others), default=np.inf)
+            reach = int(min(radius, max(1, (nearest - 1) // 2)))
+            cv2.circle(disc, (round(x), round(y)), reach, 1, -1)
+        discs.append(disc > 0)
+    return discs[0], discs[1]
+
+
+def click_radius(width: float, height: float) -> int:
+    """A click's disc radius (px) in a box of ``width`` x ``height`` px."""
+    return max(2, round(CLICK_RADIUS * min(width, height)))
+
+
+def bound_by_clicks(mask: np.ndarray, on: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """(H, W) bool: ``mask``'s large parts and every part a click on the object touches, with
+    the clicks' discs (``on``, ``off``) on their side: the last step, so nothing undoes them."""
+    return (large_parts(mask, keep=on) | on) & ~off
 
 
 def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
@@ -165,23 +195,16 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
 
     height, width = image.shape[:2]
     x0, y0, x1, y1 = _inside_frame(selection, width, height)
-    radius = max(2, round(CLICK_RADIUS * min(x1 - x0, y1 - y0)))
+    radius = click_radius(x1 - x0, y1 - y0)
     _check_clicks(selection, width, height)
     for x, y in selection.on:  # a click on the object outside the box grows the box to it
         x0, y0 = min(x0, int(x) - radius), min(y0, int(y) - radius)
         x1, y1 = max(x1, int(x) + radius + 1), max(y1, int(y) + radius + 1)
     x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
+    on, off = click_discs(selection, (height, width), radius)
     labels = np.full((height, width), cv2.GC_BGD, np.uint8)
     labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
-    for points, others, label in (
-        (selection.off, selection.on, cv2.GC_BGD),
-        (selection.on, selection.off, cv2.GC_FGD),
-    ):
-        for x, y in points:
-            # Discs of opposite clicks never overlap: near a thin part both shrink.
-            nearest = min((np.hypot(x - a, y - b) for a, b in others), default=np.inf)
-            reach = int(min(radius, max(1, (nearest - 1) // 2)))
-            cv2.circle(labels, (round(x), round(y)), reach, int(label), -1)
+    labels[on], labels[off] = cv2.GC_FGD, cv2.GC_BGD
     models = np.zeros((1, 65)), np.zeros((1, 65))
     bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
     cv2.setRNGSeed(0)  # GrabCut's k-means starts from OpenCV's global generator
@@ -189,8 +212,7 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
         cv2.grabCut(bgr, labels, None, *models, SEGMENT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
     except cv2.error:  # one colour everywhere: nothing to model; the box is the best guess
         labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
-    mask = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
-    mask = large_parts(mask)
+    mask = bound_by_clicks((labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD), on, off)
     if not mask.any():
         raise InputError(
             "the box and clicks select nothing on their frame: draw the box around the object "
