@@ -9,7 +9,11 @@ Clips: every DAVIS clip in ../shared/data/davis (``--clips`` for some). Frame 0 
 is not scored. ``--corrections`` measures what keyframes buy with a simulated user, as DAVIS's
 interactive benchmark does: after each propagation the frame with the lowest J gets its true
 mask as a keyframe and the clip is propagated again; mean J (every frame but 0, keyframes
-included) after 1, 2, 3 and 5 keyframes. ``--select`` scores frame 0's mask from the object's
+included) after 1, 2, 3 and 5 keyframes. ``--clicks`` runs the interactive protocol on frame 0:
+the object's true box, then up to five clicks, each deepest in the larger of the largest missed
+and the largest false region of the mask so far (+ on missed, - on false): J after 0, 1, 2, 3
+and 5 clicks, the clicks whose own pixel ended on the wrong side, the clicks that lowered J.
+``--select`` scores frame 0's mask from the object's
 box alone (the masker ``select``) and from the box and two simulated clicks (one deepest in the
 largest missed region, one in the largest false one). F follows the DAVIS definition: boundary
 pixels matched within 0.008 x the image diagonal, F = 2PR / (P + R). ``--sketch`` runs ``dmt
@@ -155,6 +159,53 @@ def selection(clip: str) -> dict:
             "J_box_2_clicks": round(region_j(clicked, truth), 4)}  # fmt: skip
 
 
+def next_click(mask: np.ndarray, truth: np.ndarray) -> str | None:
+    """The click a user makes next (the DAVIS interactive protocol): deepest inside the larger
+    of the largest missed region (a + click) and the largest false one (a - click)."""
+    import cv2
+
+    best = None
+    for sign, region in (("+", truth & ~mask), ("-", mask & ~truth)):
+        count, _, stats, _ = cv2.connectedComponentsWithStats(region.astype(np.uint8), 8)
+        if count < 2:
+            continue
+        area = int(stats[1:, cv2.CC_STAT_AREA].max())
+        if best is None or area > best[0]:
+            best = (area, sign, largest_region_point(region))
+    return None if best is None else f"{best[1]}{best[2][0]},{best[2][1]}"
+
+
+def click_protocol(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
+    """J of frame 0's mask from the object's box, then after each simulated click (placed by
+    :func:`next_click` on the mask the clicks so far give); whether each click's own pixel
+    ends on its side, and how many clicks lowered J."""
+    from dmt_plugins.maskers.select import parse_selection, segment
+
+    folder = DATA / "davis" / clip
+    video = Video.open(folder / "frames", fps=24)
+    truth = get_plugin("masker", "files", folder=str(folder / "masks")).masks(
+        video, FrameRange(0, 1)
+    )[0]
+    ys, xs = np.nonzero(truth)
+    box = f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
+    frame = video.frame(0)
+    mask = segment(frame, parse_selection(box, ""))
+    scores, clicks, unbound, falls = [region_j(mask, truth)], [], 0, 0
+    for _ in range(max(counts)):
+        click = next_click(mask, truth)
+        if click is None:
+            break
+        clicks.append(click)
+        mask = segment(frame, parse_selection(box, " ".join(clicks)))
+        x, y = map(int, click[1:].split(","))
+        unbound += int(mask[y, x] != (click[0] == "+"))
+        falls += int(region_j(mask, truth) < scores[-1] - 1e-4)
+        scores.append(region_j(mask, truth))
+    scores += [scores[-1]] * (max(counts) + 1 - len(scores))  # a perfect mask needs no more
+    return {"clip": clip, "box": box, "clicks": clicks, "unbound": unbound, "falls": falls,
+            "J": {str(n): round(scores[n], 4) for n in (0, *counts)}}  # fmt: skip
+
+
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
 
 
@@ -244,6 +295,7 @@ def main() -> None:
     parser.add_argument("--no-propagate", action="store_true", help="skip the propagation table")
     parser.add_argument("--corrections", action="store_true", help="also count corrections")
     parser.add_argument("--select", action="store_true", help="also score box (+ clicks) masks")
+    parser.add_argument("--clicks", action="store_true", help="also run the click protocol")
     parser.add_argument("--clips", default="", help="these DAVIS clips only (comma-separated)")
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
@@ -267,6 +319,19 @@ def main() -> None:
             f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
             for k in ("J_box", "J_box_2_clicks")
         }}  # fmt: skip
+    if args.clicks:
+        rows = []
+        for clip in clips:
+            rows.append(click_protocol(clip))
+            print(json.dumps(rows[-1]), flush=True)
+        result["clicks"] = {
+            "clips": rows,
+            "mean_J": {n: round(float(np.mean([r["J"][n] for r in rows])), 4)
+                       for n in rows[0]["J"]},
+            "unbound": sum(r["unbound"] for r in rows),
+            "falls": sum(r["falls"] for r in rows),
+            "clicks": sum(len(r["clicks"]) for r in rows),
+        }  # fmt: skip
     if args.corrections:
         rows = []
         for clip in clips:
