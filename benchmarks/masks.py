@@ -12,7 +12,8 @@ mask as a keyframe and the clip is propagated again; mean J (every frame but 0, 
 included) after 1, 2, 3 and 5 keyframes. ``--clicks`` runs the interactive protocol on frame 0:
 the object's true box, then up to five clicks, each deepest in the larger of the largest missed
 and the largest false region of the mask so far (+ on missed, - on false): J after 0, 1, 2, 3
-and 5 clicks, the clicks whose own pixel ended on the wrong side, the clicks that lowered J.
+and 5 clicks, the clicks whose own pixel ended on the wrong side, the clicks that lowered J;
+``--click-grid`` runs it per click-region setting and chooses one leave-one-out.
 ``--select`` scores frame 0's mask from the object's
 box alone (the masker ``select``) and from the box and two simulated clicks (one deepest in the
 largest missed region, one in the largest false one). F follows the DAVIS definition: boundary
@@ -206,6 +207,41 @@ def click_protocol(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
             "J": {str(n): round(scores[n], 4) for n in (0, *counts)}}  # fmt: skip
 
 
+#: (reach share of the box, edge cost) of the click regions tried by ``--click-grid``; reach 0:
+#: a click says only its disc.
+CLICK_GRID = ((0.0, 1.0), (0.15, 1.0), (0.3, 1.0), (0.3, 0.5), (0.3, 2.0))
+
+
+def click_grid(clips: tuple[str, ...]) -> dict:
+    """The click protocol per setting of :data:`CLICK_GRID`, and the setting chosen
+    leave-one-out: for each clip, the best mean J over 1, 2, 3 and 5 clicks on the others,
+    scored on it."""
+    import dmt_plugins.maskers.click_regions as regions
+    import dmt_plugins.maskers.select as select
+
+    runs = {}
+    for reach, cost in CLICK_GRID:
+        select.CLICK_REACH, regions.EDGE_COST = reach, cost
+        runs[f"{reach}/{cost}"] = {clip: click_protocol(clip) for clip in clips}
+        print(json.dumps({"setting": f"{reach}/{cost}", **{
+            n: round(float(np.mean([r["J"][n] for r in runs[f"{reach}/{cost}"].values()])), 4)
+            for n in ("0", "1", "2", "3", "5")}}), flush=True)  # fmt: skip
+
+    def merit(setting: str, among: list[str]) -> float:
+        return float(np.mean([runs[setting][c]["J"][n] for c in among for n in "1235"]))
+
+    held_out = []
+    for clip in clips:
+        others = [c for c in clips if c != clip]
+        best = max(runs, key=lambda setting: merit(setting, others))
+        held_out.append({"clip": clip, "setting": best, **runs[best][clip]})
+    return {"settings": {k: list(v.values()) for k, v in runs.items()}, "held_out": held_out,
+            "mean_J_held_out": {n: round(float(np.mean([r["J"][n] for r in held_out])), 4)
+                                for n in ("0", "1", "2", "3", "5")},
+            "unbound": sum(r["unbound"] for r in held_out),
+            "falls": sum(r["falls"] for r in held_out)}  # fmt: skip
+
+
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
 
 
@@ -296,6 +332,7 @@ def main() -> None:
     parser.add_argument("--corrections", action="store_true", help="also count corrections")
     parser.add_argument("--select", action="store_true", help="also score box (+ clicks) masks")
     parser.add_argument("--clicks", action="store_true", help="also run the click protocol")
+    parser.add_argument("--click-grid", action="store_true", help="... per click-region setting")
     parser.add_argument("--clips", default="", help="these DAVIS clips only (comma-separated)")
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
@@ -332,6 +369,8 @@ def main() -> None:
             "falls": sum(r["falls"] for r in rows),
             "clicks": sum(len(r["clicks"]) for r in rows),
         }  # fmt: skip
+    if args.click_grid:
+        result["click_grid"] = click_grid(clips)
     if args.corrections:
         rows = []
         for clip in clips:

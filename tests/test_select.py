@@ -85,18 +85,26 @@ def two_parts_frame() -> tuple[np.ndarray, np.ndarray]:
     return frame, truth
 
 
-def test_a_click_keeps_a_separate_part_and_a_negative_click_cuts() -> None:
-    """Clicks bind: the disc of a click on the object is in the mask, a separate part it
-    touches included (the small-parts cleaning would drop it); a click off it cuts a hole,
-    also in the middle of the object."""
+def test_a_click_keeps_a_separate_part_however_small() -> None:
+    """A click on the object keeps the part it touches, however small or separate (the
+    small-parts cleaning would drop it)."""
     frame, truth = two_parts_frame()
     alone = segment(frame, parse_selection("4,6,56,44", ""))
     assert not alone[23, 47], "the small patch is dropped without a click (else no test)"
     kept = segment(frame, parse_selection("4,6,56,44", "+47,23"))
     assert kept[20:27, 44:51].all() and region_j(kept, truth) > 0.9
-    cut = segment(frame, parse_selection("4,6,56,44", "-22,25"))
-    assert not cut[25, 22] and cut[12, 10]
-    assert cut.sum() < alone.sum()
+
+
+def test_a_click_off_the_object_takes_the_part_it_is_on_out() -> None:
+    """A dull red tab on the red square is in the box's mask; a click on it takes the whole tab
+    out (its colour region, not just a disc) and leaves the square."""
+    frame, _ = two_parts_frame()
+    frame[18:30, 38:50] = (180, 50, 50)  # near the red: a disc alone does not take it
+    alone = segment(frame, parse_selection("4,6,56,44", ""))
+    assert alone[18:30, 40:50].mean() > 0.8, "the tab is in the box's mask (else no test)"
+    cut = segment(frame, parse_selection("4,6,56,44", "-45,24"))
+    assert not cut[24, 45] and cut[18:30, 40:50].mean() < 0.1
+    assert cut[10:40, 8:38].mean() > 0.95
 
 
 def test_the_clicked_pixels_stay_on_their_side_through_the_masker(tmp_path: Path) -> None:
@@ -110,3 +118,15 @@ def test_the_clicked_pixels_stay_on_their_side_through_the_masker(tmp_path: Path
     masker = SelectingMasker(SelectingMasker.Options(box="4,6,56,44", points="+47,23 -22,25"))
     masks = masker.masks(Video.open(folder))
     assert masks[0, 23, 47] and not masks[0, 25, 22]
+
+
+def test_a_clicks_region_fills_its_part_and_stops_at_its_outline() -> None:
+    from dmt_plugins.maskers.click_regions import click_regions
+
+    image = np.zeros((20, 40, 3), np.uint8)
+    image[:, 20:] = 255  # a black part and a white one
+    on, off = click_regions(image, [(5.0, 10.0)], [(35.0, 10.0)], reach=30)
+    assert on[:, :20].all() and not on[:, 20:].any()
+    assert off[:, 20:].all() and not off[:, :20].any()
+    near, _ = click_regions(image, [(5.0, 10.0)], [], reach=3)
+    assert near[10, 5] and near.sum() == 25  # a 4-neighbour ball of 3 px: 2 r^2 + 2 r + 1

@@ -25,6 +25,7 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
+from dmt_plugins.maskers.click_regions import click_regions
 from dmt_plugins.maskers.common import large_parts
 from dmt_plugins.maskers.prompting import Follower
 from dmt_plugins.maskers.propagate import PropagatingMasker
@@ -35,6 +36,11 @@ from dmt_plugins.maskers.segmenter import OFF, ON, OnnxSegmenter, Prompt
 #: Chosen leave-one-out over the fifteen DAVIS dev clips from 0.03, 0.06, 0.1 and 0.15 (12 of
 #: 15 folds pick 0.06; docs/pipeline.md).
 CLICK_RADIUS = 0.06
+#: How far a click speaks for the part it is on: its geodesic ball's reach
+#: (:mod:`dmt_plugins.maskers.click_regions`), this share of the box's shorter side. Chosen
+#: leave-one-out over the fifteen DAVIS dev clips from 0 (the disc alone), 0.15 and 0.3 with
+#: edge costs 0.5, 1 and 2 (all 15 folds pick 0.3 and 1; docs/pipeline.md).
+CLICK_REACH = 0.3
 #: Clicks on and off the object closer than this (px) say opposite things of one spot.
 CONTRADICTION_PX = 3
 #: GrabCut iterations on the selected frame.
@@ -174,6 +180,21 @@ def click_discs(
     return discs[0], discs[1]
 
 
+def clicked_regions(
+    image: np.ndarray, selection: Selection, radius: int, reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) bool: where the clicks on the object and off it say so: each click's disc of
+    ``radius`` px and the part of the frame around it up to ``reach`` px of geodesic path
+    (:func:`~dmt_plugins.maskers.click_regions.click_regions`); a click's own disc wins over
+    the other sign's region."""
+    on, off = click_discs(selection, image.shape[:2], radius)
+    if reach <= radius:
+        return on, off
+    like_on, like_off = click_regions(image, list(selection.on), list(selection.off), reach)
+    on = (on | like_on) & ~off
+    return on, (off | like_off) & ~on
+
+
 def click_radius(width: float, height: float) -> int:
     """A click's disc radius (px) in a box of ``width`` x ``height`` px."""
     return max(2, round(CLICK_RADIUS * min(width, height)))
@@ -201,7 +222,7 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
         x0, y0 = min(x0, int(x) - radius), min(y0, int(y) - radius)
         x1, y1 = max(x1, int(x) + radius + 1), max(y1, int(y) + radius + 1)
     x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
-    on, off = click_discs(selection, (height, width), radius)
+    on, off = clicked_regions(image, selection, radius, CLICK_REACH * min(x1 - x0, y1 - y0))
     labels = np.full((height, width), cv2.GC_BGD, np.uint8)
     labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
     labels[on], labels[off] = cv2.GC_FGD, cv2.GC_BGD

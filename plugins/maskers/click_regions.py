@@ -1,0 +1,71 @@
+"""What a click says beyond its own pixel: the region around it that looks like it.
+
+A click deepest in a wrong region of the mask (the swan's reflection, a missed leg) speaks for
+that whole region, not for a disc around it. The region is the geodesic ball around the click
+in the frame: pixels reached from it within ``reach`` px of path, where crossing a colour edge
+costs ``EDGE_COST`` px per unit of colour difference (CIE Lab), so the ball fills the clicked
+part and stops at its outline. Where the balls of clicks of both signs meet, each pixel goes to
+the nearer click.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Path cost (px) of one unit of CIE Lab colour difference between neighbouring pixels: a
+#: strong edge (a difference of 20 or more) is as far as a ball of ``reach`` goes.
+EDGE_COST = 1.0
+
+
+def geodesic_distance(image: np.ndarray, seeds: np.ndarray, limit: float) -> np.ndarray:
+    """(H, W) float: the least path cost from any of the ``seeds`` ((N, 2) int pixel x, y),
+    stepping between 4-neighbours at 1 px plus ``EDGE_COST`` x their Lab colour difference;
+    inf beyond ``limit``.
+
+    Args:
+        image: (H, W, 3) uint8 RGB.
+    """
+    import cv2
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    height, width = image.shape[:2]
+    if len(seeds) == 0:
+        return np.full((height, width), np.inf)
+    lab = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2Lab).astype(np.float32)
+    lab[..., 0] *= 100 / 255  # OpenCV's 8-bit L is 0..255; a and b are already Lab units
+    index = np.arange(height * width).reshape(height, width)
+    sources, targets, costs = [], [], []
+    for a, b, step in ((index[:, :-1], index[:, 1:], np.s_[:, 1:]),
+                       (index[:-1], index[1:], np.s_[1:])):  # fmt: skip
+        before = lab[:, :-1] if step == np.s_[:, 1:] else lab[:-1]
+        difference = np.linalg.norm(lab[step] - before, axis=-1)
+        sources.append(a.ravel())
+        targets.append(b.ravel())
+        costs.append(1 + EDGE_COST * difference.ravel())
+    rows, cols, data = (np.concatenate(v) for v in (sources, targets, costs))
+    graph = coo_matrix((data, (rows, cols)), shape=(height * width,) * 2).tocsr()
+    starts = np.unique(seeds[:, 1] * width + seeds[:, 0])
+    found = dijkstra(graph, directed=False, indices=starts, limit=limit, min_only=True)
+    return found.reshape(height, width)
+
+
+def click_regions(
+    image: np.ndarray, on: list[tuple[float, float]], off: list[tuple[float, float]], reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) bool regions the clicks on the object (``on``) and off it (``off``) speak for:
+    each click's geodesic ball of ``reach`` px (see the module), a pixel in balls of both
+    signs going to the nearer click. A click's own pixel is always in its region.
+
+    Args:
+        image: (H, W, 3) uint8 RGB; on, off: click positions (x, y) in pixels.
+    """
+    height, width = image.shape[:2]
+
+    def seeds(points: list[tuple[float, float]]) -> np.ndarray:
+        xy = np.round(np.asarray(points, np.float64).reshape(-1, 2)).astype(int)
+        return np.clip(xy, 0, [width - 1, height - 1])
+
+    to_on = geodesic_distance(image, seeds(on), reach)
+    to_off = geodesic_distance(image, seeds(off), reach)
+    return (to_on <= reach) & (to_on < to_off), (to_off <= reach) & (to_off <= to_on)
