@@ -101,9 +101,10 @@ def execute(
             video_path, output, choices, mask=mask, masks=masks, tracks=tracks_file,
             progress=progress,
         )  # fmt: skip
-    last = result.record["losses"][-1]["total"] if result.record["losses"] else float("nan")
+    losses = result.record["losses"]
+    last = f"final loss {losses[-1]['total']:.4f}" if losses else "not optimised (0 iterations)"
     frames_used = len(result.record["frames"]["video_indices"])
-    click.echo(f"{output}: {config.strokes} strokes x {frames_used} frames, final loss {last:.4f}")
+    click.echo(f"{output}: {config.strokes} strokes x {frames_used} frames, {last}")
     for path in result.outputs:
         click.echo(f"  {path}")
 

@@ -51,6 +51,14 @@ def test_run_writes_every_output(clip, tmp_path: Path) -> None:
     assert tracks.size == (64, 64) and tracks.num_frames == 8
 
 
+def test_zero_iterations_say_the_sketch_is_not_optimised(clip, tmp_path: Path) -> None:
+    frames, masks = clip
+    result = run("run", frames, "--masks", masks, "-o", tmp_path / "out", *FAST,
+                 "--iterations", "0", "--exporter", "dmt")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "not optimised (0 iterations)" in result.output and "nan" not in result.output
+
+
 def test_same_seed_same_result(clip, tmp_path: Path) -> None:
     frames, masks = clip
     for name in ("a", "b"):
