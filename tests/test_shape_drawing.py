@@ -85,6 +85,34 @@ def test_strokes_spread_along_the_outline_and_follow_their_tracks() -> None:
                                np.broadcast_to([2.0, 0.0], (8, 4, 2)), atol=1e-6)  # fmt: skip
 
 
+def comb() -> np.ndarray:
+    """(S, S) bool: a bar with three thin teeth hanging from it (an animal's legs)."""
+    mask = np.zeros((SIZE, SIZE), bool)
+    mask[20:40, 8:120] = True
+    for x in (10, 59, 108):
+        mask[40:120, x : x + 10] = True
+    return mask
+
+
+def test_shape_strokes_hug_the_outline_around_thin_parts() -> None:
+    """Few strokes on an outline with legs: each cubic is shortened until it keeps within
+    FIT_TOLERANCE of its piece of outline, instead of cutting across between the legs."""
+    from dmt_core.pipeline.drawing import object_size
+    from dmt_core.pipeline.initialise import FIT_TOLERANCE
+
+    tracks, mask = grid_tracks(), comb()
+    motion = np.zeros((SIZE, SIZE), np.float32)
+    plain = np.full((SIZE, SIZE, 3), 128, np.uint8)
+    chosen, offsets = shape_strokes(tracks, plain, mask, motion, 3, np.random.default_rng(0), 0)
+    controls = tracks.positions[0][chosen] + offsets
+    u = np.linspace(0, 1, 32)[:, None]
+    basis = np.hstack([(1 - u) ** 3, 3 * u * (1 - u) ** 2, 3 * u**2 * (1 - u), u**3])
+    curve = np.einsum("uk,skc->suc", basis, controls).reshape(-1, 2)
+    (outline,) = outline_polylines(mask)
+    gaps = np.linalg.norm(curve[:, None] - outline[None], axis=2).min(axis=1)
+    assert gaps.max() <= FIT_TOLERANCE * object_size(mask) + 0.5  # one fit: 11 px off
+
+
 def test_no_mask_no_shape_strokes() -> None:
     motion = np.zeros((SIZE, SIZE), np.float32)
     empty = np.zeros((SIZE, SIZE), bool)

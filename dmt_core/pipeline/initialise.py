@@ -111,6 +111,16 @@ def initial_strokes(
 #: Pieces of line a shape stroke starts on are this share of the lines' length per stroke (a
 #: little under 1, so neighbouring strokes do not start on each other's ends).
 PIECE_SHARE = 0.8
+#: A shape stroke's cubic keeps within this share of the object's size of its piece of line
+#: (its piece is shortened until it does): under the 0.03 within which the shape measures
+#: count ink as on the outline (on bear and horsejump-low the first guess's ink outside the
+#: masks fell from 0.11 and 0.26 to 0.07 and 0.23).
+FIT_TOLERANCE = 0.02
+#: Shape strokes follow tracks seen on at least this share of the frames: a lost stretch is
+#: filled in and drifts, and an outline stroke that follows it ends outside the object (on
+#: bear and horsejump-low, following any track put 0.21 and 0.53 of the first-guess ink outside
+#: the masks, these 0.11 and 0.26).
+STEADY_SHARE = 0.8
 #: Structure lines are found as the outlines of thin line regions, so each is walked twice:
 #: half weight per walk makes their arc length count once.
 STRUCTURE_WEIGHT = 0.5
@@ -135,7 +145,7 @@ def shape_strokes(
     Args:
         frame: (S, S, 3) uint8 canvas frame; mask: (S, S) bool; motion: (S, S) in [0, 1].
     """
-    from dmt_core.pipeline.drawing import outline_polylines, structure_lines
+    from dmt_core.pipeline.drawing import object_size, outline_polylines, structure_lines
 
     lines = [(line, 1.0) for line in outline_polylines(mask)]
     lines += [(line, STRUCTURE_WEIGHT) for line in _line_walks(structure_lines(frame, mask))]
@@ -145,7 +155,8 @@ def shape_strokes(
     length = sum(share * _arc(line)[-1] for line, share in lines)
     piece = PIECE_SHARE * length / strokes
     weighted = [(line, share * ((1 - b) + b * _at(motion, line))) for line, share in lines]
-    controls = np.stack([_piece_cubic(*_sample(weighted, u), piece) for u in
+    tolerance = FIT_TOLERANCE * object_size(mask)
+    controls = np.stack([_fitting_cubic(*_sample(weighted, u), piece, tolerance) for u in
                          (np.arange(strokes) + rng.uniform()) / strokes])  # fmt: skip
     return _follow_nearest(tracks, controls)
 
@@ -182,9 +193,22 @@ def _sample(weighted: list[tuple[np.ndarray, np.ndarray]], u: float) -> tuple[np
     return line, float(np.interp(within, totals[which], _arc(line)))
 
 
-def _piece_cubic(line: np.ndarray, centre: float, length: float) -> np.ndarray:
+def _fitting_cubic(line: np.ndarray, centre: float, length: float, tolerance: float) -> np.ndarray:
+    """(4, 2) the cubic of :func:`_piece_cubic`, its stretch halved (up to 3 times) until the
+    cubic keeps within ``tolerance`` px of it: a cubic cannot follow an outline around a leg,
+    and its chord across the gap would be ink outside the object."""
+    for _ in range(3):
+        cubic, deviation = _piece_cubic(line, centre, length)
+        if deviation <= tolerance:
+            return cubic
+        length /= 2
+    return _piece_cubic(line, centre, length)[0]
+
+
+def _piece_cubic(line: np.ndarray, centre: float, length: float) -> tuple[np.ndarray, float]:
     """(4, 2) the cubic Bezier fitted (least squares, chord-length parameters, ends fixed) to
-    the stretch of ``line`` of ``length`` around arc length ``centre``; a closed line wraps."""
+    the stretch of ``line`` of ``length`` around arc length ``centre`` (a closed line wraps),
+    and its largest distance (px) from the stretch's points."""
     arc = _arc(line)
     closed = np.allclose(line[0], line[-1])
     half = min(length, arc[-1]) / 2
@@ -198,16 +222,21 @@ def _piece_cubic(line: np.ndarray, centre: float, length: float) -> np.ndarray:
     basis = np.hstack([(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t**2 * (1 - t), t**3])
     ends = basis[:, [0]] * points[0] + basis[:, [3]] * points[-1]
     inner, *_ = np.linalg.lstsq(basis[:, 1:3], points - ends, rcond=None)
-    return np.vstack([points[0], inner, points[-1]])
+    cubic = np.vstack([points[0], inner, points[-1]])
+    return cubic, float(np.linalg.norm(basis @ cubic - points, axis=1).max())
 
 
 def _follow_nearest(tracks: Tracks, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each of the (S, P, 2) control points' nearest track (seen on two frames or more) at its
-    first position, and the offsets from it: (S, P), (S, P, 2)."""
+    """Each of the (S, P, 2) control points' nearest track at its first position, and the
+    offsets from it: (S, P), (S, P, 2). Tracks seen on ``STEADY_SHARE`` of the frames are
+    followed where there are as many as strokes, else any seen on two frames or more."""
     from scipy.spatial import cKDTree
 
     points, seen = first_positions(tracks)
-    candidates = np.flatnonzero(seen & (tracks.visible.sum(axis=0) >= 2))
+    frames_seen = tracks.visible.sum(axis=0)
+    candidates = np.flatnonzero(seen & (frames_seen >= max(2, STEADY_SHARE * tracks.num_frames)))
+    if len(candidates) < len(controls):
+        candidates = np.flatnonzero(seen & (frames_seen >= 2))
     if len(candidates) == 0:
         raise InputError("no track is visible on two frames or more: cannot place strokes")
     _, nearest = cKDTree(points[candidates]).query(controls.reshape(-1, 2))
