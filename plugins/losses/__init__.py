@@ -23,8 +23,3 @@ def dmt_register_losses(register: Register) -> None:
         name="consistency",
         summary="stroke points move with the sparse tracks over time (paper L_cons)",
     )
-    register(
-        "dmt_plugins.losses.priors:ExtentLoss",
-        name="extent",
-        summary="strokes keep a minimum length instead of shrinking to dots",
-    )
