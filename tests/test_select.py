@@ -130,3 +130,20 @@ def test_a_clicks_region_fills_its_part_and_stops_at_its_outline() -> None:
     assert off[:, 20:].all() and not off[:, :20].any()
     near, _ = click_regions(image, [(5.0, 10.0)], [], reach=3)
     assert near[10, 5] and near.sum() == 25  # a 4-neighbour ball of 3 px: 2 r^2 + 2 r + 1
+
+
+def test_clicks_that_make_grabcut_lose_the_object_keep_the_boxs_mask(monkeypatch) -> None:
+    """Where GrabCut, relearning its colours from the clicks' regions, loses most of what the
+    box alone found (here: it answers one corner pixel), the box's mask is kept, less what the
+    clicks take off and plus what they add."""
+    import dmt_plugins.maskers.select as select
+
+    frame, truth = two_parts_frame()
+    corner = np.zeros_like(truth)
+    corner[0, 0] = True
+    real = select._grabcut
+    monkeypatch.setattr(select, "_grabcut", lambda image, box, on=None, off=None: (
+        real(image, box) if on is None else corner))  # fmt: skip
+    found = segment(frame, parse_selection("4,6,56,44", "-22,25 +47,23"))
+    assert not found[0, 0] and not found[25, 22] and found[23, 47]
+    assert found[11, 9] and found[38, 36]  # the square's corners, out of the cut's reach

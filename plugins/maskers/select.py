@@ -41,6 +41,11 @@ CLICK_RADIUS = 0.06
 #: leave-one-out over the fifteen DAVIS dev clips from 0 (the disc alone), 0.15 and 0.3 with
 #: edge costs 0.5, 1 and 2 (all 15 folds pick 0.3 and 1; docs/pipeline.md).
 CLICK_REACH = 0.3
+#: With clicks, the mask keeps at least this share of what the box alone finds outside the
+#: regions clicked off, else GrabCut's relearnt colours lost the object and the box's mask
+#: (with the clicks' regions) is kept. Low: a click off a reflection rightly takes out more
+#: than its own region (blackswan: half the box's mask); a lost object keeps next to nothing.
+KEPT_SHARE = 0.1
 #: Clicks on and off the object closer than this (px) say opposite things of one spot.
 CONTRADICTION_PX = 3
 #: GrabCut iterations on the selected frame.
@@ -212,7 +217,6 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
     Raises:
         InputError: the box or a click outside the frame, clicks that contradict each other.
     """
-    import cv2
 
     height, width = image.shape[:2]
     x0, y0, x1, y1 = _inside_frame(selection, width, height)
@@ -223,9 +227,37 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
         x1, y1 = max(x1, int(x) + radius + 1), max(y1, int(y) + radius + 1)
     x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
     on, off = clicked_regions(image, selection, radius, CLICK_REACH * min(x1 - x0, y1 - y0))
-    labels = np.full((height, width), cv2.GC_BGD, np.uint8)
+    box = (x0, y0, x1, y1)
+    mask = bound_by_clicks(_grabcut(image, box, on, off), on, off)
+    if on.any() or off.any():
+        # GrabCut relearns its colour models from the clicks' regions; where that loses most
+        # of what the box alone found (less the regions clicked off), keep that instead.
+        kept = (_grabcut(image, box) | on) & ~off
+        if (mask & kept).sum() < KEPT_SHARE * kept.sum():
+            mask = bound_by_clicks(kept, on, off)
+    if not mask.any():
+        raise InputError(
+            "the box and clicks select nothing on their frame: draw the box around the object "
+            "and click on it (+X,Y)"
+        )
+    return mask
+
+
+def _grabcut(
+    image: np.ndarray,
+    box: tuple[int, int, int, int],
+    on: np.ndarray | None = None,
+    off: np.ndarray | None = None,
+) -> np.ndarray:
+    """(H, W) bool: GrabCut's object on ``image`` (H, W, 3 RGB): outside ``box`` (x0, y0, x1,
+    y1) background, inside probably object, ``on`` / ``off`` ((H, W) bool) certain."""
+    import cv2
+
+    x0, y0, x1, y1 = box
+    labels = np.full(image.shape[:2], cv2.GC_BGD, np.uint8)
     labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
-    labels[on], labels[off] = cv2.GC_FGD, cv2.GC_BGD
+    if on is not None and off is not None:
+        labels[on], labels[off] = cv2.GC_FGD, cv2.GC_BGD
     models = np.zeros((1, 65)), np.zeros((1, 65))
     bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
     cv2.setRNGSeed(0)  # GrabCut's k-means starts from OpenCV's global generator
@@ -233,13 +265,7 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
         cv2.grabCut(bgr, labels, None, *models, SEGMENT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
     except cv2.error:  # one colour everywhere: nothing to model; the box is the best guess
         labels[y0:y1, x0:x1] = cv2.GC_PR_FGD
-    mask = bound_by_clicks((labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD), on, off)
-    if not mask.any():
-        raise InputError(
-            "the box and clicks select nothing on their frame: draw the box around the object "
-            "and click on it (+X,Y)"
-        )
-    return mask
+    return (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
 
 
 def _inside_frame(selection: Selection, width: int, height: int) -> tuple[int, int, int, int]:
