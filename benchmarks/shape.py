@@ -9,6 +9,7 @@ the fifteen DAVIS dev clips, the Fox_Walk and Fox_Run renders and the generated 
     python benchmarks/shape.py run --variant base [--run-args "..."] [--clips bear,...] [--jobs 2]
     python benchmarks/shape.py score --variant base [--jobs 2]  # -> results/shape/base.json
     python benchmarks/shape.py sheet --variants base,shape  # -> results/shape/sheets/CLIP.png
+    python benchmarks/shape.py table --variants base,shape  # the markdown table of docs
 
 Later variants reuse the first variant's tracks (``--tracks-from base``), so that they differ
 only in what the optimisation does. ``--jobs 2`` runs two clips at once, each on one thread.
@@ -124,9 +125,34 @@ def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
     return path
 
 
+def table(variants: list[str]) -> str:
+    """A markdown table: per clip, each variant's spread / outline / outside / dots / track
+    error (video px), and whether it meets the per-clip target."""
+    found = {v: {r["clip"]: r for r in json.loads((RESULTS / f"{v}.json").read_text())["rows"]}
+             for v in variants}  # fmt: skip
+    head = "| clip | " + " | ".join(variants) + " |"
+    lines = [head, "|---" * (len(variants) + 1) + "|"]
+    for clip in CLIPS:
+        cells = []
+        for v in variants:
+            r = found[v].get(clip)
+            cells.append(
+                ""
+                if r is None
+                else (
+                    f"{r['spread']:.2f} / {r['outline_coverage']:.2f} / {r['ink_outside']:.2f} / "
+                    f"{r['dots']} / {r['track_error_video']:.1f}{' **ok**' if r['meets'] else ''}"
+                )
+            )
+        lines.append(f"| {clip} | " + " | ".join(cells) + " |")
+    counts = [sum(r["meets"] for c, r in found[v].items() if c in DAVIS15) for v in variants]
+    lines.append("| **DAVIS meeting** | " + " | ".join(f"**{n} / 15**" for n in counts) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("run", "score", "sheet"))
+    parser.add_argument("action", choices=("run", "score", "sheet", "table"))
     parser.add_argument("--variant", default="base")
     parser.add_argument("--variants", default="base")
     parser.add_argument("--run-args", default="")
@@ -161,6 +187,8 @@ def main() -> None:
         }  # fmt: skip
         print(json.dumps(summary))
         saved.write_text(json.dumps({"summary": summary, "rows": rows}, indent=1) + "\n")
+    elif args.action == "table":
+        print(table(args.variants.split(",")))
     else:
         for name in clips:
             print(sheet(name, args.variants.split(",")))
