@@ -136,20 +136,25 @@ def largest_region_point(region: np.ndarray) -> tuple[int, int] | None:
     return int(x), int(y)
 
 
-def selection(clip: str) -> dict:
-    """J of frame 0's mask from the object's box alone, and from the box plus two simulated
-    clicks: one deepest in the largest missed region, one in the largest false region (each
-    where the box-only mask has one)."""
-    from dmt_plugins.maskers.select import parse_selection, segment
-
+def first_frame_and_box(clip: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """A DAVIS clip's frame 0 (H, W, 3), its true mask (H, W) and that mask's box as --box
+    writes it."""
     folder = DATA / "davis" / clip
     video = Video.open(folder / "frames", fps=24)
     truth = get_plugin("masker", "files", folder=str(folder / "masks")).masks(
         video, FrameRange(0, 1)
     )[0]
     ys, xs = np.nonzero(truth)
-    box = f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
-    frame = video.frame(0)
+    return video.frame(0), truth, f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
+
+
+def selection(clip: str) -> dict:
+    """J of frame 0's mask from the object's box alone, and from the box plus two simulated
+    clicks: one deepest in the largest missed region, one in the largest false region (each
+    where the box-only mask has one)."""
+    from dmt_plugins.maskers.select import parse_selection, segment
+
+    frame, truth, box = first_frame_and_box(clip)
     alone = segment(frame, parse_selection(box, ""))
     clicks = []
     missed, false = largest_region_point(truth & ~alone), largest_region_point(alone & ~truth)
@@ -182,14 +187,7 @@ def click_protocol(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
     ends on its side, and how many clicks lowered J."""
     from dmt_plugins.maskers.select import parse_selection, segment
 
-    folder = DATA / "davis" / clip
-    video = Video.open(folder / "frames", fps=24)
-    truth = get_plugin("masker", "files", folder=str(folder / "masks")).masks(
-        video, FrameRange(0, 1)
-    )[0]
-    ys, xs = np.nonzero(truth)
-    box = f"{xs.min()},{ys.min()},{xs.max() + 1},{ys.max() + 1}"
-    frame = video.frame(0)
+    frame, truth, box = first_frame_and_box(clip)
     mask = segment(frame, parse_selection(box, ""))
     scores, clicks, unbound, falls = [region_j(mask, truth)], [], 0, 0
     for _ in range(max(counts)):
