@@ -155,7 +155,8 @@ def shape_strokes(
     length = sum(share * _arc(line)[-1] for line, share in lines)
     piece = PIECE_SHARE * length / strokes
     weighted = [(line, share * ((1 - b) + b * _at(motion, line))) for line, share in lines]
-    tolerance = FIT_TOLERANCE * object_size(mask)
+    # At least a pixel: an outline traced on pixels is off any smooth curve by up to ~0.7 px.
+    tolerance = max(FIT_TOLERANCE * object_size(mask), 1.0)
     controls = np.stack([_fitting_cubic(*_sample(weighted, u), piece, tolerance) for u in
                          (np.arange(strokes) + rng.uniform()) / strokes])  # fmt: skip
     return _follow_nearest(tracks, controls)
