@@ -25,7 +25,9 @@ from starlette.testclient import TestClient
 from dmt_plugins.studio.app import create_app
 from dmt_plugins.studio.workspace import MaskingCancelled, Workspace
 
-FAST = {"iterations": 4, "strokes": 3, "size": 32, "fps": 8}
+# 64 px: at 32 px an outline stroke is under half a pixel wide, and no pixel of it is dark
+# enough for the edge measures the comparison shows.
+FAST = {"iterations": 4, "strokes": 3, "size": 64, "fps": 8}
 
 
 @pytest.fixture(scope="module")
