@@ -3,8 +3,10 @@
 ``--box X0,Y0,X1,Y1[@FRAME]`` (pixels, the first frame used unless ``@FRAME`` names another)
 and ``--point +X,Y`` / ``--point -X,Y`` (on the object / off it, on the box's frame) say which
 object. That frame's mask is segmented offline by GrabCut: outside the box (grown to take in the
-positive clicks) is background, inside it probably object, a disc around each click certain;
-then only the mask's large parts are kept, and the mask is propagated to every frame as the
+positive clicks) is background, inside it probably object, the part of the frame each click is
+on certain (its disc and its geodesic region, :mod:`dmt_plugins.maskers.click_regions`); then
+the mask's large parts and every part a positive click touches are kept, the clicks' regions
+put on their side last (clicks bind), and the mask is propagated to every frame as the
 ``propagate`` masker does from a keyframe. With a promptable segmenter's files (``encoder`` and
 ``decoder``, the ``sam`` masker's contract) the box and clicks are its prompt on that frame
 instead, and the object is followed by it as ``sam`` does.
