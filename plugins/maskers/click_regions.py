@@ -17,34 +17,32 @@ import numpy as np
 EDGE_COST = 1.0
 
 
-def geodesic_distance(image: np.ndarray, seeds: np.ndarray, limit: float) -> np.ndarray:
-    """(H, W) float: the least path cost from any of the ``seeds`` ((N, 2) int pixel x, y),
-    stepping between 4-neighbours at 1 px plus ``EDGE_COST`` x their Lab colour difference;
-    inf beyond ``limit``.
-
-    Args:
-        image: (H, W, 3) uint8 RGB.
-    """
+def pixel_graph(image: np.ndarray):
+    """The (H W) x (H W) sparse graph of an (H, W, 3) uint8 RGB image's 4-neighbours, each step
+    costing 1 px plus ``EDGE_COST`` x the two pixels' Lab colour difference."""
     import cv2
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
 
     height, width = image.shape[:2]
-    if len(seeds) == 0:
-        return np.full((height, width), np.inf)
     lab = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2Lab).astype(np.float32)
     lab[..., 0] *= 100 / 255  # OpenCV's 8-bit L is 0..255; a and b are already Lab units
     index = np.arange(height * width).reshape(height, width)
-    sources, targets, costs = [], [], []
-    for a, b, step in ((index[:, :-1], index[:, 1:], np.s_[:, 1:]),
-                       (index[:-1], index[1:], np.s_[1:])):  # fmt: skip
-        before = lab[:, :-1] if step == np.s_[:, 1:] else lab[:-1]
-        difference = np.linalg.norm(lab[step] - before, axis=-1)
-        sources.append(a.ravel())
-        targets.append(b.ravel())
-        costs.append(1 + EDGE_COST * difference.ravel())
-    rows, cols, data = (np.concatenate(v) for v in (sources, targets, costs))
-    graph = coo_matrix((data, (rows, cols)), shape=(height * width,) * 2).tocsr()
+    across = np.linalg.norm(np.diff(lab, axis=1), axis=-1)  # (H, W - 1): to the right
+    down = np.linalg.norm(np.diff(lab, axis=0), axis=-1)  # (H - 1, W): below
+    rows = np.concatenate([index[:, :-1].ravel(), index[:-1].ravel()])
+    cols = np.concatenate([index[:, 1:].ravel(), index[1:].ravel()])
+    costs = 1 + EDGE_COST * np.concatenate([across.ravel(), down.ravel()])
+    return coo_matrix((costs, (rows, cols)), shape=(height * width,) * 2).tocsr()
+
+
+def geodesic_distance(graph, shape: tuple[int, int], seeds: np.ndarray, limit: float) -> np.ndarray:
+    """(H, W) float: the least path cost over ``graph`` (:func:`pixel_graph` of an (H, W)
+    image) from any of the ``seeds`` ((N, 2) int pixel x, y); inf beyond ``limit``."""
+    from scipy.sparse.csgraph import dijkstra
+
+    height, width = shape
+    if len(seeds) == 0:
+        return np.full(shape, np.inf)
     starts = np.unique(seeds[:, 1] * width + seeds[:, 0])
     found = dijkstra(graph, directed=False, indices=starts, limit=limit, min_only=True)
     return found.reshape(height, width)
@@ -66,6 +64,7 @@ def click_regions(
         xy = np.round(np.asarray(points, np.float64).reshape(-1, 2)).astype(int)
         return np.clip(xy, 0, [width - 1, height - 1])
 
-    to_on = geodesic_distance(image, seeds(on), reach)
-    to_off = geodesic_distance(image, seeds(off), reach)
+    graph = pixel_graph(image)
+    to_on = geodesic_distance(graph, (height, width), seeds(on), reach)
+    to_off = geodesic_distance(graph, (height, width), seeds(off), reach)
     return (to_on <= reach) & (to_on < to_off), (to_off <= reach) & (to_off <= to_on)

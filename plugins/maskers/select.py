@@ -219,7 +219,6 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
     Raises:
         InputError: the box or a click outside the frame, clicks that contradict each other.
     """
-
     height, width = image.shape[:2]
     x0, y0, x1, y1 = _inside_frame(selection, width, height)
     radius = click_radius(x1 - x0, y1 - y0)
