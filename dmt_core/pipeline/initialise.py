@@ -207,9 +207,11 @@ def _fitting_cubic(line: np.ndarray, centre: float, length: float, tolerance: fl
 
 
 def _piece_cubic(line: np.ndarray, centre: float, length: float) -> tuple[np.ndarray, float]:
-    """(4, 2) the cubic Bezier fitted (least squares, chord-length parameters, ends fixed) to
+    """(4, 2) the cubic Bezier fitted (least squares, arc-length parameters, ends fixed) to
     the stretch of ``line`` of ``length`` around arc length ``centre`` (a closed line wraps),
     and its largest distance (px) from the stretch's points."""
+    from dmt_core.canvas_path import bernstein_values
+
     arc = _arc(line)
     closed = np.allclose(line[0], line[-1])
     half = min(length, arc[-1]) / 2
@@ -219,8 +221,7 @@ def _piece_cubic(line: np.ndarray, centre: float, length: float) -> tuple[np.nda
     else:
         at = np.clip(at - min(0.0, centre - half) - max(0.0, centre + half - arc[-1]), 0, arc[-1])
     points = np.stack([np.interp(at, arc, line[:, k]) for k in (0, 1)], axis=1)
-    t = np.linspace(0, 1, len(points))[:, None]
-    basis = np.hstack([(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t**2 * (1 - t), t**3])
+    basis = bernstein_values(np.linspace(0, 1, len(points)), 3)  # (16, 4): evenly by arc
     ends = basis[:, [0]] * points[0] + basis[:, [3]] * points[-1]
     inner, *_ = np.linalg.lstsq(basis[:, 1:3], points - ends, rcond=None)
     cubic = np.vstack([points[0], inner, points[-1]])
