@@ -392,3 +392,21 @@ def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) ->
     assert shots[0].coefficients.shape == final.coefficients.shape
     assert not np.array_equal(shots[0].coefficients, shots[-1].coefficients)
     np.testing.assert_array_equal(shots[-1].coefficients, final.coefficients)
+
+
+def test_tracks_off_the_mask_count_as_lost() -> None:
+    """A track that drifts onto the background is not followed there (DAVIS parkour)."""
+    from dmt_core.pipeline.prepare import ON_OBJECT_MARGIN, on_object
+
+    masks = np.zeros((2, 100, 100), bool)
+    masks[:, 40:60, 40:60] = True
+    margin = ON_OBJECT_MARGIN * 100
+    positions = np.array(
+        [
+            [[50, 50], [60 + margin / 2, 50], [np.nan, np.nan], [5, 5]],
+            [[50, 50], [60 + 2 * margin, 50], [50, 50], [55, 45]],
+        ],
+        np.float32,
+    )
+    kept = on_object(positions, masks)
+    assert kept.tolist() == [[True, True, False, False], [True, False, True, True]]

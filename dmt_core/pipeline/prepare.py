@@ -178,6 +178,32 @@ def tracks_on_canvas(
     return positions, visible & inside
 
 
+#: How far off its frame's mask, as a share of the canvas side, a track still counts as on the
+#: object: masks are drawn a pixel or two inside or outside the true outline.
+ON_OBJECT_MARGIN = 0.02
+
+
+def on_object(positions: np.ndarray, masks: np.ndarray) -> np.ndarray:
+    """(F, N) whether each track position (F, N, 2) lies on its frame's mask (F, H, W), grown
+    by ``ON_OBJECT_MARGIN`` of the side. A tracker follows a point onto the background once
+    it drifts (fast motion, a panning camera: on DAVIS parkour half the tracks of frame 0 lie
+    off the person); the strokes must not follow it there, so those frames count as lost."""
+    import cv2
+
+    frames, height, width = masks.shape
+    radius = max(1, round(ON_OBJECT_MARGIN * max(height, width)))
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    finite = np.isfinite(positions).all(-1)
+    pixels = np.round(np.where(finite[..., None], positions, 0)).astype(int)
+    columns = np.clip(pixels[..., 0], 0, width - 1)
+    rows = np.clip(pixels[..., 1], 0, height - 1)
+    kept = np.empty(positions.shape[:2], bool)
+    for frame in range(frames):
+        grown = cv2.dilate(masks[frame].astype(np.uint8), disc) > 0
+        kept[frame] = grown[rows[frame], columns[frame]]
+    return kept & finite
+
+
 def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np.ndarray:
     """The masker's (T, H, W) masks of ``span``, checked against the video; notes say how much
     of the frame they cover and which frames' masks look wrong (:mod:`dmt_core.mask_checks`)."""
@@ -245,6 +271,7 @@ def prepare(
          for mask, box in zip(masks, boxes, strict=True)]
     )  # fmt: skip
     positions, visible = tracks_on_canvas(tracks, indices, boxes, size, video.size)
+    visible &= on_object(positions, canvas_masks)
     canvas_tracks = Tracks(
         np.where(visible[..., None], positions, np.nan),
         visible,
