@@ -36,7 +36,7 @@ GROUPS = {
                "seed"),
     "Output": ("output", "fps_out", "placement", "force"),
     "Run control": ("device", "batch_frames", "chunk_frames", "cache_targets", "resume",
-                    "checkpoint_every", "quiet"),
+                    "checkpoint_every", "accept_masks", "quiet"),
 }  # fmt: skip
 
 EXAMPLE = (

@@ -252,6 +252,14 @@ class Masker(PluginProtocol, Protocol):
         """Return (T, H, W) bool masks, True on the object, for the T frames of ``frames``
         (decoding only those; ``frames.bounds(len(video))`` resolves the range)."""
 
+    def trusted_frames(self, video: Video, frames: FrameRange = WHOLE) -> tuple[int, ...]:
+        """The video frames of ``frames`` whose masks the user gave or confirmed (keyframes,
+        the frame a box and clicks were given on), sorted. The mask checks
+        (:mod:`dmt_core.mask_checks`) never flag them and judge the frames near them against
+        them. Called after :meth:`masks`, once per command. Default: none (every frame is
+        judged against the frames around it)."""
+        return ()
+
 
 class BasePlugin(PluginProtocol):
     """Optional base: stores the options (defaults when none are given)."""

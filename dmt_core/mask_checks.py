@@ -3,7 +3,8 @@
 A mask that shrinks onto a part of the object (a propagation that lost the body and kept the
 head), grows over the background, vanishes or jumps in size from one frame to the next makes
 strokes crowd, fade or wander in those frames, while the first frame looks fine. The checks
-compare each frame's area with the clip's median and with the frame before, and, once the clip
+compare each frame's area with the area around it (the user's frames near it, else the median
+of the second either side) and with the frame before, and, once the clip
 is tracked, each frame's mask with the point tracks seeded on the masks: a mask that slid off
 the object onto the background keeps its size, but the tracks stay on the object and leave it.
 Their notes name the frames and what to do.
@@ -21,9 +22,10 @@ from dmt_core.tracks import Tracks
 
 LOG = logging.getLogger("dmt.masks")
 
-#: A frame's mask under this share of the clip's median area has shrunk onto a part.
+#: A frame's mask under this share of its expected area (:func:`reference_areas`) has shrunk
+#: onto a part.
 SHRUNK = 0.5
-#: A frame's mask over this multiple of the clip's median area has grown over the background.
+#: A frame's mask over this multiple of its expected area has grown over the background.
 GROWN = 2.0
 #: Between two frames whose masks are both of a normal size, an area ratio beyond this (either
 #: way) is a sudden jump: a real object changes its size on screen gradually.
@@ -64,8 +66,8 @@ class MaskProblem:
         where = ("frame " if len(self.frames) == 1 else "frames ") + frame_runs(self.frames)
         said = {
             "empty": f"masks are empty in {where}",
-            "shrink": f"masks shrink to under {SHRUNK:g}x their median area in {where}",
-            "grow": f"masks grow to over {GROWN:g}x their median area in {where}",
+            "shrink": f"masks shrink to under {SHRUNK:g}x the area around them in {where}",
+            "grow": f"masks grow to over {GROWN:g}x the area around them in {where}",
             "jump": f"masks jump in size (over {JUMP:g}x from the frame before) at {where}",
             "unsupported": f"masks hold under {SUPPORTED:.0%} of the object's point tracks in "
             f"{where} (they lost the object)",
@@ -73,23 +75,58 @@ class MaskProblem:
         return f"{said}: {REMEDY}"
 
 
-def mask_problems(masks: np.ndarray, first_frame: int = 0) -> list[MaskProblem]:
+#: The frames either side of a frame whose median area it is compared with: an object coming
+#: closer or going away changes its size over seconds, a mask that fails does so in a frame or
+#: two (24 frames is a second of DAVIS).
+LOCAL_FRAMES = 12
+
+
+def reference_areas(areas: np.ndarray, trusted: tuple[int, ...] = ()) -> np.ndarray:
+    """(T,) the area each frame's mask of ``areas`` (T,) is expected to have: the nearest
+    trusted frame's (``trusted``: indices into ``areas`` whose masks the user gave or
+    confirmed) within :data:`LOCAL_FRAMES`, else the median area of the non-empty masks within
+    :data:`LOCAL_FRAMES` of it. Local, not the clip's: the clip's median flags the first frames of
+    an object coming closer, and the good frames where most are wrong; anchored on the user's
+    frames, not on their neighbours' (which may be the wrong ones)."""
+    frames = len(areas)
+    reference = np.zeros(frames)
+    anchors = np.array(sorted(trusted), int)
+    for t in range(frames):
+        if len(anchors):
+            nearest = anchors[np.argmin(np.abs(anchors - t))]
+            if abs(nearest - t) <= LOCAL_FRAMES and areas[nearest] > 0:
+                reference[t] = areas[nearest]
+                continue
+        around = areas[max(0, t - LOCAL_FRAMES) : t + LOCAL_FRAMES + 1]
+        around = around[around > 0]
+        reference[t] = float(np.median(around)) if len(around) else 0.0
+    return reference
+
+
+def mask_problems(
+    masks: np.ndarray, first_frame: int = 0, trusted: tuple[int, ...] = ()
+) -> list[MaskProblem]:
     """The problems of a clip's (T, H, W) bool masks, frame ``first_frame`` first; none for a
-    clip whose masks are all empty (nothing to compare with) or of one frame."""
+    clip whose masks are all empty (nothing to compare with) or of one frame. Sizes are compared
+    with :func:`reference_areas`; ``trusted`` (video frame numbers: keyframes, the frame a user
+    selected on) are never flagged and anchor the frames near them."""
     check_shape(masks, ("T", "H", "W"), "masks")
     areas = masks.reshape(len(masks), -1).sum(axis=1).astype(float)
     if len(areas) < 2 or not areas.any():
         return []
-    median = float(np.median(areas[areas > 0]))
+    anchors = tuple(int(f) - first_frame for f in trusted if 0 <= f - first_frame < len(areas))
+    reference = reference_areas(areas, anchors)
     empty = areas == 0
-    shrunk = ~empty & (areas < SHRUNK * median)
-    grown = areas > GROWN * median
+    shrunk = ~empty & (areas < SHRUNK * reference)
+    grown = (reference > 0) & (areas > GROWN * reference)
     normal = ~(empty | shrunk | grown)
     ratio = np.maximum(areas[1:], 1) / np.maximum(areas[:-1], 1)
     jumped = np.zeros(len(areas), bool)
     jumped[1:] = normal[1:] & normal[:-1] & ((ratio > JUMP) | (ratio < 1 / JUMP))
     problems = []
     for kind, flags in (("empty", empty), ("shrink", shrunk), ("grow", grown), ("jump", jumped)):
+        flags = flags.copy()
+        flags[list(anchors)] = False
         if flags.any():
             problems.append(
                 MaskProblem(kind, tuple(int(first_frame + t) for t in np.flatnonzero(flags)))
@@ -133,30 +170,37 @@ def near_mask(mask: np.ndarray) -> np.ndarray:
     return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
-def support_problems(masks: np.ndarray, tracks: Tracks, first_frame: int) -> list[MaskProblem]:
+def support_problems(
+    masks: np.ndarray, tracks: Tracks, first_frame: int, trusted: tuple[int, ...] = ()
+) -> list[MaskProblem]:
     """The frames of a clip's (T, H, W) masks, video frame ``first_frame`` first, whose masks
     hold under :data:`SUPPORTED` of the object's ``tracks`` (covering those frames; see
-    :func:`track_support`)."""
+    :func:`track_support`); never the ``trusted`` frames (the user's: there the tracks are
+    wrong, not the mask)."""
     frames = np.arange(first_frame, first_frame + len(masks))
     positions, visible = tracks.video_positions(frames, (masks.shape[2], masks.shape[1]))
     support = track_support(masks, positions, visible)
-    lost = frames[support < SUPPORTED]  # NaN compares False: not judged
+    lost = frames[(support < SUPPORTED) & ~np.isin(frames, trusted)]  # NaN compares False
     return [MaskProblem("unsupported", tuple(int(f) for f in lost))] if len(lost) else []
 
 
 def warn_about(
-    masks: np.ndarray, first_frame: int = 0, tracks: Tracks | None = None
+    masks: np.ndarray,
+    first_frame: int = 0,
+    tracks: Tracks | None = None,
+    trusted: tuple[int, ...] = (),
 ) -> list[MaskProblem]:
     """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their own
     (:func:`mask_problems`) or, given the ``tracks`` seeded on them, their track support
-    (:func:`support_problems`). Masks of the whole frame (``--masker none``) have nothing to
-    check: they are what they say."""
+    (:func:`support_problems`); ``trusted``: the video frames whose masks the user gave
+    (:meth:`~dmt_core.interfaces.Masker.trusted_frames`). Masks of the whole frame (``--masker
+    none``) have nothing to check: they are what they say."""
     if masks.all():
         return []
     if tracks is None:
-        problems = mask_problems(masks, first_frame)
+        problems = mask_problems(masks, first_frame, trusted)
     else:
-        problems = support_problems(masks, tracks, first_frame)
+        problems = support_problems(masks, tracks, first_frame, trusted)
     for problem in problems:
         LOG.warning("%s", problem.message())
     return problems

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -31,7 +32,7 @@ def test_a_mask_that_shrinks_onto_a_part_is_named_by_its_frames() -> None:
     masks = squares([20] * 10 + [6] * 5 + [20] * 5)
     assert mask_problems(masks, first_frame=5) == [MaskProblem("shrink", tuple(range(15, 20)))]
     message = mask_problems(masks, 5)[0].message()
-    assert message.startswith("masks shrink to under 0.5x their median area in frames 15-19:")
+    assert message.startswith("masks shrink to under 0.5x the area around them in frames 15-19:")
     assert "--masks DIR" in message and "dmt mask --preview" in message
 
 
@@ -42,6 +43,16 @@ def test_gradual_change_is_fine_and_sudden_or_missing_masks_are_not() -> None:
         MaskProblem("empty", (2, 3)), MaskProblem("grow", (5,))
     ]  # fmt: skip
     assert mask_problems(squares([0, 0])) == [] and mask_problems(squares([10])) == []
+
+
+def test_sizes_are_judged_against_the_frames_around_and_the_users_frames() -> None:
+    """A zoom over two seconds is no failure; where most frames are wrong, the user's frame
+    (not the clip's median) says which."""
+    zoom = [round(10 * 1.02**t) for t in range(60)]  # 10 -> 32 px: 10x the area
+    assert mask_problems(squares(zoom, size=40)) == []
+    wrong_most = squares([20] * 4 + [8] * 16)  # frames 4-19 lost the object
+    assert mask_problems(wrong_most) == [MaskProblem("grow", (0, 1, 2, 3))]  # the good ones
+    assert mask_problems(wrong_most, trusted=(0,)) == [MaskProblem("shrink", tuple(range(4, 13)))]
 
 
 def test_tracks_that_leave_the_masks_say_the_masks_lost_the_object() -> None:
@@ -92,7 +103,7 @@ def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["mask", str(frames), "--masks", str(shrinking), "-o",
                                       str(tmp_path / "m"), "-q"])  # fmt: skip
     assert result.exit_code == 0, result.output
-    assert "warning: masks shrink to under 0.5x their median area in frames 5-7" in result.output
+    assert "warning: masks shrink to under 0.5x the area around them in frames 5-7" in result.output
     preview = tmp_path / "masks.mp4"
     chosen = CliRunner().invoke(cli, ["mask", str(frames), "-o", str(tmp_path / "auto"),
                                       "--preview", str(preview), "-q"])  # fmt: skip
@@ -111,3 +122,45 @@ def test_the_report_marks_the_frames_the_checks_flag() -> None:
     page = mask_overview(frames, masks, ink, list(range(100, 120)))
     assert page.count('class="flagged"') == 5  # frames 10-14 on the coverage chart
     assert page.count('class="thumb flagged"') == 2 and "frame 119" in page  # strip: 8 frames
+
+
+def test_a_run_on_masks_wrong_in_most_frames_stops_before_optimising(tmp_path: Path) -> None:
+    """Five of eight masks empty: one line naming them, nothing written; --accept-masks goes on
+    and run.json keeps what the checks found."""
+    frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=8, size=64)
+    gappy = tmp_path / "gappy"
+    gappy.mkdir()
+    for t, path in enumerate(sorted(truth.iterdir())):
+        mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        cv2.imwrite(str(gappy / path.name), mask * (t in (0, 4, 7)))
+    out = tmp_path / "run"
+    args = ["run", str(frames), "--masks", str(gappy), "-o", str(out), "--iterations", "2",
+            "--strokes", "4", "--size", "64", "-q"]  # fmt: skip
+    refused = CliRunner().invoke(cli, args)
+    assert refused.exit_code != 0 and not out.exists(), refused.output
+    said = refused.output.strip().splitlines()[-1]
+    assert "the masks look wrong in 5 of 8 frames (empty, unsupported: frames 1-3, 5-6)" in said
+    assert "--accept-masks" in said and "Traceback" not in refused.output
+    accepted = CliRunner().invoke(cli, [*args, "--accept-masks"])
+    assert accepted.exit_code == 0, accepted.output
+    record = json.loads((out / "run.json").read_text())
+    assert {"kind": "empty", "frames": [1, 2, 3, 5, 6]} in record["masks"]["problems"]
+
+
+def test_keyframe_maskers_trust_the_users_frames(tmp_path: Path) -> None:
+    from dmt_core import get_plugin
+    from dmt_core.frames import FrameRange
+    from dmt_core.video import Video
+
+    frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=8, size=64)
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    for name in ("00000.png", "00005.png"):
+        (keys / name).write_bytes((truth / name).read_bytes())
+    video = Video.open(frames, fps=8)
+    propagate = get_plugin("masker", "propagate", folder=str(keys))
+    assert propagate.trusted_frames(video) == (0, 5)
+    assert propagate.trusted_frames(video, FrameRange(1, 8)) == (5,)
+    select = get_plugin("masker", "select", box="10,10,40,40@3")
+    assert select.trusted_frames(video) == (3,)
+    assert get_plugin("masker", "files", folder=str(truth)).trusted_frames(video) == ()

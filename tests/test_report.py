@@ -135,3 +135,18 @@ def test_damaged_saved_masks_are_one_line(run_folder: Path, tmp_path: Path) -> N
     (damaged / "masks.npz").write_bytes(b"not a zip")
     result = CliRunner().invoke(cli, ["report", str(damaged), "-q", "--force"])
     assert result.exit_code == 1 and "masks.npz' is not a zip archive" in result.output
+
+
+def test_coverage_chart_marks_the_frames_the_run_flagged(run_folder: Path, tmp_path: Path) -> None:
+    """The chart shows the run's own checks (run.json), not checks redone on the canvas."""
+    flagged = tmp_path / "flagged"
+    shutil.copytree(run_folder, flagged)
+    record = json.loads((flagged / "run.json").read_text())
+    assert record["masks"]["problems"] == []  # the demo's true masks: nothing to flag
+    record["masks"]["problems"] = [{"kind": "unsupported", "frames": [2, 3, 6]}]
+    (flagged / "run.json").write_text(json.dumps(record))
+    (flagged / "report.html").unlink()
+    assert CliRunner().invoke(cli, ["report", str(flagged), "-q", "--no-metrics"]).exit_code == 0
+    page = (flagged / "report.html").read_text()
+    assert page.count('class="flagged"') == 3
+    assert 'class="flagged"' not in (run_folder / "report.html").read_text()

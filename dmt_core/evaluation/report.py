@@ -62,15 +62,30 @@ THUMBNAILS = 8
 THUMBNAIL_PX = 96
 
 
-def mask_overview(
-    video_frames: np.ndarray, masks: np.ndarray, ink: np.ndarray, indices: list[int]
-) -> str:
-    """The masks over the whole clip: their coverage of the canvas per frame (frames the mask
-    checks flag in red), and a strip of mask and sketch thumbnails at ``THUMBNAILS`` frames
-    spread over the clip (``indices``: each frame's video frame number)."""
-    from dmt_core.mask_checks import mask_problems
+def flagged_frames(record: dict[str, Any] | None, masks: np.ndarray, indices: list[int]) -> set:
+    """The canvas frames (indices into ``masks``) the mask checks flag: those the run's own
+    checks flagged (run.json ``masks.problems``, video frame numbers, ``indices`` mapping the
+    canvas frames to them), else, for runs recorded before it, the checks on ``masks``."""
+    recorded = (record or {}).get("masks", {}).get("problems")
+    if recorded is None:
+        from dmt_core.mask_checks import mask_problems
 
-    flagged = {t for problem in mask_problems(masks) for t in problem.frames}
+        return {t for problem in mask_problems(masks) for t in problem.frames}
+    video_frames = {f for problem in recorded for f in problem["frames"]}
+    return {t for t, frame in enumerate(indices) if frame in video_frames}
+
+
+def mask_overview(
+    video_frames: np.ndarray,
+    masks: np.ndarray,
+    ink: np.ndarray,
+    indices: list[int],
+    flagged: set,
+) -> str:
+    """The masks over the whole clip: their coverage of the canvas per frame (the ``flagged``
+    frames, :func:`flagged_frames`, in red), and a strip of mask and sketch thumbnails at
+    ``THUMBNAILS`` frames spread over the clip (``indices``: each frame's video frame
+    number)."""
     coverage = masks.reshape(len(masks), -1).mean(axis=1)
     width, height = CHART
     top = max(float(coverage.max()), 1e-6)
@@ -215,13 +230,16 @@ def build_page(
         # Small canvases are shown enlarged (crisp pixels are not the point; the drawing is).
         display=max(256, animation.canvas_size[0]),
         mask_panel="" if masks is None else MASK_PANEL.format(masker=html.escape(masker)),
-        mask_overview=""
-        if masks is None
-        else mask_overview(video_frames, masks, sketch_ink, _video_indices(record, len(masks))),
+        mask_overview="" if masks is None else _overview(video_frames, masks, sketch_ink, record),
         losses=loss_chart(losses, terms),
         metrics=metrics_table(evaluation),
         payload=json.dumps(payload, separators=(",", ":")).replace("</", "<\\/"),
     )
+
+
+def _overview(video_frames, masks, ink, record) -> str:
+    indices = _video_indices(record, len(masks))
+    return mask_overview(video_frames, masks, ink, indices, flagged_frames(record, masks, indices))
 
 
 def _video_indices(record: dict[str, Any] | None, count: int) -> list[int]:

@@ -39,8 +39,14 @@ CHECKPOINT_EVERY = 50
 #: where it computes. Any other setting makes the checkpoint another run's, which a resume
 #: refuses (:func:`dmt_core.pipeline.checkpoint.load_checkpoint`).
 RESUMABLE = frozenset(
-    {"iterations", "learning_rate", "weights", "chunk_frames", "cache_targets", "device"}
-)
+    {"iterations", "learning_rate", "weights", "chunk_frames", "cache_targets", "device",
+     "accept_masks"}
+)  # fmt: skip
+
+
+#: A run stops before optimising where the mask checks flag over this share of its frames: the
+#: masks are then mostly not the object's, and the sketch would draw something else.
+BLIND_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -92,6 +98,9 @@ class RunConfig:
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
         device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; ``"auto"`` (the default) is resolved
             on construction (:func:`resolve_device`), so the record holds the device used.
+        accept_masks: go on where the mask checks flag over :data:`BLIND_SHARE` of the frames
+            (:func:`dmt_core.pipeline.prepare.refuse_blind`); by default the run stops there,
+            before optimising a sketch of something else.
     """
 
     strokes: int = option(16, "number of strokes", minimum=1)
@@ -147,6 +156,9 @@ class RunConfig:
     )
     seed: int = option(0, "seed of sampling and optimisation")
     device: str = option("auto", "torch device: auto (cuda when torch sees one), cpu, cuda:N")
+    accept_masks: bool = option(
+        False, "sketch even where the mask checks flag most frames (else the run stops first)"
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "device", resolve_device(self.device))

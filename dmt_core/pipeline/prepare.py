@@ -11,7 +11,8 @@ import numpy as np
 from dmt_core.canvas_path import CanvasPath
 from dmt_core.errors import InputError
 from dmt_core.frames import FrameRange
-from dmt_core.mask_checks import warn_about
+from dmt_core.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
+from dmt_core.pipeline.config import BLIND_SHARE
 from dmt_core.pipeline.cycle import find_cycle
 from dmt_core.pipeline.follow import (
     CROP_MARGIN,
@@ -49,6 +50,7 @@ class Canvas:
         frame_share: the share of the video frame the masks of the frame range cover, over
             all its frames (what the run's note says; run.json ``masks.canvas_share`` is the
             canvas's).
+        mask_problems: what the mask checks found (video frame numbers; the run's warnings).
     """
 
     frames: np.ndarray
@@ -60,6 +62,7 @@ class Canvas:
     frame_share: float
 
     loop: bool = False
+    mask_problems: tuple[MaskProblem, ...] = ()
 
     @property
     def played(self) -> np.ndarray:
@@ -207,6 +210,13 @@ def on_object(positions: np.ndarray, masks: np.ndarray) -> np.ndarray:
 def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np.ndarray:
     """The masker's (T, H, W) masks of ``span``, checked against the video; notes say how much
     of the frame they cover and which frames' masks look wrong (:mod:`dmt_core.mask_checks`)."""
+    return checked_masks(masker, video, span, progress)[0]
+
+
+def checked_masks(
+    masker: Masker, video: Video, span: FrameRange, progress
+) -> tuple[np.ndarray, tuple[int, ...], list[MaskProblem]]:
+    """:func:`object_masks`, the masker's trusted frames and the problems its notes said."""
     first, stop = span.bounds(len(video), repr(str(video.path)))
     masks = np.asarray(masker.masks(video, span, progress=progress))
     width, height = video.size
@@ -217,8 +227,27 @@ def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np
         )
     masks = masks.astype(bool, copy=False)
     _note_share(masker.name, float(masks.mean()))
-    warn_about(masks, first)
-    return masks
+    trusted = tuple(masker.trusted_frames(video, span))
+    return masks, trusted, warn_about(masks, first, trusted=trusted)
+
+
+def refuse_blind(problems: list[MaskProblem], first: int, frames: int, accept: bool) -> None:
+    """Stop a run whose mask checks flag over :data:`BLIND_SHARE` of its ``frames`` frames
+    (video frames ``first`` on), unless ``accept`` (``--accept-masks``): one line saying
+    which frames, and what to do.
+
+    Raises:
+        InputError: most frames flagged, not accepted.
+    """
+    flagged = sorted({f for problem in problems for f in problem.frames})
+    if accept or len(flagged) <= BLIND_SHARE * frames:
+        return
+    kinds = ", ".join(sorted({problem.kind for problem in problems if problem.frames}))
+    raise InputError(
+        f"the masks look wrong in {len(flagged)} of {frames} frames ({kinds}: frames "
+        f"{frame_runs(flagged)}), so the sketch would draw something else: {REMEDY}; or pass "
+        "--accept-masks to sketch them anyway"
+    )
 
 
 #: Mask shares of the frame beyond which the masks are probably not the object's.
@@ -249,12 +278,13 @@ def prepare(
     tracker see only the frames of ``config.frames``."""
     indices = select_frames(video, config.frames, config.stride)
     first = config.frames.start
-    range_masks = object_masks(masker, video, config.frames, progress)
+    range_masks, trusted, problems = checked_masks(masker, video, config.frames, progress)
     frame_share = float(range_masks.mean())  # as object_masks' note says it
     masks = range_masks[indices - first]
     if tracks is None:
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
-        warn_about(range_masks, first, tracks)
+        problems += warn_about(range_masks, first, tracks, trusted)
+    refuse_blind(problems, first, len(range_masks), config.accept_masks)
     if config.loop:
         indices = loop_frames(tracks, indices, video.size)
         masks = masks[: len(indices)]
@@ -281,4 +311,5 @@ def prepare(
         frame_step=config.stride,
         box=path.box() if path.is_fixed else boxes,
     )
-    return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share, config.loop)
+    return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share,
+                  config.loop, tuple(problems))  # fmt: skip

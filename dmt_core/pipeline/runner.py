@@ -338,6 +338,10 @@ def run_record(
             "masker": plugins.masker.name,
             "frame_share": round(canvas.frame_share, 4),
             "canvas_share": round(float(canvas.masks.mean()), 4),
+            "problems": [
+                {"kind": problem.kind, "frames": list(problem.frames)}
+                for problem in canvas.mask_problems
+            ],
         },
         "degree": degree,
         "timings": {k: round(v, 3) for k, v in timings.items()},

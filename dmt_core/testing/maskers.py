@@ -71,6 +71,22 @@ class MaskerContract(VideoInput, PluginContract):
             f" (tolerance {self.motion_tolerance} px): are the masks in frame order?"
         )
 
+    def test_trusted_frames_lie_in_the_range(self, instance: Any, video: Video) -> None:
+        """``trusted_frames`` are sorted video frame numbers of the range asked for (the
+        default: none)."""
+        first, stop = SAMPLE_RANGE.bounds(len(video))
+        for frames, low, high in ((SAMPLE_RANGE, first, stop), (None, 0, len(video))):
+            trusted = (
+                instance.trusted_frames(video)
+                if frames is None
+                else (instance.trusted_frames(video, frames))
+            )
+            assert all(isinstance(f, int) for f in trusted), f"not ints: {trusted!r}"
+            assert list(trusted) == sorted(set(trusted)), f"not sorted, or repeated: {trusted}"
+            assert all(low <= f < high for f in trusted), (
+                f"trusted frames {trusted} outside frames {low}:{high}"
+            )
+
     def test_frame_range(self, instance: Any, video: Video) -> None:
         """``frames`` selects the range: its masks, equal to the whole clip's on those frames;
         only those frames are decoded."""

@@ -101,6 +101,15 @@ def check_keyframe_source(
         keyframe_files(Path(folder))
 
 
+def keyframe_frames(
+    first_file: Path | None, folder: Path | None, first: int, stop: int
+) -> tuple[int, ...]:
+    """The frames of [first, stop) that :func:`read_keyframes` gives a mask for, sorted."""
+    if first_file is not None:
+        return (first,)
+    return tuple(sorted(t for t in keyframe_files(Path(folder)) if first <= t < stop))
+
+
 def read_keyframes(
     video: Video,
     first_file: Path | None,

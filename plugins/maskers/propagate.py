@@ -37,7 +37,7 @@ from dmt_core.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
 from dmt_core.video import Video
 from dmt_plugins.maskers.common import large_parts
-from dmt_plugins.maskers.keyframes import check_keyframe_source, read_keyframes
+from dmt_plugins.maskers.keyframes import check_keyframe_source, keyframe_frames, read_keyframes
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,10 @@ class PropagatingMasker(BaseMasker):
         self.validate()
         o = self.options
         return read_keyframes(video, o.first, o.folder, o.threshold, first, stop)
+
+    def trusted_frames(self, video: Video, frames: FrameRange = WHOLE) -> tuple[int, ...]:
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
+        return keyframe_frames(self.options.first, self.options.folder, first, stop)
 
     def masks(
         self,

@@ -23,7 +23,7 @@ from dmt_core.interfaces import BaseMasker
 from dmt_core.options import option
 from dmt_core.progress import ProgressCallback
 from dmt_core.video import Video
-from dmt_plugins.maskers.keyframes import check_keyframe_source, read_keyframes
+from dmt_plugins.maskers.keyframes import check_keyframe_source, keyframe_frames, read_keyframes
 from dmt_plugins.maskers.prompting import Follower, FollowSettings
 from dmt_plugins.maskers.segmenter import OnnxSegmenter
 
@@ -81,6 +81,10 @@ class SamMasker(BaseMasker):
         o = self.options
         check_keyframe_source(o.first, o.folder, self.name, "; or a box: --box X0,Y0,X1,Y1")
         self.segmenter()
+
+    def trusted_frames(self, video: Video, frames: FrameRange = WHOLE) -> tuple[int, ...]:
+        first, stop = frames.bounds(len(video), repr(str(video.path)))
+        return keyframe_frames(self.options.first, self.options.folder, first, stop)
 
     def masks(
         self,

@@ -121,6 +121,15 @@ class SelectingMasker(BaseMasker):
             self.__dict__["_segmenter"] = segmenter_of(o.encoder, o.decoder, 0, self.name)
         return self.__dict__["_segmenter"]
 
+    def trusted_frames(self, video: Video, frames: FrameRange = WHOLE) -> tuple[int, ...]:
+        first, _ = frames.bounds(len(video), repr(str(video.path)))
+        return (self.selected_frame(first),)
+
+    def selected_frame(self, first: int) -> int:
+        """The video frame the box and clicks are on (the range's ``first`` unless @FRAME)."""
+        selection = parse_selection(self.options.box, self.options.points)
+        return first if selection.frame is None else selection.frame
+
     def masks(
         self,
         video: Video,
@@ -129,7 +138,7 @@ class SelectingMasker(BaseMasker):
     ) -> np.ndarray:
         first, stop = frames.bounds(len(video), repr(str(video.path)))
         selection = parse_selection(self.options.box, self.options.points)
-        frame = first if selection.frame is None else selection.frame
+        frame = self.selected_frame(first)
         if not first <= frame < stop:
             raise InputError(
                 f"the box is on frame {frame}, which is not in frames {first}:{stop}; give a "
