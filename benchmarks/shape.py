@@ -8,6 +8,7 @@ the fifteen DAVIS dev clips, the Fox_Walk and Fox_Run renders and the generated 
 
     python benchmarks/shape.py run --variant base [--run-args "..."] [--clips bear,...] [--jobs 2]
     python benchmarks/shape.py score --variant base [--jobs 2]  # -> results/shape/base.json
+    python benchmarks/shape.py score --variant base --score-tracks on  # -> base@on.json
     python benchmarks/shape.py sheet --variants base,shape  # -> results/shape/sheets/CLIP.png
     python benchmarks/shape.py table --variants base,shape  # the markdown table of docs
 
@@ -80,12 +81,14 @@ def run_clip(name: str, variant: str, run_args: list[str], tracks_from: str | No
     print(f"{variant}/{name} done", flush=True)
 
 
-def score_clip(name: str, variant: str) -> dict:
+def score_clip(name: str, variant: str, tracks_of: str | None = None) -> dict:
+    """dmt eval's measures of one clip's run; track error against the run's own tracks, or
+    against variant ``tracks_of``'s (so that variants of other tracks compare)."""
     frames, masks, fps = clip_source(name)
     out = RESULTS / variant / name
+    tracks = RESULTS / (tracks_of or variant) / name / "tracks.npz"
     found = json.loads(dmt("eval", out / "animation.dmt", "--video", frames, "--masks", masks,
-                           "--fps", fps, "--tracks", out / "tracks.npz", "--json",
-                           "-q"))  # fmt: skip
+                           "--fps", fps, "--tracks", tracks, "--json", "-q"))  # fmt: skip
     record = json.loads((out / "run.json").read_text())
     row = {"clip": name, **{k: found.get(k) for k in (*SHAPE_KEYS, *OTHER_KEYS)}}
     row["optimise_s"] = record["timings"]["optimise_s"]
@@ -159,6 +162,8 @@ def main() -> None:
     parser.add_argument("--clips", default=",".join(CLIPS))
     parser.add_argument("--tracks-from", default="base")
     parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--score-tracks", default=None,
+                        help="score track error against this variant's tracks")  # fmt: skip
     args = parser.parse_args()
     clips = args.clips.split(",")
     if args.action == "run":
@@ -170,10 +175,11 @@ def main() -> None:
                 future.result()
     elif args.action == "score":
         with ThreadPoolExecutor(args.jobs) as pool:
-            rows = list(pool.map(lambda name: score_clip(name, args.variant), clips))
+            rows = list(pool.map(lambda c: score_clip(c, args.variant, args.score_tracks), clips))
         for row in rows:
             print(json.dumps(row), flush=True)
-        saved = RESULTS / f"{args.variant}.json"
+        suffix = f"@{args.score_tracks}" if args.score_tracks else ""
+        saved = RESULTS / f"{args.variant}{suffix}.json"
         if saved.is_file():  # a partial score adds to the clips scored before
             scored = {row["clip"] for row in rows}
             rows += [r for r in json.loads(saved.read_text())["rows"] if r["clip"] not in scored]

@@ -28,6 +28,10 @@ from dmt_plugins.studio.workspace import MaskingCancelled, Workspace
 # 64 px: at 32 px an outline stroke is under half a pixel wide, and no pixel of it is dark
 # enough for the edge measures the comparison shows.
 FAST = {"iterations": 4, "strokes": 3, "size": 64, "fps": 8}
+#: The studio's address as a browser on this machine asks for it (the guard's Host check).
+LOCAL = "http://127.0.0.1:8765"
+#: How the page sends a file.
+FILE = {"Content-Type": "application/octet-stream"}
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +42,7 @@ def served(tmp_path_factory: pytest.TempPathFactory):
     (root / "secret.txt").write_text("not yours")
     (clips / "link").symlink_to(root / "secret.txt")
     workspace = Workspace([clips], root / "work", max_upload_mib=0.05)
-    with TestClient(create_app(workspace)) as client:
+    with TestClient(create_app(workspace), base_url=LOCAL) as client:
         client.workspace = workspace  # the clips' state, for what the page cannot time
         yield client, clips, root
 
@@ -56,7 +60,8 @@ def picked(client, clip: dict) -> dict:
     return answer.json()
 
 
-def finished(client, key: str, timeout: float = 120) -> dict:
+def finished(client, key: str, timeout: float = 900) -> dict:
+    """The run's final state; ``timeout`` only guards against a hang (a busy machine is slow)."""
     start = time.monotonic()
     while time.monotonic() - start < timeout:
         state = client.get(f"/api/runs/{key}").json()
@@ -220,7 +225,7 @@ def test_a_run_stops_and_resumes_to_its_end(served) -> None:
     assert shaped.status_code == 400 and "strokes shapes the sketch" in shaped.json()["error"]
     changed = {"options": {"iterations": 420, "learning_rate": 0.5}}
     assert client.post(resume, json=changed).status_code == 200
-    done = finished(client, run["id"], timeout=180)
+    done = finished(client, run["id"])
     assert done["state"] == "done" and done["iteration"] == 420, done
     assert len(done["losses"]) == 420  # the curve goes on where it stopped
     _, _, root = served
@@ -263,11 +268,13 @@ def test_a_failing_run_shows_its_error_and_the_server_goes_on(served) -> None:
 def test_uploads_are_limited_and_must_be_videos(served) -> None:
     client, _, root = served
     uploads = root / "work" / "uploads"
-    answer = client.post("/api/clips/upload?name=notes.txt", content=b"hello")
+    answer = client.post("/api/clips/upload?name=notes.txt", content=b"hello", headers=FILE)
     assert answer.status_code == 400 and "is not a video file" in answer.json()["error"]
-    answer = client.post("/api/clips/upload?name=clip.mp4", content=b"not a video at all")
+    answer = client.post(
+        "/api/clips/upload?name=clip.mp4", content=b"not a video at all", headers=FILE
+    )
     assert answer.status_code == 400 and "cannot read video" in answer.json()["error"]
-    answer = client.post("/api/clips/upload?name=big.mp4", content=b"x" * 100_000)
+    answer = client.post("/api/clips/upload?name=big.mp4", content=b"x" * 100_000, headers=FILE)
     assert answer.status_code == 400 and "over the limit" in answer.json()["error"]
     assert not uploads.exists() or list(uploads.iterdir()) == []
 
@@ -275,7 +282,7 @@ def test_uploads_are_limited_and_must_be_videos(served) -> None:
 def test_a_token_is_required_when_one_is_set(tmp_path: Path) -> None:
     (tmp_path / "clips").mkdir()
     app = create_app(Workspace([tmp_path / "clips"], tmp_path / "work"), token="s3cret")
-    with TestClient(app) as client:
+    with TestClient(app, base_url=LOCAL) as client:
         assert client.get("/api/clips").status_code == 403
         assert client.get("/api/clips", headers={"X-Dmt-Token": "s3cret"}).status_code == 200
         assert client.get("/api/clips?token=s3cret").status_code == 200
@@ -315,7 +322,7 @@ def test_an_earlier_session_s_runs_reopen_with_their_options(served) -> None:
     picked(client, clip)
     keys = done_runs(client, clip)
     again = create_app(Workspace([clips], root / "work"))
-    with TestClient(again) as later:
+    with TestClient(again, base_url=LOCAL) as later:
         runs = {r["id"]: r for r in later.get("/api/runs").json()["runs"]}
         report = later.get(f"/api/runs/{keys[0]}/report")
         assert report.status_code == 200 and "<html" in report.text.lower()
@@ -342,7 +349,7 @@ def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -
     decoded = []  # the segmenter's answers, so the test sees it (not GrabCut) made the masks
     original = OnnxSegmenter.decode
     monkeypatch.setattr(OnnxSegmenter, "decode", lambda *a: decoded.append(1) or original(*a))
-    with TestClient(create_app(workspace)) as client:
+    with TestClient(create_app(workspace), base_url=LOCAL) as client:
         clip = opened(client)
         body = {"frame": 0, "box": [0, 35, 52, 62], "points": [[25, 48, 1]]}
         assert client.post(f"/api/clips/{clip['id']}/select", json=body).status_code == 200
@@ -366,7 +373,7 @@ def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path
 
     samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=96)
     workspace = Workspace([tmp_path / "clips"], tmp_path / "work")
-    with TestClient(create_app(workspace)) as client:
+    with TestClient(create_app(workspace), base_url=LOCAL) as client:
         clip = opened(client)
         picked(client, clip)
         key = f"/api/clips/{clip['id']}/correct"

@@ -35,6 +35,10 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
+#: The studio's token, as dmt studio makes one up: the page must carry it everywhere.
+TOKEN = "browser-token"
+
+
 @pytest.fixture
 def studio_url(tmp_path: Path):
     import uvicorn
@@ -43,7 +47,7 @@ def studio_url(tmp_path: Path):
     from dmt_plugins.studio.workspace import Workspace
 
     samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=160)
-    app = create_app(Workspace([tmp_path / "clips"], tmp_path / "work"))
+    app = create_app(Workspace([tmp_path / "clips"], tmp_path / "work"), token=TOKEN)
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -61,7 +65,8 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
     out = tmp_path / "shots"
     out.mkdir()
     spec = tmp_path / "spec.json"
-    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": studio_url, "out": str(out),
+    opened = f"{studio_url}/?token={TOKEN}"  # the address dmt studio prints
+    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": opened, "out": str(out),
                                 "clip": "fish/frames", "iterations": 150}))  # fmt: skip
     done = subprocess.run(["node", str(WEB / "studio.js"), str(spec)], capture_output=True,
                           text=True, timeout=300, cwd=WEB)  # fmt: skip

@@ -2,15 +2,14 @@
 
 Every endpoint answers JSON (or the picture it names); a user's mistake is a 400 with
 ``{"error": "one line"}``, a missing thing a 404, and the server keeps serving whatever a run
-does. Where the studio is bound to another address than the loopback one, every request needs
-the token (``X-Dmt-Token`` header or ``?token=``). The page is served from this package and
-requests nothing but this server.
+does. Every request passes :mod:`dmt_plugins.studio.guard` first (its Host, its token, and for
+changes its origin and content type). The page is served from this package and requests
+nothing but this server.
 """
 
 from __future__ import annotations
 
 import base64
-import hmac
 import io
 import json
 import uuid
@@ -21,6 +20,7 @@ import numpy as np
 
 from dmt_core.errors import DmtError, InputError
 from dmt_plugins.studio import masks
+from dmt_plugins.studio.guard import Guard, GuardSettings
 from dmt_plugins.studio.jobs import Runs
 from dmt_plugins.studio.workspace import Workspace
 
@@ -31,8 +31,15 @@ SNAPSHOT_EVERY = 1.0
 COMPARED = ("edge_chamfer_video", "jitter_video", "seam_ratio")
 
 
-def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None = None):
-    """The ASGI app; ``token``: required on every request (None: none asked)."""
+def create_app(
+    workspace: Workspace,
+    token: str | None = None,
+    runs: Runs | None = None,
+    hosts: tuple[str, ...] = (),
+):
+    """The ASGI app behind its :class:`~dmt_plugins.studio.guard.Guard`: ``token`` required on
+    every request (None: none asked); ``hosts``: Host names served besides the loopback ones
+    and IP literals."""
     from starlette.applications import Starlette
     from starlette.middleware import Middleware
     from starlette.routing import Mount, Route
@@ -63,29 +70,10 @@ def create_app(workspace: Workspace, token: str | None = None, runs: Runs | None
         Route("/api/runs/{run}/report", api.report),
         Mount("/static", StaticFiles(directory=PAGE), name="static"),
     ]
-    middleware = [Middleware(TokenCheck, token=token)] if token else []
+    settings = GuardSettings(token, frozenset(h.lower() for h in hosts))
+    middleware = [Middleware(Guard, settings=settings)]
     return Starlette(routes=routes, middleware=middleware, exception_handlers={
         DmtError: _refused, json.JSONDecodeError: _bad_json, KeyError: _missing_field})  # fmt: skip
-
-
-class TokenCheck:
-    """Refuse (403) every request without the studio's token."""
-
-    def __init__(self, app: Any, token: str) -> None:
-        self.app, self.token = app, token
-
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
-        from starlette.requests import Request
-        from starlette.responses import JSONResponse
-
-        if scope["type"] == "http":
-            request = Request(scope)
-            given = request.headers.get("x-dmt-token") or request.query_params.get("token", "")
-            if not hmac.compare_digest(given, self.token):
-                response = JSONResponse({"error": "this studio needs its token"}, 403)
-                await response(scope, receive, send)
-                return
-        await self.app(scope, receive, send)
 
 
 async def _refused(request: Any, error: Exception):

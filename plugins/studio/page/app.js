@@ -15,7 +15,10 @@ async function api(path, body, raw) {
   const options = { headers: token ? { "X-Dmt-Token": token } : {} };
   if (body !== undefined) {
     options.method = "POST";
-    if (raw) { options.body = body; } else {
+    if (raw) {  // the guard takes a file only with a non-form type (docs/studio.md, Security)
+      options.headers["Content-Type"] = "application/octet-stream";
+      options.body = body;
+    } else {
       options.headers["Content-Type"] = "application/json";
       options.body = JSON.stringify(body);
     }

@@ -1,0 +1,116 @@
+"""The studio's guard (issue 43): a rebinding Host, a missing token and a cross-site change are
+refused on every route with one line, and change nothing; the page's own requests pass."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from dmt_core import samples
+
+pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
+pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")
+
+from starlette.routing import Route
+from starlette.testclient import TestClient
+
+from dmt_plugins.studio.app import create_app
+from dmt_plugins.studio.guard import COOKIE, GuardSettings, allowed_host, host_name
+from dmt_plugins.studio.workspace import Workspace
+
+TOKEN = "s3cret-token"
+LOCAL = "http://127.0.0.1:8765"
+#: A page of another site, whose name re-binds to 127.0.0.1.
+REBOUND = {"Host": "attacker.example:8765"}
+
+
+@pytest.fixture
+def guarded(tmp_path: Path):
+    clips = tmp_path / "clips"
+    samples.write_demo_clip(clips / "fish", frames=6, size=64)
+    app = create_app(Workspace([clips], tmp_path / "work"), token=TOKEN, hosts=("studio.lan",))
+    with TestClient(app, base_url=LOCAL) as client:
+        yield client, app, tmp_path / "work"
+
+
+def every_route(app) -> list[tuple[str, str]]:
+    """(method, path) of each API route and the page, its parameters filled in."""
+    found = []
+    for route in app.routes:
+        if not isinstance(route, Route):
+            continue
+        path = re.sub(r"\{(\w+)(:\w+)?\}", lambda m: "0" if m.group(2) else "x", route.path)
+        method = "POST" if "POST" in (route.methods or ()) else "GET"
+        found.append((method, path))
+    return found
+
+
+def left_behind(work: Path) -> list[Path]:
+    return sorted(p for p in work.rglob("*") if p.is_file()) if work.exists() else []
+
+
+def test_host_names(tmp_path: Path) -> None:
+    assert host_name("[::1]:8765") == "::1" and host_name("LocalHost:80") == "localhost"
+    assert host_name("127.0.0.1") == "127.0.0.1" and host_name("::1") == "::1"
+    settings = GuardSettings(hosts=frozenset({"studio.lan"}))
+    for name in ("localhost", "127.0.0.1", "::1", "192.168.1.5", "studio.lan"):
+        assert allowed_host(name, settings), name
+    for name in ("attacker.example", "localhost.attacker.example", "127.0.0.1.nip.io", ""):
+        assert not allowed_host(name, settings), name
+
+
+def test_every_route_refuses_a_rebinding_host_a_missing_token_and_a_cross_site_post(
+    guarded,
+) -> None:
+    client, app, work = guarded
+    routes = every_route(app)
+    assert len(routes) >= 20
+    token = {"X-Dmt-Token": TOKEN}
+    for method, path in routes:
+        for headers, said in (
+            ({**REBOUND, **token}, "is not this studio's"),
+            ({}, "needs its token"),
+        ):
+            answer = client.request(method, path, headers=headers, json={"path": "fish"})
+            assert answer.status_code == 403, (method, path, headers)
+            assert said in answer.json()["error"] and "\n" not in answer.json()["error"]
+        if method == "POST":  # a page elsewhere posting text/plain (no preflight), with the token
+            plain = {**token, "Content-Type": "text/plain", "Origin": "http://attacker.example"}
+            answer = client.post(path, content=b'{"path": "fish"}', headers=plain)
+            assert answer.status_code == 403, path
+            assert "must be sent as" in answer.json()["error"]
+            answer = client.post(path, json={"path": "fish"}, headers={
+                **token, "Origin": "http://attacker.example"})  # fmt: skip
+            assert answer.status_code == 403 and "cross-site" in answer.json()["error"], path
+    assert left_behind(work) == []  # nothing opened, masked, uploaded or run
+
+
+def test_the_pages_own_requests_pass_and_the_first_load_keeps_the_token(guarded) -> None:
+    client, _, _ = guarded
+    page = client.get(f"/?token={TOKEN}")
+    assert page.status_code == 200 and "dmt studio" in page.text
+    cookie = page.headers["set-cookie"]
+    assert f"{COOKIE}={TOKEN}" in cookie and "SameSite=Strict" in cookie and "HttpOnly" in cookie
+    # Later requests carry the cookie (the client keeps it, as a browser does).
+    assert client.get("/api/clips").status_code == 200
+    same_origin = {"Origin": LOCAL, "X-Dmt-Token": TOKEN}
+    opened = client.post("/api/clips/open", json={"path": "fish/frames"}, headers=same_origin)
+    assert opened.status_code == 200, opened.text
+    by_name = client.get("/api/clips", headers={"Host": "studio.lan:8765"})
+    assert by_name.status_code == 200  # --allow-host studio.lan
+    referred = client.post("/api/clips/open", json={"path": "fish/frames"},
+                           headers={"Referer": f"{LOCAL}/?token=x"})  # fmt: skip
+    assert referred.status_code == 200
+
+
+def test_without_a_token_the_host_and_origin_are_still_checked(tmp_path: Path) -> None:
+    (tmp_path / "clips").mkdir()
+    app = create_app(Workspace([tmp_path / "clips"], tmp_path / "work"))
+    with TestClient(app, base_url=LOCAL) as client:
+        assert client.get("/api/clips").status_code == 200
+        assert client.get("/api/clips", headers=REBOUND).status_code == 403
+        answer = client.post("/api/clips/open", content=b"{}", headers={
+            "Content-Type": "text/plain"})  # fmt: skip
+        assert answer.status_code == 403
