@@ -141,7 +141,7 @@ def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
     ("body", "message"),
     [({"frame": 0, "box": [200, 200, 300, 300]}, "outside"),
      ({"frame": 99, "box": [10, 10, 50, 50]}, "frame 99 is not in the clip"),
-     ({"frame": 0, "box": [10, 10]}, "a box is [x0, y0, x1, y1]"),
+     ({"frame": 0, "box": [10, 10]}, "box must be a list of 4 numbers"),
      ({"box": [10, 10, 50, 50]}, "lacks the field 'frame'")],
 )  # fmt: skip
 def test_bad_selections_are_refused(served, body: dict, message: str) -> None:

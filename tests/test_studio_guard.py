@@ -114,3 +114,38 @@ def test_without_a_token_the_host_and_origin_are_still_checked(tmp_path: Path) -
         answer = client.post("/api/clips/open", content=b"{}", headers={
             "Content-Type": "text/plain"})  # fmt: skip
         assert answer.status_code == 403
+
+
+MALFORMED = [b"[]", b"null", b'"text"', b"{", b'{"frame": 0, "box": "abc"}',
+             b'{"frame": 0, "box": []}', b'{"frame": 0, "box": null}',
+             b'{"frame": 0, "box": [1, 2, 3, 4], "points": [["a"]]}',
+             b'{"frame": "0", "box": [1, 2, 3, 4]}', b'{"frame": 1e308, "box": [1, 2, 3, 4]}',
+             b'{"frame": -1, "box": [1, 2, 3, 4]}', b'{"frame": 99999, "box": [1, 2, 3, 4]}',
+             b'{"frame": 0, "box": [1, 2, 3, 4], "points": [[1, 2, 7]]}', b'{"box": [1, 2, 3, 4]}',
+             b'{"frame": 0, "points": {"x": 1}}', b'{"frame": 0, "mask": 5}',
+             b'{"path": ["fish"]}', b'{"path": ""}', b'{"clip": 3}', b'{"exporter": null}',
+             b'{"options": []}', b'{"path": "' + b"x" * 10000 + b'"}']  # fmt: skip
+
+
+def test_malformed_bodies_are_one_line_4xx_on_every_post_route(guarded) -> None:
+    client, app, _ = guarded
+    headers = {"X-Dmt-Token": TOKEN, "Content-Type": "application/json"}
+    clip = client.post("/api/clips/open", json={"path": "fish/frames"}, headers=headers).json()
+    posts = [path.replace("/x/", f"/{clip['id']}/") for method, path in every_route(app)
+             if method == "POST" and "upload" not in path]  # fmt: skip
+    assert len(posts) >= 8
+    for path in posts:
+        for body in MALFORMED:
+            answer = client.post(path, content=body, headers=headers)
+            assert 400 <= answer.status_code < 500, (path, body[:60], answer.text[:300])
+            error = answer.json()["error"]
+            assert error and "\n" not in error and "Traceback" not in error, (path, body[:60])
+
+
+def test_a_folder_under_a_hidden_folder_lists_its_clips(tmp_path: Path) -> None:
+    hidden = tmp_path / ".cache" / "clips"
+    samples.write_demo_clip(hidden / "fish", frames=4, size=48)
+    (hidden / ".secret").mkdir()
+    samples.write_demo_clip(hidden / ".secret" / "other", frames=4, size=48)
+    listed = Workspace([hidden], tmp_path / "work").listing()
+    assert [entry["path"] for entry in listed] == ["fish/frames"]  # hidden inside: still skipped

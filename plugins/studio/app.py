@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dmt_core.errors import DmtError, InputError
-from dmt_plugins.studio import masks
+from dmt_plugins.studio import bodies, masks
 from dmt_plugins.studio.guard import Guard, GuardSettings
 from dmt_plugins.studio.jobs import Runs
 from dmt_plugins.studio.workspace import Workspace
@@ -73,7 +73,7 @@ def create_app(
     settings = GuardSettings(token, frozenset(h.lower() for h in hosts))
     middleware = [Middleware(Guard, settings=settings)]
     return Starlette(routes=routes, middleware=middleware, exception_handlers={
-        DmtError: _refused, json.JSONDecodeError: _bad_json, KeyError: _missing_field})  # fmt: skip
+        DmtError: _refused})  # fmt: skip
 
 
 async def _refused(request: Any, error: Exception):
@@ -81,18 +81,6 @@ async def _refused(request: Any, error: Exception):
 
     status = 404 if str(error).startswith(("no clip", "no run", "no file")) else 400
     return JSONResponse({"error": str(error)}, status)
-
-
-async def _bad_json(request: Any, error: Exception):
-    from starlette.responses import JSONResponse
-
-    return JSONResponse({"error": f"the request body is not JSON: {error}"}, 400)
-
-
-async def _missing_field(request: Any, error: Exception):
-    from starlette.responses import JSONResponse
-
-    return JSONResponse({"error": f"the request lacks the field {error}"}, 400)
 
 
 class Api:
@@ -117,8 +105,9 @@ class Api:
     async def open_clip(self, request: Any):
         from starlette.responses import JSONResponse
 
-        body = await request.json()
-        return JSONResponse(self.workspace.open(str(body["path"])).describe())
+        body = bodies.json_object(await request.body())
+        path = bodies.text(bodies.required(body, "path"), "path")
+        return JSONResponse(self.workspace.open(path).describe())
 
     async def upload(self, request: Any):
         from starlette.responses import JSONResponse
@@ -189,10 +178,11 @@ class Api:
         from starlette.responses import JSONResponse
 
         clip = self.workspace.clip(request.path_params["clip"])
-        body = await request.json()
-        box = [float(v) for v in body["box"]]
-        points = [list(map(float, p)) for p in body.get("points", [])]
-        found = await run_in_threadpool(masks.select, clip, int(body["frame"]), box, points,
+        body = bodies.json_object(await request.body())
+        frame = bodies.integer(bodies.required(body, "frame"), "frame")
+        box = bodies.numbers(bodies.required(body, "box"), "box", 4)
+        points = bodies.points(body.get("points", []))
+        found = await run_in_threadpool(masks.select, clip, frame, box, points,
                                         clip.note_masking)  # fmt: skip
         return JSONResponse(found)
 
@@ -201,12 +191,12 @@ class Api:
         from starlette.responses import JSONResponse
 
         clip = self.workspace.clip(request.path_params["clip"])
-        body = await request.json()
-        frame = int(body["frame"])
+        body = bodies.json_object(await request.body())
+        frame = bodies.integer(bodies.required(body, "frame"), "frame")
         if "mask" in body:  # a brushed mask, as a PNG data URL
-            mask = _decoded_mask(body["mask"], clip.video.size)
+            mask = _decoded_mask(bodies.text(body["mask"], "mask", 1 << 26), clip.video.size)
         else:
-            points = [list(map(float, p)) for p in body["points"]]
+            points = bodies.points(bodies.required(body, "points"))
             mask = await run_in_threadpool(masks.corrected_by_clicks, clip, frame, points)
         found = await run_in_threadpool(masks.correct, clip, frame, mask, clip.note_masking)
         return JSONResponse(found)
@@ -234,8 +224,8 @@ class Api:
     async def new_run(self, request: Any):
         from starlette.responses import JSONResponse
 
-        body = await request.json()
-        clip = self.workspace.clip(str(body["clip"]))
+        body = bodies.json_object(await request.body())
+        clip = self.workspace.clip(bodies.text(bodies.required(body, "clip"), "clip", 64))
         options = body.get("options", {})
         if not isinstance(options, dict):
             raise InputError("options must be an object of dmt run settings")
@@ -291,10 +281,9 @@ class Api:
         from starlette.responses import JSONResponse
 
         run = self.runs.get(request.path_params["run"])
-        body = await request.json() if await request.body() else {}
-        if not isinstance(body, dict):
-            raise InputError('resume takes {"options": {...}}: the settings to change')
-        return JSONResponse(self.runs.resume(run, body.get("options", {})).describe())
+        body = bodies.json_object(await request.body(), empty_ok=True)
+        options = bodies.mapping(body.get("options", {}), "options")
+        return JSONResponse(self.runs.resume(run, options).describe())
 
     async def sketch(self, request: Any):
         """The run's sketch as an animated SVG: as it stands while it optimises (drawn from
@@ -328,8 +317,9 @@ class Api:
         from starlette.responses import JSONResponse
 
         run = self.runs.get(request.path_params["run"])
-        body = await request.json()
-        name = _exported(run.folder, str(body["exporter"]), body.get("options", {}))
+        body = bodies.json_object(await request.body())
+        exporter = bodies.text(bodies.required(body, "exporter"), "exporter", 64)
+        name = _exported(run.folder, exporter, bodies.mapping(body.get("options", {}), "options"))
         written = await run_in_threadpool(name)
         return JSONResponse(
             {"file": written.name, "url": f"/api/runs/{run.id}/files/{written.name}"}

@@ -137,8 +137,8 @@ class Workspace:
         found = []
         for root in self.roots:
             for path in sorted(root.rglob("*")):
-                depth = len(path.relative_to(root).parts)
-                if depth > 3 or any(part.startswith(".") for part in path.parts):
+                inside = path.relative_to(root).parts  # a hidden folder above the root is fine
+                if len(inside) > 3 or any(part.startswith(".") for part in inside):
                     continue
                 if (path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES) or (
                     path.is_dir() and path.name not in MASK_FOLDERS and _frame_folder(path)
