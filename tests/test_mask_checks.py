@@ -8,6 +8,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
@@ -114,12 +115,15 @@ def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
 
 
 def test_the_report_marks_the_frames_the_checks_flag() -> None:
-    from dmt_core.evaluation.report import mask_overview
+    from dmt_core.evaluation.report import flagged_frames, mask_overview
 
     masks = squares([20] * 10 + [6] * 5 + [20] * 5)
     frames = np.full((20, 48, 48, 3), 128, np.uint8)
     ink = np.ones((20, 48, 48))
-    page = mask_overview(frames, masks, ink, list(range(100, 120)))
+    indices = list(range(100, 120))
+    flagged = flagged_frames(None, masks, indices)  # a run recorded before masks.problems
+    assert flagged == set(range(10, 15))
+    page = mask_overview(frames, masks, ink, indices, flagged)
     assert page.count('class="flagged"') == 5  # frames 10-14 on the coverage chart
     assert page.count('class="thumb flagged"') == 2 and "frame 119" in page  # strip: 8 frames
 
@@ -164,3 +168,16 @@ def test_keyframe_maskers_trust_the_users_frames(tmp_path: Path) -> None:
     select = get_plugin("masker", "select", box="10,10,40,40@3")
     assert select.trusted_frames(video) == (3,)
     assert get_plugin("masker", "files", folder=str(truth)).trusted_frames(video) == ()
+
+
+def test_the_tracks_alone_do_not_stop_a_run() -> None:
+    """lk drifting off an object flags frames of true masks: alone, that is only a warning."""
+    from dmt_core.errors import InputError
+    from dmt_core.pipeline.prepare import refuse_blind
+
+    lost = MaskProblem("unsupported", tuple(range(10)))
+    refuse_blind([lost], 0, 10, accept=False)  # no size problem: goes on
+    with pytest.raises(InputError, match="look wrong in 10 of 10 frames"):
+        refuse_blind([lost, MaskProblem("shrink", (3,))], 0, 10, accept=False)
+    refuse_blind([lost, MaskProblem("shrink", (3,))], 0, 10, accept=True)
+    refuse_blind([MaskProblem("empty", (1, 2, 3))], 0, 10, accept=False)  # under half

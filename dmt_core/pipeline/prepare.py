@@ -234,13 +234,16 @@ def checked_masks(
 def refuse_blind(problems: list[MaskProblem], first: int, frames: int, accept: bool) -> None:
     """Stop a run whose mask checks flag over :data:`BLIND_SHARE` of its ``frames`` frames
     (video frames ``first`` on), unless ``accept`` (``--accept-masks``): one line saying
-    which frames, and what to do.
+    which frames, and what to do. The track-support check alone does not stop a run: on the
+    true masks of DAVIS dog-agility and parkour it flags most frames, because lk drifts off the
+    object (docs/pipeline.md); with a size problem beside it, it does.
 
     Raises:
-        InputError: most frames flagged, not accepted.
+        InputError: most frames flagged, a size problem among them, not accepted.
     """
     flagged = sorted({f for problem in problems for f in problem.frames})
-    if accept or len(flagged) <= BLIND_SHARE * frames:
+    sized = any(problem.kind != "unsupported" for problem in problems)
+    if accept or not sized or len(flagged) <= BLIND_SHARE * frames:
         return
     kinds = ", ".join(sorted({problem.kind for problem in problems if problem.frames}))
     raise InputError(
