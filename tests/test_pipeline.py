@@ -410,3 +410,35 @@ def test_tracks_off_the_mask_count_as_lost() -> None:
     )
     kept = on_object(positions, masks)
     assert kept.tolist() == [[True, True, False, False], [True, False, True, True]]
+
+
+def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
+    """At a third of the steps a dot takes the next spare stroke's trajectory, once; the event
+    says which, and the others are untouched by it."""
+    from dmt_core import get_plugin
+    from dmt_core.pipeline.config import RunConfig
+    from dmt_core.pipeline.optimise import RESPAWNED, Optimisation, Problem
+
+    frames = np.full((4, 32, 32, 3), 255, np.uint8)
+    frames[:, 8:24, 8:24] = 0
+    coefficients = np.zeros((2, 4, 2, 2))  # 2 strokes, 4 control points, degree 1
+    coefficients[1] = [[[4, 4], [4, 4]], [[12, 4], [12, 4]], [[20, 4], [20, 4]],
+                       [[28, 4], [28, 4]]]  # fmt: skip  # a line along the top
+    coefficients[0] = 16.0  # stroke 0: every control point at (16, 16), a dot
+    spare = np.zeros((1, 4, 2, 2))
+    spare[0, :, :, 0] = np.array([6.0, 12, 18, 26])[:, None]
+    spare[0, :, :, 1] = 26.0  # a line along the bottom
+    problem = Problem(
+        coefficients=coefficients, widths=np.full((4, 2), 1.0), frames=frames,
+        track_positions=np.zeros((4, 0, 2)), track_visible=np.zeros((4, 0), bool),
+        rasterizer=get_plugin("rasterizer", "soft"), encoder=get_plugin("encoder", "kornia"),
+        losses={"geometric": get_plugin("loss", "geometric")}, weights={"geometric": 1.0},
+        spares=spare,
+    )  # fmt: skip
+    config = RunConfig(iterations=3, size=32, learning_rate=1e-6, basis="bernstein", seed=0)
+    loop = Optimisation(problem, config)
+    result = loop.run()
+    respawned = [e for e in result.outcome.events if e["event"] == RESPAWNED]
+    assert respawned == [{"iteration": 1, "event": RESPAWNED, "strokes": [0]}]
+    np.testing.assert_allclose(result.coefficients[0], spare[0], atol=1e-3)
+    np.testing.assert_allclose(result.coefficients[1], coefficients[1], atol=1e-3)

@@ -66,10 +66,16 @@ def shape_scores(points: np.ndarray, widths: np.ndarray, masks: np.ndarray) -> S
     frames = [frame_scores(p, m) for p, m in zip(points, masks, strict=True) if m.any()]
     if not frames:
         return None
-    lengths = np.linalg.norm(np.diff(points, axis=2), axis=-1).sum(-1)  # (T, S)
-    dot_frames = (lengths < DOT_LENGTH * widths)[masks.any(axis=(1, 2))]
+    dots = dot_strokes(points[masks.any(axis=(1, 2))], widths[masks.any(axis=(1, 2))])
     median = {key: float(np.median([f[key] for f in frames])) for key in frames[0]}
-    return ShapeScores(**median, dots=int((dot_frames.mean(axis=0) >= 0.5).sum()))
+    return ShapeScores(**median, dots=int(dots.sum()))
+
+
+def dot_strokes(points: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """(S,) bool: the strokes of (T, S, K, 2) samples with (T, S) drawn widths that are dots,
+    shorter than ``DOT_LENGTH`` x their width on at least half the frames."""
+    lengths = np.linalg.norm(np.diff(points, axis=2), axis=-1).sum(-1)  # (T, S)
+    return (lengths < DOT_LENGTH * widths).mean(axis=0) >= 0.5
 
 
 def frame_scores(points: np.ndarray, mask: np.ndarray) -> dict[str, float]:

@@ -134,13 +134,16 @@ def shape_strokes(
     strokes: int,
     rng: np.random.Generator,
     b: float,
+    shift: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Strokes laid along the object's shape on the first frame: its outline and structure
     lines (:mod:`dmt_core.pipeline.drawing`), one piece of line per stroke, spread evenly by
     arc length weighted ``(1 - b) + b x motion`` (so moving parts get more strokes, as the
     paper's motion-aware density gives them). Each cubic is fitted to its piece; each of its
     control points follows its nearest track. Returns track indices (S, P) and offsets from
-    them (S, P, 2), or None where the first frame has no lines (an empty mask).
+    them (S, P, 2), or None where the first frame has no lines (an empty mask). ``shift``
+    (a share of the spacing) moves every piece along: 0.5 lays the pieces halfway between the
+    unshifted ones (the spare strokes of :attr:`~dmt_core.pipeline.optimise.Problem.spares`).
 
     Args:
         frame: (S, S, 3) uint8 canvas frame; mask: (S, S) bool; motion: (S, S) in [0, 1].
@@ -157,8 +160,8 @@ def shape_strokes(
     weighted = [(line, share * ((1 - b) + b * _at(motion, line))) for line, share in lines]
     # At least a pixel: an outline traced on pixels is off any smooth curve by up to ~0.7 px.
     tolerance = max(FIT_TOLERANCE * object_size(mask), 1.0)
-    controls = np.stack([_fitting_cubic(*_sample(weighted, u), piece, tolerance) for u in
-                         (np.arange(strokes) + rng.uniform()) / strokes])  # fmt: skip
+    spots = ((np.arange(strokes) + rng.uniform() + shift) / strokes) % 1.0
+    controls = np.stack([_fitting_cubic(*_sample(weighted, u), piece, tolerance) for u in spots])
     return _follow_nearest(tracks, controls)
 
 

@@ -101,6 +101,8 @@ class Problem:
         losses: name -> loss, each weighted by ``weights[name]``.
         targets: (T, C, C, 3) uint8 what the encoder compares each frame's sketch with, where
             it is not the frame itself (the frames' shape drawings); None: ``frames``.
+        spares: (K, P, n + 1, 2) coefficients of strokes not drawn yet, taken in order by the
+            strokes that collapse into dots (:data:`RESPAWN_AT`); None: none.
     """
 
     coefficients: np.ndarray
@@ -113,6 +115,15 @@ class Problem:
     losses: Mapping[str, Loss]
     weights: Mapping[str, float]
     targets: np.ndarray | None = None
+    spares: np.ndarray | None = None
+
+
+#: Shares of the iterations after which strokes that shrank into dots
+#: (:func:`~dmt_core.evaluation.shape.dot_strokes`) start again as the next spare strokes: a
+#: dot draws nothing, and the losses would not move it anywhere else.
+RESPAWN_AT = (1 / 3, 2 / 3)
+#: The event a respawn records in ``Outcome.events`` (how a resumed loop counts spares used).
+RESPAWNED = "dots started again"
 
 
 @dataclass(frozen=True)
@@ -306,6 +317,8 @@ class Optimisation:
         self.failures = 0
         self.history.append(record)
         self.iteration += 1
+        if self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
+            self._respawn()
         self._good = self._snapshot()
         self._settled = self._settle()  # last: an interrupt before it undoes this step
 
@@ -330,6 +343,34 @@ class Optimisation:
             f"(learning rate down to {rate:.3g}); kept the last good state"
         )
         return False
+
+    def _respawn(self) -> None:
+        """Give each stroke that is a dot now the next spare's coefficients, and forget its
+        Adam momentum (its step sizes stay: they are of the right scale)."""
+        spares = self.problem.spares
+        used = sum(len(e["strokes"]) for e in self.outcome.events if e["event"] == RESPAWNED)
+        if spares is None or used >= len(spares):
+            return
+        from dmt_core.evaluation.metrics import stroke_samples
+        from dmt_core.evaluation.shape import dot_strokes
+
+        with torch.no_grad():
+            points = self.points_at(self.times).cpu().numpy()
+        dots = np.flatnonzero(dot_strokes(stroke_samples(points), self.widths.cpu().numpy()))
+        dots = dots[: len(spares) - used]
+        if not len(dots):
+            return
+        with torch.no_grad():
+            self.parameters[dots] = torch.as_tensor(
+                spares[used : used + len(dots)], dtype=self.parameters.dtype,
+                device=self.parameters.device,
+            )  # fmt: skip
+            momentum = self.optimiser.state[self.parameters].get("exp_avg")
+            if momentum is not None:
+                momentum[dots] = 0
+        self.outcome.events.append(
+            {"iteration": self.iteration, "event": RESPAWNED, "strokes": dots.tolist()}
+        )
 
     def state(self) -> LoopState:
         """The loop's whole state between two iterations (what a checkpoint holds)."""

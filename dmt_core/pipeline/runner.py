@@ -179,6 +179,14 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
     chosen, offsets = placed
     degree = config.degree or default_degree(len(canvas.frames))
     coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis)
+    spares = None
+    if config.initialisation == "shape" and placed is not None:
+        # The same first draw of the seed as the strokes', so the spares lie between them.
+        between = shape_strokes(canvas.tracks, first, canvas.masks[0], motion, config.strokes,
+                                np.random.default_rng(config.seed), config.motion_weight,
+                                shift=0.5)  # fmt: skip
+        if between is not None:
+            spares = initial_coefficients(canvas.tracks, *between, degree, config.basis)
     widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
     if canvas.loop:  # the closing frame is the first: no width jump at the seam
         widths[-1] = widths[0]
@@ -193,6 +201,7 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
         losses=used_losses(plugins, config),
         weights=config.weights,
         targets=shape_drawings(canvas) if uses_drawings(plugins, config) else None,
+        spares=spares,
     )
     return problem, degree
 
