@@ -149,3 +149,65 @@ def test_a_folder_under_a_hidden_folder_lists_its_clips(tmp_path: Path) -> None:
     samples.write_demo_clip(hidden / ".secret" / "other", frames=4, size=48)
     listed = Workspace([hidden], tmp_path / "work").listing()
     assert [entry["path"] for entry in listed] == ["fish/frames"]  # hidden inside: still skipped
+
+
+def test_the_live_picture_is_drawn_once_at_a_time_and_polls_get_the_last_one(monkeypatch) -> None:
+    """While a picture is being drawn, polls get the one before (or nothing yet) at once; a
+    new one is drawn only once the last is EVERY seconds old."""
+    import threading
+
+    from dmt_plugins.studio import live
+    from dmt_plugins.studio.live import LivePictures, blank_svg
+
+    monkeypatch.setattr(live, "EVERY", 3600.0)  # no test depends on the clock
+
+    started, release = threading.Event(), threading.Event()
+    drawn = []
+
+    def slow(snapshot):
+        drawn.append(snapshot)
+        started.set()
+        release.wait(10)
+        return f"<svg>{snapshot}</svg>".encode()
+
+    pictures = LivePictures(slow)
+    worker = threading.Thread(target=pictures.picture, args=("run-001", lambda: 1))
+    worker.start()
+    assert started.wait(10)
+    assert [pictures.picture("run-001", lambda: 2) for _ in range(50)] == [None] * 50
+    release.set()
+    worker.join(10)
+    assert drawn == [1] and pictures.last("run-001") == b"<svg>1</svg>"
+    assert pictures.picture("run-001", lambda: 3) == b"<svg>1</svg>"  # under EVERY old
+    monkeypatch.setattr(live, "EVERY", 0.0)
+    assert pictures.picture("run-001", lambda: 4) == b"<svg>4</svg>"  # old enough: drawn again
+    assert blank_svg((4, 3)).startswith(b"<svg")
+    once = LivePictures(lambda a: b"final", once=True)
+    assert once.picture("run-002", lambda: 0) == b"final" and not once.claim("run-002")
+
+
+def test_a_server_that_stops_checkpoints_the_running_run(tmp_path: Path) -> None:
+    """Shutting down (what Ctrl-C and SIGTERM do to uvicorn) stops the running run at its next
+    step, checkpointed, so it can be resumed."""
+    import time
+
+    clips = tmp_path / "clips"
+    samples.write_demo_clip(clips / "fish", frames=6, size=64)
+    from dmt_plugins.studio.jobs import Runs
+
+    workspace = Workspace([clips], tmp_path / "work")
+    runs = Runs(workspace.work, reopen=workspace.open, close_wait=900)  # a busy machine is slow
+    with TestClient(create_app(workspace, runs=runs), base_url=LOCAL) as client:
+        clip = client.post("/api/clips/open", json={"path": "fish/frames"}).json()
+        body = {"frame": 0, "box": [5, 15, 55, 50], "points": []}
+        assert client.post(f"/api/clips/{clip['id']}/select", json=body).status_code == 200
+        options = {"iterations": 100000, "strokes": 3, "size": 64, "fps": 8}
+        run = client.post("/api/runs/new", json={"clip": clip["id"], "options": options}).json()
+        started = time.monotonic()
+        while client.get(f"/api/runs/{run['id']}").json()["iteration"] < 2:
+            assert time.monotonic() - started < 900, "the run never started"  # a hang guard
+            time.sleep(0.05)
+        assert runs.get(run["id"]).state == "running"
+    stopped = runs.get(run["id"])  # the server has shut down
+    assert stopped.state == "stopped" and stopped.iteration < 100000
+    assert (tmp_path / "work" / "runs" / run["id"] / "checkpoint.npz").is_file()

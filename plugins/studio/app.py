@@ -19,14 +19,12 @@ from typing import Any
 import numpy as np
 
 from dmt_core.errors import DmtError, InputError
-from dmt_plugins.studio import bodies, masks
+from dmt_plugins.studio import bodies, live, masks
 from dmt_plugins.studio.guard import Guard, GuardSettings
 from dmt_plugins.studio.jobs import Runs
 from dmt_plugins.studio.workspace import Workspace
 
 PAGE = Path(__file__).with_name("page")
-#: Snapshots of a running sketch are drawn at most this often, seconds.
-SNAPSHOT_EVERY = 1.0
 #: The measures two runs are compared by (docs/metrics.md).
 COMPARED = ("edge_chamfer_video", "jitter_video", "seam_ratio")
 
@@ -72,8 +70,22 @@ def create_app(
     ]
     settings = GuardSettings(token, frozenset(h.lower() for h in hosts))
     middleware = [Middleware(Guard, settings=settings)]
-    return Starlette(routes=routes, middleware=middleware, exception_handlers={
-        DmtError: _refused})  # fmt: skip
+    return Starlette(routes=routes, middleware=middleware, lifespan=_closing(runs),
+                     exception_handlers={DmtError: _refused})  # fmt: skip
+
+
+def _closing(runs: Runs):
+    """The app's lifespan: on shutdown the running run stops and checkpoints."""
+    import contextlib
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Any):
+        yield
+        from starlette.concurrency import run_in_threadpool
+
+        await run_in_threadpool(runs.close)
+
+    return lifespan
 
 
 async def _refused(request: Any, error: Exception):
@@ -88,7 +100,8 @@ class Api:
 
     def __init__(self, workspace: Workspace, runs: Runs) -> None:
         self.workspace, self.runs = workspace, runs
-        self._drawn: dict[str, tuple[float, bytes]] = {}
+        self._live = live.LivePictures()
+        self._final = live.LivePictures(live.final_svg, once=True)
         self._measures: dict[str, dict[str, Any]] = {}
 
     async def page(self, request: Any):
@@ -286,31 +299,30 @@ class Api:
         return JSONResponse(self.runs.resume(run, options).describe())
 
     async def sketch(self, request: Any):
-        """The run's sketch as an animated SVG: as it stands while it optimises (drawn from
-        the latest snapshot at most every :data:`SNAPSHOT_EVERY` s), else its result."""
-        import time
-
+        """The run's sketch as an animated SVG: as it stands while it optimises (a cheap
+        picture of the latest snapshot, :mod:`~dmt_plugins.studio.live`), else its result."""
         from starlette.concurrency import run_in_threadpool
         from starlette.responses import Response
 
         run = self.runs.get(request.path_params["run"])
         taken = run.snapshot
-        if taken is not None:
-            when, data = self._drawn.get(run.id, (0.0, b""))
-            if time.monotonic() - when >= SNAPSHOT_EVERY or not data:
-                data = await run_in_threadpool(_animated_svg, taken())
-                self._drawn[run.id] = (time.monotonic(), data)
-            return Response(data, media_type="image/svg+xml",
-                            headers={"Cache-Control": "no-store"})  # fmt: skip
         result = run.folder / "animation.dmt"
-        if not result.is_file():
-            if run.id in self._drawn:  # stopped: the sketch as it was last drawn
-                return Response(self._drawn[run.id][1], media_type="image/svg+xml")
-            raise DmtError(f"no sketch of {run.id} yet ({run.state})")
-        from dmt_core import SketchAnimation
+        if taken is not None:
+            data = await run_in_threadpool(self._live.picture, run.id, taken)
+        elif result.is_file():
+            from dmt_core import SketchAnimation
 
-        data = await run_in_threadpool(_animated_svg, SketchAnimation.load(result))
-        return Response(data, media_type="image/svg+xml", headers={"Cache-Control": "no-store"})
+            def finished() -> Any:
+                return SketchAnimation.load(result)
+
+            found = await run_in_threadpool(self._final.picture, run.id, finished)
+            data = found or self._live.last(run.id)  # the fitted one is being drawn
+        else:
+            data = self._live.last(run.id)  # stopped: the sketch as it was last drawn
+            if data is None:
+                raise DmtError(f"no sketch of {run.id} yet ({run.state})")
+        return Response(data or live.blank_svg(), media_type="image/svg+xml",
+                        headers={"Cache-Control": "no-store"})  # fmt: skip
 
     async def export(self, request: Any):
         from starlette.concurrency import run_in_threadpool
@@ -375,12 +387,6 @@ def _decoded_mask(data_url: str, size: tuple[int, int]) -> np.ndarray:
     image = image.resize(size, Image.Resampling.NEAREST)
     rgba = np.asarray(image)
     return (rgba[..., 3] > 127) & (rgba[..., :3].max(axis=-1) > 127)
-
-
-def _animated_svg(animation: Any) -> bytes:
-    from dmt_plugins.exporters.svg import AnimatedSvgExporter
-
-    return AnimatedSvgExporter().text(animation, animation.fps).encode("utf-8")
 
 
 def _exported(folder: Path, exporter: str, options: dict[str, Any]):

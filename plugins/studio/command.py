@@ -12,6 +12,9 @@ import click
 from dmt_core.errors import DmtError
 from dmt_plugins.studio.workspace import MAX_UPLOAD_MIB
 
+#: Seconds a stopping server gives the requests still open (a picture being drawn).
+SHUTDOWN_GRACE = 1
+
 INSTALL = "dmt studio needs the studio extra: pip install 'dmt-sketch[studio]'"
 
 
@@ -81,4 +84,6 @@ def studio(folders: tuple[Path, ...], host: str, port: int, token: str | None,
     query = f"/?token={token}" if token else "/"
     click.echo(f"dmt studio: http://{host}:{port}{query}  (clips under "
                f"{', '.join(map(str, workspace.roots))}; Ctrl-C stops)")  # fmt: skip
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    # Open requests get SHUTDOWN_GRACE s, then the running run checkpoints (Runs.close).
+    uvicorn.run(app, host=host, port=port, log_level="warning",
+                timeout_graceful_shutdown=SHUTDOWN_GRACE)  # fmt: skip

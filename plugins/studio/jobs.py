@@ -97,8 +97,10 @@ def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
 class Runs:
     """The queue of runs and the thread that works through it."""
 
-    def __init__(self, work: Path, reopen: Callable[[str], Clip] | None = None) -> None:
-        self.work = work
+    def __init__(
+        self, work: Path, reopen: Callable[[str], Clip] | None = None, close_wait: float = 3.0
+    ) -> None:
+        self.work, self.close_wait = work, close_wait
         self.runs: dict[str, Run] = {}
         self._queue: queue.Queue[Run] = queue.Queue()
         if reopen is not None:
@@ -164,6 +166,22 @@ class Runs:
         run.stop_asked.clear()
         self._queue.put(run)
         return run
+
+    def close(self) -> None:
+        """Stop every queued and running run (a running one checkpoints at its next step, as
+        the page's stop does) and wait up to ``close_wait`` seconds (3 by default: a step
+        takes a fraction of one) for the running one to: called when the server shuts down
+        (Ctrl-C, SIGTERM)."""
+        import time
+
+        for run in list(self.runs.values()):
+            if run.state in ("queued", "running"):
+                run.stop_asked.set()
+        deadline = time.monotonic() + self.close_wait
+        while time.monotonic() < deadline and any(
+            run.state == "running" for run in list(self.runs.values())
+        ):
+            time.sleep(0.05)
 
     def get(self, key: str) -> Run:
         try:
