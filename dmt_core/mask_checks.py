@@ -61,8 +61,9 @@ class MaskProblem:
     kind: str
     frames: tuple[int, ...]
 
-    def message(self) -> str:
-        """One line: what the masks do, in which frames, and what to do."""
+    def message(self, remedy: str = REMEDY) -> str:
+        """One line: what the masks do, in which frames, and what to do (``remedy``: the
+        command line's by default; the studio says it in the page's words)."""
         where = ("frame " if len(self.frames) == 1 else "frames ") + frame_runs(self.frames)
         said = {
             "empty": f"masks are empty in {where}",
@@ -72,7 +73,7 @@ class MaskProblem:
             "unsupported": f"masks hold under {SUPPORTED:.0%} of the object's point tracks in "
             f"{where} (they lost the object)",
         }[self.kind]
-        return f"{said}: {REMEDY}"
+        return f"{said}: {remedy}"
 
 
 #: The frames either side of a frame whose median area it is compared with: an object coming

@@ -396,3 +396,16 @@ def test_affected_frames_reach_the_neighbouring_keyframes() -> None:
     assert affected_frames([0], 8, 12) == (0, 12)
     assert affected_frames([5], 2, 12) == (0, 6)
     assert affected_frames([0, 4, 8], 4, 12) == (0, 9)  # a keyframe corrected again
+
+
+def test_mask_warnings_in_the_page_say_what_to_do_in_the_page() -> None:
+    from dmt_plugins.studio.masks import summary
+
+    masks = np.zeros((20, 48, 48), bool)
+    masks[:, 14:34, 14:34] = True  # a 20 px square...
+    masks[10:15] = False
+    masks[10:15, 21:27, 21:27] = True  # ...that shrinks to 6 px in frames 10-14
+    found = summary(masks)
+    assert [p["frames"] for p in found["problems"]] == [list(range(10, 15))]
+    said = found["problems"][0]["what"]
+    assert "correct its mask" in said and "--masks" not in said and "dmt mask" not in said

@@ -152,9 +152,17 @@ def _one_frame(frame: int):
     return FrameRange(frame, frame + 1)
 
 
+#: What a user does about failing masks in the page (the command line's says --masks DIR).
+PAGE_REMEDY = (
+    "pick one of those frames in the strip (red) and correct its mask with clicks or the brush: "
+    "it becomes a keyframe and the other frames follow it"
+)
+
+
 def summary(masks: np.ndarray) -> dict[str, Any]:
     """Each frame's share of the picture and the frames the checks flag, with why."""
-    problems = [{"frames": list(p.frames), "what": p.message()} for p in mask_problems(masks)]
+    problems = [{"frames": list(p.frames), "what": p.message(PAGE_REMEDY)}
+                for p in mask_problems(masks)]  # fmt: skip
     coverage = masks.reshape(len(masks), -1).mean(axis=1)
     return {"coverage": [round(float(c), 5) for c in coverage], "problems": problems}
 

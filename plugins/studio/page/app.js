@@ -29,6 +29,15 @@ async function api(path, body, raw) {
   return answer;
 }
 
+// A picture that fails to load (a frame not decoded yet, a run with no sketch yet) is hidden
+// rather than shown as a broken image; it shows again once a new source loads.
+document.addEventListener("error", (event) => {
+  if (event.target instanceof HTMLImageElement) event.target.classList.add("missing");
+}, true);
+document.addEventListener("load", (event) => {
+  if (event.target instanceof HTMLImageElement) event.target.classList.remove("missing");
+}, true);
+
 function say(text, error) {
   $("status").textContent = text;
   $("status").className = error ? "error" : "";
