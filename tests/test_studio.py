@@ -131,10 +131,19 @@ def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
     assert corrected.status_code == 200, corrected.text
     assert abs(corrected.json()["coverage"][4] - 0.5) < 0.01
     assert client.get("/api/clips").json()["open"][0]["keyframes"] == [0, 4]
+    # Clicks edit that mask where they are: - cuts the brushed half, + adds to the other.
     clicked = client.post(f"/api/clips/{clip['id']}/correct",
-                          json={"frame": 4, "points": [[40, 48, 1], [90, 5, 0]]})  # fmt: skip
+                          json={"frame": 4, "points": [[24, 48, 0], [72, 48, 1]]})  # fmt: skip
     assert clicked.status_code == 200, clicked.text
-    assert clicked.json()["coverage"][4] < 0.45  # the click segmentation replaced the brush
+    edited = (
+        np.asarray(
+            Image.open(io.BytesIO(client.get(f"/api/clips/{clip['id']}/masks/4.png").content))
+        )
+        > 127
+    )
+    assert not edited[48, 24] and edited[48, 72]
+    assert edited[:, :48].mean() > 0.5 and edited[:, 48:].mean() < 0.5  # only near the clicks
+    assert edited[:, :48].sum() < 96 * 48 and edited[:, 48:].any()
 
 
 @pytest.mark.parametrize(

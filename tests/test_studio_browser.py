@@ -76,7 +76,11 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
     assert report["compared"] == 5  # the two runs' measures, a row each
     assert report["resumed"] == 85  # run-002 went on from 75 to 85 iterations
     assert report["erased"] > 50  # the eraser took pixels out of frame 4's mask
-    assert report["errors"] == [], (report["errors"], report["refused"])
+    assert report["clickCut"] > 50  # a - click on the body took pixels out of frame 0's mask
+    assert "contradict each other" in report["contradiction"]  # said in the page
+    # The one refusal is the contradicting clicks' (a 400 the page shows); nothing else failed.
+    assert len(report["refused"]) == 1 and report["refused"][0].endswith("/correct"), report
+    assert all("status of 400" in e for e in report["errors"]), report["errors"]
     assert all(url.startswith(studio_url) for url in report["requests"]), report["requests"]
     shown = rlottie_frames(out / "sketch.json", (0,))[0]
     assert (shown < 230).sum() > 50  # the downloaded Lottie plays, with ink (thin at 64 px)

@@ -253,6 +253,23 @@ def segment(image: np.ndarray, selection: Selection) -> np.ndarray:
     return mask
 
 
+def edited_by_clicks(image: np.ndarray, mask: np.ndarray, selection: Selection) -> np.ndarray:
+    """(H, W) bool: ``mask`` corrected by ``selection``'s clicks and nothing else: each click's
+    region (:func:`clicked_regions`, sized by the box) joins the mask (+) or leaves it (-).
+    A correction the user clicks is then seen where it was clicked; segmenting the frame again
+    changed the mask everywhere, and on the demo fish a - click on the body grew it.
+
+    Raises:
+        InputError: the box or a click outside the frame, clicks that contradict each other.
+    """
+    height, width = image.shape[:2]
+    x0, y0, x1, y1 = _inside_frame(selection, width, height)
+    _check_clicks(selection, width, height)
+    radius = click_radius(x1 - x0, y1 - y0)
+    on, off = clicked_regions(image, selection, radius, CLICK_REACH * min(x1 - x0, y1 - y0))
+    return (mask | on) & ~off
+
+
 def _grabcut(
     image: np.ndarray,
     box: tuple[int, int, int, int],

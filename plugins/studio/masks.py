@@ -120,10 +120,16 @@ def _propagated(
 
 
 def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np.ndarray:
-    """Frame ``frame``'s mask segmented again from its current mask's box and ``points``."""
+    """Frame ``frame``'s mask corrected by ``points`` ([x, y, 1] on the object, [x, y, 0] off
+    it): with the clip's segmenter, segmented again from the mask's box and the clicks; else
+    each click's region joins or leaves the current mask, nothing else changing
+    (:func:`~dmt_plugins.maskers.select.edited_by_clicks`)."""
+    from dmt_plugins.maskers.select import Selection, edited_by_clicks
+
     current = load_mask(clip, frame)
     ys, xs = np.nonzero(current)
     on = [(x, y) for x, y, inside in points if inside]
+    off = [(x, y) for x, y, inside in points if not inside]
     if len(xs) == 0 and not on:
         raise InputError(f"frame {frame} has no mask to correct; click on the object (+) first")
     xs = np.concatenate([xs, [x for x, _ in on]])
@@ -132,6 +138,9 @@ def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np
     width, height = clip.video.size
     box = [max(0, xs.min() - margin), max(0, ys.min() - margin),
            min(width - 1, xs.max() + margin), min(height - 1, ys.max() + margin)]  # fmt: skip
+    if clip.segmenter is None:
+        selection = Selection(tuple(box), frame, tuple(on), tuple(off))
+        return edited_by_clicks(clip.video.frame(frame), current, selection)
     masks = _select_masker(clip, frame, box, points).masks(clip.video, _one_frame(frame))
     return np.asarray(masks[0], bool)
 

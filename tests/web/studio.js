@@ -55,16 +55,6 @@ async function statusSays(page, text, timeout = 60000) {
   await page.waitForFunction(() => [...document.querySelectorAll("#strip img")]
     .every((image) => image.complete && image.naturalWidth > 0));
   await shot("2-masks");
-
-  await page.locator("#scrub").evaluate((range) => {            // correct frame 4 by brush
-    range.value = "4";
-    range.dispatchEvent(new Event("input"));
-  });
-  await page.locator("input[name=tool][value=brush]").check();
-  await drag(page, [0.12, 0.52], [0.26, 0.55]);                 // over the fish's tail
-  await page.locator("#correct").click();
-  await statusSays(page, "corrected");
-  await shot("3-corrected");
   const inked = async () => {                                     // frame 4's mask, in pixels
     const src = (await page.locator("#mask-over").getAttribute("src"))
       .replace("view=tint", "view=mask");
@@ -80,6 +70,32 @@ async function statusSays(page, text, timeout = 60000) {
         .filter((v, i) => i % 4 === 0 && v > 127).length;
     }, src);
   };
+  // A click answers with a mask the user can see change: - on the body cuts it there.
+  const picked = await inked();
+  await page.locator("input[name=tool][value=off]").check();
+  await clickAt(page, [0.42, 0.5]);                              // where the + click was
+  await page.locator("#correct").click();
+  await statusSays(page, "corrected");
+  const clickCut = picked - await inked();
+  // Clicks that contradict each other are refused, and the page says so.
+  await page.locator("input[name=tool][value=on]").check();
+  await clickAt(page, [0.45, 0.5]);
+  await page.locator("input[name=tool][value=off]").check();
+  await clickAt(page, [0.45, 0.5]);
+  await page.locator("#correct").click();
+  await statusSays(page, "contradict each other");
+  const contradiction = await page.locator("#status").textContent();
+  await page.locator("#clear").click();
+
+  await page.locator("#scrub").evaluate((range) => {            // correct frame 4 by brush
+    range.value = "4";
+    range.dispatchEvent(new Event("input"));
+  });
+  await page.locator("input[name=tool][value=brush]").check();
+  await drag(page, [0.12, 0.52], [0.26, 0.55]);                 // over the fish's tail
+  await page.locator("#correct").click();
+  await statusSays(page, "corrected");
+  await shot("3-corrected");
   const before = await inked();
   await page.locator("input[name=tool][value=erase]").check();   // erase the tail again
   await drag(page, [0.1, 0.5], [0.3, 0.56]);
@@ -138,6 +154,6 @@ async function statusSays(page, text, timeout = 60000) {
   const resumed = +/ (\d+)\/\d+/.exec(await page.locator("#status").textContent())[1];
   fs.writeFileSync(path.join(spec.out, "report.json"), JSON.stringify({
     pictures: pictures.size, requests: seen.requests, errors: seen.errors, refused, compared,
-    erased, resumed }));
+    erased, resumed, clickCut, contradiction }));
   await browser.close();
 })().catch((error) => { console.error(error); process.exit(1); });
