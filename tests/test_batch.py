@@ -206,6 +206,11 @@ def test_the_live_line_names_each_running_clip_s_stage() -> None:
     assert line(counts, {}) == "clips: 2 done, 1 failed, 2 running"
 
 
+#: How long a test waits for a clip to reach a point before giving up: a guard against a hang
+#: only, never a timing the test depends on (beside a busy job, 120 s was not enough).
+HANG_GUARD_S = 900
+
+
 def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatch) -> None:
     """SIGKILL the real worker process once the clip has checkpointed: Ray retries the task on a
     new worker, which resumes; the result is byte-identical to an uninterrupted run."""
@@ -217,7 +222,7 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
     killed = []
 
     def kill_once_checkpointed() -> None:
-        deadline = time.time() + 120
+        deadline = time.time() + HANG_GUARD_S
         while time.time() < deadline and not killed:
             for folder in scratch.glob("*"):
                 if (folder / "out" / "checkpoint.npz").is_file() and (folder / "pid").is_file():
@@ -254,11 +259,11 @@ def test_a_terminated_driver_says_what_finished_and_the_same_command_resumes(cli
     command = [sys.executable, "-m", "dmt_cli", "batch", str(manifest), "-o", str(out), "-q",
                "--no-report", "--", *FAST]  # fmt: skip
     driver = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
+    deadline = time.time() + HANG_GUARD_S
     while not (out / "fish").is_dir() and time.time() < deadline and driver.poll() is None:
         time.sleep(0.1)
     driver.terminate()
-    _, stderr = driver.communicate(timeout=60)
+    _, stderr = driver.communicate(timeout=HANG_GUARD_S)
     assert driver.returncode == 130, stderr
     assert stderr.strip() == (
         f"Error: interrupted with 1 of 2 clips finished in {str(out)!r}: run the same command "
@@ -391,7 +396,7 @@ def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
     lost: list[str] = []
 
     def lose_the_node_once_checkpointed() -> None:
-        deadline = time.time() + 120
+        deadline = time.time() + HANG_GUARD_S
         while time.time() < deadline:
             for scratch, node in scratches.items():
                 if any(scratch.glob("*/out/checkpoint.npz")):

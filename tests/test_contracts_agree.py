@@ -116,7 +116,7 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
         "batch_frames": 3, "chunk_frames": 1, "weights": {"consistency": 0.0},
         "motion_weight": 0.25, "width_max": 2.0, "augmentations": 1, "cache_targets": False,
         "initialisation": "density", "targets": "frames",
-        "representation": "per-frame", "seed": 3, "device": "cpu:0",
+        "representation": "per-frame", "seed": 3, "device": "cpu:0", "accept_masks": True,
     }  # fmt: skip
     # loop takes the periodic basis and trajectories, which the values above change: alone.
     assert set(values) | {"loop"} == {f.name for f in fields}, "add the new field to this table"
