@@ -13,7 +13,9 @@ included) after 1, 2, 3 and 5 keyframes. ``--clicks`` runs the interactive proto
 the object's true box, then up to five clicks, each deepest in the larger of the largest missed
 and the largest false region of the mask so far (+ on missed, - on false): J after 0, 1, 2, 3
 and 5 clicks, the clicks whose own pixel ended on the wrong side, the clicks that lowered J;
-``--click-grid`` runs it per click-region setting and chooses one leave-one-out.
+``--click-grid`` runs it per click-region setting and chooses one leave-one-out;
+``--click-answer edit|first`` answers each click (or the later ones) by editing the mask where it
+is instead of segmenting again.
 ``--select`` scores frame 0's mask from the object's
 box alone (the masker ``select``) and from the box and two simulated clicks (one deepest in the
 largest missed region, one in the largest false one). F follows the DAVIS definition: boundary
@@ -181,11 +183,21 @@ def next_click(mask: np.ndarray, truth: np.ndarray) -> str | None:
     return None if best is None else f"{best[1]}{best[2][0]},{best[2][1]}"
 
 
-def click_protocol(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
+#: How a click is answered in the protocol: ``segment`` (the frame segmented again from the box
+#: and every click so far, what ``--box --point`` does), ``edit`` (the click's region joins or
+#: leaves the mask as it stands, what the studio's corrections do), ``first`` (the first click
+#: segments again, the later ones edit).
+CLICK_ANSWERS = ("segment", "edit", "first")
+
+
+def click_protocol(
+    clip: str, counts: tuple[int, ...] = (1, 2, 3, 5), answer: str = "segment"
+) -> dict:
     """J of frame 0's mask from the object's box, then after each simulated click (placed by
-    :func:`next_click` on the mask the clicks so far give); whether each click's own pixel
-    ends on its side, and how many clicks lowered J."""
-    from dmt_plugins.maskers.select import parse_selection, segment
+    :func:`next_click` on the mask the clicks so far give, answered as ``answer`` of
+    :data:`CLICK_ANSWERS` says); whether each click's own pixel ends on its side, and how many
+    clicks lowered J."""
+    from dmt_plugins.maskers.select import edited_by_clicks, parse_selection, segment
 
     frame, truth, box = first_frame_and_box(clip)
     mask = segment(frame, parse_selection(box, ""))
@@ -195,7 +207,11 @@ def click_protocol(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
         if click is None:
             break
         clicks.append(click)
-        mask = segment(frame, parse_selection(box, " ".join(clicks)))
+        chosen = parse_selection(box, " ".join(clicks))
+        if answer == "segment" or (answer == "first" and len(clicks) == 1):
+            mask = segment(frame, chosen)
+        else:
+            mask = edited_by_clicks(frame, mask, chosen)
         x, y = map(int, click[1:].split(","))
         unbound += int(mask[y, x] != (click[0] == "+"))
         falls += int(region_j(mask, truth) < scores[-1] - 1e-4)
@@ -331,6 +347,8 @@ def main() -> None:
     parser.add_argument("--select", action="store_true", help="also score box (+ clicks) masks")
     parser.add_argument("--clicks", action="store_true", help="also run the click protocol")
     parser.add_argument("--click-grid", action="store_true", help="... per click-region setting")
+    parser.add_argument("--click-answer", choices=CLICK_ANSWERS, default="segment",
+                        help="how the click protocol answers a click")  # fmt: skip
     parser.add_argument("--clips", default="", help="these DAVIS clips only (comma-separated)")
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
@@ -357,9 +375,10 @@ def main() -> None:
     if args.clicks:
         rows = []
         for clip in clips:
-            rows.append(click_protocol(clip))
+            rows.append(click_protocol(clip, answer=args.click_answer))
             print(json.dumps(rows[-1]), flush=True)
         result["clicks"] = {
+            "answer": args.click_answer,
             "clips": rows,
             "mean_J": {n: round(float(np.mean([r["J"][n] for r in rows])), 4)
                        for n in rows[0]["J"]},
