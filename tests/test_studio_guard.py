@@ -98,6 +98,8 @@ def test_the_pages_own_requests_pass_and_the_first_load_keeps_the_token(guarded)
     same_origin = {"Origin": LOCAL, "X-Dmt-Token": TOKEN}
     opened = client.post("/api/clips/open", json={"path": "fish/frames"}, headers=same_origin)
     assert opened.status_code == 200, opened.text
+    unknown = client.get("/api/clips/nope/frames/0.jpg")
+    assert unknown.status_code == 404 and "no clip 'nope'" in unknown.json()["error"]
     by_name = client.get("/api/clips", headers={"Host": "studio.lan:8765"})
     assert by_name.status_code == 200  # --allow-host studio.lan
     referred = client.post("/api/clips/open", json={"path": "fish/frames"},

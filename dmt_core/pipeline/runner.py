@@ -56,7 +56,9 @@ from dmt_core.video import Video
 
 @dataclass(frozen=True)
 class RunResult:
-    """animation: the result; outputs: the files written (animation first); record: run.json."""
+    """animation: the result; outputs: the animation and the exporters' files, what the user
+    asked for (the run's own files beside them, run.json, tracks.npz, masks.npz and the
+    checkpoint, are named in :mod:`~dmt_core.pipeline.names`); record: run.json's content."""
 
     animation: SketchAnimation
     outputs: list[Path]

@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 
 from dmt_core.errors import DmtError, InputError
+from dmt_core.pipeline.names import ANIMATION_NAME, MASKS_NAME, RECORD_NAME
 from dmt_plugins.studio import bodies, live, masks
 from dmt_plugins.studio.guard import Guard, GuardSettings
 from dmt_plugins.studio.jobs import Runs
-from dmt_plugins.studio.workspace import Workspace
+from dmt_plugins.studio.workspace import NotFound, Workspace
 
 PAGE = Path(__file__).with_name("page")
 #: The measures two runs are compared by (docs/metrics.md).
@@ -91,7 +92,7 @@ def _closing(runs: Runs):
 async def _refused(request: Any, error: Exception):
     from starlette.responses import JSONResponse
 
-    status = 404 if str(error).startswith(("no clip", "no run", "no file")) else 400
+    status = 404 if isinstance(error, NotFound) else 400
     return JSONResponse({"error": str(error)}, status)
 
 
@@ -266,9 +267,9 @@ class Api:
         from dmt_core.evaluation.evaluate import evaluate
         from dmt_core.pipeline.saved_masks import load_canvas_masks
 
-        record = json.loads((run.folder / "run.json").read_text())
-        canvas_masks, _ = load_canvas_masks(run.folder / "masks.npz")
-        scored = evaluate(SketchAnimation.load(run.folder / "animation.dmt"), run.clip.video,
+        record = json.loads((run.folder / RECORD_NAME).read_text())
+        canvas_masks, _ = load_canvas_masks(run.folder / MASKS_NAME)
+        scored = evaluate(SketchAnimation.load(run.folder / ANIMATION_NAME), run.clip.video,
                           get_plugin("rasterizer", "soft"), record=record,
                           canvas_masks=canvas_masks).as_dict()  # fmt: skip
         row = {"id": run.id, "clip": run.clip.name, "options": run.options,
@@ -306,7 +307,7 @@ class Api:
 
         run = self.runs.get(request.path_params["run"])
         taken = run.snapshot
-        result = run.folder / "animation.dmt"
+        result = run.folder / ANIMATION_NAME
         if taken is not None:
             data = await run_in_threadpool(self._live.picture, run.id, taken)
         elif result.is_file():
@@ -359,7 +360,7 @@ class Api:
         name = Path(request.path_params["name"]).name
         path = (run.folder / "exports" / name).resolve()
         if not path.is_relative_to(run.folder.resolve()) or not path.is_file():
-            raise DmtError(f"no file {name!r} in {run.id}'s exports")
+            raise NotFound(f"no file {name!r} in {run.id}'s exports")
         return FileResponse(path, filename=name)
 
 
@@ -401,7 +402,7 @@ def _exported(folder: Path, exporter: str, options: dict[str, Any]):
     if not plugin.suffix:
         raise InputError(f"the {exporter} exporter writes a folder; export it with dmt export")
     plugin.validate()
-    source = folder / "animation.dmt"
+    source = folder / ANIMATION_NAME
     if not source.is_file():
         raise InputError("the run has no animation yet; export it once it is done")
 

@@ -21,9 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import DmtError, InputError
+from dmt_core.pipeline.names import ANIMATION_NAME, CHECKPOINT_NAME
 from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressUpdate
-from dmt_plugins.studio.workspace import Clip
+from dmt_plugins.studio.workspace import Clip, NotFound
 
 #: The ``[run]`` settings the page sets (what a reopened run shows of its options).
 PAGE_OPTIONS = ("strokes", "iterations", "learning_rate", "size", "crop", "loop", "fps")
@@ -122,7 +123,7 @@ class Runs:
             folder = record_path.parent
             try:
                 record = json.loads(record_path.read_text())
-                source = SketchAnimation.load(folder / "animation.dmt").metadata["source"]
+                source = SketchAnimation.load(folder / ANIMATION_NAME).metadata["source"]
                 clip = reopen(source)
             except (DmtError, OSError, KeyError, ValueError):
                 continue
@@ -187,7 +188,7 @@ class Runs:
         try:
             return self.runs[key]
         except KeyError:
-            raise DmtError(f"no run {key!r}") from None
+            raise NotFound(f"no run {key!r}") from None
 
     def _work(self) -> None:
         while True:
@@ -203,7 +204,7 @@ class Runs:
 
         # A stopped run queued again continues from its checkpoint (a run stopped before it
         # optimised has none and starts again).
-        resume = (run.folder / "checkpoint.npz").exists()
+        resume = (run.folder / CHECKPOINT_NAME).exists()
         run.state = "running"
         choices = Choices.from_values({"run": run.options, "output": {"resume": resume}})
         try:

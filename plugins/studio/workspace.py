@@ -27,6 +27,10 @@ MASK_FOLDERS = ("mask", "masks")
 MAX_UPLOAD_MIB = 200
 
 
+class NotFound(InputError):
+    """What a request names (a clip, a run, a file) is not there: the studio answers 404."""
+
+
 class MaskingCancelled(InputError):
     """The user cancelled the masks being made (nothing of them was kept)."""
 
@@ -162,7 +166,7 @@ class Workspace:
         try:
             return self.clips[key]
         except KeyError:
-            raise InputError(f"no clip {key!r} is open; open it first") from None
+            raise NotFound(f"no clip {key!r} is open; open it first") from None
 
 
 def _frame_folder(path: Path) -> bool:
