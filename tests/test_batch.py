@@ -466,3 +466,17 @@ def test_the_driver_submits_only_a_few_clips_ahead(clips, tmp_path) -> None:
     settings = BatchSettings(max_in_flight=1, report=False)
     records = run_batch(jobs, tmp_path / "out", settings, lambda c, _: seen.append(c["running"]))
     assert [r.status for r in records] == ["done", "done"] and max(seen) == 1
+
+
+def test_embedded_ray_is_always_a_new_local_instance() -> None:
+    """No --address: never the cluster Ray's own file names (a dead one a killed run left)."""
+    from dmt_plugins.batch.cluster import _connect
+
+    calls = []
+
+    class FakeRay:
+        def init(self, **options):
+            calls.append(options)
+
+    _connect(FakeRay(), None)
+    assert calls[0]["address"] == "local" and calls[0]["num_cpus"] == os.cpu_count()

@@ -65,7 +65,10 @@ def ray_session(address: str | None) -> Iterator[Any]:
 def _connect(ray: Any, address: str | None) -> None:
     quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
     if not address:
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
+        # "local": always a new embedded instance. Without it Ray joins the cluster its
+        # /tmp/ray/ray_current_cluster file names, even a dead one a killed run left behind,
+        # and then refuses num_cpus (seen: a fresh-clone CI beside a killed one).
+        ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
         return
     if address != "auto":
         _check_reachable(address)
