@@ -213,3 +213,15 @@ def test_a_server_that_stops_checkpoints_the_running_run(tmp_path: Path) -> None
     stopped = runs.get(run["id"])  # the server has shut down
     assert stopped.state == "stopped" and stopped.iteration < 100000
     assert (tmp_path / "work" / "runs" / run["id"] / "checkpoint.npz").is_file()
+
+
+def test_a_body_over_the_limit_is_refused_before_it_is_read(guarded, monkeypatch) -> None:
+    from dmt_plugins.studio import bodies
+
+    client, _, work = guarded
+    monkeypatch.setattr(bodies, "MAX_JSON_BYTES", 1000)
+    big = b'{"path": "' + b"x" * 2000 + b'"}'
+    answer = client.post("/api/clips/open", content=big, headers={
+        "X-Dmt-Token": TOKEN, "Content-Type": "application/json"})  # fmt: skip
+    assert answer.status_code == 400 and "over 1000" in answer.json()["error"]
+    assert left_behind(work) == []

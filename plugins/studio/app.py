@@ -119,7 +119,7 @@ class Api:
     async def open_clip(self, request: Any):
         from starlette.responses import JSONResponse
 
-        body = bodies.json_object(await request.body())
+        body = await bodies.read_json(request)
         path = bodies.text(bodies.required(body, "path"), "path")
         return JSONResponse(self.workspace.open(path).describe())
 
@@ -192,7 +192,7 @@ class Api:
         from starlette.responses import JSONResponse
 
         clip = self.workspace.clip(request.path_params["clip"])
-        body = bodies.json_object(await request.body())
+        body = await bodies.read_json(request)
         frame = bodies.integer(bodies.required(body, "frame"), "frame")
         box = bodies.numbers(bodies.required(body, "box"), "box", 4)
         points = bodies.points(body.get("points", []))
@@ -205,10 +205,12 @@ class Api:
         from starlette.responses import JSONResponse
 
         clip = self.workspace.clip(request.path_params["clip"])
-        body = bodies.json_object(await request.body())
+        body = await bodies.read_json(request)
         frame = bodies.integer(bodies.required(body, "frame"), "frame")
         if "mask" in body:  # a brushed mask, as a PNG data URL
-            mask = _decoded_mask(bodies.text(body["mask"], "mask", 1 << 26), clip.video.size)
+            mask = _decoded_mask(
+                bodies.text(body["mask"], "mask", bodies.MAX_JSON_BYTES), clip.video.size
+            )
         else:
             points = bodies.points(bodies.required(body, "points"))
             mask = await run_in_threadpool(masks.corrected_by_clicks, clip, frame, points)
@@ -238,7 +240,7 @@ class Api:
     async def new_run(self, request: Any):
         from starlette.responses import JSONResponse
 
-        body = bodies.json_object(await request.body())
+        body = await bodies.read_json(request)
         clip = self.workspace.clip(bodies.text(bodies.required(body, "clip"), "clip", 64))
         options = body.get("options", {})
         if not isinstance(options, dict):
@@ -295,7 +297,7 @@ class Api:
         from starlette.responses import JSONResponse
 
         run = self.runs.get(request.path_params["run"])
-        body = bodies.json_object(await request.body(), empty_ok=True)
+        body = await bodies.read_json(request, empty_ok=True)
         options = bodies.mapping(body.get("options", {}), "options")
         return JSONResponse(self.runs.resume(run, options).describe())
 
@@ -330,7 +332,7 @@ class Api:
         from starlette.responses import JSONResponse
 
         run = self.runs.get(request.path_params["run"])
-        body = bodies.json_object(await request.body())
+        body = await bodies.read_json(request)
         exporter = bodies.text(bodies.required(body, "exporter"), "exporter", 64)
         name = _exported(run.folder, exporter, bodies.mapping(body.get("options", {}), "options"))
         written = await run_in_threadpool(name)

@@ -12,6 +12,23 @@ from dmt_core.errors import InputError
 
 #: Coordinates and frame numbers beyond this are no picture's.
 LARGEST = 1e7
+#: The largest JSON body read, bytes (a brushed mask of a 4K frame as a PNG data URL is a few
+#: MiB); a longer one is refused before it is read whole.
+MAX_JSON_BYTES = 32 * 2**20
+
+
+async def read_json(request: Any, empty_ok: bool = False) -> dict[str, Any]:
+    """The request's body as a JSON object (:func:`json_object`), read up to
+    :data:`MAX_JSON_BYTES`."""
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > MAX_JSON_BYTES:
+        raise InputError(f"the request body is {declared} bytes, over {MAX_JSON_BYTES}")
+    raw = bytearray()
+    async for chunk in request.stream():
+        raw += chunk
+        if len(raw) > MAX_JSON_BYTES:
+            raise InputError(f"the request body is over {MAX_JSON_BYTES} bytes")
+    return json_object(bytes(raw), empty_ok)
 
 
 def json_object(raw: bytes, empty_ok: bool = False) -> dict[str, Any]:
