@@ -134,20 +134,49 @@ def shape_strokes(
     strokes: int,
     rng: np.random.Generator,
     b: float,
-    shift: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Strokes laid along the object's shape on the first frame: its outline and structure
     lines (:mod:`dmt_core.pipeline.drawing`), one piece of line per stroke, spread evenly by
     arc length weighted ``(1 - b) + b x motion`` (so moving parts get more strokes, as the
     paper's motion-aware density gives them). Each cubic is fitted to its piece; each of its
     control points follows its nearest track. Returns track indices (S, P) and offsets from
-    them (S, P, 2), or None where the first frame has no lines (an empty mask). ``shift``
-    (a share of the spacing) moves every piece along: 0.5 lays the pieces halfway between the
-    unshifted ones (the spare strokes of :attr:`~dmt_core.pipeline.optimise.Problem.spares`).
+    them (S, P, 2), or None where the first frame has no lines (an empty mask).
 
     Args:
         frame: (S, S, 3) uint8 canvas frame; mask: (S, S) bool; motion: (S, S) in [0, 1].
     """
+    placed = _shape_placements(tracks, frame, mask, motion, strokes, rng, b, (0.0,))
+    return None if placed is None else placed[0]
+
+
+def shape_strokes_and_spares(
+    tracks: Tracks,
+    frame: np.ndarray,
+    mask: np.ndarray,
+    motion: np.ndarray,
+    strokes: int,
+    rng: np.random.Generator,
+    b: float,
+) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None:
+    """:func:`shape_strokes` and as many spare strokes, their pieces halfway between the
+    strokes' (the lines found and the spacing drawn once for both): the spares of
+    :attr:`~dmt_core.pipeline.optimise.Problem.spares`."""
+    placed = _shape_placements(tracks, frame, mask, motion, strokes, rng, b, (0.0, 0.5))
+    return None if placed is None else (placed[0], placed[1])
+
+
+def _shape_placements(
+    tracks: Tracks,
+    frame: np.ndarray,
+    mask: np.ndarray,
+    motion: np.ndarray,
+    strokes: int,
+    rng: np.random.Generator,
+    b: float,
+    shifts: tuple[float, ...],
+) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """The body of :func:`shape_strokes`: one placement per share of the spacing in
+    ``shifts`` that every piece is moved along, all with one draw of ``rng``."""
     from dmt_core.pipeline.drawing import object_size, outline_polylines, structure_lines
 
     lines = [(line, 1.0) for line in outline_polylines(mask)]
@@ -160,9 +189,15 @@ def shape_strokes(
     weighted = [(line, share * ((1 - b) + b * _at(motion, line))) for line, share in lines]
     # At least a pixel: an outline traced on pixels is off any smooth curve by up to ~0.7 px.
     tolerance = max(FIT_TOLERANCE * object_size(mask), 1.0)
-    spots = ((np.arange(strokes) + rng.uniform() + shift) / strokes) % 1.0
-    controls = np.stack([_fitting_cubic(*_sample(weighted, u), piece, tolerance) for u in spots])
-    return _follow_nearest(tracks, controls)
+    phase = rng.uniform()
+    placements = []
+    for shift in shifts:
+        spots = ((np.arange(strokes) + phase + shift) / strokes) % 1.0
+        controls = np.stack(
+            [_fitting_cubic(*_sample(weighted, u), piece, tolerance) for u in spots]
+        )
+        placements.append(_follow_nearest(tracks, controls))
+    return placements
 
 
 def _line_walks(lines: np.ndarray) -> list[np.ndarray]:

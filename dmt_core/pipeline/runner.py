@@ -30,7 +30,7 @@ from dmt_core.pipeline.initialise import (
     initial_coefficients,
     initial_strokes,
     motion_heatmap,
-    shape_strokes,
+    shape_strokes_and_spares,
     stroke_widths,
 )
 from dmt_core.pipeline.names import (
@@ -170,10 +170,12 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
     rng = np.random.default_rng(config.seed)
     first = canvas.frames[0]
     motion = motion_heatmap(canvas.tracks, config.size)
-    placed = None
+    placed = between = None
     if config.initialisation == "shape":
-        placed = shape_strokes(canvas.tracks, first, canvas.masks[0], motion, config.strokes,
-                               rng, config.motion_weight)  # fmt: skip
+        found = shape_strokes_and_spares(canvas.tracks, first, canvas.masks[0], motion,
+                                         config.strokes, rng, config.motion_weight)  # fmt: skip
+        if found is not None:
+            placed, between = found
     if placed is None:  # the paper's density, also where the first frame shows no shape
         saliency = plugins.encoder.saliency(first)
         density = density_map(first, saliency, motion, canvas.masks[0], config.motion_weight)
@@ -182,13 +184,8 @@ def initial_problem(canvas: Canvas, plugins: Plugins, config: RunConfig) -> tupl
     degree = config.degree or default_degree(len(canvas.frames))
     coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis)
     spares = None
-    if config.initialisation == "shape" and placed is not None:
-        # The same first draw of the seed as the strokes', so the spares lie between them.
-        between = shape_strokes(canvas.tracks, first, canvas.masks[0], motion, config.strokes,
-                                np.random.default_rng(config.seed), config.motion_weight,
-                                shift=0.5)  # fmt: skip
-        if between is not None:
-            spares = initial_coefficients(canvas.tracks, *between, degree, config.basis)
+    if between is not None:
+        spares = initial_coefficients(canvas.tracks, *between, degree, config.basis)
     widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
     if canvas.loop:  # the closing frame is the first: no width jump at the seam
         widths[-1] = widths[0]
