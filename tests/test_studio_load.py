@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 import threading
 import time
 from pathlib import Path
@@ -25,16 +24,11 @@ from hypothesis import strategies as st
 
 from dmt_plugins.studio.app import create_app
 from dmt_plugins.studio.workspace import Workspace
+from tests.test_studio_browser import free_port
 
 TOKEN = "load-token"
 HEADERS = {"X-Dmt-Token": TOKEN}
 JSON = {**HEADERS, "Content-Type": "application/json"}
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
