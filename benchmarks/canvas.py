@@ -84,7 +84,7 @@ def contact_sheet(clip: str, scratch: Path, into: Path, frames: int = 6) -> Path
 
     from dmt_core import SketchAnimation, get_plugin
     from dmt_core.evaluation.evaluate import render_ink
-    from dmt_core.placement import in_video_frame
+    from dmt_core.pipeline.placement import in_video_frame
 
     rows = []
     for crop in CANVASES:

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dmt_core import get_plugin, samples
+from dmt_core import get_plugin
+from dmt_core.data import samples
 
 DAVIS = Path(__file__).resolve().parents[2] / "shared/data/davis"
 FRAMES = (0, 3, 6, 9)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dmt_core.trajectory import default_degree, evaluate, fit
+from dmt_core.motion.trajectory import default_degree, evaluate, fit
 
 DEFAULT_TRACKS = (
     Path(__file__).resolve().parents[2] / "shared/data/render3d/Fox_Survey_long/tracks.npz"

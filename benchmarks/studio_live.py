@@ -25,7 +25,7 @@ RESULTS = Path("benchmarks/results/studio_live.json")
 def serve(root: Path, frames: int):
     import uvicorn
 
-    from dmt_core import samples
+    from dmt_core.data import samples
     from dmt_plugins.studio.app import create_app
     from dmt_plugins.studio.workspace import Workspace
 

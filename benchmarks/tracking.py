@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from dmt_core import Video, get_plugin
-from dmt_core.frames import FrameRange
-from dmt_core.video import ImageFolder
+from dmt_core.data.frames import FrameRange
+from dmt_core.data.video import ImageFolder
 
 DATA = Path(__file__).resolve().parents[2] / "shared/data"
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey", "Fox_Survey_long")

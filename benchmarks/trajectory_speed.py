@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from measure import median_ms
 
-from dmt_core.bases import BASES, basis_matrix
-from dmt_core.trajectory import control_points
+from dmt_core.motion.bases import BASES, basis_matrix
+from dmt_core.motion.trajectory import control_points
 
 STROKES, POINTS, DEGREE, FRAMES = 64, 4, 200, 400
 

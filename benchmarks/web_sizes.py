@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.keyframes import DEFAULT_TOLERANCE
@@ -105,7 +105,7 @@ def motion_floor(animation: SketchAnimation, fps: float, tolerance: float) -> fl
 
 EARLIER_BUILD = """
 import sys
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter
 animation = SketchAnimation.load(sys.argv[1])

@@ -1,6 +1,6 @@
 """Command-line options derived from a settings dataclass (``RunConfig``), field by field.
 
-Each field declared with :func:`dmt_core.options.option` becomes one option: ``--field-name``
+Each field declared with :func:`dmt_core.plugin.options.option` becomes one option: ``--field-name``
 (or the field's ``flag``), its help and default from the declaration, a choice list for a
 ``Literal``, an on/off pair for a bool, ``NAME=W`` (repeatable) for a mapping. Every option
 defaults to "not given" so that a ``--config`` table can sit between the declared default and
@@ -17,9 +17,9 @@ from typing import Any, Literal, get_args, get_origin
 
 import click
 
-from dmt_core.frames import FrameRange
-from dmt_core.options import format_value, type_name
+from dmt_core.data.frames import FrameRange
 from dmt_core.pipeline.run_options import flag_name
+from dmt_core.plugin.options import format_value, type_name
 
 
 class FrameRangeType(click.ParamType):

@@ -53,12 +53,12 @@ def eval_command(
 ) -> None:
     """Score ANIMATION (a .dmt file) against VIDEO: jitter, popping, flicker, track adherence,
     edge fidelity, encoder similarity (definitions: docs/metrics.md)."""
-    from dmt_core.animation import SketchAnimation
+    from dmt_core.data.animation import SketchAnimation
+    from dmt_core.data.tracks import Tracks
+    from dmt_core.data.video import Video
     from dmt_core.evaluation import evaluate, read_record
     from dmt_core.evaluation.evaluate import MEASURES
     from dmt_core.pipeline.config import resolve_device
-    from dmt_core.tracks import Tracks
-    from dmt_core.video import Video
 
     selection = choices_from_params(plugin_params, types=("encoder", "rasterizer", "masker"))
     selection.check(["rasterizer", *([] if no_encoder else ["encoder"]),

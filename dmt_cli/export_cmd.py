@@ -33,8 +33,8 @@ def export(
     **params: object,
 ) -> None:
     """Export ANIMATION (a native .dmt file) with one or more --exporter plugins."""
-    from dmt_core.animation import SketchAnimation
-    from dmt_core.export import export_animation, output_paths
+    from dmt_core.data.animation import SketchAnimation
+    from dmt_core.pipeline.export import export_animation, output_paths
 
     settings = output_settings(params)
     choices = choices_from_params(params, types=("exporter",))

@@ -156,7 +156,7 @@ def shadowing_problem(name: str) -> str | None:
 
 def _plugin_commands() -> dict[str, str]:
     """Name -> summary of the commands plugins registered (not shadowing a builtin)."""
-    from dmt_core.registry import COMMAND, default_registry
+    from dmt_core.plugin.registry import COMMAND, default_registry
 
     records = default_registry().records(COMMAND)
     return {r.name: r.summary for r in records if shadowing_problem(r.name) is None}
@@ -165,7 +165,7 @@ def _plugin_commands() -> dict[str, str]:
 def _load_plugin_command(name: str) -> click.Command:
     """The plugin's real command, imported now; one line if it is broken."""
     from dmt_core.errors import PluginError
-    from dmt_core.registry import default_registry
+    from dmt_core.plugin.registry import default_registry
 
     try:
         return default_registry().command(name)  # type: ignore[no-any-return]

@@ -9,8 +9,8 @@ import click
 from dmt_cli.config_options import fps_option, frames_option
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import choices_from_params, mask_options, plugin_options
-from dmt_core.frames import FrameRange
-from dmt_core.video import mask_file_names
+from dmt_core.data.frames import FrameRange
+from dmt_core.data.video import mask_file_names
 
 
 @click.command(name="mask", short_help="Write the masks a run would use, one PNG per frame.")
@@ -53,10 +53,10 @@ def mask(
     import cv2
     import numpy as np
 
-    from dmt_core.atomic import atomic_path, check_writable
+    from dmt_core.data.atomic import atomic_path, check_writable
+    from dmt_core.data.video import Video
     from dmt_core.pipeline.prepare import object_masks
-    from dmt_core.preview import write_mask_preview
-    from dmt_core.video import Video
+    from dmt_core.pipeline.preview import write_mask_preview
 
     selection = choices_from_params(plugin_params, types=("masker",))
     selection.check(["masker"], masks_given=mask is not None or masks is not None)

@@ -10,9 +10,9 @@ from pathlib import Path
 import click
 
 from dmt_core.errors import PluginError
-from dmt_core.interfaces import COMMAND, REGISTERED_KINDS
-from dmt_core.options import describe_options, format_value
-from dmt_core.registry import PluginRecord, default_registry
+from dmt_core.plugin.interfaces import COMMAND, REGISTERED_KINDS
+from dmt_core.plugin.options import describe_options, format_value
+from dmt_core.plugin.registry import PluginRecord, default_registry
 
 
 class PluginsGroup(click.Group):

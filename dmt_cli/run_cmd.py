@@ -174,7 +174,7 @@ DEMO_FPS = 12.0
 @run_options
 def demo(output: Path, **params: Any) -> None:
     """Run the whole default pipeline on a generated clip (no data, no downloads)."""
-    from dmt_core.samples import write_demo_clip
+    from dmt_core.data.samples import write_demo_clip
 
     frames, masks = write_demo_clip(output / "clip")
     params["force"] = True  # the demo's folder is its own: always replaced

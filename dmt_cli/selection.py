@@ -35,10 +35,10 @@ from typing import Any, TypeVar
 import click
 
 from dmt_core.errors import DmtError, OptionError
-from dmt_core.interfaces import PLUGIN_TYPES
 from dmt_core.pipeline.run_options import put_option, select_object
 from dmt_core.pipeline.selection import Choices
-from dmt_core.registry import default_registry
+from dmt_core.plugin.interfaces import PLUGIN_TYPES
+from dmt_core.plugin.registry import default_registry
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -171,7 +171,7 @@ def choices_from_params(
 def _read_config(path: Path | None) -> dict[str, Any]:
     if path is None:
         return {}
-    from dmt_core.text_files import read_toml
+    from dmt_core.data.text_files import read_toml
 
     try:
         return read_toml(Path(path), repr(str(path)))

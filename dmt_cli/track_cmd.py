@@ -9,14 +9,14 @@ import click
 from dmt_cli.config_options import fps_option, frames_option
 from dmt_cli.progress import RichProgress
 from dmt_cli.selection import choices_from_params, mask_options, plugin_options
-from dmt_core.frames import FrameRange
+from dmt_core.data.frames import FrameRange
 
 
 def read_queries(path: Path):
     """(N, 3) float32 queries (t, x, y) from an npz (key ``queries``) or a CSV ``t,x,y``."""
     import numpy as np
 
-    from dmt_core.archive import read_arrays
+    from dmt_core.data.archive import read_arrays
     from dmt_core.errors import DmtError, FormatError, InputError
 
     if not path.is_file():
@@ -89,11 +89,11 @@ def track(
     **plugin_params: object,
 ) -> None:
     """Track points through VIDEO (a video file or a folder of frames) and write TRACKS.npz."""
-    from dmt_core.atomic import check_writable
-    from dmt_core.mask_checks import warn_about
+    from dmt_core.data.atomic import check_writable
+    from dmt_core.data.video import Video
+    from dmt_core.pipeline.mask_checks import warn_about
     from dmt_core.pipeline.prepare import object_masks
-    from dmt_core.preview import write_track_preview
-    from dmt_core.video import Video
+    from dmt_core.pipeline.preview import write_track_preview
 
     selection = choices_from_params(plugin_params, types=("tracker", "masker"))
     selection.check(["tracker"] + (["masker"] if "masker" in selection.names else []))

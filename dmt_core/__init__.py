@@ -6,24 +6,25 @@ never imports torch.
 
 from __future__ import annotations
 
-from dmt_core.hookspecs import hookimpl
-from dmt_core.lazy import lazy_exports
+from dmt_core import old_paths
+from dmt_core.plugin.hookspecs import hookimpl
+from dmt_core.plugin.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "Tracks": "dmt_core.tracks",
-    "Video": "dmt_core.video",
-    "FrameRange": "dmt_core.frames",
-    "SketchAnimation": "dmt_core.animation",
-    "list_plugins": "dmt_core.registry",
-    "get_plugin": "dmt_core.registry",
-    "PluginRecord": "dmt_core.registry",
-    "Registry": "dmt_core.registry",
-    "Encoding": "dmt_core.interfaces",
-    "LossContext": "dmt_core.interfaces",
-    "PLUGIN_TYPES": "dmt_core.interfaces",
-    "option": "dmt_core.options",
+    "Tracks": "dmt_core.data.tracks",
+    "Video": "dmt_core.data.video",
+    "FrameRange": "dmt_core.data.frames",
+    "SketchAnimation": "dmt_core.data.animation",
+    "list_plugins": "dmt_core.plugin.registry",
+    "get_plugin": "dmt_core.plugin.registry",
+    "PluginRecord": "dmt_core.plugin.registry",
+    "Registry": "dmt_core.plugin.registry",
+    "Encoding": "dmt_core.plugin.interfaces",
+    "LossContext": "dmt_core.plugin.interfaces",
+    "PLUGIN_TYPES": "dmt_core.plugin.interfaces",
+    "option": "dmt_core.plugin.options",
     "ProgressUpdate": "dmt_core.progress",
     "ProgressStage": "dmt_core.progress",
     "DmtError": "dmt_core.errors",
@@ -41,3 +42,4 @@ __all__ = ["__version__", "hookimpl", *_EXPORTS]
 
 
 __getattr__, __dir__ = lazy_exports("dmt_core", _EXPORTS, globals())
+old_paths.install()

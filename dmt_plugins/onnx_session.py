@@ -50,7 +50,7 @@ def parse_model(path: str | Path, what: str) -> tuple[Any, bool]:
     after the file's size (before parsing) and its graph's size (before any session)."""
     import onnx
 
-    from dmt_core.archive import size_text
+    from dmt_core.data.archive import size_text
 
     size = Path(path).stat().st_size
     if size > MAX_MODEL_BYTES:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from dmt_core.registry import default_registry
+from dmt_core.plugin.registry import default_registry
 
 pytest_plugins = ["pytester"]
 

@@ -17,9 +17,9 @@ import numpy as np
 import torch
 
 from dmt_core import SketchAnimation
-from dmt_core.frames import WHOLE
-from dmt_core.interfaces import Encoding, LossContext
-from dmt_core.tracks import Tracks
+from dmt_core.data.frames import WHOLE
+from dmt_core.data.tracks import Tracks
+from dmt_core.plugin.interfaces import Encoding, LossContext
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.raster import GifExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter

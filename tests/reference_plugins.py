@@ -14,10 +14,12 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import (
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import atomic_path
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
+from dmt_core.plugin.interfaces import (
     BaseEncoder,
     BaseExporter,
     BaseLoss,
@@ -26,10 +28,8 @@ from dmt_core.interfaces import (
     Encoding,
     LossContext,
 )
-from dmt_core.options import option
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 
 
 @dataclass(frozen=True)

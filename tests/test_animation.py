@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import FormatError, InputError, ShapeError, SketchAnimation, samples
-from dmt_core.animation import FORMAT_VERSION
+from dmt_core import FormatError, InputError, ShapeError, SketchAnimation
+from dmt_core.data import samples
+from dmt_core.data.animation import FORMAT_VERSION
 
 
 def test_round_trip_is_exact(tmp_path: Path) -> None:

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import SketchAnimation, Tracks, samples
-from dmt_core.archive import ArchiveLimits, read_arrays, size_text
+from dmt_core import SketchAnimation, Tracks
+from dmt_core.data import samples
+from dmt_core.data.archive import ArchiveLimits, read_arrays, size_text
 from dmt_core.errors import FormatError
 from tests.hostile import bomb, forged, npy_header, write_npy
 

@@ -5,11 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import InputError, OutputExistsError, ShapeError, samples
-from dmt_core.atomic import atomic_path
-from dmt_core.checks import check_shape
-from dmt_core.export import export_animation, output_paths
+from dmt_core import InputError, OutputExistsError, ShapeError
+from dmt_core.data import samples
+from dmt_core.data.atomic import atomic_path
+from dmt_core.pipeline.export import export_animation, output_paths
 from dmt_core.progress import ProgressStage, ProgressUpdate
+from dmt_core.shape_checks import check_shape
 from dmt_plugins.exporters.native import NativeExporter
 
 
@@ -46,7 +47,7 @@ def test_directory_outputs_replace_atomically(tmp_path: Path) -> None:
 
 def test_an_output_name_depends_on_its_exporter_alone() -> None:
     """One rule: ``stem + suffix``; the overlay is sketch-overlay.mp4 with or without mp4."""
-    from dmt_core.registry import get_plugin
+    from dmt_core.plugin.registry import get_plugin
 
     def names(*chosen: str) -> list[str]:
         exporters = [get_plugin("exporter", name) for name in chosen]

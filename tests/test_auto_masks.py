@@ -13,7 +13,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import Video, samples
+from dmt_core import Video
+from dmt_core.data import samples
 from dmt_core.notes import collect_notes
 from dmt_core.testing import MaskerContract
 from dmt_core.testing.maskers import region_j

@@ -18,7 +18,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, samples
+from dmt_core import SketchAnimation
+from dmt_core.data import samples
 
 
 def _write_mp4(path: Path, frames: list[np.ndarray], fps: float = 8) -> Path:

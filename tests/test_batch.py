@@ -18,7 +18,7 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import samples
+from dmt_core.data import samples
 from dmt_core.errors import DmtError, InputError
 from dmt_plugins.batch.command import run_options
 from dmt_plugins.batch.manifest import read_jobs

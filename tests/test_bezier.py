@@ -1,11 +1,11 @@
-"""The cubic Bezier weights every stroke is sampled with (dmt_core/bezier.py)."""
+"""The cubic Bezier weights every stroke is sampled with (dmt_core/motion/bezier.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
 
-from dmt_core.bezier import cubic_weights
+from dmt_core.motion.bezier import cubic_weights
 
 
 def test_the_weights_sum_to_one_and_hit_the_end_points() -> None:

@@ -10,13 +10,14 @@ import torch
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, Tracks, samples
-from dmt_core.canvas_box import CanvasBox
-from dmt_core.canvas_path import CanvasPath, carry
+from dmt_core import SketchAnimation, Tracks
+from dmt_core.data import samples
 from dmt_core.errors import FormatError
+from dmt_core.motion.canvas_box import CanvasBox
+from dmt_core.motion.canvas_path import CanvasPath, carry
+from dmt_core.motion.trajectory import evaluate
 from dmt_core.pipeline.follow import follow_path, within_limits
-from dmt_core.placement import in_video_frame
-from dmt_core.trajectory import evaluate
+from dmt_core.pipeline.placement import in_video_frame
 
 SIZE = 64
 

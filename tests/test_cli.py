@@ -10,7 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, __version__, samples
+from dmt_core import SketchAnimation, __version__
+from dmt_core.data import samples
 from tests.conftest import make_distribution
 
 RECORD_KEYS = ["type", "name", "summary", "distribution", "version", "status"]
@@ -218,7 +219,7 @@ def test_cli_import_loads_no_plugin_and_listing_imports_no_torch() -> None:
     code = (
         "import sys\n"
         "import dmt_cli.main\n"
-        "from dmt_core.registry import default_registry\n"
+        "from dmt_core.plugin.registry import default_registry\n"
         "assert not default_registry()._loaded, 'plugins loaded at import time'\n"
         "from click.testing import CliRunner\n"
         "for args in (['--help'], ['plugins', '--json'], ['plugins'], ['export', '--help']):\n"

@@ -7,8 +7,8 @@ import pytest
 BROKEN_EXPORTER = '''
 import os
 from dataclasses import dataclass
-from dmt_core.interfaces import BaseExporter
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseExporter
+from dmt_core.plugin.options import option
 from dmt_core.testing import ExporterContract, ReadBack
 
 
@@ -41,7 +41,7 @@ class TestSloppy(ExporterContract):
 
 BROKEN_MASKER = """
 import numpy as np
-from dmt_core.interfaces import BaseMasker
+from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.testing import MaskerContract
 
 
@@ -126,7 +126,7 @@ def test_shared_checks_catch_bad_declarations(pytester: pytest.Pytester) -> None
 
 BROKEN_OPTIONALS = """
 import torch
-from dmt_core.interfaces import BaseEncoder, BaseRasterizer, Encoding
+from dmt_core.plugin.interfaces import BaseEncoder, BaseRasterizer, Encoding
 from dmt_core.testing import EncoderContract, RasterizerContract
 
 

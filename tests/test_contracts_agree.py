@@ -18,7 +18,8 @@ from click.testing import CliRunner
 
 from dmt_cli.config_options import option_names
 from dmt_cli.main import cli
-from dmt_core import FrameRange, Tracks, Video, samples
+from dmt_core import FrameRange, Tracks, Video
+from dmt_core.data import samples
 from dmt_core.pipeline import Plugins, RunConfig, run
 from dmt_core.testing.inputs import CountingVideo
 

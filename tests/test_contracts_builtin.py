@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 from dmt_core.testing import ExporterContract, MaskerContract, samples
 from dmt_plugins.exporters.native import NativeExporter
 from dmt_plugins.maskers.files import FileMasker

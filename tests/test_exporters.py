@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dmt_core import SketchAnimation, samples
+from dmt_core import SketchAnimation
+from dmt_core.data import samples
 from dmt_core.testing import ExporterContract
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frames import sample

@@ -21,7 +21,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from dmt_core import SketchAnimation, Tracks, samples
+from dmt_core import SketchAnimation, Tracks
+from dmt_core.data import samples
 from dmt_core.errors import DmtError
 
 SMALL, LARGE = 30, 2000

@@ -100,7 +100,7 @@ def test_vertex_text_files_are_bounded(tmp_path: Path, monkeypatch) -> None:
 
 
 def test_configs_and_records_are_bounded(tmp_path: Path, monkeypatch) -> None:
-    from dmt_core import text_files
+    from dmt_core.data import text_files
     from dmt_core.errors import FormatError
 
     deep_toml = tmp_path / "deep.toml"

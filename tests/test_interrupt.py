@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from dmt_core import samples
+from dmt_core.data import samples
 
 
 def test_sigterm_while_tracking_leaves_nothing(tmp_path: Path) -> None:

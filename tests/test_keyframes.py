@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import SketchAnimation, samples
+from dmt_core import SketchAnimation
+from dmt_core.data import samples
 from dmt_plugins.exporters.frames import sample
 from dmt_plugins.exporters.keyframes import Easing, Written, fit_keyframes
 from dmt_plugins.exporters.lottie import LottieExporter

@@ -12,8 +12,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import samples
-from dmt_core.mask_checks import MaskProblem, frame_runs, mask_problems, track_support
+from dmt_core.data import samples
+from dmt_core.pipeline.mask_checks import MaskProblem, frame_runs, mask_problems, track_support
 
 
 def squares(sides: list[int], size: int = 48) -> np.ndarray:
@@ -153,8 +153,8 @@ def test_a_run_on_masks_wrong_in_most_frames_stops_before_optimising(tmp_path: P
 
 def test_keyframe_maskers_trust_the_users_frames(tmp_path: Path) -> None:
     from dmt_core import get_plugin
-    from dmt_core.frames import FrameRange
-    from dmt_core.video import Video
+    from dmt_core.data.frames import FrameRange
+    from dmt_core.data.video import Video
 
     frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=8, size=64)
     keys = tmp_path / "keys"

@@ -145,7 +145,7 @@ def clip_and_animation(tmp_path_factory: pytest.TempPathFactory):
     t = np.linspace(0, 1, 8)
     import torch
 
-    from dmt_core.fitting import fit
+    from dmt_core.motion.fitting import fit
 
     shake = np.where(np.arange(8) % 2, 1.5, -1.5)[:, None, None]
     path = line[None] + 14 * t[:, None, None] + shake  # (T, P, 2)

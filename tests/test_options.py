@@ -8,7 +8,7 @@ from typing import Literal
 import pytest
 
 from dmt_core import OptionError
-from dmt_core.options import build_options, describe_options, format_value, option
+from dmt_core.plugin.options import build_options, describe_options, format_value, option
 
 
 class Mode(enum.Enum):

@@ -10,7 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, Tracks, samples
+from dmt_core import SketchAnimation, Tracks
+from dmt_core.data import samples
 from dmt_core.pipeline.initialise import motion_weights, stroke_widths, xdog
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "-q"]
@@ -92,8 +93,8 @@ def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> N
 def test_target_cache_keeps_frames_within_its_budget() -> None:
     import torch
 
-    from dmt_core.interfaces import Encoding
     from dmt_core.pipeline.optimise import TargetCache
+    from dmt_core.plugin.interfaces import Encoding
 
     def encoding(values: list[float]) -> Encoding:  # 2 rows; 8 + 4 x 4 = 24 bytes a row
         rows = torch.tensor(values).view(2, 1)
@@ -290,8 +291,8 @@ def test_per_frame_storage_interpolates_long_clips() -> None:
     clip, and stays between them (one coefficient per frame missed by 4891 px at 289 frames)."""
     import torch
 
+    from dmt_core.motion.trajectory import evaluate
     from dmt_core.pipeline.per_frame import interpolating_spline
-    from dmt_core.trajectory import evaluate
 
     for frames in (8, 104, 289):
         times = torch.linspace(0, 1, frames, dtype=torch.float64)

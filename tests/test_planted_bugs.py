@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from dmt_core.interfaces import PLUGIN_TYPES
+from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from tests.planted_bugs import PLANTED, Planted, run_check
 
 

@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 import torch
 
-from dmt_core import get_plugin, samples
+from dmt_core import get_plugin
+from dmt_core.data import samples
+from dmt_core.data.video import Video
 from dmt_core.errors import DmtError
-from dmt_core.interfaces import BaseLoss
 from dmt_core.pipeline import OptimisationStopped, Plugins, RunConfig, run
 from dmt_core.pipeline.optimise import MAX_FAILED_STEPS
-from dmt_core.video import Video
+from dmt_core.plugin.interfaces import BaseLoss
 
 
 class PoisonedLoss(BaseLoss):

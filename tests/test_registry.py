@@ -6,14 +6,14 @@ from pathlib import Path
 import pytest
 
 from dmt_core import PluginConflictError, PluginError, UnknownPluginError, get_plugin, list_plugins
-from dmt_core.registry import Registry
+from dmt_core.plugin.registry import Registry
 from tests.conftest import make_distribution
 
 EXPORTER_SOURCE = """
 from dataclasses import dataclass
 from dmt_core import hookimpl
-from dmt_core.interfaces import BaseExporter
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseExporter
+from dmt_core.plugin.options import option
 
 
 @dataclass(frozen=True)
@@ -248,7 +248,7 @@ def test_isolated_registry_and_late_additions() -> None:
 def test_a_loss_without_call_is_refused() -> None:
     """``hasattr(cls, "__call__")`` is true of every class; the members are looked up in the
     classes' own dictionaries."""
-    from dmt_core.validation import plugin_problems
+    from dmt_core.plugin.validation import plugin_problems
 
     class NotCallable:
         name = "not-callable"
@@ -285,7 +285,8 @@ for target in json.loads(sys.argv[1]):
     module, _, name = target.partition(":")
     cls = getattr(importlib.import_module(module), name)
     found[target] = [getattr(cls, "name", None), getattr(cls, "summary", None)]
-assert "dmt_core.registry" not in sys.modules or sys.modules["dmt_core.registry"]._default is None
+registry = sys.modules.get("dmt_core.plugin.registry")
+assert registry is None or registry._default is None
 print(json.dumps(found))
 """
     result = subprocess.run(
@@ -297,7 +298,7 @@ print(json.dumps(found))
 
 def test_every_kind_has_its_hookspec() -> None:
     """KINDS names each kind's hook; each is a documented hookspec (and commands' too)."""
-    from dmt_core import hookspecs
+    from dmt_core.plugin import hookspecs
 
     for hook in hookspecs.HOOK_TYPES:
         function = getattr(hookspecs, hook, None)

@@ -14,7 +14,8 @@ from click.testing import CliRunner
 from PIL import Image
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, get_plugin, samples
+from dmt_core import SketchAnimation, get_plugin
+from dmt_core.data import samples
 from dmt_core.evaluation.evaluate import render_ink
 
 WEB = Path(__file__).parent / "web"

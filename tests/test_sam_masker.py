@@ -15,10 +15,10 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
+from dmt_core.data.video import Video
 from dmt_core.errors import InputError, PluginError
 from dmt_core.testing import MaskerContract, samples
 from dmt_core.testing.maskers import region_j
-from dmt_core.video import Video
 from dmt_plugins.maskers.prompting import Follower, FollowSettings, interior_points
 from dmt_plugins.maskers.sam import SamMasker
 from dmt_plugins.maskers.segmenter import OnnxSegmenter, Prompt

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_cli.scaffold import SKELETONS
-from dmt_core.registry import REGISTERED_KINDS
+from dmt_core.plugin.registry import REGISTERED_KINDS
 
 KINDS = tuple(REGISTERED_KINDS)
 

@@ -91,8 +91,8 @@ def test_output_settings_defaults_are_the_pipeline_s() -> None:
     import inspect
     import typing
 
+    from dmt_core.pipeline.placement import PLACEMENTS
     from dmt_core.pipeline.runner import run
-    from dmt_core.placement import PLACEMENTS
 
     defaults = OutputSettings()
     keywords = inspect.signature(run).parameters

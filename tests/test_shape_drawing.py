@@ -11,7 +11,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import Tracks, samples
+from dmt_core import Tracks
+from dmt_core.data import samples
 from dmt_core.pipeline.drawing import outline_polylines, shape_drawing, structure_lines
 from dmt_core.pipeline.initialise import initial_coefficients, shape_strokes
 

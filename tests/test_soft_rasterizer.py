@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from dmt_core import DmtError, ShapeError
-from dmt_core.samples import stroke_scene
+from dmt_core.data.samples import stroke_scene
 from dmt_core.testing import RasterizerContract
 from dmt_plugins.rasterizers.geometry import flatten
 from dmt_plugins.rasterizers.soft import SoftRasterizer, transmittance

@@ -13,7 +13,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, get_plugin, samples
+from dmt_core import SketchAnimation, get_plugin
+from dmt_core.data import samples
 from dmt_core.errors import InputError, OptionError
 from dmt_plugins.exporters.budget import candidates, error_bound, within_budget
 from dmt_plugins.exporters.frames import sample

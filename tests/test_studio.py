@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dmt_core import SketchAnimation, samples
+from dmt_core import SketchAnimation
+from dmt_core.data import samples
 
 pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
 pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import samples
+from dmt_core.data import samples
 from tests.test_browser import CHROMIUM, READY, WEB
 
 pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")

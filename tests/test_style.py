@@ -15,7 +15,8 @@ from click.testing import CliRunner
 from PIL import Image
 
 from dmt_cli.main import cli
-from dmt_core import SketchAnimation, samples
+from dmt_core import SketchAnimation
+from dmt_core.data import samples
 from dmt_core.errors import InputError
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.raster import GifExporter, Mp4Exporter, PngFramesExporter

@@ -10,7 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core import Tracks, samples
+from dmt_core import Tracks
+from dmt_core.data import samples
 from tests.test_trackers import corner_queries
 
 

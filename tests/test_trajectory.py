@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dmt_core import DmtError, ShapeError, SketchAnimation
-from dmt_core.bases import basis_matrix, bspline, power, spline_knots
-from dmt_core.trajectory import (
+from dmt_core.motion.bases import basis_matrix, bspline, power, spline_knots
+from dmt_core.motion.trajectory import (
     bernstein,
     control_points,
     default_degree,

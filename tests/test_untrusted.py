@@ -9,9 +9,10 @@ import onnx
 import pytest
 import torch
 
-from dmt_core import get_plugin, samples
+from dmt_core import get_plugin
+from dmt_core.data import samples
 from dmt_core.errors import InputError, PluginError
-from dmt_core.registry import default_registry
+from dmt_core.plugin.registry import default_registry
 from tests.clip_models import export_tiny_clip
 
 

@@ -73,7 +73,7 @@ without unpickling (`allow_pickle=False`, and only real .npz archives), position
 must be finite, and visible points more than a frame outside the frame are refused as tracks of
 another video or size. Configuration files (`--config`, batch manifests) and run records
 (`run.json`, read by `dmt eval` and `dmt report`) are read up to 16 MiB and 32 levels of nesting
-(`dmt_core/text_files.py`); vertex CSV and JSON files up to 256 MiB (larger tables: `.npz`). ONNX
+(`dmt_core/data/text_files.py`); vertex CSV and JSON files up to 256 MiB (larger tables: `.npz`). ONNX
 files are parsed only up to 2 GiB (protobuf's own limit) and refused before any session when
 their graph has over 200 000 nodes or a stored tensor holds other than the bytes its dims
 declare (`dmt_plugins/onnx_session.py`).
@@ -81,7 +81,7 @@ declare (`dmt_plugins/onnx_session.py`).
 ### What an array archive may declare
 
 Tracks and query `.npz` files, vertex `.npz` files, checkpoints, `masks.npz` and the members of
-`.dmt` files are read by `dmt_core.archive.ArrayArchive`, which reads every `.npy` member's
+`.dmt` files are read by `dmt_core.data.archive.ArrayArchive`, which reads every `.npy` member's
 header (at most 10 000 bytes of it) from the zip before anything is decompressed and refuses the
 file, naming what it declares (`tracks file 'x.npz': positions.npy declares 100000 x 10000 x 2
 float32 (7.5 GiB); dmt accepts at most 2.0 GiB per array`), when:

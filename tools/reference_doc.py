@@ -43,7 +43,7 @@ def _checks(kind: str) -> str:
     (each one's ``#:`` comment and default); ``plugin``: the checks every contract shares."""
     import inspect
 
-    from dmt_core.interfaces import KINDS
+    from dmt_core.plugin.interfaces import KINDS
     from dmt_core.testing import PluginContract
 
     contract = KINDS[kind].contract_class() if kind in KINDS else PluginContract
@@ -77,8 +77,8 @@ def _settings(source: str) -> list[tuple[str, str, str]]:
 
 def _names() -> str:
     from dmt_cli.main import cli
-    from dmt_core.interfaces import COMMAND, REGISTERED_KINDS
-    from dmt_core.registry import Registry
+    from dmt_core.plugin.interfaces import COMMAND, REGISTERED_KINDS
+    from dmt_core.plugin.registry import Registry
 
     records = Registry().records()
     lines = ["| kind | taken names |", "|---|---|"]

@@ -19,9 +19,9 @@ from pathlib import Path
 
 from dmt_core import __version__
 from dmt_core.errors import InputError
-from dmt_core.hookspecs import HOOK_OF_KIND
-from dmt_core.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
-from dmt_core.registry import default_registry
+from dmt_core.plugin.hookspecs import HOOK_OF_KIND
+from dmt_core.plugin.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
+from dmt_core.plugin.registry import default_registry
 
 
 @dataclass(frozen=True)

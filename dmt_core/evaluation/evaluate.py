@@ -8,19 +8,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.canvas_box import CanvasBox
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.text_files import read_json
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
 from dmt_core.evaluation.shape import ShapeScores, shape_scores
+from dmt_core.motion.canvas_box import CanvasBox
 from dmt_core.pipeline.names import RECORD_NAME
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.text_files import read_json
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 
 if TYPE_CHECKING:
-    from dmt_core.interfaces import Encoder, Masker, Rasterizer
+    from dmt_core.plugin.interfaces import Encoder, Masker, Rasterizer
 
 #: Frames scored by the per-frame measures (edges, encoder, track error) at most.
 SCORED_FRAMES = 24
@@ -128,9 +128,9 @@ def placement(
 ) -> Placement:
     """From the animation's metadata or its run record; without either, the animation is taken
     to cover the video's first frames, letterboxed (as ``--crop none``)."""
-    from dmt_core.canvas_path import CanvasPath
+    from dmt_core.motion.canvas_path import CanvasPath
+    from dmt_core.pipeline.placement import canvas_path_of
     from dmt_core.pipeline.prepare import square_box
-    from dmt_core.placement import canvas_path_of
 
     count = animation.num_frames_at(animation.fps)
     size = int(animation.canvas_size[0])
@@ -223,7 +223,7 @@ def checked_canvas_masks(masks: np.ndarray, expected: tuple[int, ...]) -> np.nda
 def masks_under(masker: Masker, video: Video, where: Placement) -> np.ndarray:
     """The masker's (F, H, W) masks of the video frames under the animation (only the range
     they span is masked)."""
-    from dmt_core.frames import FrameRange
+    from dmt_core.data.frames import FrameRange
     from dmt_core.pipeline.prepare import object_masks
 
     first, last = int(where.video_indices.min()), int(where.video_indices.max())

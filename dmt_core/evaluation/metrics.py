@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dmt_core.bezier import cubic_weights
-from dmt_core.checks import check_shape
+from dmt_core.motion.bezier import cubic_weights
+from dmt_core.shape_checks import check_shape
 
 #: Distance within which a stroke pixel counts as lying on an edge (edge_precision), pixels.
 ON_EDGE_PX = 3.0

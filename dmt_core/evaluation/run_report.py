@@ -7,19 +7,19 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path, check_writable
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import atomic_path, check_writable
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.errors import DmtError, InputError
 from dmt_core.evaluation.evaluate import canvas_frames, evaluate, placement, read_record, render_ink
 from dmt_core.evaluation.report import build_page
-from dmt_core.interfaces import Masker
 from dmt_core.pipeline.names import ANIMATION_NAME, MASKS_NAME, TRACKS_NAME
 from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
 from dmt_core.pipeline.saved_masks import load_canvas_masks
+from dmt_core.plugin.interfaces import Masker
+from dmt_core.plugin.registry import get_plugin
 from dmt_core.progress import ProgressCallback
-from dmt_core.registry import get_plugin
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 
 #: The report's file name in the run's folder.
 REPORT_NAME = "report.html"

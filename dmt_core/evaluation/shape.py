@@ -14,8 +14,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dmt_core.checks import check_shape
 from dmt_core.pipeline.drawing import object_size
+from dmt_core.shape_checks import check_shape
 
 #: Ink within this share of the object's size of a place counts as drawing it (outline
 #: coverage) and beyond it outside the mask counts as outside.

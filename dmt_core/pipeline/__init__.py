@@ -16,7 +16,7 @@ configuration) never imports torch.
 
 from __future__ import annotations
 
-from dmt_core.lazy import lazy_exports
+from dmt_core.plugin.lazy import lazy_exports
 
 _EXPORTS = {
     "RunConfig": "dmt_core.pipeline.config",

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from dmt_core.archive import read_arrays
-from dmt_core.atomic import atomic_path
+from dmt_core.data.archive import read_arrays
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError, InputError
 from dmt_core.pipeline.config import RESUMABLE
 

@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
-from dmt_core.frames import FrameRange
-from dmt_core.options import bounds_problem, build_options, option
+from dmt_core.data.frames import FrameRange
+from dmt_core.plugin.options import bounds_problem, build_options, option
 
 #: How option errors name the run's settings, and where they send the user.
 OWNER, HINT = "RunConfig", "see `dmt run --help`"
@@ -85,7 +85,7 @@ class RunConfig:
         targets: what the encoder compares the sketch with: ``"frames"`` (the photo, background
             removed), ``"drawings"`` (each frame's shape drawing: silhouette outline and
             structure lines, :mod:`dmt_core.pipeline.drawing`) or ``"auto"`` (the encoder's
-            :attr:`~dmt_core.interfaces.Encoder.prefers_drawings`).
+            :attr:`~dmt_core.plugin.interfaces.Encoder.prefers_drawings`).
         augmentations: random views (CLIPasso's perspective + crop, the same for sketch and
             frame) the encoder compares besides the original; 0 (default) compares the original
             only. Views make every target encoding be recomputed per iteration.

@@ -2,7 +2,8 @@
 object, as one smooth path over the clip.
 
 Each frame's object box gives a centre; the centres are fitted by a Bernstein trajectory with
-the project's smoothing fit (:func:`dmt_core.fitting.fit`), and the side is fitted to what each
+the project's smoothing fit (:func:`dmt_core.motion.fitting.fit`), and the
+side is fitted to what each
 frame needs around the fitted centre, then raised by the largest shortfall so the object stays
 inside in every frame. A path that would move more than :data:`MAX_STEP` of its side or zoom by
 more than :data:`MAX_ZOOM_STEP` from one frame to the next is fitted again at a lower degree
@@ -16,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dmt_core.bases import SPLINE_DEGREE
-from dmt_core.canvas_path import CanvasPath, bernstein_values
+from dmt_core.motion.bases import SPLINE_DEGREE
+from dmt_core.motion.canvas_path import CanvasPath, bernstein_values
 
 #: Margin around the object, a share of its box's side on each side (as the fixed crop's).
 CROP_MARGIN = 0.1
@@ -94,7 +95,7 @@ def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | Non
     """The following canvas of the (T, H, W) masks of a run's frames (evenly spaced in time),
     or None where fewer than two frames have a mask or no path is within the limits. With
     ``fixed_side`` the square moves but keeps one side (for B-spline animations, which a
-    zooming canvas cannot carry exactly: :func:`dmt_core.canvas_path.carry`)."""
+    zooming canvas cannot carry exactly: :func:`dmt_core.motion.canvas_path.carry`)."""
     extents, present = object_boxes(masks)
     if present.sum() < 2:
         return None
@@ -122,7 +123,7 @@ def _fitted(
     """The path of ``degree`` around the boxes, or None where its side is not positive."""
     import torch
 
-    from dmt_core.fitting import fit
+    from dmt_core.motion.fitting import fit
 
     centres = (extents[:, :2] + extents[:, 2:]) / 2
     weights = torch.from_numpy(present.astype(np.float64))

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from dmt_core.data.tracks import Tracks
 from dmt_core.errors import InputError
-from dmt_core.tracks import Tracks
 
 
 def xdog(
@@ -225,7 +225,7 @@ def _piece_cubic(line: np.ndarray, centre: float, length: float) -> tuple[np.nda
     """(4, 2) the cubic Bezier fitted (least squares, arc-length parameters, ends fixed) to
     the stretch of ``line`` of ``length`` around arc length ``centre`` (a closed line wraps),
     and its largest distance (px) from the stretch's points."""
-    from dmt_core.canvas_path import bernstein_values
+    from dmt_core.motion.canvas_path import bernstein_values
 
     arc = _arc(line)
     closed = np.allclose(line[0], line[-1])
@@ -290,7 +290,7 @@ def initial_coefficients(
     see :func:`filled_paths`) plus its offset (S, P, 2), by the default fitter."""
     import torch
 
-    from dmt_core.trajectory import fit
+    from dmt_core.motion.trajectory import fit
 
     t = torch.linspace(0, 1, tracks.num_frames, dtype=torch.float64)
     per_point = np.broadcast_to(chosen.reshape(len(chosen), -1), offsets.shape[:2])

@@ -18,13 +18,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from dmt_core.augment import ViewSettings, random_homographies, with_views
 from dmt_core.errors import DmtError
-from dmt_core.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
+from dmt_core.motion.trajectory import control_points
+from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
 from dmt_core.pipeline.config import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
+from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.trajectory import control_points
 
 #: Non-finite steps in a row after which the optimisation stops (each halves the step size).
 MAX_FAILED_STEPS = 5

@@ -18,10 +18,10 @@ import dataclasses
 import numpy as np
 import torch
 
+from dmt_core.motion.trajectory import evaluate, fit
 from dmt_core.pipeline.config import RunConfig
 from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Outcome, Problem
 from dmt_core.progress import ProgressCallback
-from dmt_core.trajectory import evaluate, fit
 
 
 def optimise_per_frame(

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING, Any
 from dmt_core.pipeline.config import PAPER_WEIGHTS
 
 if TYPE_CHECKING:
-    from dmt_core.interfaces import Encoder, Exporter, Loss, Masker, Rasterizer, Tracker
-    from dmt_core.registry import Registry
+    from dmt_core.plugin.interfaces import Encoder, Exporter, Loss, Masker, Rasterizer, Tracker
+    from dmt_core.plugin.registry import Registry
 
 #: The plugin of each type a command uses when none is chosen (every command reads this).
 DEFAULT_PLUGINS: Mapping[str, str] = MappingProxyType(
@@ -56,7 +56,7 @@ class Plugins:
             OptionError: a keyword that is not a plugin type of a run (``trackr=``).
         """
         from dmt_core.errors import OptionError
-        from dmt_core.registry import default_registry
+        from dmt_core.plugin.registry import default_registry
 
         unknown = sorted(set(names) - set(DEFAULT_PLUGINS))
         if unknown:
@@ -74,7 +74,7 @@ class Plugins:
         )
 
     def validate(self) -> None:
-        """Every plugin's :meth:`~dmt_core.interfaces.PluginProtocol.validate` (model files,
+        """Every plugin's :meth:`~dmt_core.plugin.interfaces.PluginProtocol.validate` (model files,
         folders), so that a bad one is refused before anything is computed or written."""
         for plugin in (*self.singles().values(), *self.exporters, *self.losses.values()):
             plugin.validate()
@@ -101,7 +101,7 @@ def create_losses(weights: Mapping[str, float], registry: Registry) -> dict[str,
 
 def describe_plugin(plugin: Any) -> dict[str, Any]:
     """``{"name": ..., "options": {key: value as -O would write it}}``."""
-    from dmt_core.options import format_value
+    from dmt_core.plugin.options import format_value
 
     options = getattr(plugin, "options", None)
     values = {}

@@ -8,11 +8,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dmt_core.canvas_box import Box, CanvasBox
-from dmt_core.canvas_path import CanvasPath
+from dmt_core.data.frames import FrameRange
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.errors import InputError
-from dmt_core.frames import FrameRange
-from dmt_core.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
+from dmt_core.motion.canvas_box import Box, CanvasBox
+from dmt_core.motion.canvas_path import CanvasPath
 from dmt_core.pipeline.config import BLIND_SHARE
 from dmt_core.pipeline.cycle import find_cycle
 from dmt_core.pipeline.follow import (
@@ -24,13 +25,12 @@ from dmt_core.pipeline.follow import (
     follow_path,
     object_boxes,
 )
+from dmt_core.pipeline.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
 from dmt_core.progress import ProgressCallback
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 
 if TYPE_CHECKING:
-    from dmt_core.interfaces import Masker, Tracker
     from dmt_core.pipeline.config import RunConfig
+    from dmt_core.plugin.interfaces import Masker, Tracker
 
 LOG = logging.getLogger("dmt.pipeline")
 
@@ -209,7 +209,8 @@ def on_object(positions: np.ndarray, masks: np.ndarray) -> np.ndarray:
 
 def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np.ndarray:
     """The masker's (T, H, W) masks of ``span``, checked against the video; notes say how much
-    of the frame they cover and which frames' masks look wrong (:mod:`dmt_core.mask_checks`)."""
+    of the frame they cover and which frames' masks look wrong
+    (:mod:`dmt_core.pipeline.mask_checks`)."""
     return checked_masks(masker, video, span, progress)[0]
 
 

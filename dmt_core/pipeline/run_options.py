@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any, get_origin
 
 from dmt_core.errors import OptionError
-from dmt_core.interfaces import PLUGIN_TYPES
-from dmt_core.options import convert
 from dmt_core.pipeline.selection import RUN_TYPES
+from dmt_core.plugin.interfaces import PLUGIN_TYPES
+from dmt_core.plugin.options import convert
 
 #: Options whose values are files or folders (the clip, its masks, tracks and a config file).
 PATH_OPTIONS = ("video", "mask", "masks", "tracks", "config")

@@ -18,13 +18,15 @@ from typing import Any
 import numpy as np
 
 from dmt_core import __version__
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path, check_writable
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import atomic_path, check_writable
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.errors import DmtError, InputError
-from dmt_core.export import check_exports, export_animation, output_paths
-from dmt_core.memory import peak_rss_mib, torch_peak_mib
+from dmt_core.motion.trajectory import default_degree
 from dmt_core.notes import collect_notes
 from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
+from dmt_core.pipeline.export import check_exports, export_animation, output_paths
 from dmt_core.pipeline.initialise import (
     SPARE_SHIFT,
     density_map,
@@ -34,6 +36,7 @@ from dmt_core.pipeline.initialise import (
     shape_strokes,
     stroke_widths,
 )
+from dmt_core.pipeline.memory import peak_rss_mib, torch_peak_mib
 from dmt_core.pipeline.names import (
     ANIMATION_NAME,
     CHECKPOINT_NAME,
@@ -43,14 +46,11 @@ from dmt_core.pipeline.names import (
 )
 from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
 from dmt_core.pipeline.per_frame import optimise_per_frame
+from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, check_placement, place
 from dmt_core.pipeline.plugins import Plugins
 from dmt_core.pipeline.prepare import Canvas, prepare
 from dmt_core.pipeline.saved_masks import save_canvas_masks
-from dmt_core.placement import DEFAULT_PLACEMENT, check_placement, place
 from dmt_core.progress import ProgressCallback, ProgressUpdate
-from dmt_core.tracks import Tracks
-from dmt_core.trajectory import default_degree
-from dmt_core.video import Video
 
 #: What a run writes besides its exports.
 
@@ -92,7 +92,8 @@ def run(
         tracks: use these (any tracks file dmt writes, covering the frames used) instead of
             running the tracker.
         fps_out: frame rate of the exports (default: the clip's).
-        placement: where the exports put the sketch (:data:`dmt_core.placement.PLACEMENTS`);
+        placement: where the exports put the sketch
+            (:data:`dmt_core.pipeline.placement.PLACEMENTS`);
             ``animation.dmt`` always keeps the optimisation canvas.
         force: replace existing outputs.
         resume: continue from ``output/checkpoint.npz``; refused unless made with the same

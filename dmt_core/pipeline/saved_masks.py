@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dmt_core.archive import read_arrays
-from dmt_core.atomic import atomic_path
+from dmt_core.data.archive import read_arrays
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError
 
 

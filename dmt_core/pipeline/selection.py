@@ -23,11 +23,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dmt_core.errors import ConfigTableError, OptionError
-from dmt_core.interfaces import PLUGIN_TYPES
-from dmt_core.options import build_options, option
 from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
+from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, Placement
 from dmt_core.pipeline.plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
-from dmt_core.placement import DEFAULT_PLACEMENT, Placement
+from dmt_core.plugin.interfaces import PLUGIN_TYPES
+from dmt_core.plugin.options import build_options, option
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
@@ -50,7 +50,8 @@ class OutputSettings:
         resume: continue from ``OUTDIR/checkpoint.npz`` (refused unless made the same way).
         checkpoint_every: iterations between checkpoints.
         fps_out: the exports' frame rate; None: the clip's.
-        placement: where the exports draw the sketch (:data:`dmt_core.placement.PLACEMENTS`).
+        placement: where the exports draw the sketch
+            (:data:`dmt_core.pipeline.placement.PLACEMENTS`).
     """
 
     force: bool = option(False, "overwrite existing outputs")
@@ -163,7 +164,7 @@ class Choices:
         Raises:
             OptionError: both given, or another masker chosen as well.
         """
-        from dmt_core.video import list_images
+        from dmt_core.data.video import list_images
 
         if mask is None and folder is None:
             return
@@ -186,7 +187,7 @@ class Choices:
 
     def _takes(self, kind: str, names: list[str], key: str) -> bool:
         """Whether the one plugin ``names`` holds has option ``key``."""
-        from dmt_core.registry import default_registry
+        from dmt_core.plugin.registry import default_registry
 
         if len(names) != 1:
             return False
@@ -230,7 +231,7 @@ class Choices:
 
     def _resolved(self, kind: str, names: list[str]) -> list[tuple[type, Any]]:
         """(class, its Options built from the layers) per chosen plugin, every key checked."""
-        from dmt_core.registry import default_registry
+        from dmt_core.plugin.registry import default_registry
 
         registry = default_registry()
         layers = (self.config_options, self.given_options)  # later layers win
@@ -310,7 +311,7 @@ class Choices:
             UnknownPluginError: an unknown name, or a weight for a loss no plugin provides.
         """
         from dmt_core.errors import UnknownPluginError
-        from dmt_core.registry import default_registry
+        from dmt_core.plugin.registry import default_registry
 
         registry = default_registry()
         unknown = [name for name in config.weights if name not in registry.names("loss")]
@@ -376,9 +377,9 @@ def run_selected(
         OptionError, UnknownPluginError: a usage mistake, found before any input is read.
         DmtError: an input that cannot be used, or the run's own errors.
     """
+    from dmt_core.data.tracks import Tracks
+    from dmt_core.data.video import Video
     from dmt_core.pipeline.runner import run
-    from dmt_core.tracks import Tracks
-    from dmt_core.video import Video
 
     config, settings = choices.run_config(), choices.output_settings()
     choices.check(masks_given=mask is not None or masks is not None)  # before any input

@@ -13,17 +13,17 @@ Each contract is a set of pytest test methods whose fixtures are methods too (``
 
 import pytest
 
-from dmt_core.interfaces import KINDS
+from dmt_core.plugin.interfaces import KINDS
 
 # Rewrite asserts in the contract modules so failures show values, as in the author's own tests.
-# One module per plugin kind, named in dmt_core.interfaces.KINDS.
+# One module per plugin kind, named in dmt_core.plugin.interfaces.KINDS.
 pytest.register_assert_rewrite(
     "dmt_core.testing.base",
     "dmt_core.testing.inputs",
     *(kind.contract.partition(":")[0] for kind in KINDS.values()),
 )
 
-from dmt_core import samples  # noqa: E402
+from dmt_core.data import samples  # noqa: E402
 from dmt_core.testing.base import PluginContract  # noqa: E402
 from dmt_core.testing.encoders import EncoderContract  # noqa: E402
 from dmt_core.testing.exporters import ExporterContract  # noqa: E402

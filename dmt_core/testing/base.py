@@ -10,11 +10,11 @@ from typing import Any, ClassVar
 
 import pytest
 
-from dmt_core.hookspecs import hookimpl
-from dmt_core.interfaces import KINDS
-from dmt_core.options import build_options, format_value
-from dmt_core.registry import Registry, default_registry
-from dmt_core.validation import (
+from dmt_core.plugin.hookspecs import hookimpl
+from dmt_core.plugin.interfaces import KINDS
+from dmt_core.plugin.options import build_options, format_value
+from dmt_core.plugin.registry import Registry, default_registry
+from dmt_core.plugin.validation import (
     name_problems,
     options_problems,
     plugin_problems,
@@ -64,7 +64,7 @@ class PluginContract:
     # -- checks ----------------------------------------------------------------------------
 
     def test_is_a_valid_plugin_class(self) -> None:
-        """Everything the registry refuses a plugin for (:func:`dmt_core.validation.
+        """Everything the registry refuses a plugin for (:func:`dmt_core.plugin.validation.
         plugin_problems`): the checks below, and every member of its type."""
         problems = plugin_problems(self.plugin, self.plugin_type)
         assert not problems, "; ".join(problems)
@@ -104,7 +104,7 @@ class PluginContract:
             )
 
     def test_satisfies_protocol(self, instance: Any) -> None:
-        """An instance satisfies its type's protocol in ``dmt_core.interfaces``."""
+        """An instance satisfies its type's protocol in ``dmt_core.plugin.interfaces``."""
         assert isinstance(instance, KINDS[self.plugin_type].protocol)
 
     def test_registers_under_declared_name(self) -> None:

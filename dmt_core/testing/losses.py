@@ -7,8 +7,8 @@ from typing import Any
 
 import pytest
 
-from dmt_core import samples
-from dmt_core.interfaces import Encoding, LossContext
+from dmt_core.data import samples
+from dmt_core.plugin.interfaces import Encoding, LossContext
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.tensors import assert_follows_the_device, assert_same_twice
 
@@ -54,7 +54,7 @@ class LossContract(PluginContract):
     def _graded_context(self, mismatch: float) -> LossContext:
         import torch
 
-        from dmt_core.trajectory import control_points
+        from dmt_core.motion.trajectory import control_points
 
         frames, rows = 5, [0, 3]
         pictures = torch.from_numpy(samples.sample_frames(frames, (64, 64))).float() / 255

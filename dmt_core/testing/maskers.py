@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dmt_core import samples
+from dmt_core.data import samples
+from dmt_core.data.video import Video
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.inputs import SAMPLE_RANGE, CountingVideo, ProgressRecorder, VideoInput
-from dmt_core.video import Video
 
 
 def region_j(found: np.ndarray, truth: np.ndarray) -> float:

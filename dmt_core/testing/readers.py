@@ -56,7 +56,7 @@ def read_known(path: Path) -> ReadBack | None:
 
 
 def _read_dmt(path: Path) -> ReadBack:
-    from dmt_core.animation import SketchAnimation
+    from dmt_core.data.animation import SketchAnimation
 
     animation = SketchAnimation.load(path)
     points = animation.control_points(0.0)[0]

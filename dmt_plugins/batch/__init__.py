@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dmt_core import hookimpl
-from dmt_core.hookspecs import Register
+from dmt_core.plugin.hookspecs import Register
 
 
 @hookimpl

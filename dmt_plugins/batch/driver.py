@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from dmt_core.atomic import atomic_path
+from dmt_core.data.atomic import atomic_path
 from dmt_core.pipeline import names
 from dmt_plugins.batch.cluster import first_line, ray_session
 from dmt_plugins.batch.manifest import ClipJob

@@ -10,13 +10,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from dmt_core.atomic import atomic_path
+from dmt_core.data.atomic import atomic_path
 from dmt_core.pipeline.names import ANIMATION_NAME
 from dmt_plugins.batch.driver import ClipRecord
 from dmt_plugins.batch.manifest import ClipJob
 
 if TYPE_CHECKING:
-    from dmt_core.animation import SketchAnimation
+    from dmt_core.data.animation import SketchAnimation
 
 GALLERY_NAME = "index.html"
 THUMBNAIL = 224  # px, the longer side of a first frame
@@ -57,7 +57,7 @@ def write_gallery(outroot: Path, jobs: Sequence[ClipJob], records: Sequence[Clip
 
 
 def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
-    from dmt_core.animation import SketchAnimation
+    from dmt_core.data.animation import SketchAnimation
 
     name = html.escape(job.name)
     if record.status == "failed":
@@ -84,8 +84,8 @@ def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
 def _first_frame(job: ClipJob) -> str:
     import cv2
 
+    from dmt_core.data.video import Video
     from dmt_core.evaluation.report import data_uri
-    from dmt_core.video import Video
 
     frame = Video.open(job.inputs["video"]).frame(0)
     scale = THUMBNAIL / max(frame.shape[:2])

@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dmt_core.data.text_files import read_toml
+from dmt_core.data.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 from dmt_core.errors import InputError, PluginError
 from dmt_core.pipeline.run_options import PATH_OPTIONS, RunValues, run_values
 from dmt_core.pipeline.selection import RUN_TYPES, Choices
-from dmt_core.text_files import read_toml
-from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 
 #: ``dmt run`` options a batch sets itself.
 RESERVED = ("output", "o", "force", "resume", "quiet", "q")

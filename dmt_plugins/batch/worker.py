@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from dmt_core.atomic import atomic_path
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, InputError, os_error_message
 from dmt_core.evaluation.run_report import write_report
-from dmt_core.memory import peak_rss_mib
+from dmt_core.pipeline.memory import peak_rss_mib
 from dmt_core.pipeline.names import CHECKPOINT_NAME, RECORD_NAME
 from dmt_core.pipeline.selection import run_selected
 from dmt_core.progress import ProgressCallback

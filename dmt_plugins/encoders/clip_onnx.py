@@ -21,10 +21,10 @@ from typing import Any, ClassVar
 
 import torch
 
-from dmt_core.checks import check_shape
 from dmt_core.errors import InputError, PluginError
-from dmt_core.interfaces import BaseEncoder, Encoding
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseEncoder, Encoding
+from dmt_core.plugin.options import option
+from dmt_core.shape_checks import check_shape
 from dmt_plugins.onnx_session import cpu_session
 
 CLIP_MEAN = (0.48145466, 0.4578275, 0.40821073)

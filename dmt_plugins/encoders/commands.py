@@ -73,7 +73,7 @@ def export_clip(
 ) -> None:
     """Export the visual tower (ViT or ResNet) of a CLIP checkpoint (WEIGHTS: open_clip / OpenAI
     state dict as .safetensors, .bin or .pt) to an ONNX file the clip-onnx encoder reads."""
-    from dmt_core.atomic import atomic_path, check_writable
+    from dmt_core.data.atomic import atomic_path, check_writable
     from dmt_plugins.encoders.clip_export import export_tower, load_tower
 
     check_writable(output, force)

@@ -26,9 +26,9 @@ from typing import ClassVar
 
 import torch
 
-from dmt_core.checks import check_shape
-from dmt_core.interfaces import BaseEncoder, Encoding
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseEncoder, Encoding
+from dmt_core.plugin.options import option
+from dmt_core.shape_checks import check_shape
 from dmt_plugins.encoders.orientation import oriented_energy
 from dmt_plugins.encoders.separable import (
     SOBEL_DIFFERENCE,

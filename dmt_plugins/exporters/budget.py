@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dmt_core.atomic import atomic_path
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import InputError
-from dmt_core.options import option
+from dmt_core.plugin.options import option
 
 LOG = logging.getLogger("dmt.export")
 #: Keyframe tolerances tried, pixels at the exported size.

@@ -15,8 +15,8 @@ import zipfile
 from typing import ClassVar
 
 from dmt_core import __version__
-from dmt_core.animation import SketchAnimation
-from dmt_core.archive import write_member
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.archive import write_member
 from dmt_plugins.exporters.budget import write_within_budget
 from dmt_plugins.exporters.frames import DrawingExporter
 from dmt_plugins.exporters.lottie import LottieOptions, lottie_json

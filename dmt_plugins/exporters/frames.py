@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.bezier import cubic_weights
-from dmt_core.interfaces import BaseExporter
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.motion.bezier import cubic_weights
+from dmt_core.plugin.interfaces import BaseExporter
 from dmt_plugins.exporters.reveal import RevealOptions
 from dmt_plugins.exporters.style import StyleOptions, check_style
 

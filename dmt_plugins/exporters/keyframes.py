@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.bezier import cubic_weights
 from dmt_core.errors import ShapeError
-from dmt_core.options import option
+from dmt_core.motion.bezier import cubic_weights
+from dmt_core.plugin.options import option
 
 #: The default largest error, in pixels at the exported canvas size: a quarter pixel is below
 #: what a viewer sees at 1:1 and far below a stroke's width.

@@ -30,8 +30,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.options import option
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.plugin.options import option
 from dmt_plugins.exporters.budget import budget_option, write_within_budget
 from dmt_plugins.exporters.frames import DrawingExporter, DrawingOptions, sample, stroke_name
 from dmt_plugins.exporters.keyframes import (

@@ -5,8 +5,8 @@ from __future__ import annotations
 import os
 from typing import ClassVar
 
-from dmt_core.animation import NATIVE_SUFFIX, SketchAnimation
-from dmt_core.interfaces import BaseExporter
+from dmt_core.data.animation import NATIVE_SUFFIX, SketchAnimation
+from dmt_core.plugin.interfaces import BaseExporter
 
 
 class NativeExporter(BaseExporter):

@@ -1,8 +1,8 @@
 """The ``overlay`` exporter: the source video with the sketch drawn over it, as an MP4.
 
 This is how a result is judged at a glance and shared. The sketch is placed in the video's own
-pixel frame (:func:`dmt_core.placement.in_video_frame`) and drawn in one ink colour over the
-frames it was made from, the video washed towards white by ``fade`` so the strokes read.
+pixel frame (:func:`dmt_core.pipeline.placement.in_video_frame`) and drawn in one ink colour over
+the frames it was made from, the video washed towards white by ``fade`` so the strokes read.
 """
 
 from __future__ import annotations
@@ -15,17 +15,17 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 from dmt_core.errors import InputError
-from dmt_core.interfaces import BaseExporter
-from dmt_core.options import option
-from dmt_core.placement import canvas_record, in_video_frame
+from dmt_core.pipeline.placement import canvas_record, in_video_frame
+from dmt_core.plugin.interfaces import BaseExporter
+from dmt_core.plugin.options import option
 from dmt_plugins.exporters.frames import Sampled, draw_frame, sample
 from dmt_plugins.exporters.raster import write_mp4
 from dmt_plugins.exporters.style import parse_colour
 
 if TYPE_CHECKING:
-    from dmt_core.video import Video
+    from dmt_core.data.video import Video
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class OverlayExporter(BaseExporter):
             raise InputError(f"overlay video {self.options.video!r} does not exist")
 
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
-        from dmt_core.video import Video
+        from dmt_core.data.video import Video
 
         placed = in_video_frame(animation)
         record = canvas_record(placed)

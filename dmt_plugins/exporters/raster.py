@@ -11,10 +11,10 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, InputError
-from dmt_core.options import option
+from dmt_core.plugin.options import option
 from dmt_plugins.exporters.frames import DrawingExporter, DrawingOptions, draw_frames, sample
 from dmt_plugins.exporters.reveal import reveal_of
 from dmt_plugins.exporters.style import style_of

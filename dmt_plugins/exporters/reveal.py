@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 
 from dmt_core.errors import InputError
-from dmt_core.options import option
+from dmt_core.plugin.options import option
 
 ORDERS = ("drawing", "largest", "left", "top")
 

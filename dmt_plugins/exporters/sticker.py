@@ -22,9 +22,9 @@ import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 from dmt_core.errors import InputError
-from dmt_core.options import option
+from dmt_core.plugin.options import option
 from dmt_plugins.exporters.budget import write_within_budget
 from dmt_plugins.exporters.frames import DrawingExporter
 from dmt_plugins.exporters.lottie import LottieOptions, lottie_document
@@ -96,7 +96,7 @@ class StickerExporter(DrawingExporter):
 def scaled(animation: SketchAnimation, side: int) -> SketchAnimation:
     """The animation on a ``side`` x ``side`` canvas: scaled to fit it, centred (pixel centres
     kept as centres)."""
-    from dmt_core.canvas_path import CanvasPath, carry
+    from dmt_core.motion.canvas_path import CanvasPath, carry
 
     width, height = animation.canvas_size
     longer = max(width, height)

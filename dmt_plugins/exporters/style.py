@@ -15,9 +15,9 @@ from typing import Literal
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 from dmt_core.errors import InputError
-from dmt_core.options import option
+from dmt_core.plugin.options import option
 
 #: Frames of the video the ``video`` colours are sampled from, at most.
 COLOUR_FRAMES = 8
@@ -123,8 +123,8 @@ def video_colours(animation: SketchAnimation) -> np.ndarray:
     to :data:`COLOUR_FRAMES` of its source frames."""
     from pathlib import Path
 
-    from dmt_core.placement import canvas_record, in_video_frame
-    from dmt_core.video import Video
+    from dmt_core.data.video import Video
+    from dmt_core.pipeline.placement import canvas_record, in_video_frame
     from dmt_plugins.exporters.frames import polyline
 
     source = str(dict(animation.metadata).get("source") or "")

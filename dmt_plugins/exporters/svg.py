@@ -26,9 +26,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path
-from dmt_core.options import option
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import atomic_path
+from dmt_core.plugin.options import option
 from dmt_plugins.exporters.budget import budget_option, write_within_budget
 from dmt_plugins.exporters.frames import (
     DrawingExporter,

@@ -7,10 +7,10 @@ from typing import ClassVar
 
 import torch
 
-from dmt_core.bezier import cubic_weights
 from dmt_core.errors import DmtError
-from dmt_core.interfaces import BaseLoss, LossContext
-from dmt_core.options import option
+from dmt_core.motion.bezier import cubic_weights
+from dmt_core.plugin.interfaces import BaseLoss, LossContext
+from dmt_core.plugin.options import option
 
 
 def _encodings(context: LossContext):

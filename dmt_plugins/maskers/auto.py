@@ -13,11 +13,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
-from dmt_core.options import option
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
+from dmt_core.plugin.interfaces import BaseMasker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback
-from dmt_core.video import Video
 from dmt_plugins.maskers.background import BackgroundMasker, plain_background
 from dmt_plugins.maskers.motion import MotionMasker, MotionMaskerOptions
 

@@ -14,11 +14,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
-from dmt_core.options import option
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
+from dmt_core.plugin.interfaces import BaseMasker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback
-from dmt_core.video import Video
 from dmt_plugins.maskers.common import filled_outlines, large_parts, masks_per_frame
 
 #: Share of the border that must be within the tolerance of its median for a plain background.

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dmt_core.data.frames import FrameRange
+from dmt_core.data.video import Video, image_size
 from dmt_core.errors import InputError
-from dmt_core.frames import FrameRange
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.video import Video, image_size
 
 #: Parts of a mask smaller than this share of its largest part are dropped.
 MIN_PART = 0.1

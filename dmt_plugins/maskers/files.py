@@ -8,12 +8,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video, list_images
 from dmt_core.errors import InputError
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseMasker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.video import Video, list_images
 from dmt_plugins.maskers.common import read_mask_image
 
 

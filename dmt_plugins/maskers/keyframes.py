@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dmt_core.data.video import Video, list_images
 from dmt_core.errors import InputError
-from dmt_core.video import Video, list_images
 from dmt_plugins.maskers.common import read_mask_image
 
 #: A mask pixel counts as binary when its grey level is within this of 0 or of 255.

@@ -17,12 +17,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
-from dmt_core.options import option
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
 from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
+from dmt_core.plugin.interfaces import BaseMasker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage, within
-from dmt_core.video import Video
 from dmt_plugins.maskers.common import filled_outlines
 
 
@@ -56,7 +56,7 @@ class MotionMasker(BaseMasker):
     ) -> np.ndarray:
         import cv2
 
-        from dmt_core.registry import default_registry
+        from dmt_core.plugin.registry import default_registry
 
         o = self.options
         tracker = default_registry().create("tracker", o.tracker, {"points": o.points})

@@ -14,12 +14,12 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
 from dmt_core.errors import InputError, PluginError
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseMasker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback
-from dmt_core.video import Video
 from dmt_plugins.maskers.common import masks_per_frame
 from dmt_plugins.onnx_session import cpu_session
 

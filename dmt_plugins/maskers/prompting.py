@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dmt_core.data.video import Video
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.video import Video
 from dmt_plugins.maskers.segmenter import ON, Prompt, Segmenter
 
 LOG = logging.getLogger("dmt.maskers")

@@ -37,11 +37,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
-from dmt_core.options import option
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
+from dmt_core.plugin.interfaces import BaseMasker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.video import Video
 from dmt_plugins.maskers.appearance import ColourModel, relocated
 from dmt_plugins.maskers.common import large_parts
 from dmt_plugins.maskers.keyframes import check_keyframe_source, keyframe_frames, read_keyframes

@@ -6,10 +6,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseMasker
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
+from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.video import Video
 
 
 class WholeFrameMasker(BaseMasker):

@@ -26,10 +26,10 @@ from typing import ClassVar, Literal
 
 import torch
 
-from dmt_core.checks import check_shape
 from dmt_core.errors import DmtError, ShapeError
-from dmt_core.interfaces import BaseRasterizer
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseRasterizer
+from dmt_core.plugin.options import option
+from dmt_core.shape_checks import check_shape
 from dmt_plugins.rasterizers.distance import NearestSegmentDistance, tile_pixels
 from dmt_plugins.rasterizers.geometry import bin_into_tiles, flatten
 

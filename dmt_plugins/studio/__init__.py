@@ -4,7 +4,7 @@ a browser (the optional ``studio`` extra: Starlette and uvicorn)."""
 from __future__ import annotations
 
 from dmt_core import hookimpl
-from dmt_core.hookspecs import Register
+from dmt_core.plugin.hookspecs import Register
 
 
 @hookimpl

@@ -128,7 +128,7 @@ class Api:
 
         name = Path(request.query_params.get("name", "upload.mp4")).name
         suffix = Path(name).suffix.lower()
-        from dmt_core.video import VIDEO_SUFFIXES
+        from dmt_core.data.video import VIDEO_SUFFIXES
 
         if suffix not in VIDEO_SUFFIXES:
             raise InputError(f"{name!r} is not a video file ({', '.join(sorted(VIDEO_SUFFIXES))})")
@@ -396,7 +396,7 @@ def _exported(folder: Path, exporter: str, options: dict[str, Any]):
     """A function writing the run's animation through ``exporter`` with ``options`` into
     ``folder/exports``; checks the exporter and options now (unknown ones refused)."""
     from dmt_core import SketchAnimation, get_plugin
-    from dmt_core.export import export_animation
+    from dmt_core.pipeline.export import export_animation
 
     if not isinstance(options, dict):
         raise InputError("export options must be an object of the exporter's options")

@@ -117,7 +117,7 @@ class Runs:
         left out."""
         import json
 
-        from dmt_core.animation import SketchAnimation
+        from dmt_core.data.animation import SketchAnimation
 
         for record_path in sorted((self.work / "runs").glob("run-*/run.json")):
             folder = record_path.parent

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from dmt_core import get_plugin
-from dmt_core.atomic import atomic_path
+from dmt_core.data.atomic import atomic_path
+from dmt_core.data.video import mask_file_names
 from dmt_core.errors import InputError
-from dmt_core.mask_checks import mask_problems
+from dmt_core.pipeline.mask_checks import mask_problems
 from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressCallback
-from dmt_core.video import mask_file_names
 from dmt_plugins.studio.workspace import Clip
 
 
@@ -106,7 +106,7 @@ def _propagated(
 ) -> np.ndarray:
     """Frames [start, stop)'s masks from the keyframe PNGs in ``keyframes``, by the masker
     ``--masks DIR`` chooses for them (``sam`` where the studio has a segmenter's files)."""
-    from dmt_core.frames import FrameRange
+    from dmt_core.data.frames import FrameRange
 
     given = {}
     if clip.segmenter is not None:  # the keyframes go to the segmenter's own masker
@@ -156,7 +156,7 @@ def _select_masker(clip: Clip, frame: int, box: list[float], points: list[list[f
 
 
 def _one_frame(frame: int):
-    from dmt_core.frames import FrameRange
+    from dmt_core.data.frames import FrameRange
 
     return FrameRange(frame, frame + 1)
 

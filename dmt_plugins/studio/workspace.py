@@ -4,7 +4,8 @@ Files are read only under the folders ``dmt studio`` was given (:meth:`Workspace
 resolves every path, symbolic links included, before it compares), and written only under its
 work folder: uploads, each clip's masks, each run. A clip's masks come from the library's own
 plugins: the ``select`` masker for a box and clicks on a frame, keyframe masks propagated by
-the masker ``dmt run --masks DIR`` chooses, and the masks' checks (:mod:`dmt_core.mask_checks`).
+the masker ``dmt run --masks DIR`` chooses, and the masks' checks
+(:mod:`dmt_core.pipeline.mask_checks`).
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from dmt_core.data.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES, Video
 from dmt_core.errors import InputError
 from dmt_core.progress import ProgressUpdate
-from dmt_core.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES, Video
 
 #: Folders of images that hold masks, not frames (not listed as clips).
 MASK_FOLDERS = ("mask", "masks")

@@ -8,10 +8,10 @@ from typing import Literal
 
 import numpy as np
 
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.video import Video
 from dmt_core.errors import InputError
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.options import option
-from dmt_core.video import Video
+from dmt_core.plugin.options import option
 
 #: Frames decoded at once when a clip has to be walked backwards (bounds memory; each chunk
 #: costs one seek).

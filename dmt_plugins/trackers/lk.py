@@ -17,12 +17,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseTracker
-from dmt_core.options import option
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
+from dmt_core.plugin.interfaces import BaseTracker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 from dmt_plugins.trackers.common import Clip, SamplingOptions, inside, sample_queries
 from dmt_plugins.trackers.propagation import carry_with_neighbours
 

@@ -27,14 +27,14 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from dmt_core.archive import read_arrays, size_text
+from dmt_core.data.archive import read_arrays, size_text
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.errors import DmtError, FormatError, InputError
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.interfaces import BaseTracker
-from dmt_core.options import option
+from dmt_core.plugin.interfaces import BaseTracker
+from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 from dmt_plugins.trackers.common import inside
 
 

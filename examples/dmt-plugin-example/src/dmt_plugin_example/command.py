@@ -19,7 +19,7 @@ def strokes(animation: Path, fps_out: float | None) -> None:
     """Per-stroke mean width and control-point travel of ANIMATION (a .dmt file), as CSV."""
     import numpy as np
 
-    from dmt_core.animation import SketchAnimation
+    from dmt_core.data.animation import SketchAnimation
 
     loaded = SketchAnimation.load(animation)  # a bad file raises a DmtError: one line
     times = loaded.frame_times(fps_out)

@@ -13,10 +13,10 @@ import os
 from dataclasses import dataclass
 from typing import ClassVar
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import atomic_path
-from dmt_core.interfaces import BaseExporter
-from dmt_core.options import option
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import atomic_path
+from dmt_core.plugin.interfaces import BaseExporter
+from dmt_core.plugin.options import option
 
 COLUMNS = ("frame", "time", "t", "stroke", "point", "x", "y", "width")
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from dmt_core.interfaces import COMMAND, KINDS, NAME_PATTERN, SUMMARY_MAX
+from dmt_core.plugin.interfaces import COMMAND, KINDS, NAME_PATTERN, SUMMARY_MAX
 
 #: Checked by :func:`name_problems`, :func:`summary_problems` and :func:`options_problems`,
 #: with their own messages, rather than as missing members.
@@ -48,7 +48,7 @@ def plugin_problems(cls: Any, kind: str) -> list[str]:
 
 
 def name_problems(cls: type) -> list[str]:
-    """``name`` is a string matching :data:`~dmt_core.interfaces.NAME_PATTERN`."""
+    """``name`` is a string matching :data:`~dmt_core.plugin.interfaces.NAME_PATTERN`."""
     name = getattr(cls, "name", None)
     if not isinstance(name, str):
         return [f"{cls.__qualname__} lacks a 'name' string attribute"]
@@ -101,7 +101,7 @@ def member_problems(cls: type, kind: str) -> list[str]:
     if missing:
         problems.append(
             f"{cls.__qualname__} lacks the {kind} member(s) {', '.join(missing)} (see "
-            f"dmt_core.interfaces.{KINDS[kind].protocol.__name__}; "
+            f"dmt_core.plugin.interfaces.{KINDS[kind].protocol.__name__}; "
             f"{KINDS[kind].base.__name__} supplies defaults for the optional ones)"
         )
     abstract = sorted(getattr(cls, "__abstractmethods__", ()))

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dmt_core.archive import read_arrays
-from dmt_core.atomic import atomic_path
-from dmt_core.canvas_box import Box, CanvasBox
-from dmt_core.checks import check_shape
+from dmt_core.data.archive import read_arrays
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import FormatError, InputError, ShapeError
+from dmt_core.motion.canvas_box import Box, CanvasBox
+from dmt_core.shape_checks import check_shape
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,8 +31,9 @@ class Tracks:
         first_frame: the video frame of row 0 (tracks of a frame range start there).
         frame_step: video frames between two rows (a run with ``--stride k`` uses every k-th).
         box: None for video pixels; else the tracks are in canvas pixels and ``box`` is the
-            square (x0, y0, side) of the video the canvas shows (:mod:`dmt_core.placement`),
-            or T such squares, one per row, for a canvas that follows the object.
+            square (x0, y0, side) of the video the canvas shows
+            (:mod:`dmt_core.pipeline.placement`), or T such squares, one per row, for a canvas
+            that follows the object.
     """
 
     positions: np.ndarray

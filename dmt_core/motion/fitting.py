@@ -27,8 +27,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from dmt_core.bases import basis_matrix, check_basis
 from dmt_core.errors import DmtError, ShapeError
+from dmt_core.motion.bases import basis_matrix, check_basis
 
 if TYPE_CHECKING:
     import torch
@@ -59,7 +59,7 @@ def fit(
             spline coefficients).
         weights: (..., T) or (T,) non-negative sample weights; 0 ignores a sample. ``None``: all 1.
         method: ``"default"``, ``"interp"``, ``"lstsq"`` or ``"ridge"`` (see the module).
-        basis: one of :data:`dmt_core.bases.BASES`.
+        basis: one of :data:`dmt_core.motion.bases.BASES`.
         alpha: smoothing strength: ridge's alpha, or a fixed relative lambda for ``"default"``
             (skipping GCV).
 

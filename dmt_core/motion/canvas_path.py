@@ -2,9 +2,9 @@
 
 A run optimises its strokes on a square canvas of ``S`` x ``S`` pixels that shows the square
 ``box(t) = (x0, y0, side)`` of the video at normalised time ``t`` (t = 0 the first canvas frame,
-t = 1 the last, as for :class:`dmt_core.animation.SketchAnimation`; pixel conventions as in
-:mod:`dmt_core.placement`). A fixed canvas has one box for the whole clip; a following canvas
-(``--crop follow``) has a box per instant that moves and zooms with the object.
+t = 1 the last, as for :class:`dmt_core.data.animation.SketchAnimation`; pixel conventions
+as in :mod:`dmt_core.pipeline.placement`). A fixed canvas has one box for the whole clip; a
+following canvas (``--crop follow``) has a box per instant that moves and zooms with the object.
 
 The path is a Bernstein polynomial of low degree m in t, one per box coordinate, so it is a
 smooth function of time, defined at every output frame whatever its rate. A point ``p`` of the
@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.bases import _log_binomials
-from dmt_core.canvas_box import Box
-from dmt_core.checks import check_shape
 from dmt_core.errors import FormatError
+from dmt_core.motion.bases import _log_binomials
+from dmt_core.motion.canvas_box import Box
+from dmt_core.shape_checks import check_shape
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +92,7 @@ class CanvasPath:
         """What a canvas record (an animation's ``metadata["canvas"]``, run.json's ``frames``)
         holds of the path: ``path`` and, for a fixed one, its ``box`` as records written before
         canvases could follow the object have it (read back by
-        :func:`dmt_core.placement.canvas_path_of`)."""
+        :func:`dmt_core.pipeline.placement.canvas_path_of`)."""
         return {"path": self.record(), **({"box": list(self.box())} if self.is_fixed else {})}
 
     @classmethod
@@ -113,10 +113,10 @@ class CanvasPath:
 
 def bernstein_values(t: np.ndarray, degree: int) -> np.ndarray:
     """(T, m + 1) float64 Bernstein basis values of degree m at times ``t`` (T,) in [0, 1]: the
-    trajectories' own basis (:func:`dmt_core.bases.basis_matrix`), as numpy."""
+    trajectories' own basis (:func:`dmt_core.motion.bases.basis_matrix`), as numpy."""
     import torch
 
-    from dmt_core.bases import basis_matrix
+    from dmt_core.motion.bases import basis_matrix
 
     times = torch.from_numpy(np.asarray(t, np.float64))
     return basis_matrix(times, degree + 1, "bernstein").numpy()
@@ -125,7 +125,7 @@ def bernstein_values(t: np.ndarray, degree: int) -> np.ndarray:
 def scale_and_offset(path: CanvasPath, size: int) -> tuple[np.ndarray, np.ndarray]:
     """Bernstein coefficients (m + 1,) of u = side / S and (m + 1, 2) of v = (x0, y0) + u / 2
     - 1 / 2: a canvas point p at time t is at p * u(t) + v(t) in the video (the inverse of
-    :meth:`dmt_core.canvas_box.CanvasBox.to_canvas` at every instant)."""
+    :meth:`dmt_core.motion.canvas_box.CanvasBox.to_canvas` at every instant)."""
     scale = path.coefficients[:, 2] / size
     offset = path.coefficients[:, :2] + (scale[:, None] - 1) / 2  # Bernstein sums to one
     return scale, offset
@@ -140,7 +140,7 @@ def carry(coefficients: np.ndarray, basis: str, path: CanvasPath, size: int) -> 
     B-spline times a polynomial is not a B-spline of the same knots, so ``bspline`` takes fixed
     sides only (u constant, v of degree at most 3, which the cubic spline space holds exactly).
     """
-    from dmt_core.bases import LOOPING_BASES, SPLINE_DEGREE, constant_coefficients
+    from dmt_core.motion.bases import LOOPING_BASES, SPLINE_DEGREE, constant_coefficients
 
     scale, offset = scale_and_offset(path, size)
     if path.is_fixed:  # affine in the coefficients: any basis
@@ -201,7 +201,7 @@ def lift(values: np.ndarray, degree: int, basis: str) -> np.ndarray:
     (Bernstein degree elevation, or zeros appended to a power series)."""
     import torch
 
-    from dmt_core.trajectory import elevate_degree
+    from dmt_core.motion.trajectory import elevate_degree
 
     m = len(values) - 1
     if basis == "power":
@@ -214,7 +214,7 @@ def spline_coefficients(bernstein: np.ndarray, count: int) -> np.ndarray:
     Bernstein coefficients (m + 1, 2): exact, the spline space holding such polynomials."""
     import torch
 
-    from dmt_core.bases import basis_matrix
+    from dmt_core.motion.bases import basis_matrix
 
     times = np.linspace(0.0, 1.0, 4 * count + 8)
     values = bernstein_values(times, len(bernstein) - 1) @ bernstein

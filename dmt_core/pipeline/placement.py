@@ -1,6 +1,6 @@
 """Where exports put a sketch: on the canvas it was optimised on, or in the video's own pixel
 frame (``--placement``), and the canvas record an animation carries for that (the canvas's
-geometry itself: :mod:`dmt_core.canvas_box`)."""
+geometry itself: :mod:`dmt_core.motion.canvas_box`)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 import numpy as np
 
 if TYPE_CHECKING:
-    from dmt_core.animation import SketchAnimation
-    from dmt_core.canvas_path import CanvasPath
+    from dmt_core.data.animation import SketchAnimation
+    from dmt_core.motion.canvas_path import CanvasPath
 
 #: Where exports put the sketch: ``crop``, the square canvas it was optimised on; ``video``, the
 #: video's own pixel frame (its width and height, the strokes where the object is).
@@ -49,7 +49,7 @@ def canvas_record(animation: SketchAnimation) -> dict[str, Any]:
 def canvas_path_of(record: dict[str, Any]) -> CanvasPath:
     """The canvas path of a canvas record (:func:`canvas_record`): its ``path``, or the fixed
     path of an older record's ``box``."""
-    from dmt_core.canvas_path import CanvasPath
+    from dmt_core.motion.canvas_path import CanvasPath
 
     if "path" in record:
         return CanvasPath.from_record(record["path"])
@@ -58,12 +58,12 @@ def canvas_path_of(record: dict[str, Any]) -> CanvasPath:
 
 def in_video_frame(animation: SketchAnimation) -> SketchAnimation:
     """The same animation in its video's pixel frame: canvas = the video's (W, H), control
-    points carried along the canvas path (:func:`dmt_core.canvas_path.carry`: exact at every
+    points carried along the canvas path (:func:`dmt_core.motion.canvas_path.carry`: exact at every
     instant, of degree n + m for a path of degree m), widths scaled with them at their
     samples. Already placed: itself.
     """
-    from dmt_core.animation import SketchAnimation
-    from dmt_core.canvas_path import carry
+    from dmt_core.data.animation import SketchAnimation
+    from dmt_core.motion.canvas_path import carry
 
     record = canvas_record(animation)
     if record.get("placement") == "video":

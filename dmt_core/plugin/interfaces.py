@@ -9,8 +9,8 @@ class declares:
 - ``name``: unique within its type, matching ``^[a-z][a-z0-9-]*$`` (what users type:
   ``--tracker lk``);
 - ``summary``: one line for ``dmt plugins``;
-- ``Options``: a frozen dataclass of its settings (see :mod:`dmt_core.options`), whose instance
-  the constructor receives: ``Plugin(options)``.
+- ``Options``: a frozen dataclass of its settings (see :mod:`dmt_core.plugin.options`), whose
+  instance the constructor receives: ``Plugin(options)``.
 
 Tensor arguments are ``torch.Tensor`` on the caller's device; torch is imported only by the
 plugins that need it, so listing plugins stays fast.
@@ -27,17 +27,17 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
-from dmt_core.frames import WHOLE, FrameRange
-from dmt_core.options import NoOptions
+from dmt_core.data.frames import WHOLE, FrameRange
+from dmt_core.plugin.options import NoOptions
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
     import numpy as np
     import torch
 
-    from dmt_core.animation import SketchAnimation
-    from dmt_core.tracks import Tracks
-    from dmt_core.video import Video
+    from dmt_core.data.animation import SketchAnimation
+    from dmt_core.data.tracks import Tracks
+    from dmt_core.data.video import Video
 
 NAME_PATTERN = re.compile(r"^[a-z][a-z0-9-]*$")
 #: The longest ``summary`` (``dmt plugins`` shows it on one line).
@@ -123,7 +123,7 @@ class Tracker(PluginProtocol, Protocol):
 
         Args:
             video: the clip; frames are streamed from it.
-            frames: the frame range to track (:class:`dmt_core.frames.FrameRange`; resolve it
+            frames: the frame range to track (:class:`dmt_core.data.frames.FrameRange`; resolve it
                 with ``frames.bounds(len(video))``, which refuses an empty range).
             queries: (N, 3) float rows (t, x, y), t a video frame number inside ``frames``,
                 (x, y) video pixels: track exactly these points, in this order, starting from
@@ -160,8 +160,8 @@ class Encoder(PluginProtocol, Protocol):
     def saliency(self, image: np.ndarray) -> np.ndarray:
         """(H, W) float saliency in [0, 1] of an (H, W, 3) uint8 RGB frame, for the initial
         stroke density. Default: OpenCV's spectral residual
-        (:func:`dmt_core.saliency.spectral_residual`)."""
-        from dmt_core.saliency import spectral_residual
+        (:func:`dmt_core.motion.saliency.spectral_residual`)."""
+        from dmt_core.motion.saliency import spectral_residual
 
         return spectral_residual(image)
 
@@ -223,15 +223,15 @@ class Exporter(PluginProtocol, Protocol):
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         """Write ``animation`` played at ``fps`` to ``path``.
 
-        Write atomically (:func:`dmt_core.atomic.atomic_path`): on any failure nothing is left
+        Write atomically (:func:`dmt_core.data.atomic.atomic_path`): on any failure nothing is left
         at ``path``. The caller has already decided that ``path`` may be (over)written.
         """
 
     def check(self, animation: SketchAnimation, fps: float) -> None:
         """Raise :class:`~dmt_core.errors.InputError` where this exporter could not write
         ``animation`` at ``fps`` (too long for the format, say), before anything is written.
-        Called by :func:`dmt_core.export.export_animation` on the animation to export, and by
-        ``dmt run`` on its initial trajectories before optimising, which have the final one's
+        Called by :func:`dmt_core.pipeline.export.export_animation` on the animation to export, and
+        by ``dmt run`` on its initial trajectories before optimising, which have the final one's
         strokes, duration and frame rate. Default: every animation is accepted."""
 
 
@@ -262,8 +262,8 @@ class Masker(PluginProtocol, Protocol):
     def trusted_frames(self, video: Video, frames: FrameRange = WHOLE) -> tuple[int, ...]:
         """The video frames of ``frames`` whose masks the user gave or confirmed (keyframes,
         the frame a box and clicks were given on), sorted. The mask checks
-        (:mod:`dmt_core.mask_checks`) never flag them and judge the frames near them against
-        them. Called after :meth:`masks`, once per command. Default: none (every frame is
+        (:mod:`dmt_core.pipeline.mask_checks`) never flag them and judge the frames near them
+        against them. Called after :meth:`masks`, once per command. Default: none (every frame is
         judged against the frames around it)."""
         return ()
 
@@ -326,7 +326,7 @@ class PluginKind:
         name: what users and ``register`` call it (``"tracker"``).
         protocol: what dmt calls (:class:`Tracker`).
         base: the optional base class (:class:`BaseTracker`).
-        hook: the :mod:`dmt_core.hookspecs` hook that registers it.
+        hook: the :mod:`dmt_core.plugin.hookspecs` hook that registers it.
         contract: ``"module:Class"`` of its contract-test suite (imported on demand: the kit
             needs pytest).
     """

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from dmt_core.archive import size_text
+from dmt_core.data.archive import size_text
 from dmt_core.errors import FormatError, InputError
 
 #: Largest TOML or JSON file dmt reads (a run.json of 5 000 iterations is about 2 MiB).

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 BASES = ("bernstein", "power", "bspline", "periodic")
 #: Bases whose curves return to their start at t = 1 with the same velocity: animations in them
-#: loop (:attr:`dmt_core.animation.SketchAnimation.loops`).
+#: loop (:attr:`dmt_core.data.animation.SketchAnimation.loops`).
 LOOPING_BASES = ("periodic",)
 SPLINE_DEGREE = 3
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmt_core.checks import check_shape
-from dmt_core.tracks import Tracks
+from dmt_core.data.tracks import Tracks
+from dmt_core.shape_checks import check_shape
 
 LOG = logging.getLogger("dmt.masks")
 
@@ -194,8 +194,8 @@ def warn_about(
     """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their own
     (:func:`mask_problems`) or, given the ``tracks`` seeded on them, their track support
     (:func:`support_problems`); ``trusted``: the video frames whose masks the user gave
-    (:meth:`~dmt_core.interfaces.Masker.trusted_frames`). Masks of the whole frame (``--masker
-    none``) have nothing to check: they are what they say."""
+    (:meth:`~dmt_core.plugin.interfaces.Masker.trusted_frames`). Masks of the whole frame
+    (``--masker none``) have nothing to check: they are what they say."""
     if masks.all():
         return []
     if tracks is None:

@@ -3,7 +3,7 @@
 A range is ``[start, stop)`` in the video's own frame numbers (0 = the first frame; ``stop`` is
 exclusive, ``None`` = to the end), written ``START:STOP`` on the command line. Trackers and
 maskers receive it and decode only those frames; what they return covers exactly the range, and
-:class:`dmt_core.tracks.Tracks` records its first frame so that any reader can place it.
+:class:`dmt_core.data.tracks.Tracks` records its first frame so that any reader can place it.
 """
 
 from __future__ import annotations

@@ -7,16 +7,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dmt_core.animation import SketchAnimation
-from dmt_core.atomic import check_writable
+from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.atomic import check_writable
 from dmt_core.errors import InputError
-from dmt_core.placement import DEFAULT_PLACEMENT, place
+from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, place
 from dmt_core.progress import ProgressCallback, ProgressStage
 
 
 def output_paths(exporters: Sequence[Any], folder: Path) -> list[Path]:
     """Where each exporter writes inside ``folder``: its ``stem + suffix``
-    (:class:`~dmt_core.interfaces.Exporter`), whichever others are chosen beside it.
+    (:class:`~dmt_core.plugin.interfaces.Exporter`), whichever others are chosen beside it.
 
     Raises:
         InputError: two exporters would write the same file.
@@ -33,7 +33,7 @@ def output_paths(exporters: Sequence[Any], folder: Path) -> list[Path]:
 
 
 def check_exports(animation: SketchAnimation, exporters: Sequence[Any], fps: float) -> None:
-    """Each exporter's ``check`` (:meth:`dmt_core.interfaces.Exporter.check`): refuses,
+    """Each exporter's ``check`` (:meth:`dmt_core.plugin.interfaces.Exporter.check`): refuses,
     before anything is written, an animation one of them could not write."""
     for exporter in exporters:
         exporter.check(animation, fps)
@@ -57,7 +57,7 @@ def export_animation(
         fps: output frame rate; defaults to the animation's source rate.
         force: overwrite existing outputs.
         placement: ``crop`` (the optimisation canvas) or ``video`` (the video's pixel frame,
-            :func:`dmt_core.placement.in_video_frame`).
+            :func:`dmt_core.pipeline.placement.in_video_frame`).
     """
     if len(exporters) != len(paths):
         raise ValueError(f"{len(exporters)} exporters but {len(paths)} paths")

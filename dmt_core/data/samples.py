@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.animation import SketchAnimation
+from dmt_core.data.animation import SketchAnimation
 
 SAMPLE_SIZE = (64, 48)  # (W, H)
 SAMPLE_FRAMES = 8

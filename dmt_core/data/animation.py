@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.archive import ArrayArchive, write_member
-from dmt_core.atomic import atomic_path
-from dmt_core.bases import LOOPING_BASES, check_basis
-from dmt_core.checks import check_shape
+from dmt_core.data.archive import ArrayArchive, write_member
+from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError, ShapeError
+from dmt_core.motion.bases import LOOPING_BASES, check_basis
+from dmt_core.shape_checks import check_shape
 
 FORMAT_NAME = "dmt-sketch-animation"
 FORMAT_VERSION = 1
@@ -31,7 +31,7 @@ class SketchAnimation:
 
     Time: t = 0 is the first source frame and t = 1 the last; the animation lasts
     ``duration`` seconds whatever frame rate it is played at (see :meth:`frame_times`). A
-    looping animation (a basis of :data:`~dmt_core.bases.LOOPING_BASES`, :attr:`loops`) is
+    looping animation (a basis of :data:`~dmt_core.motion.bases.LOOPING_BASES`, :attr:`loops`) is
     one cycle: t = 1 is t = 0 again, so its output frames stop one step short of it and the
     frame after the last is the first.
 
@@ -44,7 +44,7 @@ class SketchAnimation:
         canvas_size: (W, H) of the canvas in pixels.
         duration: length of the animation in seconds (> 0).
         fps: frame rate of the source clip (> 0).
-        basis: trajectory basis of ``coefficients``, one of :data:`~dmt_core.bases.BASES`.
+        basis: trajectory basis of ``coefficients``, one of :data:`~dmt_core.motion.bases.BASES`.
         metadata: free JSON-serialisable information (plugin names, seed, ...), stored verbatim.
     """
 
@@ -160,7 +160,7 @@ class SketchAnimation:
         """
         import torch
 
-        from dmt_core.trajectory import evaluate
+        from dmt_core.motion.trajectory import evaluate
 
         times = np.atleast_1d(np.asarray(t, dtype=np.float64))
         if times.ndim != 1:

@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from dmt_core.atomic import atomic_path
+from dmt_core.data.atomic import atomic_path
+from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.errors import DmtError
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_core.tracks import Tracks
-from dmt_core.video import Video
 
 TRAIL = 8  # frames of history drawn behind each point
 

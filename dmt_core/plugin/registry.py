@@ -1,6 +1,6 @@
 """Plugin discovery and lookup: pluggy hooks fed by the ``dmt`` entry-point group.
 
-What makes a class a plugin is decided in :mod:`dmt_core.validation`; this module finds,
+What makes a class a plugin is decided in :mod:`dmt_core.plugin.validation`; this module finds,
 records and imports them.
 
 Loading is lazy and cached: nothing happens until the first call that needs a plugin. Each entry
@@ -26,11 +26,11 @@ from typing import Any
 
 import pluggy
 
-from dmt_core import hookspecs
 from dmt_core.errors import PluginConflictError, PluginError, UnknownPluginError
-from dmt_core.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
-from dmt_core.options import build_options
-from dmt_core.validation import registration_problems, target_problems
+from dmt_core.plugin import hookspecs
+from dmt_core.plugin.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
+from dmt_core.plugin.options import build_options
+from dmt_core.plugin.validation import registration_problems, target_problems
 
 BUILTIN_DISTRIBUTION = "dmt-sketch"
 LOCAL_DISTRIBUTION = "<local>"

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-from dmt_core.checks import check_shape
+from dmt_core.shape_checks import check_shape
 
 
 @dataclass(frozen=True)

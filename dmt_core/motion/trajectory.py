@@ -1,12 +1,12 @@
 """Differentiable Motion Trajectories: control points that move along polynomial paths.
 
 Each control point of each stroke follows ``P(t) = sum_i B_i(t) q_i`` over normalised time
-t in [0, 1], with coefficients ``q_i`` in pixels and a basis from :mod:`dmt_core.bases`
+t in [0, 1], with coefficients ``q_i`` in pixels and a basis from :mod:`dmt_core.motion.bases`
 (Bernstein by default, as in the paper). Coefficients are the optimised parameters; the
 evaluation below is differentiable with respect to them and runs on their device and dtype.
 
 Public names: :func:`bernstein`, :func:`evaluate`, :func:`velocity`, :func:`control_points`,
-:func:`fit` (from :mod:`dmt_core.fitting`), :func:`elevate_degree`, :func:`default_degree`,
+:func:`fit` (from :mod:`dmt_core.motion.fitting`), :func:`elevate_degree`, :func:`default_degree`,
 :func:`spline_degree_for_spacing`.
 """
 
@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from dmt_core.bases import BASES, basis_matrix, bernstein, check_basis
 from dmt_core.errors import ShapeError
-from dmt_core.fitting import fit
+from dmt_core.motion.bases import BASES, basis_matrix, bernstein, check_basis
+from dmt_core.motion.fitting import fit
 
 if TYPE_CHECKING:
     import torch

@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import pluggy
 
-from dmt_core.interfaces import COMMAND, COMMAND_HOOK, KINDS
+from dmt_core.plugin.interfaces import COMMAND, COMMAND_HOOK, KINDS
 
 PROJECT_NAME = "dmt"
 ENTRY_POINT_GROUP = "dmt"
@@ -47,7 +47,7 @@ Register = Callable[..., None]
 
 @hookspec
 def dmt_register_trackers(register: Register) -> None:
-    """Register track sources: classes implementing :class:`dmt_core.interfaces.Tracker`.
+    """Register track sources: classes implementing :class:`dmt_core.plugin.interfaces.Tracker`.
 
     :param register: call ``register(TrackerClass)`` or
         ``register("module:Class", name=..., summary=...)`` once per tracker.
@@ -59,7 +59,7 @@ def dmt_register_trackers(register: Register) -> None:
 
 @hookspec
 def dmt_register_encoders(register: Register) -> None:
-    """Register image encoders: classes implementing :class:`dmt_core.interfaces.Encoder`.
+    """Register image encoders: classes implementing :class:`dmt_core.plugin.interfaces.Encoder`.
 
     :param register: as for :func:`dmt_register_trackers`.
 
@@ -71,7 +71,7 @@ def dmt_register_encoders(register: Register) -> None:
 @hookspec
 def dmt_register_rasterizers(register: Register) -> None:
     """Register differentiable rasterizers: classes implementing
-    :class:`dmt_core.interfaces.Rasterizer`.
+    :class:`dmt_core.plugin.interfaces.Rasterizer`.
 
     :param register: as for :func:`dmt_register_trackers`.
 
@@ -81,7 +81,7 @@ def dmt_register_rasterizers(register: Register) -> None:
 
 @hookspec
 def dmt_register_exporters(register: Register) -> None:
-    """Register output formats: classes implementing :class:`dmt_core.interfaces.Exporter`.
+    """Register output formats: classes implementing :class:`dmt_core.plugin.interfaces.Exporter`.
 
     :param register: as for :func:`dmt_register_trackers`.
 
@@ -91,7 +91,7 @@ def dmt_register_exporters(register: Register) -> None:
 
 @hookspec
 def dmt_register_losses(register: Register) -> None:
-    """Register loss terms: classes implementing :class:`dmt_core.interfaces.Loss`.
+    """Register loss terms: classes implementing :class:`dmt_core.plugin.interfaces.Loss`.
 
     :param register: as for :func:`dmt_register_trackers`.
 
@@ -101,7 +101,7 @@ def dmt_register_losses(register: Register) -> None:
 
 @hookspec
 def dmt_register_maskers(register: Register) -> None:
-    """Register object maskers: classes implementing :class:`dmt_core.interfaces.Masker`.
+    """Register object maskers: classes implementing :class:`dmt_core.plugin.interfaces.Masker`.
 
     :param register: as for :func:`dmt_register_trackers`.
 
@@ -126,7 +126,7 @@ def dmt_register_commands(register: Register) -> None:
     """
 
 
-#: Hook name -> the kind it registers (derived from :data:`dmt_core.interfaces.KINDS`).
+#: Hook name -> the kind it registers (derived from :data:`dmt_core.plugin.interfaces.KINDS`).
 HOOK_TYPES: dict[str, str] = {
     **{kind.hook: kind.name for kind in KINDS.values()},
     COMMAND_HOOK: COMMAND,
