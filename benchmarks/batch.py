@@ -42,7 +42,7 @@ def dmt(*args: object) -> None:
 
 
 IMPORTS_ONLY = (
-    "import cv2, kornia, torch, dmt_cli.main, dmt_plugins.batch.worker; "
+    "import cv2, kornia, torch, dmt_cli.main, dmt_plugins.commands.batch.worker; "
     "from dmt_core.pipeline.memory import peak_rss_mib; print(peak_rss_mib())"
 )
 
@@ -52,8 +52,8 @@ def clip_torch_peak_mib(scratch: Path) -> float:
     sys.path.insert(0, str(Path(__file__).parent))
     from measure import peak_allocated_bytes
 
-    from dmt_plugins.batch.manifest import read_jobs
-    from dmt_plugins.batch.worker import run_clip
+    from dmt_plugins.commands.batch.manifest import read_jobs
+    from dmt_plugins.commands.batch.worker import run_clip
 
     name, video, masks, fps = clips()[0]
     manifest = scratch / "one.toml"

@@ -26,8 +26,8 @@ def serve(root: Path, frames: int):
     import uvicorn
 
     from dmt_core.data import samples
-    from dmt_plugins.studio.app import create_app
-    from dmt_plugins.studio.workspace import Workspace
+    from dmt_plugins.commands.studio.app import create_app
+    from dmt_plugins.commands.studio.workspace import Workspace
 
     samples.write_demo_clip(root / "clips" / "fish", frames=frames, size=160)
     app = create_app(Workspace([root / "clips"], root / "work"), token="bench")

@@ -34,7 +34,7 @@ import numpy as np
 
 from dmt_core.data.animation import SketchAnimation
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.keyframes import DEFAULT_TOLERANCE
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.playback import Played, play_lottie, play_svg

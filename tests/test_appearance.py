@@ -1,4 +1,4 @@
-"""The object's colours on a keyframe (dmt_plugins/maskers/appearance.py) and how propagation
+"""The object's colours on a keyframe (dmt_plugins.maskers.appearance) and how propagation
 uses them to find an object whose corners it lost."""
 
 from __future__ import annotations

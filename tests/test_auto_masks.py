@@ -87,7 +87,7 @@ def test_masks_covering_almost_everything_get_a_warning(clip, tmp_path: Path, ca
 def test_the_moving_region_masker_reports_its_tracking_inside_masking(tmp_path: Path) -> None:
     """Its own tracking is part of masking (``masking: tracking``), not the run's tracking bar,
     and it tracks with the pipeline's default tracker unless told otherwise."""
-    from dmt_core.pipeline.plugins import DEFAULT_PLUGINS
+    from dmt_core.pipeline.run_plugins import DEFAULT_PLUGINS
     from dmt_core.testing.inputs import ProgressRecorder
     from dmt_plugins.maskers.motion import MotionMasker
 

@@ -20,8 +20,8 @@ from click.testing import CliRunner
 from dmt_cli.main import cli
 from dmt_core.data import samples
 from dmt_core.errors import DmtError, InputError
-from dmt_plugins.batch.command import run_options
-from dmt_plugins.batch.manifest import read_jobs
+from dmt_plugins.commands.batch.command import run_options
+from dmt_plugins.commands.batch.manifest import read_jobs
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
 #: Long enough to be interrupted after a checkpoint (about 0.1 s an iteration here since issue
@@ -196,7 +196,7 @@ def check_gallery(page: Path, tmp_path: Path) -> None:
 
 
 def test_the_live_line_names_each_running_clip_s_stage() -> None:
-    from dmt_plugins.batch.command import line
+    from dmt_plugins.commands.batch.command import line
 
     counts = {"done": 2, "failed": 1, "running": 2}
     stages = {"fish": "optimising 120/300", "dog": "tracking 40/80"}
@@ -214,7 +214,7 @@ HANG_GUARD_S = 900
 def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatch) -> None:
     """SIGKILL the real worker process once the clip has checkpointed: Ray retries the task on a
     new worker, which resumes; the result is byte-identical to an uninterrupted run."""
-    from dmt_plugins.batch.driver import BatchSettings, run_batch
+    from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
 
     scratch = tmp_path / "scratch"
     monkeypatch.setenv("DMT_BATCH_SCRATCH", str(scratch))
@@ -281,7 +281,7 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
     the two clips run one on each, with the results of a single machine."""
     from ray.cluster_utils import Cluster
 
-    from dmt_plugins.batch.driver import BatchSettings, run_batch
+    from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
 
     cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
     try:
@@ -304,7 +304,7 @@ def test_a_cluster_joined_through_ray_client(clips, tmp_path) -> None:
 
     from ray.cluster_utils import Cluster
 
-    from dmt_plugins.batch.driver import BatchSettings, run_batch
+    from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
 
     with socket.socket() as probe:  # a free port for the client server
         probe.bind(("127.0.0.1", 0))
@@ -358,7 +358,7 @@ def test_joining_through_ray_client_survives_a_lost_client_server(
     connection is tried again, up to CLIENT_ATTEMPTS times; other failures are not retried."""
     import socket
 
-    from dmt_plugins.batch.cluster import _connect
+    from dmt_plugins.commands.batch.cluster import _connect
 
     fake = FlakyRay(fails, error)
     with socket.socket() as listener:  # an address that accepts connections
@@ -380,8 +380,8 @@ def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
     copy of the checkpoint; the result is byte-identical to an uninterrupted run."""
     from ray.cluster_utils import Cluster
 
-    from dmt_plugins.batch.driver import BatchSettings, run_batch
-    from dmt_plugins.batch.worker import SHIP_EVERY
+    from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
+    from dmt_plugins.commands.batch.worker import SHIP_EVERY
 
     quick_death = {"health_check_period_ms": 500, "health_check_failure_threshold": 3}
     cluster = Cluster(initialize_head=True,
@@ -430,7 +430,7 @@ def fish_elsewhere(clips: Path, tmp_path: Path):
 
 def test_without_shipped_inputs_a_missing_file_is_one_line(clips, tmp_path) -> None:
     """--shared-files sends no copies: a worker that lacks the file says so and what to do."""
-    from dmt_plugins.batch.worker import run_clip
+    from dmt_plugins.commands.batch.worker import run_clip
 
     _, elsewhere = fish_elsewhere(clips, tmp_path)
     result = run_clip(elsewhere, {}, 1, tmp_path / "scratch")
@@ -443,8 +443,8 @@ def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
     with the task, and names the user's path in its errors."""
     import dataclasses
 
-    from dmt_plugins.batch.transport import pack
-    from dmt_plugins.batch.worker import run_clip
+    from dmt_plugins.commands.batch.transport import pack
+    from dmt_plugins.commands.batch.worker import run_clip
 
     job, elsewhere = fish_elsewhere(clips, tmp_path)
     packed = {"video": pack(job.inputs["video"])}
@@ -459,7 +459,7 @@ def test_inputs_the_worker_cannot_see_travel_as_bytes(clips, tmp_path) -> None:
 
 def test_the_driver_submits_only_a_few_clips_ahead(clips, tmp_path) -> None:
     """With max_in_flight 1 the clips go one at a time (the driver holds one clip's bytes)."""
-    from dmt_plugins.batch.driver import BatchSettings, run_batch
+    from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
 
     jobs = [j for j in read_jobs(clips, run_options(FAST)) if j.name != "broken"]
     seen: list[int] = []
@@ -470,7 +470,7 @@ def test_the_driver_submits_only_a_few_clips_ahead(clips, tmp_path) -> None:
 
 def test_embedded_ray_is_always_a_new_local_instance() -> None:
     """No --address: never the cluster Ray's own file names (a dead one a killed run left)."""
-    from dmt_plugins.batch.cluster import _connect
+    from dmt_plugins.commands.batch.cluster import _connect
 
     calls = []
 

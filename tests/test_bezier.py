@@ -1,4 +1,4 @@
-"""The cubic Bezier weights every stroke is sampled with (dmt_core/motion/bezier.py)."""
+"""The cubic Bezier weights every stroke is sampled with (dmt_core.motion.bezier)."""
 
 from __future__ import annotations
 

@@ -22,7 +22,7 @@ from PIL import Image
 
 from dmt_core.data import samples
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter
 from tests.test_exporters import iou, skia_frame

@@ -18,7 +18,7 @@ from dmt_core import SketchAnimation
 from dmt_core.data import samples
 from dmt_core.testing import ExporterContract
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.overlay import OverlayExporter
 from dmt_plugins.exporters.playback import play_svg

@@ -233,7 +233,7 @@ test_animation, test_animation_fuzz = twice(damaged_animation(), check_animation
 
 # --- config files and -O strings ---------------------------------------------------------
 def select(params: dict) -> None:
-    from dmt_cli.selection import choices_from_params
+    from dmt_cli.plugin_options import choices_from_params
 
     selection = choices_from_params(params, types=("exporter", "tracker", "encoder"))
     for kind, default in (("tracker", "lk"), ("encoder", "kornia")):

@@ -14,7 +14,7 @@ import pytest
 
 from dmt_core import SketchAnimation
 from dmt_core.data import samples
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.keyframes import Easing, Written, fit_keyframes
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.playback import play_lottie, play_svg

@@ -1,5 +1,5 @@
-"""The distribution ships every package folder (the explicit list in pyproject.toml), and its
-wheels build without a setuptools warning."""
+"""The distribution ships every package folder of src/ (found by setuptools, no list to keep),
+and its wheels build without a setuptools warning."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("dmt_core", "dmt_plugins", "dmt_cli")  # each in the folder of its name
+SRC = ROOT / "src"
+PACKAGES = ("dmt_core", "dmt_plugins", "dmt_cli")  # each in the folder src/<its name>
 
 
 def load_pyproject() -> dict:
@@ -18,27 +19,27 @@ def load_pyproject() -> dict:
     return tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
-def test_every_package_folder_is_listed() -> None:
-    listed = set(load_pyproject()["tool"]["setuptools"]["packages"])
-    found = set()
-    for package in PACKAGES:
-        # Packages, and the data folders inside them (the scaffold's templates, the studio's
-        # page).
-        for marker in ("__init__.py", "*.tmpl", "index.html"):
-            for path in (ROOT / package).rglob(marker):
-                relative = path.parent.relative_to(ROOT / package)
-                found.add(".".join([package, *relative.parts]))
-    assert found == listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
+def test_the_source_folders_are_the_packages() -> None:
+    assert sorted(p.name for p in SRC.iterdir() if (p / "__init__.py").is_file()) == sorted(
+        PACKAGES
+    )
 
 
 def test_builtins_register_through_the_entry_point_group() -> None:
     entry_points = load_pyproject()["project"]["entry-points"]["dmt"]
-    subpackages = {p.name for p in (ROOT / "dmt_plugins").iterdir() if (p / "__init__.py").exists()}
-    assert {v.split(".")[-1] for v in entry_points.values()} == subpackages
+    # Every folder of plugins registers itself: a plugin kind's, or a command's.
+    folders = [SRC / "dmt_plugins", SRC / "dmt_plugins" / "commands"]
+    registering = {
+        ".".join(p.relative_to(SRC).parts)
+        for folder in folders
+        for p in folder.iterdir()
+        if (p / "__init__.py").exists() and p.name != "commands"
+    }
+    assert set(entry_points.values()) == registering
 
 
 #: What a wheel is built from (the rest of the checkout is not packaged).
-SOURCES = (*PACKAGES, "pyproject.toml", "README.md", "LICENSE")
+SOURCES = ("src", "pyproject.toml", "README.md", "LICENSE")
 
 
 def build_wheel(source: Path, into: Path) -> tuple[Path, str]:
@@ -84,9 +85,12 @@ def test_the_wheels_build_without_a_warning_and_ship_their_files(tmp_path: Path)
     wheel, output = build_wheel(source, tmp_path / "dist")
     assert setuptools_warnings(output) == []
     names = zipfile.ZipFile(wheel).namelist()
-    templates = {p.relative_to(ROOT).as_posix() for p in (ROOT / "dmt_cli").rglob("*.tmpl")}
+    packages = {p.parent.relative_to(SRC).as_posix() for p in SRC.rglob("__init__.py")}
+    assert packages <= {n.rpartition("/")[0] for n in names}, "packages missing"
+    assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
+    templates = {p.relative_to(SRC).as_posix() for p in (SRC / "dmt_cli").rglob("*.tmpl")}
     assert templates <= set(names), "templates missing"
-    page = {f"dmt_plugins/studio/page/{n}" for n in ("index.html", "app.js", "style.css")}
+    page = {f"dmt_plugins/commands/studio/page/{n}" for n in ("index.html", "app.js", "style.css")}
     assert page <= set(names), "the studio's page is missing"
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     origin = ROOT / "examples" / "dmt-plugin-example"

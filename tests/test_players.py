@@ -20,7 +20,7 @@ import pytest
 
 from dmt_core.data import samples
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter, SvgFramesExporter
 from tests.test_exporters import iou, skia_frame

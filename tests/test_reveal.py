@@ -14,7 +14,7 @@ from PIL import Image
 
 from dmt_core.data import samples
 from dmt_core.errors import InputError
-from dmt_plugins.exporters.frames import sample
+from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.raster import GifExporter
 from dmt_plugins.exporters.reveal import RevealOptions, cut, ranks, reveal_of, stroke_lengths

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 from click.testing import CliRunner
 
-from dmt_cli.selection import choices_from_params, plugin_options
+from dmt_cli.plugin_options import choices_from_params, plugin_options
 from dmt_core.errors import OptionError, UnknownPluginError
 
 

@@ -23,8 +23,8 @@ pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")
 
 from starlette.testclient import TestClient
 
-from dmt_plugins.studio.app import create_app
-from dmt_plugins.studio.workspace import MaskingCancelled, Workspace
+from dmt_plugins.commands.studio.app import create_app
+from dmt_plugins.commands.studio.workspace import MaskingCancelled, Workspace
 
 # 64 px: at 32 px an outline stroke is under half a pixel wide, and no pixel of it is dark
 # enough for the edge measures the comparison shows.
@@ -187,7 +187,7 @@ def test_a_run_is_watched_forming_and_exported(served) -> None:
 
 
 def test_masks_being_made_are_cancelled_and_nothing_of_them_kept(served) -> None:
-    from dmt_plugins.studio import masks
+    from dmt_plugins.commands.studio import masks
 
     client, _, _ = served
     clip = opened(client)
@@ -348,8 +348,8 @@ def test_an_earlier_session_s_runs_reopen_with_their_options(served) -> None:
 def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -> None:
     """With ``--segmenter``'s files the box and clicks prompt it, and corrections are followed
     by the ``sam`` masker (a small segmenter of SAM 2's interface, tests/onnx_models.py)."""
+    from dmt_plugins.commands.studio import masks
     from dmt_plugins.maskers.segmenter import OnnxSegmenter
-    from dmt_plugins.studio import masks
     from tests.onnx_models import export_tiny_segmenter
 
     files = export_tiny_segmenter(tmp_path / "segmenter")
@@ -379,7 +379,7 @@ def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path
     """A correction between two keyframes propagates that stretch alone, and the masks come out
     as a propagation of every frame from the same keyframes would make them."""
     from dmt_core.pipeline.selection import Choices
-    from dmt_plugins.studio import masks
+    from dmt_plugins.commands.studio import masks
 
     samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=96)
     workspace = Workspace([tmp_path / "clips"], tmp_path / "work")
@@ -400,7 +400,7 @@ def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path
 
 
 def test_affected_frames_reach_the_neighbouring_keyframes() -> None:
-    from dmt_plugins.studio.masks import affected_frames
+    from dmt_plugins.commands.studio.masks import affected_frames
 
     assert affected_frames([0, 8], 4, 12) == (0, 9)
     assert affected_frames([0], 8, 12) == (0, 12)
@@ -409,7 +409,7 @@ def test_affected_frames_reach_the_neighbouring_keyframes() -> None:
 
 
 def test_mask_warnings_in_the_page_say_what_to_do_in_the_page() -> None:
-    from dmt_plugins.studio.masks import summary
+    from dmt_plugins.commands.studio.masks import summary
 
     masks = np.zeros((20, 48, 48), bool)
     masks[:, 14:34, 14:34] = True  # a 20 px square...

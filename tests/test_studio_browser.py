@@ -43,8 +43,8 @@ TOKEN = "browser-token"
 def studio_url(tmp_path: Path):
     import uvicorn
 
-    from dmt_plugins.studio.app import create_app
-    from dmt_plugins.studio.workspace import Workspace
+    from dmt_plugins.commands.studio.app import create_app
+    from dmt_plugins.commands.studio.workspace import Workspace
 
     samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=160)
     app = create_app(Workspace([tmp_path / "clips"], tmp_path / "work"), token=TOKEN)

@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_plugins.studio.command import loopback
+from dmt_plugins.commands.studio.command import loopback
 
 
 def test_without_the_extra_the_command_says_what_to_install(tmp_path: Path, monkeypatch) -> None:

@@ -16,9 +16,9 @@ pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")
 from starlette.routing import Route
 from starlette.testclient import TestClient
 
-from dmt_plugins.studio.app import create_app
-from dmt_plugins.studio.guard import COOKIE, GuardSettings, allowed_host, host_name
-from dmt_plugins.studio.workspace import Workspace
+from dmt_plugins.commands.studio.app import create_app
+from dmt_plugins.commands.studio.guard import COOKIE, GuardSettings, allowed_host, host_name
+from dmt_plugins.commands.studio.workspace import Workspace
 
 TOKEN = "s3cret-token"
 LOCAL = "http://127.0.0.1:8765"
@@ -158,8 +158,8 @@ def test_the_live_picture_is_drawn_once_at_a_time_and_polls_get_the_last_one(mon
     new one is drawn only once the last is EVERY seconds old."""
     import threading
 
-    from dmt_plugins.studio import live
-    from dmt_plugins.studio.live import LivePictures, blank_svg
+    from dmt_plugins.commands.studio import live
+    from dmt_plugins.commands.studio.live import LivePictures, blank_svg
 
     monkeypatch.setattr(live, "EVERY", 3600.0)  # no test depends on the clock
 
@@ -195,7 +195,7 @@ def test_a_server_that_stops_checkpoints_the_running_run(tmp_path: Path) -> None
 
     clips = tmp_path / "clips"
     samples.write_demo_clip(clips / "fish", frames=6, size=64)
-    from dmt_plugins.studio.jobs import Runs
+    from dmt_plugins.commands.studio.jobs import Runs
 
     workspace = Workspace([clips], tmp_path / "work")
     runs = Runs(workspace.work, reopen=workspace.open, close_wait=900)  # a busy machine is slow
@@ -216,7 +216,7 @@ def test_a_server_that_stops_checkpoints_the_running_run(tmp_path: Path) -> None
 
 
 def test_a_body_over_the_limit_is_refused_before_it_is_read(guarded, monkeypatch) -> None:
-    from dmt_plugins.studio import bodies
+    from dmt_plugins.commands.studio import bodies
 
     client, _, work = guarded
     monkeypatch.setattr(bodies, "MAX_JSON_BYTES", 1000)

@@ -22,8 +22,8 @@ import httpx2 as httpx
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dmt_plugins.studio.app import create_app
-from dmt_plugins.studio.workspace import Workspace
+from dmt_plugins.commands.studio.app import create_app
+from dmt_plugins.commands.studio.workspace import Workspace
 from tests.test_studio_browser import free_port
 
 TOKEN = "load-token"

@@ -73,10 +73,10 @@ without unpickling (`allow_pickle=False`, and only real .npz archives), position
 must be finite, and visible points more than a frame outside the frame are refused as tracks of
 another video or size. Configuration files (`--config`, batch manifests) and run records
 (`run.json`, read by `dmt eval` and `dmt report`) are read up to 16 MiB and 32 levels of nesting
-(`dmt_core/data/text_files.py`); vertex CSV and JSON files up to 256 MiB (larger tables: `.npz`). ONNX
+(`src/dmt_core/data/text_files.py`); vertex CSV and JSON files up to 256 MiB (larger tables: `.npz`). ONNX
 files are parsed only up to 2 GiB (protobuf's own limit) and refused before any session when
 their graph has over 200 000 nodes or a stored tensor holds other than the bytes its dims
-declare (`dmt_plugins/onnx_session.py`).
+declare (`src/dmt_plugins/onnx_session.py`).
 
 ### What an array archive may declare
 

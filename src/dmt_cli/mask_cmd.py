@@ -1,0 +1,84 @@
+"""``dmt mask``: write the masks a run would use, one PNG per frame, to look at and fix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dmt_cli.config_options import fps_option, frames_option
+from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
+from dmt_cli.progress import RichProgress
+from dmt_core.data.frames import FrameRange
+from dmt_core.data.video import mask_file_names
+
+
+@click.command(name="mask", short_help="Write the masks a run would use, one PNG per frame.")
+@click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
+@mask_options
+@plugin_options("masker")
+@frames_option("Only these frames (END exclusive).")
+@fps_option()
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    metavar="MASKDIR",
+    help="Folder to write, one PNG per frame (white = object).",
+)
+@click.option(
+    "--preview",
+    type=click.Path(dir_okay=False, path_type=Path),
+    metavar="FILE.mp4",
+    help="Also write an mp4 with the masks drawn over the video.",
+)
+@click.option("--force", is_flag=True, help="Replace existing outputs.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+def mask(
+    video_path: Path,
+    mask: Path | None,
+    masks: Path | None,
+    span: FrameRange,
+    fps: float | None,
+    output: Path,
+    preview: Path | None,
+    force: bool,
+    quiet: bool,
+    **plugin_params: object,
+) -> None:
+    """Write the object masks of VIDEO that `dmt run` would use into MASKDIR, one PNG per frame
+    named like the frames: from --mask FILE (propagated), --masks DIR, --masker NAME, or the
+    masker dmt run chooses without them."""
+    import cv2
+    import numpy as np
+
+    from dmt_core.data.atomic import atomic_path, check_writable
+    from dmt_core.data.video import Video
+    from dmt_core.pipeline.prepare import object_masks
+    from dmt_core.pipeline.preview import write_mask_preview
+
+    selection = choices_from_params(plugin_params, types=("masker",))
+    selection.check(["masker"], masks_given=mask is not None or masks is not None)
+    video = Video.open(video_path, fps=fps)
+    selection.use_masks(mask, masks, len(video))
+    masker = selection.create_one("masker")
+    masker.validate()
+    for path in (output, preview):
+        if path is not None:
+            check_writable(path, force)
+    first, stop = span.bounds(len(video), repr(str(video.path)))
+    with RichProgress(quiet) as progress:
+        found = object_masks(masker, video, span, progress)
+        with atomic_path(output, force=force, directory=True) as folder:
+            for name, image in zip(mask_file_names(video, first, stop), found, strict=True):
+                if not cv2.imwrite(str(folder / name), image.astype(np.uint8) * 255):
+                    raise click.ClickException(f"cannot write {str(output / name)!r}")
+            if preview is not None:  # before the folder is renamed: both or neither
+                write_mask_preview(video, found, first, preview, force=force, progress=progress)
+    share = 100 * float(found.mean())
+    click.echo(
+        f"{output}: {len(found)} masks ({masker.name}), object {share:.1f}% of the video frame"
+    )
+    if preview is not None:
+        click.echo(f"  {preview}")

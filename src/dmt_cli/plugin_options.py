@@ -1,0 +1,187 @@
+"""Choosing plugins and their options on the command line, shared by every command.
+
+``--tracker NAME`` (and ``--encoder``, ``--rasterizer``, ``--masker``; ``--exporter`` repeats)
+picks a plugin; ``-O TYPE.KEY=VALUE`` or ``-O TYPE.NAME.KEY=VALUE`` sets one of its options;
+``--config FILE.toml`` holds the same in one table per type::
+
+    [tracker]
+    name = "lk"          # the plugin to use (a command-line --tracker wins)
+    points = 4000        # options for lk only
+
+    [exporter]
+    names = ["svg", "lottie"]
+    [exporter.lottie]    # options for one exporter of several
+    precision = 2
+
+    [run]                # dmt run / dmt demo settings: any RunConfig field
+    strokes = 32
+    weights = { consistency = 0 }
+
+    [output]             # how dmt run writes its folder: any OutputSettings field
+    placement = "video"
+
+Later sources win: defaults < config file < ``-O`` (or the command's own options). Plugins
+not chosen anywhere are :data:`dmt_core.pipeline.run_plugins.DEFAULT_PLUGINS`. The combining is the
+core's (:mod:`dmt_core.pipeline.selection`); this module only turns click's parameters into its
+plain values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from dmt_core.errors import DmtError, OptionError
+from dmt_core.pipeline.run_options import put_option, select_object
+from dmt_core.pipeline.selection import Choices
+from dmt_core.plugin.interfaces import PLUGIN_TYPES
+from dmt_core.plugin.registry import default_registry
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def mask_options(function: F) -> F:
+    """``--mask FILE`` and ``--masks DIR`` (see :meth:`Choices.use_masks`), ``--box`` and
+    ``--point`` (the ``select`` masker)."""
+    function = click.option(
+        "--point",
+        multiple=True,
+        metavar="+X,Y|-X,Y",
+        help="A click on the box's frame: +X,Y on the object, -X,Y off it (repeatable).",
+    )(function)
+    function = click.option(
+        "--box",
+        metavar="X0,Y0,X1,Y1[@FRAME]",
+        help="The object's box in pixels, on the first frame used or on FRAME: the object "
+        "is segmented there (masker 'select') and propagated.",
+    )(function)
+    function = click.option(
+        "--masks",
+        type=click.Path(file_okay=False, path_type=Path),
+        help="Folder of object masks: one per frame, or some frames' masks named by frame "
+        "number (propagated).",
+    )(function)
+    return click.option(  # type: ignore[no-any-return]
+        "--mask",
+        type=click.Path(dir_okay=False, path_type=Path),
+        help="Object mask of the first frame used, propagated to every frame.",
+    )(function)
+
+
+class PluginOption(click.Option):
+    """``--TYPE NAME``: its help ends with the default (where the command has one) and the
+    names installed now, read from the registry when the help is shown (never at import)."""
+
+    def __init__(self, *args: Any, plugin_type: str, shown_default: str = "", **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.plugin_type = plugin_type
+        self.shown_default = shown_default
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        record = super().get_help_record(ctx)
+        if record is None:
+            return None
+        try:
+            names = ", ".join(default_registry().names(self.plugin_type))
+        except DmtError:  # a broken plugin under DMT_STRICT_PLUGINS: help still shows
+            names = f"see `dmt plugins --type {self.plugin_type}`"
+        default = f"default: {self.shown_default}; " if self.shown_default else ""
+        return record[0], f"{record[1]} [{default}one of: {names}]"
+
+
+def plugin_options(*types: str, defaults: Mapping[str, str] | None = None) -> Callable[[F], F]:
+    """Add ``--TYPE`` for each type in ``types``, plus ``-O/--option`` and ``--config``;
+    ``defaults`` (type -> what the command uses unchosen) is shown in the help."""
+    shown = dict(defaults or {})
+
+    def decorate(function: F) -> F:
+        decorated: Any = function
+        decorated = click.option(
+            "--config",
+            "config_file",
+            type=click.Path(dir_okay=False, path_type=Path),
+            help="TOML file with one table per plugin type (plugin names and options).",
+        )(decorated)
+        decorated = click.option(
+            "-O",
+            "--option",
+            "plugin_option",
+            multiple=True,
+            metavar="TYPE.KEY=VALUE",
+            help="Set a plugin option, e.g. -O exporter.precision=2 (repeatable; "
+            "TYPE.NAME.KEY=VALUE targets one of several exporters).",
+        )(decorated)
+        for plugin_type in reversed(types):
+            many = plugin_type == "exporter"
+            decorated = click.option(
+                f"--{plugin_type}",
+                plugin_type,
+                cls=PluginOption,
+                plugin_type=plugin_type,
+                shown_default=shown.get(plugin_type, ""),
+                multiple=many,
+                metavar="NAME",
+                default=None,
+                help="Output format (repeatable)." if many else f"The {plugin_type} plugin.",
+            )(decorated)
+        return decorated  # type: ignore[no-any-return]
+
+    return decorate
+
+
+def choices_from_params(
+    params: Mapping[str, Any],
+    types: Sequence[str] = PLUGIN_TYPES,
+    settings: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Choices:
+    """The plugins a command line asked for (:func:`plugin_options`' parameters): the
+    ``--config`` file's tables, then ``--TYPE NAME`` and ``-O``, as the core's
+    :class:`~dmt_core.pipeline.selection.Choices`.
+
+    Args:
+        types: the plugin types the command uses; ``-O`` for any other type is an error (a
+            config file may hold tables for other commands, which are ignored).
+        settings: the command's own options as settings tables (``{"run": {...}}``).
+    """
+    config = _read_config(params.get("config_file"))
+    given: dict[str, Any] = {table: dict(values) for table, values in (settings or {}).items()}
+    for kind in PLUGIN_TYPES:
+        chosen = params.get(kind)
+        if chosen:
+            key, value = ("names", list(chosen)) if kind == "exporter" else ("name", chosen)
+            given.setdefault(kind, {})[key] = value
+    for text in params.get("plugin_option") or ():
+        _put_option(given, text, types)
+    box, points = params.pop("box", None), params.pop("point", None) or ()
+    if box or points:
+        try:
+            select_object(given, [box] if box else None, list(points))
+        except OptionError as error:
+            raise click.UsageError(str(error)) from None
+    try:
+        return Choices.from_values(given, config, types)
+    except OptionError as error:
+        path = params.get("config_file")
+        raise click.BadParameter(f"{str(path)!r}: {error}", param_hint="--config") from None
+
+
+def _read_config(path: Path | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    from dmt_core.data.text_files import read_toml
+
+    try:
+        return read_toml(Path(path), repr(str(path)))
+    except DmtError as error:
+        raise click.BadParameter(str(error), param_hint="--config") from None
+
+
+def _put_option(given: dict[str, Any], text: str, types: Sequence[str]) -> None:
+    """``-O TYPE.KEY=VALUE`` or ``TYPE.NAME.KEY=VALUE`` into the given layer's tables."""
+    try:
+        put_option(given, text, types)
+    except OptionError as error:
+        raise click.BadParameter(str(error), param_hint="-O/--option") from None

@@ -1,0 +1,122 @@
+"""``dmt track``: point tracks for a clip, from any tracker plugin."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dmt_cli.config_options import fps_option, frames_option
+from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
+from dmt_cli.progress import RichProgress
+from dmt_core.data.frames import FrameRange
+
+
+def read_queries(path: Path):
+    """(N, 3) float32 queries (t, x, y) from an npz (key ``queries``) or a CSV ``t,x,y``."""
+    import numpy as np
+
+    from dmt_core.data.archive import read_arrays
+    from dmt_core.errors import DmtError, FormatError, InputError
+
+    if not path.is_file():
+        raise InputError(f"queries file {str(path)!r} does not exist")
+    try:
+        if path.suffix.lower() == ".npz":
+            arrays = read_arrays(path, f"queries file {str(path)!r}")
+            if "queries" not in arrays:
+                raise FormatError(f"queries file {str(path)!r} has no 'queries' array")
+            queries = np.asarray(arrays["queries"], np.float64)
+        else:
+            text = [line for line in path.read_text().splitlines() if line.strip()]
+            if text and not text[0].split(",")[0].strip().lstrip("-").replace(".", "").isdigit():
+                text = text[1:]  # a header row
+            queries = np.array([[float(v) for v in line.split(",")] for line in text])
+    except DmtError:
+        raise  # the archive's own checks name the file
+    except ValueError as error:
+        raise FormatError(f"queries file {str(path)!r}: {error}") from None
+    if queries.ndim != 2 or queries.shape[1] != 3 or len(queries) == 0:
+        raise FormatError(
+            f"queries file {str(path)!r} must hold rows t,x,y; got shape {queries.shape}"
+        )
+    if not np.isfinite(queries).all():
+        raise FormatError(f"queries file {str(path)!r} holds NaN or infinite values")
+    if np.abs(queries).max() > 1e7:
+        raise FormatError(
+            f"queries file {str(path)!r} holds values beyond 1e7; rows are frame, x, y in pixels"
+        )
+    return queries.astype(np.float32)
+
+
+@click.command(short_help="Track points through a clip into a tracks file.")
+@click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
+@plugin_options("tracker", "masker")
+@mask_options
+@frames_option("Track only these frames (END exclusive); the tracks file records where they start.")
+@click.option(
+    "--queries",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Track exactly these points: npz 'queries' (N, 3) or CSV t,x,y.",
+)
+@fps_option()
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    metavar="TRACKS.npz",
+    help="Tracks file to write (.npz).",
+)
+@click.option(
+    "--preview",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write an mp4 with the tracks drawn over the video.",
+)
+@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+def track(
+    video_path: Path,
+    mask: Path | None,
+    masks: Path | None,
+    span: FrameRange,
+    queries: Path | None,
+    fps: float | None,
+    output: Path,
+    preview: Path | None,
+    force: bool,
+    quiet: bool,
+    **plugin_params: object,
+) -> None:
+    """Track points through VIDEO (a video file or a folder of frames) and write TRACKS.npz."""
+    from dmt_core.data.atomic import check_writable
+    from dmt_core.data.video import Video
+    from dmt_core.pipeline.mask_checks import warn_about
+    from dmt_core.pipeline.prepare import object_masks
+    from dmt_core.pipeline.preview import write_track_preview
+
+    selection = choices_from_params(plugin_params, types=("tracker", "masker"))
+    selection.check(["tracker"] + (["masker"] if "masker" in selection.names else []))
+    video = Video.open(video_path, fps=fps)
+    selection.use_masks(mask, masks, len(video))
+    tracker = selection.create_one("tracker")
+    masker = selection.create_if_chosen("masker")
+    for plugin in (tracker, masker):
+        if plugin is not None:
+            plugin.validate()
+    for path in (output, preview):
+        if path is not None:
+            check_writable(path, force)
+    query_rows = read_queries(queries) if queries is not None else None
+    with RichProgress(quiet) as progress:
+        found = None if masker is None else object_masks(masker, video, span, progress)
+        tracks = tracker.track(video, span, queries=query_rows, masks=found, progress=progress)
+        if found is not None and query_rows is None:  # given queries need not be on the masks
+            warn_about(found, span.bounds(len(video), repr(str(video.path)))[0], tracks)
+        tracks.save(output, force=force)
+        if preview is not None:
+            write_track_preview(video, tracks, preview, force=force, progress=progress)
+    shown = 100 * float(tracks.visible.mean()) if tracks.visible.size else 0.0
+    click.echo(
+        f"{output}: {tracks.num_points} points x {tracks.num_frames} frames, {shown:.1f}% visible"
+    )
