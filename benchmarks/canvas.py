@@ -52,8 +52,7 @@ def clip_share(clip: str) -> float:
 
 def crowding(run: Path, strokes: int) -> float:
     """Strokes per 10^4 canvas pixels of object, mean over the run's frames."""
-    from dmt_core.pipeline.names import MASKS_NAME
-    from dmt_core.pipeline.saved_masks import load_canvas_masks
+    from dmt_core.pipeline.run_folder import MASKS_NAME, load_canvas_masks
 
     masks, _ = load_canvas_masks(run / MASKS_NAME)
     area = masks.reshape(len(masks), -1).sum(axis=1)

@@ -153,7 +153,7 @@ def test_every_array_reader_refuses_the_bomb(tracks_bomb: Path) -> None:
     checks: the one bomb is refused by each, naming its file."""
     from dmt_cli.track_cmd import read_queries
     from dmt_core.pipeline.checkpoint import load_checkpoint
-    from dmt_core.pipeline.saved_masks import load_canvas_masks
+    from dmt_core.pipeline.run_folder import load_canvas_masks
     from dmt_plugins.trackers.vertices import read_vertex_file
 
     readers = {

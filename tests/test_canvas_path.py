@@ -178,8 +178,8 @@ def test_keyframes_fit_the_combined_motion_within_their_tolerance(
 def test_auto_follows_a_travelling_object_and_keeps_one_square_for_a_steady_one(caplog) -> None:
     import logging
 
-    from dmt_core.pipeline.config import RunConfig
     from dmt_core.pipeline.prepare import canvas_path
+    from dmt_core.pipeline.settings import RunConfig
 
     travelling, steady = travelling_masks(), travelling_masks()[:1].repeat(24, axis=0)
     with caplog.at_level(logging.INFO, logger="dmt.pipeline"):
@@ -197,8 +197,8 @@ def test_auto_keeps_one_square_where_following_would_not_enlarge_the_object(capl
     square that holds it along one is about as large as the fixed one."""
     import logging
 
-    from dmt_core.pipeline.config import RunConfig
     from dmt_core.pipeline.prepare import canvas_path
+    from dmt_core.pipeline.settings import RunConfig
 
     masks = np.zeros((24, 120, 200), bool)
     for t in range(24):

@@ -262,7 +262,7 @@ def test_the_run_option_table_in_the_docs_states_the_real_defaults() -> None:
     import re
     import typing
 
-    from dmt_core.pipeline.config import RunConfig
+    from dmt_core.pipeline.settings import RunConfig
 
     fields = {f.name: f for f in dataclasses.fields(RunConfig)}
     text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()

@@ -376,7 +376,8 @@ def test_every_interrupt_point_resumes_to_the_uninterrupted_result(
 def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) -> None:
     """A library caller's progress callback can ask for the sketch mid-run: a whole
     SketchAnimation that changes as the optimisation goes and ends as the run's result."""
-    from dmt_core.pipeline.selection import Choices, run_selected
+    from dmt_core.pipeline.runner import run_selected
+    from dmt_core.pipeline.selection import Choices
 
     frames, masks = clip
     shots = []
@@ -417,8 +418,8 @@ def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     """At a third of the steps a dot takes the next spare stroke's trajectory, once; the event
     says which, and the others are untouched by it."""
     from dmt_core import get_plugin
-    from dmt_core.pipeline.config import RunConfig
     from dmt_core.pipeline.optimise import RESPAWNED, Optimisation, Problem
+    from dmt_core.pipeline.settings import RunConfig
 
     frames = np.full((4, 32, 32, 3), 255, np.uint8)
     frames[:, 8:24, 8:24] = 0

@@ -110,7 +110,7 @@ def test_track_metrics_come_from_the_runs_own_tracks(run_folder: Path) -> None:
 
 
 def test_page_shows_the_masks_the_run_used(run_folder: Path, tmp_path: Path) -> None:
-    from dmt_core.pipeline.saved_masks import load_canvas_masks
+    from dmt_core.pipeline.run_folder import load_canvas_masks
 
     masks, masker = load_canvas_masks(run_folder / "masks.npz")
     assert masker == "files" and masks.shape == (8, 64, 64) and 0.05 < masks.mean() < 0.9

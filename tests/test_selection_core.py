@@ -11,8 +11,8 @@ import pytest
 
 from dmt_core.errors import OptionError, UnknownPluginError
 from dmt_core.pipeline import Plugins
-from dmt_core.pipeline.config import RunConfig, resolve_device
-from dmt_core.pipeline.selection import Choices, OutputSettings, select
+from dmt_core.pipeline.selection import Choices, select
+from dmt_core.pipeline.settings import OutputSettings, RunConfig, resolve_device
 
 
 def test_select_from_plain_values() -> None:
@@ -107,7 +107,7 @@ def test_shorthand_flags_mean_the_same_on_the_command_line_and_in_a_manifest() -
     added where the flag is given, whichever way the options arrive (a manifest's
     motion-weight beside no-motion-map once raised a TypeError)."""
     from dmt_cli.run_cmd import run_command, selected
-    from dmt_core.pipeline.run_options import run_values
+    from dmt_core.pipeline.settings import run_values
 
     words = ["--weight", "semantic=2", "--no-consistency", "--motion-weight", "0.5",
              "--no-motion-map"]  # fmt: skip

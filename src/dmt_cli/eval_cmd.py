@@ -58,7 +58,7 @@ def eval_command(
     from dmt_core.data.video import Video
     from dmt_core.evaluation import evaluate, read_record
     from dmt_core.evaluation.evaluate import MEASURES
-    from dmt_core.pipeline.config import resolve_device
+    from dmt_core.pipeline.settings import resolve_device
 
     selection = choices_from_params(plugin_params, types=("encoder", "rasterizer", "masker"))
     selection.check(["rasterizer", *([] if no_encoder else ["encoder"]),

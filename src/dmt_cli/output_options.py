@@ -8,7 +8,7 @@ from typing import Any
 
 from dmt_cli.config_options import dataclass_options, flag_error, given_values
 from dmt_core.errors import OptionError
-from dmt_core.pipeline.selection import OUTPUT_OWNER, OutputSettings
+from dmt_core.pipeline.settings import OUTPUT_OWNER, OutputSettings
 from dmt_core.plugin.options import build_options
 
 #: What ``dmt export`` takes of them (a run's checkpoints mean nothing to it).

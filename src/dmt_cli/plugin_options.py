@@ -35,8 +35,8 @@ from typing import Any, TypeVar
 import click
 
 from dmt_core.errors import DmtError, OptionError
-from dmt_core.pipeline.run_options import put_option, select_object
 from dmt_core.pipeline.selection import Choices
+from dmt_core.pipeline.settings import put_option, select_object
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.registry import default_registry
 

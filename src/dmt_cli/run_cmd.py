@@ -16,15 +16,16 @@ from dmt_cli.help import GroupedCommand
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
 from dmt_cli.progress import RichProgress
 from dmt_core.errors import ConfigTableError, OptionError
-from dmt_core.pipeline.config import OWNER, RunConfig
-from dmt_core.pipeline.run_options import SHORTHANDS, put_shorthand
 from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
-from dmt_core.pipeline.selection import (
+from dmt_core.pipeline.selection import Choices
+from dmt_core.pipeline.settings import (
     OUTPUT_OWNER,
+    OWNER,
     RUN_TYPES,
-    Choices,
+    SHORTHANDS,
     OutputSettings,
-    run_selected,
+    RunConfig,
+    put_shorthand,
 )
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
@@ -98,6 +99,8 @@ def execute(
     config, _ = settings(choices)  # errors name the flag the user typed
     given = mask is not None or masks is not None
     choices.check(masks_given=given)  # names and option keys before the progress display
+    from dmt_core.pipeline.runner import run_selected  # imports torch: only when running
+
     with RichProgress(params["quiet"]) as progress:
         result = run_selected(
             video_path, output, choices, mask=mask, masks=masks, tracks=tracks_file,

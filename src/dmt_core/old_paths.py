@@ -15,7 +15,7 @@ import importlib.util
 import sys
 import types
 
-#: Old module name (under ``dmt_core.``) -> where it lives now.
+#: Old module name (under ``dmt_core.``) -> where it lives now (merged modules share one).
 OLD_PATHS: dict[str, str] = {
     "interfaces": "plugin.interfaces",
     "hookspecs": "plugin.hookspecs",
@@ -46,6 +46,10 @@ OLD_PATHS: dict[str, str] = {
     "augment": "pipeline.augment",
     "checks": "shape_checks",
     "pipeline.plugins": "pipeline.run_plugins",
+    "pipeline.config": "pipeline.settings",
+    "pipeline.run_options": "pipeline.settings",
+    "pipeline.names": "pipeline.run_folder",
+    "pipeline.saved_masks": "pipeline.run_folder",
 }
 
 

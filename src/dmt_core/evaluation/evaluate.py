@@ -16,7 +16,7 @@ from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
 from dmt_core.evaluation.shape import ShapeScores, shape_scores
 from dmt_core.motion.canvas_box import CanvasBox
-from dmt_core.pipeline.names import RECORD_NAME
+from dmt_core.pipeline.run_folder import RECORD_NAME
 from dmt_core.progress import ProgressCallback, ProgressStage
 
 if TYPE_CHECKING:

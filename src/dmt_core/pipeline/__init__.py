@@ -19,8 +19,8 @@ from __future__ import annotations
 from dmt_core.plugin.lazy import lazy_exports
 
 _EXPORTS = {
-    "RunConfig": "dmt_core.pipeline.config",
-    "PAPER_WEIGHTS": "dmt_core.pipeline.config",
+    "RunConfig": "dmt_core.pipeline.settings",
+    "PAPER_WEIGHTS": "dmt_core.pipeline.settings",
     "Plugins": "dmt_core.pipeline.run_plugins",
     "DEFAULT_PLUGINS": "dmt_core.pipeline.run_plugins",
     "DEFAULT_EXPORTERS": "dmt_core.pipeline.run_plugins",

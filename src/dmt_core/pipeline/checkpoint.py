@@ -19,7 +19,7 @@ import torch
 from dmt_core.data.archive import read_arrays
 from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError, InputError
-from dmt_core.pipeline.config import RESUMABLE
+from dmt_core.pipeline.settings import RESUMABLE
 
 
 @dataclass
@@ -65,7 +65,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
 def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
     """The saved state, checked against what the run is made with: ``identity`` (its
     configuration, plugins with their options, tracks; the settings in
-    :data:`~dmt_core.pipeline.config.RESUMABLE` may differ).
+    :data:`~dmt_core.pipeline.settings.RESUMABLE` may differ).
 
     Raises:
         InputError: no checkpoint, or one made otherwise (the message lists what differs).

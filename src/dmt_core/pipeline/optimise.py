@@ -22,7 +22,7 @@ from dmt_core.errors import DmtError
 from dmt_core.motion.trajectory import control_points
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
-from dmt_core.pipeline.config import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
+from dmt_core.pipeline.settings import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
 

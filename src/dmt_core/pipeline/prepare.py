@@ -14,7 +14,6 @@ from dmt_core.data.video import Video
 from dmt_core.errors import InputError
 from dmt_core.motion.canvas_box import Box, CanvasBox
 from dmt_core.motion.canvas_path import CanvasPath
-from dmt_core.pipeline.config import BLIND_SHARE
 from dmt_core.pipeline.cycle import find_cycle
 from dmt_core.pipeline.follow import (
     CROP_MARGIN,
@@ -26,10 +25,11 @@ from dmt_core.pipeline.follow import (
     object_boxes,
 )
 from dmt_core.pipeline.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
+from dmt_core.pipeline.settings import BLIND_SHARE
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
-    from dmt_core.pipeline.config import RunConfig
+    from dmt_core.pipeline.settings import RunConfig
     from dmt_core.plugin.interfaces import Masker, Tracker
 
 LOG = logging.getLogger("dmt.pipeline")

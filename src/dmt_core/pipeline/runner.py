@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,7 +25,6 @@ from dmt_core.data.video import Video
 from dmt_core.errors import DmtError, InputError
 from dmt_core.motion.trajectory import default_degree
 from dmt_core.notes import collect_notes
-from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
 from dmt_core.pipeline.export import check_exports, export_animation, output_paths
 from dmt_core.pipeline.initialise import (
     SPARE_SHIFT,
@@ -37,20 +36,24 @@ from dmt_core.pipeline.initialise import (
     stroke_widths,
 )
 from dmt_core.pipeline.memory import peak_rss_mib, torch_peak_mib
-from dmt_core.pipeline.names import (
+from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
+from dmt_core.pipeline.per_frame import optimise_per_frame
+from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, check_placement, place
+from dmt_core.pipeline.prepare import Canvas, prepare
+from dmt_core.pipeline.run_folder import (
     ANIMATION_NAME,
     CHECKPOINT_NAME,
     MASKS_NAME,
     RECORD_NAME,
     TRACKS_NAME,
+    save_canvas_masks,
 )
-from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
-from dmt_core.pipeline.per_frame import optimise_per_frame
-from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, check_placement, place
-from dmt_core.pipeline.prepare import Canvas, prepare
 from dmt_core.pipeline.run_plugins import Plugins
-from dmt_core.pipeline.saved_masks import save_canvas_masks
+from dmt_core.pipeline.settings import CHECKPOINT_EVERY, RunConfig
 from dmt_core.progress import ProgressCallback, ProgressUpdate
+
+if TYPE_CHECKING:
+    from dmt_core.pipeline.selection import Choices
 
 #: What a run writes besides its exports.
 
@@ -59,7 +62,7 @@ from dmt_core.progress import ProgressCallback, ProgressUpdate
 class RunResult:
     """animation: the result; outputs: the animation and the exporters' files, what the user
     asked for (the run's own files beside them, run.json, tracks.npz, masks.npz and the
-    checkpoint, are named in :mod:`~dmt_core.pipeline.names`); record: run.json's content."""
+    checkpoint, are named in :mod:`~dmt_core.pipeline.run_folder`); record: run.json's content."""
 
     animation: SketchAnimation
     outputs: list[Path]
@@ -372,3 +375,37 @@ def torch_version() -> str:
     import torch
 
     return str(torch.__version__)
+
+
+def run_selected(
+    video_path: Path,
+    output: Path,
+    choices: Choices,
+    *,
+    mask: Path | None = None,
+    masks: Path | None = None,
+    tracks: Path | None = None,
+    progress: ProgressCallback | None = None,
+) -> RunResult:
+    """What ``dmt run`` does once its options are read: check the choices, open the clip
+    (at the ``[run]`` table's frame rate), choose its masks, create the plugins and run.
+
+    Args:
+        choices: the plugins and settings asked for (:meth:`Choices.from_values`).
+        mask, masks: ``--mask FILE`` / ``--masks DIR`` (see :meth:`Choices.use_masks`).
+        tracks: a tracks file to use instead of tracking.
+
+    Raises:
+        OptionError, UnknownPluginError: a usage mistake, found before any input is read.
+        DmtError: an input that cannot be used, or the run's own errors.
+    """
+    config, settings = choices.run_config(), choices.output_settings()
+    choices.check(masks_given=mask is not None or masks is not None)  # before any input
+    video = Video.open(video_path, fps=config.fps)
+    choices.use_masks(mask, masks, len(video))
+    plugins = choices.plugins(config)  # run() validates them before anything else
+    loaded = Tracks.load(tracks) if tracks is not None else None
+    return run(
+        video, output, plugins, config, tracks=loaded, progress=progress,
+        **settings.run_arguments(),
+    )  # fmt: skip

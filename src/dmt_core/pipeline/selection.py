@@ -23,51 +23,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dmt_core.errors import ConfigTableError, OptionError
-from dmt_core.pipeline.config import CHECKPOINT_EVERY, RunConfig
-from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, Placement
 from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
+from dmt_core.pipeline.settings import (
+    OUTPUT_OWNER,
+    RUN_TYPES,
+    SETTINGS_TABLES,
+    OutputSettings,
+    RunConfig,
+)
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
-from dmt_core.plugin.options import build_options, option
-from dmt_core.progress import ProgressCallback
+from dmt_core.plugin.options import build_options
 
 if TYPE_CHECKING:
-    from dmt_core.pipeline.runner import RunResult
-
-#: The tables that are settings rather than plugins.
-SETTINGS_TABLES = ("run", "output")
-#: How option errors name the output settings.
-OUTPUT_OWNER = "output settings"
-#: The plugin types ``dmt run`` chooses (losses follow the weights).
-RUN_TYPES = ("tracker", "masker", "encoder", "rasterizer", "exporter")
-
-
-@dataclass(frozen=True)
-class OutputSettings:
-    """How a run writes its folder (nothing here changes the sketch itself).
-
-    Attributes:
-        force: replace existing outputs.
-        resume: continue from ``OUTDIR/checkpoint.npz`` (refused unless made the same way).
-        checkpoint_every: iterations between checkpoints.
-        fps_out: the exports' frame rate; None: the clip's.
-        placement: where the exports draw the sketch
-            (:data:`dmt_core.pipeline.placement.PLACEMENTS`).
-    """
-
-    force: bool = option(False, "overwrite existing outputs")
-    resume: bool = option(
-        False, "continue from OUTDIR/checkpoint.npz (same options but iterations, lr, weights)"
-    )
-    checkpoint_every: int = option(CHECKPOINT_EVERY, "iterations between checkpoints", minimum=1)
-    fps_out: float | None = option(None, "frame rate of the exports (none: the clip's)", above=0)
-    placement: Placement = option(
-        DEFAULT_PLACEMENT,
-        "where the exports draw: crop = the optimisation canvas; video = the video's frame",
-    )
-
-    def run_arguments(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`dmt_core.pipeline.run` these settings give."""
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+    pass
 
 
 @dataclass(frozen=True)
@@ -353,41 +321,3 @@ def select(
         choices.use_masks(mask, masks, frame_count or 0)
     run_config = choices.run_config()
     return Selection(choices.plugins(run_config), run_config, choices.output_settings())
-
-
-def run_selected(
-    video_path: Path,
-    output: Path,
-    choices: Choices,
-    *,
-    mask: Path | None = None,
-    masks: Path | None = None,
-    tracks: Path | None = None,
-    progress: ProgressCallback | None = None,
-) -> RunResult:
-    """What ``dmt run`` does once its options are read: check the choices, open the clip
-    (at the ``[run]`` table's frame rate), choose its masks, create the plugins and run.
-
-    Args:
-        choices: the plugins and settings asked for (:meth:`Choices.from_values`).
-        mask, masks: ``--mask FILE`` / ``--masks DIR`` (see :meth:`Choices.use_masks`).
-        tracks: a tracks file to use instead of tracking.
-
-    Raises:
-        OptionError, UnknownPluginError: a usage mistake, found before any input is read.
-        DmtError: an input that cannot be used, or the run's own errors.
-    """
-    from dmt_core.data.tracks import Tracks
-    from dmt_core.data.video import Video
-    from dmt_core.pipeline.runner import run
-
-    config, settings = choices.run_config(), choices.output_settings()
-    choices.check(masks_given=mask is not None or masks is not None)  # before any input
-    video = Video.open(video_path, fps=config.fps)
-    choices.use_masks(mask, masks, len(video))
-    plugins = choices.plugins(config)  # run() validates them before anything else
-    loaded = Tracks.load(tracks) if tracks is not None else None
-    return run(
-        video, output, plugins, config, tracks=loaded, progress=progress,
-        **settings.run_arguments(),
-    )  # fmt: skip

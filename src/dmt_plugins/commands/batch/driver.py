@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.data.atomic import atomic_path
-from dmt_core.pipeline import names
+from dmt_core.pipeline import run_folder
 from dmt_plugins.commands.batch.cluster import first_line, ray_session
 from dmt_plugins.commands.batch.manifest import ClipJob
 from dmt_plugins.commands.batch.transport import pack, write_files
@@ -236,7 +236,7 @@ def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
 
 def _final_loss(folder: Path) -> float | None:
     try:
-        losses = json.loads((folder / names.RECORD_NAME).read_text())["losses"]
+        losses = json.loads((folder / run_folder.RECORD_NAME).read_text())["losses"]
         return round(float(losses[-1]["total"]), 6) if losses else None
     except (OSError, ValueError, KeyError, IndexError, TypeError):
         return None

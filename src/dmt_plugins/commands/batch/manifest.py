@@ -9,7 +9,7 @@ after it. A manifest (``.toml`` or ``.csv``) lists clips with their own ``dmt ru
 Each clip needs ``video`` and may set ``name`` (its folder under OUTROOT; default the video's
 file or folder name) and any ``dmt run`` option by its long name (``strokes = 32``,
 ``mask = "dog_first.png"``, ``frames = "0:24"``, ``weight = ["consistency=0"]``, ``cache-targets
-= true``): the vocabulary of :mod:`dmt_core.pipeline.run_options`. Relative paths are relative
+= true``): the vocabulary of :mod:`dmt_core.pipeline.settings`. Relative paths are relative
 to the manifest's folder. Every clip's options are checked when the manifest is read, before
 any clip runs.
 """
@@ -27,8 +27,8 @@ from typing import Any
 from dmt_core.data.text_files import read_toml
 from dmt_core.data.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 from dmt_core.errors import InputError, PluginError
-from dmt_core.pipeline.run_options import PATH_OPTIONS, RunValues, run_values
-from dmt_core.pipeline.selection import RUN_TYPES, Choices
+from dmt_core.pipeline.selection import Choices
+from dmt_core.pipeline.settings import PATH_OPTIONS, RUN_TYPES, RunValues, run_values
 
 #: ``dmt run`` options a batch sets itself.
 RESERVED = ("output", "o", "force", "resume", "quiet", "q")
@@ -37,7 +37,7 @@ RESERVED = ("output", "o", "force", "resume", "quiet", "q")
 @dataclass(frozen=True)
 class ClipJob:
     """One clip of a batch: what its worker passes to
-    :func:`dmt_core.pipeline.selection.run_selected`.
+    :func:`dmt_core.pipeline.runner.run_selected`.
 
     Attributes:
         name: its folder under OUTROOT.

@@ -1,6 +1,6 @@
 """One clip of a batch on a worker: its inputs read where the driver has them when this node
 sees them, else unpacked from the bytes shipped with the task into a node-local scratch folder;
-the pipeline run in this process (:func:`dmt_core.pipeline.selection.run_selected`, as ``dmt
+the pipeline run in this process (:func:`dmt_core.pipeline.runner.run_selected`, as ``dmt
 run`` does); its outputs returned as bytes.
 
 The scratch folder is named by the job's digest and kept until the clip succeeds, so a retry on
@@ -28,8 +28,8 @@ from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, InputError, os_error_message
 from dmt_core.evaluation.run_report import write_report
 from dmt_core.pipeline.memory import peak_rss_mib
-from dmt_core.pipeline.names import CHECKPOINT_NAME, RECORD_NAME
-from dmt_core.pipeline.selection import run_selected
+from dmt_core.pipeline.run_folder import CHECKPOINT_NAME, RECORD_NAME
+from dmt_core.pipeline.runner import run_selected
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.batch.manifest import ClipJob
 from dmt_plugins.commands.batch.transport import collect, unpack

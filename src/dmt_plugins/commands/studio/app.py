@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dmt_core.errors import DmtError, InputError
-from dmt_core.pipeline.names import ANIMATION_NAME, MASKS_NAME, RECORD_NAME
+from dmt_core.pipeline.run_folder import ANIMATION_NAME, MASKS_NAME, RECORD_NAME
 from dmt_plugins.commands.studio import bodies, live, masks
 from dmt_plugins.commands.studio.guard import Guard, GuardSettings
 from dmt_plugins.commands.studio.jobs import Runs
@@ -267,7 +267,7 @@ class Api:
             raise InputError(f"{run.id} is {run.state}; compare finished runs")
         from dmt_core import SketchAnimation, get_plugin
         from dmt_core.evaluation.evaluate import evaluate
-        from dmt_core.pipeline.saved_masks import load_canvas_masks
+        from dmt_core.pipeline.run_folder import load_canvas_masks
 
         record = json.loads((run.folder / RECORD_NAME).read_text())
         canvas_masks, _ = load_canvas_masks(run.folder / MASKS_NAME)

@@ -1,6 +1,6 @@
 """The studio's runs: queued, one at a time, each a plain ``dmt run`` through the library.
 
-A run is the library's :func:`~dmt_core.pipeline.selection.run_selected` on the clip and its
+A run is the library's :func:`~dmt_core.pipeline.runner.run_selected` on the clip and its
 masks, with the options the page gave checked by the same :class:`Choices` the command line
 uses before it is queued (an unknown option is refused at once). One worker thread takes the
 runs in order, so a clip never has two at once and the two cores are not shared. While a run
@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import DmtError, InputError
-from dmt_core.pipeline.names import ANIMATION_NAME, CHECKPOINT_NAME
+from dmt_core.pipeline.run_folder import ANIMATION_NAME, CHECKPOINT_NAME
 from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressUpdate
 from dmt_plugins.commands.studio.workspace import Clip, NotFound
@@ -75,7 +75,7 @@ def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
     Raises:
         DmtError: a change to another setting (it would make another run), or a bad value.
     """
-    from dmt_core.pipeline.config import RESUMABLE
+    from dmt_core.pipeline.settings import RESUMABLE
 
     if not isinstance(changes, dict):
         raise InputError("options must be an object of dmt run settings")
@@ -149,7 +149,7 @@ class Runs:
     def resume(self, run: Run, changes: dict[str, Any] | None = None) -> Run:
         """Queue a stopped run again, or a finished one for more iterations; it continues from
         its checkpoint with ``changes`` to the settings a resumed run may change
-        (:data:`~dmt_core.pipeline.config.RESUMABLE`).
+        (:data:`~dmt_core.pipeline.settings.RESUMABLE`).
 
         Raises:
             DmtError: the run is neither stopped nor done, a finished run is not asked for more
@@ -200,7 +200,7 @@ class Runs:
 
     def _execute(self, run: Run) -> None:
         from dmt_core.pipeline.optimise import Interrupted
-        from dmt_core.pipeline.selection import run_selected
+        from dmt_core.pipeline.runner import run_selected
 
         # A stopped run queued again continues from its checkpoint (a run stopped before it
         # optimised has none and starts again).

@@ -1,4 +1,7 @@
-"""The object masks a run used, on its canvas, saved beside the animation (``masks.npz``) so
+"""A run's output folder: the files ``dmt run`` writes there, named once for every reader (the
+report, evaluation, ``dmt batch``, the studio), and the saved masks among them.
+
+The object masks a run used, on its canvas, saved beside the animation (``masks.npz``) so
 that ``dmt report`` and ``dmt eval`` see the masks the sketch was made with (propagated or
 chosen automatically) without making them again.
 
@@ -16,6 +19,12 @@ import numpy as np
 from dmt_core.data.archive import read_arrays
 from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError
+
+ANIMATION_NAME = "animation.dmt"
+TRACKS_NAME = "tracks.npz"
+RECORD_NAME = "run.json"
+CHECKPOINT_NAME = "checkpoint.npz"
+MASKS_NAME = "masks.npz"
 
 
 def save_canvas_masks(path: str | os.PathLike[str], masks: np.ndarray, masker: str) -> None:
