@@ -33,10 +33,10 @@ web-tools:
 
 # The tests whose tolerances depend on floating-point rounding, run a second time with MKL and
 # torch held to their AVX2 kernels: an AVX-512 machine then sees what an AVX2 laptop gets.
-NUMERIC_TESTS := tests/test_contracts_builtin.py tests/test_contracts_reference.py \
-	tests/test_contract_kit.py tests/test_planted_bugs.py tests/test_scaffold.py \
-	tests/test_soft_rasterizer.py tests/test_trajectory.py tests/test_losses.py \
-	tests/test_encoders.py tests/test_metrics.py tests/test_sam_masker.py \
+NUMERIC_TESTS := tests/plugins/test_contracts_builtin.py tests/core/testing/test_contracts_reference.py \
+	tests/core/testing/test_contract_kit.py tests/core/testing/test_planted_bugs.py tests/cli/test_scaffold.py \
+	tests/plugins/rasterizers/test_soft_rasterizer.py tests/core/motion/test_trajectory.py tests/plugins/losses/test_losses.py \
+	tests/plugins/encoders/test_encoders.py tests/core/evaluation/test_metrics.py tests/plugins/maskers/test_sam_masker.py \
 	examples/dmt-plugin-example/tests
 AVX2 := MKL_ENABLE_INSTRUCTIONS=AVX2 ATEN_CPU_CAPABILITY=avx2
 

@@ -140,6 +140,7 @@ def thirds(animation_path: Path, name: str, truth: Path) -> dict:
         placement,
         render_ink,
     )
+    from dmt_core.motion.bezier import stroke_samples
 
     animation = SketchAnimation.load(animation_path)
     folder = DATA / "render3d" / name
@@ -150,7 +151,7 @@ def thirds(animation_path: Path, name: str, truth: Path) -> dict:
     ink = render_ink(animation, times, get_plugin("rasterizer", "soft"))
     frames, placed = canvas_frames(video, where, masks)
     positions, visible = canvas_tracks(Tracks.load(truth), video, where)
-    points = metrics.stroke_samples(animation.control_points(times))
+    points = stroke_samples(animation.control_points(times))
     count = len(times)
     result = {}
     for label, part in (("first_third", range(count // 3)),
@@ -195,8 +196,8 @@ def moving_share(animation_path: Path, name: str, truth: Path) -> float:
     from scipy.spatial import cKDTree
 
     from dmt_core import SketchAnimation, Tracks, Video
-    from dmt_core.evaluation import metrics
     from dmt_core.evaluation.evaluate import canvas_tracks, placement
+    from dmt_core.motion.bezier import stroke_samples
 
     animation = SketchAnimation.load(animation_path)
     video = Video.open(DATA / "render3d" / name / "frames", fps=30)
@@ -206,7 +207,7 @@ def moving_share(animation_path: Path, name: str, truth: Path) -> float:
     speed = np.where(both, steps, 0).sum(0) / np.maximum(both.sum(0), 1)  # (N,)
     seen = np.flatnonzero(visible[0])
     threshold = np.median(speed[seen])
-    points = metrics.stroke_samples(animation.control_points(np.zeros(1)))[0]  # (S, K, 2)
+    points = stroke_samples(animation.control_points(np.zeros(1)))[0]  # (S, K, 2)
     _, nearest = cKDTree(positions[0, seen]).query(points.reshape(-1, 2))
     stroke_speed = speed[seen[nearest]].reshape(points.shape[:2]).mean(1)
     return float((stroke_speed > threshold).mean())

@@ -1,6 +1,6 @@
 """Regenerate docs/errors.md from the bad-input table and the messages the commands give.
 
-DMT_ERRORS_LOG=/tmp/errors.jsonl pytest tests/test_bad_input.py -k one_line
+DMT_ERRORS_LOG=/tmp/errors.jsonl pytest tests/system/test_bad_input.py -k one_line
 python tools/errors_doc.py /tmp/errors.jsonl
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.test_bad_input import CASES  # noqa: E402
+from tests.system.test_bad_input import CASES  # noqa: E402
 
 HEAD = """# Errors: what bad input gets
 
@@ -27,9 +27,9 @@ will use) before it creates any output path, not even an empty output folder; ou
 to a temporary file in the same folder and renamed when complete, so a failure leaves nothing
 behind (each case below also asserts that its output path does not exist afterwards).
 
-The table is `tests/test_bad_input.py::CASES` (each row is a test, and a test checks that every
-case is listed here); regenerate it with `tools/errors_doc.py`. Paths are shortened; `OUT` is the
-output the command was given.
+The table is `tests/system/test_bad_input.py::CASES` (each row is a test, and a test checks that
+every case is listed here); regenerate it with `tools/errors_doc.py`. Paths are shortened;
+`OUT` is the output the command was given.
 
 | case | command | exit | message |
 |---|---|---|---|
@@ -43,25 +43,25 @@ the error with its traceback.
 Interruption: Ctrl-C or SIGTERM during `dmt run`'s optimisation saves `OUT/checkpoint.npz` and
 exits 1 with `interrupted after iteration N; state saved in ...: run the same command with
 --resume to continue`; `--resume` continues to exactly the result of an uninterrupted run on CPU
-(`tests/test_pipeline.py`, with a real SIGTERM to a subprocess). Anywhere else (tracking,
+(`tests/core/pipeline/test_pipeline.py`, with a real SIGTERM to a subprocess). Anywhere else (tracking,
 exporting, evaluating) the command exits 130 with `interrupted; nothing was written (outputs
-appear only when complete): run the command again` (`tests/test_interrupt.py`, a real SIGTERM
+appear only when complete): run the command again` (`tests/system/test_interrupt.py`, a real SIGTERM
 during tracking).
 
 Numerical trouble: a non-finite loss or gradient undoes the step (the last good coefficients and
 Adam state come back), halves the learning rate and tries again; after 5 in a row the run stops,
 writes its outputs from the last good state, records `stopped` and `events` in `run.json` and
-exits 1 with `optimisation stopped: ...; try a lower --lr` (`tests/test_recovery.py`).
+exits 1 with `optimisation stopped: ...; try a lower --lr` (`tests/core/pipeline/test_recovery.py`).
 
 Untrusted files: nothing dmt reads can run code. Arrays are read with `allow_pickle=False` (and a
 tracks file must be a real zip archive); CLIP checkpoints with `torch.load(weights_only=True)` or
 safetensors; ONNX models are only parsed and run, and their "external data" (tensors in other
 files) is read only from plain file names beside the model, checked before onnx or onnxruntime
 opens anything; a self-contained model is handed to onnxruntime as bytes. Exporters build no
-path from file content (`tests/test_untrusted.py`), and the report page loads nothing (its
-Content-Security-Policy forbids it; `tests/test_report.py` records every request Chromium makes).
+path from file content (`tests/core/data/test_untrusted.py`), and the report page loads nothing (its
+Content-Security-Policy forbids it; `tests/core/evaluation/test_report.py` records every request Chromium makes).
 
-Fuzzing: `tests/test_fuzz.py` feeds generated garbage to every reader (tracks npz and raw bytes,
+Fuzzing: `tests/core/data/test_fuzz.py` feeds generated garbage to every reader (tracks npz and raw bytes,
 vertex npz / JSON / CSV, query CSV, damaged `.dmt` archives, TOML configs, `-O` strings): only
 dmt's own errors (or click's usage errors) may come out. 30 cases each run in the default suite,
 2000 each with `pytest -m fuzz` (about a minute).
@@ -99,7 +99,7 @@ float32 (7.5 GiB); dmt accepts at most 2.0 GiB per array`), when:
 An accepted member is then decompressed to exactly its declared bytes, so what a file can cost
 is bounded by what was accepted: refusing a 128 MiB bomb of 130 KB, or a 12000 x 12000 mask,
 costs under 16 MiB of peak RSS above reading a real file of the same kind
-(`tests/test_archive.py`, `tests/test_hostile_files.py`: each kind in a subprocess).
+(`tests/core/data/test_archive.py`, `tests/core/data/test_hostile_files.py`: each kind in a subprocess).
 """  # noqa: E501 (a Markdown table: one row a line)
 
 

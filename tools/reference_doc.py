@@ -1,7 +1,7 @@
 """Fill the generated parts of docs/reference.md, so that they cannot drift from the code:
 
 - ``<!-- generated: example KIND -->``: the plugin and test that ``dmt plugins new KIND
-  my-KIND`` writes (tests/test_scaffold.py installs and runs exactly these);
+  my-KIND`` writes (tests/cli/test_scaffold.py installs and runs exactly these);
 - ``<!-- generated: names -->``: the names dmt and its example plugin already use, per kind.
 
     python tools/reference_doc.py           # rewrite docs/reference.md in place

@@ -15,6 +15,7 @@ from dmt_core.data.video import Video
 from dmt_core.errors import InputError
 from dmt_core.evaluation import metrics
 from dmt_core.evaluation.shape import ShapeScores, shape_scores
+from dmt_core.motion.bezier import stroke_samples
 from dmt_core.motion.canvas_box import CanvasBox
 from dmt_core.pipeline.run_folder import RECORD_NAME
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -287,7 +288,7 @@ def evaluate(
     with ProgressStage(progress, "evaluating", total=4) as stage:
         control_points = animation.control_points(times)
         seam_jump, seam_ratio = metrics.seam(control_points)
-        points = metrics.stroke_samples(control_points)
+        points = stroke_samples(control_points)
         mean_jitter, p95_jitter = metrics.jitter(points)
         in_video = CanvasBox(where.boxes[:, None, None, :], where.size).to_video(points)
         video_jitter, _ = metrics.jitter(in_video)
@@ -363,7 +364,7 @@ def _shape(
     """The shape measures of the ``scored`` frames' (F, S, P, 2) control points and (F, S)
     widths (canvas pixels): in video pixels against the video's masks, else on the canvas
     against the masks placed there, else None."""
-    points = metrics.stroke_samples(control_points, per_segment=SHAPE_SAMPLES)
+    points = stroke_samples(control_points, per_segment=SHAPE_SAMPLES)
     if masks is not None:
         boxes = where.boxes[scored]
         in_video = CanvasBox(boxes[:, None, None, :], where.size).to_video(points)

@@ -8,25 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from dmt_core.motion.bezier import cubic_weights
 from dmt_core.shape_checks import check_shape
 
 #: Distance within which a stroke pixel counts as lying on an edge (edge_precision), pixels.
 ON_EDGE_PX = 3.0
-
-
-def stroke_samples(control_points: np.ndarray, per_segment: int = 8) -> np.ndarray:
-    """Points along every stroke: (T, S, P, 2) control points of chains of cubic Beziers ->
-    (T, S, K, 2), ``per_segment`` points per cubic at evenly spaced parameters (the chain's last
-    end point included)."""
-    bound = check_shape(control_points, ("T", "S", "P", 2), "control_points")
-    segments = (bound["P"] - 1) // 3
-    weights = cubic_weights(np.linspace(0, 1, per_segment, endpoint=False))  # (k, 4)
-    pieces = [
-        np.einsum("kc,tscd->tskd", weights, control_points[:, :, 3 * i : 3 * i + 4])
-        for i in range(segments)
-    ]
-    return np.concatenate([*pieces, control_points[:, :, -1:]], axis=2)
 
 
 def jitter(points: np.ndarray) -> tuple[float, float]:

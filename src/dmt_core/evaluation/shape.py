@@ -3,7 +3,7 @@ mask (docs/metrics.md, "Shape"): how far it spreads over the object, how much of
 draws, how much lies outside, and the three ways a sketch fails to read: knots, tangles, dots.
 
 The ink is the strokes' centre lines, sampled as polylines ((S, K, 2) points a frame, e.g. from
-:func:`dmt_core.evaluation.metrics.stroke_samples`) and weighted by arc length; masks are (H, W)
+:func:`dmt_core.motion.bezier.stroke_samples`) and weighted by arc length; masks are (H, W)
 bool in the same pixels. Distances are relative to the object's size (the longer side of its
 mask's box), so the measures are the same at any resolution.
 """
@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from dmt_core.motion.bezier import dot_strokes
 from dmt_core.pipeline.drawing import object_size
 from dmt_core.shape_checks import check_shape
 
@@ -26,8 +27,6 @@ KNOT_BLUR = 0.05
 DENSEST = 0.1
 #: A stroke with more than this share of its length outside reaches out of the object.
 REACH = 0.25
-#: A stroke shorter than this many times its drawn width is a dot.
-DOT_LENGTH = 2.0
 
 
 @dataclass(frozen=True)
@@ -69,13 +68,6 @@ def shape_scores(points: np.ndarray, widths: np.ndarray, masks: np.ndarray) -> S
     dots = dot_strokes(points[masks.any(axis=(1, 2))], widths[masks.any(axis=(1, 2))])
     median = {key: float(np.median([f[key] for f in frames])) for key in frames[0]}
     return ShapeScores(**median, dots=int(dots.sum()))
-
-
-def dot_strokes(points: np.ndarray, widths: np.ndarray) -> np.ndarray:
-    """(S,) bool: the strokes of (T, S, K, 2) samples with (T, S) drawn widths that are dots,
-    shorter than ``DOT_LENGTH`` x their width on at least half the frames."""
-    lengths = np.linalg.norm(np.diff(points, axis=2), axis=-1).sum(-1)  # (T, S)
-    return (lengths < DOT_LENGTH * widths).mean(axis=0) >= 0.5
 
 
 def frame_scores(points: np.ndarray, mask: np.ndarray) -> dict[str, float]:

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from dmt_core.errors import DmtError
+from dmt_core.motion.bezier import dot_strokes, stroke_samples
 from dmt_core.motion.trajectory import control_points
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
@@ -119,7 +120,7 @@ class Problem:
 
 
 #: Shares of the iterations after which strokes that shrank into dots
-#: (:func:`~dmt_core.evaluation.shape.dot_strokes`) start again as the next spare strokes: a
+#: (:func:`~dmt_core.motion.bezier.dot_strokes`) start again as the next spare strokes: a
 #: dot draws nothing, and the losses would not move it anywhere else.
 RESPAWN_AT = (1 / 3, 2 / 3)
 #: The event a respawn records in ``Outcome.events`` (how a resumed loop counts spares used).
@@ -351,9 +352,6 @@ class Optimisation:
         used = sum(len(e["strokes"]) for e in self.outcome.events if e["event"] == RESPAWNED)
         if spares is None or used >= len(spares):
             return
-        from dmt_core.evaluation.metrics import stroke_samples
-        from dmt_core.evaluation.shape import dot_strokes
-
         with torch.no_grad():
             points = self.points_at(self.times).cpu().numpy()
         dots = np.flatnonzero(dot_strokes(stroke_samples(points), self.widths.cpu().numpy()))

@@ -188,7 +188,7 @@ class ExporterContract(PluginContract):
 
 def _curve_centre(points: np.ndarray) -> np.ndarray:
     """(2,) arc-length centre of (S, 3k + 1, 2) cubic strokes: where uniform ink would centre."""
-    from dmt_core.evaluation.metrics import stroke_samples
+    from dmt_core.motion.bezier import stroke_samples
 
     along = stroke_samples(points[None], per_segment=200)[0]  # (S, K, 2)
     middles = (along[:, 1:] + along[:, :-1]) / 2

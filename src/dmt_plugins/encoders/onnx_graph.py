@@ -12,7 +12,7 @@ implements (an operator's meaning can change between opsets: Softmax-11 normalis
 trailing dimensions, Softmax-13 over one). A model's opset picks each node's version; a node of
 another domain, an unknown operator or a version not in the table is refused on load, naming
 operator, version and opset (:func:`unsupported_ops`). Every (operator, version) entry is tested
-against onnxruntime (tests/test_onnx_operators.py).
+against onnxruntime (tests/plugins/encoders/test_onnx_operators.py).
 
 ``OnnxGraph(path)`` parses the file, keeps its weights as torch tensors and runs the nodes in
 order, each with the implementation of its version.
@@ -365,7 +365,8 @@ def _transpose(inputs: list[Any], attrs: dict[str, Any]) -> list[torch.Tensor]:
 #: Operator -> {ONNX operator version (the schema's ``since_version``) -> implementation}. A
 #: node runs only if the version its model's opset selects is listed here: a version whose
 #: meaning differs from the implemented ones (or one newer than this table) is refused on load.
-#: Every (operator, version) pair is tested against onnxruntime (tests/test_onnx_operators.py).
+#: Every (operator, version) pair is tested against onnxruntime
+#: (tests/plugins/encoders/test_onnx_operators.py).
 OPERATORS: dict[str, dict[int, Op]] = {
     "Abs": _versions(_unary(torch.abs), (6, 13)),
     "Add": _versions(_binary(torch.add), (7, 13, 14)),

@@ -1,0 +1,11 @@
+"""What the tests share besides fixtures: tiny real models, hostile files, reference plugins,
+planted bugs, and where the repository's own files are."""
+
+from pathlib import Path
+
+#: The tests folder, and the checkout it is in (docs/, tools/ are read by some tests).
+TESTS = Path(__file__).resolve().parents[1]
+REPO = TESTS.parent
+#: The browser tests' node tools (``make web-tools`` installs them) and the tests' data files.
+WEB = TESTS / "web"
+DATA = TESTS / "data"
