@@ -20,6 +20,7 @@ install: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 # Real clients for the exporter tests (Debian's chromium, npm's lottie-web + playwright-core).
 # Best effort: where they cannot be installed the browser tests skip and say why.

@@ -26,7 +26,7 @@ class GroupedCommand(click.Command):
         super().__init__(*args, **kwargs)
         self.groups = {title: tuple(names) for title, names in (groups or {}).items()}
 
-    def grouped_params(self, ctx: click.Context) -> dict[str, list[click.Parameter]]:
+    def grouped_params(self, ctx: click.Context) -> dict[str, list[click.Option]]:
         """Title -> the command's options in that group (``--help`` under :data:`OTHER`)."""
         params = {p.name: p for p in self.get_params(ctx) if isinstance(p, click.Option)}
         grouped = {

@@ -168,7 +168,7 @@ def _load_plugin_command(name: str) -> click.Command:
     from dmt_core.plugin.registry import default_registry
 
     try:
-        return default_registry().command(name)  # type: ignore[no-any-return]
+        return default_registry().command(name)
     except PluginError as error:
         raise click.ClickException(f"command {name!r}: {error}") from None
 

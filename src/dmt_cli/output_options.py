@@ -25,6 +25,6 @@ def output_settings(params: dict[str, Any]) -> OutputSettings:
     """The settings the command line gave (removed from ``params``), defaults for the rest."""
     given = given_values(OutputSettings, params)
     try:
-        return build_options(OutputSettings, given, OUTPUT_OWNER)  # type: ignore[no-any-return]
+        return build_options(OutputSettings, given, OUTPUT_OWNER)
     except OptionError as error:
         raise flag_error(error, OutputSettings, OUTPUT_OWNER) from None

@@ -64,7 +64,7 @@ def mask_options(function: F) -> F:
         help="Folder of object masks: one per frame, or some frames' masks named by frame "
         "number (propagated).",
     )(function)
-    return click.option(  # type: ignore[no-any-return]
+    return click.option(
         "--mask",
         type=click.Path(dir_okay=False, path_type=Path),
         help="Object mask of the first frame used, propagated to every frame.",
@@ -127,13 +127,13 @@ def plugin_options(*types: str, defaults: Mapping[str, str] | None = None) -> Ca
                 default=None,
                 help="Output format (repeatable)." if many else f"The {plugin_type} plugin.",
             )(decorated)
-        return decorated  # type: ignore[no-any-return]
+        return decorated
 
     return decorate
 
 
 def choices_from_params(
-    params: Mapping[str, Any],
+    params: dict[str, Any],
     types: Sequence[str] = PLUGIN_TYPES,
     settings: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> Choices:

@@ -5,24 +5,23 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from dmt_core.data import samples
+from tests.support import reporting
 
 
 def test_sigterm_while_tracking_leaves_nothing(tmp_path: Path) -> None:
     frames, _ = samples.write_demo_clip(tmp_path / "clip", frames=400, size=192)
     out = tmp_path / "out"
     out.mkdir()
-    command = [sys.executable, "-m", "dmt_cli", "track", str(frames), "-o", str(out / "t.npz"),
-               "-O", "tracker.points=4000"]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = reporting.start(
+        ["track", str(frames), "-o", str(out / "t.npz"), "-O", "tracker.points=4000"]
+    )
     try:
-        time.sleep(6)  # imports, then well into 2 x 399 tracking steps
-        assert process.poll() is None, "tracking finished before the signal: make the clip longer"
+        reporting.wait_until(process, "tracking", 1)  # 797 of 798 steps to go
         process.send_signal(signal.SIGTERM)
-        _, stderr = process.communicate(timeout=60)
+        _, stderr = process.communicate(timeout=reporting.HANG_GUARD_S)
     finally:
         if process.poll() is None:
             process.kill()
@@ -46,15 +45,13 @@ def test_a_real_sigterm_then_resume_gives_the_uninterrupted_result(tmp_path: Pat
                            text=True, timeout=600)  # fmt: skip
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "parts"
-    process = subprocess.Popen([*base, *common, "-o", str(out)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    process = reporting.start(["run", *common, "-o", str(out)])
     try:
-        deadline = time.time() + 120
-        while not (out / "checkpoint.npz").exists() and time.time() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)  # part-way through some later iteration
+        # Iteration 5 of 24 under way: the checkpoint of iteration 3 is written, 19 steps to go.
+        reporting.wait_until(process, "optimising", 4)
+        assert (out / "checkpoint.npz").is_file()
         process.send_signal(signal.SIGTERM)
-        _, stderr = process.communicate(timeout=60)
+        _, stderr = process.communicate(timeout=reporting.HANG_GUARD_S)
     finally:
         if process.poll() is None:
             process.kill()

@@ -193,6 +193,7 @@ class SketchAnimation:
             and np.array_equal(self.widths, other.widths)
         )
 
+    # Arrays inside: equal values, no hash (mypy expects a method here).
     __hash__ = None  # type: ignore[assignment]
 
     def save(self, path: str | os.PathLike[str], force: bool = True) -> Path:
@@ -252,7 +253,7 @@ class SketchAnimation:
             return cls(
                 coefficients=arrays["coefficients"],
                 widths=arrays["widths"],
-                canvas_size=tuple(header["canvas_size"]),  # type: ignore[arg-type]
+                canvas_size=tuple(header["canvas_size"]),
                 duration=header["duration"],
                 fps=header["fps"],
                 basis=header.get("basis", "bernstein"),

@@ -24,6 +24,7 @@ timestamp, deflated), so that identical content makes identical files.
 
 from __future__ import annotations
 
+import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -90,7 +91,7 @@ class ArrayArchive:
 
     def __init__(
         self,
-        file: str | Path,
+        file: str | os.PathLike[str],
         where: str,
         limits: ArchiveLimits = LIMITS,
         kind: str = "a zip archive (.npz)",
@@ -249,7 +250,10 @@ def write_member(
 
 
 def read_arrays(
-    file: str | Path, where: str, limits: ArchiveLimits = LIMITS, kind: str = "a zip archive (.npz)"
+    file: str | os.PathLike[str],
+    where: str,
+    limits: ArchiveLimits = LIMITS,
+    kind: str = "a zip archive (.npz)",
 ) -> dict[str, np.ndarray]:
     """Every ``.npy`` member of an ``.npz``, by name, after the checks of :class:`ArrayArchive`."""
     with ArrayArchive(file, where, limits, kind) as archive:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -179,12 +180,15 @@ class Tracks:
             and np.array_equal(self.positions, other.positions, equal_nan=True)
         )
 
+    # Arrays inside: equal values, no hash (mypy expects a method here).
     __hash__ = None  # type: ignore[assignment]
 
     def save(self, path: str | os.PathLike[str], force: bool = True) -> Path:
         """Write the tracks atomically as ``.npz``: ``tracks``, ``visible``, ``fps``, ``size``,
         ``first_frame``, ``frame_step`` and, for canvas pixels, ``box`` (docs/formats.md)."""
-        placement = {"box": np.asarray(self.box, np.float64)} if self.box is not None else {}
+        placement: dict[str, Any] = {}
+        if self.box is not None:
+            placement["box"] = np.asarray(self.box, np.float64)
         with atomic_path(path, force=force) as temp, open(temp, "wb") as stream:
             np.savez_compressed(
                 stream,
@@ -260,7 +264,7 @@ class Tracks:
                 visible,
                 use_fps,
                 use_size,
-                **_placement_of(arrays),  # type: ignore[arg-type]
+                **_placement_of(arrays),
             )
             _check_in_frame(tracks, where)
             return tracks
@@ -294,9 +298,9 @@ def _check_placement(
         raise FormatError(f"canvas tracks have a square size, got {size[0]} x {size[1]}")
 
 
-def _placement_of(arrays: dict[str, np.ndarray]) -> dict[str, object]:
+def _placement_of(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     """first_frame, frame_step and box as a file stores them (older files: video pixels, 0, 1)."""
-    found: dict[str, object] = {}
+    found: dict[str, Any] = {}
     for key in ("first_frame", "frame_step"):
         if key in arrays:
             value = np.asarray(arrays[key]).reshape(-1)
@@ -312,8 +316,10 @@ def _box_tuple(box: object) -> Box | tuple[Box, ...]:
     """One box (3,) or a box per frame (T, 3) as tuples of floats (hashable, comparable)."""
     values = np.asarray(box, np.float64)
     if values.ndim == 2:
-        return tuple(tuple(float(v) for v in row) for row in values)  # type: ignore[misc]
-    return tuple(float(v) for v in values.reshape(-1))  # type: ignore[return-value]
+        rows = tuple((float(x), float(y), float(side)) for x, y, side in values)
+        return rows
+    x, y, side = (float(v) for v in values.reshape(-1))
+    return (x, y, side)
 
 
 def _check_in_frame(tracks: Tracks, where: str) -> None:

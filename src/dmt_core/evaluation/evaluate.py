@@ -165,7 +165,7 @@ def render_ink(
     """(T, H, W) float ink in [0, 1] (1 = paper) of the animation at ``times``."""
     import torch
 
-    size = tuple(int(v) for v in animation.canvas_size[::-1])
+    size = (int(animation.canvas_size[1]), int(animation.canvas_size[0]))
     frames = []
     for first in range(0, len(times), RENDER_CHUNK):
         chunk = times[first : first + RENDER_CHUNK]

@@ -23,7 +23,7 @@ their precision, then cast once.
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 if TYPE_CHECKING:
     import torch
@@ -197,7 +197,10 @@ def periodic(t: torch.Tensor, count: int, derivative: bool = False) -> torch.Ten
     # Each basis function is the cardinal spline wrapped around the circle; its support of 4
     # pieces covers the circle more than once when count < 4, so sum the wraps that reach t.
     wraps = range(-(4 // count) - 1, 4 // count + 2)
-    values = sum(_cardinal_spline(tt - i - k * count, derivative) for k in wraps)
+    # sum() starts at the int 0: mypy cannot see the tensor it gives here.
+    values = cast(
+        "torch.Tensor", sum(_cardinal_spline(tt - i - k * count, derivative) for k in wraps)
+    )
     scale = count if derivative else 1
     return (scale * values).to(t.dtype)
 

@@ -108,6 +108,7 @@ class CanvasPath:
             return NotImplemented
         return bool(np.array_equal(self.coefficients, other.coefficients))
 
+    # Arrays inside: equal values, no hash (mypy expects a method here).
     __hash__ = None  # type: ignore[assignment]
 
 

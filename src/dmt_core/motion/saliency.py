@@ -10,7 +10,8 @@ def spectral_residual(image: np.ndarray) -> np.ndarray:
     (opencv-contrib's ``cv2.saliency``), smoothed and rescaled."""
     import cv2
 
-    detector = cv2.saliency.StaticSaliencySpectralResidual_create()
+    # The contrib module's saliency is missing from OpenCV's stubs.
+    detector = cv2.saliency.StaticSaliencySpectralResidual_create()  # type: ignore[attr-defined]
     ok, result = detector.computeSaliency(cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     if not ok:
         return np.full(image.shape[:2], 0.5, np.float32)

@@ -78,6 +78,10 @@ def with_views(images: torch.Tensor, homographies: torch.Tensor) -> torch.Tensor
     repeated = images.repeat(homographies.shape[0], 1, 1, 1)
     fill = torch.ones(images.shape[1], dtype=images.dtype, device=images.device)
     views = warp_perspective(
-        repeated, matrices, tuple(images.shape[-2:]), padding_mode="fill", fill_value=fill
+        repeated,
+        matrices,
+        (images.shape[-2], images.shape[-1]),
+        padding_mode="fill",
+        fill_value=fill,
     )
     return torch.cat([images, views])

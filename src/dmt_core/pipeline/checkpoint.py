@@ -59,7 +59,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
     with atomic_path(path, force=True) as temp, open(temp, "wb") as stream:
-        np.savez(stream, **arrays)
+        np.savez(stream, allow_pickle=False, **arrays)
 
 
 def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:

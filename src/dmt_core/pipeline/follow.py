@@ -51,7 +51,7 @@ def object_boxes(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(T, 4) (x_min, y_min, x_max, y_max) pixel-centre extents of each frame's mask and (T,)
     whether it has one (an empty mask has no box: its row is 0)."""
     extents = np.zeros((len(masks), 4))
-    present = masks.reshape(len(masks), -1).any(axis=1)
+    present = np.asarray(masks.reshape(len(masks), -1).any(axis=1))
     for t in np.flatnonzero(present):
         ys, xs = np.nonzero(masks[t])
         extents[t] = xs.min(), ys.min(), xs.max(), ys.max()

@@ -37,7 +37,7 @@ def motion_weights(tracks: Tracks) -> np.ndarray:
 
 def first_positions(tracks: Tracks) -> tuple[np.ndarray, np.ndarray]:
     """Each track's first visible position (N, 2) and whether it has one (N,)."""
-    seen = tracks.visible.any(axis=0)
+    seen = np.asarray(tracks.visible.any(axis=0))
     first = tracks.visible.argmax(axis=0)
     return tracks.positions[first, np.arange(tracks.num_points)], seen
 

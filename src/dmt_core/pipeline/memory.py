@@ -43,7 +43,7 @@ def _windows_peak_mib() -> float | None:  # pragma: no cover - exercised on Wind
 
     counters = Counters()
     counters.cb = ctypes.sizeof(Counters)
-    try:
+    try:  # ctypes.windll exists on Windows only, where this runs: no stub has it elsewhere
         process = ctypes.windll.kernel32.GetCurrentProcess()  # type: ignore[attr-defined]
         ok = ctypes.windll.psapi.GetProcessMemoryInfo(  # type: ignore[attr-defined]
             process, ctypes.byref(counters), counters.cb

@@ -14,6 +14,7 @@ at 289, where the fit missed its own points by thousands of pixels).
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import torch
@@ -39,7 +40,8 @@ def optimise_per_frame(
     )
     kept = {name: loss for name, loss in problem.losses.items() if name != "consistency"}
     current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"
-    per_frame, history = [], []
+    per_frame: list[Any] = []
+    history: list[Any] = []
     outcome = Outcome()
     empty_tracks = np.zeros((1, 0, 2), np.float32)
     for index in range(frames):

@@ -53,7 +53,7 @@ def canvas_path_of(record: dict[str, Any]) -> CanvasPath:
 
     if "path" in record:
         return CanvasPath.from_record(record["path"])
-    return CanvasPath.fixed(tuple(record["box"]))  # type: ignore[arg-type]
+    return CanvasPath.fixed(tuple(record["box"]))
 
 
 def in_video_frame(animation: SketchAnimation) -> SketchAnimation:
@@ -79,7 +79,7 @@ def in_video_frame(animation: SketchAnimation) -> SketchAnimation:
     return SketchAnimation(
         coefficients.astype(animation.coefficients.dtype),
         (animation.widths * scale[:, None]).astype(animation.widths.dtype),
-        tuple(record["video_size"]),  # type: ignore[arg-type]
+        tuple(record["video_size"]),
         animation.duration,
         animation.fps,
         animation.basis,

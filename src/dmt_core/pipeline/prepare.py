@@ -313,7 +313,7 @@ def prepare(
         (size, size),
         first_frame=int(indices[0]),
         frame_step=config.stride,
-        box=path.box() if path.is_fixed else boxes,
+        box=path.box() if path.is_fixed else tuple((x, y, s) for x, y, s in boxes.tolist()),
     )
     return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share,
                   config.loop, tuple(problems))  # fmt: skip

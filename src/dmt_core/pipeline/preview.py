@@ -109,9 +109,8 @@ def _mp4(path: str | os.PathLike[str], video: Video, force: bool) -> Iterator[An
 
     width, height = video.size
     with atomic_path(path, force=force, keep_suffix=True) as temp:
-        writer = cv2.VideoWriter(
-            str(temp), cv2.VideoWriter_fourcc(*"mp4v"), video.fps, (width, height)
-        )
+        fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # not in the stubs
+        writer = cv2.VideoWriter(str(temp), fourcc, video.fps, (width, height))
         if not writer.isOpened():
             raise DmtError(f"cannot write preview {str(path)!r}: OpenCV has no mp4v encoder here")
         try:

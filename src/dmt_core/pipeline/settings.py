@@ -34,6 +34,8 @@ from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, Placement
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.options import bounds_problem, build_options, convert, option
 
+#: ``--basis``: a trajectory basis, or ``auto`` (chosen by the clip's length).
+BasisChoice = Literal["auto", "bernstein", "power", "bspline", "periodic"]
 #: How option errors name the run's settings, and where they send the user.
 OWNER, HINT = "RunConfig", "see `dmt run --help`"
 #: The paper's loss weights (semantic 0.1, geometric 1, consistency 2).
@@ -125,7 +127,7 @@ class RunConfig:
     iterations: int = option(900, "optimisation steps (one frame each by default)", minimum=0)
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
-    basis: Literal["auto", "bernstein", "power", "bspline", "periodic"] = option(
+    basis: BasisChoice = option(
         "auto",
         f"trajectory basis (auto: bernstein under {LONG_CLIP_FRAMES} frames, bspline from it)",
     )
@@ -213,7 +215,7 @@ class RunConfig:
             return "a loop keeps one square canvas; use --crop object, auto or none"
         return ""
 
-    def basis_for(self, frames: int) -> str:
+    def basis_for(self, frames: int) -> BasisChoice:
         """The basis a run of ``frames`` frames uses: ``basis``, or for ``"auto"`` the paper's
         Bernstein under :data:`LONG_CLIP_FRAMES` frames and the cubic B-spline from there."""
         if self.basis != "auto":

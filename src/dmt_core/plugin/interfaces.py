@@ -343,10 +343,10 @@ class PluginKind:
         (the base class supplies the optional ones)."""
         return protocol_members(self.protocol)
 
-    def contract_class(self) -> type:
+    def contract_class(self) -> type[Any]:
         """The contract-test suite (imports pytest)."""
         module, _, attribute = self.contract.partition(":")
-        return getattr(importlib.import_module(module), attribute)  # type: ignore[no-any-return]
+        return getattr(importlib.import_module(module), attribute)
 
 
 def protocol_members(protocol: type) -> tuple[str, ...]:

@@ -14,6 +14,7 @@ recorded with the reason and skipped, so a broken package never takes the CLI do
 
 from __future__ import annotations
 
+import builtins
 import dataclasses
 import importlib
 import importlib.metadata as metadata
@@ -74,7 +75,7 @@ class _Entry:
     distribution: str
     version: str
     target: str
-    cls: type | None = None
+    cls: builtins.type[Any] | None = None
     failure: str | None = None
     rivals: tuple[str, ...] = ()
 
@@ -309,7 +310,7 @@ class Registry:
         """Names of the usable plugins of one type."""
         return sorted({r.name for r in self.records(plugin_type) if r.ok})
 
-    def plugin_class(self, plugin_type: str, name: str) -> type:
+    def plugin_class(self, plugin_type: str, name: str) -> builtins.type[Any]:
         """The class of plugin ``name``, importing it on first use.
 
         Raises:

@@ -76,6 +76,7 @@ def options_problems(cls: type) -> list[str]:
     where = f"{cls.__qualname__}.Options"
     if not (isinstance(options, type) and dataclasses.is_dataclass(options)):
         return [f"{where} must be a dataclass"]
+    # __dataclass_params__ is set by @dataclass at run time; no stub declares it.
     if not options.__dataclass_params__.frozen:  # type: ignore[attr-defined]
         return [f"{where} must be a frozen dataclass"]
     problems = []

@@ -37,7 +37,7 @@ class PluginContract:
         make_plugin(tmp_path): the instance under test (default: ``plugin(make_options(...))``).
     """
 
-    plugin: ClassVar[type]
+    plugin: ClassVar[type[Any]]
     plugin_type: ClassVar[str] = ""
     distribution: ClassVar[str | None] = None
     expected_failures: ClassVar[Mapping[str, str]] = {}

@@ -167,11 +167,13 @@ def _on(context: LossContext, dtype: Any, device: Any) -> LossContext:
         moved_value = value.detach().to(device or "cpu", wanted)
         return moved_value.requires_grad_(True) if value.requires_grad else moved_value
 
+    original = context.points_at
+
     def points_at(t: Any) -> Any:
+        assert original is not None  # only set where the context has trajectories
         source = torch.zeros(t.shape) if t.device.type == "meta" else t.detach().cpu().float()
         return moved(original(source))
 
-    original = context.points_at
     tensors = {
         f.name: moved(getattr(context, f.name))
         for f in dataclasses.fields(context)

@@ -205,6 +205,8 @@ def _read_folder(path: Path) -> ReadBack | None:
         files = sorted(path.glob(f"*{suffix}"))
         if files:
             first = _READERS[suffix](files[0])
+            if first is None:
+                return None
             return ReadBack(len(files), first.canvas_size, None, first.points, first.first_image)
     return None
 

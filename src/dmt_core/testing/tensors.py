@@ -23,7 +23,7 @@ def assert_same_twice(first: Any, second: Any, what: str, exact: bool = True) ->
     first, second = torch.as_tensor(first), torch.as_tensor(second)
     for name, value in (("first", first), ("second", second)):
         assert torch.isfinite(value).all(), f"{what}: the {name} result is not finite ({value})"
-    tolerances = {"atol": 0, "rtol": 0} if exact else {}
+    tolerances: dict[str, Any] = {"atol": 0, "rtol": 0} if exact else {}
     message = f"{what} differs between two runs of the same input"
     torch.testing.assert_close(first, second, **tolerances, msg=message)
 

@@ -62,7 +62,8 @@ def resnet_config_from_state_dict(state: Mapping[str, torch.Tensor]) -> ClipResN
     grid = math.isqrt(tokens - 1)
     if grid * grid != tokens - 1 or 0 in layers:
         raise InputError(f"not a CLIP ResNet tower: {tokens} positions, stages of {layers} blocks")
-    return ClipResNetConfig(width, layers, grid * 32, embedding_dim, width * 32 // HEAD_WIDTH)  # type: ignore[arg-type]
+    stages = (layers[0], layers[1], layers[2], layers[3])  # the four of range(1, 5)
+    return ClipResNetConfig(width, stages, grid * 32, embedding_dim, width * 32 // HEAD_WIDTH)
 
 
 def config_from_state_dict(

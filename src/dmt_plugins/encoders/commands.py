@@ -75,13 +75,14 @@ def export_clip(
     state dict as .safetensors, .bin or .pt) to an ONNX file the clip-onnx encoder reads."""
     from dmt_core.data.atomic import atomic_path, check_writable
     from dmt_plugins.encoders.clip_export import export_tower, load_tower
+    from dmt_plugins.encoders.clip_towers import ClipVisionConfig
 
     check_writable(output, force)
     model = load_tower(weights, blocks, heads, activation)
     with atomic_path(output, force=force, keep_suffix=True) as temporary:
         names = export_tower(model, temporary, dynamo=dynamo)
     c = model.config
-    if hasattr(c, "depth"):
+    if isinstance(c, ClipVisionConfig):
         sizes = f"ViT width {c.width}, {c.depth} blocks, patch {c.patch}"
     else:
         sizes = f"ResNet width {c.width}, stages of {'/'.join(map(str, c.layers))} blocks"

@@ -217,7 +217,7 @@ def _pool(kind: str) -> Op:
         strides = _ints(attrs.get("strides", [1] * dims))
         ceil = bool(attrs.get("ceil_mode", 0))
         if kind == "max":
-            function = {1: F.max_pool1d, 2: F.max_pool2d, 3: F.max_pool3d}[dims]
+            function: Any = {1: F.max_pool1d, 2: F.max_pool2d, 3: F.max_pool3d}[dims]
             return [
                 function(
                     x, kernel, strides, pads[:dims], _ints(attrs.get("dilations", [1] * dims)), ceil

@@ -40,6 +40,7 @@ def _power(values: torch.Tensor, exponent: float) -> torch.Tensor:
         remaining >>= 1
         if remaining:
             base = base * base
+    assert result is not None  # exponent >= 1: one product at least
     return result
 
 

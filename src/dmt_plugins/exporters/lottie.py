@@ -169,6 +169,7 @@ def _stroke_group(
     shapes = [[bezier_shape(value, precision)] for value in placed.values]
     path = {"a": 1, "k": keyframe_list(shapes, placed, hold, False)}
     rounded = np.round(widths.astype(np.float64), precision)
+    width_property: dict[str, Any]
     if np.all(rounded == rounded[0]):  # a width that never changes needs no keyframes
         width_property = {"a": 0, "k": _number(rounded[0])}
     else:

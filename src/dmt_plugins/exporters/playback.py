@@ -87,18 +87,33 @@ def play_svg(path: Path, at: np.ndarray | None = None) -> Played:
     frame k - 1). With ``at`` (M,), at those fractions of the loop's duration instead."""
     root = ElementTree.parse(path).getroot()
     if at is None:
-        frames = root.get("data-frames")
-        if frames is None:  # written before data-frames: discrete, a keyTime every frame
-            frames = len(root.find(f".//{SVG}animate").get("keyTimes").split(";"))
-        at = np.arange(int(frames)) / int(frames)
+        written = root.get("data-frames")
+        if written is None:  # written before data-frames: discrete, a keyTime every frame
+            first = root.find(f".//{SVG}animate")
+            count = len(_required(first, "keyTimes").split(";"))
+        else:
+            count = int(written)
+        at = np.arange(count) / count
     points, widths = [], []
     for element in root.iter(f"{SVG}path"):
         animations = {a.get("attributeName"): a for a in element.findall(f"{SVG}animate")}
-        points.append(_svg_attribute(element.get("d"), animations.get("d"), at, _path_points))
-        width = _svg_attribute(element.get("stroke-width"), animations.get("stroke-width"), at,
-                               lambda text: np.array([float(text)]))  # fmt: skip
+        points.append(
+            _svg_attribute(_required(element, "d"), animations.get("d"), at, _path_points)
+        )
+        stroke = animations.get("stroke-width")
+        width = _svg_attribute(
+            _required(element, "stroke-width"), stroke, at, lambda text: np.array([float(text)])
+        )
         widths.append(width[:, 0])
     return Played(np.stack(points, axis=1) - 0.5, np.stack(widths, axis=1))
+
+
+def _required(element: ElementTree.Element | None, name: str) -> str:
+    """The attribute ``name`` of ``element``; a ValueError naming it where either is missing."""
+    value = None if element is None else element.get(name)
+    if value is None:
+        raise ValueError(f"the SVG has no {name!r} attribute where dmt writes one")
+    return value
 
 
 def _path_points(data: str) -> np.ndarray:
@@ -110,11 +125,13 @@ def _svg_attribute(static: str, animate: Any, at: np.ndarray, parse: Any) -> np.
     """An attribute's value at loop fractions ``at``: its own value, or its ``<animate>``."""
     if animate is None:
         return _played(np.zeros(1), parse(static)[None], [None], at)
-    values = np.stack([parse(v) for v in animate.get("values").split(";")])
-    times = np.array([float(t) for t in animate.get("keyTimes").split(";")])
+    values = np.stack([parse(v) for v in _required(animate, "values").split(";")])
+    times = np.array([float(t) for t in _required(animate, "keyTimes").split(";")])
     if animate.get("calcMode") == "discrete":
         return _played(times, values, [None] * len(times), at + 0.5 / len(at))
-    splines = [Easing(*map(float, s.split())) for s in animate.get("keySplines").split(";")]
+    splines: list[Easing | None] = [
+        Easing(*map(float, s.split())) for s in _required(animate, "keySplines").split(";")
+    ]
     return _played(times, values, splines, at)
 
 

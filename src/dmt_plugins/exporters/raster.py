@@ -71,7 +71,9 @@ def gif_image(frame: np.ndarray, levels: int):
             indices = np.asarray(image).copy()
             indices[frame[..., 3] < 128] = STYLED_GIF_COLOURS - 1
             used = 3 * (STYLED_GIF_COLOURS - 1)
-            palette = [*(image.getpalette() + [0] * used)[:used], 255, 255, 255]
+            quantised = image.getpalette()
+            assert quantised is not None  # a quantised image has a palette
+            palette = [*(quantised + [0] * used)[:used], 255, 255, 255]
             image = Image.fromarray(indices, "P")
             image.putpalette(palette)
             image.info["transparency"] = STYLED_GIF_COLOURS - 1
@@ -161,7 +163,8 @@ def write_mp4(
     import cv2
 
     with atomic_path(path, keep_suffix=True) as temp:
-        writer = cv2.VideoWriter(str(temp), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+        fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # not in the stubs
+        writer = cv2.VideoWriter(str(temp), fourcc, fps, size)
         if not writer.isOpened():
             raise DmtError(f"cannot write {str(path)!r}: OpenCV has no mp4v encoder here")
         try:

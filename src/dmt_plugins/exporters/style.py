@@ -59,8 +59,8 @@ class Style:
     @property
     def one_colour(self) -> tuple[int, int, int] | None:
         """The strokes' colour where they all share one, else None."""
-        first = tuple(int(c) for c in self.colours[0])
-        return first if np.all(self.colours == self.colours[0]) else None  # type: ignore[return-value]
+        red, green, blue = (int(c) for c in self.colours[0])
+        return (red, green, blue) if np.all(self.colours == self.colours[0]) else None
 
     @property
     def is_plain(self) -> bool:
@@ -83,7 +83,8 @@ def parse_colour(text: str) -> tuple[int, int, int]:
     digits = text.strip().removeprefix("#")
     if len(digits) != 6 or any(c not in "0123456789abcdefABCDEF" for c in digits):
         raise InputError(f"colour {text!r} is not #RRGGBB (for example '#0050ff')")
-    return tuple(int(digits[i : i + 2], 16) for i in (0, 2, 4))  # type: ignore[return-value]
+    red, green, blue = (int(digits[i : i + 2], 16) for i in (0, 2, 4))
+    return red, green, blue
 
 
 def hex_colour(rgb) -> str:

@@ -243,10 +243,10 @@ def _spline_timing(placed: Keyframes, count: int, duration: str, held: bool) -> 
     splines = [" ".join(fraction(v, 3) for v in (e.x1, e.y1, e.x2, e.y2)) for e in placed.easings]
     if held:
         times, splines = [*times, "1"], [*splines, "0 0 1 1"]
-    times, splines = ";".join(times), ";".join(splines)
+    key_times, key_splines = ";".join(times), ";".join(splines)
     return (
-        f'{duration} repeatCount="indefinite" calcMode="spline" keyTimes="{times}" '
-        f'keySplines="{splines}"'
+        f'{duration} repeatCount="indefinite" calcMode="spline" keyTimes="{key_times}" '
+        f'keySplines="{key_splines}"'
     )
 
 

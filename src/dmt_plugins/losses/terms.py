@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, cast
 
 import torch
 
@@ -43,10 +43,9 @@ class GeometricLoss(BaseLoss):
         sketch, target = _encodings(context)
         if not sketch.layers:
             return sketch.embedding.sum() * 0
-        return sum(
-            (a - b.detach()).square().mean()
-            for a, b in zip(sketch.layers, target.layers, strict=True)
-        )
+        # sum() starts at the int 0, so mypy cannot see a tensor; summed in order, as before.
+        layers = zip(sketch.layers, target.layers, strict=True)
+        return cast(torch.Tensor, sum((a - b.detach()).square().mean() for a, b in layers))
 
 
 @dataclass(frozen=True)
@@ -80,22 +79,23 @@ class ConsistencyLoss(BaseLoss):
             raise DmtError(f"the consistency loss needs the context's {', '.join(missing)}")
         positions, visible = context.track_positions, context.track_visible
         points_at, frame_times = context.points_at, context.frame_times
-        indices = context.frame_indices
+        indices, control_points = context.frame_indices, context.control_points
         assert positions is not None and visible is not None and indices is not None
+        assert control_points is not None
         assert points_at is not None and frame_times is not None
         frames = positions.shape[0]
         scale = float(context.sketch.shape[-1])
         generator = torch.Generator().manual_seed(self.options.seed + int(indices[0]))
         u = torch.linspace(
-            0, 1, self.options.points, dtype=context.control_points.dtype, device=positions.device
+            0, 1, self.options.points, dtype=control_points.dtype, device=positions.device
         )
-        total = context.control_points.sum() * 0
+        total = control_points.sum() * 0
         count = 0
         for row, frame in enumerate(indices):
             here = visible[frame]
             if not bool(here.any()):
                 continue
-            points = _bezier(context.control_points[row], u)  # (S, U, 2)
+            points = _bezier(control_points[row], u)  # (S, U, 2)
             flat = points.reshape(-1, 2)
             anchors = positions[frame][here]  # (M, 2)
             # Differences, not the matrix-product expansion, whose rounding (and so the

@@ -94,6 +94,6 @@ def relocated(prior: np.ndarray, objectness: np.ndarray, reach: int) -> np.ndarr
     best = np.unravel_index(np.argmax(score), score.shape)
     if score[best] <= score[y0 - wy0, x0 - wx0] + MARGIN:
         return prior
-    shift = np.float32([[1, 0, best[1] + wx0 - x0], [0, 1, best[0] + wy0 - y0]])
+    shift = np.array([[1, 0, best[1] + wx0 - x0], [0, 1, best[0] + wy0 - y0]], np.float32)
     moved = cv2.warpAffine(prior.astype(np.uint8), shift, (full_width, height))
     return moved > 0

@@ -107,6 +107,7 @@ def keyframe_frames(
     """The frames of [first, stop) that :func:`read_keyframes` gives a mask for, sorted."""
     if first_file is not None:
         return (first,)
+    assert folder is not None, "check_keyframe_source refuses neither"
     return tuple(sorted(t for t in keyframe_files(Path(folder)) if first <= t < stop))
 
 
@@ -125,7 +126,11 @@ def read_keyframes(
     Raises:
         InputError: no keyframe in the range, a bad mask file, or every keyframe empty.
     """
-    files = {first: Path(first_file)} if first_file is not None else keyframe_files(Path(folder))
+    if first_file is not None:
+        files = {first: Path(first_file)}
+    else:
+        assert folder is not None, "check_keyframe_source refuses neither"
+        files = keyframe_files(Path(folder))
     inside = {t: f for t, f in files.items() if first <= t < stop}
     if not inside:
         raise InputError(

@@ -173,9 +173,12 @@ class Follower:
             if anchor is None:  # the keyframe is empty: the object is not there
                 yield Followed(index, np.zeros(current.shape, bool), float("nan"), False)
                 continue
-            same = prompt is None or prompt is anchor
+            follows_anchor = prompt is None or prompt is anchor
             anchor = moved_prompt(anchor, previous, current)
-            prompt = anchor if same else moved_prompt(prompt, previous, current)
+            if follows_anchor or prompt is None:
+                prompt = anchor
+            else:
+                prompt = moved_prompt(prompt, previous, current)
             features = self.segmenter.encode(frame)
             logits, score = self.segmenter.decode(features, prompt, video.size)
             fell_back = False

@@ -26,7 +26,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -100,7 +100,8 @@ def parse_selection(box: str, points: str) -> Selection:
     if x1 <= x0 or y1 <= y0:
         raise InputError(f"box {box!r} is empty: X1 must exceed X0 and Y1 exceed Y0")
     frame = int(found.group(5)) if found.group(5) is not None else None
-    on, off = [], []
+    on: list[tuple[float, float]] = []
+    off: list[tuple[float, float]] = []
     for text in points.replace(";", " ").split():
         click = _POINT.match(text)
         if click is None:
@@ -268,7 +269,8 @@ class _Answers:
     click then costs one segmentation, not one per click so far. Thread-safe; copies out."""
 
     def __init__(self, size: int) -> None:
-        self.size, self.lock, self.masks = size, threading.Lock(), OrderedDict()
+        self.size, self.lock = size, threading.Lock()
+        self.masks: OrderedDict[Any, np.ndarray] = OrderedDict()
 
     def remembered(
         self, key: tuple[bytes, Selection], answer: Callable[[], np.ndarray]

@@ -46,7 +46,7 @@ def make_flow(method: str):
             "dis-fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
             "dis-medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
         }[method]
-        engine = cv2.DISOpticalFlow_create(preset)
+        engine = cv2.DISOpticalFlow_create(preset)  # type: ignore[attr-defined]  # not in the stubs
         return lambda a, b: engine.calc(a, b, None)
     if method == "farneback":
         return lambda a, b: cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 5, 15, 3, 5, 1.2, 0)

@@ -165,16 +165,16 @@ class OnnxTracker(BaseTracker):
             signature.height or (o.input_size or clip.size)[1],
         )
         runner = _WindowRunner(session, signature, window, clip.size, model_size)
-        frames, count = len(clip), len(query)
+        length, count = len(clip), len(query)
         starts = query[:, 0].astype(int)
-        windows = _window_starts(frames, window, step)
-        positions = np.full((frames, count, 2), np.nan, np.float32)
-        visible = np.zeros((frames, count), bool)
-        moments = np.arange(frames)[:, None]
+        windows = _window_starts(length, window, step)
+        positions = np.full((length, count, 2), np.nan, np.float32)
+        visible = np.zeros((length, count), bool)
+        moments = np.arange(length)[:, None]
         with ProgressStage(progress, "tracking", total=2 * len(windows)) as stage:
             ahead = _track_direction(
                 clip.forward(grey=False),
-                frames,
+                length,
                 query[:, 1:],
                 starts,
                 runner,
@@ -184,9 +184,9 @@ class OnnxTracker(BaseTracker):
             )
             behind = _track_direction(
                 clip.backward(grey=False),
-                frames,
+                length,
                 query[:, 1:],
-                frames - 1 - starts,
+                length - 1 - starts,
                 runner,
                 windows,
                 window - step,

@@ -170,15 +170,16 @@ def _record(data: dict[str, np.ndarray], where: str) -> VertexRecord:
         corner = text == "corner"
     elif "coord_convention" in data and "[i,i+1)" in str(data["coord_convention"]):
         corner = True
-    size = None
+    size: tuple[int, int] | None = None
     if "size" in data:
-        size = tuple(int(v) for v in np.asarray(data["size"]).reshape(-1))[:2]
-        if len(size) != 2 or min(size) < 1:
-            raise FormatError(f"{where}: size must be (width, height), got {size}")
+        stated = tuple(int(v) for v in np.asarray(data["size"]).reshape(-1))[:2]
+        if len(stated) != 2 or min(stated) < 1:
+            raise FormatError(f"{where}: size must be (width, height), got {stated}")
+        size = (stated[0], stated[1])
     fps = float(np.asarray(data["fps"]).reshape(-1)[0]) if "fps" in data else None
     if fps is not None and not (np.isfinite(fps) and fps > 0):
         raise FormatError(f"{where}: fps must be positive, got {fps}")
-    return VertexRecord(positions, visible, corner, size, fps)  # type: ignore[arg-type]
+    return VertexRecord(positions, visible, corner, size, fps)
 
 
 class VertexTracker(BaseTracker):

@@ -205,33 +205,18 @@ def test_resume_continues_to_the_uninterrupted_result(clip, tmp_path: Path) -> N
 
 def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> None:
     import os
-    import subprocess
-    import sys
+    import signal
+
+    from tests.support import reporting
 
     frames, masks = clip
     out = tmp_path / "stopped"
-    command = [
-        sys.executable,
-        "-m",
-        "dmt_cli",
-        "run",
-        str(frames),
-        "--masks",
-        str(masks),
-        "-o",
-        str(out),
-        "--iterations",
-        "100000",
-        "--strokes",
-        "4",
-        "--size",
-        "48",
-        "-q",
-    ]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    small = ["--iterations", "100000", "--strokes", "4", "--size", "48"]
+    process = reporting.start(["run", str(frames), "--masks", str(masks), "-o", str(out), *small])
     try:
-        _stop_after_a_while(process, out)
-        _, stderr = process.communicate(timeout=120)
+        reporting.wait_until(process, "optimising", 2)  # mid-optimisation, no checkpoint yet
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=reporting.HANG_GUARD_S)
     finally:
         if process.poll() is None:  # never leave a 100000-iteration run behind
             process.kill()
@@ -239,21 +224,6 @@ def test_sigterm_checkpoints_and_says_how_to_resume(clip, tmp_path: Path) -> Non
     assert "--resume" in stderr and "Traceback" not in stderr
     assert (out / "checkpoint.npz").exists()
     assert os.path.getsize(out / "checkpoint.npz") > 0
-
-
-def _stop_after_a_while(process, out: Path) -> None:
-    import signal
-    import time
-
-    deadline = time.time() + 120
-    while (
-        not (out / "tracks.npz").exists()
-        and not (out / "checkpoint.npz").exists()
-        and time.time() < deadline
-    ):
-        time.sleep(0.5)
-    time.sleep(3)  # some iterations
-    process.send_signal(signal.SIGTERM)
 
 
 def test_per_frame_ablation_runs_with_the_same_budget(clip, tmp_path: Path) -> None:

@@ -129,3 +129,30 @@ def test_the_settings_are_built_once_per_layers() -> None:
     assert choices.run_config() is first and choices.output_settings() is choices.output_settings()
     choices.given_settings["run"]["strokes"] = 6
     assert choices.run_config().strokes == 6
+
+
+def test_a_run_constructs_its_settings_once(tmp_path: Path, monkeypatch) -> None:
+    """A whole ``dmt run`` (options read, checked, the pipeline run) constructs one RunConfig
+    from its values and one OutputSettings; the only other RunConfig is the run's resolved copy
+    (its basis chosen for the clip's length)."""
+    from click.testing import CliRunner
+
+    from dmt_cli.main import cli
+    from dmt_core.data import samples
+
+    built: list[str] = []
+    after = RunConfig.__post_init__
+    monkeypatch.setattr(RunConfig, "__post_init__", lambda self: (built.append("run"), after(self)))
+    init = OutputSettings.__init__
+
+    def counted(self, *args, **kwargs) -> None:
+        built.append("output")
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(OutputSettings, "__init__", counted)
+    frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=48)
+    small = ["--iterations", "2", "--strokes", "3", "--size", "32", "--exporter", "dmt", "-q"]
+    done = CliRunner().invoke(cli, ["run", str(frames), "--masks", str(masks), "-o",
+                                    str(tmp_path / "out"), *small])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    assert sorted(built) == ["output", "run", "run"]

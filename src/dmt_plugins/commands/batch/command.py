@@ -118,7 +118,8 @@ class _Display:
     stage (``fish optimising 120/300``)."""
 
     def __init__(self, quiet: bool, total: int) -> None:
-        self.quiet, self.total, self.progress = quiet, total, None
+        self.quiet, self.total = quiet, total
+        self.progress: Any = None  # a rich Progress while shown
 
     def __enter__(self) -> _Display | None:
         if self.quiet:

@@ -104,9 +104,9 @@ def run_clip(
             key: _local_input(path, packed.get(key), scratch / "inputs" / key)
             for key, path in job.inputs.items()
         }
-    except InputError as error:
+    except InputError as refused:
         shutil.rmtree(scratch, ignore_errors=True)
-        return ClipResult(job.name, "failed", str(error), time.perf_counter() - started, attempts)
+        return ClipResult(job.name, "failed", str(refused), time.perf_counter() - started, attempts)
     resumed = (out / CHECKPOINT_NAME).is_file() and not (out / RECORD_NAME).is_file()
     if out.exists() and not resumed:
         shutil.rmtree(out)  # killed before its first checkpoint: start again

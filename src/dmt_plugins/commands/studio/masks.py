@@ -9,7 +9,7 @@ the keyframes (the frames the user picked or corrected) in ``keyframes/``, which
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -134,18 +134,18 @@ def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np
         raise InputError(f"frame {frame} has no mask to correct; click on the object (+) first")
     xs = np.concatenate([xs, [x for x, _ in on]])
     ys = np.concatenate([ys, [y for _, y in on]])
-    margin = 0.1 * max(np.ptp(xs), np.ptp(ys), 8)
+    margin = 0.1 * max(float(np.ptp(xs)), float(np.ptp(ys)), 8)
     width, height = clip.video.size
-    box = [max(0, xs.min() - margin), max(0, ys.min() - margin),
-           min(width - 1, xs.max() + margin), min(height - 1, ys.max() + margin)]  # fmt: skip
+    box = (max(0.0, xs.min() - margin), max(0.0, ys.min() - margin),
+           min(width - 1.0, xs.max() + margin), min(height - 1.0, ys.max() + margin))  # fmt: skip
     if clip.segmenter is None:
-        selection = Selection(tuple(box), frame, tuple(on), tuple(off))
+        selection = Selection(box, frame, tuple(on), tuple(off))
         return edited_by_clicks(clip.video.frame(frame), current, selection)
     masks = _select_masker(clip, frame, box, points).masks(clip.video, _one_frame(frame))
     return np.asarray(masks[0], bool)
 
 
-def _select_masker(clip: Clip, frame: int, box: list[float], points: list[list[float]]) -> Any:
+def _select_masker(clip: Clip, frame: int, box: Sequence[float], points: list[list[float]]) -> Any:
     """The ``select`` masker of ``box`` (x0, y0, x1, y1) on ``frame`` and its ``points``
     ([x, y, 1] on the object, [x, y, 0] off it), as ``--box`` and ``--point`` write them, with
     the clip's segmenter files where the studio has them."""
@@ -190,7 +190,10 @@ def load_mask(clip: Clip, frame: int) -> np.ndarray:
     path = clip.masks_folder / name
     if not path.is_file():
         raise InputError("the clip has no masks yet: pick the object with a box first")
-    return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) > 127
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise InputError(f"frame {frame}'s mask {name} cannot be read: pick the object again")
+    return image > 127
 
 
 def _check_frame(clip: Clip, frame: int) -> None:

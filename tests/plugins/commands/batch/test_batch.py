@@ -222,14 +222,24 @@ def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatc
     killed = []
 
     def kill_once_checkpointed() -> None:
+        # The worker runs only in short steps between two SIGSTOPs, and the checkpoint is
+        # looked for while it is stopped: it cannot finish unseen however busy the machine.
         deadline = time.time() + HANG_GUARD_S
         while time.time() < deadline and not killed:
             for folder in scratch.glob("*"):
-                if (folder / "out" / "checkpoint.npz").is_file() and (folder / "pid").is_file():
-                    os.kill(int((folder / "pid").read_text()), signal.SIGKILL)
+                if (folder / "pid").is_file():
+                    step_until_checkpointed(int((folder / "pid").read_text()), folder, deadline)
                     killed.append(folder.name)
                     return
             time.sleep(0.05)
+
+    def step_until_checkpointed(pid: int, folder: Path, deadline: float) -> None:
+        os.kill(pid, signal.SIGSTOP)
+        while not (folder / "out" / "checkpoint.npz").is_file() and time.time() < deadline:
+            os.kill(pid, signal.SIGCONT)
+            time.sleep(0.02)
+            os.kill(pid, signal.SIGSTOP)
+        os.kill(pid, signal.SIGKILL)
 
     killer = threading.Thread(target=kill_once_checkpointed)
     killer.start()
