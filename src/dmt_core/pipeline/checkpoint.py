@@ -80,14 +80,34 @@ def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
         raise  # the archive's own checks name the file
     except (OSError, ValueError, KeyError) as error:
         raise FormatError(f"checkpoint {str(path)!r} is damaged: {error}") from None
-    changed = differences(_comparable(header.get("config", {})), _comparable(identity))
+    changed = unresumable(header.get("config", {}), identity)
     if changed:
-        shown = "; ".join(changed[:4]) + ("; ..." if len(changed) > 4 else "")
+        shown = "; ".join(map(str, changed[:4])) + ("; ..." if len(changed) > 4 else "")
         raise InputError(
             f"checkpoint {str(path)!r} was made otherwise ({shown}); resume with the same "
             "options, plugins and tracks, or start afresh"
         )
     return {**data, **header}
+
+
+@dataclass(frozen=True)
+class Difference:
+    """One leaf where two run identities differ: its path (``config.strokes``), both values."""
+
+    path: str
+    saved: Any
+    current: Any
+
+    def __str__(self) -> str:
+        return f"{self.path or 'settings'}: {self.saved!r} -> {self.current!r}"
+
+
+def unresumable(saved: dict[str, Any], current: dict[str, Any]) -> list[Difference]:
+    """Where a run made as ``current`` differs from the one ``saved`` checkpointed in what a
+    resume may not change (everything but :data:`~dmt_core.pipeline.settings.RESUMABLE`):
+    the one rule of whether a run may resume, for :func:`load_checkpoint` and the studio.
+    Identities are ``{"config": RunConfig.as_dict(), ...}`` (plugins and tracks beside)."""
+    return differences(_comparable(saved), _comparable(current))
 
 
 def _comparable(identity: dict[str, Any]) -> Any:
@@ -99,8 +119,8 @@ def _comparable(identity: dict[str, Any]) -> Any:
     return plain
 
 
-def differences(saved: Any, current: Any, where: str = "") -> list[str]:
-    """``"path: saved -> current"`` for each leaf where two JSON values differ."""
+def differences(saved: Any, current: Any, where: str = "") -> list[Difference]:
+    """Each leaf where two JSON values differ."""
     if isinstance(saved, dict) and isinstance(current, dict):
         found = []
         for key in sorted(set(saved) | set(current), key=str):
@@ -108,7 +128,7 @@ def differences(saved: Any, current: Any, where: str = "") -> list[str]:
         return found
     if saved == current:
         return []
-    return [f"{where or 'settings'}: {saved!r} -> {current!r}"]
+    return [Difference(where, saved, current)]
 
 
 def restore(

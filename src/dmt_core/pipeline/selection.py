@@ -32,7 +32,7 @@ from dmt_core.pipeline.settings import (
     RunConfig,
 )
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
-from dmt_core.plugin.options import build_options
+from dmt_core.plugin.options import build_options, convert_options
 
 if TYPE_CHECKING:
     pass
@@ -243,10 +243,15 @@ class Choices:
 
         def build() -> RunConfig:
             try:
-                RunConfig.from_values(config_layer)
+                RunConfig.layered_values(config_layer)  # the file's own values: its errors
             except OptionError as error:
                 raise ConfigTableError(f"config [run]: {error}") from None
-            return RunConfig.from_values(config_layer, given_layer)
+            try:
+                return RunConfig.from_values(config_layer, given_layer)  # the one construction
+            except OptionError as error:
+                if error.key is None:  # a combination of settings: the file's alone?
+                    self._refuse_config_combination(config_layer)
+                raise
 
         return self._once("run", (config_layer, given_layer), build)
 
@@ -257,12 +262,21 @@ class Choices:
 
         def build() -> OutputSettings:
             try:
-                build_options(OutputSettings, config_layer, OUTPUT_OWNER)
+                convert_options(OutputSettings, config_layer, OUTPUT_OWNER)
             except OptionError as error:
                 raise ConfigTableError(f"config [output]: {error}") from None
             return build_options(OutputSettings, {**config_layer, **given_layer}, OUTPUT_OWNER)
 
         return self._once("output", (config_layer, given_layer), build)
+
+    @staticmethod
+    def _refuse_config_combination(config_layer: Mapping[str, Any]) -> None:
+        """A ConfigTableError where the ``[run]`` table's settings cannot go together on their
+        own (looked at only when the run's settings failed so: a run constructs them once)."""
+        try:
+            RunConfig.from_values(config_layer)
+        except OptionError as error:
+            raise ConfigTableError(f"config [run]: {error}") from None
 
     def _once(self, table: str, layers: tuple[Any, ...], build: Callable[[], Any]) -> Any:
         """``build()``, unless the settings of ``table`` were built from these ``layers``."""

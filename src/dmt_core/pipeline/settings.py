@@ -32,7 +32,13 @@ from dmt_core.data.frames import FrameRange
 from dmt_core.errors import OptionError
 from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, Placement
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
-from dmt_core.plugin.options import bounds_problem, build_options, convert, option
+from dmt_core.plugin.options import (
+    bounds_problem,
+    construct_options,
+    convert,
+    convert_options,
+    option,
+)
 
 #: ``--basis``: a trajectory basis, or ``auto`` (chosen by the clip's length).
 BasisChoice = Literal["auto", "bernstein", "power", "bspline", "periodic"]
@@ -235,15 +241,24 @@ class RunConfig:
         Raises:
             OptionError: an unknown field, a value of the wrong type or out of its bounds.
         """
+        return construct_options(cls, cls.layered_values(*layers), OWNER)
+
+    @classmethod
+    def layered_values(cls, *layers: Mapping[str, Any]) -> dict[str, Any]:
+        """What :meth:`from_values` constructs from: each layer's values converted and checked
+        on their own (so an error names the layer at fault), merged; nothing is constructed.
+
+        Raises:
+            OptionError: an unknown field, a value of the wrong type or out of its bounds.
+        """
         merged: dict[str, Any] = {}
         weights = dict(PAPER_WEIGHTS)
         for layer in layers:
-            typed = build_options(cls, layer, OWNER, HINT).__dict__ if layer else {}
-            given = {k: typed[k] for k in layer}
+            given = convert_options(cls, layer, OWNER, HINT)
             if "weights" in given:
                 weights.update(given.pop("weights"))
             merged.update(given)
-        return build_options(cls, {**merged, "weights": weights}, OWNER, HINT)
+        return {**merged, "weights": weights}
 
     def as_dict(self) -> dict[str, Any]:
         values = asdict(self)

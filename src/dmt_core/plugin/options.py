@@ -91,7 +91,8 @@ def build_options(
     owner: str,
     hint: str = "see `dmt plugins`",
 ) -> Any:
-    """Construct ``options_cls`` from ``values``, converting and checking each one.
+    """Construct ``options_cls`` from ``values``, converting and checking each one
+    (:func:`convert_options`, then :func:`construct_options`).
 
     Args:
         options_cls: a (frozen) dataclass.
@@ -102,6 +103,17 @@ def build_options(
     Raises:
         OptionError: unknown key (listing the valid ones), wrong type or out of range.
     """
+    return construct_options(options_cls, convert_options(options_cls, values, owner, hint), owner)
+
+
+def convert_options(
+    options_cls: type,
+    values: Mapping[str, Any],
+    owner: str,
+    hint: str = "see `dmt plugins`",
+) -> dict[str, Any]:
+    """``values`` converted to their fields' types and checked against their bounds, one by
+    one, without constructing ``options_cls`` (arguments and errors as :func:`build_options`)."""
     fields = {f.name: f for f in dataclasses.fields(options_cls)}
     hints = typing.get_type_hints(options_cls)
     converted: dict[str, Any] = {}
@@ -117,6 +129,12 @@ def build_options(
             ) from None
         _check_bounds(value, fields[key], owner)
         converted[key] = value
+    return converted
+
+
+def construct_options(options_cls: type, converted: Mapping[str, Any], owner: str) -> Any:
+    """``options_cls(**converted)``: values :func:`convert_options` gave; the class's own
+    checks of combinations (``__post_init__``) raise :class:`OptionError` naming ``owner``."""
     try:
         return options_cls(**converted)
     except TypeError as error:

@@ -75,17 +75,15 @@ def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
     Raises:
         DmtError: a change to another setting (it would make another run), or a bad value.
     """
+    from dmt_core.pipeline.checkpoint import unresumable
     from dmt_core.pipeline.settings import RESUMABLE
 
     if not isinstance(changes, dict):
         raise InputError("options must be an object of dmt run settings")
     options = {**run.options, **changes}
     before, after = run_choices(run.options).run_config(), run_choices(options).run_config()
-    fixed = [
-        name
-        for name in before.__dataclass_fields__
-        if getattr(before, name) != getattr(after, name) and name not in RESUMABLE
-    ]
+    changed = unresumable({"config": before.as_dict()}, {"config": after.as_dict()})
+    fixed = sorted({change.path.split(".")[1] for change in changed})  # config.NAME[.KEY]
     if fixed:
         raise InputError(
             f"{', '.join(fixed)} shape{'s' if len(fixed) == 1 else ''} the sketch, so "
