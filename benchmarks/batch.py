@@ -25,20 +25,32 @@ from pathlib import Path
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 DAVIS = ("blackswan", "car-roundabout", "car-shadow", "dog", "horsejump-high")
 RENDERS = ("Fox_Walk", "Fox_Run")
-SETTINGS = ["--frames", "0:16", "--size", "96", "--iterations", "40", "--strokes", "8",
-            "--exporter", "dmt"]  # fmt: skip
+SETTINGS = [
+    "--frames",
+    "0:16",
+    "--size",
+    "96",
+    "--iterations",
+    "40",
+    "--strokes",
+    "8",
+    "--exporter",
+    "dmt",
+]
 
 
 def clips() -> list[tuple[str, Path, Path, int]]:
     rows = [(n, DATA / "davis" / n / "frames", DATA / "davis" / n / "masks", 24) for n in DAVIS]
-    rows += [(n, DATA / "render3d" / n / "frames", DATA / "render3d" / n / "mask", 30)
-             for n in RENDERS]  # fmt: skip
+    rows += [
+        (n, DATA / "render3d" / n / "frames", DATA / "render3d" / n / "mask", 30) for n in RENDERS
+    ]
     return rows
 
 
 def dmt(*args: object) -> None:
-    subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, args)], check=True,
-                   capture_output=True)  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-m", "dmt_cli", *map(str, args)], check=True, capture_output=True
+    )
 
 
 IMPORTS_ONLY = (
@@ -57,8 +69,9 @@ def clip_torch_peak_mib(scratch: Path) -> float:
 
     name, video, masks, fps = clips()[0]
     manifest = scratch / "one.toml"
-    manifest.write_text(f'[[clip]]\nname = "{name}"\nvideo = "{video}"\nmasks = "{masks}"\n'
-                        f"fps = {fps}\n")  # fmt: skip
+    manifest.write_text(
+        f'[[clip]]\nname = "{name}"\nvideo = "{video}"\nmasks = "{masks}"\nfps = {fps}\n'
+    )
     (job,) = read_jobs(manifest, SETTINGS)
 
     peak = peak_allocated_bytes(lambda: run_clip(job, {}, threads=1, root=scratch / "one"))
@@ -71,23 +84,48 @@ def main() -> None:
     args = parser.parse_args()
     # First: Linux carries a process's peak RSS over into the programs it starts, so measured
     # after the profiled clip this would report the profiler's gigabytes.
-    imports_rss = float(subprocess.run([sys.executable, "-c", IMPORTS_ONLY], check=True,
-                                       capture_output=True, text=True).stdout)  # fmt: skip
+    imports_rss = float(
+        subprocess.run(
+            [sys.executable, "-c", IMPORTS_ONLY], check=True, capture_output=True, text=True
+        ).stdout
+    )
     with tempfile.TemporaryDirectory() as scratch:
         root = Path(scratch)
         manifest = root / "clips.toml"
-        manifest.write_text("".join(
-            f'[[clip]]\nname = "{n}"\nvideo = "{v}"\nmasks = "{m}"\nfps = {fps}\n\n'
-            for n, v, m, fps in clips()
-        ))  # fmt: skip
+        manifest.write_text(
+            "".join(
+                f'[[clip]]\nname = "{n}"\nvideo = "{v}"\nmasks = "{m}"\nfps = {fps}\n\n'
+                for n, v, m, fps in clips()
+            )
+        )
         start = time.perf_counter()
         for name, video, masks, fps in clips():
-            dmt("run", video, "--masks", masks, "--fps", fps, "-o", root / "alone" / name, "-q",
-                *SETTINGS)  # fmt: skip
+            dmt(
+                "run",
+                video,
+                "--masks",
+                masks,
+                "--fps",
+                fps,
+                "-o",
+                root / "alone" / name,
+                "-q",
+                *SETTINGS,
+            )
         alone = time.perf_counter() - start
         start = time.perf_counter()
-        dmt("batch", manifest, "-o", root / "batch", "-q", "--cpus-per-clip", 1, "--no-report",
-            "--", *SETTINGS)  # fmt: skip
+        dmt(
+            "batch",
+            manifest,
+            "-o",
+            root / "batch",
+            "-q",
+            "--cpus-per-clip",
+            1,
+            "--no-report",
+            "--",
+            *SETTINGS,
+        )
         batched = time.perf_counter() - start
         record = json.loads((root / "batch" / "batch.json").read_text())
         torch_peak = clip_torch_peak_mib(root)

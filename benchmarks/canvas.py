@@ -65,8 +65,19 @@ def sketched(clip: str, crop: str, settings: list, scratch: Path) -> dict:
     started = time.perf_counter()
     dmt("run", frames, "--fps", 24, "--masks", truth, "--crop", crop, "-o", out, *settings)
     seconds = time.perf_counter() - started
-    scored = json.loads(dmt("eval", out / "animation.dmt", "--video", frames, "--fps", 24,
-                            "--masks", truth, "--json"))  # fmt: skip
+    scored = json.loads(
+        dmt(
+            "eval",
+            out / "animation.dmt",
+            "--video",
+            frames,
+            "--fps",
+            24,
+            "--masks",
+            truth,
+            "--json",
+        )
+    )
     strokes = int(settings[settings.index("--strokes") + 1])
     return {
         "edge_chamfer_video": scored["edge_chamfer_video"],
@@ -90,8 +101,12 @@ def contact_sheet(clip: str, scratch: Path, into: Path, frames: int = 6) -> Path
         placed = in_video_frame(SketchAnimation.load(scratch / f"{clip}-{crop}" / "animation.dmt"))
         times = np.linspace(0.0, 1.0, frames)
         ink = render_ink(placed, times, get_plugin("rasterizer", "soft"))
-        tiles = [cv2.resize((255 * frame).astype(np.uint8), None, fx=0.4, fy=0.4,
-                            interpolation=cv2.INTER_AREA) for frame in ink]  # fmt: skip
+        tiles = [
+            cv2.resize(
+                (255 * frame).astype(np.uint8), None, fx=0.4, fy=0.4, interpolation=cv2.INTER_AREA
+            )
+            for frame in ink
+        ]
         for tile in tiles:
             cv2.rectangle(tile, (0, 0), (tile.shape[1] - 1, tile.shape[0] - 1), 160, 1)
         rows.append(np.concatenate(tiles, axis=1))
@@ -116,11 +131,24 @@ def main() -> None:
     args = parser.parse_args()
     shares = {clip: round(clip_share(clip), 3) for clip in CLIPS}
     ordered = sorted(shares, key=shares.get)
-    chosen = args.clips.split(",") if args.clips else (
-        ordered[: args.travelling] + ordered[len(ordered) - args.steady :]
-    )  # fmt: skip
-    settings = ["--size", args.size, "--iterations", args.iterations, "--stride", args.stride,
-                "--strokes", args.strokes, "--seed", args.seed, "-q"]  # fmt: skip
+    chosen = (
+        args.clips.split(",")
+        if args.clips
+        else (ordered[: args.travelling] + ordered[len(ordered) - args.steady :])
+    )
+    settings = [
+        "--size",
+        args.size,
+        "--iterations",
+        args.iterations,
+        "--stride",
+        args.stride,
+        "--strokes",
+        args.strokes,
+        "--seed",
+        args.seed,
+        "-q",
+    ]
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
         for clip in chosen:
@@ -134,8 +162,12 @@ def main() -> None:
             print(json.dumps(row), flush=True)
             if args.sheets:
                 print(contact_sheet(clip, Path(scratch), args.sheets), flush=True)
-    result = {"benchmark": "canvas", "settings": list(map(str, settings)), "shares": shares,
-              "clips": rows}  # fmt: skip
+    result = {
+        "benchmark": "canvas",
+        "settings": list(map(str, settings)),
+        "shares": shares,
+        "clips": rows,
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2))
     print(json.dumps({"shares": shares}))

@@ -94,14 +94,35 @@ def representation(args, scratch: Path) -> dict:
             row = {"clip": name, "strokes": strokes}
             for kind in ("dmt", "per-frame"):
                 out = scratch / f"{name}-{strokes}-{kind}"
-                dmt("run", *clip_args(name), "--frames", CLIP_FRAMES, "--size", args.size,
-                    "--iterations", args.iterations, "--strokes", strokes,
-                    "--representation", kind, "-o", out, "-q", "--force")  # fmt: skip
+                dmt(
+                    "run",
+                    *clip_args(name),
+                    "--frames",
+                    CLIP_FRAMES,
+                    "--size",
+                    args.size,
+                    "--iterations",
+                    args.iterations,
+                    "--strokes",
+                    strokes,
+                    "--representation",
+                    kind,
+                    "-o",
+                    out,
+                    "-q",
+                    "--force",
+                )
                 if not reference.exists():
                     shutil.copy(out / "tracks.npz", reference)
                 scores = evaluate(out, name, reference)
-                keys = ("jitter", "popping", "popping_compensated", "edge_chamfer",
-                        "edge_precision", "encoder_similarity")  # fmt: skip
+                keys = (
+                    "jitter",
+                    "popping",
+                    "popping_compensated",
+                    "edge_chamfer",
+                    "edge_precision",
+                    "encoder_similarity",
+                )
                 row[kind] = {k: scores[k] for k in keys}
                 shutil.rmtree(out)
             d, p = row["dmt"], row["per-frame"]
@@ -115,9 +136,14 @@ def representation(args, scratch: Path) -> dict:
             print(json.dumps(row), flush=True)
     ratios = {
         k: float(np.median([r[k] for r in rows]))
-        for k in ("jitter_ratio", "popping_ratio", "popping_compensated_ratio",
-                  "chamfer_fidelity_ratio", "precision_ratio")
-    }  # fmt: skip
+        for k in (
+            "jitter_ratio",
+            "popping_ratio",
+            "popping_compensated_ratio",
+            "chamfer_fidelity_ratio",
+            "precision_ratio",
+        )
+    }
     holds = {
         "jitter": all(r["jitter_ratio"] <= 0.25 for r in rows),
         "popping": all(r["popping_ratio"] <= 0.25 for r in rows),
@@ -154,10 +180,14 @@ def thirds(animation_path: Path, name: str, truth: Path) -> dict:
     points = stroke_samples(animation.control_points(times))
     count = len(times)
     result = {}
-    for label, part in (("first_third", range(count // 3)),
-                        ("last_third", range(count - count // 3, count))):  # fmt: skip
-        chamfer = [metrics.edge_fidelity(ink[i] < 0.5, metrics.frame_edges(frames[i], placed[i]))[0]
-                   for i in part]  # fmt: skip
+    for label, part in (
+        ("first_third", range(count // 3)),
+        ("last_third", range(count - count // 3, count)),
+    ):
+        chamfer = [
+            metrics.edge_fidelity(ink[i] < 0.5, metrics.frame_edges(frames[i], placed[i]))[0]
+            for i in part
+        ]
         result[label] = {
             "edge_chamfer": float(np.nanmean(chamfer)),
             "track_error": metrics.track_error(points, positions, visible, np.array(list(part))),
@@ -174,11 +204,31 @@ def basis(args, scratch: Path) -> dict:
         out = scratch / f"basis-{kind}"
         stages = {}
         for iterations in (50, 100, 500):
-            dmt("run", folder / "frames", "--masks", folder / "mask", "--fps", 30,
-                "--tracker", "vertices", "-O", f"tracker.file={folder / 'tracks.npz'}",
-                "--basis", kind, "--size", args.size, "--iterations", iterations,
-                "--checkpoint-every", 50, "-o", out, "-q", "--force",
-                *(["--resume"] if iterations > 50 else []))  # fmt: skip
+            dmt(
+                "run",
+                folder / "frames",
+                "--masks",
+                folder / "mask",
+                "--fps",
+                30,
+                "--tracker",
+                "vertices",
+                "-O",
+                f"tracker.file={folder / 'tracks.npz'}",
+                "--basis",
+                kind,
+                "--size",
+                args.size,
+                "--iterations",
+                iterations,
+                "--checkpoint-every",
+                50,
+                "-o",
+                out,
+                "-q",
+                "--force",
+                *(["--resume"] if iterations > 50 else []),
+            )
             record = json.loads((out / "run.json").read_text())
             last = record["losses"][-10:]
             stages[iterations] = {
@@ -214,15 +264,31 @@ def moving_share(animation_path: Path, name: str, truth: Path) -> float:
 
 
 def ablation(args, scratch: Path) -> dict:
-    variants = {"full": [], "no_motion_map": ["--no-motion-map"],
-                "no_consistency": ["--no-consistency"]}  # fmt: skip
+    variants = {
+        "full": [],
+        "no_motion_map": ["--no-motion-map"],
+        "no_consistency": ["--no-consistency"],
+    }
     rows = []
     for name in RENDERS:
         truth = truth_tracks(name, scratch)
         for label, flags in variants.items():
             out = scratch / f"ablation-{name}-{label}"
-            dmt("run", *clip_args(name), "--size", args.size, "--iterations", args.iterations,
-                "--strokes", 16, *flags, "-o", out, "-q", "--force")  # fmt: skip
+            dmt(
+                "run",
+                *clip_args(name),
+                "--size",
+                args.size,
+                "--iterations",
+                args.iterations,
+                "--strokes",
+                16,
+                *flags,
+                "-o",
+                out,
+                "-q",
+                "--force",
+            )
             scores = evaluate(out, name, truth)
             row = {
                 "clip": name,
@@ -259,17 +325,37 @@ def measured_run(args: list[object]) -> dict:
 def long(args, scratch: Path) -> dict:
     fox = DATA / "render3d" / "Fox_Survey_long"
     clips = {
-        "Fox_Survey_long": [fox / "frames", "--masks", fox / "mask", "--fps", 30, "--tracker",
-                            "vertices", "-O", f"tracker.file={fox / 'tracks.npz'}"],
+        "Fox_Survey_long": [
+            fox / "frames",
+            "--masks",
+            fox / "mask",
+            "--fps",
+            30,
+            "--tracker",
+            "vertices",
+            "-O",
+            f"tracker.file={fox / 'tracks.npz'}",
+        ],
         "sam2_dog_long": [DATA / "videos" / "sam2_dog_long.mp4", "--masker", "tracks"],
-    }  # fmt: skip
+    }
     rows = {}
     for name, clip in clips.items():
         row = {}
         for label, frames in (("first_50", ["--frames", "0:50"]), ("whole", [])):
             out = scratch / f"long-{name}-{label}"
-            row[label] = measured_run(["run", *clip, *frames, "--iterations", args.long_iterations,
-                                       "-o", out, "-q", "--force"])  # fmt: skip
+            row[label] = measured_run(
+                [
+                    "run",
+                    *clip,
+                    *frames,
+                    "--iterations",
+                    args.long_iterations,
+                    "-o",
+                    out,
+                    "-q",
+                    "--force",
+                ]
+            )
             record = json.loads((out / "run.json").read_text())
             row[label]["frames"] = len(record["frames"]["video_indices"])
             row[label]["wall_s"] = record["timings"]["total_s"]
@@ -296,11 +382,14 @@ def markdown() -> str:
     part = RESULTS / "claims_representation.json"
     if part.exists():
         data = json.loads(part.read_text())
-        out += ["## DMT vs per-frame (same budget)", "",
-                "| clip | strokes | jitter dmt / per-frame | popping dmt / per-frame | "
-                "compensated popping dmt / per-frame | chamfer dmt / per-frame | ink on edges "
-                "dmt / per-frame | jitter ratio | popping ratio | compensated popping ratio |",
-                "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            "## DMT vs per-frame (same budget)",
+            "",
+            "| clip | strokes | jitter dmt / per-frame | popping dmt / per-frame | "
+            "compensated popping dmt / per-frame | chamfer dmt / per-frame | ink on edges "
+            "dmt / per-frame | jitter ratio | popping ratio | compensated popping ratio |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for r in data["rows"]:
             d, p = r["dmt"], r["per-frame"]
             out.append(
@@ -311,15 +400,22 @@ def markdown() -> str:
                 f"| {_f(r['jitter_ratio'], 2)} | {_f(r['popping_ratio'], 2)} | "
                 f"{_f(r.get('popping_compensated_ratio'), 2)} |"
             )
-        out += ["", f"Median ratios: {json.dumps(data['median_ratios'])}; claim holds on every "
-                f"row: {json.dumps(data['claim_holds_everywhere'])}", ""]  # fmt: skip
+        out += [
+            "",
+            f"Median ratios: {json.dumps(data['median_ratios'])}; claim holds on every "
+            f"row: {json.dumps(data['claim_holds_everywhere'])}",
+            "",
+        ]
     part = RESULTS / "claims_basis.json"
     if part.exists():
         data = json.loads(part.read_text())
-        out += [f"## Bernstein vs power basis ({data['clip']}, {data['frames']} frames)", "",
-                "| basis | iterations | loss | chamfer first third | chamfer last third | "
-                "track error first third | track error last third |",
-                "|---|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            f"## Bernstein vs power basis ({data['clip']}, {data['frames']} frames)",
+            "",
+            "| basis | iterations | loss | chamfer first third | chamfer last third | "
+            "track error first third | track error last third |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for basis, stages in data["stages"].items():
             for iterations, row in stages.items():
                 first, last = row["first_third"], row["last_third"]
@@ -332,10 +428,13 @@ def markdown() -> str:
     part = RESULTS / "claims_ablation.json"
     if part.exists():
         data = json.loads(part.read_text())
-        out += ["## Motion heatmap and consistency ablations (lk tracks, scored against exact "
-                "vertex tracks)", "",
-                "| clip | variant | track error px | strokes on moving parts | jitter | chamfer |",
-                "|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            "## Motion heatmap and consistency ablations (lk tracks, scored against exact "
+            "vertex tracks)",
+            "",
+            "| clip | variant | track error px | strokes on moving parts | jitter | chamfer |",
+            "|---|---|---|---|---|---|",
+        ]
         for r in data["rows"]:
             out.append(
                 f"| {r['clip']} | {r['variant']} | {_f(r['track_error_vs_truth'])} | "
@@ -345,10 +444,13 @@ def markdown() -> str:
     part = RESULTS / "claims_long.json"
     if part.exists():
         data = json.loads(part.read_text())
-        out += ["## Long clips", "",
-                "| clip | frames | allocator peak MiB (first 50 / whole) | ratio | peak RSS MiB "
-                "(first 50 / whole) | ratio | wall s (whole) |",
-                "|---|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            "## Long clips",
+            "",
+            "| clip | frames | allocator peak MiB (first 50 / whole) | ratio | peak RSS MiB "
+            "(first 50 / whole) | ratio | wall s (whole) |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for name, r in data["clips"].items():
             a, b = r["first_50"], r["whole"]
             out.append(

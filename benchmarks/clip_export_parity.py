@@ -55,8 +55,9 @@ def resnet_parity(ModifiedResNet) -> dict:
     from dmt_plugins.encoders.clip_onnx import ClipOnnxEncoder
 
     torch.manual_seed(0)
-    reference = ModifiedResNet(layers=[3, 4, 23, 3], output_dim=512, heads=32, image_size=224,
-                               width=64).eval()  # fmt: skip
+    reference = ModifiedResNet(
+        layers=[3, 4, 23, 3], output_dim=512, heads=32, image_size=224, width=64
+    ).eval()
     with torch.no_grad():
         for name, buffer in reference.named_buffers():
             if name.endswith("running_var"):
@@ -108,9 +109,15 @@ def main() -> None:
     VisionTransformer, QuickGELU, ModifiedResNet = import_open_clip(args.open_clip_src)
     torch.manual_seed(0)
     reference = VisionTransformer(
-        image_size=224, patch_size=32, width=768, layers=12, heads=12, mlp_ratio=4.0,
-        output_dim=512, act_layer=QuickGELU,
-    ).eval()  # fmt: skip
+        image_size=224,
+        patch_size=32,
+        width=768,
+        layers=12,
+        heads=12,
+        mlp_ratio=4.0,
+        output_dim=512,
+        act_layer=QuickGELU,
+    ).eval()
     with torch.no_grad():
         for parameter in reference.parameters():
             parameter.add_(0.02 * torch.randn_like(parameter))

@@ -124,14 +124,26 @@ def separability(names: list[str], crops: list[np.ndarray]) -> dict[str, dict[st
     for first in range(0, len(crops), len(FRAMES)):
         block = range(first, first + len(FRAMES))
         result[names[first].split("/")[0]] = {
-            "own_misaligned_px": round(float(np.mean(
-                [edge_fidelity(misaligned[i], edges[i])[0] for i in block])), 2),
-            "own_aligned_px": round(float(np.mean(
-                [edge_fidelity(aligned[i], edges[i])[0] for i in block])), 2),
-            "other_frames_aligned_px": round(float(np.mean(
-                [edge_fidelity(aligned[i], edges[j])[0]
-                 for i in block for j in block if i != j])), 2),
-        }  # fmt: skip
+            "own_misaligned_px": round(
+                float(np.mean([edge_fidelity(misaligned[i], edges[i])[0] for i in block])), 2
+            ),
+            "own_aligned_px": round(
+                float(np.mean([edge_fidelity(aligned[i], edges[i])[0] for i in block])), 2
+            ),
+            "other_frames_aligned_px": round(
+                float(
+                    np.mean(
+                        [
+                            edge_fidelity(aligned[i], edges[j])[0]
+                            for i in block
+                            for j in block
+                            if i != j
+                        ]
+                    )
+                ),
+                2,
+            ),
+        }
     return result
 
 

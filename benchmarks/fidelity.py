@@ -47,8 +47,18 @@ def measure(name: str, run_args: list[str], scratch: Path) -> dict:
     row: dict = {"clip": name}
     for kind in ("dmt", "per-frame"):
         out = scratch / f"{name}-{kind}"
-        dmt("run", *run_inputs, "--representation", kind, *run_args, "-o", out, "-q",
-            "--exporter", "dmt")  # fmt: skip
+        dmt(
+            "run",
+            *run_inputs,
+            "--representation",
+            kind,
+            *run_args,
+            "-o",
+            out,
+            "-q",
+            "--exporter",
+            "dmt",
+        )
         found = json.loads(dmt("eval", out / "animation.dmt", *eval_inputs, "--json", "-q"))
         timings = json.loads((out / "run.json").read_text())["timings"]
         row[kind] = {key: round(float(found[key]), 4) for key in SCORES}
@@ -59,8 +69,11 @@ def measure(name: str, run_args: list[str], scratch: Path) -> dict:
         dmt_scores["encoder_similarity"] / per_frame["encoder_similarity"], 4
     )
     row["jitter_ratio"] = round(dmt_scores["jitter"] / per_frame["jitter"], 4)
-    row["holds"] = (row["chamfer_ratio"] <= 1.05 and row["similarity_ratio"] >= 0.99
-                    and row["jitter_ratio"] <= 0.25)  # fmt: skip
+    row["holds"] = (
+        row["chamfer_ratio"] <= 1.05
+        and row["similarity_ratio"] >= 0.99
+        and row["jitter_ratio"] <= 0.25
+    )
     return row
 
 
@@ -76,8 +89,12 @@ def main() -> None:
         for name in args.clips.split(","):
             rows.append(measure(name, run_args, Path(scratch)))
             print(json.dumps(rows[-1]), flush=True)
-    record = {"benchmark": "fidelity", "run_args": run_args, "rows": rows,
-              "holds_everywhere": all(row["holds"] for row in rows)}  # fmt: skip
+    record = {
+        "benchmark": "fidelity",
+        "run_args": run_args,
+        "rows": rows,
+        "holds_everywhere": all(row["holds"] for row in rows),
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + "\n")
 

@@ -63,11 +63,24 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         for clip in args.clips.split(","):
             for seed in map(int, args.seeds.split(",")):
-                settings = ["--size", args.size, "--iterations", args.iterations,
-                            "--strokes", args.strokes, "--seed", seed, "-q"]  # fmt: skip
+                settings = [
+                    "--size",
+                    args.size,
+                    "--iterations",
+                    args.iterations,
+                    "--strokes",
+                    args.strokes,
+                    "--seed",
+                    seed,
+                    "-q",
+                ]
                 row = {"clip": clip, "seed": seed}
-                row.update({name: sketched(clip, name == "loop", settings, Path(scratch))
-                            for name in ("plain", "loop")})  # fmt: skip
+                row.update(
+                    {
+                        name: sketched(clip, name == "loop", settings, Path(scratch))
+                        for name in ("plain", "loop")
+                    }
+                )
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     summary = {}
@@ -81,8 +94,12 @@ def main() -> None:
         summary[clip]["chamfer_ratio"] = round(
             summary[clip]["loop_edge_chamfer_video"] / summary[clip]["plain_edge_chamfer_video"], 4
         )
-    result = {"benchmark": "loop", "settings": vars(args) | {"output": str(args.output)},
-              "runs": rows, "summary": summary}  # fmt: skip
+    result = {
+        "benchmark": "loop",
+        "settings": vars(args) | {"output": str(args.output)},
+        "runs": rows,
+        "summary": summary,
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2))
     print(json.dumps(summary, indent=2))

@@ -49,8 +49,9 @@ DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 #: The DAVIS dev clips: every folder of ../shared/data/davis with frames and masks.
 CLIPS = tuple(
     sorted(p.name for p in (DATA / "davis").iterdir() if (p / "frames").is_dir())
-    if (DATA / "davis").is_dir() else ()
-)  # fmt: skip
+    if (DATA / "davis").is_dir()
+    else ()
+)
 
 
 def region_j(found: np.ndarray, truth: np.ndarray) -> float:
@@ -100,9 +101,14 @@ def measure(clip: str) -> dict:
     j = [region_j(f, t) for f, t in zip(found[1:], truth[1:], strict=True)]
     f = [boundary_f(a, b) for a, b in zip(found[1:], truth[1:], strict=True)]
     last_third = j[-(len(j) // 3) :]
-    return {"clip": clip, "frames": len(video), "J": round(float(np.mean(j)), 4),
-            "F": round(float(np.mean(f)), 4), "J_last_third": round(float(np.mean(last_third)), 4),
-            "seconds_per_frame": round(seconds / len(video), 3)}  # fmt: skip
+    return {
+        "clip": clip,
+        "frames": len(video),
+        "J": round(float(np.mean(j)), 4),
+        "F": round(float(np.mean(f)), 4),
+        "J_last_third": round(float(np.mean(last_third)), 4),
+        "seconds_per_frame": round(seconds / len(video), 3),
+    }
 
 
 def corrections(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
@@ -125,8 +131,12 @@ def corrections(clip: str, counts: tuple[int, ...] = (1, 2, 3, 5)) -> dict:
                 scores[str(count)] = round(float(j[1:].mean()), 4)
             j[chosen] = np.inf  # a keyframe is not corrected twice
             chosen.append(int(np.argmin(j)))
-    return {"clip": clip, "frames": len(video), "J_after_keyframes": scores,
-            "keyframes": chosen[: max(counts)]}  # fmt: skip
+    return {
+        "clip": clip,
+        "frames": len(video),
+        "J_after_keyframes": scores,
+        "keyframes": chosen[: max(counts)],
+    }
 
 
 def largest_region_point(region: np.ndarray) -> tuple[int, int] | None:
@@ -165,8 +175,13 @@ def selection(clip: str) -> dict:
     clicks += [f"+{missed[0]},{missed[1]}"] if missed else []
     clicks += [f"-{false[0]},{false[1]}"] if false else []
     clicked = segment(frame, parse_selection(box, " ".join(clicks)))
-    return {"clip": clip, "box": box, "clicks": clicks, "J_box": round(region_j(alone, truth), 4),
-            "J_box_2_clicks": round(region_j(clicked, truth), 4)}  # fmt: skip
+    return {
+        "clip": clip,
+        "box": box,
+        "clicks": clicks,
+        "J_box": round(region_j(alone, truth), 4),
+        "J_box_2_clicks": round(region_j(clicked, truth), 4),
+    }
 
 
 def next_click(mask: np.ndarray, truth: np.ndarray) -> str | None:
@@ -228,8 +243,14 @@ def click_protocol(
         falls += int(region_j(mask, truth) < scores[-1] - 1e-4)
         scores.append(region_j(mask, truth))
     scores += [scores[-1]] * (max(counts) + 1 - len(scores))  # a perfect mask needs no more
-    return {"clip": clip, "box": box, "clicks": clicks, "unbound": unbound, "falls": falls,
-            "J": {str(n): round(scores[n], 4) for n in (0, *counts)}}  # fmt: skip
+    return {
+        "clip": clip,
+        "box": box,
+        "clicks": clicks,
+        "unbound": unbound,
+        "falls": falls,
+        "J": {str(n): round(scores[n], 4) for n in (0, *counts)},
+    }
 
 
 def selection_propagated(clip: str, clicks: int = 3) -> dict:
@@ -240,9 +261,14 @@ def selection_propagated(clip: str, clicks: int = 3) -> dict:
     points = " ".join(protocol["clicks"][:clicks])
     found = get_plugin("masker", "select", box=protocol["box"], points=points).masks(video)
     j = [region_j(f, t) for f, t in zip(found[1:], truth[1:], strict=True)]
-    return {"clip": clip, "box": protocol["box"], "clicks": protocol["clicks"][:clicks],
-            "J_frame_0": protocol["J"][str(clicks)], "J": round(float(np.mean(j)), 4),
-            "J_min": round(float(np.min(j)), 4)}  # fmt: skip
+    return {
+        "clip": clip,
+        "box": protocol["box"],
+        "clicks": protocol["clicks"][:clicks],
+        "J_frame_0": protocol["J"][str(clicks)],
+        "J": round(float(np.mean(j)), 4),
+        "J_min": round(float(np.min(j)), 4),
+    }
 
 
 #: (reach share of the box, edge cost) of the click regions tried by ``--click-grid``; reach 0:
@@ -261,9 +287,20 @@ def click_grid(clips: tuple[str, ...]) -> dict:
     for reach, cost in CLICK_GRID:
         select.CLICK_REACH, regions.EDGE_COST = reach, cost
         runs[f"{reach}/{cost}"] = {clip: click_protocol(clip) for clip in clips}
-        print(json.dumps({"setting": f"{reach}/{cost}", **{
-            n: round(float(np.mean([r["J"][n] for r in runs[f"{reach}/{cost}"].values()])), 4)
-            for n in ("0", "1", "2", "3", "5")}}), flush=True)  # fmt: skip
+        print(
+            json.dumps(
+                {
+                    "setting": f"{reach}/{cost}",
+                    **{
+                        n: round(
+                            float(np.mean([r["J"][n] for r in runs[f"{reach}/{cost}"].values()])), 4
+                        )
+                        for n in ("0", "1", "2", "3", "5")
+                    },
+                }
+            ),
+            flush=True,
+        )
 
     def merit(setting: str, among: list[str]) -> float:
         return float(np.mean([runs[setting][c]["J"][n] for c in among for n in "1235"]))
@@ -273,11 +310,16 @@ def click_grid(clips: tuple[str, ...]) -> dict:
         others = [c for c in clips if c != clip]
         best = max(runs, key=lambda setting: merit(setting, others))
         held_out.append({"clip": clip, "setting": best, **runs[best][clip]})
-    return {"settings": {k: list(v.values()) for k, v in runs.items()}, "held_out": held_out,
-            "mean_J_held_out": {n: round(float(np.mean([r["J"][n] for r in held_out])), 4)
-                                for n in ("0", "1", "2", "3", "5")},
-            "unbound": sum(r["unbound"] for r in held_out),
-            "falls": sum(r["falls"] for r in held_out)}  # fmt: skip
+    return {
+        "settings": {k: list(v.values()) for k, v in runs.items()},
+        "held_out": held_out,
+        "mean_J_held_out": {
+            n: round(float(np.mean([r["J"][n] for r in held_out])), 4)
+            for n in ("0", "1", "2", "3", "5")
+        },
+        "unbound": sum(r["unbound"] for r in held_out),
+        "falls": sum(r["falls"] for r in held_out),
+    }
 
 
 RENDERS = ("Fox_Walk", "Fox_Run", "Fox_Survey")
@@ -302,8 +344,12 @@ def automatic(name: str) -> dict:
     chose = next(n["message"] for n in notes if "chose" in n["message"])
     j_auto = np.mean([region_j(f, t) for f, t in zip(found, truth, strict=True)])
     j_none = np.mean([region_j(np.ones_like(t), t) for t in truth])
-    return {"clip": name, "chose": chose.split("'")[3], "J_auto": round(float(j_auto), 4),
-            "J_none": round(float(j_none), 4)}  # fmt: skip
+    return {
+        "clip": name,
+        "chose": chose.split("'")[3],
+        "J_auto": round(float(j_auto), 4),
+        "J_none": round(float(j_none), 4),
+    }
 
 
 SKETCH = ["--frames", "0:24", "--size", 128, "--iterations", 60, "--strokes", 16, "-q"]
@@ -315,8 +361,9 @@ def sketch_scored(name: str, label: str, masks: list, scratch: Path) -> dict:
     frames, truth = clip_folders(name)
     out = scratch / f"{name}-{label}"
     dmt("run", frames, "--fps", 24, *masks, "-o", out, *SKETCH)
-    scored = dmt("eval", out / "animation.dmt", "--video", frames, "--fps", 24, "--masks", truth,
-                 "--json")  # fmt: skip
+    scored = dmt(
+        "eval", out / "animation.dmt", "--video", frames, "--fps", 24, "--masks", truth, "--json"
+    )
     return json.loads(scored)
 
 
@@ -339,11 +386,15 @@ def sketch_pair(clip: str, scratch: Path) -> dict:
     keys = ("edge_chamfer", "encoder_similarity")
     ratio = {
         label: {key: round(scores[label][key] / scores["truth"][key], 4) for key in keys}
-        for label in scores if label != "truth"
-    }  # fmt: skip
+        for label in scores
+        if label != "truth"
+    }
     shown = ("edge_chamfer", "edge_precision", "encoder_similarity")
-    return {"clip": clip, "ratio": ratio,
-            **{label: {k: scores[label][k] for k in shown} for label in scores}}  # fmt: skip
+    return {
+        "clip": clip,
+        "ratio": ratio,
+        **{label: {k: scores[label][k] for k in shown} for label in scores},
+    }
 
 
 def auto_sketch(name: str, scratch: Path) -> dict:
@@ -352,8 +403,11 @@ def auto_sketch(name: str, scratch: Path) -> dict:
         label: sketch_scored(name, label, masks, scratch)["edge_precision"]
         for label, masks in (("auto", []), ("none", ["--masker", "none"]))
     }
-    return {"clip": name, **{f"edge_precision_{k}": round(v, 4) for k, v in precision.items()},
-            "auto_better": precision["auto"] > precision["none"]}  # fmt: skip
+    return {
+        "clip": name,
+        **{f"edge_precision_{k}": round(v, 4) for k, v in precision.items()},
+        "auto_better": precision["auto"] > precision["none"],
+    }
 
 
 def main() -> None:
@@ -372,8 +426,12 @@ def main() -> None:
         "--select-propagated", action="store_true", help="also propagate box + 3 clicks"
     )
     parser.add_argument("--click-grid", action="store_true", help="... per click-region setting")
-    parser.add_argument("--click-answer", choices=CLICK_ANSWERS, default="local",
-                        help="how the click protocol answers a click")  # fmt: skip
+    parser.add_argument(
+        "--click-answer",
+        choices=CLICK_ANSWERS,
+        default="local",
+        help="how the click protocol answers a click",
+    )
     parser.add_argument("--clips", default="", help="these DAVIS clips only (comma-separated)")
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
@@ -393,10 +451,13 @@ def main() -> None:
         for clip in clips:
             rows.append(selection(clip))
             print(json.dumps(rows[-1]), flush=True)
-        result["select"] = {"clips": rows, **{
-            f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
-            for k in ("J_box", "J_box_2_clicks")
-        }}  # fmt: skip
+        result["select"] = {
+            "clips": rows,
+            **{
+                f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
+                for k in ("J_box", "J_box_2_clicks")
+            },
+        }
     if args.clicks:
         rows = []
         for clip in clips:
@@ -405,12 +466,13 @@ def main() -> None:
         result["clicks"] = {
             "answer": args.click_answer,
             "clips": rows,
-            "mean_J": {n: round(float(np.mean([r["J"][n] for r in rows])), 4)
-                       for n in rows[0]["J"]},
+            "mean_J": {
+                n: round(float(np.mean([r["J"][n] for r in rows])), 4) for n in rows[0]["J"]
+            },
             "unbound": sum(r["unbound"] for r in rows),
             "falls": sum(r["falls"] for r in rows),
             "clicks": sum(len(r["clicks"]) for r in rows),
-        }  # fmt: skip
+        }
     if args.select_propagated:
         rows = []
         for clip in clips:
@@ -441,15 +503,20 @@ def main() -> None:
         result["sketch"] = {"settings": list(map(str, SKETCH)), "clips": pairs}
     if args.auto:
         rows = [automatic(name) for name in (*clips, *RENDERS)]
-        means = {f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
-                 for k in ("J_auto", "J_none")}  # fmt: skip
+        means = {
+            f"mean_{k}": round(float(np.mean([r[k] for r in rows])), 4)
+            for k in ("J_auto", "J_none")
+        }
         result["auto"] = {"clips": rows, **means}
     if args.auto_sketch:
         with tempfile.TemporaryDirectory() as scratch:
             rows = [auto_sketch(name, Path(scratch)) for name in (*clips, *RENDERS)]
         better = all(r["auto_better"] for r in rows)
-        result["auto_sketch"] = {"settings": list(map(str, SKETCH)), "clips": rows,
-                                 "auto_better_on_all": better}  # fmt: skip
+        result["auto_sketch"] = {
+            "settings": list(map(str, SKETCH)),
+            "clips": rows,
+            "auto_better_on_all": better,
+        }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -38,8 +38,7 @@ RENDERS = ("Fox_Walk", "Fox_Run")
 GENERATED = ("demo",)
 CLIPS = (*DAVIS15, *RENDERS, *GENERATED)
 #: Measures the table reports per clip (dmt eval's keys).
-SHAPE_KEYS = ("spread", "outline_coverage", "ink_outside", "knot", "crossings", "reaching",
-              "dots")  # fmt: skip
+SHAPE_KEYS = ("spread", "outline_coverage", "ink_outside", "knot", "crossings", "reaching", "dots")
 OTHER_KEYS = ("jitter_video", "track_error_video", "edge_chamfer_video")
 
 
@@ -62,22 +61,39 @@ def dmt(*args: object, threads: int | None = None) -> str:
     env = dict(os.environ)
     if threads:
         env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
-    done = subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, args)],
-                          capture_output=True, text=True, env=env)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", "dmt_cli", *map(str, args)], capture_output=True, text=True, env=env
+    )
     if done.returncode:
         raise RuntimeError(f"dmt {' '.join(map(str, args))} failed: {done.stderr[-2000:]}")
     return done.stdout
 
 
-def run_clip(name: str, variant: str, run_args: list[str], tracks_from: str | None,
-             threads: int | None) -> None:  # fmt: skip
+def run_clip(
+    name: str, variant: str, run_args: list[str], tracks_from: str | None, threads: int | None
+) -> None:
     frames, masks, fps = clip_source(name)
     out = RESULTS / variant / name
     tracks = []
     if tracks_from and (RESULTS / tracks_from / name / "tracks.npz").is_file():
         tracks = ["--tracks", RESULTS / tracks_from / name / "tracks.npz"]
-    dmt("run", frames, "--masks", masks, "--fps", fps, *tracks, *run_args, "-o", out,
-        "--exporter", "dmt", "-q", "--force", threads=threads)  # fmt: skip
+    dmt(
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "--fps",
+        fps,
+        *tracks,
+        *run_args,
+        "-o",
+        out,
+        "--exporter",
+        "dmt",
+        "-q",
+        "--force",
+        threads=threads,
+    )
     print(f"{variant}/{name} done", flush=True)
 
 
@@ -87,8 +103,22 @@ def score_clip(name: str, variant: str, tracks_of: str | None = None) -> dict:
     frames, masks, fps = clip_source(name)
     out = RESULTS / variant / name
     tracks = RESULTS / (tracks_of or variant) / name / "tracks.npz"
-    found = json.loads(dmt("eval", out / "animation.dmt", "--video", frames, "--masks", masks,
-                           "--fps", fps, "--tracks", tracks, "--json", "-q"))  # fmt: skip
+    found = json.loads(
+        dmt(
+            "eval",
+            out / "animation.dmt",
+            "--video",
+            frames,
+            "--masks",
+            masks,
+            "--fps",
+            fps,
+            "--tracks",
+            tracks,
+            "--json",
+            "-q",
+        )
+    )
     record = json.loads((out / "run.json").read_text())
     row = {"clip": name, **{k: found.get(k) for k in (*SHAPE_KEYS, *OTHER_KEYS)}}
     row["optimise_s"] = record["timings"]["optimise_s"]
@@ -99,8 +129,12 @@ def score_clip(name: str, variant: str, tracks_of: str | None = None) -> dict:
 
 def meets(row: dict) -> bool:
     """The issue's per-clip target: spread >= 0.75, outline >= 0.35, outside <= 0.15, no dots."""
-    return bool(row["spread"] >= 0.75 and row["outline_coverage"] >= 0.35
-                and row["ink_outside"] <= 0.15 and row["dots"] == 0)  # fmt: skip
+    return bool(
+        row["spread"] >= 0.75
+        and row["outline_coverage"] >= 0.35
+        and row["ink_outside"] <= 0.15
+        and row["dots"] == 0
+    )
 
 
 def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
@@ -131,8 +165,10 @@ def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
 def table(variants: list[str]) -> str:
     """A markdown table: per clip, each variant's spread / outline / outside / dots / track
     error (video px), and whether it meets the per-clip target."""
-    found = {v: {r["clip"]: r for r in json.loads((RESULTS / f"{v}.json").read_text())["rows"]}
-             for v in variants}  # fmt: skip
+    found = {
+        v: {r["clip"]: r for r in json.loads((RESULTS / f"{v}.json").read_text())["rows"]}
+        for v in variants
+    }
     head = "| clip | " + " | ".join(variants) + " |"
     lines = [head, "|---" * (len(variants) + 1) + "|"]
     for clip in CLIPS:
@@ -162,15 +198,25 @@ def main() -> None:
     parser.add_argument("--clips", default=",".join(CLIPS))
     parser.add_argument("--tracks-from", default="base")
     parser.add_argument("--jobs", type=int, default=1)
-    parser.add_argument("--score-tracks", default=None,
-                        help="score track error against this variant's tracks")  # fmt: skip
+    parser.add_argument(
+        "--score-tracks", default=None, help="score track error against this variant's tracks"
+    )
     args = parser.parse_args()
     clips = args.clips.split(",")
     if args.action == "run":
         threads = 1 if args.jobs > 1 else None
         with ThreadPoolExecutor(args.jobs) as pool:
-            done = [pool.submit(run_clip, name, args.variant, shlex.split(args.run_args),
-                                args.tracks_from, threads) for name in clips]  # fmt: skip
+            done = [
+                pool.submit(
+                    run_clip,
+                    name,
+                    args.variant,
+                    shlex.split(args.run_args),
+                    args.tracks_from,
+                    threads,
+                )
+                for name in clips
+            ]
             for future in done:
                 future.result()
     elif args.action == "score":
@@ -188,9 +234,12 @@ def main() -> None:
             "variant": args.variant,
             "davis_meeting_target": sum(row["meets"] for row in davis),
             "davis_clips": len(davis),
-            **{f"median_{k}": float(np.median([row[k] for row in davis]))
-               for k in (*SHAPE_KEYS, *OTHER_KEYS, "optimise_s") if davis},
-        }  # fmt: skip
+            **{
+                f"median_{k}": float(np.median([row[k] for row in davis]))
+                for k in (*SHAPE_KEYS, *OTHER_KEYS, "optimise_s")
+                if davis
+            },
+        }
         print(json.dumps(summary))
         saved.write_text(json.dumps({"summary": summary, "rows": rows}, indent=1) + "\n")
     elif args.action == "table":

@@ -81,8 +81,14 @@ def main() -> None:
             run_args, _ = clip_inputs(clip)
             for strokes in map(int, args.strokes.split(",")):
                 out = Path(scratch) / f"{clip}-{strokes}"
-                settings = ["--size", args.size, "--iterations", args.iterations,
-                            "--strokes", strokes]  # fmt: skip
+                settings = [
+                    "--size",
+                    args.size,
+                    "--iterations",
+                    args.iterations,
+                    "--strokes",
+                    strokes,
+                ]
                 dmt("run", *run_args, "-o", out, "--loop", *settings, "--exporter", "sticker", "-q")
                 row = {"clip": clip, **sticker_row(out)}
                 rows.append(row)

@@ -54,8 +54,13 @@ def one_run(client, clip: str, iterations: int, watched: bool) -> dict:
             assert client.get(f"/api/runs/{run['id']}/sketch.svg").status_code == 200
             polls += 1
         time.sleep(1.0)
-    return {"run": run["id"], "watched": watched, "state": state["state"], "polls": polls,
-            "seconds": round(time.perf_counter() - began, 2)}  # fmt: skip
+    return {
+        "run": run["id"],
+        "watched": watched,
+        "state": state["state"],
+        "polls": polls,
+        "seconds": round(time.perf_counter() - began, 2),
+    }
 
 
 def main() -> None:
@@ -73,13 +78,19 @@ def main() -> None:
             box = {"frame": 0, "box": [15, 40, 120, 120], "points": []}
             assert client.post(f"/api/clips/{clip}/select", json=box).status_code == 200
             one_run(client, clip, args.iterations, False)  # warm-up
-            runs = [one_run(client, clip, args.iterations, watched)
-                    for watched in (False, True, True, False)]  # fmt: skip
+            runs = [
+                one_run(client, clip, args.iterations, watched)
+                for watched in (False, True, True, False)
+            ]
         server.should_exit = True
     unwatched = sum(r["seconds"] for r in runs if not r["watched"])
     watched = sum(r["seconds"] for r in runs if r["watched"])
-    result = {"iterations": args.iterations, "frames": args.frames, "runs": runs,
-              "watched_over_unwatched": round(watched / unwatched, 3)}  # fmt: skip
+    result = {
+        "iterations": args.iterations,
+        "frames": args.frames,
+        "runs": runs,
+        "watched_over_unwatched": round(watched / unwatched, 3),
+    }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result))

@@ -69,12 +69,15 @@ def mean_scores(rows: list[dict[str, float]]) -> dict[str, float]:
 
 
 def as_good(candidate: dict[str, float], target: dict[str, float]) -> bool:
-    return (candidate["edge_chamfer"] <= target["edge_chamfer"]
-            and candidate["encoder_similarity"] >= target["encoder_similarity"])  # fmt: skip
+    return (
+        candidate["edge_chamfer"] <= target["edge_chamfer"]
+        and candidate["encoder_similarity"] >= target["encoder_similarity"]
+    )
 
 
-def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
-            scratch: Path) -> dict:  # fmt: skip
+def measure(
+    name: str, before_python: str, stages: list[int], seeds: list[int], scratch: Path
+) -> dict:
     inputs = clip_inputs(name, scratch)
     before = []
     for seed in seeds:
@@ -89,9 +92,23 @@ def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
         found = []
         for seed in seeds:
             out = scratch / f"{name}-after-{seed}"
-            dmt("run", *inputs, "-o", out, "-q", "--force", "--seed", seed,
-                "--iterations", iterations, "--checkpoint-every", math.gcd(*stages),
-                *(["--resume"] if count else []), "--exporter", "dmt")  # fmt: skip
+            dmt(
+                "run",
+                *inputs,
+                "-o",
+                out,
+                "-q",
+                "--force",
+                "--seed",
+                seed,
+                "--iterations",
+                iterations,
+                "--checkpoint-every",
+                math.gcd(*stages),
+                *(["--resume"] if count else []),
+                "--exporter",
+                "dmt",
+            )
             found.append(scores(out, inputs))
         row["stages"][iterations] = {"seeds": found, "mean": mean_scores(found)}
         print(name, iterations, row["stages"][iterations], flush=True)
@@ -101,8 +118,9 @@ def measure(name: str, before_python: str, stages: list[int], seeds: list[int],
     row["reached_at"] = reached
     if reached is not None:
         fresh_out = scratch / f"{name}-fresh"
-        fresh_s = timed(sys.executable, "run", *inputs, "-o", fresh_out, "-q",
-                      "--iterations", reached)  # fmt: skip
+        fresh_s = timed(
+            sys.executable, "run", *inputs, "-o", fresh_out, "-q", "--iterations", reached
+        )
         row["fresh"] = scores(fresh_out, inputs) | {"wall_s": round(fresh_s, 2)}
         before_s = sum(b["wall_s"] for b in before) / len(before)
         row["wall_ratio"] = round(fresh_s / before_s, 4)
@@ -116,16 +134,24 @@ def main() -> None:
     parser.add_argument("--clips", default="demo,blackswan,Fox_Walk,dog")
     parser.add_argument("--stages", default="150,200,250,300")
     parser.add_argument("--seeds", default="0,1")
-    parser.add_argument("--output", type=Path,
-                        default=Path("benchmarks/results/time_to_quality.json"))  # fmt: skip
+    parser.add_argument(
+        "--output", type=Path, default=Path("benchmarks/results/time_to_quality.json")
+    )
     args = parser.parse_args()
     stages = sorted(int(s) for s in args.stages.split(","))
     seeds = [int(s) for s in args.seeds.split(",")]
     with tempfile.TemporaryDirectory() as scratch:
-        clips = {name: measure(name, args.before_python, stages, seeds, Path(scratch))
-                 for name in args.clips.split(",")}  # fmt: skip
-    record = {"benchmark": "time_to_quality", "target_wall_ratio": 1 / 3, "seeds": seeds,
-              "stages": stages, "clips": clips}  # fmt: skip
+        clips = {
+            name: measure(name, args.before_python, stages, seeds, Path(scratch))
+            for name in args.clips.split(",")
+        }
+    record = {
+        "benchmark": "time_to_quality",
+        "target_wall_ratio": 1 / 3,
+        "seeds": seeds,
+        "stages": stages,
+        "clips": clips,
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + "\n")
 

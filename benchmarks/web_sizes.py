@@ -57,14 +57,27 @@ FRAME_RATES = (24, 60)
 
 def animations(runs: Path) -> dict[str, SketchAnimation]:
     """``dmt demo``'s animation and the real runs' (made at the defaults where missing)."""
-    commands = {"demo": ["demo"]} | {name: ["run", VIDEOS[name], *options]
-                                     for name, options in REAL.items()}  # fmt: skip
+    commands = {"demo": ["demo"]} | {
+        name: ["run", VIDEOS[name], *options] for name, options in REAL.items()
+    }
     found = {}
     for name, command in commands.items():
         target = runs / name / "animation.dmt"
         if not target.is_file():
-            subprocess.run([sys.executable, "-m", "dmt_cli", *map(str, command), "-o",
-                            str(runs / name), "-q", "--exporter", "dmt"], check=True)  # fmt: skip
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "dmt_cli",
+                    *map(str, command),
+                    "-o",
+                    str(runs / name),
+                    "-q",
+                    "--exporter",
+                    "dmt",
+                ],
+                check=True,
+            )
         found[name] = SketchAnimation.load(target)
     return found
 
@@ -121,8 +134,7 @@ def export_before(
     (Lottie at the old precision, 3)."""
     stem = folder / f"before-{fps}"
     if python:
-        subprocess.run([python, "-c", EARLIER_BUILD, str(source), str(stem), str(fps)],
-                       check=True)  # fmt: skip
+        subprocess.run([python, "-c", EARLIER_BUILD, str(source), str(stem), str(fps)], check=True)
     else:
         every = LottieExporter.Options(precision=3, tolerance=0)
         LottieExporter(every).export(animation, stem.with_suffix(".json"), fps)
@@ -182,23 +194,30 @@ def main() -> None:
                 results[name][f"{fps}fps"] = measure(animation, fps, Path(scratch), before)
             results[name]["lottie_60_over_24"] = round(
                 results[name]["60fps"]["lottie_after"]["bytes"]
-                / results[name]["24fps"]["lottie_after"]["bytes"], 4,
-            )  # fmt: skip
+                / results[name]["24fps"]["lottie_after"]["bytes"],
+                4,
+            )
     before = "an earlier build's defaults" if args.before_python else "tolerance 0, precision 3"
-    record = {"benchmark": "web_sizes", "tolerance_px": DEFAULT_TOLERANCE, "before": before,
-              "clips": results}  # fmt: skip
+    record = {
+        "benchmark": "web_sizes",
+        "tolerance_px": DEFAULT_TOLERANCE,
+        "before": before,
+        "clips": results,
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(record, indent=2) + "\n")
     for name, row in results.items():
         for fps in FRAME_RATES:
             cell = row[f"{fps}fps"]
-            print(f"{name:10s} {fps}fps lottie {cell['lottie_before']['bytes']:>8} -> "
-                  f"{cell['lottie_after']['bytes']:>7} ({cell['lottie_after_over_before']:.3f}, "
-                  f"err {cell['lottie_after']['max_point_error_px']})  svg "
-                  f"{cell['svg_before']['bytes']:>8} -> {cell['svg_after']['bytes']:>7} "
-                  f"({cell['svg_after_over_before']:.3f}, err "
-                  f"{cell['svg_after']['max_point_error_px']})  motion floor "
-                  f"{cell['motion_floor']:.3f}")  # fmt: skip
+            print(
+                f"{name:10s} {fps}fps lottie {cell['lottie_before']['bytes']:>8} -> "
+                f"{cell['lottie_after']['bytes']:>7} ({cell['lottie_after_over_before']:.3f}, "
+                f"err {cell['lottie_after']['max_point_error_px']})  svg "
+                f"{cell['svg_before']['bytes']:>8} -> {cell['svg_after']['bytes']:>7} "
+                f"({cell['svg_after_over_before']:.3f}, err "
+                f"{cell['svg_after']['max_point_error_px']})  motion floor "
+                f"{cell['motion_floor']:.3f}"
+            )
 
 
 if __name__ == "__main__":

@@ -119,8 +119,9 @@ def main(log: Path) -> None:
     rows = []
     for line in log.read_text().splitlines():
         command, code, message = json.loads(line)
-        shown = re.sub(r"\{(\w+)\}", placeholder, command.replace("{root}/", "").replace(
-            "{out}", "OUT"))  # fmt: skip
+        shown = re.sub(
+            r"\{(\w+)\}", placeholder, command.replace("{root}/", "").replace("{out}", "OUT")
+        )
         message = shorten(message).replace("|", "\\|")
         rows.append(f"| `{case_of[command]}` | `dmt {shown}` | {code} | {message} |")
     (ROOT / "docs" / "errors.md").write_text(HEAD + "\n".join(rows) + "\n" + TAIL)

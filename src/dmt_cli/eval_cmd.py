@@ -32,9 +32,11 @@ from dmt_cli.progress import RichProgress
 @fps_option()
 @click.option("--no-encoder", is_flag=True, help="Skip encoder_similarity.")
 @click.option(
-    "--device", default="auto", show_default=True,
+    "--device",
+    default="auto",
+    show_default=True,
     help="torch device: auto (cuda when torch sees one), cpu, cuda:N.",
-)  # fmt: skip
+)
 @plugin_options("encoder", "rasterizer", "masker")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
@@ -61,8 +63,13 @@ def eval_command(
     from dmt_core.pipeline.settings import resolve_device
 
     selection = choices_from_params(plugin_params, types=("encoder", "rasterizer", "masker"))
-    selection.check(["rasterizer", *([] if no_encoder else ["encoder"]),
-                     *(["masker"] if "masker" in selection.names else [])])  # fmt: skip
+    selection.check(
+        [
+            "rasterizer",
+            *([] if no_encoder else ["encoder"]),
+            *(["masker"] if "masker" in selection.names else []),
+        ]
+    )
     video = Video.open(video_path, fps=fps)
     selection.use_masks(mask, masks, len(video))
     rasterizer = selection.create_one("rasterizer")
@@ -72,9 +79,16 @@ def eval_command(
     tracks = Tracks.load(tracks_file) if tracks_file is not None else None
     with RichProgress(quiet or as_json) as progress:
         result = evaluate(
-            loaded, video, rasterizer, encoder, masker, tracks, read_record(animation),
-            progress, resolve_device(device),
-        )  # fmt: skip
+            loaded,
+            video,
+            rasterizer,
+            encoder,
+            masker,
+            tracks,
+            read_record(animation),
+            progress,
+            resolve_device(device),
+        )
     values = result.as_dict()
     if as_json:
         click.echo(json.dumps(values, indent=2))

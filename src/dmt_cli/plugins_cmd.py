@@ -20,8 +20,11 @@ class PluginsGroup(click.Group):
     first word that is not a subcommand is the NAME to show, wherever the options are."""
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
-        words = [i for i, a in enumerate(args) if not a.startswith("-")
-                 and not (i and args[i - 1] == "--type")]  # fmt: skip
+        words = [
+            i
+            for i, a in enumerate(args)
+            if not a.startswith("-") and not (i and args[i - 1] == "--type")
+        ]
         if words and args[words[0]] not in self.commands:
             ctx.meta["plugins.name"] = args[words[0]]
             args = args[: words[0]] + args[words[0] + 1 :]
@@ -57,9 +60,11 @@ def plugins(ctx: click.Context, plugin_type: str | None, as_json: bool, check: b
 @click.argument("kind", type=click.Choice(REGISTERED_KINDS), metavar="KIND")
 @click.argument("name")
 @click.option(
-    "-o", "--output", type=click.Path(file_okay=False, path_type=Path),
+    "-o",
+    "--output",
+    type=click.Path(file_okay=False, path_type=Path),
     help="Folder to create (default: ./dmt-NAME); it must not exist.",
-)  # fmt: skip
+)
 def new(kind: str, name: str, output: Path | None) -> None:
     """Write a ready plugin package: a working KIND plugin called NAME, its contract test,
     pyproject.toml with the entry point, a README.
@@ -132,11 +137,15 @@ def _table(records: list[PluginRecord]) -> object:
 def plain_lines(records: list[PluginRecord]) -> list[str]:
     """One line per plugin, columns aligned, nothing wrapped: for pipes and files."""
     rows = [("type", "name", "status", "from", "summary")]
-    rows += [(r.type, r.name, r.status, f"{r.distribution} {r.version}".strip(), r.summary)
-             for r in records]  # fmt: skip
+    rows += [
+        (r.type, r.name, r.status, f"{r.distribution} {r.version}".strip(), r.summary)
+        for r in records
+    ]
     widths = [max(len(row[i]) for row in rows) for i in range(4)]
-    return ["  ".join([*(c.ljust(w) for c, w in zip(row, widths, strict=False)), row[4]]).rstrip()
-            for row in rows]  # fmt: skip
+    return [
+        "  ".join([*(c.ljust(w) for c, w in zip(row, widths, strict=False)), row[4]]).rstrip()
+        for row in rows
+    ]
 
 
 def _options_table(record: PluginRecord) -> object:

@@ -43,7 +43,12 @@ def report(
 
     with RichProgress(quiet) as progress:
         target = write_report(
-            outdir, video_path, fps, tracks_file, metrics=not no_metrics, force=force,
+            outdir,
+            video_path,
+            fps,
+            tracks_file,
+            metrics=not no_metrics,
+            force=force,
             progress=progress,
-        )  # fmt: skip
+        )
     click.echo(str(target))

@@ -34,16 +34,47 @@ PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
 #: ``dmt run --help`` in these groups (parameter names); a test holds every option to one.
 GROUPS = {
     "Input": ("mask", "masks", "box", "point", "frames", "stride", "fps", "tracks_file"),
-    "Plugins": ("tracker", "masker", "encoder", "rasterizer", "exporter", "plugin_option",
-                "config_file"),
-    "Method": ("strokes", "iterations", "learning_rate", "degree", "basis", "loop", "size",
-               "crop", "weights", "no_consistency", "initialisation", "motion_weight",
-               "no_motion_map", "targets", "width_max", "augmentations", "representation",
-               "seed"),
+    "Plugins": (
+        "tracker",
+        "masker",
+        "encoder",
+        "rasterizer",
+        "exporter",
+        "plugin_option",
+        "config_file",
+    ),
+    "Method": (
+        "strokes",
+        "iterations",
+        "learning_rate",
+        "degree",
+        "basis",
+        "loop",
+        "size",
+        "crop",
+        "weights",
+        "no_consistency",
+        "initialisation",
+        "motion_weight",
+        "no_motion_map",
+        "targets",
+        "width_max",
+        "augmentations",
+        "representation",
+        "seed",
+    ),
     "Output": ("output", "fps_out", "placement", "force"),
-    "Run control": ("device", "batch_frames", "chunk_frames", "cache_targets", "resume",
-                    "checkpoint_every", "accept_masks", "quiet"),
-}  # fmt: skip
+    "Run control": (
+        "device",
+        "batch_frames",
+        "chunk_frames",
+        "cache_targets",
+        "resume",
+        "checkpoint_every",
+        "accept_masks",
+        "quiet",
+    ),
+}
 
 EXAMPLE = (
     "Example: dmt run clip.mp4 --mask first_frame.png -o out/clip --exporter overlay "
@@ -103,9 +134,14 @@ def execute(
 
     with RichProgress(params["quiet"]) as progress:
         result = run_selected(
-            video_path, output, choices, mask=mask, masks=masks, tracks=tracks_file,
+            video_path,
+            output,
+            choices,
+            mask=mask,
+            masks=masks,
+            tracks=tracks_file,
             progress=progress,
-        )  # fmt: skip
+        )
     losses = result.record["losses"]
     last = f"final loss {losses[-1]['total']:.4f}" if losses else "not optimised (0 iterations)"
     frames_used = len(result.record["frames"]["video_indices"])

@@ -86,8 +86,9 @@ class ProgressStage:
 
     def _send(self, info: Mapping[str, float | int | str], done: bool) -> None:
         if self.callback is not None:
-            update = ProgressUpdate(self.stage, self.completed, self.total, dict(info), done,
-                                    self.snapshot)  # fmt: skip
+            update = ProgressUpdate(
+                self.stage, self.completed, self.total, dict(info), done, self.snapshot
+            )
             self.callback(update)
 
     def __enter__(self) -> ProgressStage:

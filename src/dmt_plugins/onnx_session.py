@@ -76,9 +76,21 @@ def check_tensor_sizes(model: Any, what: str) -> None:
 
     T = TensorProto
     # Whole-byte element types (packed 4-bit and string tensors are stored otherwise).
-    itemsizes = {T.FLOAT: 4, T.DOUBLE: 8, T.FLOAT16: 2, T.BFLOAT16: 2, T.BOOL: 1, T.INT8: 1,
-                 T.UINT8: 1, T.INT16: 2, T.UINT16: 2, T.INT32: 4, T.UINT32: 4, T.INT64: 8,
-                 T.UINT64: 8}  # fmt: skip
+    itemsizes = {
+        T.FLOAT: 4,
+        T.DOUBLE: 8,
+        T.FLOAT16: 2,
+        T.BFLOAT16: 2,
+        T.BOOL: 1,
+        T.INT8: 1,
+        T.UINT8: 1,
+        T.INT16: 2,
+        T.UINT16: 2,
+        T.INT32: 4,
+        T.UINT32: 4,
+        T.INT64: 8,
+        T.UINT64: 8,
+    }
     for tensor in model.graph.initializer:
         itemsize = itemsizes.get(tensor.data_type)
         if tensor.data_location == T.EXTERNAL or not tensor.HasField("raw_data") or not itemsize:

@@ -32,9 +32,14 @@ def test_writes_the_package_with_name_and_summary_once(kind: str, tmp_path: Path
     package = folder / "src" / f"dmt_my_{kind}"
     files = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
     assert files == sorted(
-        ["README.md", "pyproject.toml", "tests/test_plugin.py",
-         f"src/dmt_my_{kind}/__init__.py", f"src/dmt_my_{kind}/plugin.py"]
-    )  # fmt: skip
+        [
+            "README.md",
+            "pyproject.toml",
+            "tests/test_plugin.py",
+            f"src/dmt_my_{kind}/__init__.py",
+            f"src/dmt_my_{kind}/plugin.py",
+        ]
+    )
     code = [package / "__init__.py", package / "plugin.py", folder / "pyproject.toml"]
     text = "".join(p.read_text() for p in code)
     assert text.count(SKELETONS[kind].summary.rstrip(".")) == 1, "summary written more than once"
@@ -84,8 +89,10 @@ def test_every_kind_installs_and_passes_its_own_tests(tmp_path: Path) -> None:
     python = env_dir / "bin" / "python"
     scratch_site = subprocess.run(
         [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-        capture_output=True, text=True, check=True,
-    ).stdout.strip()  # fmt: skip
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     ours = [p for p in site.getsitepackages() if Path(p).is_dir()]
     lines = [f"import site; site.addsitedir({p!r})" for p in ours]
     Path(scratch_site, "this-environment.pth").write_text("\n".join(lines) + "\n")
@@ -94,21 +101,35 @@ def test_every_kind_installs_and_passes_its_own_tests(tmp_path: Path) -> None:
         folder = tmp_path / f"dmt-my-{kind}"
         assert new(kind, f"my-{kind}", "-o", folder).exit_code == 0
         folders.append(folder)
-    install = [python, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
-               "--no-index", *[a for f in folders for a in ("-e", f)]]  # fmt: skip
+    install = [
+        python,
+        "-m",
+        "pip",
+        "install",
+        "-q",
+        "--no-deps",
+        "--no-build-isolation",
+        "--no-index",
+        *[a for f in folders for a in ("-e", f)],
+    ]
     run = subprocess.run(install, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-2000:]
     environ = {**os.environ, "DMT_STRICT_PLUGINS": "1"}
     for folder in folders:
         tests = subprocess.run(
             [python, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
-            cwd=folder, capture_output=True, text=True, env=environ,
-        )  # fmt: skip
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            env=environ,
+        )
         assert tests.returncode == 0, f"{folder.name}:\n{tests.stdout[-3000:]}"
     listing = subprocess.run(
         [python, "-m", "dmt_cli", "plugins", "--check", "--json"],
-        capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     found = {(r["type"], r["name"]): r["status"] for r in json.loads(listing.stdout)}
     assert all(found.get((kind, f"my-{kind}")) == "ok" for kind in KINDS), found
 

@@ -11,8 +11,13 @@ from tests.support import REPO
 SRC = REPO / "src"
 #: Bottom to top; a module belongs to the longest prefix that names it.
 LAYERS = (
-    ("dmt_core.errors", "dmt_core.progress", "dmt_core.notes", "dmt_core.shape_checks",
-     "dmt_core.old_paths"),
+    (
+        "dmt_core.errors",
+        "dmt_core.progress",
+        "dmt_core.notes",
+        "dmt_core.shape_checks",
+        "dmt_core.old_paths",
+    ),
     ("dmt_core.motion",),
     ("dmt_core.data",),
     ("dmt_core.plugin",),
@@ -23,7 +28,7 @@ LAYERS = (
     ("dmt_plugins",),
     ("dmt_cli",),
     ("dmt_plugins.commands",),
-)  # fmt: skip
+)
 
 
 def layer_of(module: str) -> int:

@@ -208,10 +208,14 @@ class TinyMaskDecoder(torch.nn.Module):
         low, high = low - margin, high + margin
         x = low[0] + self.along * (high[0] - low[0])
         y = low[1] + self.along * (high[1] - low[1])
-        edges = torch.cat([torch.stack([x, torch.full_like(x, 1.0) * low[1]], -1),
-                           torch.stack([x, torch.full_like(x, 1.0) * high[1]], -1),
-                           torch.stack([torch.full_like(y, 1.0) * low[0], y], -1),
-                           torch.stack([torch.full_like(y, 1.0) * high[0], y], -1)])  # fmt: skip
+        edges = torch.cat(
+            [
+                torch.stack([x, torch.full_like(x, 1.0) * low[1]], -1),
+                torch.stack([x, torch.full_like(x, 1.0) * high[1]], -1),
+                torch.stack([torch.full_like(y, 1.0) * low[0], y], -1),
+                torch.stack([torch.full_like(y, 1.0) * high[0], y], -1),
+            ]
+        )
         grid = torch.clamp(edges / self.side * 2 - 1, -1, 1)[None, None]
         ground = torch.nn.functional.grid_sample(fine, grid, align_corners=False)[0, :, 0]
         # The median: where the grown box leaves the frame its edge may run over the object.
@@ -248,8 +252,9 @@ class TorchSegmenter:
 
         coords, labels = model_points(prompt, self.side, size)
         with torch.no_grad():
-            masks, scores = self.decoder(*features, torch.from_numpy(coords),
-                                         torch.from_numpy(labels))[:2]  # fmt: skip
+            masks, scores = self.decoder(
+                *features, torch.from_numpy(coords), torch.from_numpy(labels)
+            )[:2]
         return best_mask(masks.numpy(), scores.numpy(), size)
 
 
@@ -274,17 +279,25 @@ def export_by_the_sam2_recipe(
     points = torch.export.Dim("points", min=1, max=64)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        torch.onnx.export(encoder, (image,), str(encoder_path), opset_version=18,
-                          input_names=["image"],
-                          output_names=["image_embed", "high_res_0", "high_res_1"],
-                          external_data=True)  # fmt: skip
-        torch.onnx.export(decoder, (*features, coords, labels), str(decoder_path),
-                          opset_version=18,
-                          input_names=["image_embed", "high_res_0", "high_res_1",
-                                       "point_coords", "point_labels"],
-                          output_names=["masks", "scores"],
-                          dynamic_shapes=(None, None, None, {1: points}, {1: points}),
-                          external_data=True)  # fmt: skip
+        torch.onnx.export(
+            encoder,
+            (image,),
+            str(encoder_path),
+            opset_version=18,
+            input_names=["image"],
+            output_names=["image_embed", "high_res_0", "high_res_1"],
+            external_data=True,
+        )
+        torch.onnx.export(
+            decoder,
+            (*features, coords, labels),
+            str(decoder_path),
+            opset_version=18,
+            input_names=["image_embed", "high_res_0", "high_res_1", "point_coords", "point_labels"],
+            output_names=["masks", "scores"],
+            dynamic_shapes=(None, None, None, {1: points}, {1: points}),
+            external_data=True,
+        )
     return encoder_path, decoder_path
 
 

@@ -73,9 +73,12 @@ class ForwardLKTracker(BaseTracker):
             for t in range(len(grey)):
                 if t > 0:  # forward only: a point exists from its query's frame on
                     moved, status, _ = cv2.calcOpticalFlowPyrLK(
-                        grey[t - 1], grey[t], positions[t - 1].reshape(-1, 1, 2), None,
+                        grey[t - 1],
+                        grey[t],
+                        positions[t - 1].reshape(-1, 1, 2),
+                        None,
                         winSize=size,
-                    )  # fmt: skip
+                    )
                     positions[t] = moved.reshape(-1, 2)
                     inside = (
                         (positions[t, :, 0] >= -0.5)

@@ -131,31 +131,70 @@ CASES = [
     ("run-1-frame", "run {one} -o {out} " + FAST, 1, "at least 2"),
     ("run-huge-frames", "run {huge} -o {out} " + FAST, 1, "downscale"),
     ("run-masks-size", "run {frames} --masks {masks_small} -o {out} " + FAST, 1, "masks_small"),
-    ("run-mask-empty", "run {frames} --mask {mask_empty_png} -o {out} " + FAST, 1,
-     "marks no pixel"),
+    (
+        "run-mask-empty",
+        "run {frames} --mask {mask_empty_png} -o {out} " + FAST,
+        1,
+        "marks no pixel",
+    ),
     ("run-mask-grey", "run {frames} --mask {mask_grey_png} -o {out} " + FAST, 1, "not binary"),
     ("run-mask-missing", "run {frames} --mask {root}/nope.png -o {out} " + FAST, 1, "nope.png"),
-    ("run-mask-and-masks", "run {frames} --mask {mask_empty_png} --masks {masks} -o {out}", 2,
-     "not both"),
-    ("run-masks-duplicate", "run {frames} --masks {masks_dup} -o {out} " + FAST, 1,
-     "two masks for frame 0"),
-    ("run-masks-outside-range", "run {frames} --masks {masks_later} --frames 0:3 -o {out} "
-     + FAST, 1, "no keyframe mask lies in frames 0:3"),
+    (
+        "run-mask-and-masks",
+        "run {frames} --mask {mask_empty_png} --masks {masks} -o {out}",
+        2,
+        "not both",
+    ),
+    (
+        "run-masks-duplicate",
+        "run {frames} --masks {masks_dup} -o {out} " + FAST,
+        1,
+        "two masks for frame 0",
+    ),
+    (
+        "run-masks-outside-range",
+        "run {frames} --masks {masks_later} --frames 0:3 -o {out} " + FAST,
+        1,
+        "no keyframe mask lies in frames 0:3",
+    ),
     ("run-tracks-nan", "run {frames} --tracks {tracks_nan_npz} -o {out} " + FAST, 1, "finite"),
-    ("run-tracks-shape", "run {frames} --tracks {tracks_shape_npz} -o {out} " + FAST, 1,
-     "tracks_shape.npz"),
-    ("run-tracks-dtype", "run {frames} --tracks {tracks_dtype_npz} -o {out} " + FAST, 1,
-     "tracks_dtype.npz"),
-    ("run-tracks-far", "run {frames} --tracks {tracks_far_npz} -o {out} " + FAST, 1,
-     "outside"),
-    ("run-tracks-invisible", "run {frames} --tracks {tracks_invisible_npz} -o {out} " + FAST, 1,
-     "no track is visible"),
-    ("run-tracks-frames", "run {frames} --tracks {tracks_frames_npz} -o {out} " + FAST, 1,
-     "the tracks cover video frames 0-3 but frame 4 is needed"),
-    ("run-tracks-pickle", "run {frames} --tracks {tracks_pickle_npz} -o {out} " + FAST, 1,
-     "tracks_pickle.npz"),
-    ("run-tracks-text", "run {frames} --tracks {tracks_text_npz} -o {out} " + FAST, 1,
-     "tracks_text.npz"),
+    (
+        "run-tracks-shape",
+        "run {frames} --tracks {tracks_shape_npz} -o {out} " + FAST,
+        1,
+        "tracks_shape.npz",
+    ),
+    (
+        "run-tracks-dtype",
+        "run {frames} --tracks {tracks_dtype_npz} -o {out} " + FAST,
+        1,
+        "tracks_dtype.npz",
+    ),
+    ("run-tracks-far", "run {frames} --tracks {tracks_far_npz} -o {out} " + FAST, 1, "outside"),
+    (
+        "run-tracks-invisible",
+        "run {frames} --tracks {tracks_invisible_npz} -o {out} " + FAST,
+        1,
+        "no track is visible",
+    ),
+    (
+        "run-tracks-frames",
+        "run {frames} --tracks {tracks_frames_npz} -o {out} " + FAST,
+        1,
+        "the tracks cover video frames 0-3 but frame 4 is needed",
+    ),
+    (
+        "run-tracks-pickle",
+        "run {frames} --tracks {tracks_pickle_npz} -o {out} " + FAST,
+        1,
+        "tracks_pickle.npz",
+    ),
+    (
+        "run-tracks-text",
+        "run {frames} --tracks {tracks_text_npz} -o {out} " + FAST,
+        1,
+        "tracks_text.npz",
+    ),
     ("run-unknown-tracker", "run {frames} --tracker nope -o {out}", 2, "nope"),
     ("run-unknown-option", "run {frames} -O tracker.nope=1 -o {out}", 2, "nope"),
     ("run-option-type", "run {frames} -O tracker.points=many -o {out}", 2, "points"),
@@ -165,93 +204,235 @@ CASES = [
     ("run-fps-0", "run {frames} --fps 0 -o {out}", 2, "--fps"),
     ("run-existing-output", "run {frames} -o {existing} " + FAST, 1, "--force"),
     ("run-bad-config", "run {frames} --config {config_toml} -o {out}", 2, "config.toml"),
-    ("run-config-nested", "run {frames} --config {nested_toml} -o {out}", 2,
-     "more than 32 levels deep"),
-    ("run-tracks-bomb", "run {frames} --tracks {tracks_bomb_npz} -o {out} " + FAST, 1,
-     "decompression bomb"),
-    ("run-masks-huge", "run {frames} --masks {masks_huge} -o {out} " + FAST, 1,
-     "is 12000x12000 but the frames are 64x64"),
-    ("run-config-unknown-setting", "run {frames} --config {run_key_toml} -o {out}", 2,
-     "--config [run]: RunConfig has no option 'strokez'"),
-    ("run-reveal-too-long", "run {frames} -o {out} --exporter lottie -O exporter.reveal=60 "
-     + FAST, 1, "give a shorter reveal"),
-    ("run-loop-basis", "run {frames} --loop --basis power -o {out}", 2,
-     "loop needs the periodic basis"),
+    (
+        "run-config-nested",
+        "run {frames} --config {nested_toml} -o {out}",
+        2,
+        "more than 32 levels deep",
+    ),
+    (
+        "run-tracks-bomb",
+        "run {frames} --tracks {tracks_bomb_npz} -o {out} " + FAST,
+        1,
+        "decompression bomb",
+    ),
+    (
+        "run-masks-huge",
+        "run {frames} --masks {masks_huge} -o {out} " + FAST,
+        1,
+        "is 12000x12000 but the frames are 64x64",
+    ),
+    (
+        "run-config-unknown-setting",
+        "run {frames} --config {run_key_toml} -o {out}",
+        2,
+        "--config [run]: RunConfig has no option 'strokez'",
+    ),
+    (
+        "run-reveal-too-long",
+        "run {frames} -o {out} --exporter lottie -O exporter.reveal=60 " + FAST,
+        1,
+        "give a shorter reveal",
+    ),
+    (
+        "run-loop-basis",
+        "run {frames} --loop --basis power -o {out}",
+        2,
+        "loop needs the periodic basis",
+    ),
     ("run-loop-follow", "run {frames} --loop --crop follow -o {out}", 2, "one square canvas"),
     ("run-range-outside", "run {frames} --frames 40:50 -o {out}", 1, "select no frame"),
     ("run-range-empty", "run {frames} --frames 5:2 -o {out}", 2, "END must be greater"),
-    ("run-masks-and-masker", "run {frames} --masks {masks} --masker tracks -o {out}", 2,
-     "cannot be combined"),
-    ("run-onnx-not-onnx", "run {frames} --tracker onnx -O tracker.model={not_onnx} -o {out} "
-     + FAST, 1, "not.onnx"),
-    ("run-onnx-wrong-io", "run {frames} --tracker onnx -O tracker.model={wrong_onnx} -o {out} "
-     + FAST, 1, "wrong.onnx"),
-    ("run-clip-not-onnx", "run {frames} --encoder clip-onnx -O encoder.model={not_onnx} "
-     "-o {out} " + FAST, 1, "not.onnx"),
-    ("run-clip-unsupported-ops", "run {frames} --encoder clip-onnx -O encoder.model="
-     "{tracker_onnx} -o {out} " + FAST, 1, "GridSample"),
-    ("run-masker-not-onnx", "run {frames} --masker onnx -O masker.model={not_onnx} -o {out} "
-     + FAST, 1, "not.onnx"),
+    (
+        "run-masks-and-masker",
+        "run {frames} --masks {masks} --masker tracks -o {out}",
+        2,
+        "cannot be combined",
+    ),
+    (
+        "run-onnx-not-onnx",
+        "run {frames} --tracker onnx -O tracker.model={not_onnx} -o {out} " + FAST,
+        1,
+        "not.onnx",
+    ),
+    (
+        "run-onnx-wrong-io",
+        "run {frames} --tracker onnx -O tracker.model={wrong_onnx} -o {out} " + FAST,
+        1,
+        "wrong.onnx",
+    ),
+    (
+        "run-clip-not-onnx",
+        "run {frames} --encoder clip-onnx -O encoder.model={not_onnx} -o {out} " + FAST,
+        1,
+        "not.onnx",
+    ),
+    (
+        "run-clip-unsupported-ops",
+        "run {frames} --encoder clip-onnx -O encoder.model={tracker_onnx} -o {out} " + FAST,
+        1,
+        "GridSample",
+    ),
+    (
+        "run-masker-not-onnx",
+        "run {frames} --masker onnx -O masker.model={not_onnx} -o {out} " + FAST,
+        1,
+        "not.onnx",
+    ),
     ("export-newer-version", "export {newer_dmt} --exporter svg -o {out}.svg", 1, "version"),
     ("export-not-dmt", "export {text_mp4} --exporter svg -o {out}.svg", 1, "text.mp4"),
     ("export-existing", "export {good_dmt} --exporter svg -o {existing_svg}", 1, "--force"),
-    ("export-unwritable", "export {good_dmt} --exporter svg -o {root}/no/such/dir/a.svg", 1,
-     "a.svg"),
+    (
+        "export-unwritable",
+        "export {good_dmt} --exporter svg -o {root}/no/such/dir/a.svg",
+        1,
+        "a.svg",
+    ),
     ("export-fps-0", "export {good_dmt} --exporter svg --fps-out 0 -o {out}.svg", 2, "--fps-out"),
     ("export-unknown-exporter", "export {good_dmt} --exporter nope -o {out}.svg", 2, "nope"),
-    ("export-placement-unrecorded", "export {good_dmt} --exporter svg --placement video "
-     "-o {out}.svg", 1, "run `dmt run` again"),
-    ("export-placement-unknown", "export {good_dmt} --exporter svg --placement page "
-     "-o {out}.svg", 2, "--placement"),
-    ("export-overlay-unrecorded", "export {good_dmt} --exporter overlay -o {out}.mp4", 1,
-     "does not record"),
-    ("export-overlay-colour", "export {good_dmt} --exporter overlay -O exporter.colour=red "
-     "-o {out}.mp4", 1, "#RRGGBB"),
-    ("export-colour-bad", "export {good_dmt} --exporter svg -O exporter.colour=#000000,red "
-     "-o {out}.svg", 1, "colour 'red' is not #RRGGBB"),
-    ("export-mp4-transparent", "export {good_dmt} --exporter mp4 -O exporter.background="
-     "transparent -o {out}.mp4", 1, "no transparency"),
-    ("export-sticker-page", "export {good_dmt} --exporter sticker -O exporter.background="
-     "#ffffff -o {out}.tgs", 1, "Telegram refuses solid layers"),
-    ("export-sticker-budget", "export {good_dmt} --exporter sticker -O exporter.max_bytes="
-     "100000 -o {out}.tgs", 2, "max_bytes"),
-    ("export-reveal-too-long", "export {good_dmt} --exporter lottie -O exporter.reveal=60 "
-     "-o {out}.json", 1, "give a shorter reveal"),
+    (
+        "export-placement-unrecorded",
+        "export {good_dmt} --exporter svg --placement video -o {out}.svg",
+        1,
+        "run `dmt run` again",
+    ),
+    (
+        "export-placement-unknown",
+        "export {good_dmt} --exporter svg --placement page -o {out}.svg",
+        2,
+        "--placement",
+    ),
+    (
+        "export-overlay-unrecorded",
+        "export {good_dmt} --exporter overlay -o {out}.mp4",
+        1,
+        "does not record",
+    ),
+    (
+        "export-overlay-colour",
+        "export {good_dmt} --exporter overlay -O exporter.colour=red -o {out}.mp4",
+        1,
+        "#RRGGBB",
+    ),
+    (
+        "export-colour-bad",
+        "export {good_dmt} --exporter svg -O exporter.colour=#000000,red -o {out}.svg",
+        1,
+        "colour 'red' is not #RRGGBB",
+    ),
+    (
+        "export-mp4-transparent",
+        "export {good_dmt} --exporter mp4 -O exporter.background=transparent -o {out}.mp4",
+        1,
+        "no transparency",
+    ),
+    (
+        "export-sticker-page",
+        "export {good_dmt} --exporter sticker -O exporter.background=#ffffff -o {out}.tgs",
+        1,
+        "Telegram refuses solid layers",
+    ),
+    (
+        "export-sticker-budget",
+        "export {good_dmt} --exporter sticker -O exporter.max_bytes=100000 -o {out}.tgs",
+        2,
+        "max_bytes",
+    ),
+    (
+        "export-reveal-too-long",
+        "export {good_dmt} --exporter lottie -O exporter.reveal=60 -o {out}.json",
+        1,
+        "give a shorter reveal",
+    ),
     ("track-missing", "track {root}/missing.mp4 -o {out}.npz", 1, "does not exist"),
     ("track-text-mp4", "track {text_mp4} -o {out}.npz", 1, "text.mp4"),
     # Usage mistakes come before any decoding: the name, not the damaged video, is reported.
-    ("track-typo-before-video", "track {text_mp4} --tracker typo -o {out}.npz", 2,
-     "unknown tracker 'typo'"),
-    ("run-typo-before-video", "run {text_mp4} --encoder typo -o {out}", 2,
-     "unknown encoder 'typo'"),
-    ("run-zero-weights", "run {frames} -o {out} --weight semantic=0 --weight geometric=0 "
-     "--weight consistency=0", 1, "every loss weight is 0"),
+    (
+        "track-typo-before-video",
+        "track {text_mp4} --tracker typo -o {out}.npz",
+        2,
+        "unknown tracker 'typo'",
+    ),
+    (
+        "run-typo-before-video",
+        "run {text_mp4} --encoder typo -o {out}",
+        2,
+        "unknown encoder 'typo'",
+    ),
+    (
+        "run-zero-weights",
+        "run {frames} -o {out} --weight semantic=0 --weight geometric=0 --weight consistency=0",
+        1,
+        "every loss weight is 0",
+    ),
     ("track-masks-size", "track {frames} --masks {masks_small} -o {out}.npz", 1, "masks_small"),
-    ("mask-box-outside", "mask {frames} --box 100,100,140,140 -o {out}", 1,
-     "lies outside the 64x64 frame"),
-    ("mask-box-frame-missing", "mask {frames} --box 10,10,40,40@99 -o {out}", 1,
-     "which is not in frames 0:6"),
-    ("mask-clicks-contradict", "mask {frames} --box 10,10,40,40 --point +20,20 --point -21,21 "
-     "-o {out}", 1, "contradict each other"),
+    (
+        "mask-box-outside",
+        "mask {frames} --box 100,100,140,140 -o {out}",
+        1,
+        "lies outside the 64x64 frame",
+    ),
+    (
+        "mask-box-frame-missing",
+        "mask {frames} --box 10,10,40,40@99 -o {out}",
+        1,
+        "which is not in frames 0:6",
+    ),
+    (
+        "mask-clicks-contradict",
+        "mask {frames} --box 10,10,40,40 --point +20,20 --point -21,21 -o {out}",
+        1,
+        "contradict each other",
+    ),
     ("run-box-malformed", "run {frames} --box 10,10 -o {out}", 1, "is not X0,Y0,X1,Y1"),
-    ("mask-sam-no-files", "mask {frames} --masker sam --mask {masks}/00000.png -o {out}", 1,
-     "needs both segmenter files"),
-    ("mask-sam-not-onnx", "mask {frames} --masker sam --mask {masks}/00000.png -O "
-     "masker.encoder={not_onnx} -O masker.decoder={not_onnx} -o {out}", 1, "is not an ONNX model"),
-    ("mask-sam-wrong-io", "mask {frames} --masker sam --mask {masks}/00000.png -O "
-     "masker.encoder={wrong_onnx} -O masker.decoder={wrong_onnx} -o {out}", 1,
-     "must return feature maps"),
-    ("mask-sam-no-keyframe", "mask {frames} --masker sam -O masker.encoder={wrong_onnx} "
-     "-O masker.decoder={wrong_onnx} -o {out}", 1, "needs either a first-frame mask"),
-    ("mask-keyframes-all-empty", "mask {frames} --masks {empty_keys} -o {out}", 1,
-     "every keyframe mask in"),
-    ("mask-preview-existing", "mask {frames} --masks {masks} -o {out} --preview {existing_svg}",
-     1, "--force"),
+    (
+        "mask-sam-no-files",
+        "mask {frames} --masker sam --mask {masks}/00000.png -o {out}",
+        1,
+        "needs both segmenter files",
+    ),
+    (
+        "mask-sam-not-onnx",
+        "mask {frames} --masker sam --mask {masks}/00000.png -O "
+        "masker.encoder={not_onnx} -O masker.decoder={not_onnx} -o {out}",
+        1,
+        "is not an ONNX model",
+    ),
+    (
+        "mask-sam-wrong-io",
+        "mask {frames} --masker sam --mask {masks}/00000.png -O "
+        "masker.encoder={wrong_onnx} -O masker.decoder={wrong_onnx} -o {out}",
+        1,
+        "must return feature maps",
+    ),
+    (
+        "mask-sam-no-keyframe",
+        "mask {frames} --masker sam -O masker.encoder={wrong_onnx} "
+        "-O masker.decoder={wrong_onnx} -o {out}",
+        1,
+        "needs either a first-frame mask",
+    ),
+    (
+        "mask-keyframes-all-empty",
+        "mask {frames} --masks {empty_keys} -o {out}",
+        1,
+        "every keyframe mask in",
+    ),
+    (
+        "mask-preview-existing",
+        "mask {frames} --masks {masks} -o {out} --preview {existing_svg}",
+        1,
+        "--force",
+    ),
     ("mask-existing", "mask {frames} --masks {masks} -o {existing}", 1, "--force"),
     ("track-range-outside", "track {frames} --frames 9: -o {out}.npz", 1, "select no frame"),
     ("eval-newer-version", "eval {newer_dmt} --video {frames}", 1, "version"),
-    ("eval-tracks-pickle", "eval {good_dmt} --video {frames} --tracks {tracks_pickle_npz}", 1,
-     "tracks_pickle.npz"),
+    (
+        "eval-tracks-pickle",
+        "eval {good_dmt} --video {frames} --tracks {tracks_pickle_npz}",
+        1,
+        "tracks_pickle.npz",
+    ),
     ("report-no-run", "report {empty_dir}", 1, "no animation.dmt"),
     ("batch-missing", "batch {root}/nowhere -o {out}", 2, "does not exist"),
     ("batch-not-a-manifest", "batch {text_mp4} -o {out}", 1, "nor a .toml / .csv manifest"),
@@ -259,23 +440,39 @@ CASES = [
     ("batch-manifest-tables", "batch {batch_tables_toml} -o {out}", 1, "[[clip]]"),
     ("batch-manifest-reserved", "batch {batch_reserved_toml} -o {out}", 1, "sets force"),
     ("batch-manifest-missing-video", "batch {batch_missing_csv} -o {out}", 1, "does not exist"),
-    ("batch-manifest-unknown-option", "batch {batch_option_toml} -o {out}", 1,
-     "unknown dmt run option 'strokez'"),
-    ("batch-run-option-value", "batch {batch_one_toml} -o {out} -- --strokes 0", 1,
-     "strokes"),
+    (
+        "batch-manifest-unknown-option",
+        "batch {batch_option_toml} -o {out}",
+        1,
+        "unknown dmt run option 'strokez'",
+    ),
+    ("batch-run-option-value", "batch {batch_one_toml} -o {out} -- --strokes 0", 1, "strokes"),
     # Port 1 (tcpmux) is closed on any machine these tests run on: refused at once.
-    ("batch-address-refused", "batch {batch_one_toml} -o {out} --address 127.0.0.1:1", 1,
-     "no Ray cluster answers"),
-    ("batch-address-malformed", "batch {batch_one_toml} -o {out} --address head-node", 1,
-     "is not auto, HOST:PORT"),
-    ("export-clip-not-weights", "encoder export-clip {text_mp4} -o {out}.onnx", 1,
-     "neither a torch file"),
+    (
+        "batch-address-refused",
+        "batch {batch_one_toml} -o {out} --address 127.0.0.1:1",
+        1,
+        "no Ray cluster answers",
+    ),
+    (
+        "batch-address-malformed",
+        "batch {batch_one_toml} -o {out} --address head-node",
+        1,
+        "is not auto, HOST:PORT",
+    ),
+    (
+        "export-clip-not-weights",
+        "encoder export-clip {text_mp4} -o {out}.onnx",
+        1,
+        "neither a torch file",
+    ),
     ("plugins-unknown", "plugins nope", 2, "nope"),
-]  # fmt: skip
+]
 
 
-@pytest.mark.parametrize(("command", "code", "fragment"), [c[1:] for c in CASES],
-                         ids=[c[0] for c in CASES])  # fmt: skip
+@pytest.mark.parametrize(
+    ("command", "code", "fragment"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
+)
 def test_bad_input_gets_one_line(files, tmp_path: Path, command: str, code: int, fragment: str):
     out = tmp_path / "out"
     args = command.format(out=out, **files).split()
@@ -303,8 +500,9 @@ def test_every_case_is_documented() -> None:
 
 
 def test_debug_shows_the_traceback(files) -> None:
-    result = CliRunner().invoke(cli, ["--debug", "export", files["newer_dmt"], "-o", "x.svg",
-                                      "--exporter", "svg"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["--debug", "export", files["newer_dmt"], "-o", "x.svg", "--exporter", "svg"]
+    )
     assert result.exit_code != 0 and result.exception is not None
     assert not isinstance(result.exception, SystemExit)
 
@@ -321,8 +519,9 @@ def test_a_full_disk_leaves_no_partial_file(files, tmp_path: Path, monkeypatch) 
 
     monkeypatch.setattr(Path, "write_bytes", full)
     target = tmp_path / "a.svg"
-    result = CliRunner().invoke(cli, ["export", files["good_dmt"], "--exporter", "svg", "-o",
-                                      str(target)])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["export", files["good_dmt"], "--exporter", "svg", "-o", str(target)]
+    )
     assert result.exit_code == 1, result.output
     assert "No space left on device" in result.output and "Traceback" not in result.output
     assert list(tmp_path.iterdir()) == []

@@ -77,8 +77,18 @@ def test_a_runs_own_tracks_evaluate_with_a_finite_error(clip, tmp_path: Path) ->
 def test_tracks_of_other_frames_are_refused_in_one_line(clip, tmp_path: Path) -> None:
     frames, _ = clip
     dmt("track", frames, "-o", tmp_path / "t.npz", "--frames", "5:9", "-q")
-    result = CliRunner().invoke(cli, ["run", str(frames), "--tracks", str(tmp_path / "t.npz"),
-                                      "-o", str(tmp_path / "out"), *FAST])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "run",
+            str(frames),
+            "--tracks",
+            str(tmp_path / "t.npz"),
+            "-o",
+            str(tmp_path / "out"),
+            *FAST,
+        ],
+    )
     assert result.exit_code == 1
     assert "cover video frames 5-8 but frame 0 is needed" in result.output
     assert not (tmp_path / "out").exists()
@@ -112,13 +122,30 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
     assert not missing, f"RunConfig fields without a dmt run option: {missing}"
     # A [run] table may set each field; every value here differs from its default.
     values = {
-        "strokes": 3, "iterations": 2, "learning_rate": 0.5, "degree": 2, "basis": "bspline",
-        "size": 40, "crop": "none", "frames": "1:9", "stride": 2, "fps": 6.0,
-        "batch_frames": 3, "chunk_frames": 1, "weights": {"consistency": 0.0},
-        "motion_weight": 0.25, "width_max": 2.0, "augmentations": 1, "cache_targets": False,
-        "initialisation": "density", "targets": "frames",
-        "representation": "per-frame", "seed": 3, "device": "cpu:0", "accept_masks": True,
-    }  # fmt: skip
+        "strokes": 3,
+        "iterations": 2,
+        "learning_rate": 0.5,
+        "degree": 2,
+        "basis": "bspline",
+        "size": 40,
+        "crop": "none",
+        "frames": "1:9",
+        "stride": 2,
+        "fps": 6.0,
+        "batch_frames": 3,
+        "chunk_frames": 1,
+        "weights": {"consistency": 0.0},
+        "motion_weight": 0.25,
+        "width_max": 2.0,
+        "augmentations": 1,
+        "cache_targets": False,
+        "initialisation": "density",
+        "targets": "frames",
+        "representation": "per-frame",
+        "seed": 3,
+        "device": "cpu:0",
+        "accept_masks": True,
+    }
     # loop takes the periodic basis and trajectories, which the values above change: alone.
     assert set(values) | {"loop"} == {f.name for f in fields}, "add the new field to this table"
     config = RunConfig.from_values(values)
@@ -136,15 +163,29 @@ def test_a_run_table_and_the_command_line_layer(clip, tmp_path: Path) -> None:
         "[run]\nstrokes = 3\nsize = 48\niterations = 2\nweights = { semantic = 0.5 }\n"
     )
     out = tmp_path / "out"
-    dmt("run", frames, "--masks", masks, "--config", tmp_path / "c.toml", "--strokes", 2,
-        "--weight", "consistency=1", "-o", out, "-q")  # fmt: skip
+    dmt(
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "--config",
+        tmp_path / "c.toml",
+        "--strokes",
+        2,
+        "--weight",
+        "consistency=1",
+        "-o",
+        out,
+        "-q",
+    )
     config = json.loads((out / "run.json").read_text())["config"]
     assert (config["strokes"], config["size"], config["iterations"]) == (2, 48, 2)
     assert config["weights"] == {"semantic": 0.5, "geometric": 1.0, "consistency": 1.0}
     bad = tmp_path / "bad.toml"
     bad.write_text("[run]\nstrokes = 0\n")
-    result = CliRunner().invoke(cli, ["run", str(frames), "--config", str(bad), "-o",
-                                      str(tmp_path / "x"), "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["run", str(frames), "--config", str(bad), "-o", str(tmp_path / "x"), "-q"]
+    )
     assert result.exit_code == 2 and "[run]" in result.output and "'strokes'" in result.output
 
 
@@ -160,8 +201,17 @@ def test_a_run_table_and_the_command_line_layer(clip, tmp_path: Path) -> None:
 def test_resume_refuses_a_run_made_otherwise(clip, tmp_path: Path, change, differs) -> None:
     frames, masks = clip
     out = tmp_path / "out"
-    base = ["run", str(frames), "--masks", str(masks), "-o", str(out), *FAST,
-            "--checkpoint-every", "1"]  # fmt: skip
+    base = [
+        "run",
+        str(frames),
+        "--masks",
+        str(masks),
+        "-o",
+        str(out),
+        *FAST,
+        "--checkpoint-every",
+        "1",
+    ]
     assert CliRunner().invoke(cli, base).exit_code == 0
     result = CliRunner().invoke(cli, [*base, "--resume", *change])
     assert result.exit_code != 0, result.output
@@ -173,8 +223,17 @@ def test_resume_refuses_a_run_made_otherwise(clip, tmp_path: Path, change, diffe
 def test_resume_takes_the_settings_a_run_may_change(clip, tmp_path: Path) -> None:
     frames, masks = clip
     out = tmp_path / "out"
-    base = ["run", str(frames), "--masks", str(masks), "-o", str(out), *FAST,
-            "--checkpoint-every", "1"]  # fmt: skip
+    base = [
+        "run",
+        str(frames),
+        "--masks",
+        str(masks),
+        "-o",
+        str(out),
+        *FAST,
+        "--checkpoint-every",
+        "1",
+    ]
     assert CliRunner().invoke(cli, base).exit_code == 0
     changed = ["--weight", "semantic=0.3", "--lr", "0.5", "--chunk-frames", "1"]
     result = CliRunner().invoke(cli, [*base, "--resume", *changed])
@@ -187,8 +246,17 @@ def test_resume_refuses_other_tracks(clip, tmp_path: Path) -> None:
     frames, masks = clip
     dmt("track", frames, "-O", "tracker.seed=1", "-o", tmp_path / "t.npz", "-q")
     out = tmp_path / "out"
-    base = ["run", str(frames), "--masks", str(masks), "-o", str(out), *FAST,
-            "--checkpoint-every", "1"]  # fmt: skip
+    base = [
+        "run",
+        str(frames),
+        "--masks",
+        str(masks),
+        "-o",
+        str(out),
+        *FAST,
+        "--checkpoint-every",
+        "1",
+    ]
     assert CliRunner().invoke(cli, base).exit_code == 0
     result = CliRunner().invoke(cli, [*base, "--resume", "--tracks", str(tmp_path / "t.npz")])
     assert result.exit_code == 1 and "tracks:" in result.output, result.output

@@ -77,9 +77,16 @@ def test_the_reveal_picture(tmp_path: Path) -> None:
 def test_the_style_picture(tmp_path: Path) -> None:
     """The same strokes plain, in a palette at half opacity on a dark page, and with butt
     caps on a transparent page (PNG frames, shown over white)."""
-    looks = {"plain": {}, "palette": STYLED,
-             "butt": {"cap": "butt", "width_scale": 2.0, "background": "transparent",
-                      "colour": "#e4572e"}}  # fmt: skip
+    looks = {
+        "plain": {},
+        "palette": STYLED,
+        "butt": {
+            "cap": "butt",
+            "width_scale": 2.0,
+            "background": "transparent",
+            "colour": "#e4572e",
+        },
+    }
     tiles = []
     for name, options in looks.items():
         PngFramesExporter(PngFramesExporter.Options(**options)).export(bars(), tmp_path / name, 4)

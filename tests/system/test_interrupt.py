@@ -38,11 +38,26 @@ def test_a_real_sigterm_then_resume_gives_the_uninterrupted_result(tmp_path: Pat
     from dmt_core import SketchAnimation
 
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
-    common = [str(frames), "--masks", str(masks), "--iterations", "24", "--strokes", "3",
-              "--size", "32", "--checkpoint-every", "3", "--exporter", "dmt", "-q"]  # fmt: skip
+    common = [
+        str(frames),
+        "--masks",
+        str(masks),
+        "--iterations",
+        "24",
+        "--strokes",
+        "3",
+        "--size",
+        "32",
+        "--checkpoint-every",
+        "3",
+        "--exporter",
+        "dmt",
+        "-q",
+    ]
     base = [sys.executable, "-m", "dmt_cli", "run"]
-    whole = subprocess.run([*base, *common, "-o", str(tmp_path / "whole")], capture_output=True,
-                           text=True, timeout=600)  # fmt: skip
+    whole = subprocess.run(
+        [*base, *common, "-o", str(tmp_path / "whole")], capture_output=True, text=True, timeout=600
+    )
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "parts"
     process = reporting.start(["run", *common, "-o", str(out)])
@@ -57,8 +72,9 @@ def test_a_real_sigterm_then_resume_gives_the_uninterrupted_result(tmp_path: Pat
             process.kill()
     assert process.returncode == 1, f"not interrupted (rc {process.returncode}): {stderr}"
     assert "--resume" in stderr and "Traceback" not in stderr
-    resumed = subprocess.run([*base, *common, "-o", str(out), "--resume"], capture_output=True,
-                             text=True, timeout=600)  # fmt: skip
+    resumed = subprocess.run(
+        [*base, *common, "-o", str(out), "--resume"], capture_output=True, text=True, timeout=600
+    )
     assert resumed.returncode == 0, resumed.stderr
     a = SketchAnimation.load(tmp_path / "whole" / "animation.dmt")
     b = SketchAnimation.load(out / "animation.dmt")

@@ -192,8 +192,11 @@ class ArrayArchive:
         try:
             with self._zip.open(info) as stream:
                 version = np.lib.format.read_magic(stream)
-                reader = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                          else np.lib.format.read_array_header_2_0)  # fmt: skip
+                reader = (
+                    np.lib.format.read_array_header_1_0
+                    if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0
+                )
                 shape, _, dtype = reader(stream, max_header_size=HEADER_BYTES)
                 offset = stream.tell()
         except (zipfile.BadZipFile, OSError, EOFError, ValueError, RuntimeError) as error:

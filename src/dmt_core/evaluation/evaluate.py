@@ -319,12 +319,19 @@ def evaluate(
             for i in scored
         ]
         stage.advance()
-        shape = _shape(control_points[scored], animation.widths_at(times)[scored], masks,
-                       placed_masks, where, scored)  # fmt: skip
+        shape = _shape(
+            control_points[scored],
+            animation.widths_at(times)[scored],
+            masks,
+            placed_masks,
+            where,
+            scored,
+        )
         similarity = None
         if encoder is not None:
-            similarity = encoder_similarity(encoder, ink[scored], frames[scored], placed_masks,
-                                            scored, device)  # fmt: skip
+            similarity = encoder_similarity(
+                encoder, ink[scored], frames[scored], placed_masks, scored, device
+            )
         stage.advance()
     chamfers = [c for c, _ in fidelity if np.isfinite(c)]
     video_pixels = where.boxes[scored, 2] / where.size  # per canvas pixel, frame by frame

@@ -87,8 +87,9 @@ def popping_compensated(points: np.ndarray, positions: np.ndarray, visible: np.n
     check_shape(visible, (bound["T"], positions.shape[1]), "track visibility")
     jumps = []
     for t in range(bound["T"] - 1):
-        motion = _median_neighbour_motion(points[t].reshape(-1, 2), positions[t : t + 2],
-                                          visible[t] & visible[t + 1])  # fmt: skip
+        motion = _median_neighbour_motion(
+            points[t].reshape(-1, 2), positions[t : t + 2], visible[t] & visible[t + 1]
+        )
         if motion is None:
             continue
         off = np.linalg.norm(points[t + 1] - points[t] - motion.reshape(points[t].shape), axis=-1)
@@ -158,9 +159,13 @@ def compensated_flicker(ink: np.ndarray, positions: np.ndarray, visible: np.ndar
         if field is not None:
             source = grid - field.astype(np.float32)
             moved = cv2.remap(
-                ink[t].astype(np.float32), source[..., 0], source[..., 1], cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_CONSTANT, borderValue=1.0,
-            )  # fmt: skip
+                ink[t].astype(np.float32),
+                source[..., 0],
+                source[..., 1],
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=1.0,
+            )
         differences.append(np.abs(ink[t + 1] - moved).mean())
     return float(np.mean(differences))
 

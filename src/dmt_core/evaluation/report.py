@@ -207,10 +207,10 @@ def build_page(
         "video": [data_uri(f, "JPEG") for f in video_frames],
         "sketch": [data_uri((np.clip(i, 0, 1) * 255).astype(np.uint8)) for i in sketch_ink],
         "trajectories": np.round(trajectories, 2).transpose(1, 2, 0, 3).tolist(),  # (S, P, F, 2)
-        "masks": None if masks is None else [
-            data_uri(shown_mask(f, m), "JPEG") for f, m in zip(video_frames, masks, strict=True)
-        ],
-    }  # fmt: skip
+        "masks": None
+        if masks is None
+        else [data_uri(shown_mask(f, m), "JPEG") for f, m in zip(video_frames, masks, strict=True)],
+    }
     losses = (record or {}).get("losses", [])
     terms = list((record or {}).get("losses_used", []))
     config = (record or {}).get("config", {})

@@ -68,9 +68,16 @@ def write_report(
         encoder = get_plugin("encoder", DEFAULT_PLUGINS["encoder"])
         masker = None if masks is not None else _recorded_masker(record)
         evaluation = evaluate(
-            animation, video, rasterizer, encoder, masker, tracks, record, progress,
+            animation,
+            video,
+            rasterizer,
+            encoder,
+            masker,
+            tracks,
+            record,
+            progress,
             canvas_masks=masks,
-        )  # fmt: skip
+        )
     title = f"dmt report: {outdir.name}"
     page = build_page(animation, frames, ink, record, evaluation, title, masks, masker_name)
     with atomic_path(target, force=force) as temporary:

@@ -200,8 +200,9 @@ def _at(image: np.ndarray, points: np.ndarray) -> np.ndarray:
 def _sample(weighted: list[tuple[np.ndarray, np.ndarray]], u: float) -> tuple[np.ndarray, float]:
     """The polyline and the arc length along it at share ``u`` of all lines' weighted length
     (each point's weight (M,) applies to the segment after it)."""
-    totals = [np.concatenate([[0.0], np.cumsum(w[:-1] * np.diff(_arc(line)))])
-              for line, w in weighted]  # fmt: skip
+    totals = [
+        np.concatenate([[0.0], np.cumsum(w[:-1] * np.diff(_arc(line)))]) for line, w in weighted
+    ]
     ends = np.cumsum([t[-1] for t in totals])
     which = min(int(np.searchsorted(ends, u * ends[-1])), len(weighted) - 1)
     within = u * ends[-1] - (ends[which - 1] if which else 0.0)

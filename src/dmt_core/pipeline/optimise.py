@@ -231,9 +231,11 @@ class Optimisation:
             # Drawn from the loop's generator so that a resumed run sees the same views.
             seed = int(self.generator.integers(2**62))
             homographies = random_homographies(
-                self.views.views, (self.size, self.size), self.views,
+                self.views.views,
+                (self.size, self.size),
+                self.views,
                 torch.Generator().manual_seed(seed),
-            )  # fmt: skip
+            )
         chunk_size = self.config.chunk_frames
         for first in range(0, len(batch), chunk_size):
             chunk = batch[first : first + chunk_size]
@@ -333,9 +335,12 @@ class Optimisation:
         rate = self.optimiser.param_groups[0]["lr"]
         self._good = self._snapshot()  # with the halved rate, so failures in a row compound
         self.outcome.events.append(
-            {"iteration": self.iteration, "event": "non-finite loss or gradient",
-             "learning_rate": rate}
-        )  # fmt: skip
+            {
+                "iteration": self.iteration,
+                "event": "non-finite loss or gradient",
+                "learning_rate": rate,
+            }
+        )
         self._settled = self._settle()
         if self.failures < MAX_FAILED_STEPS:
             return True
@@ -360,9 +365,10 @@ class Optimisation:
             return
         with torch.no_grad():
             self.parameters[dots] = torch.as_tensor(
-                spares[used : used + len(dots)], dtype=self.parameters.dtype,
+                spares[used : used + len(dots)],
+                dtype=self.parameters.dtype,
                 device=self.parameters.device,
-            )  # fmt: skip
+            )
             momentum = self.optimiser.state[self.parameters].get("exp_avg")
             if momentum is not None:
                 momentum[dots] = 0
@@ -373,9 +379,15 @@ class Optimisation:
     def state(self) -> LoopState:
         """The loop's whole state between two iterations (what a checkpoint holds)."""
         return LoopState(
-            self.iteration, self.parameters, self.optimiser, self.generator, self.history,
-            self.outcome.events, self.failures, self.config.learning_rate,
-        )  # fmt: skip
+            self.iteration,
+            self.parameters,
+            self.optimiser,
+            self.generator,
+            self.history,
+            self.outcome.events,
+            self.failures,
+            self.config.learning_rate,
+        )
 
     def resume(self) -> None:
         """Continue from the checkpoint (refused if it was made with another identity)."""
@@ -397,8 +409,9 @@ class Optimisation:
     def run(self, progress: ProgressCallback | None = None) -> OptimisationResult:
         """Step until ``config.iterations`` are accepted or the loop gives up; each progress
         update's ``snapshot`` returns :meth:`current`."""
-        with ProgressStage(progress, "optimising", total=self.config.iterations,
-                           snapshot=self.current) as stage:  # fmt: skip
+        with ProgressStage(
+            progress, "optimising", total=self.config.iterations, snapshot=self.current
+        ) as stage:
             if self.iteration:
                 stage.advance(self.iteration)
             try:

@@ -301,9 +301,11 @@ def prepare(
         frame = np.where(masks[k][..., None], video.frame(int(index)), 255).astype(np.uint8)
         frames[k] = warp(frame, tuple(boxes[k]), size)
     canvas_masks = np.stack(
-        [warp(mask.astype(np.uint8), tuple(box), size, nearest=True) > 0
-         for mask, box in zip(masks, boxes, strict=True)]
-    )  # fmt: skip
+        [
+            warp(mask.astype(np.uint8), tuple(box), size, nearest=True) > 0
+            for mask, box in zip(masks, boxes, strict=True)
+        ]
+    )
     positions, visible = tracks_on_canvas(tracks, indices, boxes, size, video.size)
     visible &= on_object(positions, canvas_masks)
     canvas_tracks = Tracks(
@@ -315,5 +317,14 @@ def prepare(
         frame_step=config.stride,
         box=path.box() if path.is_fixed else tuple((x, y, s) for x, y, s in boxes.tolist()),
     )
-    return Canvas(frames, canvas_masks, canvas_tracks, fps, path, indices, frame_share,
-                  config.loop, tuple(problems))  # fmt: skip
+    return Canvas(
+        frames,
+        canvas_masks,
+        canvas_tracks,
+        fps,
+        path,
+        indices,
+        frame_share,
+        config.loop,
+        tuple(problems),
+    )

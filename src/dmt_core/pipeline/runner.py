@@ -130,17 +130,23 @@ def run(
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     output.mkdir(parents=True, exist_ok=True)
     watched = _showing_animations(progress, sketch_of)
-    result, basis = _optimise(problem, canvas, plugins, config, output, checkpoint_every,
-                              resume, watched)  # fmt: skip
+    result, basis = _optimise(
+        problem, canvas, plugins, config, output, checkpoint_every, resume, watched
+    )
     timings["optimise_s"] = sum(h["seconds"] for h in result.history)
     animation = _animation(result.coefficients, problem, canvas, config, video, plugins, basis)
     animation.save(output / ANIMATION_NAME, force=True)
     canvas.tracks.save(output / TRACKS_NAME, force=True)
     save_canvas_masks(output / MASKS_NAME, canvas.masks, plugins.masker.name)
     written = export_animation(
-        animation, plugins.exporters, export_targets, fps=fps_out, force=force or resume,
-        progress=progress, placement=placement,
-    )  # fmt: skip
+        animation,
+        plugins.exporters,
+        export_targets,
+        fps=fps_out,
+        force=force or resume,
+        progress=progress,
+        placement=placement,
+    )
     timings["total_s"] = time.perf_counter() - started
     record = run_record(config, plugins, problem, canvas, degree, result, timings)
     record["notes"] = notes
@@ -179,8 +185,16 @@ def initial_problem(
     motion = motion_heatmap(canvas.tracks, config.size)
     placed = between = None
     if config.initialisation == "shape":
-        found = shape_strokes(canvas.tracks, first, canvas.masks[0], motion, config.strokes,
-                              rng, config.motion_weight, (0.0, SPARE_SHIFT))  # fmt: skip
+        found = shape_strokes(
+            canvas.tracks,
+            first,
+            canvas.masks[0],
+            motion,
+            config.strokes,
+            rng,
+            config.motion_weight,
+            (0.0, SPARE_SHIFT),
+        )
         if found is not None:
             placed, between = found
     if placed is None:  # the paper's density, also where the first frame shows no shape
@@ -406,6 +420,11 @@ def run_selected(
     plugins = choices.plugins(config)  # run() validates them before anything else
     loaded = Tracks.load(tracks) if tracks is not None else None
     return run(
-        video, output, plugins, config, tracks=loaded, progress=progress,
+        video,
+        output,
+        plugins,
+        config,
+        tracks=loaded,
+        progress=progress,
         **settings.run_arguments(),
-    )  # fmt: skip
+    )

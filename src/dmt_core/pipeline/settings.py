@@ -65,9 +65,16 @@ CHECKPOINT_EVERY = 50
 #: where it computes. Any other setting makes the checkpoint another run's, which a resume
 #: refuses (:func:`dmt_core.pipeline.checkpoint.load_checkpoint`).
 RESUMABLE = frozenset(
-    {"iterations", "learning_rate", "weights", "chunk_frames", "cache_targets", "device",
-     "accept_masks"}
-)  # fmt: skip
+    {
+        "iterations",
+        "learning_rate",
+        "weights",
+        "chunk_frames",
+        "cache_targets",
+        "device",
+        "accept_masks",
+    }
+)
 
 
 #: A run stops before optimising where the mask checks flag over this share of its frames: the
@@ -399,8 +406,9 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             table, name, annotation = flags[key]
             _set(values.given, table, name, _value(key, value, annotation), annotation)
         else:
-            known = sorted({*PATH_OPTIONS, *RUN_TYPES, "option", "box", "point", *shorthands,
-                            *flags})  # fmt: skip
+            known = sorted(
+                {*PATH_OPTIONS, *RUN_TYPES, "option", "box", "point", *shorthands, *flags}
+            )
             raise OptionError(f"unknown dmt run option {raw_key!r}; options: {', '.join(known)}")
 
     for raw_key, value in options:

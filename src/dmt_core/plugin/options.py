@@ -50,9 +50,7 @@ def option(
         flag: the command-line name where a command derives options from the fields
             (default ``--field-name``).
     """
-    metadata = {
-        "help": help, "minimum": minimum, "maximum": maximum, "above": above, "flag": flag
-    }  # fmt: skip
+    metadata = {"help": help, "minimum": minimum, "maximum": maximum, "above": above, "flag": flag}
     if isinstance(default, list | set):
         raise TypeError("option defaults must be immutable (use a tuple)")
     if isinstance(default, dict):

@@ -56,8 +56,10 @@ class EncoderContract(PluginContract):
             direct, targets = instance.encode(images), instance.encode_targets(images)
         assert len(targets.layers) == len(direct.layers), "a different number of layers"
         pairs = [("embedding", direct.embedding, targets.embedding)]
-        pairs += [(f"layer {i}", a, b) for i, (a, b) in
-                  enumerate(zip(direct.layers, targets.layers, strict=True))]  # fmt: skip
+        pairs += [
+            (f"layer {i}", a, b)
+            for i, (a, b) in enumerate(zip(direct.layers, targets.layers, strict=True))
+        ]
         for what, a, b in pairs:
             assert a.shape == b.shape, f"{what}: encode {tuple(a.shape)}, targets {tuple(b.shape)}"
             gap = float((a - b).abs().max())

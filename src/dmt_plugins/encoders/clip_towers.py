@@ -231,8 +231,9 @@ class ClipResNet(torch.nn.Module):
             inplanes = planes * Bottleneck.expansion
             layer += [Bottleneck(inplanes, planes) for _ in range(1, blocks)]
             self.add_module(f"layer{stage}", torch.nn.Sequential(*layer))
-        self.attnpool = AttentionPool(config.image_size // 32, width * 32, config.heads,
-                                      config.embedding_dim)  # fmt: skip
+        self.attnpool = AttentionPool(
+            config.image_size // 32, width * 32, config.heads, config.embedding_dim
+        )
 
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """(B, 3, S, S) CLIP-normalised -> (embedding (B, D), *feature maps (B, C, h, w))."""

@@ -93,8 +93,12 @@ def within_budget(
             low = middle + 1
     LOG.info(
         "%s: %d bytes within the budget of %d at tolerance %g px, precision %d",
-        what, len(best.data), budget, best.tolerance, best.precision,
-    )  # fmt: skip
+        what,
+        len(best.data),
+        budget,
+        best.tolerance,
+        best.precision,
+    )
     return best
 
 
@@ -108,7 +112,8 @@ def write_within_budget(
     def write(tolerance: float, precision: int) -> bytes:
         return render(dataclasses.replace(options, tolerance=tolerance, precision=precision))
 
-    fitted = within_budget(write, options.max_bytes, options.tolerance, options.precision,
-                           Path(path).name)  # fmt: skip
+    fitted = within_budget(
+        write, options.max_bytes, options.tolerance, options.precision, Path(path).name
+    )
     with atomic_path(path) as temp:
         Path(temp).write_bytes(fitted.data)

@@ -49,8 +49,10 @@ class DotLottieExporter(DrawingExporter):
 
 def dotlottie_bytes(lottie: str) -> bytes:
     """The dotLottie archive of one Lottie document."""
-    members = {"manifest.json": json.dumps(manifest(), separators=(",", ":")),
-               f"a/{ANIMATION_ID}.json": lottie}  # fmt: skip
+    members = {
+        "manifest.json": json.dumps(manifest(), separators=(",", ":")),
+        f"a/{ANIMATION_ID}.json": lottie,
+    }
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
         for name, text in members.items():

@@ -202,8 +202,15 @@ def _stroke_group(
 
 def _background(colour: tuple[int, int, int], width: int, height: int, count: int) -> dict:
     """A solid layer of the page's colour under the strokes."""
-    return {"ty": 1, "nm": "background", "ind": 0, "sc": hex_colour(colour), "sw": width,
-            "sh": height, **_layer_timing(count)}  # fmt: skip
+    return {
+        "ty": 1,
+        "nm": "background",
+        "ind": 0,
+        "sc": hex_colour(colour),
+        "sw": width,
+        "sh": height,
+        **_layer_timing(count),
+    }
 
 
 def draw_on(reveal: Reveal, s: int) -> dict[str, Any]:

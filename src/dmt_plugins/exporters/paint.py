@@ -102,8 +102,9 @@ def _draw_stroke(draw, line: np.ndarray, radius: float, cap: str, join: str) -> 
         for k in range(1, len(line) - 1):
             v, before, after = line[k], normal[k - 1], normal[k]
             for sign in (1, -1):
-                draw.polygon([tuple(v), tuple(v + sign * before), tuple(v + sign * after)],
-                             fill=255)  # fmt: skip
+                draw.polygon(
+                    [tuple(v), tuple(v + sign * before), tuple(v + sign * after)], fill=255
+                )
     if cap == "round":
         for x, y in (line[0], line[-1]):
             draw.ellipse([x - radius, y - radius, x + radius, y + radius], fill=255)

@@ -76,8 +76,9 @@ def _lottie_easing(key: dict[str, Any]) -> Easing:
     def first(v: Any) -> float:
         return float(v[0] if isinstance(v, list) else v)
 
-    return Easing(first(key["o"]["x"]), first(key["o"]["y"]), first(key["i"]["x"]),
-                  first(key["i"]["y"]))  # fmt: skip
+    return Easing(
+        first(key["o"]["x"]), first(key["o"]["y"]), first(key["i"]["x"]), first(key["i"]["y"])
+    )
 
 
 def play_svg(path: Path, at: np.ndarray | None = None) -> Played:

@@ -38,8 +38,12 @@ MAX_BYTES = 64 * 1024
 #: items (merge paths, stars, gradient strokes, repeaters) and layer keys (effects, masks,
 #: time remapping) by their Lottie names.
 FORBIDDEN_LAYERS = {1: "a solid", 2: "an image", 5: "a text layer"}
-FORBIDDEN_SHAPES = {"mm": "merge paths", "sr": "a star", "gs": "a gradient stroke",
-                    "rp": "a repeater"}  # fmt: skip
+FORBIDDEN_SHAPES = {
+    "mm": "merge paths",
+    "sr": "a star",
+    "gs": "a gradient stroke",
+    "rp": "a repeater",
+}
 FORBIDDEN_KEYS = {"ef": "layer effects", "masksProperties": "masks", "tm": "time remapping"}
 
 
@@ -82,8 +86,10 @@ class StickerExporter(DrawingExporter):
     def export(self, animation: SketchAnimation, path: os.PathLike[str], fps: float) -> None:
         self.check(animation, fps)
         if not animation.loops:
-            LOG.warning("the animation does not loop (dmt run --loop): the sticker jumps "
-                        "each time it restarts")  # fmt: skip
+            LOG.warning(
+                "the animation does not loop (dmt run --loop): the sticker jumps "
+                "each time it restarts"
+            )
         sized = scaled(animation, STICKER_SIZE)
         warn_if_off_canvas(sized)
 
@@ -124,8 +130,11 @@ def warn_if_off_canvas(animation: SketchAnimation) -> None:
             beyond = max(-line.min() - 0.5, line.max() + 0.5 - side) + width / 2
             worst = max(worst, beyond)
     if worst > 0:
-        LOG.warning("strokes leave the sticker's canvas by up to %.1f px (Telegram asks that "
-                    "they stay inside)", worst)  # fmt: skip
+        LOG.warning(
+            "strokes leave the sticker's canvas by up to %.1f px (Telegram asks that "
+            "they stay inside)",
+            worst,
+        )
 
 
 def sticker_document(animation: SketchAnimation, options: StickerOptions) -> dict[str, Any]:
@@ -160,8 +169,11 @@ def sticker_problems(data: bytes) -> list[str]:
 
 def _layer_problems(layer: dict[str, Any]) -> list[str]:
     name = layer.get("nm", "?")
-    found = [f"layer {name!r}: {FORBIDDEN_LAYERS[layer['ty']]}"] if (
-        layer.get("ty") in FORBIDDEN_LAYERS) else []  # fmt: skip
+    found = (
+        [f"layer {name!r}: {FORBIDDEN_LAYERS[layer['ty']]}"]
+        if (layer.get("ty") in FORBIDDEN_LAYERS)
+        else []
+    )
     found += [f"layer {name!r}: {what}" for key, what in FORBIDDEN_KEYS.items() if key in layer]
     if layer.get("ddd") or layer.get("ao"):
         found.append(f"layer {name!r}: 3D or auto-orient")

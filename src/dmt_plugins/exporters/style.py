@@ -115,8 +115,14 @@ def style_of(animation: SketchAnimation, options: StyleOptions, lottie: bool = F
     else:
         palette = [parse_colour(part) for part in options.colour.split(",")]
         colours = np.array([palette[s % len(palette)] for s in range(strokes)], np.uint8)
-    return Style(colours, options.width_scale, options.opacity, options.cap, options.join,
-                 page_colour(options.background, lottie))  # fmt: skip
+    return Style(
+        colours,
+        options.width_scale,
+        options.opacity,
+        options.cap,
+        options.join,
+        page_colour(options.background, lottie),
+    )
 
 
 def video_colours(animation: SketchAnimation) -> np.ndarray:
@@ -147,6 +153,8 @@ def video_colours(animation: SketchAnimation) -> np.ndarray:
             xy = np.rint(polyline(stroke)).astype(int)
             inside = (xy[:, 0] >= 0) & (xy[:, 0] < width) & (xy[:, 1] >= 0) & (xy[:, 1] < height)
             samples[s].append(frame[xy[inside, 1], xy[inside, 0]])
-    colours = [np.median(np.concatenate(found), axis=0) if sum(map(len, found)) else (0, 0, 0)
-               for found in samples]  # fmt: skip
+    colours = [
+        np.median(np.concatenate(found), axis=0) if sum(map(len, found)) else (0, 0, 0)
+        for found in samples
+    ]
     return np.asarray(colours).round().astype(np.uint8)

@@ -200,22 +200,27 @@ class AnimatedSvgExporter(DrawingExporter):
         p = self.options.precision
         # Discrete timing shows the K frames; spline timing also eases into a loop's seam.
         points, widths = (
-            (sampled.points, sampled.widths) if self.options.tolerance == 0
+            (sampled.points, sampled.widths)
+            if self.options.tolerance == 0
             else sampled.through_seam()
-        )  # fmt: skip
+        )
         animated = {
             "d": (points[:, s] + 0.5, lambda v: svg_path(v, p)),
             "stroke-width": (widths[:, s, None, None], lambda v: number(v[0, 0], p)),
         }
         every = {key: [text(v) for v in exact] for key, (exact, text) in animated.items()}
-        lines = [f'<path {_identity(s, sampled, style)} d="{every["d"][0]}" '
-                 f'stroke-width="{every["stroke-width"][0]}">\n']  # fmt: skip
+        lines = [
+            f'<path {_identity(s, sampled, style)} d="{every["d"][0]}" '
+            f'stroke-width="{every["stroke-width"][0]}">\n'
+        ]
         for attribute, (exact, text) in animated.items():
             # A value that never changes needs no <animate> (tolerance 0 keeps every one).
             if len(set(every[attribute])) > 1 or self.options.tolerance == 0:
                 timing, values = self._timing(exact, every[attribute], text, sampled)
-                lines.append(f'<animate attributeName="{attribute}" {timing} '
-                             f"values={quoteattr(';'.join(values))}/>\n")  # fmt: skip
+                lines.append(
+                    f'<animate attributeName="{attribute}" {timing} '
+                    f"values={quoteattr(';'.join(values))}/>\n"
+                )
         lines.append("</path>\n")
         return lines
 
@@ -225,10 +230,13 @@ class AnimatedSvgExporter(DrawingExporter):
         count, duration = sampled.frames, f'dur="{number(sampled.frames / sampled.fps, 6)}s"'
         if self.options.tolerance == 0:
             times = ";".join(number(k / count, 6) for k in range(count))
-            return (f'{duration} repeatCount="indefinite" calcMode="discrete" '
-                    f'keyTimes="{times}"', every)  # fmt: skip
-        placed = fit_keyframes(exact, self.options.tolerance, Written(self.options.precision),
-                               bounded=True)  # fmt: skip
+            return (
+                f'{duration} repeatCount="indefinite" calcMode="discrete" keyTimes="{times}"',
+                every,
+            )
+        placed = fit_keyframes(
+            exact, self.options.tolerance, Written(self.options.precision), bounded=True
+        )
         values = [text(v) for v in placed.values]
         if sampled.loop:  # the last keyframe is frame K, time 1: the seam itself
             return _spline_timing(placed, count, duration, held=False), values

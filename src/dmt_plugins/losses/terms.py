@@ -71,9 +71,13 @@ class ConsistencyLoss(BaseLoss):
 
     def __call__(self, context: LossContext) -> torch.Tensor:
         needed = (
-            "control_points", "points_at", "track_positions", "track_visible", "frame_times",
+            "control_points",
+            "points_at",
+            "track_positions",
+            "track_visible",
+            "frame_times",
             "frame_indices",
-        )  # fmt: skip
+        )
         missing = [k for k in needed if getattr(context, k) is None]
         if missing:
             raise DmtError(f"the consistency loss needs the context's {', '.join(missing)}")

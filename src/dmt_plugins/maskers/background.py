@@ -27,10 +27,15 @@ PLAIN_SHARE = 0.9
 
 @dataclass(frozen=True)
 class BackgroundOptions:
-    tolerance: float = option(30.0, "colour distance from the background that is object",
-                              minimum=1, maximum=255)  # fmt: skip
-    border: float = option(0.04, "border ring whose median is the background colour, share "
-                           "of the short side", minimum=0.005, maximum=0.25)  # fmt: skip
+    tolerance: float = option(
+        30.0, "colour distance from the background that is object", minimum=1, maximum=255
+    )
+    border: float = option(
+        0.04,
+        "border ring whose median is the background colour, share of the short side",
+        minimum=0.005,
+        maximum=0.25,
+    )
 
 
 def border_pixels(frame: np.ndarray, border: float) -> np.ndarray:

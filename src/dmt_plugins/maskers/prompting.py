@@ -154,9 +154,13 @@ class Follower:
                         doubted.append(found.index)
                     stage.advance()
         if doubted:
-            LOG.info("the segmenter scored %d frames under %.2f (first %s); the last good "
-                     "prompt was used there", len(doubted), self.settings.min_score,
-                     sorted(doubted)[:5])  # fmt: skip
+            LOG.info(
+                "the segmenter scored %d frames under %.2f (first %s); the last good "
+                "prompt was used there",
+                len(doubted),
+                self.settings.min_score,
+                sorted(doubted)[:5],
+            )
         return result
 
     def chain(self, video: Video, mask: np.ndarray, start: int, end: int) -> Iterator[Followed]:

@@ -57,11 +57,16 @@ class PropagateOptions:
         0.06, "refinement band, a share of the object's size", minimum=0.01, maximum=0.5
     )
     iterations: int = option(3, "GrabCut iterations per frame", minimum=1, maximum=10)
-    reach: float = option(0.5, "how far a frame's mask may move to the keyframe's colours of "
-                          "the object, a share of its size (0: never)", minimum=0.0,
-                          maximum=2.0)  # fmt: skip
-    threshold: int = option(127, "grey level above which a keyframe pixel is on the object",
-                            minimum=0, maximum=254)  # fmt: skip
+    reach: float = option(
+        0.5,
+        "how far a frame's mask may move to the keyframe's colours of "
+        "the object, a share of its size (0: never)",
+        minimum=0.0,
+        maximum=2.0,
+    )
+    threshold: int = option(
+        127, "grey level above which a keyframe pixel is on the object", minimum=0, maximum=254
+    )
 
 
 class PropagatingMasker(BaseMasker):
@@ -197,8 +202,9 @@ def moved_mask(mask: np.ndarray, previous: np.ndarray, current: np.ndarray) -> n
     corners = object_points(grey0, mask)
     if len(corners) < 8:
         return mask
-    moved, found, _ = cv2.calcOpticalFlowPyrLK(grey0, grey1, corners, None, winSize=(21, 21),
-                                               maxLevel=4)  # fmt: skip
+    moved, found, _ = cv2.calcOpticalFlowPyrLK(
+        grey0, grey1, corners, None, winSize=(21, 21), maxLevel=4
+    )
     found = found.ravel().astype(bool)
     if found.sum() < 8:
         return mask

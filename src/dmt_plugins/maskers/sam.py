@@ -38,12 +38,15 @@ class SamOptions:
     folder: Path | None = option(
         None, "folder of keyframe masks named by frame number, e.g. 00000.png (--masks DIR)"
     )
-    points: int = option(DEFAULTS.points, "points spread inside a mask for each prompt",
-                         minimum=1, maximum=64)  # fmt: skip
-    min_score: float = option(DEFAULTS.min_score, "score under which the last good prompt is "
-                              "used", minimum=0, maximum=1)  # fmt: skip
-    threshold: int = option(127, "grey level above which a keyframe pixel is on the object",
-                            minimum=0, maximum=254)  # fmt: skip
+    points: int = option(
+        DEFAULTS.points, "points spread inside a mask for each prompt", minimum=1, maximum=64
+    )
+    min_score: float = option(
+        DEFAULTS.min_score, "score under which the last good prompt is used", minimum=0, maximum=1
+    )
+    threshold: int = option(
+        127, "grey level above which a keyframe pixel is on the object", minimum=0, maximum=254
+    )
     threads: int = option(0, "onnxruntime threads (0: its default)", minimum=0)
 
 

@@ -153,11 +153,13 @@ def check_contract(
     inputs, features = encoder.get_inputs(), encoder.get_outputs()
     shape = inputs[0].shape if len(inputs) == 1 else []
     if len(shape) != 4 or shape[1] != 3 or not isinstance(shape[2], int) or shape[2] != shape[3]:
-        raise PluginError(f"{where} must take one image (1, 3, S, S) with S fixed; it takes "
-                          f"{listed(inputs)}")  # fmt: skip
+        raise PluginError(
+            f"{where} must take one image (1, 3, S, S) with S fixed; it takes {listed(inputs)}"
+        )
     if not features or any(len(f.shape) != 4 for f in features):
-        raise PluginError(f"{where} must return feature maps (1, C, h, w); it returns "
-                          f"{listed(features)}")  # fmt: skip
+        raise PluginError(
+            f"{where} must return feature maps (1, C, h, w); it returns {listed(features)}"
+        )
     where = f"segmenter decoder {str(decoder_path)!r}"
     taken, returned = decoder.get_inputs(), decoder.get_outputs()
     expected = [4] * len(features) + [3, 2]
@@ -168,9 +170,13 @@ def check_contract(
         )
     for feature, declared in zip(features, taken, strict=False):
         if feature.shape != declared.shape:
-            raise PluginError(f"{where} takes {declared.name} {declared.shape}, but the encoder "
-                              f"returns {feature.name} {feature.shape}")  # fmt: skip
+            raise PluginError(
+                f"{where} takes {declared.name} {declared.shape}, but the encoder "
+                f"returns {feature.name} {feature.shape}"
+            )
     if len(returned) < 2 or len(returned[0].shape) != 4 or len(returned[1].shape) != 2:
-        raise PluginError(f"{where} must return mask logits (1, M, h, w) and scores (1, M); "
-                          f"it returns {listed(returned)}")  # fmt: skip
+        raise PluginError(
+            f"{where} must return mask logits (1, M, h, w) and scores (1, M); "
+            f"it returns {listed(returned)}"
+        )
     return shape[2], LABEL_TYPES[taken[-1].type]

@@ -176,8 +176,9 @@ def segmented_by_prompt(
     _, radius = _checked(selection, image)
     clicks = [*selection.on, *selection.off]
     labels = [ON] * len(selection.on) + [OFF] * len(selection.off)
-    prompt = Prompt(selection.box, np.array(clicks, np.float32).reshape(-1, 2),
-                    np.array(labels, np.int64))  # fmt: skip
+    prompt = Prompt(
+        selection.box, np.array(clicks, np.float32).reshape(-1, 2), np.array(labels, np.int64)
+    )
     logits, _ = segmenter.decode(segmenter.encode(image), prompt, (width, height))
     if not (logits > 0).any():
         raise InputError(

@@ -29,8 +29,12 @@ def tracks_bomb(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_reads_what_numpy_writes(tmp_path: Path) -> None:
-    arrays = {"a": np.arange(12, dtype=np.float32).reshape(3, 4), "b": np.array(True),
-              "c": np.zeros((0, 2)), "d": np.asfortranarray(np.eye(3))}  # fmt: skip
+    arrays = {
+        "a": np.arange(12, dtype=np.float32).reshape(3, 4),
+        "b": np.array(True),
+        "c": np.zeros((0, 2)),
+        "d": np.asfortranarray(np.eye(3)),
+    }
     for save in (np.savez, np.savez_compressed):
         save(tmp_path / "x.npz", **arrays)
         found = read_arrays(tmp_path / "x.npz", "x")
@@ -53,8 +57,11 @@ def test_the_limits_are_named(tmp_path: Path) -> None:
     huge = forged(
         tmp_path / "huge.npz", {"positions.npy": npy_header((100000, 10000, 2)) + bytes(16)}
     )
-    with pytest.raises(FormatError, match=r"declares 100000 x 10000 x 2 float32 \(7\.5 GiB\); dmt "
-                       r"accepts at most 2\.0 GiB per array"):  # fmt: skip
+    with pytest.raises(
+        FormatError,
+        match=r"declares 100000 x 10000 x 2 float32 \(7\.5 GiB\); dmt "
+        r"accepts at most 2\.0 GiB per array",
+    ):
         read_arrays(huge, "tracks file 'huge.npz'")
     total = tmp_path / "total.npz"
     np.savez(total, a=np.zeros(250, np.float32), b=np.zeros(250, np.float32))
@@ -72,8 +79,10 @@ def test_the_limits_are_named(tmp_path: Path) -> None:
 
 def test_headers_that_disagree_with_their_data(tmp_path: Path) -> None:
     short = forged(tmp_path / "short.npz", {"positions.npy": npy_header((1000, 100)) + bytes(10)})
-    expected = (r"declares 1000 x 100 float32 \(391 KiB\) but the archive holds 10 bytes "
-                r"for it: the file is truncated or inconsistent")  # fmt: skip
+    expected = (
+        r"declares 1000 x 100 float32 \(391 KiB\) but the archive holds 10 bytes "
+        r"for it: the file is truncated or inconsistent"
+    )
     with pytest.raises(FormatError, match=expected):
         read_arrays(short, "s")
     garbage = forged(tmp_path / "garbage.npz", {"positions.npy": b"\x93NUMPY\x01\x00" + bytes(40)})
@@ -123,8 +132,9 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
 def peak_kib(kind: str, path: Path) -> int:
-    done = subprocess.run([sys.executable, "-c", MEASURE, kind, str(path)], capture_output=True,
-                          text=True, check=True)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", MEASURE, kind, str(path)], capture_output=True, text=True, check=True
+    )
     return int(done.stdout.split()[-1])
 
 

@@ -34,14 +34,16 @@ ARRAYS = DTYPES.flatmap(
 )
 JSON = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
-    lambda inner: st.lists(inner, max_size=4)
-    | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4)
+    ),
     max_leaves=20,
-)  # fmt: skip
+)
 NUMBER_TEXT = st.one_of(
-    st.integers(-(10**15), 10**15).map(str), st.floats(allow_nan=True).map(str),
+    st.integers(-(10**15), 10**15).map(str),
+    st.floats(allow_nan=True).map(str),
     st.sampled_from(["", "nan", "inf", "-1", "1e300", "x", "true", "0"]),
-)  # fmt: skip
+)
 
 
 def twice(strategy: st.SearchStrategy, check: Callable[[object], None]):
@@ -58,7 +60,7 @@ def twice(strategy: st.SearchStrategy, check: Callable[[object], None]):
         def test(case: object) -> None:
             check(case)
 
-        return test  # fmt: skip
+        return test
 
     return build(SMALL), pytest.mark.fuzz(build(LARGE))
 

@@ -27,8 +27,9 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
 def mask_peak_kib(path: Path) -> int:
-    done = subprocess.run([sys.executable, "-c", MEASURE_MASK, str(path)], capture_output=True,
-                          text=True, check=True)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", MEASURE_MASK, str(path)], capture_output=True, text=True, check=True
+    )
     return int(done.stdout.split()[-1])
 
 
@@ -59,9 +60,12 @@ def forged_onnx(path: Path, dims: list[int], raw: bytes) -> Path:
 
     weight = TensorProto(name="w", data_type=TensorProto.FLOAT, dims=dims, raw_data=raw)
     graph = helper.make_graph(
-        [helper.make_node("Identity", ["w"], ["y"])], "g", [],
-        [helper.make_tensor_value_info("y", TensorProto.FLOAT, dims)], [weight],
-    )  # fmt: skip
+        [helper.make_node("Identity", ["w"], ["y"])],
+        "g",
+        [],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, dims)],
+        [weight],
+    )
     onnx.save(helper.make_model(graph), str(path))
     return path
 

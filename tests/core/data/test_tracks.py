@@ -22,8 +22,13 @@ def test_save_load_round_trip(tmp_path: Path) -> None:
     assert Tracks.load(path) == tracks
     with np.load(path, allow_pickle=False) as archive:
         assert sorted(archive.files) == [
-            "first_frame", "fps", "frame_step", "size", "tracks", "visible"
-        ]  # fmt: skip
+            "first_frame",
+            "fps",
+            "frame_step",
+            "size",
+            "tracks",
+            "visible",
+        ]
 
 
 def test_arrays_are_read_only_float32() -> None:

@@ -27,8 +27,14 @@ def test_onnx_external_data_only_from_beside_the_model(tmp_path: Path) -> None:
     model = onnx.load(str(source))
     beside = tmp_path / "beside"
     beside.mkdir()
-    onnx.save(model, str(beside / "model.onnx"), save_as_external_data=True,
-              all_tensors_to_one_file=True, location="weights.bin", size_threshold=0)  # fmt: skip
+    onnx.save(
+        model,
+        str(beside / "model.onnx"),
+        save_as_external_data=True,
+        all_tensors_to_one_file=True,
+        location="weights.bin",
+        size_threshold=0,
+    )
     assert (beside / "weights.bin").exists()
     cpu_session(beside / "model.onnx", "model")  # loads: its data is beside it
     OnnxGraph(beside / "model.onnx")

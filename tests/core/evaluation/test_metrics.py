@@ -178,10 +178,17 @@ def test_eval_tells_smooth_from_shaky(clip_and_animation: Path) -> None:
     smooth = evaluate_cli(clip_and_animation, "smooth", *extra)
     shaky = evaluate_cli(clip_and_animation, "shaky", *extra)
     assert set(smooth) >= {
-        "jitter", "jitter_p95", "popping", "popping_compensated", "flicker",
-        "flicker_compensated", "track_error",
-        "edge_chamfer", "edge_precision", "encoder_similarity",
-    }  # fmt: skip
+        "jitter",
+        "jitter_p95",
+        "popping",
+        "popping_compensated",
+        "flicker",
+        "flicker_compensated",
+        "track_error",
+        "edge_chamfer",
+        "edge_precision",
+        "encoder_similarity",
+    }
     assert smooth["frames"] == 8
     assert smooth["jitter"] < 0.05 and shaky["jitter"] > 2
     assert shaky["popping"] > smooth["popping"]

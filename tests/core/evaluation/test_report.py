@@ -28,8 +28,25 @@ def run_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     clip = tmp_path_factory.mktemp("clip")
     frames, masks = samples.write_demo_clip(clip, frames=8, size=96)
     out = clip / "out"
-    args = ["run", frames, "--masks", masks, "--fps", 8, "-o", out, "--iterations", 5,
-            "--strokes", 4, "--size", 64, "--exporter", "dmt", "-q"]  # fmt: skip
+    args = [
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "--fps",
+        8,
+        "-o",
+        out,
+        "--iterations",
+        5,
+        "--strokes",
+        4,
+        "--size",
+        64,
+        "--exporter",
+        "dmt",
+        "-q",
+    ]
     result = CliRunner().invoke(cli, [str(a) for a in args])
     assert result.exit_code == 0, result.output
     report = CliRunner().invoke(cli, ["report", str(out), "-q"])
@@ -77,10 +94,25 @@ def test_chromium_plays_the_chosen_frame_offline(run_folder: Path, tmp_path: Pat
     page = run_folder / "report.html"
     spec = tmp_path / "spec.json"
     shot = tmp_path / "shot.png"
-    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": page.as_uri(), "out": str(shot),
-                                "frame": frame, "width": 1200, "height": 900}))  # fmt: skip
-    done = subprocess.run(["node", str(WEB / "report.js"), str(spec)], capture_output=True,
-                          text=True, timeout=180, cwd=WEB)  # fmt: skip
+    spec.write_text(
+        json.dumps(
+            {
+                "chromium": CHROMIUM,
+                "url": page.as_uri(),
+                "out": str(shot),
+                "frame": frame,
+                "width": 1200,
+                "height": 900,
+            }
+        )
+    )
+    done = subprocess.run(
+        ["node", str(WEB / "report.js"), str(spec)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=WEB,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     state = json.loads(done.stdout.strip().splitlines()[-1])
     assert state["requests"] == [page.as_uri()]  # the page itself and nothing else

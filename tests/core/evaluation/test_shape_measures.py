@@ -52,8 +52,13 @@ def stick_figure() -> tuple[np.ndarray, np.ndarray]:
     middles."""
     import cv2
 
-    bones = [((100, 60), (100, 120)), ((100, 75), (65, 100)), ((100, 75), (135, 100)),
-             ((100, 120), (75, 170)), ((100, 120), (125, 170))]  # fmt: skip
+    bones = [
+        ((100, 60), (100, 120)),
+        ((100, 75), (65, 100)),
+        ((100, 75), (135, 100)),
+        ((100, 120), (75, 170)),
+        ((100, 120), (125, 170)),
+    ]
     mask = np.zeros((SIZE, SIZE), np.uint8)
     for a, b in bones:
         cv2.line(mask, a, b, 1, thickness=12)

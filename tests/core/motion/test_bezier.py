@@ -27,7 +27,8 @@ def test_torch_in_torch_out_with_gradients() -> None:
     u = torch.linspace(0, 1, 5, requires_grad=True)
     weights = cubic_weights(u)
     assert isinstance(weights, torch.Tensor) and weights.shape == (5, 4)
-    np.testing.assert_allclose(weights.detach().numpy(), cubic_weights(np.linspace(0, 1, 5)),
-                               atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        weights.detach().numpy(), cubic_weights(np.linspace(0, 1, 5)), atol=1e-6
+    )
     (weights[:, 1] * torch.arange(5.0)).sum().backward()
     assert u.grad is not None and torch.isfinite(u.grad).all()

@@ -35,8 +35,9 @@ def mapped(coefficients: np.ndarray, basis: str, path: CanvasPath, t: np.ndarray
     return np.stack([CanvasBox(boxes[k], SIZE).to_video(points[:, :, k]) for k in range(len(t))], 2)
 
 
-@pytest.mark.parametrize(("basis", "zoom"), [("bernstein", True), ("power", True),
-                                             ("bspline", False)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("basis", "zoom"), [("bernstein", True), ("power", True), ("bspline", False)]
+)
 def test_carried_strokes_are_the_canvas_points_moved_by_each_instants_box(
     basis: str, zoom: bool
 ) -> None:
@@ -56,8 +57,9 @@ def test_a_zooming_path_is_refused_for_b_splines_in_one_line() -> None:
 def test_a_fixed_path_is_one_box() -> None:
     path = CanvasPath.fixed((1.5, -2.0, 80.0))
     assert path.is_fixed and path.degree == 0 and path.box() == (1.5, -2.0, 80.0)
-    np.testing.assert_array_equal(path.boxes(np.linspace(0, 1, 5)), np.tile([1.5, -2.0, 80.0],
-                                                                            (5, 1)))  # fmt: skip
+    np.testing.assert_array_equal(
+        path.boxes(np.linspace(0, 1, 5)), np.tile([1.5, -2.0, 80.0], (5, 1))
+    )
     assert CanvasPath.from_record(path.record()) == path
     with pytest.raises(FormatError, match="a box per instant"):
         moving_path().box()
@@ -117,9 +119,26 @@ def followed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real run on the demo fish with --crop follow."""
     folder = tmp_path_factory.mktemp("follow")
     frames, masks = samples.write_demo_clip(folder / "clip", frames=12, size=96)
-    result = CliRunner().invoke(cli, ["run", str(frames), "--masks", str(masks), "--crop",
-                                      "follow", "--iterations", "4", "--size", "48", "--strokes",
-                                      "4", "-o", str(folder / "run"), "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "run",
+            str(frames),
+            "--masks",
+            str(masks),
+            "--crop",
+            "follow",
+            "--iterations",
+            "4",
+            "--size",
+            "48",
+            "--strokes",
+            "4",
+            "-o",
+            str(folder / "run"),
+            "-q",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "canvas: follows the object" in result.output
     return folder
@@ -145,9 +164,18 @@ def test_a_followed_run_round_trips_and_evaluates(followed: Path) -> None:
     assert again == animation
     tracks = Tracks.load(run / "tracks.npz")
     assert np.asarray(tracks.box).shape == (12, 3)
-    evaluated = CliRunner().invoke(cli, ["eval", str(run / "animation.dmt"), "--video",
-                                         str(followed / "clip" / "frames"), "--masks",
-                                         str(followed / "clip" / "masks"), "--json"])  # fmt: skip
+    evaluated = CliRunner().invoke(
+        cli,
+        [
+            "eval",
+            str(run / "animation.dmt"),
+            "--video",
+            str(followed / "clip" / "frames"),
+            "--masks",
+            str(followed / "clip" / "masks"),
+            "--json",
+        ],
+    )
     assert evaluated.exit_code == 0, evaluated.output
 
 
@@ -161,9 +189,21 @@ def test_keyframes_fit_the_combined_motion_within_their_tolerance(
 
     out = followed / f"placed{suffix}"
     exporter = "lottie" if suffix == ".json" else "svg"
-    result = CliRunner().invoke(cli, ["export", str(followed / "run" / "animation.dmt"),
-                                      "--exporter", exporter, "--placement", "video",
-                                      "-O", "exporter.tolerance=0.25", "-o", str(out)])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "export",
+            str(followed / "run" / "animation.dmt"),
+            "--exporter",
+            exporter,
+            "--placement",
+            "video",
+            "-O",
+            "exporter.tolerance=0.25",
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     animation = SketchAnimation.load(followed / "run" / "animation.dmt")
     path = CanvasPath.from_record(animation.metadata["canvas"]["path"])

@@ -62,9 +62,19 @@ def test_views_are_differentiable_and_checked() -> None:
 def test_run_with_views_is_deterministic_and_resumable(tmp_path: Path) -> None:
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
     common = [
-        str(frames), "--masks", str(masks), "--strokes", "3", "--size", "48", "-q",
-        "--augmentations", "2", "--checkpoint-every", "2",
-    ]  # fmt: skip
+        str(frames),
+        "--masks",
+        str(masks),
+        "--strokes",
+        "3",
+        "--size",
+        "48",
+        "-q",
+        "--augmentations",
+        "2",
+        "--checkpoint-every",
+        "2",
+    ]
 
     def run(name: str, iterations: int, *extra: str):
         args = ["run", *common, "-o", str(tmp_path / name), "--iterations", str(iterations)]

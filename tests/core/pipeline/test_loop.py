@@ -42,15 +42,17 @@ def test_the_periodic_basis_closes_with_its_velocity_and_sums_to_one(count: int)
     assert (values >= 0).all()
     assert torch.allclose(values[0], values[-1]) and torch.allclose(velocity[0], velocity[-1])
     h = 1e-6
-    numeric = (basis_matrix(t[1:-1] + h, count, "periodic")
-               - basis_matrix(t[1:-1] - h, count, "periodic")) / (2 * h)  # fmt: skip
+    numeric = (
+        basis_matrix(t[1:-1] + h, count, "periodic") - basis_matrix(t[1:-1] - h, count, "periodic")
+    ) / (2 * h)
     assert torch.allclose(numeric, velocity[1:-1], atol=1e-5)
 
 
 def test_a_periodic_fit_follows_a_loop_and_closes_exactly() -> None:
     t = torch.linspace(0, 1, 41, dtype=torch.float64)
-    circle = torch.stack([30 + 10 * torch.cos(2 * np.pi * t), 20 + 10 * torch.sin(2 * np.pi * t)],
-                         -1)  # fmt: skip
+    circle = torch.stack(
+        [30 + 10 * torch.cos(2 * np.pi * t), 20 + 10 * torch.sin(2 * np.pi * t)], -1
+    )
     for method in ("default", "interp"):
         coefficients = fit(t, circle[None], 10, method=method, basis="periodic")
         curve = torch.einsum("ti,nic->ntc", basis_matrix(t, 11, "periodic"), coefficients)
@@ -78,10 +80,12 @@ def test_the_cycle_is_the_latest_return_to_the_first_pose() -> None:
 
 @pytest.mark.parametrize(
     ("values", "message"),
-    [({"loop": True, "basis": "power"}, "loop needs the periodic basis"),
-     ({"loop": True, "crop": "follow"}, "a loop keeps one square canvas"),
-     ({"loop": True, "representation": "per-frame"}, "loop needs trajectories")],
-)  # fmt: skip
+    [
+        ({"loop": True, "basis": "power"}, "loop needs the periodic basis"),
+        ({"loop": True, "crop": "follow"}, "a loop keeps one square canvas"),
+        ({"loop": True, "representation": "per-frame"}, "loop needs trajectories"),
+    ],
+)
 def test_a_loop_refuses_what_cannot_loop(values: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         RunConfig(**values)
@@ -103,8 +107,20 @@ def looped_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     runs = {}
     for name, extra in (("loop", ["--loop"]), ("plain", [])):
         out = root / name
-        result = run("run", frames, "--masks", masks, "-o", out, *FAST, *extra,
-                     "--exporter", "lottie", "--exporter", "svg")  # fmt: skip
+        result = run(
+            "run",
+            frames,
+            "--masks",
+            masks,
+            "-o",
+            out,
+            *FAST,
+            *extra,
+            "--exporter",
+            "lottie",
+            "--exporter",
+            "svg",
+        )
         assert result.exit_code == 0, result.output
         runs[name] = out
     runs["frames"], runs["masks"] = frames, masks
@@ -113,8 +129,17 @@ def looped_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def seam_of(looped_runs: dict[str, Path], name: str) -> float:
     frames, masks = looped_runs["frames"], looped_runs["masks"]
-    result = run("eval", looped_runs[name] / "animation.dmt", "--video", frames, "--fps", 10,
-                 "--masks", masks, "--json")  # fmt: skip
+    result = run(
+        "eval",
+        looped_runs[name] / "animation.dmt",
+        "--video",
+        frames,
+        "--fps",
+        10,
+        "--masks",
+        masks,
+        "--json",
+    )
     assert result.exit_code == 0, result.output
     return json.loads(result.stdout)["seam_ratio"]
 
@@ -172,8 +197,11 @@ def test_players_loop_the_lottie_without_a_jump(looped_lottie, player: str) -> N
     path, animation = looped_lottie
     count = animation.num_frames_at(10)
     frames = tuple(range(count))
-    shown = (rlottie_frames(path, frames) if player == "rlottie"
-             else thorvg_frames(path, frames, animation.canvas_size))  # fmt: skip
+    shown = (
+        rlottie_frames(path, frames)
+        if player == "rlottie"
+        else thorvg_frames(path, frames, animation.canvas_size)
+    )
     sampled = sample(animation, 10)
     for k in (0, count - 1):
         truth = skia_frame(sampled.points[k], sampled.widths[k], animation.canvas_size)

@@ -41,8 +41,9 @@ def test_gradual_change_is_fine_and_sudden_or_missing_masks_are_not() -> None:
     assert mask_problems(squares(list(range(14, 21)))) == []  # approaching: 196 -> 400 px
     assert mask_problems(squares([8] * 5 + [12] * 5)) == [MaskProblem("jump", (5,))]
     assert mask_problems(squares([10, 10, 0, 0, 10, 30])) == [
-        MaskProblem("empty", (2, 3)), MaskProblem("grow", (5,))
-    ]  # fmt: skip
+        MaskProblem("empty", (2, 3)),
+        MaskProblem("grow", (5,)),
+    ]
     assert mask_problems(squares([0, 0])) == [] and mask_problems(squares([10])) == []
 
 
@@ -84,8 +85,18 @@ def test_dmt_track_warns_where_the_masks_lose_the_tracks(tmp_path: Path) -> None
     for path in sorted(truth.iterdir()):
         cv2.imwrite(str(stale / path.name), first)  # the masks stop following the fish
     for masks, warned in ((stale, True), (truth, False)):
-        result = CliRunner().invoke(cli, ["track", str(frames), "--masks", str(masks), "-o",
-                                          str(tmp_path / f"{masks.name}.npz"), "-q"])  # fmt: skip
+        result = CliRunner().invoke(
+            cli,
+            [
+                "track",
+                str(frames),
+                "--masks",
+                str(masks),
+                "-o",
+                str(tmp_path / f"{masks.name}.npz"),
+                "-q",
+            ],
+        )
         assert result.exit_code == 0, result.output
         said = "warning: masks hold under 50% of the object's point tracks in frames"
         assert (said in result.output) == warned, result.output
@@ -101,13 +112,15 @@ def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
         if t >= 5:  # the last three frames' masks lose most of the fish
             mask = cv2.erode(mask, np.ones((9, 9), np.uint8))
         cv2.imwrite(str(shrinking / path.name), mask)
-    result = CliRunner().invoke(cli, ["mask", str(frames), "--masks", str(shrinking), "-o",
-                                      str(tmp_path / "m"), "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["mask", str(frames), "--masks", str(shrinking), "-o", str(tmp_path / "m"), "-q"]
+    )
     assert result.exit_code == 0, result.output
     assert "warning: masks shrink to under 0.5x the area around them in frames 5-7" in result.output
     preview = tmp_path / "masks.mp4"
-    chosen = CliRunner().invoke(cli, ["mask", str(frames), "-o", str(tmp_path / "auto"),
-                                      "--preview", str(preview), "-q"])  # fmt: skip
+    chosen = CliRunner().invoke(
+        cli, ["mask", str(frames), "-o", str(tmp_path / "auto"), "--preview", str(preview), "-q"]
+    )
     assert chosen.exit_code == 0, chosen.output
     assert "masks (auto)" in chosen.output and len(list((tmp_path / "auto").iterdir())) == 8
     video = cv2.VideoCapture(str(preview))
@@ -138,8 +151,21 @@ def test_a_run_on_masks_wrong_in_most_frames_stops_before_optimising(tmp_path: P
         mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         cv2.imwrite(str(gappy / path.name), mask * (t in (0, 4, 7)))
     out = tmp_path / "run"
-    args = ["run", str(frames), "--masks", str(gappy), "-o", str(out), "--iterations", "2",
-            "--strokes", "4", "--size", "64", "-q"]  # fmt: skip
+    args = [
+        "run",
+        str(frames),
+        "--masks",
+        str(gappy),
+        "-o",
+        str(out),
+        "--iterations",
+        "2",
+        "--strokes",
+        "4",
+        "--size",
+        "64",
+        "-q",
+    ]
     refused = CliRunner().invoke(cli, args)
     assert refused.exit_code != 0 and not out.exists(), refused.output
     said = refused.output.strip().splitlines()[-1]

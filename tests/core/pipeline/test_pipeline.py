@@ -54,8 +54,19 @@ def test_run_writes_every_output(clip, tmp_path: Path) -> None:
 
 def test_zero_iterations_say_the_sketch_is_not_optimised(clip, tmp_path: Path) -> None:
     frames, masks = clip
-    result = run("run", frames, "--masks", masks, "-o", tmp_path / "out", *FAST,
-                 "--iterations", "0", "--exporter", "dmt")  # fmt: skip
+    result = run(
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "-o",
+        tmp_path / "out",
+        *FAST,
+        "--iterations",
+        "0",
+        "--exporter",
+        "dmt",
+    )
     assert result.exit_code == 0, result.output
     assert "not optimised (0 iterations)" in result.output and "nan" not in result.output
 
@@ -79,8 +90,20 @@ def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> N
     hits = {}
     for name, switch in (("kept", "--cache-targets"), ("again", "--no-cache-targets")):
         # 12 one-frame iterations on 8 frames: some frame is drawn twice, a hit for the cache.
-        result = run("run", frames, "--masks", masks, "-o", tmp_path / name, *FAST, switch,
-                     "--iterations", "12", "--exporter", "dmt")  # fmt: skip
+        result = run(
+            "run",
+            frames,
+            "--masks",
+            masks,
+            "-o",
+            tmp_path / name,
+            *FAST,
+            switch,
+            "--iterations",
+            "12",
+            "--exporter",
+            "dmt",
+        )
         assert result.exit_code == 0, result.output
         losses = json.loads((tmp_path / name / "run.json").read_text())["losses"]
         hits[name] = sum(record["cached_frames"] for record in losses)
@@ -357,8 +380,7 @@ def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) ->
             shots.append(update.snapshot())
 
     given = {"run": {"iterations": 6, "strokes": 5, "size": 64, "fps": 8}}
-    run_selected(frames, tmp_path / "out", Choices.from_values(given), masks=masks,
-                 progress=watch)  # fmt: skip
+    run_selected(frames, tmp_path / "out", Choices.from_values(given), masks=masks, progress=watch)
     final = SketchAnimation.load(tmp_path / "out" / "animation.dmt")
     assert len(shots) >= 6 and all(isinstance(s, SketchAnimation) for s in shots)
     assert shots[0].coefficients.shape == final.coefficients.shape
@@ -394,19 +416,28 @@ def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     frames = np.full((4, 32, 32, 3), 255, np.uint8)
     frames[:, 8:24, 8:24] = 0
     coefficients = np.zeros((2, 4, 2, 2))  # 2 strokes, 4 control points, degree 1
-    coefficients[1] = [[[4, 4], [4, 4]], [[12, 4], [12, 4]], [[20, 4], [20, 4]],
-                       [[28, 4], [28, 4]]]  # fmt: skip  # a line along the top
+    coefficients[1] = [
+        [[4, 4], [4, 4]],
+        [[12, 4], [12, 4]],
+        [[20, 4], [20, 4]],
+        [[28, 4], [28, 4]],
+    ]  # a line along the top
     coefficients[0] = 16.0  # stroke 0: every control point at (16, 16), a dot
     spare = np.zeros((1, 4, 2, 2))
     spare[0, :, :, 0] = np.array([6.0, 12, 18, 26])[:, None]
     spare[0, :, :, 1] = 26.0  # a line along the bottom
     problem = Problem(
-        coefficients=coefficients, widths=np.full((4, 2), 1.0), frames=frames,
-        track_positions=np.zeros((4, 0, 2)), track_visible=np.zeros((4, 0), bool),
-        rasterizer=get_plugin("rasterizer", "soft"), encoder=get_plugin("encoder", "kornia"),
-        losses={"geometric": get_plugin("loss", "geometric")}, weights={"geometric": 1.0},
+        coefficients=coefficients,
+        widths=np.full((4, 2), 1.0),
+        frames=frames,
+        track_positions=np.zeros((4, 0, 2)),
+        track_visible=np.zeros((4, 0), bool),
+        rasterizer=get_plugin("rasterizer", "soft"),
+        encoder=get_plugin("encoder", "kornia"),
+        losses={"geometric": get_plugin("loss", "geometric")},
+        weights={"geometric": 1.0},
         spares=spare,
-    )  # fmt: skip
+    )
     config = RunConfig(iterations=3, size=32, learning_rate=1e-6, basis="bernstein", seed=0)
     loop = Optimisation(problem, config)
     result = loop.run()

@@ -30,9 +30,14 @@ def recorded(animation: SketchAnimation, **canvas: object) -> SketchAnimation:
     """``animation`` with a record of where its canvas lies in a 200 x 120 video."""
     record = {"video_indices": list(range(8)), "box": list(BOX), "video_size": list(VIDEO_SIZE)}
     return SketchAnimation(
-        animation.coefficients, animation.widths, animation.canvas_size, animation.duration,
-        animation.fps, animation.basis, {"canvas": {**record, **canvas}},
-    )  # fmt: skip
+        animation.coefficients,
+        animation.widths,
+        animation.canvas_size,
+        animation.duration,
+        animation.fps,
+        animation.basis,
+        {"canvas": {**record, **canvas}},
+    )
 
 
 @pytest.mark.parametrize("basis", ["bernstein", "power", "bspline"])
@@ -43,9 +48,10 @@ def test_placed_points_are_the_canvas_points_mapped_to_the_video(basis: str) -> 
     where = CanvasBox(BOX, 64)
     times = np.linspace(0, 1, 11)
     np.testing.assert_allclose(
-        placed.control_points(times), where.to_video(animation.control_points(times)),
+        placed.control_points(times),
+        where.to_video(animation.control_points(times)),
         atol=1e-3,
-    )  # fmt: skip
+    )
     np.testing.assert_allclose(
         placed.widths_at(times), animation.widths_at(times) * 160 / 64, rtol=1e-6
     )
@@ -111,18 +117,55 @@ def wide_clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, np.
 def test_overlay_strokes_lie_on_the_object(wide_clip, tmp_path: Path) -> None:
     frames, masks, regions = wide_clip
     out = tmp_path / "out"
-    result = CliRunner().invoke(cli, [str(a) for a in (
-        "run", frames, "--masks", masks, "--fps", 8, "-o", out, "--iterations", 20,
-        "--strokes", 8, "--size", 64, "-q", "--exporter", "overlay", "--exporter", "svg",
-        "-O", "exporter.overlay.fade=0",
-    )])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            str(a)
+            for a in (
+                "run",
+                frames,
+                "--masks",
+                masks,
+                "--fps",
+                8,
+                "-o",
+                out,
+                "--iterations",
+                20,
+                "--strokes",
+                8,
+                "--size",
+                64,
+                "-q",
+                "--exporter",
+                "overlay",
+                "--exporter",
+                "svg",
+                "-O",
+                "exporter.overlay.fade=0",
+            )
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert json.loads((out / "run.json").read_text())["placement"] == "crop"
     assert 'viewBox="0 0 64 64"' in (out / "sketch.svg").read_text()
     placed = tmp_path / "placed.svg"
-    result = CliRunner().invoke(cli, [str(a) for a in (
-        "export", out / "animation.dmt", "--exporter", "svg", "--placement", "video", "-o", placed
-    )])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            str(a)
+            for a in (
+                "export",
+                out / "animation.dmt",
+                "--exporter",
+                "svg",
+                "--placement",
+                "video",
+                "-o",
+                placed,
+            )
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert 'viewBox="0 0 160 96"' in placed.read_text()
     reader = cv2.VideoCapture(str(out / "sketch-overlay.mp4"))

@@ -74,8 +74,12 @@ def test_a_nan_step_is_undone_and_retried_with_a_smaller_step(clip: Path, tmp_pa
 
 def test_repeated_failures_stop_with_the_last_good_state_saved(clip: Path, tmp_path: Path):
     out = tmp_path / "out"
-    good_run = run(Video.open(clip), tmp_path / "good", plugins(PoisonedLoss(), clip),
-                   RunConfig(**{**CONFIG.as_dict(), "iterations": 3}))  # fmt: skip
+    good_run = run(
+        Video.open(clip),
+        tmp_path / "good",
+        plugins(PoisonedLoss(), clip),
+        RunConfig(**{**CONFIG.as_dict(), "iterations": 3}),
+    )
     with pytest.raises(OptimisationStopped, match="non-finite steps in a row at iteration 3"):
         run(Video.open(clip), out, plugins(PoisonedLoss(after=6), clip), CONFIG)
     record = json.loads((out / "run.json").read_text())
@@ -99,8 +103,21 @@ def test_the_cli_says_what_happened(clip: Path, tmp_path: Path, monkeypatch) -> 
         terms.GeometricLoss, "__call__", lambda self, context: original(self, context) * np.nan
     )
     out = tmp_path / "out"
-    args = ["run", str(clip), "-o", str(out), "--iterations", "3", "--strokes", "2",
-            "--size", "32", "-q", "--exporter", "dmt"]  # fmt: skip
+    args = [
+        "run",
+        str(clip),
+        "-o",
+        str(out),
+        "--iterations",
+        "3",
+        "--strokes",
+        "2",
+        "--size",
+        "32",
+        "-q",
+        "--exporter",
+        "dmt",
+    ]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1, result.output
     assert "optimisation stopped" in result.output and "--lr" in result.output
@@ -114,11 +131,20 @@ def test_a_resumed_run_takes_a_new_learning_rate_and_keeps_its_lowering(clip: Pa
     # Halved once at iteration 2 (1.0 -> 0.5); resumed at twice the rate, the step is 2 x 0.5,
     # and a failure in the resumed run halves that again.
     again = RunConfig(**{**CONFIG.as_dict(), "learning_rate": 2.0})
-    result = run(Video.open(clip), out, plugins(PoisonedLoss(bad={0}), clip), again,
-                 resume=True, force=True)  # fmt: skip
+    result = run(
+        Video.open(clip), out, plugins(PoisonedLoss(bad={0}), clip), again, resume=True, force=True
+    )
     assert result.record["events"][-1] == {
-        "iteration": 4, "event": "non-finite loss or gradient", "learning_rate": 0.5
-    }  # fmt: skip
+        "iteration": 4,
+        "event": "non-finite loss or gradient",
+        "learning_rate": 0.5,
+    }
     with pytest.raises(DmtError, match=r"made otherwise \(config.strokes: 3 -> 4\)"):
-        run(Video.open(clip), out, plugins(PoisonedLoss(), clip),
-            RunConfig(**{**CONFIG.as_dict(), "strokes": 4}), resume=True, force=True)  # fmt: skip
+        run(
+            Video.open(clip),
+            out,
+            plugins(PoisonedLoss(), clip),
+            RunConfig(**{**CONFIG.as_dict(), "strokes": 4}),
+            resume=True,
+            force=True,
+        )

@@ -17,17 +17,23 @@ from dmt_core.pipeline.settings import OutputSettings, RunConfig, resolve_device
 
 def test_select_from_plain_values() -> None:
     chosen = select(
-        {"tracker": {"name": "flow"}, "exporter": {"names": ["dmt", "svg"]},
-         "run": {"strokes": "8"}, "output": {"placement": "video"}},
+        {
+            "tracker": {"name": "flow"},
+            "exporter": {"names": ["dmt", "svg"]},
+            "run": {"strokes": "8"},
+            "output": {"placement": "video"},
+        },
         {"tracker": {"name": "lk", "points": 99}, "run": {"strokes": 4, "seed": 3}},
-    )  # fmt: skip
+    )
     assert chosen.plugins.tracker.name == "flow"  # given wins; lk's points stay with lk
     assert [e.name for e in chosen.plugins.exporters] == ["dmt", "svg"]
     assert (chosen.config.strokes, chosen.config.seed) == (8, 3)
     assert chosen.output == OutputSettings(placement="video")
     assert chosen.plugins.masker.name == "auto" and set(chosen.plugins.losses) == {
-        "semantic", "geometric", "consistency",
-    }  # fmt: skip
+        "semantic",
+        "geometric",
+        "consistency",
+    }
 
 
 def test_select_refuses_what_it_does_not_know() -> None:
@@ -109,12 +115,22 @@ def test_shorthand_flags_mean_the_same_on_the_command_line_and_in_a_manifest() -
     from dmt_cli.run_cmd import run_command, selected
     from dmt_core.pipeline.settings import run_values
 
-    words = ["--weight", "semantic=2", "--no-consistency", "--motion-weight", "0.5",
-             "--no-motion-map"]  # fmt: skip
+    words = [
+        "--weight",
+        "semantic=2",
+        "--no-consistency",
+        "--motion-weight",
+        "0.5",
+        "--no-motion-map",
+    ]
     context = run_command.make_context("run", ["VIDEO", "-o", "OUT", *words])
     from_cli = selected(dict(context.params)).run_config()
-    manifest = [("weight", ["semantic=2"]), ("no-consistency", True), ("motion-weight", 0.5),
-                ("no-motion-map", True)]  # fmt: skip
+    manifest = [
+        ("weight", ["semantic=2"]),
+        ("no-consistency", True),
+        ("motion-weight", 0.5),
+        ("no-motion-map", True),
+    ]
     from_manifest = RunConfig.from_values(run_values(manifest).given["run"])
     for config in (from_cli, from_manifest):
         assert config.weights["consistency"] == 0 and config.weights["semantic"] == 2
@@ -152,7 +168,8 @@ def test_a_run_constructs_its_settings_once(tmp_path: Path, monkeypatch) -> None
     monkeypatch.setattr(OutputSettings, "__init__", counted)
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=48)
     small = ["--iterations", "2", "--strokes", "3", "--size", "32", "--exporter", "dmt", "-q"]
-    done = CliRunner().invoke(cli, ["run", str(frames), "--masks", str(masks), "-o",
-                                    str(tmp_path / "out"), *small])  # fmt: skip
+    done = CliRunner().invoke(
+        cli, ["run", str(frames), "--masks", str(masks), "-o", str(tmp_path / "out"), *small]
+    )
     assert done.exit_code == 0, done.output
     assert sorted(built) == ["output", "run", "run"]

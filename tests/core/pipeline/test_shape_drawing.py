@@ -82,8 +82,11 @@ def test_strokes_spread_along_the_outline_and_follow_their_tracks() -> None:
     assert len(np.unique(np.floor((angles + np.pi) / (np.pi / 2)))) == 4  # all four quadrants
     coefficients = initial_coefficients(tracks, chosen, offsets, 2, "bernstein")
     # Each control point moves with its own track: 1 px right a frame, exactly.
-    np.testing.assert_allclose(coefficients[..., -1, :] - coefficients[..., 0, :],
-                               np.broadcast_to([2.0, 0.0], (8, 4, 2)), atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        coefficients[..., -1, :] - coefficients[..., 0, :],
+        np.broadcast_to([2.0, 0.0], (8, 4, 2)),
+        atol=1e-6,
+    )
 
 
 def comb() -> np.ndarray:
@@ -128,9 +131,12 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 @pytest.mark.parametrize(
     ("args", "targets"),
-    [((), "drawings"), (("--targets", "frames"), "frames"),
-     (("--init", "density", "--targets", "drawings"), "drawings")],
-)  # fmt: skip
+    [
+        ((), "drawings"),
+        (("--targets", "frames"), "frames"),
+        (("--init", "density", "--targets", "drawings"), "drawings"),
+    ],
+)
 def test_run_records_its_targets(clip, tmp_path: Path, args: tuple, targets: str) -> None:
     frames, masks = clip
     out = tmp_path / "out"

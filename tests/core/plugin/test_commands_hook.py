@@ -45,8 +45,13 @@ def hello():
 
 
 def install(site: Path) -> None:
-    make_distribution(site, "tmpdist-cmd", "1.0", {"cmds": "tmpdist_cmd"},
-                      {"tmpdist_cmd": COMMANDS, "tmpdist_cmd_heavy": HEAVY})  # fmt: skip
+    make_distribution(
+        site,
+        "tmpdist-cmd",
+        "1.0",
+        {"cmds": "tmpdist_cmd"},
+        {"tmpdist_cmd": COMMANDS, "tmpdist_cmd_heavy": HEAVY},
+    )
 
 
 def test_plugin_commands_join_the_group(site: Path) -> None:
@@ -74,8 +79,13 @@ def test_a_plugin_cannot_replace_a_builtin_command(site: Path) -> None:
     source = COMMANDS.replace("def shout(word)", "def run(word)").replace(
         "register(shout)", "register(run)"
     )
-    make_distribution(site, "tmpdist-cmd", "1.0", {"cmds": "tmpdist_cmd"},
-                      {"tmpdist_cmd": source, "tmpdist_cmd_heavy": HEAVY})  # fmt: skip
+    make_distribution(
+        site,
+        "tmpdist-cmd",
+        "1.0",
+        {"cmds": "tmpdist_cmd"},
+        {"tmpdist_cmd": source, "tmpdist_cmd_heavy": HEAVY},
+    )
     result = CliRunner().invoke(cli, ["run", "--help"])
     assert "Turn VIDEO" in result.output  # still the builtin
     listing = CliRunner().invoke(cli, ["plugins", "--type", "command", "--json"])

@@ -113,8 +113,9 @@ def test_a_mapping_from_a_repeated_flag_is_its_pairs_in_order() -> None:
     flag's values, not joined into one string to be split again; later pairs win."""
     from dmt_core.pipeline.settings import RunConfig
 
-    config = RunConfig.from_values({"weights": ["geometric=2", "semantic=0,consistency=1",
-                                                "geometric=3"]})  # fmt: skip
+    config = RunConfig.from_values(
+        {"weights": ["geometric=2", "semantic=0,consistency=1", "geometric=3"]}
+    )
     assert (config.weights["geometric"], config.weights["semantic"]) == (3.0, 0.0)
     assert config.weights["consistency"] == 1.0
     with pytest.raises(OptionError, match="is not a table of KEY=VALUE"):

@@ -162,10 +162,16 @@ def dmt_register_exporters(register):
     register("tmpdist_once_nameless:Exporter", name="nameless", summary="writes the word ok")
 """
     make_distribution(
-        site, "tmpdist-once", "1.0", {"once": "tmpdist_once"},
-        {"tmpdist_once": hook, "tmpdist_once_impl": exporter_module("once"),
-         "tmpdist_once_nameless": nameless},
-    )  # fmt: skip
+        site,
+        "tmpdist-once",
+        "1.0",
+        {"once": "tmpdist_once"},
+        {
+            "tmpdist_once": hook,
+            "tmpdist_once_impl": exporter_module("once"),
+            "tmpdist_once_nameless": nameless,
+        },
+    )
     registry = Registry()
     cls = registry.plugin_class("exporter", "once")
     assert (cls.name, cls.summary) == ("once", "writes the word ok")
@@ -291,8 +297,11 @@ print(json.dumps(found))
 """
     result = subprocess.run(
         [sys.executable, "-c", script, json.dumps(sorted(expected))],
-        capture_output=True, text=True, timeout=300, check=True,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     assert json.loads(result.stdout) == expected
 
 

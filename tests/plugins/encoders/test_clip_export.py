@@ -64,12 +64,19 @@ def test_matches_an_independent_vit_with_torch_attention() -> None:
     into CLIP's: same embedding, so the attention written out here is the standard one."""
     reference = TinyClipVisual().eval()
     renames = {
-        "conv.": "conv1.", "cls": "class_embedding", "position": "positional_embedding",
-        "pre.": "ln_pre.", "post.": "ln_post.", "projection": "proj",
+        "conv.": "conv1.",
+        "cls": "class_embedding",
+        "position": "positional_embedding",
+        "pre.": "ln_pre.",
+        "post.": "ln_post.",
+        "projection": "proj",
         "blocks.": "transformer.resblocks.",
-        ".norm1.": ".ln_1.", ".norm2.": ".ln_2.", ".attention.": ".attn.", ".mlp.0.": ".mlp.c_fc.",
+        ".norm1.": ".ln_1.",
+        ".norm2.": ".ln_2.",
+        ".attention.": ".attn.",
+        ".mlp.0.": ".mlp.c_fc.",
         ".mlp.2.": ".mlp.c_proj.",
-    }  # fmt: skip
+    }
     state = {}
     for key, value in reference.state_dict().items():
         for old, new in renames.items():
@@ -128,8 +135,12 @@ def test_chosen_blocks_and_existing_output(weights: Path, tmp_path: Path) -> Non
         (lambda p: torch.save({"fc.weight": torch.zeros(2, 2)}, p), [], 1, "no CLIP visual tower"),
         (
             lambda p: torch.save(
-                {"visual.conv1.weight": torch.zeros(8, 3, 3, 3),
-                 "visual.attnpool.c_proj.weight": torch.zeros(2, 2)}, p),
+                {
+                    "visual.conv1.weight": torch.zeros(8, 3, 3, 3),
+                    "visual.attnpool.c_proj.weight": torch.zeros(2, 2),
+                },
+                p,
+            ),
             [],
             1,
             "not a CLIP ResNet tower",
@@ -154,9 +165,17 @@ def test_chosen_blocks_and_existing_output(weights: Path, tmp_path: Path) -> Non
             "do not divide",
         ),
     ],
-    ids=["missing", "garbage", "not-clip", "resnet", "not-tensors", "block-range", "blocks",
-         "heads"],
-)  # fmt: skip
+    ids=[
+        "missing",
+        "garbage",
+        "not-clip",
+        "resnet",
+        "not-tensors",
+        "block-range",
+        "blocks",
+        "heads",
+    ],
+)
 def test_bad_weights_get_one_line_errors(tmp_path: Path, make, args, code, message) -> None:
     path = tmp_path / "weights.bin"
     if make is not None:
@@ -173,8 +192,9 @@ def test_bad_weights_get_one_line_errors(tmp_path: Path, make, args, code, messa
 
 def random_resnet() -> ClipResNet:
     torch.manual_seed(1)
-    config = ClipResNetConfig(width=8, layers=(1, 2, 1, 1), image_size=64, embedding_dim=16,
-                              heads=4)  # fmt: skip
+    config = ClipResNetConfig(
+        width=8, layers=(1, 2, 1, 1), image_size=64, embedding_dim=16, heads=4
+    )
     model = ClipResNet(config)
     with torch.no_grad():
         for name, parameter in model.named_parameters():

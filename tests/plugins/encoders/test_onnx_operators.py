@@ -58,19 +58,29 @@ def unary(op: str, positive: bool = False) -> Callable[[int], Case]:
 
 
 def binary(op: str) -> Callable[[int], Case]:
-    return lambda opset: ([node(op, ["x", "w"], ["y"])], [floats("w", [8], np.linspace(1, 2, 8))],
-                          ["y"])  # fmt: skip
+    return lambda opset: (
+        [node(op, ["x", "w"], ["y"])],
+        [floats("w", [8], np.linspace(1, 2, 8))],
+        ["y"],
+    )
 
 
 def compare(op: str) -> Callable[[int], Case]:
-    return lambda opset: ([node(op, ["x", "w"], ["b"]), to_float("b")],
-                          [floats("w", [8], np.linspace(-1, 1, 8))], ["y"])  # fmt: skip
+    return lambda opset: (
+        [node(op, ["x", "w"], ["b"]), to_float("b")],
+        [floats("w", [8], np.linspace(-1, 1, 8))],
+        ["y"],
+    )
 
 
 def logical(op: str) -> Callable[[int], Case]:
     def case(opset: int) -> Case:
-        nodes = [node("Greater", ["x", "zero"], ["p"]), node("Less", ["x", "one"], ["q"]),
-                 node(op, ["p", "q"], ["b"]), to_float("b")]  # fmt: skip
+        nodes = [
+            node("Greater", ["x", "zero"], ["p"]),
+            node("Less", ["x", "one"], ["q"]),
+            node(op, ["p", "q"], ["b"]),
+            to_float("b"),
+        ]
         return nodes, [scalar("zero", 0.0), scalar("one", 1.0)], ["y"]
 
     return case
@@ -135,15 +145,21 @@ def constant(opset: int) -> Case:
 
 def constant_of_shape(opset: int) -> Case:
     value = helper.make_tensor("v", TensorProto.FLOAT, [1], [2.5])
-    nodes = [node("Shape", ["x"], ["s"]), node("ConstantOfShape", ["s"], ["c"], value=value),
-             node("Add", ["x", "c"], ["y"])]  # fmt: skip
+    nodes = [
+        node("Shape", ["x"], ["s"]),
+        node("ConstantOfShape", ["s"], ["c"], value=value),
+        node("Add", ["x", "c"], ["y"]),
+    ]
     return nodes, [], ["y"]
 
 
 def conv(opset: int) -> Case:
     weight = floats("w", [4, 3, 3, 3], np.linspace(-1, 1, 108))
-    return [node("Conv", ["x", "w", "b"], ["y"], strides=[2, 2], pads=[1, 0, 1, 2])], [
-        weight, floats("b", [4], [0.1, -0.2, 0.3, 0.0])], ["y"]  # fmt: skip
+    return (
+        [node("Conv", ["x", "w", "b"], ["y"], strides=[2, 2], pads=[1, 0, 1, 2])],
+        [weight, floats("b", [4], [0.1, -0.2, 0.3, 0.0])],
+        ["y"],
+    )
 
 
 def pool(op: str) -> Callable[[int], Case]:
@@ -157,8 +173,12 @@ def pool(op: str) -> Callable[[int], Case]:
 
 
 def batch_norm(opset: int) -> Case:
-    extra = [floats("s", [3], [1.0, 0.5, 2.0]), floats("b", [3], [0.0, 0.1, -0.1]),
-             floats("m", [3], [0.2, -0.1, 0.0]), floats("v", [3], [1.0, 0.5, 2.0])]  # fmt: skip
+    extra = [
+        floats("s", [3], [1.0, 0.5, 2.0]),
+        floats("b", [3], [0.0, 0.1, -0.1]),
+        floats("m", [3], [0.2, -0.1, 0.0]),
+        floats("v", [3], [1.0, 0.5, 2.0]),
+    ]
     return (
         [node("BatchNormalization", ["x", "s", "b", "m", "v"], ["y"], epsilon=1e-3)],
         extra,
@@ -172,10 +192,15 @@ def layer_norm(opset: int) -> Case:
 
 
 def gemm(opset: int) -> Case:
-    nodes = [node("Reshape", ["x", "shape"], ["m"]),
-             node("Gemm", ["m", "w", "c"], ["y"], transB=1, alpha=0.5, beta=2.0)]  # fmt: skip
-    extra = [ints("shape", [36, 8]), floats("w", [4, 8], np.linspace(-1, 1, 32)),
-             floats("c", [4], [1.0, 2.0, 3.0, 4.0])]  # fmt: skip
+    nodes = [
+        node("Reshape", ["x", "shape"], ["m"]),
+        node("Gemm", ["m", "w", "c"], ["y"], transB=1, alpha=0.5, beta=2.0),
+    ]
+    extra = [
+        ints("shape", [36, 8]),
+        floats("w", [4, 8], np.linspace(-1, 1, 32)),
+        floats("c", [4], [1.0, 2.0, 3.0, 4.0]),
+    ]
     return nodes, extra, ["y"]
 
 
@@ -184,8 +209,10 @@ def gather(opset: int) -> Case:
 
 
 def expand(opset: int) -> Case:
-    nodes = [node("Shape", ["x"], ["s"], start=1, end=3) if opset >= 15 else node(
-        "Shape", ["x"], ["s"]), node("Expand", ["c", "s"], ["y"])]  # fmt: skip
+    nodes = [
+        node("Shape", ["x"], ["s"], start=1, end=3) if opset >= 15 else node("Shape", ["x"], ["s"]),
+        node("Expand", ["c", "s"], ["y"]),
+    ]
     return nodes, [floats("c", [1, 1], [2.0])], ["y"]
 
 
@@ -203,19 +230,32 @@ def flatten(opset: int) -> Case:
 
 
 def gelu(opset: int) -> Case:
-    return [node("Gelu", ["x"], ["a"], approximate="tanh"), node("Gelu", ["x"], ["b"]),
-            node("Add", ["a", "b"], ["y"])], [], ["y"]  # fmt: skip
+    return (
+        [
+            node("Gelu", ["x"], ["a"], approximate="tanh"),
+            node("Gelu", ["x"], ["b"]),
+            node("Add", ["a", "b"], ["y"]),
+        ],
+        [],
+        ["y"],
+    )
 
 
 def variadic(op: str) -> Callable[[int], Case]:
-    return lambda opset: ([node(op, ["x", "zero", "w"], ["y"])],
-                          [scalar("zero", 0.0), floats("w", [8], np.linspace(-1, 1, 8))],
-                          ["y"])  # fmt: skip
+    return lambda opset: (
+        [node(op, ["x", "zero", "w"], ["y"])],
+        [scalar("zero", 0.0), floats("w", [8], np.linspace(-1, 1, 8))],
+        ["y"],
+    )
 
 
 def mod(opset: int) -> Case:
-    nodes = [node("Mul", ["x", "ten"], ["t"]), node("Cast", ["t"], ["i"], to=TensorProto.INT64),
-             node("Mod", ["i", "three"], ["r"]), to_float("r")]  # fmt: skip
+    nodes = [
+        node("Mul", ["x", "ten"], ["t"]),
+        node("Cast", ["t"], ["i"], to=TensorProto.INT64),
+        node("Mod", ["i", "three"], ["r"]),
+        to_float("r"),
+    ]
     return nodes, [scalar("ten", 10.0), ints("three", [3])], ["y"]
 
 
@@ -243,8 +283,11 @@ def tile(opset: int) -> Case:
 
 
 def where(opset: int) -> Case:
-    nodes = [node("Greater", ["x", "zero"], ["c"]), node("Neg", ["x"], ["n"]),
-             node("Where", ["c", "x", "n"], ["y"])]  # fmt: skip
+    nodes = [
+        node("Greater", ["x", "zero"], ["c"]),
+        node("Neg", ["x"], ["n"]),
+        node("Where", ["c", "x", "n"], ["y"]),
+    ]
     return nodes, [scalar("zero", 0.0)], ["y"]
 
 
@@ -257,9 +300,12 @@ def matmul(opset: int) -> Case:
 
 
 def equal(opset: int) -> Case:
-    nodes = [node("Greater", ["x", "zero"], ["g"]),
-             node("Cast", ["g"], ["i"], to=TensorProto.INT64),
-             node("Equal", ["i", "one"], ["b"]), to_float("b")]  # fmt: skip
+    nodes = [
+        node("Greater", ["x", "zero"], ["g"]),
+        node("Cast", ["g"], ["i"], to=TensorProto.INT64),
+        node("Equal", ["i", "one"], ["b"]),
+        to_float("b"),
+    ]
     return nodes, [scalar("zero", 0.0), ints("one", [1])], ["y"]
 
 
@@ -269,24 +315,65 @@ def not_(opset: int) -> Case:
 
 
 CASES: dict[str, Callable[[int], Case]] = {
-    "Abs": unary("Abs"), "Add": binary("Add"), "And": logical("And"),
-    "AveragePool": pool("AveragePool"), "BatchNormalization": batch_norm, "Cast": cast,
-    "Clip": clip, "Concat": concat, "Constant": constant, "ConstantOfShape": constant_of_shape,
-    "Conv": conv, "Div": binary("Div"), "Equal": equal, "Erf": unary("Erf"), "Exp": unary("Exp"),
-    "Expand": expand, "Flatten": flatten, "Gather": gather, "Gelu": gelu, "Gemm": gemm,
-    "GlobalAveragePool": unary("GlobalAveragePool"), "Greater": compare("Greater"),
-    "Identity": unary("Identity"), "LayerNormalization": layer_norm, "Less": compare("Less"),
-    "Log": unary("Log", positive=True), "MatMul": matmul, "Max": variadic("Max"),
-    "MaxPool": pool("MaxPool"), "Min": variadic("Min"), "Mod": mod, "Mul": binary("Mul"),
-    "Neg": unary("Neg"), "Not": not_, "Or": logical("Or"), "Pow": power, "Range": arange,
-    "Reciprocal": unary("Reciprocal"), "ReduceL2": reduce("ReduceL2", 18),
-    "ReduceMax": reduce("ReduceMax", 18), "ReduceMean": reduce("ReduceMean", 18),
-    "ReduceSum": reduce("ReduceSum", 13), "Relu": unary("Relu"), "Reshape": reshape,
-    "Shape": shape, "Sigmoid": unary("Sigmoid"), "Size": size, "Slice": slice_,
-    "Softmax": softmax, "Split": split, "Sqrt": unary("Sqrt", positive=True),
-    "Squeeze": squeeze("Squeeze"), "Sub": binary("Sub"), "Tanh": unary("Tanh"), "Tile": tile,
-    "Transpose": transpose, "Unsqueeze": squeeze("Unsqueeze"), "Where": where,
-}  # fmt: skip
+    "Abs": unary("Abs"),
+    "Add": binary("Add"),
+    "And": logical("And"),
+    "AveragePool": pool("AveragePool"),
+    "BatchNormalization": batch_norm,
+    "Cast": cast,
+    "Clip": clip,
+    "Concat": concat,
+    "Constant": constant,
+    "ConstantOfShape": constant_of_shape,
+    "Conv": conv,
+    "Div": binary("Div"),
+    "Equal": equal,
+    "Erf": unary("Erf"),
+    "Exp": unary("Exp"),
+    "Expand": expand,
+    "Flatten": flatten,
+    "Gather": gather,
+    "Gelu": gelu,
+    "Gemm": gemm,
+    "GlobalAveragePool": unary("GlobalAveragePool"),
+    "Greater": compare("Greater"),
+    "Identity": unary("Identity"),
+    "LayerNormalization": layer_norm,
+    "Less": compare("Less"),
+    "Log": unary("Log", positive=True),
+    "MatMul": matmul,
+    "Max": variadic("Max"),
+    "MaxPool": pool("MaxPool"),
+    "Min": variadic("Min"),
+    "Mod": mod,
+    "Mul": binary("Mul"),
+    "Neg": unary("Neg"),
+    "Not": not_,
+    "Or": logical("Or"),
+    "Pow": power,
+    "Range": arange,
+    "Reciprocal": unary("Reciprocal"),
+    "ReduceL2": reduce("ReduceL2", 18),
+    "ReduceMax": reduce("ReduceMax", 18),
+    "ReduceMean": reduce("ReduceMean", 18),
+    "ReduceSum": reduce("ReduceSum", 13),
+    "Relu": unary("Relu"),
+    "Reshape": reshape,
+    "Shape": shape,
+    "Sigmoid": unary("Sigmoid"),
+    "Size": size,
+    "Slice": slice_,
+    "Softmax": softmax,
+    "Split": split,
+    "Sqrt": unary("Sqrt", positive=True),
+    "Squeeze": squeeze("Squeeze"),
+    "Sub": binary("Sub"),
+    "Tanh": unary("Tanh"),
+    "Tile": tile,
+    "Transpose": transpose,
+    "Unsqueeze": squeeze("Unsqueeze"),
+    "Where": where,
+}
 
 ENTRIES = sorted(
     (op, version)
@@ -331,8 +418,9 @@ def test_operator_version_matches_onnxruntime(tmp_path: Path, op: str, version: 
     )
     got = OnnxGraph(path)(x=torch.from_numpy(X))
     for name, value in zip(outputs, expected, strict=True):
-        np.testing.assert_allclose(got[name].numpy(), value, atol=1e-5, rtol=1e-5,
-                                   err_msg=f"{op}-{version}")  # fmt: skip
+        np.testing.assert_allclose(
+            got[name].numpy(), value, atol=1e-5, rtol=1e-5, err_msg=f"{op}-{version}"
+        )
 
 
 def test_a_version_it_does_not_implement_is_refused(tmp_path: Path) -> None:
@@ -358,9 +446,11 @@ def test_softmax_follows_its_opset(tmp_path: Path) -> None:
 def test_other_domains_are_refused(tmp_path: Path) -> None:
     nodes = [helper.make_node("FusedGemm", ["x", "x"], ["y"], domain="com.microsoft")]
     graph = helper.make_graph(
-        nodes, "g", [helper.make_tensor_value_info("x", TensorProto.FLOAT, X.shape)],
+        nodes,
+        "g",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, X.shape)],
         [helper.make_tensor_value_info("y", TensorProto.FLOAT, None)],
-    )  # fmt: skip
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     assert unsupported_ops(model) == ["com.microsoft:FusedGemm"]
     model.opset_import.append(helper.make_opsetid("com.microsoft", 1))

@@ -132,14 +132,17 @@ def test_lottie_plays_in_lottie_web(served) -> None:
     check_player_page(served, "player.html", "a.json")
 
 
-@pytest.mark.skipif(not (DOTLOTTIE_WEB / "index.js").exists(),
-                    reason="needs npm's @lottiefiles/dotlottie-web in tests/web")  # fmt: skip
+@pytest.mark.skipif(
+    not (DOTLOTTIE_WEB / "index.js").exists(),
+    reason="needs npm's @lottiefiles/dotlottie-web in tests/web",
+)
 def test_dotlottie_plays_in_dotlottie_web(served) -> None:
     check_player_page(served, "dotlottie.html", "a.lottie")
 
 
-@pytest.mark.parametrize(("name", "offset"), [("a.svg", 0.0), ("d.svg", 0.5)],
-                         ids=["spline", "discrete"])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "offset"), [("a.svg", 0.0), ("d.svg", 0.5)], ids=["spline", "discrete"]
+)
 def test_animated_svg_plays_in_chromium(served, name: str, offset: float) -> None:
     """The fitted keyframes (spline: frame k at k / fps exactly) and one discrete keyframe a
     frame (tolerance 0; seeked to the middle of a frame, whose exact start may show the one
@@ -168,11 +171,18 @@ def test_loops_play_through_their_seam_in_chromium(served) -> None:
     looped = samples.loop_animation(fps=FPS)
     width, height = looped.canvas_size
     last = looped.num_frames_at(FPS) - 1
-    shoot(root, width, height, [
-        {"url": f"{url}/player.html?src=loop.json&frame={last}&w={width}&h={height}",
-         "out": str(root / "loop-last.png")},
-        {"url": f"{url}/loop.svg", "seek": (last + 0.5) / FPS, "out": str(root / "seam.png")},
-    ])  # fmt: skip
+    shoot(
+        root,
+        width,
+        height,
+        [
+            {
+                "url": f"{url}/player.html?src=loop.json&frame={last}&w={width}&h={height}",
+                "out": str(root / "loop-last.png"),
+            },
+            {"url": f"{url}/loop.svg", "seek": (last + 0.5) / FPS, "out": str(root / "seam.png")},
+        ],
+    )
     sampled = sample(looped, FPS)
     last_shot = np.asarray(Image.open(root / "loop-last.png").convert("L"), dtype=np.float64)
     truth = skia_frame(sampled.points[last], sampled.widths[last], looped.canvas_size)
@@ -191,16 +201,25 @@ def test_strokes_draw_themselves_on_in_chromium(served) -> None:
     for name in ("reveal", "plain"):
         for k in SHOWN:
             shots += [
-                {"url": f"{url}/player.html?src={name}.json&frame={k}&w={width}&h={height}",
-                 "out": str(root / f"{name}-lottie{k}.png")},
-                {"url": f"{url}/{name}.svg", "seek": k / FPS,
-                 "out": str(root / f"{name}-svg{k}.png")},
-            ]  # fmt: skip
+                {
+                    "url": f"{url}/player.html?src={name}.json&frame={k}&w={width}&h={height}",
+                    "out": str(root / f"{name}-lottie{k}.png"),
+                },
+                {
+                    "url": f"{url}/{name}.svg",
+                    "seek": k / FPS,
+                    "out": str(root / f"{name}-svg{k}.png"),
+                },
+            ]
     shoot(root, width, height, shots)
     for player in ("lottie", "svg"):
         for name in ("reveal", "plain"):
-            shown[name] = {k: np.asarray(Image.open(root / f"{name}-{player}{k}.png").convert("L"),
-                                         dtype=np.float64) for k in SHOWN}  # fmt: skip
+            shown[name] = {
+                k: np.asarray(
+                    Image.open(root / f"{name}-{player}{k}.png").convert("L"), dtype=np.float64
+                )
+                for k in SHOWN
+            }
         check_reveal(shown["reveal"], shown["plain"], f"chromium {player}")
 
 

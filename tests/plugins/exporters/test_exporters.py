@@ -123,9 +123,13 @@ class TestOverlay(TestMp4):
         base = samples.sample_animation(canvas_size=(32, 32))
         canvas = {"video_indices": list(range(8)), "box": [10, 4, 40], "video_size": [64, 48]}
         return SketchAnimation(
-            base.coefficients, base.widths, base.canvas_size, base.duration, base.fps,
+            base.coefficients,
+            base.widths,
+            base.canvas_size,
+            base.duration,
+            base.fps,
             metadata={"source": str(self.source), "canvas": canvas},
-        )  # fmt: skip
+        )
 
     def expected_canvas_size(self, animation: SketchAnimation) -> tuple[int, int]:
         return tuple(animation.metadata["canvas"]["video_size"])
@@ -231,8 +235,10 @@ def test_svg_and_lottie_carry_the_control_points(animation, tmp_path: Path) -> N
     sketch, *on_top = document["layers"]  # a null parent, then a layer per stroke, top first
     strokes = on_top[::-1]  # in drawing order: the last stroke is on top, as SVG paints it
     assert sketch["ty"] == 3 and [layer["nm"] for layer in strokes[:3]] == [
-        "stroke 01", "stroke 02", "stroke 03"
-    ]  # fmt: skip
+        "stroke 01",
+        "stroke 02",
+        "stroke 03",
+    ]
     assert all(layer["ty"] == 4 and layer["parent"] == sketch["ind"] for layer in strokes)
     group = strokes[2]["shapes"][0]
     key = group["it"][0]["ks"]["k"][7]
@@ -250,8 +256,12 @@ def test_lottie_validates_against_the_official_schema(animation, tmp_path: Path)
     lottie_specs = pytest.importorskip("lottie_specs")
     validator = jsonschema.Draft202012Validator(lottie_specs.load_specs())
     looped = samples.loop_animation()
-    cases = [(animation, {"hold": False}), (animation, {"hold": True}),
-             (animation, {"reveal": 0.2, "stagger": 0.01}), (looped, {})]  # fmt: skip
+    cases = [
+        (animation, {"hold": False}),
+        (animation, {"hold": True}),
+        (animation, {"reveal": 0.2, "stagger": 0.01}),
+        (looped, {}),
+    ]
     for n, (shown, options) in enumerate(cases):
         path = tmp_path / f"a{n}.json"
         LottieExporter(LottieExporter.Options(**options)).export(shown, path, 10)

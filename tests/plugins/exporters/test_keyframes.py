@@ -66,8 +66,11 @@ def test_animated_svg_plays_within_the_tolerance(curvy, tmp_path: Path, toleranc
     export_within(AnimatedSvgExporter, play_svg, path, curvy, tolerance)
     text = path.read_text()
     assert 'calcMode="spline"' in text and 'calcMode="discrete"' not in text
-    handles = [float(v) for group in re.findall(r'keySplines="([^"]+)"', text)
-               for v in re.split(r"[ ;]", group)]  # fmt: skip
+    handles = [
+        float(v)
+        for group in re.findall(r'keySplines="([^"]+)"', text)
+        for v in re.split(r"[ ;]", group)
+    ]
     assert handles and min(handles) >= 0 and max(handles) <= 1  # SMIL's rule
 
 

@@ -34,8 +34,9 @@ FRAMES = (2, 6, 9)
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory: pytest.TempPathFactory):
     """The browser test's animation (8 strokes, 3-5 px), its Lottie at the default tolerance."""
-    thin = samples.sample_animation(strokes=8, degree=6, canvas_size=(200, 160), duration=1.0,
-                                    fps=6)  # fmt: skip
+    thin = samples.sample_animation(
+        strokes=8, degree=6, canvas_size=(200, 160), duration=1.0, fps=6
+    )
     animation = dataclasses.replace(thin, widths=thin.widths * 2)
     path = tmp_path_factory.mktemp("players") / "a.json"
     LottieExporter().export(animation, path, FPS)
@@ -127,15 +128,21 @@ def test_thorvg_draws_the_svg_frames(exported, tmp_path: Path) -> None:
 DOTLOTTIE_JS = WEB / "node_modules/@dotlottie/dotlottie-js"
 
 
-@pytest.mark.skipif(not (shutil.which("node") and DOTLOTTIE_JS.exists()),
-                    reason="needs node and npm's @dotlottie/dotlottie-js in tests/web")  # fmt: skip
+@pytest.mark.skipif(
+    not (shutil.which("node") and DOTLOTTIE_JS.exists()),
+    reason="needs node and npm's @dotlottie/dotlottie-js in tests/web",
+)
 def test_dotlottie_reads_back_in_lottiefiles_own_library(exported, tmp_path: Path) -> None:
     """The manifest passes the library's ManifestSchema and the animation it finds is the
     Lottie export itself."""
     path, animation = exported
     DotLottieExporter().export(animation, tmp_path / "a.lottie", FPS)
-    done = subprocess.run(["node", str(WEB / "dotlottie-read.mjs"), str(tmp_path / "a.lottie")],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    done = subprocess.run(
+        ["node", str(WEB / "dotlottie-read.mjs"), str(tmp_path / "a.lottie")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     read = json.loads(done.stdout)
     assert read["manifest"]["version"] == "2"
@@ -159,8 +166,9 @@ def test_the_reader_plays_what_the_players_play(exported, tmp_path: Path, player
     played, exact = play_lottie(path), sample(animation, FPS)
     size = animation.canvas_size
     frames = (3, 5, 8)
-    shown = (rlottie_frames(path, frames) if player == "rlottie"
-             else thorvg_frames(path, frames, size))  # fmt: skip
+    shown = (
+        rlottie_frames(path, frames) if player == "rlottie" else thorvg_frames(path, frames, size)
+    )
     for k, frame in shown.items():
         read = iou(frame, skia_frame(played.points[k], played.widths[k], size))
         truth = iou(frame, skia_frame(exact.points[k], exact.widths[k], size))

@@ -30,8 +30,9 @@ SHOWN = (0, 3, 6, WHOLE, 15, 19)
 
 def reveal_animation():
     """Two seconds of 8 strokes 3-5 px wide (the browser test plays it too)."""
-    thin = samples.sample_animation(strokes=8, degree=6, canvas_size=(200, 160), duration=2.0,
-                                    fps=FPS)  # fmt: skip
+    thin = samples.sample_animation(
+        strokes=8, degree=6, canvas_size=(200, 160), duration=2.0, fps=FPS
+    )
     return dataclasses.replace(thin, widths=thin.widths * 2)
 
 
@@ -88,8 +89,11 @@ def test_lottie_trim_paths_draw_the_strokes_on(animation, tmp_path: Path, player
     for name, options in (("revealed", REVEAL), ("plain", {})):
         path = tmp_path / f"{name}.json"
         LottieExporter(LottieExporter.Options(**options)).export(animation, path, FPS)
-        shown[name] = (rlottie_frames(path, SHOWN) if player == "rlottie"
-                       else thorvg_frames(path, SHOWN, animation.canvas_size))  # fmt: skip
+        shown[name] = (
+            rlottie_frames(path, SHOWN)
+            if player == "rlottie"
+            else thorvg_frames(path, SHOWN, animation.canvas_size)
+        )
     check_reveal(shown["revealed"], shown["plain"], player)
 
 
@@ -99,8 +103,10 @@ def test_svg_dashes_draw_the_strokes_on_in_thorvg(animation, tmp_path: Path) -> 
         SvgFramesExporter(SvgFramesExporter.Options(**options)).export(
             animation, tmp_path / name, FPS
         )
-        shown[name] = {k: thorvg_svg(tmp_path / name / f"frame_{k:05d}.svg",
-                                     animation.canvas_size) for k in SHOWN}  # fmt: skip
+        shown[name] = {
+            k: thorvg_svg(tmp_path / name / f"frame_{k:05d}.svg", animation.canvas_size)
+            for k in SHOWN
+        }
     check_reveal(shown["revealed"], shown["plain"], "thorvg svg")
 
 
@@ -115,8 +121,7 @@ def gif_frames(path: Path) -> list[np.ndarray]:
 def test_the_gif_draws_the_strokes_on(animation, tmp_path: Path) -> None:
     shown = {}
     for name, options in (("revealed", REVEAL), ("plain", {})):
-        GifExporter(GifExporter.Options(**options)).export(animation, tmp_path / f"{name}.gif",
-                                                           FPS)  # fmt: skip
+        GifExporter(GifExporter.Options(**options)).export(animation, tmp_path / f"{name}.gif", FPS)
         frames = gif_frames(tmp_path / f"{name}.gif")
         shown[name] = {k: frames[k] for k in SHOWN}
     check_reveal(shown["revealed"], shown["plain"], "gif")

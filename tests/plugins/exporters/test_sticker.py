@@ -64,8 +64,18 @@ def test_the_budget_takes_the_most_accurate_pair_that_fits() -> None:
 def looped_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("sticker")
     frames, masks = samples.write_loop_clip(root / "clip", frames=20, period=14)
-    result = run("run", frames, "--masks", masks, "-o", root / "run", *FAST, "--loop",
-                 "--exporter", "sticker")  # fmt: skip
+    result = run(
+        "run",
+        frames,
+        "--masks",
+        masks,
+        "-o",
+        root / "run",
+        *FAST,
+        "--loop",
+        "--exporter",
+        "sticker",
+    )
     assert result.exit_code == 0, result.output
     return root / "run"
 
@@ -88,8 +98,11 @@ def test_players_play_the_sticker(looped_run: Path, tmp_path: Path, player: str)
     lottie = tmp_path / "sticker.json"  # the players read the document inside the gzip
     lottie.write_bytes(gzip.decompress((looped_run / "sketch.tgs").read_bytes()))
     frames = (0, 30, 70)
-    shown = (rlottie_frames(lottie, frames) if player == "rlottie"
-             else thorvg_frames(lottie, frames, (512, 512)))  # fmt: skip
+    shown = (
+        rlottie_frames(lottie, frames)
+        if player == "rlottie"
+        else thorvg_frames(lottie, frames, (512, 512))
+    )
     sampled = sample(animation, 60)
     for k in frames:
         truth = skia_frame(sampled.points[k], sampled.widths[k], (512, 512))
@@ -108,11 +121,24 @@ def test_what_a_sticker_cannot_be_is_refused(tmp_path: Path) -> None:
 
 
 def test_the_rules_check_finds_what_players_refuse() -> None:
-    document = {"tgs": 1, "w": 512, "h": 512, "fr": 60, "ip": 0, "op": 240, "layers": [
-        {"ty": 1, "nm": "page"},
-        {"ty": 4, "nm": "s", "ddd": 1, "shapes": [{"ty": "gr", "it": [{"ty": "rp"}]}],
-         "ks": {"o": {"a": 0, "k": 100, "x": "wiggle(1, 2)"}}},
-    ]}  # fmt: skip
+    document = {
+        "tgs": 1,
+        "w": 512,
+        "h": 512,
+        "fr": 60,
+        "ip": 0,
+        "op": 240,
+        "layers": [
+            {"ty": 1, "nm": "page"},
+            {
+                "ty": 4,
+                "nm": "s",
+                "ddd": 1,
+                "shapes": [{"ty": "gr", "it": [{"ty": "rp"}]}],
+                "ks": {"o": {"a": 0, "k": 100, "x": "wiggle(1, 2)"}},
+            },
+        ],
+    }
     found = " | ".join(sticker_problems(tgs_bytes(document)))
     for expected in ("4.00 s", "a solid", "3D", "a repeater", "an expression"):
         assert expected in found, (expected, found)
@@ -126,8 +152,16 @@ def test_the_lottie_exporter_keeps_a_budget_from_the_command_line(
     assert run("export", animation, "--exporter", "lottie", "-o", full).exit_code == 0
     budget = int(0.7 * full.stat().st_size)
     small = tmp_path / "small.json"
-    result = run("export", animation, "--exporter", "lottie", "-O",
-                 f"exporter.max_bytes={budget}", "-o", small)  # fmt: skip
+    result = run(
+        "export",
+        animation,
+        "--exporter",
+        "lottie",
+        "-O",
+        f"exporter.max_bytes={budget}",
+        "-o",
+        small,
+    )
     assert result.exit_code == 0, result.output
     assert small.stat().st_size <= budget
     assert np.isfinite(json.loads(small.read_text())["fr"])

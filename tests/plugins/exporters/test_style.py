@@ -161,10 +161,33 @@ def test_video_colours_come_from_the_video_under_each_stroke(tmp_path: Path) -> 
     video are warm (red over green over blue) and not the default black."""
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=96)
     out = tmp_path / "run"
-    result = CliRunner().invoke(cli, [str(a) for a in (
-        "run", frames, "--fps", 6, "--masks", masks, "-o", out, "--iterations", 3,
-        "--strokes", 6, "--size", 64, "-q", "--exporter", "svg-frames",
-        "-O", "exporter.colour=video")])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            str(a)
+            for a in (
+                "run",
+                frames,
+                "--fps",
+                6,
+                "--masks",
+                masks,
+                "-o",
+                out,
+                "--iterations",
+                3,
+                "--strokes",
+                6,
+                "--size",
+                64,
+                "-q",
+                "--exporter",
+                "svg-frames",
+                "-O",
+                "exporter.colour=video",
+            )
+        ],
+    )
     assert result.exit_code == 0, result.output
     text = (out / "sketch-svg-frames" / "frame_00000.svg").read_text()
     colours = [parse_colour(c) for c in re.findall(r'stroke="(#[0-9a-f]{6})"', text)]

@@ -54,8 +54,22 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 def test_a_run_without_masks_says_which_masker_and_records_it(clip, tmp_path: Path) -> None:
     frames, _ = clip
     out = tmp_path / "out"
-    result = CliRunner().invoke(cli, ["run", str(frames), "-o", str(out), "--iterations", "2",
-                                      "--strokes", "2", "--size", "32", "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "run",
+            str(frames),
+            "-o",
+            str(out),
+            "--iterations",
+            "2",
+            "--strokes",
+            "2",
+            "--size",
+            "32",
+            "-q",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "note: masker 'auto' chose 'background'" in result.output
     record = json.loads((out / "run.json").read_text())
@@ -73,13 +87,15 @@ def test_masks_covering_almost_everything_get_a_warning(clip, tmp_path: Path, ca
 
     for path in sorted(masks.iterdir()):
         cv2.imwrite(str(full / path.name), np.full((64, 64), 255, np.uint8))
-    result = CliRunner().invoke(cli, ["mask", str(frames), "--masks", str(full), "-o",
-                                      str(tmp_path / "m"), "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["mask", str(frames), "--masks", str(full), "-o", str(tmp_path / "m"), "-q"]
+    )
     assert result.exit_code == 0, result.output
     assert "warning: the masks cover almost all of the frame" in result.output
     assert "--mask FILE" in result.output and "--masker NAME" in result.output
-    quiet = CliRunner().invoke(cli, ["mask", str(frames), "--masker", "none", "-o",
-                                     str(tmp_path / "n"), "-q"])  # fmt: skip
+    quiet = CliRunner().invoke(
+        cli, ["mask", str(frames), "--masker", "none", "-o", str(tmp_path / "n"), "-q"]
+    )
     assert "warning" not in quiet.output  # `none` is what it says
     assert logging.getLogger("dmt").handlers == []  # the CLI's handler is gone afterwards
 

@@ -139,16 +139,18 @@ def test_a_frame_between_keyframes_blends_both_propagations(fish, tmp_path: Path
     back = dict(masker.chain(video, truth[13], 13, 3, stage))
     for t in range(4, 13):
         np.testing.assert_array_equal(found[t], blend(ahead[t], back[t], (13 - t) / 10))
-    np.testing.assert_array_equal(found[14:], [m for _, m in masker.chain(video, truth[13], 13,
-                                                                         16, stage)])  # fmt: skip
+    np.testing.assert_array_equal(
+        found[14:], [m for _, m in masker.chain(video, truth[13], 13, 16, stage)]
+    )
     assert np.mean([region_j(f, t) for f, t in zip(found, truth, strict=True)]) > 0.85
 
 
 def test_dmt_mask_writes_what_run_uses_and_run_takes_a_partial_folder(fish, tmp_path) -> None:
     frames, masks = fish
     out = tmp_path / "masks"
-    result = CliRunner().invoke(cli, ["mask", str(frames), "--mask", str(masks / "00000.png"),
-                                      "-o", str(out), "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["mask", str(frames), "--mask", str(masks / "00000.png"), "-o", str(out), "-q"]
+    )
     assert result.exit_code == 0, result.output
     assert "(propagate)" in result.output
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in frames.iterdir())
@@ -157,16 +159,32 @@ def test_dmt_mask_writes_what_run_uses_and_run_takes_a_partial_folder(fish, tmp_
     partial = tmp_path / "partial"
     partial.mkdir()
     (partial / "00000.png").write_bytes((masks / "00000.png").read_bytes())
-    run = CliRunner().invoke(cli, ["run", str(frames), "--masks", str(partial), "-o",
-                                   str(tmp_path / "run"), "--iterations", "2", "--strokes", "3",
-                                   "--size", "48", "-q"])  # fmt: skip
+    run = CliRunner().invoke(
+        cli,
+        [
+            "run",
+            str(frames),
+            "--masks",
+            str(partial),
+            "-o",
+            str(tmp_path / "run"),
+            "--iterations",
+            "2",
+            "--strokes",
+            "3",
+            "--size",
+            "48",
+            "-q",
+        ],
+    )
     assert run.exit_code == 0, run.output
     import json
 
     record = json.loads((tmp_path / "run" / "run.json").read_text())
     assert record["plugins"]["masker"]["name"] == "propagate"
-    complete = CliRunner().invoke(cli, ["mask", str(frames), "--masks", str(out), "-o",
-                                        str(tmp_path / "again"), "-q"])  # fmt: skip
+    complete = CliRunner().invoke(
+        cli, ["mask", str(frames), "--masks", str(out), "-o", str(tmp_path / "again"), "-q"]
+    )
     assert "(files)" in complete.output  # a folder with every frame's mask is read as it is
 
 

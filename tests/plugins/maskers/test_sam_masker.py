@@ -66,10 +66,23 @@ def test_dmt_mask_follows_the_fish_from_its_first_mask(files, fish, tmp_path: Pa
     frames, masks = fish
     encoder, decoder = files
     out = tmp_path / "out"
-    result = CliRunner().invoke(cli, [
-        "mask", str(frames), "--masker", "sam", "--mask", str(masks / "00000.png"),
-        "-O", f"masker.encoder={encoder}", "-O", f"masker.decoder={decoder}", "-o", str(out),
-    ])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "mask",
+            str(frames),
+            "--masker",
+            "sam",
+            "--mask",
+            str(masks / "00000.png"),
+            "-O",
+            f"masker.encoder={encoder}",
+            "-O",
+            f"masker.decoder={decoder}",
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     found, truth = truth_of(out), truth_of(masks)
     # The tiny model takes the fish's dark outline too (the true masks leave it out).
@@ -80,17 +93,41 @@ def test_a_box_and_a_click_use_the_segmenter_when_given(files, fish, tmp_path: P
     frames, masks = fish
     encoder, decoder = files
     out = tmp_path / "out"
-    result = CliRunner().invoke(cli, [
-        "mask", str(frames), "--box", "0,60,85,100", "--point", "+40,80",
-        "-O", f"masker.encoder={encoder}", "-O", f"masker.decoder={decoder}", "-o", str(out),
-    ])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "mask",
+            str(frames),
+            "--box",
+            "0,60,85,100",
+            "--point",
+            "+40,80",
+            "-O",
+            f"masker.encoder={encoder}",
+            "-O",
+            f"masker.decoder={decoder}",
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     found, truth = truth_of(out), truth_of(masks)
     assert min(region_j(f, t) for f, t in zip(found, truth, strict=True)) > 0.6
-    empty = CliRunner().invoke(cli, [
-        "mask", str(frames), "--box", "120,5,150,40", "-O", f"masker.encoder={encoder}",
-        "-O", f"masker.decoder={decoder}", "-o", str(tmp_path / "none"),
-    ])  # fmt: skip
+    empty = CliRunner().invoke(
+        cli,
+        [
+            "mask",
+            str(frames),
+            "--box",
+            "120,5,150,40",
+            "-O",
+            f"masker.encoder={encoder}",
+            "-O",
+            f"masker.decoder={decoder}",
+            "-o",
+            str(tmp_path / "none"),
+        ],
+    )
     assert empty.exit_code != 0 and "found no object in the box on frame 0" in empty.output
     assert not (tmp_path / "none").exists()
 
@@ -190,8 +227,9 @@ def test_bad_segmenter_files_are_one_line_errors(files, tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"needs both segmenter files: -O masker\.encoder"):
         SamMasker(SamMasker.Options(encoder=encoder, first=first)).masks(video)
     with pytest.raises(InputError, match=r"segmenter decoder .* does not exist"):
-        SamMasker(SamMasker.Options(encoder=encoder, decoder=tmp_path / "no.onnx",
-                                    first=first)).masks(video)  # fmt: skip
+        SamMasker(
+            SamMasker.Options(encoder=encoder, decoder=tmp_path / "no.onnx", first=first)
+        ).masks(video)
     junk = tmp_path / "junk.onnx"
     junk.write_bytes(b"not a model")
     with pytest.raises(PluginError, match="is not an ONNX model"):
@@ -201,8 +239,9 @@ def test_bad_segmenter_files_are_one_line_errors(files, tmp_path: Path) -> None:
         OnnxSegmenter(wrong, decoder)
     with pytest.raises(PluginError, match="must take the encoder's 3 feature maps"):
         OnnxSegmenter(encoder, encoder)
-    other = export_by_the_sam2_recipe(TinyImageEncoder(), TinyMaskDecoder(side=64),
-                                      tmp_path / "small", side=64)  # fmt: skip
+    other = export_by_the_sam2_recipe(
+        TinyImageEncoder(), TinyMaskDecoder(side=64), tmp_path / "small", side=64
+    )
     with pytest.raises(PluginError, match="but the encoder returns"):
         OnnxSegmenter(encoder, other[1])
 

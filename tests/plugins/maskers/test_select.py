@@ -75,12 +75,24 @@ def test_a_box_and_clicks_segment_the_object() -> None:
 def test_box_and_point_choose_select_on_the_commands(tmp_path: Path) -> None:
     frames = samples.write_sample_video(tmp_path / "clip")
     out = tmp_path / "masks"
-    result = CliRunner().invoke(cli, ["mask", str(frames), "--box", "6,10,38,38", "--point",
-                                      "+20,24", "-o", str(out), "-q"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["mask", str(frames), "--box", "6,10,38,38", "--point", "+20,24", "-o", str(out), "-q"]
+    )
     assert result.exit_code == 0, result.output
     assert "(select)" in result.output and len(list(out.iterdir())) == 8
-    both = CliRunner().invoke(cli, ["mask", str(frames), "--box", "6,10,38,38", "--masker",
-                                    "tracks", "-o", str(tmp_path / "x")])  # fmt: skip
+    both = CliRunner().invoke(
+        cli,
+        [
+            "mask",
+            str(frames),
+            "--box",
+            "6,10,38,38",
+            "--masker",
+            "tracks",
+            "-o",
+            str(tmp_path / "x"),
+        ],
+    )
     assert both.exit_code == 2 and "cannot be combined with --masker tracks" in both.output
     assert not (tmp_path / "x").exists()
 
@@ -154,8 +166,11 @@ def test_clicks_that_make_grabcut_lose_the_object_keep_the_boxs_mask(monkeypatch
     corner = np.zeros_like(truth)
     corner[0, 0] = True
     real = select._grabcut
-    monkeypatch.setattr(select, "_grabcut", lambda image, box, on=None, off=None: (
-        real(image, box) if on is None else corner))  # fmt: skip
+    monkeypatch.setattr(
+        select,
+        "_grabcut",
+        lambda image, box, on=None, off=None: real(image, box) if on is None else corner,
+    )
     found = segment(frame, parse_selection("4,6,56,44", "-22,25 +47,23"))
     assert not found[0, 0] and not found[25, 22] and found[23, 47]
     assert found[11, 9] and found[38, 36]  # the square's corners, out of the cut's reach
@@ -174,8 +189,13 @@ def test_a_click_changes_only_what_touches_it(monkeypatch, tmp_path: Path) -> No
     far = np.zeros_like(truth)
     far[41:44, 4:56] = True  # over a tenth of the square: not cleaned away as a small part
     real = select._grabcut
-    monkeypatch.setattr(select, "_grabcut", lambda image, box, on=None, off=None: (
-        real(image, box, on, off) | (far if on is not None and on.any() else False)))  # fmt: skip
+    monkeypatch.setattr(
+        select,
+        "_grabcut",
+        lambda image, box, on=None, off=None: (
+            real(image, box, on, off) | (far if on is not None and on.any() else False)
+        ),
+    )
     at_once = segment(frame, parse_selection("4,6,56,44", "+47,23"))
     assert at_once[far].all(), "segmenting again takes the far blob (else no test)"
     folder = tmp_path / "frames"

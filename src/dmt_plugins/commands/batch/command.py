@@ -19,23 +19,50 @@ if TYPE_CHECKING:
 )
 @click.argument("source", metavar="INPUT", type=click.Path(exists=True, path_type=Path))
 @click.option(
-    "-o", "--output", type=click.Path(file_okay=False, path_type=Path), required=True,
-    metavar="OUTROOT", help="Folder that receives one folder per clip (what dmt run writes).",
-)  # fmt: skip
+    "-o",
+    "--output",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    metavar="OUTROOT",
+    help="Folder that receives one folder per clip (what dmt run writes).",
+)
 @click.option(
-    "--address", metavar="ADDRESS",
+    "--address",
+    metavar="ADDRESS",
     help="Join a Ray cluster: auto, HOST:PORT, ray://HOST:PORT; default: embedded.",
-)  # fmt: skip
-@click.option("--cpus-per-clip", type=click.FloatRange(min=0, min_open=True), default=1.0,
-              show_default=True, help="CPUs each clip asks for (fractions allowed).")  # fmt: skip
-@click.option("--gpus-per-clip", type=click.FloatRange(min=0), default=0.0, show_default=True,
-              help="GPUs each clip asks for (fractions; add --device cuda after --).")  # fmt: skip
-@click.option("--retries", type=click.IntRange(min=0), default=3, show_default=True,
-              help="Retries of a clip whose worker or node died.")  # fmt: skip
-@click.option("--report/--no-report", default=True, show_default=True,
-              help="Write each clip's dmt report (linked from the gallery).")  # fmt: skip
-@click.option("--shared-files", is_flag=True,
-              help="Workers see the inputs at the driver's paths: send no copies.")  # fmt: skip
+)
+@click.option(
+    "--cpus-per-clip",
+    type=click.FloatRange(min=0, min_open=True),
+    default=1.0,
+    show_default=True,
+    help="CPUs each clip asks for (fractions allowed).",
+)
+@click.option(
+    "--gpus-per-clip",
+    type=click.FloatRange(min=0),
+    default=0.0,
+    show_default=True,
+    help="GPUs each clip asks for (fractions; add --device cuda after --).",
+)
+@click.option(
+    "--retries",
+    type=click.IntRange(min=0),
+    default=3,
+    show_default=True,
+    help="Retries of a clip whose worker or node died.",
+)
+@click.option(
+    "--report/--no-report",
+    default=True,
+    show_default=True,
+    help="Write each clip's dmt report (linked from the gallery).",
+)
+@click.option(
+    "--shared-files",
+    is_flag=True,
+    help="Workers see the inputs at the driver's paths: send no copies.",
+)
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @click.argument("run_arguments", nargs=-1, type=click.UNPROCESSED, metavar="[-- RUN OPTIONS]")
 def batch(

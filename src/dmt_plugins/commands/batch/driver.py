@@ -199,8 +199,14 @@ def _task(
 
     import ray
 
-    result = run_clip(job, packed, threads, report=report, progress=_reporter(board, job.name),
-                      keeper=_BoardKeeper(board))  # fmt: skip
+    result = run_clip(
+        job,
+        packed,
+        threads,
+        report=report,
+        progress=_reporter(board, job.name),
+        keeper=_BoardKeeper(board),
+    )
     return dataclasses.replace(result, node=ray.get_runtime_context().get_node_id())
 
 
@@ -229,9 +235,15 @@ def _receive(ray: Any, ref: Any, job: ClipJob, outroot: Path) -> ClipRecord:
         with atomic_path(outroot / job.name, force=False, directory=True) as folder:
             write_files(result.files, Path(folder))
     return ClipRecord(
-        job.name, result.status, result.error, round(result.seconds, 2), result.attempts,
-        result.resumed, node=result.node, worker_peak_rss_mib=result.peak_rss_mib,
-    )  # fmt: skip
+        job.name,
+        result.status,
+        result.error,
+        round(result.seconds, 2),
+        result.attempts,
+        result.resumed,
+        node=result.node,
+        worker_peak_rss_mib=result.peak_rss_mib,
+    )
 
 
 def _final_loss(folder: Path) -> float | None:
@@ -244,7 +256,9 @@ def _final_loss(folder: Path) -> float | None:
 
 def _write_record(outroot: Path, records: list[ClipRecord]) -> None:
     outroot.mkdir(parents=True, exist_ok=True)
-    data = {"clips": [asdict(r) for r in records],
-            "failed": sum(r.status == "failed" for r in records)}  # fmt: skip
+    data = {
+        "clips": [asdict(r) for r in records],
+        "failed": sum(r.status == "failed" for r in records),
+    }
     with atomic_path(outroot / RECORD_NAME, force=True) as temp:
         Path(temp).write_text(json.dumps(data, indent=2) + "\n")

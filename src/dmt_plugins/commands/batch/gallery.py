@@ -61,8 +61,10 @@ def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
 
     name = html.escape(job.name)
     if record.status == "failed":
-        return (f'<div class="clip failed" data-clip="{name}"><h3>{name}</h3>'
-                f'<p class="error">failed: {html.escape(record.error)}</p></div>')  # fmt: skip
+        return (
+            f'<div class="clip failed" data-clip="{name}"><h3>{name}</h3>'
+            f'<p class="error">failed: {html.escape(record.error)}</p></div>'
+        )
     folder = outroot / job.name
     animation = SketchAnimation.load(folder / ANIMATION_NAME)
     images = [
@@ -70,15 +72,23 @@ def _card(outroot: Path, job: ClipJob, record: ClipRecord) -> str:
         f'<img alt="sketch" class="sketch" src="{_sketch(animation)}">',
     ]
     shape = f"{animation.num_frames_at(animation.fps)} x {animation.num_strokes}"
-    rows = {"frames and strokes": shape, "final loss": record.final_loss,
-            "wall time": None if record.wall_s is None else f"{record.wall_s:.1f} s"}  # fmt: skip
+    rows = {
+        "frames and strokes": shape,
+        "final loss": record.final_loss,
+        "wall time": None if record.wall_s is None else f"{record.wall_s:.1f} s",
+    }
     table = "".join(
         f"<tr><td>{k}</td><td>{html.escape(str(v))}</td></tr>" for k, v in rows.items() if v
     )
-    link = (f'<p><a href="{name}/report.html">report</a></p>'
-            if (folder / "report.html").is_file() else "")  # fmt: skip
-    return (f'<div class="clip" data-clip="{name}"><h3>{name}</h3>{"".join(images)}'
-            f"<table>{table}</table>{link}</div>")  # fmt: skip
+    link = (
+        f'<p><a href="{name}/report.html">report</a></p>'
+        if (folder / "report.html").is_file()
+        else ""
+    )
+    return (
+        f'<div class="clip" data-clip="{name}"><h3>{name}</h3>{"".join(images)}'
+        f"<table>{table}</table>{link}</div>"
+    )
 
 
 def _first_frame(job: ClipJob) -> str:
@@ -89,8 +99,9 @@ def _first_frame(job: ClipJob) -> str:
 
     frame = Video.open(job.inputs["video"]).frame(0)
     scale = THUMBNAIL / max(frame.shape[:2])
-    return data_uri(cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA),
-                    "JPEG")  # fmt: skip
+    return data_uri(
+        cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA), "JPEG"
+    )
 
 
 def _sketch(animation: SketchAnimation) -> str:

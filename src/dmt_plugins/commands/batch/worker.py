@@ -122,9 +122,15 @@ def run_clip(
     files = collect(out)
     shutil.rmtree(scratch, ignore_errors=True)
     return ClipResult(
-        job.name, "done", f"report: {note}" if note else "", time.perf_counter() - started,
-        attempts, resumed, peak_rss_mib=peak_rss_mib(), files=files,
-    )  # fmt: skip
+        job.name,
+        "done",
+        f"report: {note}" if note else "",
+        time.perf_counter() - started,
+        attempts,
+        resumed,
+        peak_rss_mib=peak_rss_mib(),
+        files=files,
+    )
 
 
 def _local_input(original: Path, packed: dict[str, Any] | None, into: Path) -> Path:
@@ -202,9 +208,14 @@ def _run(
     progress: ProgressCallback | None,
 ) -> None:
     run_selected(
-        local["video"], out, job.choices(resume=resumed), mask=local.get("mask"),
-        masks=local.get("masks"), tracks=local.get("tracks"), progress=progress,
-    )  # fmt: skip
+        local["video"],
+        out,
+        job.choices(resume=resumed),
+        mask=local.get("mask"),
+        masks=local.get("masks"),
+        tracks=local.get("tracks"),
+        progress=progress,
+    )
 
 
 def _quietly(threads: int, work: Callable[[], object]) -> str:

@@ -71,8 +71,12 @@ def create_app(
     ]
     settings = GuardSettings(token, frozenset(h.lower() for h in hosts))
     middleware = [Middleware(Guard, settings=settings)]
-    return Starlette(routes=routes, middleware=middleware, lifespan=_closing(runs),
-                     exception_handlers={DmtError: _refused})  # fmt: skip
+    return Starlette(
+        routes=routes,
+        middleware=middleware,
+        lifespan=_closing(runs),
+        exception_handlers={DmtError: _refused},
+    )
 
 
 def _closing(runs: Runs):
@@ -196,8 +200,7 @@ class Api:
         frame = bodies.integer(bodies.required(body, "frame"), "frame")
         box = bodies.numbers(bodies.required(body, "box"), "box", 4)
         points = bodies.points(body.get("points", []))
-        found = await run_in_threadpool(masks.select, clip, frame, box, points,
-                                        clip.note_masking)  # fmt: skip
+        found = await run_in_threadpool(masks.select, clip, frame, box, points, clip.note_masking)
         return JSONResponse(found)
 
     async def correct(self, request: Any):
@@ -271,13 +274,21 @@ class Api:
 
         record = json.loads((run.folder / RECORD_NAME).read_text())
         canvas_masks, _ = load_canvas_masks(run.folder / MASKS_NAME)
-        scored = evaluate(SketchAnimation.load(run.folder / ANIMATION_NAME), run.clip.video,
-                          get_plugin("rasterizer", "soft"), record=record,
-                          canvas_masks=canvas_masks).as_dict()  # fmt: skip
-        row = {"id": run.id, "clip": run.clip.name, "options": run.options,
-               **{key: scored[key] for key in COMPARED},
-               "loss": run.losses[-1] if run.losses else None,
-               "seconds": record["timings"]["total_s"]}  # fmt: skip
+        scored = evaluate(
+            SketchAnimation.load(run.folder / ANIMATION_NAME),
+            run.clip.video,
+            get_plugin("rasterizer", "soft"),
+            record=record,
+            canvas_masks=canvas_masks,
+        ).as_dict()
+        row = {
+            "id": run.id,
+            "clip": run.clip.name,
+            "options": run.options,
+            **{key: scored[key] for key in COMPARED},
+            "loss": run.losses[-1] if run.losses else None,
+            "seconds": record["timings"]["total_s"],
+        }
         self._measures[run.id] = row
         return row
 
@@ -325,8 +336,11 @@ class Api:
             data = self._live.last(run.id)  # stopped: the sketch as it was last drawn
             if data is None:
                 raise DmtError(f"no sketch of {run.id} yet ({run.state})")
-        return Response(data or live.blank_svg(), media_type="image/svg+xml",
-                        headers={"Cache-Control": "no-store"})  # fmt: skip
+        return Response(
+            data or live.blank_svg(),
+            media_type="image/svg+xml",
+            headers={"Cache-Control": "no-store"},
+        )
 
     async def export(self, request: Any):
         from starlette.concurrency import run_in_threadpool

@@ -137,8 +137,10 @@ class Guard:
         async def keep_token(message: dict) -> None:
             if message["type"] == "http.response.start":
                 cookie = f"{COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict"
-                message = {**message, "headers": [*message["headers"],
-                                                  (b"set-cookie", cookie.encode())]}  # fmt: skip
+                message = {
+                    **message,
+                    "headers": [*message["headers"], (b"set-cookie", cookie.encode())],
+                }
             await send(message)
 
         await self.app(scope, receive, keep_token)

@@ -49,12 +49,21 @@ class Run:
     stop_asked: threading.Event = field(default_factory=threading.Event)
 
     def describe(self) -> dict[str, Any]:
-        return {"id": self.id, "clip": self.clip.id, "clip_name": self.clip.name,
-                "options": self.options, "state": self.state, "stage": self.stage,
-                "iteration": self.iteration, "iterations": self.iterations,
-                "losses": self.losses, "error": self.error,
-                "outputs": sorted(p.name for p in self.folder.glob("sketch*"))
-                if self.folder.is_dir() else []}  # fmt: skip
+        return {
+            "id": self.id,
+            "clip": self.clip.id,
+            "clip_name": self.clip.name,
+            "options": self.options,
+            "state": self.state,
+            "stage": self.stage,
+            "iteration": self.iteration,
+            "iterations": self.iterations,
+            "losses": self.losses,
+            "error": self.error,
+            "outputs": sorted(p.name for p in self.folder.glob("sketch*"))
+            if self.folder.is_dir()
+            else [],
+        }
 
 
 def run_choices(options: dict[str, Any]) -> Choices:
@@ -129,9 +138,16 @@ class Runs:
             options = {key: config[key] for key in PAGE_OPTIONS if key in config}
             losses = [round(float(h["total"]), 5) for h in record.get("losses", [])]
             iterations = int(config.get("iterations", len(losses)))
-            self.runs[folder.name] = Run(folder.name, clip, options, folder, state="done",
-                                         iteration=len(losses), iterations=iterations,
-                                         losses=losses)  # fmt: skip
+            self.runs[folder.name] = Run(
+                folder.name,
+                clip,
+                options,
+                folder,
+                state="done",
+                iteration=len(losses),
+                iterations=iterations,
+                losses=losses,
+            )
 
     def submit(self, clip: Clip, options: dict[str, Any]) -> Run:
         """Queue a run of ``clip`` with ``options`` (checked first, see :func:`run_choices`)."""
@@ -158,8 +174,9 @@ class Runs:
         if run.state not in ("stopped", "done"):
             raise DmtError(f"{run.id} is {run.state}; only a stopped or finished run resumes")
         if run.state == "done" and int(options.get("iterations", 0)) <= run.iteration:
-            raise DmtError(f"{run.id} has done its {run.iteration} iterations; ask for more "
-                           "to go on")  # fmt: skip
+            raise DmtError(
+                f"{run.id} has done its {run.iteration} iterations; ask for more to go on"
+            )
         run.options = options
         run.state, run.error = "queued", ""
         run.stop_asked.clear()
@@ -206,8 +223,13 @@ class Runs:
         run.state = "running"
         choices = Choices.from_values({"run": run.options, "output": {"resume": resume}})
         try:
-            run_selected(run.clip.path, run.folder, choices, masks=run.clip.masks_folder,
-                         progress=lambda update: self._progress(run, update))  # fmt: skip
+            run_selected(
+                run.clip.path,
+                run.folder,
+                choices,
+                masks=run.clip.masks_folder,
+                progress=lambda update: self._progress(run, update),
+            )
         except (Interrupted, KeyboardInterrupt):  # stopped: in the optimisation, or before it
             run.state = "stopped"
         except DmtError as error:

@@ -50,8 +50,10 @@ def exported(exporter: Any, animation: Any) -> bytes:
 def blank_svg(size: tuple[int, int] = (224, 224)) -> bytes:
     """An empty picture of ``size`` (width, height): what a poll gets before the first one."""
     width, height = size
-    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-            f'viewBox="0 0 {width} {height}"/>\n').encode()  # fmt: skip
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+        f'viewBox="0 0 {width} {height}"/>\n'
+    ).encode()
 
 
 class LivePictures:

@@ -58,8 +58,10 @@ def correct(
     _check_frame(clip, frame)
     width, height = clip.video.size
     if mask.shape != (height, width):
-        raise InputError(f"a mask of frame {frame} must be {width} x {height}, got "
-                         f"{mask.shape[1]} x {mask.shape[0]}")  # fmt: skip
+        raise InputError(
+            f"a mask of frame {frame} must be {width} x {height}, got "
+            f"{mask.shape[1]} x {mask.shape[0]}"
+        )
     with clip.lock:
         if not clip.keyframes:
             raise InputError("pick the object first (a box on a frame), then correct frames")
@@ -136,8 +138,12 @@ def corrected_by_clicks(clip: Clip, frame: int, points: list[list[float]]) -> np
     ys = np.concatenate([ys, [y for _, y in on]])
     margin = 0.1 * max(float(np.ptp(xs)), float(np.ptp(ys)), 8)
     width, height = clip.video.size
-    box = (max(0.0, xs.min() - margin), max(0.0, ys.min() - margin),
-           min(width - 1.0, xs.max() + margin), min(height - 1.0, ys.max() + margin))  # fmt: skip
+    box = (
+        max(0.0, xs.min() - margin),
+        max(0.0, ys.min() - margin),
+        min(width - 1.0, xs.max() + margin),
+        min(height - 1.0, ys.max() + margin),
+    )
     if clip.segmenter is None:
         selection = Selection(box, frame, tuple(on), tuple(off))
         return edited_by_clicks(clip.video.frame(frame), current, selection)
@@ -170,8 +176,9 @@ PAGE_REMEDY = (
 
 def summary(masks: np.ndarray) -> dict[str, Any]:
     """Each frame's share of the picture and the frames the checks flag, with why."""
-    problems = [{"frames": list(p.frames), "what": p.message(PAGE_REMEDY)}
-                for p in mask_problems(masks)]  # fmt: skip
+    problems = [
+        {"frames": list(p.frames), "what": p.message(PAGE_REMEDY)} for p in mask_problems(masks)
+    ]
     coverage = masks.reshape(len(masks), -1).mean(axis=1)
     return {"coverage": [round(float(c), 5) for c in coverage], "problems": problems}
 

@@ -65,10 +65,15 @@ class Clip:
         """A masker's progress, as :attr:`masking` shows it; where a cancel was asked, raises
         :class:`MaskingCancelled` instead (the masker stops there)."""
         if self.cancel_masking.is_set():
-            raise MaskingCancelled("making the masks was cancelled; the clip's masks are as "
-                                   "they were")  # fmt: skip
-        self.masking = {"stage": update.stage, "completed": update.completed,
-                        "total": update.total, "done": update.done}  # fmt: skip
+            raise MaskingCancelled(
+                "making the masks was cancelled; the clip's masks are as they were"
+            )
+        self.masking = {
+            "stage": update.stage,
+            "completed": update.completed,
+            "total": update.total,
+            "done": update.done,
+        }
 
     @property
     def name(self) -> str:
@@ -85,9 +90,16 @@ class Clip:
 
     def describe(self) -> dict[str, Any]:
         width, height = self.video.size
-        return {"id": self.id, "name": self.name, "frames": len(self.video),
-                "fps": self.video.fps, "width": width, "height": height,
-                "masks": self.has_masks, "keyframes": sorted(self.keyframes)}  # fmt: skip
+        return {
+            "id": self.id,
+            "name": self.name,
+            "frames": len(self.video),
+            "fps": self.video.fps,
+            "width": width,
+            "height": height,
+            "masks": self.has_masks,
+            "keyframes": sorted(self.keyframes),
+        }
 
 
 class Workspace:

@@ -27,8 +27,20 @@ from tests.support import WEB
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
 #: Long enough to be interrupted after a checkpoint (about 0.1 s an iteration here since issue
 #: 19's encoder speed-up: 24 iterations let a clip finish before its node could be lost).
-SLOW = ["--iterations", "80", "--checkpoint-every", "3", "--strokes", "5", "--size", "64",
-        "--fps", "8", "--exporter", "dmt"]  # fmt: skip
+SLOW = [
+    "--iterations",
+    "80",
+    "--checkpoint-every",
+    "3",
+    "--strokes",
+    "5",
+    "--size",
+    "64",
+    "--fps",
+    "8",
+    "--exporter",
+    "dmt",
+]
 
 
 @pytest.fixture(scope="module")
@@ -163,8 +175,11 @@ def test_batch_runs_every_clip_records_failures_and_skips_finished(clips, tmp_pa
     check_gallery(out / "index.html", tmp_path)
     again = invoke("batch", clips, "-o", out, "-q", "--", *FAST)
     status = {c["name"]: c["status"] for c in json.loads((out / "batch.json").read_text())["clips"]}
-    assert again.exit_code == 1 and status == {"broken": "failed", "fish": "skipped",
-                                               "small": "skipped"}  # fmt: skip
+    assert again.exit_code == 1 and status == {
+        "broken": "failed",
+        "fish": "skipped",
+        "small": "skipped",
+    }
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -182,10 +197,16 @@ def check_gallery(page: Path, tmp_path: Path) -> None:
     if not BROWSER:
         return
     spec = tmp_path / "gallery.json"
-    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": page.as_uri(), "width": 1200,
-                                "height": 900}))  # fmt: skip
-    done = subprocess.run(["node", str(WEB / "gallery.js"), str(spec)], capture_output=True,
-                          text=True, timeout=180, cwd=WEB)  # fmt: skip
+    spec.write_text(
+        json.dumps({"chromium": CHROMIUM, "url": page.as_uri(), "width": 1200, "height": 900})
+    )
+    done = subprocess.run(
+        ["node", str(WEB / "gallery.js"), str(spec)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=WEB,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     state = json.loads(done.stdout.strip().splitlines()[-1])
     assert state["requests"] == [page.as_uri()[:80]] and state["errors"] == []  # (cut to 80)
@@ -266,8 +287,19 @@ def test_a_terminated_driver_says_what_finished_and_the_same_command_resumes(cli
         f'[[clip]]\nvideo = "{clips / "small"}"\niterations = 80\n'
     )
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "dmt_cli", "batch", str(manifest), "-o", str(out), "-q",
-               "--no-report", "--", *FAST]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "dmt_cli",
+        "batch",
+        str(manifest),
+        "-o",
+        str(out),
+        "-q",
+        "--no-report",
+        "--",
+        *FAST,
+    ]
     driver = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + HANG_GUARD_S
     while not (out / "fish").is_dir() and time.time() < deadline and driver.poll() is None:
@@ -319,8 +351,9 @@ def test_a_cluster_joined_through_ray_client(clips, tmp_path) -> None:
     with socket.socket() as probe:  # a free port for the client server
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    cluster = Cluster(initialize_head=True,
-                      head_node_args={"num_cpus": 1, "ray_client_server_port": port})  # fmt: skip
+    cluster = Cluster(
+        initialize_head=True, head_node_args={"num_cpus": 1, "ray_client_server_port": port}
+    )
     try:
         deadline = time.time() + 60  # the head starts its client server after it is up
         while time.time() < deadline:
@@ -394,8 +427,9 @@ def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
     from dmt_plugins.commands.batch.worker import SHIP_EVERY
 
     quick_death = {"health_check_period_ms": 500, "health_check_failure_threshold": 3}
-    cluster = Cluster(initialize_head=True,
-                      head_node_args={"num_cpus": 0, "_system_config": quick_death})  # fmt: skip
+    cluster = Cluster(
+        initialize_head=True, head_node_args={"num_cpus": 0, "_system_config": quick_death}
+    )
     scratches = {}
     for name in ("a", "b"):
         scratch = tmp_path / f"scratch-{name}"

@@ -24,8 +24,10 @@ from tests.support import REPO
 
 pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
 pytest.importorskip("uvicorn", reason="pip install 'dmt-sketch[studio]'")
-pytestmark = pytest.mark.skipif(not READY, reason="needs Debian's chromium and `npm install` "
-                                "in tests/web (make test tries both)")  # fmt: skip
+pytestmark = pytest.mark.skipif(
+    not READY,
+    reason="needs Debian's chromium and `npm install` in tests/web (make test tries both)",
+)
 
 IMAGES = REPO / "docs" / "images"
 
@@ -67,10 +69,24 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
     out.mkdir()
     spec = tmp_path / "spec.json"
     opened = f"{studio_url}/?token={TOKEN}"  # the address dmt studio prints
-    spec.write_text(json.dumps({"chromium": CHROMIUM, "url": opened, "out": str(out),
-                                "clip": "fish/frames", "iterations": 150}))  # fmt: skip
-    done = subprocess.run(["node", str(WEB / "studio.js"), str(spec)], capture_output=True,
-                          text=True, timeout=300, cwd=WEB)  # fmt: skip
+    spec.write_text(
+        json.dumps(
+            {
+                "chromium": CHROMIUM,
+                "url": opened,
+                "out": str(out),
+                "clip": "fish/frames",
+                "iterations": 150,
+            }
+        )
+    )
+    done = subprocess.run(
+        ["node", str(WEB / "studio.js"), str(spec)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=WEB,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["pictures"] >= 3, report["pictures"]  # the live sketch changed twice or more
@@ -88,6 +104,9 @@ def test_the_whole_flow_in_chromium(studio_url: str, tmp_path: Path) -> None:
     if os.environ.get("DMT_WRITE_DOC_PICTURES") == "1":
         for shot in sorted(out.glob("studio-*.png")):
             shutil.copy(shot, IMAGES / shot.name)
-    assert np.all([(out / f"studio-{n}.png").exists() for n in
-                   ("1-box", "2-masks", "3-corrected", "4-running", "5-exported",
-                    "6-compare")])  # fmt: skip
+    assert np.all(
+        [
+            (out / f"studio-{n}.png").exists()
+            for n in ("1-box", "2-masks", "3-corrected", "4-running", "5-exported", "6-compare")
+        ]
+    )

@@ -23,8 +23,14 @@ def test_without_the_extra_the_command_says_what_to_install(tmp_path: Path, monk
     assert not (tmp_path / "w").exists()
 
 
-HOSTS = [("127.0.0.1", True), ("::1", True), ("localhost", True), ("0.0.0.0", False),
-         ("192.168.1.5", False), ("studio.lan", False)]  # fmt: skip
+HOSTS = [
+    ("127.0.0.1", True),
+    ("::1", True),
+    ("localhost", True),
+    ("0.0.0.0", False),
+    ("192.168.1.5", False),
+    ("studio.lan", False),
+]
 
 
 @pytest.mark.parametrize(("host", "alone"), HOSTS)
@@ -44,7 +50,17 @@ def test_bad_segmenter_files_are_refused_before_serving(tmp_path: Path, monkeypa
     monkeypatch.setattr(uvicorn, "run", lambda *a, **k: pytest.fail("served with bad files"))
     junk = tmp_path / "junk.onnx"
     junk.write_bytes(b"not a model")
-    result = CliRunner().invoke(cli, ["studio", str(tmp_path), "--work", str(tmp_path / "w"),
-                                      "--segmenter", str(junk), str(junk)])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "studio",
+            str(tmp_path),
+            "--work",
+            str(tmp_path / "w"),
+            "--segmenter",
+            str(junk),
+            str(junk),
+        ],
+    )
     assert result.exit_code == 1 and len(result.output.strip().splitlines()) == 1
     assert "segmenter encoder" in result.output and "is not an ONNX model" in result.output

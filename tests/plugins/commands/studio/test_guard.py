@@ -81,8 +81,9 @@ def test_every_route_refuses_a_rebinding_host_a_missing_token_and_a_cross_site_p
             answer = client.post(path, content=b'{"path": "fish"}', headers=plain)
             assert answer.status_code == 403, path
             assert "must be sent as" in answer.json()["error"]
-            answer = client.post(path, json={"path": "fish"}, headers={
-                **token, "Origin": "http://attacker.example"})  # fmt: skip
+            answer = client.post(
+                path, json={"path": "fish"}, headers={**token, "Origin": "http://attacker.example"}
+            )
             assert answer.status_code == 403 and "cross-site" in answer.json()["error"], path
     assert left_behind(work) == []  # nothing opened, masked, uploaded or run
 
@@ -102,8 +103,9 @@ def test_the_pages_own_requests_pass_and_the_first_load_keeps_the_token(guarded)
     assert unknown.status_code == 404 and "no clip 'nope'" in unknown.json()["error"]
     by_name = client.get("/api/clips", headers={"Host": "studio.lan:8765"})
     assert by_name.status_code == 200  # --allow-host studio.lan
-    referred = client.post("/api/clips/open", json={"path": "fish/frames"},
-                           headers={"Referer": f"{LOCAL}/?token=x"})  # fmt: skip
+    referred = client.post(
+        "/api/clips/open", json={"path": "fish/frames"}, headers={"Referer": f"{LOCAL}/?token=x"}
+    )
     assert referred.status_code == 200
 
 
@@ -113,28 +115,47 @@ def test_without_a_token_the_host_and_origin_are_still_checked(tmp_path: Path) -
     with TestClient(app, base_url=LOCAL) as client:
         assert client.get("/api/clips").status_code == 200
         assert client.get("/api/clips", headers=REBOUND).status_code == 403
-        answer = client.post("/api/clips/open", content=b"{}", headers={
-            "Content-Type": "text/plain"})  # fmt: skip
+        answer = client.post(
+            "/api/clips/open", content=b"{}", headers={"Content-Type": "text/plain"}
+        )
         assert answer.status_code == 403
 
 
-MALFORMED = [b"[]", b"null", b'"text"', b"{", b'{"frame": 0, "box": "abc"}',
-             b'{"frame": 0, "box": []}', b'{"frame": 0, "box": null}',
-             b'{"frame": 0, "box": [1, 2, 3, 4], "points": [["a"]]}',
-             b'{"frame": "0", "box": [1, 2, 3, 4]}', b'{"frame": 1e308, "box": [1, 2, 3, 4]}',
-             b'{"frame": -1, "box": [1, 2, 3, 4]}', b'{"frame": 99999, "box": [1, 2, 3, 4]}',
-             b'{"frame": 0, "box": [1, 2, 3, 4], "points": [[1, 2, 7]]}', b'{"box": [1, 2, 3, 4]}',
-             b'{"frame": 0, "points": {"x": 1}}', b'{"frame": 0, "mask": 5}',
-             b'{"path": ["fish"]}', b'{"path": ""}', b'{"clip": 3}', b'{"exporter": null}',
-             b'{"options": []}', b'{"path": "' + b"x" * 10000 + b'"}']  # fmt: skip
+MALFORMED = [
+    b"[]",
+    b"null",
+    b'"text"',
+    b"{",
+    b'{"frame": 0, "box": "abc"}',
+    b'{"frame": 0, "box": []}',
+    b'{"frame": 0, "box": null}',
+    b'{"frame": 0, "box": [1, 2, 3, 4], "points": [["a"]]}',
+    b'{"frame": "0", "box": [1, 2, 3, 4]}',
+    b'{"frame": 1e308, "box": [1, 2, 3, 4]}',
+    b'{"frame": -1, "box": [1, 2, 3, 4]}',
+    b'{"frame": 99999, "box": [1, 2, 3, 4]}',
+    b'{"frame": 0, "box": [1, 2, 3, 4], "points": [[1, 2, 7]]}',
+    b'{"box": [1, 2, 3, 4]}',
+    b'{"frame": 0, "points": {"x": 1}}',
+    b'{"frame": 0, "mask": 5}',
+    b'{"path": ["fish"]}',
+    b'{"path": ""}',
+    b'{"clip": 3}',
+    b'{"exporter": null}',
+    b'{"options": []}',
+    b'{"path": "' + b"x" * 10000 + b'"}',
+]
 
 
 def test_malformed_bodies_are_one_line_4xx_on_every_post_route(guarded) -> None:
     client, app, _ = guarded
     headers = {"X-Dmt-Token": TOKEN, "Content-Type": "application/json"}
     clip = client.post("/api/clips/open", json={"path": "fish/frames"}, headers=headers).json()
-    posts = [path.replace("/x/", f"/{clip['id']}/") for method, path in every_route(app)
-             if method == "POST" and "upload" not in path]  # fmt: skip
+    posts = [
+        path.replace("/x/", f"/{clip['id']}/")
+        for method, path in every_route(app)
+        if method == "POST" and "upload" not in path
+    ]
     assert len(posts) >= 8
     for path in posts:
         for body in MALFORMED:
@@ -221,7 +242,10 @@ def test_a_body_over_the_limit_is_refused_before_it_is_read(guarded, monkeypatch
     client, _, work = guarded
     monkeypatch.setattr(bodies, "MAX_JSON_BYTES", 1000)
     big = b'{"path": "' + b"x" * 2000 + b'"}'
-    answer = client.post("/api/clips/open", content=big, headers={
-        "X-Dmt-Token": TOKEN, "Content-Type": "application/json"})  # fmt: skip
+    answer = client.post(
+        "/api/clips/open",
+        content=big,
+        headers={"X-Dmt-Token": TOKEN, "Content-Type": "application/json"},
+    )
     assert answer.status_code == 400 and "over 1000" in answer.json()["error"]
     assert left_behind(work) == []

@@ -71,8 +71,10 @@ def test_hundreds_of_concurrent_requests_beside_queued_runs(server) -> None:
         limits = httpx.Limits(max_connections=64)
         async with httpx.AsyncClient(base_url=base, timeout=600, limits=limits) as client:
             options = {"iterations": 3, "strokes": 3, "size": 32, "fps": 8}
-            requests = [client.post("/api/runs/new", json={"clip": clip, "options": options},
-                                    headers=JSON) for _ in range(4)]  # fmt: skip
+            requests = [
+                client.post("/api/runs/new", json={"clip": clip, "options": options}, headers=JSON)
+                for _ in range(4)
+            ]
             latencies: list[float] = []
 
             async def timed(path: str) -> httpx.Response:
@@ -82,11 +84,18 @@ def test_hundreds_of_concurrent_requests_beside_queued_runs(server) -> None:
                 return answer
 
             requests += [timed(f"/api/clips/{clip}/frames/{k % 12}.jpg") for k in range(160)]
-            requests += [client.get(f"/api/clips/{clip}/masks/{k % 12}.png?view=tint",
-                                    headers=HEADERS) for k in range(100)]  # fmt: skip
-            requests += [client.post(f"/api/clips/upload?name=c{k}.mp4", content=b"x" * 999,
-                                     headers={**HEADERS, "Content-Type": "video/mp4"})
-                         for k in range(20)]  # fmt: skip
+            requests += [
+                client.get(f"/api/clips/{clip}/masks/{k % 12}.png?view=tint", headers=HEADERS)
+                for k in range(100)
+            ]
+            requests += [
+                client.post(
+                    f"/api/clips/upload?name=c{k}.mp4",
+                    content=b"x" * 999,
+                    headers={**HEADERS, "Content-Type": "video/mp4"},
+                )
+                for k in range(20)
+            ]
             requests += [client.get("/api/runs", headers=HEADERS) for _ in range(20)]
             return list(await asyncio.gather(*requests)), latencies
 
@@ -102,24 +111,45 @@ def test_hundreds_of_concurrent_requests_beside_queued_runs(server) -> None:
 
 
 JSON_VALUES = st.recursive(
-    st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.floats(allow_nan=True)
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**70), 2**70)
+    | st.floats(allow_nan=True)
     | st.text(max_size=40),
-    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=12), inner,
-                                                               max_size=5),
+    lambda inner: (
+        st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=12), inner, max_size=5)
+    ),
     max_leaves=12,
-)  # fmt: skip
+)
 FIELDS = st.fixed_dictionaries(
     {},
-    optional={key: JSON_VALUES for key in ("frame", "box", "points", "mask", "path", "clip",
-                                            "options", "exporter")},
-)  # fmt: skip
+    optional={
+        key: JSON_VALUES
+        for key in ("frame", "box", "points", "mask", "path", "clip", "options", "exporter")
+    },
+)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-          HealthCheck.function_scoped_fixture])  # fmt: skip
-@given(body=st.one_of(FIELDS, JSON_VALUES), route=st.sampled_from(
-    ["/api/clips/open", "select", "correct", "/api/runs/new", "/api/runs/run-001/resume",
-     "/api/runs/run-001/export", "/api/runs/run-001/stop", "masking/cancel"]))  # fmt: skip
+@settings(
+    max_examples=40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(
+    body=st.one_of(FIELDS, JSON_VALUES),
+    route=st.sampled_from(
+        [
+            "/api/clips/open",
+            "select",
+            "correct",
+            "/api/runs/new",
+            "/api/runs/run-001/resume",
+            "/api/runs/run-001/export",
+            "/api/runs/run-001/stop",
+            "masking/cancel",
+        ]
+    ),
+)
 def test_fuzzed_bodies_on_every_post_route_are_never_a_500(server, body, route) -> None:
     base, clip, root = server
     path = route if route.startswith("/") else f"/api/clips/{clip}/{route}"

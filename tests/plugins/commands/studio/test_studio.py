@@ -92,8 +92,9 @@ def test_a_clip_opens_lists_and_shows_its_frames(served) -> None:
     assert frame.status_code == 200 and Image.open(io.BytesIO(frame.content)).size == (48, 48)
 
 
-@pytest.mark.parametrize("path", ["../secret.txt", "/etc/passwd", "link", "fish/../../secret.txt",
-                                  "nowhere.mp4"])  # fmt: skip
+@pytest.mark.parametrize(
+    "path", ["../secret.txt", "/etc/passwd", "link", "fish/../../secret.txt", "nowhere.mp4"]
+)
 def test_paths_outside_the_served_folders_are_refused(served, path: str) -> None:
     client, _, root = served
     answer = client.post("/api/clips/open", json={"path": path})
@@ -133,8 +134,9 @@ def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
     assert abs(corrected.json()["coverage"][4] - 0.5) < 0.01
     assert client.get("/api/clips").json()["open"][0]["keyframes"] == [0, 4]
     # Clicks edit that mask where they are: - cuts the brushed half, + adds to the other.
-    clicked = client.post(f"/api/clips/{clip['id']}/correct",
-                          json={"frame": 4, "points": [[24, 48, 0], [72, 48, 1]]})  # fmt: skip
+    clicked = client.post(
+        f"/api/clips/{clip['id']}/correct", json={"frame": 4, "points": [[24, 48, 0], [72, 48, 1]]}
+    )
     assert clicked.status_code == 200, clicked.text
     edited = (
         np.asarray(
@@ -149,11 +151,13 @@ def test_the_object_is_picked_on_every_frame_and_corrected(served) -> None:
 
 @pytest.mark.parametrize(
     ("body", "message"),
-    [({"frame": 0, "box": [200, 200, 300, 300]}, "outside"),
-     ({"frame": 99, "box": [10, 10, 50, 50]}, "frame 99 is not in the clip"),
-     ({"frame": 0, "box": [10, 10]}, "box must be a list of 4 numbers"),
-     ({"box": [10, 10, 50, 50]}, "lacks the field 'frame'")],
-)  # fmt: skip
+    [
+        ({"frame": 0, "box": [200, 200, 300, 300]}, "outside"),
+        ({"frame": 99, "box": [10, 10, 50, 50]}, "frame 99 is not in the clip"),
+        ({"frame": 0, "box": [10, 10]}, "box must be a list of 4 numbers"),
+        ({"box": [10, 10, 50, 50]}, "lacks the field 'frame'"),
+    ],
+)
 def test_bad_selections_are_refused(served, body: dict, message: str) -> None:
     client, _, _ = served
     clip = opened(client)
@@ -177,8 +181,11 @@ def test_a_run_is_watched_forming_and_exported(served) -> None:
     download = client.get(written.json()["url"])
     document = json.loads(download.content)
     assert document["layers"][1]["nm"].startswith("stroke")
-    refused = [({"exporter": "nope"}, "unknown exporter"), ({"exporter": "png"}, "writes a folder"),
-               ({"exporter": "lottie", "options": {"colur": "red"}}, "colur")]  # fmt: skip
+    refused = [
+        ({"exporter": "nope"}, "unknown exporter"),
+        ({"exporter": "png"}, "writes a folder"),
+        ({"exporter": "lottie", "options": {"colur": "red"}}, "colur"),
+    ]
     for body, message in refused:
         answer = client.post(f"/api/runs/{run['id']}/export", json=body)
         assert answer.status_code == 400 and message in answer.json()["error"], answer.text
@@ -196,8 +203,10 @@ def test_masks_being_made_are_cancelled_and_nothing_of_them_kept(served) -> None
     assert idle.status_code == 400 and "nothing to cancel" in idle.json()["error"]
     picked(client, clip)
     state = client.workspace.clip(clip["id"])
-    keyframes, before = sorted(state.keyframes), np.stack([masks.load_mask(state, k)
-                                                           for k in range(8)])  # fmt: skip
+    keyframes, before = (
+        sorted(state.keyframes),
+        np.stack([masks.load_mask(state, k) for k in range(8)]),
+    )
 
     def cancelled_midway(update) -> None:  # the page's cancel, at the third frame
         if update.completed >= 3:
@@ -211,8 +220,13 @@ def test_masks_being_made_are_cancelled_and_nothing_of_them_kept(served) -> None
     after = np.stack([masks.load_mask(state, k) for k in range(8)])
     np.testing.assert_array_equal(after, before)
     assert len(list((state.folder / "keyframes").iterdir())) == len(keyframes)
-    assert client.post(f"/api/clips/{clip['id']}/correct",  # the next one is not cancelled
-                       json={"frame": 4, "points": [[40, 48, 1]]}).status_code == 200  # fmt: skip
+    assert (
+        client.post(
+            f"/api/clips/{clip['id']}/correct",  # the next one is not cancelled
+            json={"frame": 4, "points": [[40, 48, 1]]},
+        ).status_code
+        == 200
+    )
 
 
 def test_a_run_stops_and_resumes_to_its_end(served) -> None:
@@ -254,7 +268,7 @@ def test_a_run_stops_and_resumes_to_its_end(served) -> None:
 @pytest.mark.parametrize(
     ("options", "message"),
     [({"strokez": 3}, "strokez"), ({"strokes": 0}, "strokes"), ("many", "options must be")],
-)  # fmt: skip
+)
 def test_bad_run_options_are_refused_before_anything_runs(served, options, message) -> None:
     client, _, _ = served
     clip = opened(client)
@@ -301,8 +315,11 @@ def test_a_token_is_required_when_one_is_set(tmp_path: Path) -> None:
 
 def done_runs(client, clip: dict, count: int = 2) -> list[str]:
     """Keys of ``count`` finished runs of ``clip`` (made here where there are not enough)."""
-    keys = [r["id"] for r in client.get("/api/runs").json()["runs"]
-            if r["state"] == "done" and r["clip"] == clip["id"]]  # fmt: skip
+    keys = [
+        r["id"]
+        for r in client.get("/api/runs").json()["runs"]
+        if r["state"] == "done" and r["clip"] == clip["id"]
+    ]
     while len(keys) < count:
         options = {**FAST, "seed": len(keys) + 7}
         run = client.post("/api/runs/new", json={"clip": clip["id"], "options": options}).json()
@@ -368,8 +385,9 @@ def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -
         shared = (found & truth).sum(axis=(1, 2)) / (found | truth).sum(axis=(1, 2))
         assert shared.min() > 0.5, shared
         assert len(decoded) >= 8  # the box's frame and every frame followed
-        corrected = client.post(f"/api/clips/{clip['id']}/correct",
-                                json={"frame": 5, "points": [[56, 48, 1]]})  # fmt: skip
+        corrected = client.post(
+            f"/api/clips/{clip['id']}/correct", json={"frame": 5, "points": [[56, 48, 1]]}
+        )
         assert corrected.status_code == 200, corrected.text
         assert sorted(state.keyframes) == [0, 5]
         assert len(decoded) >= 8 + 1 + 6  # the clicks on frame 5, then the frames followed
