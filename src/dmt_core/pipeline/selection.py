@@ -198,7 +198,16 @@ class Choices:
         return self.create_one(kind) if kind in self.names else None
 
     def _resolved(self, kind: str, names: list[str]) -> list[tuple[type, Any]]:
-        """(class, its Options built from the layers) per chosen plugin, every key checked."""
+        """(class, its Options built from the layers) per chosen plugin, every key checked;
+        once per names and layers (``dmt run`` checks its plugins before the progress display,
+        then creates them)."""
+        mine = [
+            {scope: values for scope, values in layer.items() if scope.partition(".")[0] == kind}
+            for layer in (self.config_options, self.given_options)
+        ]  # what this kind's options depend on: its own tables only
+        return self._once(f"{kind} plugins", (names, mine), lambda: self._resolve(kind, names))
+
+    def _resolve(self, kind: str, names: list[str]) -> list[tuple[type, Any]]:
         from dmt_core.plugin.registry import default_registry
 
         registry = default_registry()

@@ -149,8 +149,8 @@ def test_the_settings_are_built_once_per_layers() -> None:
 
 def test_a_run_constructs_its_settings_once(tmp_path: Path, monkeypatch) -> None:
     """A whole ``dmt run`` (options read, checked, the pipeline run) constructs one RunConfig
-    from its values and one OutputSettings; the only other RunConfig is the run's resolved copy
-    (its basis chosen for the clip's length)."""
+    from its values and one OutputSettings, and each plugin's options once; the only other
+    RunConfig is the run's resolved copy (its basis chosen for the clip's length)."""
     from click.testing import CliRunner
 
     from dmt_cli.main import cli
@@ -166,6 +166,16 @@ def test_a_run_constructs_its_settings_once(tmp_path: Path, monkeypatch) -> None
         init(self, *args, **kwargs)
 
     monkeypatch.setattr(OutputSettings, "__init__", counted)
+    from dmt_core.pipeline import selection
+
+    plugin_options: list[str] = []
+    build = selection.build_options
+
+    def counted_options(options_cls, values, owner, *args):
+        plugin_options.append(owner)
+        return build(options_cls, values, owner, *args)
+
+    monkeypatch.setattr(selection, "build_options", counted_options)
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=48)
     small = ["--iterations", "2", "--strokes", "3", "--size", "32", "--exporter", "dmt", "-q"]
     done = CliRunner().invoke(
@@ -173,3 +183,6 @@ def test_a_run_constructs_its_settings_once(tmp_path: Path, monkeypatch) -> None
     )
     assert done.exit_code == 0, done.output
     assert sorted(built) == ["output", "run", "run"]
+    # Each plugin's options too: checked before the progress display, then reused to create it.
+    assert sorted(plugin_options) == sorted(set(plugin_options)), plugin_options
+    assert "tracker 'lk'" in plugin_options
