@@ -9,7 +9,7 @@ import click
 
 from dmt_cli.config_options import fps_option
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
-from dmt_cli.progress import RichProgress
+from dmt_cli.progress import RichProgress, quiet_option
 
 
 @click.command(name="eval", short_help="Score an animation against its clip (docs/metrics.md).")
@@ -39,7 +39,7 @@ from dmt_cli.progress import RichProgress
 )
 @plugin_options("encoder", "rasterizer", "masker")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@quiet_option()
 def eval_command(
     animation: Path,
     video_path: Path,

@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.output_options import output_options, output_settings
 from dmt_cli.plugin_options import choices_from_params, plugin_options
-from dmt_cli.progress import RichProgress
+from dmt_cli.progress import RichProgress, quiet_option
 
 
 @click.command(short_help="Re-export a .dmt animation to other formats and frame rates.")
@@ -23,7 +23,7 @@ from dmt_cli.progress import RichProgress
     metavar="PATH",
     help="Output file (one exporter) or folder (several: each one's <stem><suffix> inside it).",
 )
-@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@quiet_option()
 @click.pass_context
 def export(
     ctx: click.Context,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from contextvars import ContextVar
 from types import TracebackType
 from typing import Any
@@ -13,6 +14,13 @@ from dmt_core.progress import ProgressCallback, ProgressUpdate
 forwarded_progress: ContextVar[ProgressCallback | None] = ContextVar(
     "forwarded_progress", default=None
 )
+
+
+def quiet_option() -> Callable[[Any], Any]:
+    """``-q/--quiet``: the option every command with a progress display takes."""
+    import click
+
+    return click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 
 
 class RichProgress:

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.config_options import fps_option
-from dmt_cli.progress import RichProgress
+from dmt_cli.progress import RichProgress, quiet_option
 
 
 @click.command(short_help="One offline HTML page about a run.")
@@ -28,7 +28,7 @@ from dmt_cli.progress import RichProgress
 )
 @click.option("--no-metrics", is_flag=True, help="Leave the metrics table out (faster).")
 @click.option("--force", is_flag=True, help="Overwrite an existing report.html.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@quiet_option()
 def report(
     outdir: Path,
     video_path: Path | None,

@@ -14,7 +14,7 @@ import click
 from dmt_cli.config_options import dataclass_options, flag_error, given_values
 from dmt_cli.help import GroupedCommand
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
-from dmt_cli.progress import RichProgress
+from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.errors import ConfigTableError, OptionError
 from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
 from dmt_core.pipeline.selection import Choices
@@ -88,7 +88,7 @@ def run_options(function: Any) -> Any:
         click.option(f"--{shorthand.flag}", is_flag=True, help=shorthand.help)
         for shorthand in SHORTHANDS
     ]
-    options.append(click.option("-q", "--quiet", is_flag=True, help="No progress display."))
+    options.append(quiet_option())
     for decorate in reversed(options):
         function = decorate(function)
     return dataclass_options(RunConfig)(dataclass_options(OutputSettings)(function))

@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.config_options import fps_option, frames_option
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
-from dmt_cli.progress import RichProgress
+from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.data.frames import FrameRange
 
 
@@ -74,7 +74,7 @@ def read_queries(path: Path):
     help="Also write an mp4 with the tracks drawn over the video.",
 )
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@quiet_option()
 def track(
     video_path: Path,
     mask: Path | None,

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Any
 import click
 from click.core import ParameterSource
 
+from dmt_cli.progress import quiet_option
+
 if TYPE_CHECKING:
     from dmt_plugins.commands.batch.driver import ClipRecord
 
@@ -63,7 +65,7 @@ if TYPE_CHECKING:
     is_flag=True,
     help="Workers see the inputs at the driver's paths: send no copies.",
 )
-@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@quiet_option()
 @click.argument("run_arguments", nargs=-1, type=click.UNPROCESSED, metavar="[-- RUN OPTIONS]")
 def batch(
     source: Path,
