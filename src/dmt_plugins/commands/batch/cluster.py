@@ -62,13 +62,25 @@ def ray_session(address: str | None) -> Iterator[Any]:
         ray.shutdown()
 
 
+#: Ray starts its workers at nice 15, under its own daemons. Embedded, the workers run the
+#: clips the user asked for, as `dmt run` would at nice 0: at 15 any busy program on the
+#: machine starves them (seen: a clip's worker at 4% of a core beside two busy jobs).
+EMBEDDED_SYSTEM_CONFIG = {"worker_niceness": 0}
+
+
 def _connect(ray: Any, address: str | None) -> None:
     quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
     if not address:
         # "local": always a new embedded instance. Without it Ray joins the cluster its
         # /tmp/ray/ray_current_cluster file names, even a dead one a killed run left behind,
         # and then refuses num_cpus (seen: a fresh-clone CI beside a killed one).
-        ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
+        ray.init(
+            address="local",
+            num_cpus=os.cpu_count(),
+            include_dashboard=False,
+            _system_config=EMBEDDED_SYSTEM_CONFIG,
+            **quiet,
+        )
         return
     if address != "auto":
         _check_reachable(address)

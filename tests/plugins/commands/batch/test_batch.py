@@ -512,6 +512,16 @@ def test_the_driver_submits_only_a_few_clips_ahead(clips, tmp_path) -> None:
     assert [r.status for r in records] == ["done", "done"] and max(seen) == 1
 
 
+def test_embedded_workers_run_at_the_users_priority() -> None:
+    """The embedded Ray's workers run at the niceness of the user's own process (Ray's default
+    is 15, where any busy program on the machine starves the clips)."""
+    from dmt_plugins.commands.batch.cluster import ray_session
+
+    with ray_session(None) as ray:
+        niceness = ray.get(ray.remote(lambda: os.nice(0)).remote())
+    assert niceness == os.nice(0)
+
+
 def test_embedded_ray_is_always_a_new_local_instance() -> None:
     """No --address: never the cluster Ray's own file names (a dead one a killed run left)."""
     from dmt_plugins.commands.batch.cluster import _connect
