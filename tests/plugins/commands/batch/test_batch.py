@@ -20,6 +20,7 @@ from click.testing import CliRunner
 from dmt_cli.main import cli
 from dmt_core.data import samples
 from dmt_core.errors import DmtError, InputError
+from dmt_plugins.commands.batch.cluster import EMBEDDED_SYSTEM_CONFIG
 from dmt_plugins.commands.batch.command import run_options
 from dmt_plugins.commands.batch.manifest import read_jobs
 from tests.support import WEB
@@ -227,6 +228,10 @@ def test_the_live_line_names_each_running_clip_s_stage() -> None:
     assert line(counts, {}) == "clips: 2 done, 1 failed, 2 running"
 
 
+#: The tests' local clusters run their workers as the embedded Ray does, at the tests' own
+#: priority (Ray's nice 15 starves them beside busy jobs: a test's clip crawled at 4%).
+AT_OUR_PRIORITY = {"_system_config": EMBEDDED_SYSTEM_CONFIG}
+
 #: How long a test waits for a clip to reach a point before giving up: a guard against a hang
 #: only, never a timing the test depends on (beside a busy job, 120 s was not enough).
 HANG_GUARD_S = 900
@@ -325,7 +330,7 @@ def test_clips_spread_over_several_nodes(clips, tmp_path) -> None:
 
     from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
 
-    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, **AT_OUR_PRIORITY})
     try:
         cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
@@ -352,7 +357,8 @@ def test_a_cluster_joined_through_ray_client(clips, tmp_path) -> None:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     cluster = Cluster(
-        initialize_head=True, head_node_args={"num_cpus": 1, "ray_client_server_port": port}
+        initialize_head=True,
+        head_node_args={"num_cpus": 1, "ray_client_server_port": port, **AT_OUR_PRIORITY},
     )
     try:
         deadline = time.time() + 60  # the head starts its client server after it is up
@@ -428,7 +434,8 @@ def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
 
     quick_death = {"health_check_period_ms": 500, "health_check_failure_threshold": 3}
     cluster = Cluster(
-        initialize_head=True, head_node_args={"num_cpus": 0, "_system_config": quick_death}
+        initialize_head=True,
+        head_node_args={"num_cpus": 0, "_system_config": {**quick_death, **EMBEDDED_SYSTEM_CONFIG}},
     )
     scratches = {}
     for name in ("a", "b"):
