@@ -9,3 +9,6 @@ REPO = TESTS.parent
 #: The browser tests' node tools (``make web-tools`` installs them) and the tests' data files.
 WEB = TESTS / "web"
 DATA = TESTS / "data"
+#: How long a test waits for a child to reach a state before giving up: a guard against a
+#: hang only, never a timing the test depends on (beside a busy job, 120 s was not enough).
+HANG_GUARD_S = 900

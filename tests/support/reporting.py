@@ -13,6 +13,8 @@ import subprocess
 import sys
 from collections.abc import Sequence
 
+from tests.support import HANG_GUARD_S
+
 SCRIPT = """
 import sys
 from dmt_cli.main import main
@@ -21,9 +23,6 @@ from dmt_cli.progress import forwarded_progress
 forwarded_progress.set(lambda u: print(u.stage, u.completed, u.total, flush=True))
 main(sys.argv[1:])
 """
-
-#: A guard against a hang only: no test waits this long unless the command hangs.
-HANG_GUARD_S = 900
 
 
 def start(arguments: Sequence[str]) -> subprocess.Popen[str]:

@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dmt_core.errors import ConfigTableError, OptionError
 from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
@@ -33,9 +33,6 @@ from dmt_core.pipeline.settings import (
 )
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.options import build_options, convert_options
-
-if TYPE_CHECKING:
-    pass
 
 
 @dataclass(frozen=True)

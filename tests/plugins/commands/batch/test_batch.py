@@ -23,7 +23,7 @@ from dmt_core.errors import DmtError, InputError
 from dmt_plugins.commands.batch.cluster import EMBEDDED_SYSTEM_CONFIG
 from dmt_plugins.commands.batch.command import run_options
 from dmt_plugins.commands.batch.manifest import read_jobs
-from tests.support import WEB
+from tests.support import HANG_GUARD_S, WEB
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "--fps", "8"]
 #: Long enough to be interrupted after a checkpoint (about 0.1 s an iteration here since issue
@@ -231,10 +231,6 @@ def test_the_live_line_names_each_running_clip_s_stage() -> None:
 #: The tests' local clusters run their workers as the embedded Ray does, at the tests' own
 #: priority (Ray's nice 15 starves them beside busy jobs: a test's clip crawled at 4%).
 AT_OUR_PRIORITY = {"_system_config": EMBEDDED_SYSTEM_CONFIG}
-
-#: How long a test waits for a clip to reach a point before giving up: a guard against a hang
-#: only, never a timing the test depends on (beside a busy job, 120 s was not enough).
-HANG_GUARD_S = 900
 
 
 def test_a_killed_worker_resumes_from_its_checkpoint(clips, tmp_path, monkeypatch) -> None:
