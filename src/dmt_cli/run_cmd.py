@@ -66,6 +66,7 @@ GROUPS = {
     "Output": ("output", "fps_out", "placement", "force"),
     "Run control": (
         "device",
+        "threads",
         "batch_frames",
         "chunk_frames",
         "cache_targets",

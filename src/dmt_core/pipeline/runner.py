@@ -50,6 +50,7 @@ from dmt_core.pipeline.run_folder import (
 )
 from dmt_core.pipeline.run_plugins import Plugins
 from dmt_core.pipeline.settings import CHECKPOINT_EVERY, RunConfig
+from dmt_core.pipeline.threads import torch_threads
 from dmt_core.progress import ProgressCallback, ProgressUpdate
 
 if TYPE_CHECKING:
@@ -279,17 +280,18 @@ def _optimise(
 ) -> tuple[OptimisationResult, str]:
     """The configured representation's optimisation; returns its result and the basis the
     coefficients are in."""
-    if config.representation == "per-frame":
-        return optimise_per_frame(problem, config, progress), "bspline"
-    identity = {
-        "config": config.as_dict(),
-        "plugins": plugins.describe(),
-        "tracks": canvas.tracks.digest(),
-    }
-    loop = Optimisation(problem, config, output / CHECKPOINT_NAME, checkpoint_every, identity)
-    if resume:
-        loop.resume()
-    return loop.run(progress), config.basis
+    with torch_threads(config.threads):
+        if config.representation == "per-frame":
+            return optimise_per_frame(problem, config, progress), "bspline"
+        identity = {
+            "config": config.as_dict(),
+            "plugins": plugins.describe(),
+            "tracks": canvas.tracks.digest(),
+        }
+        loop = Optimisation(problem, config, output / CHECKPOINT_NAME, checkpoint_every, identity)
+        if resume:
+            loop.resume()
+        return loop.run(progress), config.basis
 
 
 def _showing_animations(

@@ -72,6 +72,7 @@ RESUMABLE = frozenset(
         "chunk_frames",
         "cache_targets",
         "device",
+        "threads",
         "accept_masks",
     }
 )
@@ -131,6 +132,10 @@ class RunConfig:
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
         device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; ``"auto"`` (the default) is resolved
             on construction (:func:`resolve_device`), so the record holds the device used.
+        threads: torch's CPU threads while the run computes (intra-op; restored after it).
+            One by default: a step's tensors are small, so a second thread buys nothing on
+            its own and, beside another busy job, its spinning made steps 7x slower
+            (docs/pipeline.md).
         accept_masks: go on where the mask checks flag over :data:`BLIND_SHARE` of the frames
             (:func:`dmt_core.pipeline.prepare.refuse_blind`); by default the run stops there,
             before optimising a sketch of something else.
@@ -189,6 +194,9 @@ class RunConfig:
     )
     seed: int = option(0, "seed of sampling and optimisation")
     device: str = option("auto", "torch device: auto (cuda when torch sees one), cpu, cuda:N")
+    threads: int = option(
+        1, "torch CPU threads of the run (more pay only on large canvases)", minimum=1
+    )
     accept_masks: bool = option(
         False, "sketch even where the mask checks flag most frames (else the run stops first)"
     )

@@ -445,3 +445,35 @@ def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     assert respawned == [{"iteration": 1, "event": RESPAWNED, "strokes": [0]}]
     np.testing.assert_allclose(result.coefficients[0], spare[0], atol=1e-3)
     np.testing.assert_allclose(result.coefficients[1], coefficients[1], atol=1e-3)
+
+
+def test_a_run_computes_on_its_threads_and_gives_the_callers_back(
+    clip, tmp_path: Path, monkeypatch
+) -> None:
+    """``--threads`` (default 1) is torch's thread count while the losses are computed; the
+    caller's own count is back after the run."""
+    import torch
+
+    from dmt_plugins.losses import terms
+
+    seen: set[int] = set()
+    original = terms.GeometricLoss.__call__
+
+    def spy(self, context):
+        seen.add(torch.get_num_threads())
+        return original(self, context)
+
+    monkeypatch.setattr(terms.GeometricLoss, "__call__", spy)
+    frames, masks = clip
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(3)
+        for name, extra, expected in (("default", [], 1), ("two", ["--threads", "2"], 2)):
+            seen.clear()
+            args = ("run", frames, "--masks", masks, "-o", tmp_path / name, *FAST, *extra)
+            result = run(*args, "--exporter", "dmt")
+            assert result.exit_code == 0, result.output
+            assert seen == {expected}, (name, seen)
+            assert torch.get_num_threads() == 3
+    finally:
+        torch.set_num_threads(before)

@@ -52,11 +52,15 @@ class ClipJob:
     given: Mapping[str, Any] = field(default_factory=dict)
     config: Mapping[str, Any] = field(default_factory=dict)
 
-    def choices(self, resume: bool = False) -> Choices:
-        """The clip's plugin and settings choices (``resume``: continue its checkpoint)."""
+    def choices(self, resume: bool = False, threads: int = 0) -> Choices:
+        """The clip's plugin and settings choices (``resume``: continue its checkpoint;
+        ``threads``: its torch threads where neither its options nor its config file set
+        them, 0: the run's default)."""
         given = dict(self.given)
         if resume:
             given["output"] = {**given.get("output", {}), "resume": True}
+        if threads and "threads" not in {**self.config.get("run", {}), **given.get("run", {})}:
+            given["run"] = {**given.get("run", {}), "threads": threads}
         return Choices.from_values(given, self.config, RUN_TYPES)
 
     def digest(self) -> str:

@@ -111,7 +111,7 @@ def run_clip(
     if out.exists() and not resumed:
         shutil.rmtree(out)  # killed before its first checkpoint: start again
     with _shipping(out / CHECKPOINT_NAME, digest, keeper):
-        error = _quietly(threads, lambda: _run(job, local, out, resumed, progress))
+        error = _quietly(threads, lambda: _run(job, local, out, resumed, threads, progress))
     for key, path in local.items():  # name the user's files, not this worker's copies
         error = error.replace(str(path), str(job.inputs[key]))
     seconds = time.perf_counter() - started
@@ -205,12 +205,13 @@ def _run(
     local: dict[str, Path],
     out: Path,
     resumed: bool,
+    threads: int,
     progress: ProgressCallback | None,
 ) -> None:
     run_selected(
         local["video"],
         out,
-        job.choices(resume=resumed),
+        job.choices(resume=resumed, threads=threads),
         mask=local.get("mask"),
         masks=local.get("masks"),
         tracks=local.get("tracks"),

@@ -537,3 +537,17 @@ def test_embedded_ray_is_always_a_new_local_instance() -> None:
 
     _connect(FakeRay(), None)
     assert calls[0]["address"] == "local" and calls[0]["num_cpus"] == os.cpu_count()
+
+
+def test_a_clips_torch_threads_follow_its_cpus_unless_it_sets_them(tmp_path: Path) -> None:
+    """``--cpus-per-clip`` gives each clip's run its torch threads; a clip's own option or its
+    config file's ``[run]`` table wins."""
+    from dmt_plugins.commands.batch.manifest import ClipJob
+
+    video = {"video": tmp_path / "clip.mp4"}
+    assert ClipJob("a", video).choices(threads=4).run_config().threads == 4
+    assert ClipJob("a", video).choices().run_config().threads == 1
+    own = ClipJob("a", video, given={"run": {"threads": 2}})
+    assert own.choices(threads=4).run_config().threads == 2
+    configured = ClipJob("a", video, config={"run": {"threads": 3}})
+    assert configured.choices(threads=4).run_config().threads == 3
