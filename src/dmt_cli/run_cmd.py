@@ -46,6 +46,7 @@ GROUPS = {
     "Method": (
         "strokes",
         "iterations",
+        "settle",
         "learning_rate",
         "degree",
         "basis",

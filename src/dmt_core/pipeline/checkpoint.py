@@ -1,7 +1,8 @@
 """Saving and restoring an optimisation mid-run, so that a long run is never lost.
 
 A checkpoint holds everything the loop's future depends on: the coefficients, Adam's moments
-and step counts, both random generators' states, the iteration reached and the loss history.
+and step counts, both random generators' states, the iteration reached, the loss history and
+the settling window (the strokes kept to tell when the sketch is done).
 Resuming from it on CPU continues to exactly the result of an uninterrupted run (tested).
 Written atomically as ``.npz`` plus a JSON member; read without unpickling.
 """
@@ -19,6 +20,7 @@ import torch
 from dmt_core.data.archive import read_arrays
 from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError, InputError
+from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.settings import RESUMABLE
 
 
@@ -28,7 +30,7 @@ class LoopState:
 
     iteration: int
     coefficients: torch.Tensor
-    optimiser: torch.optim.Adam
+    optimiser: Adam
     generator: np.random.Generator
     history: list[dict[str, float]]
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -36,16 +38,24 @@ class LoopState:
     failures: int = 0
     #: The configured learning rate (the optimiser's may be lower after non-finite steps).
     rate_setting: float | None = None
+    #: The settling window (:class:`~dmt_core.pipeline.settling.Settling`): the iterations
+    #: kept and their (K, SETTLE_TIMES, S, P, 2) control points, or None.
+    settle_steps: list[int] = field(default_factory=list)
+    settle_points: np.ndarray | None = None
+    #: Why the loop stopped with the sketch settled, or None (a resume then ends at once).
+    settled: str | None = None
 
 
 def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
-    adam = state.optimiser.state[state.optimiser.param_groups[0]["params"][0]]
+    adam = state.optimiser
     arrays = {"coefficients": state.coefficients.detach().cpu().numpy()}
-    if adam:
-        arrays["exp_avg"] = adam["exp_avg"].cpu().numpy()
-        arrays["exp_avg_sq"] = adam["exp_avg_sq"].cpu().numpy()
-        arrays["adam_step"] = np.asarray(float(adam["step"]))
+    if adam.exp_avg is not None and adam.exp_avg_sq is not None:
+        arrays["exp_avg"] = adam.exp_avg.cpu().numpy()
+        arrays["exp_avg_sq"] = adam.exp_avg_sq.cpu().numpy()
+        arrays["adam_step"] = np.asarray(float(adam.steps))
     arrays["torch_rng"] = torch.get_rng_state().numpy()
+    if state.settle_points is not None:
+        arrays["settle_points"] = state.settle_points
     header = {
         "iteration": state.iteration,
         "numpy_rng": state.generator.bit_generator.state,
@@ -53,8 +63,10 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         "events": state.events,
         "failures": state.failures,
         # Lowered after non-finite steps; the rest of Adam's settings come from the config.
-        "learning_rate": state.optimiser.param_groups[0]["lr"],
+        "learning_rate": state.optimiser.lr,
         "learning_rate_setting": state.rate_setting,
+        "settle_steps": state.settle_steps,
+        "settled": state.settled,
         "config": config,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
@@ -134,7 +146,7 @@ def differences(saved: Any, current: Any, where: str = "") -> list[Difference]:
 def restore(
     saved: dict[str, Any],
     coefficients: torch.Tensor,
-    optimiser: torch.optim.Adam,
+    optimiser: Adam,
     generator: np.random.Generator,
 ) -> tuple[int, list[dict[str, float]]]:
     """Put ``saved`` back into the live objects; returns (iteration, history); the events are
@@ -143,17 +155,18 @@ def restore(
         coefficients.copy_(torch.from_numpy(saved["coefficients"]))
     if "exp_avg" in saved:
         device = coefficients.device
-        optimiser.state[coefficients] = {
-            "step": torch.tensor(float(saved["adam_step"])),
-            "exp_avg": torch.from_numpy(saved["exp_avg"]).to(device),
-            "exp_avg_sq": torch.from_numpy(saved["exp_avg_sq"]).to(device),
-        }
+        optimiser.load(
+            AdamState(
+                int(saved["adam_step"]),
+                torch.from_numpy(saved["exp_avg"]).to(device),
+                torch.from_numpy(saved["exp_avg_sq"]).to(device),
+            )
+        )
     if "learning_rate" in saved:
         # The saved rate as a share of its setting, applied to the optimiser's (the setting
         # now), so a resumed run with another learning rate keeps any lowering since.
         setting = saved.get("learning_rate_setting") or saved["learning_rate"]
-        for group in optimiser.param_groups:
-            group["lr"] *= float(saved["learning_rate"]) / float(setting)
+        optimiser.lr *= float(saved["learning_rate"]) / float(setting)
     generator.bit_generator.state = saved["numpy_rng"]
     torch.set_rng_state(torch.from_numpy(saved["torch_rng"]))
     return int(saved["iteration"]), list(saved["history"])

@@ -9,6 +9,7 @@ progress, checkpoints and interruption.
 from __future__ import annotations
 
 import copy
+import logging
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,14 +22,17 @@ import torch
 from dmt_core.errors import DmtError
 from dmt_core.motion.bezier import dot_strokes, stroke_samples
 from dmt_core.motion.trajectory import control_points
+from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
 from dmt_core.pipeline.settings import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
+from dmt_core.pipeline.settling import Settling, settle_times
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
 
 #: Non-finite steps in a row after which the optimisation stops (each halves the step size).
 MAX_FAILED_STEPS = 5
+LOGGER = logging.getLogger("dmt.optimise")
 
 
 def to_images(frames: np.ndarray, device: str) -> torch.Tensor:
@@ -128,24 +132,38 @@ RESPAWNED = "dots started again"
 
 
 @dataclass(frozen=True)
+class Snapshot:
+    """The coefficients, Adam's state and its learning rate at one moment (copies)."""
+
+    coefficients: torch.Tensor
+    adam: AdamState
+    learning_rate: float
+
+
+@dataclass(frozen=True)
 class Settled:
     """The loop between two iterations, as of the last :meth:`Optimisation.accept` or
     :meth:`~Optimisation.rollback`: what an interrupt anywhere else goes back to."""
 
-    snapshot: tuple[torch.Tensor, Any]  # coefficients, Adam's state (learning rate included)
+    snapshot: Snapshot
     rng: tuple[Any, torch.Tensor]  # the loop's generator, torch's generator
     iteration: int
     events: int
     failures: int
+    kept: list[tuple[int, np.ndarray]]  # the settling window's strokes
+    settled: str | None  # Outcome.settled
 
 
 @dataclass
 class Outcome:
     """How the loop ended: ``events`` (non-finite steps recovered from, with the iteration and
-    the reduced learning rate) and ``stopped`` (why it gave up early, or None)."""
+    the reduced learning rate; strokes started again), ``stopped`` (why it gave up early, or
+    None) and ``settled`` (why it stopped before its last iteration with the sketch done, or
+    None)."""
 
     events: list[dict[str, Any]] = field(default_factory=list)
     stopped: str | None = None
+    settled: str | None = None
 
 
 @dataclass(frozen=True)
@@ -160,7 +178,9 @@ class OptimisationResult:
 
 
 class Optimisation:
-    """Adam on a :class:`Problem` for ``config.iterations`` steps.
+    """Adam on a :class:`Problem` for at most ``config.iterations`` steps, fewer once the
+    sketch settles (:mod:`~dmt_core.pipeline.settling`): then any strokes that are dots start
+    again as spares first, and the loop stops once it settles with none.
 
     A step whose loss or gradient is not finite is undone (:meth:`rollback`): the last good
     coefficients and Adam state come back, the learning rate halves, and the step is tried again
@@ -193,7 +213,7 @@ class Optimisation:
             problem.coefficients, dtype=torch.float32, device=device, requires_grad=True
         )
         self.widths = torch.from_numpy(np.array(problem.widths)).to(device)
-        self.optimiser = torch.optim.Adam([self.parameters], lr=config.learning_rate)
+        self.optimiser = Adam(self.parameters, lr=config.learning_rate)
         # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
         # kept within a fixed budget, so nothing on the device grows with the clip.
         self.views = ViewSettings(views=config.augmentations)
@@ -208,6 +228,7 @@ class Optimisation:
         self.history: list[dict[str, float]] = []
         self.outcome = Outcome()
         self.failures = 0
+        self.settling = Settling(config.settle, self.size)
         self._good = self._snapshot()
         self._settled = self._settle()
 
@@ -221,7 +242,7 @@ class Optimisation:
         began = time.perf_counter()
         count = min(self.config.batch_frames, self.frame_count)
         batch = np.sort(self.generator.choice(self.frame_count, size=count, replace=False))
-        self.optimiser.zero_grad(set_to_none=True)
+        self.optimiser.zero_grad()
         record: dict[str, Any] = {name: 0.0 for name in self.problem.losses}
         record["total"] = 0.0
         record["cached_frames"] = 0  # frames whose target encodings the cache gave
@@ -322,17 +343,31 @@ class Optimisation:
         self.iteration += 1
         if self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
             self._respawn()
+        self._check_settled()
         self._good = self._snapshot()
         self._settled = self._settle()  # last: an interrupt before it undoes this step
+
+    def _check_settled(self) -> None:
+        """Keep the strokes where the settling window wants them; where the sketch has
+        settled, start its dots again, or (none) end the loop with the reason."""
+        if not self.settling.due(self.iteration):
+            return
+        with torch.no_grad():
+            times = torch.as_tensor(settle_times(), dtype=self.times.dtype, device=self.device)
+            points = self.points_at(times).cpu().numpy()
+        moved = self.settling.observe(self.iteration, points)
+        if not self.settling.settled(moved) or moved is None:
+            return
+        if not self._respawn():
+            self.outcome.settled = self.settling.message(self.iteration, moved)
 
     def rollback(self) -> bool:
         """Undo a non-finite step: the last good state with half the learning rate. Returns
         False (and sets ``outcome.stopped``) after ``MAX_FAILED_STEPS`` in a row."""
         self.failures += 1
         self._restore_snapshot(self._good)
-        for group in self.optimiser.param_groups:
-            group["lr"] *= 0.5
-        rate = self.optimiser.param_groups[0]["lr"]
+        self.optimiser.lr *= 0.5
+        rate = self.optimiser.lr
         self._good = self._snapshot()  # with the halved rate, so failures in a row compound
         self.outcome.events.append(
             {
@@ -350,31 +385,33 @@ class Optimisation:
         )
         return False
 
-    def _respawn(self) -> None:
+    def _respawn(self) -> bool:
         """Give each stroke that is a dot now the next spare's coefficients, and forget its
-        Adam momentum (its step sizes stay: they are of the right scale)."""
+        Adam momentum (its step sizes stay: they are of the right scale); the settling
+        window starts again. Returns whether any stroke was started again."""
         spares = self.problem.spares
         used = sum(len(e["strokes"]) for e in self.outcome.events if e["event"] == RESPAWNED)
         if spares is None or used >= len(spares):
-            return
+            return False
         with torch.no_grad():
             points = self.points_at(self.times).cpu().numpy()
         dots = np.flatnonzero(dot_strokes(stroke_samples(points), self.widths.cpu().numpy()))
         dots = dots[: len(spares) - used]
         if not len(dots):
-            return
+            return False
         with torch.no_grad():
             self.parameters[dots] = torch.as_tensor(
                 spares[used : used + len(dots)],
                 dtype=self.parameters.dtype,
                 device=self.parameters.device,
             )
-            momentum = self.optimiser.state[self.parameters].get("exp_avg")
-            if momentum is not None:
-                momentum[dots] = 0
+            if self.optimiser.exp_avg is not None:
+                self.optimiser.exp_avg[dots] = 0
         self.outcome.events.append(
             {"iteration": self.iteration, "event": RESPAWNED, "strokes": dots.tolist()}
         )
+        self.settling.restart()
+        return True
 
     def state(self) -> LoopState:
         """The loop's whole state between two iterations (what a checkpoint holds)."""
@@ -387,6 +424,8 @@ class Optimisation:
             self.outcome.events,
             self.failures,
             self.config.learning_rate,
+            *self.settling.arrays(),
+            self.outcome.settled,
         )
 
     def resume(self) -> None:
@@ -399,6 +438,8 @@ class Optimisation:
         )
         self.outcome.events.extend(saved.get("events", []))
         self.failures = int(saved.get("failures", 0))
+        self.settling.restore(saved.get("settle_steps", []), saved.get("settle_points"))
+        self.outcome.settled = saved.get("settled")
         self._good = self._snapshot()
         self._settled = self._settle()
 
@@ -407,15 +448,15 @@ class Optimisation:
         return self.parameters.detach().cpu().numpy().copy()
 
     def run(self, progress: ProgressCallback | None = None) -> OptimisationResult:
-        """Step until ``config.iterations`` are accepted or the loop gives up; each progress
-        update's ``snapshot`` returns :meth:`current`."""
+        """Step until ``config.iterations`` are accepted, the sketch settles or the loop gives
+        up; each progress update's ``snapshot`` returns :meth:`current`."""
         with ProgressStage(
             progress, "optimising", total=self.config.iterations, snapshot=self.current
         ) as stage:
             if self.iteration:
                 stage.advance(self.iteration)
             try:
-                while self.iteration < self.config.iterations:
+                while self.iteration < self.config.iterations and not self.outcome.settled:
                     record = self.step()
                     if not record["finite"]:
                         if not self.rollback():
@@ -427,6 +468,8 @@ class Optimisation:
                         save_checkpoint(self.checkpoint, self.state(), self.identity)
             except KeyboardInterrupt:
                 self._save_interrupted()
+        if self.outcome.settled:
+            LOGGER.info(self.outcome.settled)
         return OptimisationResult(
             self.parameters.detach().cpu().numpy(), self.history, self.outcome
         )
@@ -442,6 +485,7 @@ class Optimisation:
         self.generator.bit_generator.state, rng = settled.rng
         torch.set_rng_state(rng)
         self.iteration, self.failures = settled.iteration, settled.failures
+        self.settling.kept, self.outcome.settled = list(settled.kept), settled.settled
         del self.history[settled.iteration :]  # a step accepted after the last settling
         del self.outcome.events[settled.events :]
         save_checkpoint(self.checkpoint, self.state(), self.identity)
@@ -449,13 +493,22 @@ class Optimisation:
 
     def _settle(self) -> Settled:
         rng = (copy.deepcopy(self.generator.bit_generator.state), torch.get_rng_state())
-        return Settled(self._good, rng, self.iteration, len(self.outcome.events), self.failures)
+        return Settled(
+            self._good,
+            rng,
+            self.iteration,
+            len(self.outcome.events),
+            self.failures,
+            list(self.settling.kept),
+            self.outcome.settled,
+        )
 
-    def _snapshot(self) -> tuple[torch.Tensor, Any]:
-        return self.parameters.detach().clone(), copy.deepcopy(self.optimiser.state_dict())
+    def _snapshot(self) -> Snapshot:
+        adam = self.optimiser
+        return Snapshot(self.parameters.detach().clone(), adam.state(), adam.lr)
 
-    def _restore_snapshot(self, snapshot: tuple[torch.Tensor, Any]) -> None:
-        values, state = snapshot
+    def _restore_snapshot(self, snapshot: Snapshot) -> None:
         with torch.no_grad():
-            self.parameters.copy_(values)
-        self.optimiser.load_state_dict(copy.deepcopy(state))
+            self.parameters.copy_(snapshot.coefficients)
+        self.optimiser.load(snapshot.adam)
+        self.optimiser.lr = snapshot.learning_rate

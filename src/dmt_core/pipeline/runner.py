@@ -131,9 +131,11 @@ def run(
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     output.mkdir(parents=True, exist_ok=True)
     watched = _showing_animations(progress, sketch_of)
-    result, basis = _optimise(
-        problem, canvas, plugins, config, output, checkpoint_every, resume, watched
-    )
+    with collect_notes() as said:
+        result, basis = _optimise(
+            problem, canvas, plugins, config, output, checkpoint_every, resume, watched
+        )
+    notes += said
     timings["optimise_s"] = sum(h["seconds"] for h in result.history)
     animation = _animation(result.coefficients, problem, canvas, config, video, plugins, basis)
     animation.save(output / ANIMATION_NAME, force=True)
@@ -384,6 +386,7 @@ def run_record(
         "losses": [{k: round(v, 6) for k, v in h.items()} for h in result.history],
         "events": result.outcome.events,
         "stopped": result.outcome.stopped,
+        "settled": result.outcome.settled,
     }
 
 

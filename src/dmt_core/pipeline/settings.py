@@ -58,6 +58,11 @@ TARGET_CACHE_MIB = 16
 #: the B-spline basis has half the Bernstein fit's error and a twentieth of its largest
 #: coefficient, and at 50 frames the two are equal (docs/trajectories.md).
 LONG_CLIP_FRAMES = 100
+#: ``settle``: steps over which the strokes' motion is measured, how often it is measured and
+#: at how many times along the clip (fixed, so the check costs the same at any length).
+SETTLE_WINDOW, SETTLE_EVERY, SETTLE_TIMES = 100, 10, 32
+#: ``settle``'s default, canvas pixels at 224 px (chosen leave-one-out: docs/pipeline.md).
+SETTLE_DEFAULT = 0.0
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
 #: The settings a resumed run may change: how long it goes on, its step size (scaled with any
@@ -67,6 +72,7 @@ CHECKPOINT_EVERY = 50
 RESUMABLE = frozenset(
     {
         "iterations",
+        "settle",
         "learning_rate",
         "weights",
         "chunk_frames",
@@ -89,7 +95,11 @@ class RunConfig:
 
     Attributes:
         strokes: number of strokes N_s.
-        iterations: Adam steps.
+        iterations: the most Adam steps (all of them where ``settle`` is 0).
+        settle: stop once the strokes' control points moved less than this, on average, over
+            the last :data:`SETTLE_WINDOW` steps (canvas pixels at 224 px, scaled with
+            ``size``): the sketch no longer changes (chosen on the dev clips:
+            docs/pipeline.md); 0: run every step.
         learning_rate: Adam step size, pixels (coefficients are pixel positions).
         degree: trajectory degree n; None: the paper's N_f / 4.
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation), ``"bspline"``, ``"periodic"``
@@ -142,7 +152,15 @@ class RunConfig:
     """
 
     strokes: int = option(16, "number of strokes", minimum=1)
-    iterations: int = option(900, "optimisation steps (one frame each by default)", minimum=0)
+    iterations: int = option(
+        900, "most optimisation steps (one frame each; fewer once the sketch settles)", minimum=0
+    )
+    settle: float = option(
+        SETTLE_DEFAULT,
+        f"stop once the strokes moved under this many pixels (at 224 px) in {SETTLE_WINDOW} "
+        "steps; 0: run every step",
+        minimum=0,
+    )
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
     basis: BasisChoice = option(
