@@ -57,7 +57,12 @@ def run_one(name: str, iterations: int, extra: dict) -> None:
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
     from dmt_core.pipeline import Plugins, RunConfig, run
+    from dmt_core.pipeline.settling import Settling
     from dmt_core.progress import ProgressUpdate
+
+    # Check losses computed all along (a threshold above 0) but never acted on: the curve is
+    # what the threshold is chosen from.
+    Settling.settled = lambda self, fell: False  # type: ignore[method-assign]
 
     frames, masks, fps = clip_source(name)
     out = RESULTS / name
@@ -71,7 +76,7 @@ def run_one(name: str, iterations: int, extra: dict) -> None:
         exporters=(get_plugin("exporter", "dmt"),),
         losses={n: get_plugin("loss", n) for n in ("semantic", "geometric", "consistency")},
     )
-    config = RunConfig(iterations=iterations, **extra)
+    config = RunConfig(iterations=iterations, **{"settle": 0.01, **extra})
     times = np.linspace(0, 1, TRACE_TIMES)
     trace, snapshots = {}, {}
 
@@ -112,6 +117,7 @@ def run_one(name: str, iterations: int, extra: dict) -> None:
                 "timings": record["timings"],
                 "events": record["events"],
                 "losses": [row["total"] for row in record["losses"]],
+                "checks": record["checks"],
                 "scores": scores,
             },
             indent=1,

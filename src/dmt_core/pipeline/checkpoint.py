@@ -2,7 +2,7 @@
 
 A checkpoint holds everything the loop's future depends on: the coefficients, Adam's moments
 and step counts, both random generators' states, the iteration reached, the loss history and
-the settling window (the strokes kept to tell when the sketch is done).
+the check losses that tell when the sketch is done.
 Resuming from it on CPU continues to exactly the result of an uninterrupted run (tested).
 Written atomically as ``.npz`` plus a JSON member; read without unpickling.
 """
@@ -38,10 +38,10 @@ class LoopState:
     failures: int = 0
     #: The configured learning rate (the optimiser's may be lower after non-finite steps).
     rate_setting: float | None = None
-    #: The settling window (:class:`~dmt_core.pipeline.settling.Settling`): the iterations
-    #: kept and their (K, SETTLE_TIMES, S, P, 2) control points, or None.
-    settle_steps: list[int] = field(default_factory=list)
-    settle_points: np.ndarray | None = None
+    #: The settling window's (iteration, check loss) pairs
+    #: (:class:`~dmt_core.pipeline.settling.Settling`) and every check loss so far.
+    settle_kept: list[tuple[int, float]] = field(default_factory=list)
+    checks: list[tuple[int, float]] = field(default_factory=list)
     #: Why the loop stopped with the sketch settled, or None (a resume then ends at once).
     settled: str | None = None
 
@@ -54,8 +54,6 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         arrays["exp_avg_sq"] = adam.exp_avg_sq.cpu().numpy()
         arrays["adam_step"] = np.asarray(float(adam.steps))
     arrays["torch_rng"] = torch.get_rng_state().numpy()
-    if state.settle_points is not None:
-        arrays["settle_points"] = state.settle_points
     header = {
         "iteration": state.iteration,
         "numpy_rng": state.generator.bit_generator.state,
@@ -65,7 +63,8 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         # Lowered after non-finite steps; the rest of Adam's settings come from the config.
         "learning_rate": state.optimiser.lr,
         "learning_rate_setting": state.rate_setting,
-        "settle_steps": state.settle_steps,
+        "settle_kept": state.settle_kept,
+        "checks": state.checks,
         "settled": state.settled,
         "config": config,
     }

@@ -26,7 +26,7 @@ from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
 from dmt_core.pipeline.settings import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
-from dmt_core.pipeline.settling import Settling, settle_times
+from dmt_core.pipeline.settling import Settling, check_frames
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
 
@@ -150,7 +150,8 @@ class Settled:
     iteration: int
     events: int
     failures: int
-    kept: list[tuple[int, np.ndarray]]  # the settling window's strokes
+    kept: list[tuple[int, float]]  # the settling window's check losses
+    checks: int  # how many of Outcome.checks
     settled: str | None  # Outcome.settled
 
 
@@ -158,11 +159,12 @@ class Settled:
 class Outcome:
     """How the loop ended: ``events`` (non-finite steps recovered from, with the iteration and
     the reduced learning rate; strokes started again), ``stopped`` (why it gave up early, or
-    None) and ``settled`` (why it stopped before its last iteration with the sketch done, or
-    None)."""
+    None), ``checks`` (iteration, check loss) pairs (:mod:`~dmt_core.pipeline.settling`) and
+    ``settled`` (why it stopped before its last iteration with the sketch done, or None)."""
 
     events: list[dict[str, Any]] = field(default_factory=list)
     stopped: str | None = None
+    checks: list[tuple[int, float]] = field(default_factory=list)
     settled: str | None = None
 
 
@@ -228,7 +230,8 @@ class Optimisation:
         self.history: list[dict[str, float]] = []
         self.outcome = Outcome()
         self.failures = 0
-        self.settling = Settling(config.settle, self.size)
+        self.settling = Settling(config.settle)
+        self.check_frames = check_frames(self.frame_count)
         self._good = self._snapshot()
         self._settled = self._settle()
 
@@ -279,9 +282,10 @@ class Optimisation:
         homographies: torch.Tensor | None,
         record: dict[str, Any],
         split: dict[str, float],
+        learn: bool = True,
     ) -> None:
-        """Render, encode, weigh the losses of one chunk of frames and backpropagate it (which
-        frees its graph before the next chunk's is built)."""
+        """Render, encode, weigh the losses of one chunk of frames and (``learn``)
+        backpropagate it, which frees its graph before the next chunk's is built."""
         problem, device = self.problem, self.device
         index = torch.from_numpy(chunk).to(device)
         images = to_images(problem.frames[chunk], device)
@@ -321,7 +325,8 @@ class Optimisation:
             total = total + problem.weights[name] * value * share
         split["loss_s"] += time.perf_counter() - clock
         clock = time.perf_counter()
-        total.backward()
+        if learn:
+            total.backward()
         split["backward_s"] += time.perf_counter() - clock
         record["total"] += float(total.detach())
 
@@ -352,14 +357,28 @@ class Optimisation:
         settled, start its dots again, or (none) end the loop with the reason."""
         if not self.settling.due(self.iteration):
             return
-        with torch.no_grad():
-            times = torch.as_tensor(settle_times(), dtype=self.times.dtype, device=self.device)
-            points = self.points_at(times).cpu().numpy()
-        moved = self.settling.observe(self.iteration, points)
-        if not self.settling.settled(moved) or moved is None:
+        loss = self.check_loss()
+        self.outcome.checks.append((self.iteration, loss))
+        fell = self.settling.observe(self.iteration, loss)
+        if not self.settling.settled(fell) or fell is None:
             return
         if not self._respawn():
-            self.outcome.settled = self.settling.message(self.iteration, moved)
+            self.outcome.settled = self.settling.message(
+                self.iteration, fell, len(self.check_frames)
+            )
+
+    def check_loss(self) -> float:
+        """The weighted loss of the sketch now on the check frames, without gradients (and
+        without views: the same frames scored the same way each time)."""
+        record: dict[str, Any] = {name: 0.0 for name in self.problem.losses}
+        record.update(total=0.0, cached_frames=0)
+        split = dict.fromkeys(("render_s", "encode_s", "loss_s", "backward_s"), 0.0)
+        frames, size = self.check_frames, self.config.chunk_frames
+        with torch.no_grad():
+            for first in range(0, len(frames), size):
+                chunk = frames[first : first + size]
+                self._chunk(chunk, len(chunk) / len(frames), None, record, split, learn=False)
+        return float(record["total"])
 
     def rollback(self) -> bool:
         """Undo a non-finite step: the last good state with half the learning rate. Returns
@@ -424,7 +443,8 @@ class Optimisation:
             self.outcome.events,
             self.failures,
             self.config.learning_rate,
-            *self.settling.arrays(),
+            self.settling.kept,
+            self.outcome.checks,
             self.outcome.settled,
         )
 
@@ -438,7 +458,8 @@ class Optimisation:
         )
         self.outcome.events.extend(saved.get("events", []))
         self.failures = int(saved.get("failures", 0))
-        self.settling.restore(saved.get("settle_steps", []), saved.get("settle_points"))
+        self.settling.kept = [(int(i), float(v)) for i, v in saved.get("settle_kept", [])]
+        self.outcome.checks = [(int(i), float(v)) for i, v in saved.get("checks", [])]
         self.outcome.settled = saved.get("settled")
         self._good = self._snapshot()
         self._settled = self._settle()
@@ -486,6 +507,7 @@ class Optimisation:
         torch.set_rng_state(rng)
         self.iteration, self.failures = settled.iteration, settled.failures
         self.settling.kept, self.outcome.settled = list(settled.kept), settled.settled
+        del self.outcome.checks[settled.checks :]
         del self.history[settled.iteration :]  # a step accepted after the last settling
         del self.outcome.events[settled.events :]
         save_checkpoint(self.checkpoint, self.state(), self.identity)
@@ -500,6 +522,7 @@ class Optimisation:
             len(self.outcome.events),
             self.failures,
             list(self.settling.kept),
+            len(self.outcome.checks),
             self.outcome.settled,
         )
 

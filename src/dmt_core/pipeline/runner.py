@@ -386,6 +386,7 @@ def run_record(
         "losses": [{k: round(v, 6) for k, v in h.items()} for h in result.history],
         "events": result.outcome.events,
         "stopped": result.outcome.stopped,
+        "checks": [[step, round(loss, 6)] for step, loss in result.outcome.checks],
         "settled": result.outcome.settled,
     }
 

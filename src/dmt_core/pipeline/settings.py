@@ -58,10 +58,10 @@ TARGET_CACHE_MIB = 16
 #: the B-spline basis has half the Bernstein fit's error and a twentieth of its largest
 #: coefficient, and at 50 frames the two are equal (docs/trajectories.md).
 LONG_CLIP_FRAMES = 100
-#: ``settle``: steps over which the strokes' motion is measured, how often it is measured and
-#: at how many times along the clip (fixed, so the check costs the same at any length).
-SETTLE_WINDOW, SETTLE_EVERY, SETTLE_TIMES = 100, 10, 32
-#: ``settle``'s default, canvas pixels at 224 px (chosen leave-one-out: docs/pipeline.md).
+#: ``settle``: the steps over which the check loss must fall, how often it is computed and on
+#: how many frames (fixed, so the check costs the same at any length): docs/pipeline.md.
+SETTLE_WINDOW, SETTLE_EVERY, SETTLE_FRAMES = 150, 25, 8
+#: ``settle``'s default, a share of the check loss (chosen leave-one-out: docs/pipeline.md).
 SETTLE_DEFAULT = 0.0
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
@@ -96,10 +96,9 @@ class RunConfig:
     Attributes:
         strokes: number of strokes N_s.
         iterations: the most Adam steps (all of them where ``settle`` is 0).
-        settle: stop once the strokes' control points moved less than this, on average, over
-            the last :data:`SETTLE_WINDOW` steps (canvas pixels at 224 px, scaled with
-            ``size``): the sketch no longer changes (chosen on the dev clips:
-            docs/pipeline.md); 0: run every step.
+        settle: stop once the loss on fixed check frames fell by less than this share over
+            the last :data:`SETTLE_WINDOW` steps (:mod:`dmt_core.pipeline.settling`; chosen on
+            the dev clips: docs/pipeline.md); 0: run every step.
         learning_rate: Adam step size, pixels (coefficients are pixel positions).
         degree: trajectory degree n; None: the paper's N_f / 4.
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation), ``"bspline"``, ``"periodic"``
@@ -157,7 +156,7 @@ class RunConfig:
     )
     settle: float = option(
         SETTLE_DEFAULT,
-        f"stop once the strokes moved under this many pixels (at 224 px) in {SETTLE_WINDOW} "
+        f"stop once the loss on check frames fell by less than this share in {SETTLE_WINDOW} "
         "steps; 0: run every step",
         minimum=0,
     )
