@@ -1,0 +1,102 @@
+"""A run stops once its sketch settles: the check loss no longer falls (``--settle``)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmt_core import get_plugin
+from dmt_core.pipeline.checkpoint import save_checkpoint
+from dmt_core.pipeline.optimise import Optimisation, Problem
+from dmt_core.pipeline.settings import SETTLE_EVERY, SETTLE_FRAMES, SETTLE_WINDOW, RunConfig
+from dmt_core.pipeline.settling import Settling, check_frames
+from dmt_core.pipeline.threads import torch_threads
+
+
+@pytest.fixture(autouse=True)
+def one_thread() -> Iterator[None]:
+    """As a run computes (``--threads 1``): a second thread only spins on a busy machine."""
+    with torch_threads(1):
+        yield
+
+
+def test_check_frames_spread_over_the_clip_at_a_fixed_count() -> None:
+    assert check_frames(3).tolist() == [0, 1, 2]
+    long = check_frames(400)
+    assert len(long) == SETTLE_FRAMES and long[0] == 0 and long[-1] == 399
+
+
+def test_a_falling_loss_goes_on_a_flat_one_settles_and_a_restart_forgets() -> None:
+    settling = Settling(threshold=0.01)
+    steps = range(SETTLE_EVERY, SETTLE_EVERY + SETTLE_WINDOW + 1, SETTLE_EVERY)
+    fell = [settling.observe(step, 1.0 - 0.02 * n) for n, step in enumerate(steps)]
+    assert fell[:-1] == [None] * (len(fell) - 1)  # the window is not covered yet
+    assert not settling.settled(fell[-1]) and fell[-1] > 0.01
+    flat = Settling(threshold=0.01)
+    fell = [flat.observe(step, 0.5) for step in steps]
+    assert flat.settled(fell[-1])
+    flat.restart()
+    assert flat.observe(steps[-1] + SETTLE_EVERY, 0.5) is None
+
+
+def problem() -> Problem:
+    generator = np.random.default_rng(0)
+    frames = np.full((6, 32, 32, 3), 255, np.uint8)
+    frames[:, 8:24, 8:24] = 0
+    return Problem(
+        coefficients=generator.uniform(6, 26, (3, 4, 3, 2)),
+        widths=np.full((6, 3), 1.5),
+        frames=frames,
+        track_positions=np.zeros((6, 0, 2)),
+        track_visible=np.zeros((6, 0), bool),
+        rasterizer=get_plugin("rasterizer", "soft"),
+        encoder=get_plugin("encoder", "kornia"),
+        losses={"geometric": get_plugin("loss", "geometric")},
+        weights={"geometric": 1.0},
+    )
+
+
+def config(iterations: int, settle: float) -> RunConfig:
+    """At a learning rate too small to move anything the check loss is flat: a settling loop
+    stops as soon as its window is covered."""
+    return RunConfig(
+        iterations=iterations,
+        size=32,
+        basis="bernstein",
+        seed=0,
+        settle=settle,
+        learning_rate=1e-7,
+    )
+
+
+STOP = SETTLE_EVERY + SETTLE_WINDOW  # the first step the window is covered at
+
+
+def test_a_sketch_that_no_longer_changes_stops_early_and_says_so() -> None:
+    result = Optimisation(problem(), config(900, 0.01)).run()
+    assert len(result.history) == STOP
+    assert result.outcome.settled is not None
+    assert result.outcome.settled.startswith(f"stopped at step {STOP}: the loss on 6 check")
+    assert [step for step, _ in result.outcome.checks] == list(range(25, STOP + 1, 25))
+    full = Optimisation(problem(), config(60, 0)).run()
+    assert len(full.history) == 60 and full.outcome.settled is None and not full.outcome.checks
+
+
+def test_a_resumed_run_settles_where_an_uninterrupted_one_does(tmp_path: Path) -> None:
+    """The kept check losses are in the checkpoint: a run stopped after 100 steps and resumed
+    stops at the same step (not a window after its resumption) with the same coefficients."""
+    whole = Optimisation(problem(), config(900, 0.01)).run()
+    checkpoint = tmp_path / "checkpoint.npz"
+    identity = {"run": "same"}
+    first = Optimisation(problem(), config(100, 0.01), checkpoint, 1000, identity)
+    first.run()
+    save_checkpoint(checkpoint, first.state(), identity)
+    second = Optimisation(problem(), config(900, 0.01), checkpoint, 1000, identity)
+    second.resume()
+    resumed = second.run()
+    assert len(resumed.history) == len(whole.history) == STOP
+    assert resumed.outcome.checks == whole.outcome.checks
+    np.testing.assert_array_equal(resumed.coefficients, whole.coefficients)
