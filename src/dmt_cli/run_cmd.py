@@ -44,6 +44,7 @@ GROUPS = {
         "config_file",
     ),
     "Method": (
+        "quality",
         "strokes",
         "iterations",
         "settle",

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import ConfigTableError, OptionError
+from dmt_core.pipeline.presets import beneath, quality_of
 from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
 from dmt_core.pipeline.settings import (
     OUTPUT_OWNER,
@@ -75,14 +76,16 @@ class Choices:
         config: Mapping[str, Any] | None = None,
         types: Sequence[str] = PLUGIN_TYPES,
     ) -> Choices:
-        """Choices from the two layers of TOML-shaped values (``given`` wins).
+        """Choices from the two layers of TOML-shaped values (``given`` wins), over the
+        preset their ``[run]`` tables' ``quality`` names (:mod:`~dmt_core.pipeline.presets`).
 
         Raises:
             OptionError: an unknown table, or a table that is not a table.
         """
+        given, config = given or {}, config or {}
         choices = cls(types=tuple(types))
-        choices._apply(config or {}, given=False)
-        choices._apply(given or {}, given=True)
+        choices._apply(beneath(quality_of(config, given), config), given=False)
+        choices._apply(given, given=True)
         return choices
 
     def _apply(self, values: Mapping[str, Any], given: bool) -> None:

@@ -141,6 +141,9 @@ class RunConfig:
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
         device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; ``"auto"`` (the default) is resolved
             on construction (:func:`resolve_device`), so the record holds the device used.
+        quality: the preset the run's settings start from
+            (:data:`dmt_core.pipeline.presets.PRESETS`; set before the other layers are
+            read, beneath the config file): ``full`` (none) or ``draft``.
         threads: torch's CPU threads while the run computes (intra-op; restored after it).
             One by default: a step's tensors are small, so a second thread buys nothing on
             its own and, beside another busy job, its spinning made steps 7x slower
@@ -211,6 +214,11 @@ class RunConfig:
     )
     seed: int = option(0, "seed of sampling and optimisation")
     device: str = option("auto", "torch device: auto (cuda when torch sees one), cpu, cuda:N")
+    quality: Literal["full", "draft"] = option(
+        "full",
+        "a preset the other settings start from: draft (every second frame, at most 150 "
+        "steps, fewer tracks, a smaller encoder input: a sketch to judge in seconds)",
+    )
     threads: int = option(
         1, "torch CPU threads of the run (more pay only on large canvases)", minimum=1
     )

@@ -1,0 +1,51 @@
+"""Presets: named sets of settings a run starts from (``RunConfig.quality``).
+
+A preset is a layer of the same TOML-shaped tables as a ``--config`` file (``[run]``, a plugin
+type's table with its ``name`` and options), placed beneath the config file's: the config file
+and the command line still win over it, and a plugin option of the preset belongs to the
+plugin it names only (choose another and it is unused), as a config file's do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+#: ``quality`` -> its tables. ``draft``: a sketch to judge in seconds (docs/pipeline.md):
+#: every second frame, at most 150 steps, 500 tracked points, the encoder at 128 px.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "full": {},
+    "draft": {
+        "run": {"stride": 2, "iterations": 150},
+        "tracker": {"name": "lk", "points": 500},
+        "encoder": {"name": "kornia", "size": 128},
+    },
+}
+
+
+def quality_of(*layers: Mapping[str, Any]) -> str:
+    """The ``[run]`` table's ``quality`` of the last layer that sets it, else ``"full"``."""
+    chosen = "full"
+    for layer in layers:
+        run = layer.get("run")
+        if isinstance(run, Mapping) and "quality" in run:
+            chosen = str(run["quality"])
+    return chosen
+
+
+def beneath(quality: str, config: Mapping[str, Any]) -> dict[str, Any]:
+    """``config``'s tables over the preset's: a table of the config that names another plugin
+    than the preset's replaces the preset's whole table; others are merged key by key.
+    An unknown ``quality`` leaves ``config`` as it is (the setting's own check refuses it)."""
+    merged = {table: dict(values) for table, values in PRESETS.get(quality, {}).items()}
+    for table, values in config.items():
+        below = merged.get(table)
+        if not isinstance(values, Mapping) or below is None or _names_another(values, below):
+            merged[table] = values
+            continue
+        merged[table] = {**below, **values}
+    return merged
+
+
+def _names_another(table: Mapping[str, Any], preset: Mapping[str, Any]) -> bool:
+    return "name" in table and table["name"] != preset.get("name")
