@@ -27,7 +27,16 @@ from dmt_core.progress import ProgressUpdate
 from dmt_plugins.commands.studio.workspace import Clip, NotFound
 
 #: The ``[run]`` settings the page sets (what a reopened run shows of its options).
-PAGE_OPTIONS = ("strokes", "iterations", "learning_rate", "size", "crop", "loop", "fps")
+PAGE_OPTIONS = (
+    "quality",
+    "strokes",
+    "iterations",
+    "learning_rate",
+    "size",
+    "crop",
+    "loop",
+    "fps",
+)
 
 
 @dataclass

@@ -258,7 +258,7 @@ function formOptions() {
   const form = new FormData($("run-form"));
   return { strokes: +form.get("strokes"), iterations: +form.get("iterations"),
            learning_rate: +form.get("learning_rate"), size: +form.get("size"),
-           crop: form.get("crop"), loop: form.has("loop") };
+           crop: form.get("crop"), loop: form.has("loop"), quality: form.get("quality") };
 }
 
 async function startRun(event) {
