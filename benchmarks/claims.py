@@ -103,6 +103,8 @@ def representation(args, scratch: Path) -> dict:
                     args.size,
                     "--iterations",
                     args.iterations,
+                    "--settle",  # the same budget for both: every step
+                    0,
                     "--strokes",
                     strokes,
                     "--representation",

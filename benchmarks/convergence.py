@@ -144,6 +144,178 @@ def motion(points: np.ndarray, lag: int) -> np.ndarray:
     return moved
 
 
+#: A stop may cost at most this against the end of the full run (the mean of its last three
+#: scored steps, which evens out one snapshot's noise): chamfer 5% (about the difference
+#: between two seeds of one build), encoder similarity 0.002.
+CHAMFER_TOLERANCE, SIMILARITY_TOLERANCE = 0.05, 0.002
+WINDOWS = (100, 150, 200, 250, 300, 400)
+RULES = ("best", "halves", "slope")
+#: The checks the rule reads: every other one traced (each costs about 3 steps' time).
+CHECK_EVERY = 50
+THRESHOLDS = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08)
+
+
+def load(clips: list[str]) -> dict[str, dict]:
+    found = {}
+    for name in clips:
+        path = RESULTS / name / "scores.json"
+        if path.is_file():
+            found[name] = json.loads(path.read_text())
+    return found
+
+
+def fell_by(kept: list[tuple[int, float]], step: int, window: int, rule: str) -> float | None:
+    """How much the check loss fell by ``step`` under ``rule``: ``best`` (the best of the last
+    ``window`` steps against the best before them), ``halves`` (the mean of the last half
+    window against the mean of the half before it) or ``slope`` (the fall over the window of
+    the least-squares line through its losses); None until the kept losses cover it."""
+    if rule == "best":
+        before = [v for s, v in kept if s <= step - window]
+        if not before:
+            return None
+        return (min(before) - min(v for s, v in kept if s > step - window)) / min(before)
+    if not kept or kept[0][0] > step - window + CHECK_EVERY:
+        return None
+    if rule == "slope":  # the least-squares line through the window's losses
+        xs = np.array([s for s, _ in kept if s > step - window], float)
+        ys = np.array([v for s, v in kept if s > step - window])
+        slope = np.polyfit(xs, ys, 1)[0]
+        return float(-slope * window / ys.mean())
+    half = window // 2
+    recent = [v for s, v in kept if s > step - half]
+    before = [v for s, v in kept if step - window < s <= step - half]
+    return (np.mean(before) - np.mean(recent)) / np.mean(before)
+
+
+def stop_step(run: dict, window: int, threshold: float, rule: str) -> int:
+    """Where the settle rule stops this traced run: the first check at which the loss fell
+    by less than ``threshold`` (:func:`fell_by`), the kept losses starting again at each
+    respawn the run made; the last step if none."""
+    restarts = sorted(e["iteration"] for e in run["events"] if e["event"].startswith("dots"))
+    kept: list[tuple[int, float]] = []
+    for step, loss in run["checks"]:
+        if step % CHECK_EVERY:
+            continue
+        if restarts and step >= restarts[0]:  # the respawn comes before that step's check
+            restarts.pop(0)
+            kept = []
+        kept.append((step, loss))
+        fell = fell_by(kept, step, window, rule)
+        if fell is not None and fell < threshold:
+            return step
+    return len(run["losses"])
+
+
+def fidelity_at(run: dict, step: int) -> tuple[float, float]:
+    """(chamfer, similarity) at ``step``, linear between the scored steps."""
+    steps = np.array([int(s) for s in run["scores"]])
+    chamfer = np.array([v["edge_chamfer"] for v in run["scores"].values()])
+    similarity = np.array([v["encoder_similarity"] for v in run["scores"].values()])
+    return float(np.interp(step, steps, chamfer)), float(np.interp(step, steps, similarity))
+
+
+def cost_of_stopping(run: dict, step: int) -> dict:
+    ends = [s for s in run["scores"] if int(s) >= 700]
+    chamfer_end = float(np.mean([run["scores"][s]["edge_chamfer"] for s in ends]))
+    similarity_end = float(np.mean([run["scores"][s]["encoder_similarity"] for s in ends]))
+    chamfer, similarity = fidelity_at(run, step)
+    extra = chamfer / chamfer_end - 1
+    lost = similarity_end - similarity
+    return {
+        "step": step,
+        "chamfer_over_end": round(extra, 4),
+        "similarity_under_end": round(lost, 4),
+        "within": bool(extra <= CHAMFER_TOLERANCE and lost <= SIMILARITY_TOLERANCE),
+    }
+
+
+def best_rule(runs: dict[str, dict]) -> tuple[str, int, float]:
+    """The (rule, window, threshold) with the fewest mean steps among those whose stop is
+    within the tolerance on the most runs of ``runs``."""
+    scored = []
+    for rule in RULES:
+        for window in WINDOWS:
+            for threshold in THRESHOLDS:
+                costs = [
+                    cost_of_stopping(r, stop_step(r, window, threshold, rule))
+                    for r in runs.values()
+                ]
+                misses = sum(not c["within"] for c in costs)
+                steps = np.mean([c["step"] for c in costs])
+                scored.append((misses, steps, rule, window, threshold))
+    _, _, rule, window, threshold = min(scored)
+    return rule, window, threshold
+
+
+def choose(clips: list[str]) -> dict:
+    """Leave-one-out: each clip's stop under the rule chosen on the others; and the rule
+    chosen on all (the default)."""
+    runs = load(clips)
+    held_out = {}
+    for name, run in runs.items():
+        rule, window, threshold = best_rule({k: v for k, v in runs.items() if k != name})
+        held_out[name] = {
+            "rule": rule,
+            "window": window,
+            "threshold": threshold,
+            "frames": run["frames"],
+            **cost_of_stopping(run, stop_step(run, window, threshold, rule)),
+        }
+    rule, window, threshold = best_rule(runs)
+    result = {
+        "tolerance": {"chamfer": CHAMFER_TOLERANCE, "similarity": SIMILARITY_TOLERANCE},
+        "chosen_on_all": {"rule": rule, "window": window, "threshold": threshold},
+        "held_out": held_out,
+        "mean_step_held_out": float(np.mean([h["step"] for h in held_out.values()])),
+        "within_held_out": sum(h["within"] for h in held_out.values()),
+    }
+    (RESULTS / "choice.json").write_text(json.dumps(result, indent=1))
+    curves(runs, held_out)
+    return result
+
+
+def curves(runs: dict[str, dict], held_out: dict[str, dict]) -> None:
+    """One panel per clip: the check loss (grey), chamfer (blue) and encoder similarity
+    (green, upside down: lower is better for all three) over the steps, each scaled to its
+    own range; red: the held-out stop."""
+    from PIL import Image, ImageDraw
+
+    width, height, columns = 300, 150, 5
+    rows = -(-len(runs) // columns)
+    sheet = Image.new("RGB", (width * columns, height * rows), "white")
+    draw = ImageDraw.Draw(sheet)
+    for index, (name, run) in enumerate(sorted(runs.items())):
+        box = ((index % columns) * width, (index // columns) * height, width, height)
+        steps = len(run["losses"])
+        checks = np.array(run["checks"])
+        scored = [int(s) for s in run["scores"]]
+        chamfer = [v["edge_chamfer"] for v in run["scores"].values()]
+        similarity = [-v["encoder_similarity"] for v in run["scores"].values()]
+        for xs, ys, colour in (
+            (checks[:, 0], checks[:, 1], (150, 150, 150)),
+            (scored, chamfer, (40, 80, 220)),
+            (scored, similarity, (30, 160, 60)),
+        ):
+            draw.line(panel_points(box, steps, xs, ys), fill=colour, width=2)
+        stop = held_out[name]["step"]
+        left, top = box[:2]
+        x = left + 10 + (width - 20) * stop / steps
+        draw.line([(x, top + 20), (x, top + height - 10)], fill=(220, 30, 30), width=2)
+        draw.text((left + 10, top + 4), f"{name} ({run['frames']} f): stop {stop}", fill="black")
+    sheet.save(RESULTS / "curves.png")
+
+
+def panel_points(box: tuple[int, int, int, int], steps: int, xs, ys) -> list[tuple[float, float]]:
+    """A curve's points in its panel ``box`` (left, top, width, height), y scaled to its range."""
+    left, top, width, height = box
+    values = np.asarray(ys, float)
+    scaled = (values - values.min()) / ((values.max() - values.min()) or 1.0)
+    return [
+        (left + 10 + (width - 20) * x / steps, top + 20 + (height - 30) * (1 - y))
+        for x, y in zip(xs, scaled, strict=True)
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("action", choices=("run", "one", "choose"))
@@ -157,6 +329,8 @@ def main() -> None:
         run_one(args.name, args.iterations, json.loads(args.extra))
     elif args.action == "run":
         run_all(args.clips.split(","), args.jobs, args.iterations, json.loads(args.extra))
+    else:
+        print(json.dumps(choose(args.clips.split(",")), indent=1))
 
 
 if __name__ == "__main__":

@@ -52,6 +52,8 @@ def measure(name: str, run_args: list[str], scratch: Path) -> dict:
             *run_inputs,
             "--representation",
             kind,
+            "--settle",  # the same budget for both: every step
+            0,
             *run_args,
             "-o",
             out,

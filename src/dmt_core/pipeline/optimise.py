@@ -171,8 +171,8 @@ class Outcome:
 @dataclass(frozen=True)
 class OptimisationResult:
     """coefficients: (S, P, n + 1, 2) optimised; history: one record per accepted iteration
-    (each loss, ``total``, ``cached_frames``, ``seconds`` and the time split); outcome: see
-    :class:`Outcome`."""
+    (each loss, ``total``, ``cached_frames``, ``seconds`` and the time split, the settle
+    check's ``check_s`` included); outcome: see :class:`Outcome`."""
 
     coefficients: np.ndarray
     history: list[dict[str, float]]
@@ -232,6 +232,9 @@ class Optimisation:
         self.failures = 0
         self.settling = Settling(config.settle)
         self.check_frames = check_frames(self.frame_count)
+        # The check frames' encodings are kept apart, whatever the cache's budget: a few
+        # frames, encoded once.
+        self.check_cache = TargetCache(2**62) if config.cache_targets else None
         self._good = self._snapshot()
         self._settled = self._settle()
 
@@ -302,7 +305,8 @@ class Optimisation:
             target_encoding = encode_targets(problem.encoder, with_views(targets, homographies))
         else:
             sketch_encoding = problem.encoder.encode(sketch)
-            target_encoding = self._targets(chunk, targets, record)
+            cache = self.cache if learn else self.check_cache
+            target_encoding = self._targets(chunk, targets, record, cache)
         split["encode_s"] += time.perf_counter() - clock
         clock = time.perf_counter()
         context = LossContext(
@@ -330,14 +334,20 @@ class Optimisation:
         split["backward_s"] += time.perf_counter() - clock
         record["total"] += float(total.detach())
 
-    def _targets(self, chunk: np.ndarray, images: torch.Tensor, record: dict[str, Any]) -> Encoding:
-        kept = self.cache.lookup(chunk) if self.cache is not None else None
+    def _targets(
+        self,
+        chunk: np.ndarray,
+        images: torch.Tensor,
+        record: dict[str, Any],
+        cache: TargetCache | None,
+    ) -> Encoding:
+        kept = cache.lookup(chunk) if cache is not None else None
         if kept is not None:
             record["cached_frames"] += len(chunk)
             return kept
         encoding = encode_targets(self.problem.encoder, images)
-        if self.cache is not None:
-            self.cache.offer(chunk, encoding)
+        if cache is not None:
+            cache.offer(chunk, encoding)
         return encoding
 
     def accept(self, record: dict[str, Any]) -> None:
@@ -348,7 +358,10 @@ class Optimisation:
         self.iteration += 1
         if self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
             self._respawn()
+        clock = time.perf_counter()
         self._check_settled()
+        record["check_s"] = time.perf_counter() - clock  # the settle check's share of the step
+        record["seconds"] += record["check_s"]
         self._good = self._snapshot()
         self._settled = self._settle()  # last: an interrupt before it undoes this step
 
@@ -377,7 +390,8 @@ class Optimisation:
         with torch.no_grad():
             for first in range(0, len(frames), size):
                 chunk = frames[first : first + size]
-                self._chunk(chunk, len(chunk) / len(frames), None, record, split, learn=False)
+                share = len(chunk) / len(frames)
+                self._chunk(chunk, share, None, record, split, learn=False)
         return float(record["total"])
 
     def rollback(self) -> bool:

@@ -35,8 +35,9 @@ def optimise_per_frame(
     first = torch.zeros(1, dtype=torch.float64)  # the first frame's time
     start = evaluate(torch.from_numpy(coefficients).double(), first, config.basis)[..., 0, :]
     steps = max(1, round(config.iterations * min(config.batch_frames, frames) / frames))
+    # Every frame its share of the budget: the ablation compares at the same cost.
     single = dataclasses.replace(
-        config, iterations=steps, batch_frames=1, chunk_frames=1, basis="bernstein"
+        config, iterations=steps, batch_frames=1, chunk_frames=1, basis="bernstein", settle=0.0
     )
     kept = {name: loss for name, loss in problem.losses.items() if name != "consistency"}
     current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"

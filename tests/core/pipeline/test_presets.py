@@ -45,3 +45,11 @@ def test_layers_merge_table_by_table() -> None:
     assert merged["run"] == {**PRESETS["draft"]["run"], "strokes": 8}
     assert merged["tracker"] == {"name": "lk", "points": 500, "window": 9}
     assert beneath("full", {"run": {"strokes": 8}}) == {"run": {"strokes": 8}}
+
+
+def test_the_studio_form_s_quality_is_the_same_preset() -> None:
+    from dmt_plugins.commands.studio.jobs import run_choices
+
+    choices = run_choices({"quality": "draft", "iterations": 300})
+    config = choices.run_config()
+    assert (config.stride, config.iterations) == (2, 300)  # the form's iterations win
