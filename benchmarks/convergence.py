@@ -52,8 +52,25 @@ def clip_source(name: str) -> tuple[Path, Path, float]:
     return folder / "frames", folder / "masks", 24.0
 
 
-def run_one(name: str, iterations: int, extra: dict) -> None:
-    """The child: one clip's run, its trace and its scores (``results/convergence/NAME``)."""
+def decaying_rate(start: float, decay: float) -> None:
+    """Patch the loop's steps to a learning rate held for the first half of the steps and
+    then falling linearly to ``decay`` x its setting at the last (a variant measured here)."""
+    from dmt_core.pipeline.optimise import Optimisation
+
+    step = Optimisation.step
+
+    def scheduled(self):
+        share = self.iteration / max(1, self.config.iterations)
+        factor = 1.0 if share < start else 1 - (1 - decay) * (share - start) / (1 - start)
+        self.optimiser.lr = self.config.learning_rate * factor
+        return step(self)
+
+    Optimisation.step = scheduled
+
+
+def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
+    """The child: one clip's run, its trace and its scores (``results/convergence/NAME``, or
+    ``results/convergence/VARIANT/NAME``)."""
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
     from dmt_core.pipeline import Plugins, RunConfig, run
@@ -64,8 +81,11 @@ def run_one(name: str, iterations: int, extra: dict) -> None:
     # what the threshold is chosen from.
     Settling.settled = lambda self, fell: False  # type: ignore[method-assign]
 
+    schedule = extra.pop("decay", None)
+    if schedule is not None:
+        decaying_rate(*schedule)
     frames, masks, fps = clip_source(name)
-    out = RESULTS / name
+    out = RESULTS / variant / name
     out.mkdir(parents=True, exist_ok=True)
     video = Video.open(frames, fps=fps)
     plugins = Plugins(
@@ -125,10 +145,10 @@ def run_one(name: str, iterations: int, extra: dict) -> None:
     )
 
 
-def run_all(clips: list[str], jobs: int, iterations: int, extra: dict) -> None:
+def run_all(clips: list[str], jobs: int, iterations: int, extra: dict, variant: str) -> None:
     def child(name: str) -> None:
         command = [sys.executable, __file__, "one", name, "--iterations", str(iterations)]
-        command += ["--extra", json.dumps(extra)]
+        command += ["--extra", json.dumps(extra), "--variant", variant]
         done = subprocess.run(command, capture_output=True, text=True)
         print(name, "ok" if done.returncode == 0 else done.stderr[-1500:], flush=True)
 
@@ -148,11 +168,11 @@ def motion(points: np.ndarray, lag: int) -> np.ndarray:
 #: scored steps, which evens out one snapshot's noise): chamfer 5% (about the difference
 #: between two seeds of one build), encoder similarity 0.002.
 CHAMFER_TOLERANCE, SIMILARITY_TOLERANCE = 0.05, 0.002
-WINDOWS = (100, 150, 200, 250, 300, 400)
+WINDOWS = (100, 150, 200, 250, 300, 400, 500)
 RULES = ("best", "halves", "slope")
 #: The checks the rule reads: every other one traced (each costs about 3 steps' time).
 CHECK_EVERY = 50
-THRESHOLDS = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08)
+THRESHOLDS = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.15, 0.2)
 
 
 def load(clips: list[str]) -> dict[str, dict]:
@@ -324,11 +344,13 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--iterations", type=int, default=900)
     parser.add_argument("--extra", default="{}", help="RunConfig fields as JSON")
+    parser.add_argument("--variant", default="", help="a folder of results/convergence")
     args = parser.parse_args()
     if args.action == "one":
-        run_one(args.name, args.iterations, json.loads(args.extra))
+        run_one(args.name, args.iterations, json.loads(args.extra), args.variant)
     elif args.action == "run":
-        run_all(args.clips.split(","), args.jobs, args.iterations, json.loads(args.extra))
+        extra = json.loads(args.extra)
+        run_all(args.clips.split(","), args.jobs, args.iterations, extra, args.variant)
     else:
         print(json.dumps(choose(args.clips.split(",")), indent=1))
 

@@ -58,11 +58,14 @@ TARGET_CACHE_MIB = 16
 #: the B-spline basis has half the Bernstein fit's error and a twentieth of its largest
 #: coefficient, and at 50 frames the two are equal (docs/trajectories.md).
 LONG_CLIP_FRAMES = 100
-#: ``settle``: the steps over which the check loss must fall, how often it is computed and on
-#: how many frames (fixed, so the check costs the same at any length): docs/pipeline.md.
-SETTLE_WINDOW, SETTLE_EVERY, SETTLE_FRAMES = 150, 25, 8
-#: ``settle``'s default, a share of the check loss (chosen leave-one-out: docs/pipeline.md).
-SETTLE_DEFAULT = 0.0
+#: ``settle``: the steps over which the check loss must fall, how often it is computed (a
+#: check of 8 frames costs about 3 steps) and on how many frames (fixed, so the check costs
+#: the same at any length). The window and the default threshold (a share of the check
+#: loss) were chosen leave-one-out on the fifteen DAVIS dev clips, as the rule that stops
+#: soonest without costing any clip over 5% of its chamfer or 0.002 of its encoder
+#: similarity against its full 900 steps (benchmarks/convergence.py, docs/pipeline.md).
+SETTLE_WINDOW, SETTLE_EVERY, SETTLE_FRAMES = 400, 50, 8
+SETTLE_DEFAULT = 0.1
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
 #: The settings a resumed run may change: how long it goes on, its step size (scaled with any

@@ -9,16 +9,24 @@ import numpy as np
 import pytest
 
 from dmt_core import get_plugin
+from dmt_core.pipeline import settling
 from dmt_core.pipeline.checkpoint import save_checkpoint
 from dmt_core.pipeline.optimise import Optimisation, Problem
-from dmt_core.pipeline.settings import SETTLE_EVERY, SETTLE_FRAMES, SETTLE_WINDOW, RunConfig
+from dmt_core.pipeline.settings import SETTLE_FRAMES, RunConfig
 from dmt_core.pipeline.settling import Settling, check_frames
 from dmt_core.pipeline.threads import torch_threads
 
+#: A shorter window and checks than the run's (the rule is the same; the loop reads them from
+#: settling), so the loops here take hundreds of steps, not thousands.
+SETTLE_WINDOW, SETTLE_EVERY = 100, 25
+
 
 @pytest.fixture(autouse=True)
-def one_thread() -> Iterator[None]:
-    """As a run computes (``--threads 1``): a second thread only spins on a busy machine."""
+def short_window(monkeypatch) -> Iterator[None]:
+    """The test window, and one thread as a run computes (``--threads 1``: a second thread
+    only spins on a busy machine)."""
+    monkeypatch.setattr(settling, "SETTLE_WINDOW", SETTLE_WINDOW)
+    monkeypatch.setattr(settling, "SETTLE_EVERY", SETTLE_EVERY)
     with torch_threads(1):
         yield
 
@@ -80,7 +88,8 @@ def test_a_sketch_that_no_longer_changes_stops_early_and_says_so() -> None:
     assert len(result.history) == STOP
     assert result.outcome.settled is not None
     assert result.outcome.settled.startswith(f"stopped at step {STOP}: the loss on 6 check")
-    assert [step for step, _ in result.outcome.checks] == list(range(25, STOP + 1, 25))
+    checked = list(range(SETTLE_EVERY, STOP + 1, SETTLE_EVERY))
+    assert [step for step, _ in result.outcome.checks] == checked
     full = Optimisation(problem(), config(60, 0)).run()
     assert len(full.history) == 60 and full.outcome.settled is None and not full.outcome.checks
 
@@ -100,3 +109,23 @@ def test_a_resumed_run_settles_where_an_uninterrupted_one_does(tmp_path: Path) -
     assert len(resumed.history) == len(whole.history) == STOP
     assert resumed.outcome.checks == whole.outcome.checks
     np.testing.assert_array_equal(resumed.coefficients, whole.coefficients)
+
+
+def test_dmt_run_says_where_it_stopped_and_records_why(tmp_path: Path) -> None:
+    import json
+
+    from click.testing import CliRunner
+
+    from dmt_cli.main import cli
+    from dmt_core.data import samples
+
+    frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
+    out = tmp_path / "out"
+    args = ["run", frames, "--masks", masks, "-o", out, "--strokes", "3", "--size", "48"]
+    args += ["--lr", "1e-7", "--iterations", "900", "--exporter", "dmt", "-q"]
+    result = CliRunner().invoke(cli, [str(a) for a in args])
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "run.json").read_text())
+    assert record["settled"].startswith(f"stopped at step {STOP}: the loss on 6 check frames")
+    assert f"stopped at step {STOP}" in result.output
+    assert len(record["losses"]) == STOP and record["checks"][0][0] == SETTLE_EVERY
