@@ -137,8 +137,9 @@ def meets(row: dict) -> bool:
     )
 
 
-def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
-    """Sketch-only frames of one clip, a row per variant: white paper, black ink."""
+def sheet(name: str, variants: list[str], columns: int = 6, root: Path = RESULTS) -> Path:
+    """Sketch-only frames of one clip, a row per variant (``root/VARIANT/NAME``): white
+    paper, black ink; written to ``root/sheets/NAME.png``."""
     import cv2
 
     from dmt_core import SketchAnimation, get_plugin
@@ -147,7 +148,7 @@ def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
     rasterizer = get_plugin("rasterizer", "soft")
     rows = []
     for variant in variants:
-        animation = SketchAnimation.load(RESULTS / variant / name / "animation.dmt")
+        animation = SketchAnimation.load(root / variant / name / "animation.dmt")
         times = animation.frame_times()
         picked = times[np.linspace(0, len(times) - 1, columns).round().astype(int)]
         ink = render_ink(animation, picked, rasterizer)
@@ -156,7 +157,7 @@ def sheet(name: str, variants: list[str], columns: int = 6) -> Path:
         label = np.full((22, row.shape[1]), 255, np.uint8)
         cv2.putText(label, f"{name}: {variant}", (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, 0, 1)
         rows.append(np.concatenate([label, row]))
-    path = RESULTS / "sheets" / f"{name}.png"
+    path = root / "sheets" / f"{name}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), np.concatenate(rows))
     return path

@@ -12,6 +12,7 @@ changes under the benchmark changes neither.
     python benchmarks/speedup.py --before-src /tmp/old/src --after-src /tmp/new/src
         [--clips bear,car-roundabout,dog,horsejump-high,lucia] [--variants before,after,draft]
         [--output benchmarks/results/speedup.json]
+    python benchmarks/speedup.py ... --sheets  # contact sheets of the runs: results/speedup/sheets
 """
 
 from __future__ import annotations
@@ -83,13 +84,22 @@ def measure(clip: str, variant: str, source: Path, scorer: Path, into: Path) -> 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before-src", type=Path, required=True)
-    parser.add_argument("--after-src", type=Path, required=True)
+    parser.add_argument("--before-src", type=Path)
+    parser.add_argument("--after-src", type=Path)
     parser.add_argument("--clips", default=",".join(CLIPS))
     parser.add_argument("--variants", default=",".join(VARIANTS))
     parser.add_argument("--output", type=Path, default=Path("benchmarks/results/speedup.json"))
+    parser.add_argument("--sheets", action="store_true", help="only draw the contact sheets")
     args = parser.parse_args()
     into = args.output.parent / "speedup"
+    if args.sheets:  # one row per variant, as benchmarks/shape.py draws them
+        from shape import sheet
+
+        for clip in args.clips.split(","):
+            print(sheet(clip, args.variants.split(","), root=into))
+        return
+    if args.before_src is None or args.after_src is None:
+        parser.error("--before-src and --after-src are needed to run the clips")
     results: dict[str, dict] = {}
     for clip in args.clips.split(","):
         for variant in args.variants.split(","):
