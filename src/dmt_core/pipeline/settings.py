@@ -147,10 +147,10 @@ class RunConfig:
         quality: the preset the run's settings start from
             (:data:`dmt_core.pipeline.presets.PRESETS`; set before the other layers are
             read, beneath the config file): ``full`` (none) or ``draft``.
-        threads: torch's CPU threads while the run computes (intra-op; restored after it).
-            One by default: a step's tensors are small, so a second thread buys nothing on
-            its own and, beside another busy job, its spinning made steps 7x slower
-            (docs/pipeline.md).
+        threads: torch's CPU threads while the run computes (intra-op; restored after it);
+            0 (the default): as they are, torch's one per core. Alone on 2 cores two threads
+            make a step 1.35x faster than one; beside another busy job their spinning made
+            steps 1.7-7x slower than one thread (docs/pipeline.md): 1 on a shared machine.
         accept_masks: go on where the mask checks flag over :data:`BLIND_SHARE` of the frames
             (:func:`dmt_core.pipeline.prepare.refuse_blind`); by default the run stops there,
             before optimising a sketch of something else.
@@ -223,7 +223,7 @@ class RunConfig:
         "steps, fewer tracks, a smaller encoder input: a sketch to judge in seconds)",
     )
     threads: int = option(
-        1, "torch CPU threads of the run (more pay only on large canvases)", minimum=1
+        0, "torch CPU threads of the run (0: one per core; 1 beside other busy jobs)", minimum=0
     )
     accept_masks: bool = option(
         False, "sketch even where the mask checks flag most frames (else the run stops first)"

@@ -9,9 +9,12 @@ from contextlib import contextmanager
 @contextmanager
 def torch_threads(count: int) -> Iterator[None]:
     """torch's intra-op CPU threads set to ``count`` within the block and given back after it
-    (a library caller's own setting survives the run)."""
+    (a library caller's own setting survives the run); 0 leaves them as they are."""
     import torch
 
+    if not count:
+        yield
+        return
     before = torch.get_num_threads()
     torch.set_num_threads(count)
     try:

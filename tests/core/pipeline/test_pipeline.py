@@ -450,8 +450,8 @@ def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
 def test_a_run_computes_on_its_threads_and_gives_the_callers_back(
     clip, tmp_path: Path, monkeypatch
 ) -> None:
-    """``--threads`` (default 1) is torch's thread count while the losses are computed; the
-    caller's own count is back after the run."""
+    """``--threads N`` is torch's thread count while the losses are computed (the default,
+    0, leaves the caller's); the caller's own count is back after the run."""
     import torch
 
     from dmt_plugins.losses import terms
@@ -468,7 +468,7 @@ def test_a_run_computes_on_its_threads_and_gives_the_callers_back(
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(3)
-        for name, extra, expected in (("default", [], 1), ("two", ["--threads", "2"], 2)):
+        for name, extra, expected in (("default", [], 3), ("two", ["--threads", "2"], 2)):
             seen.clear()
             args = ("run", frames, "--masks", masks, "-o", tmp_path / name, *FAST, *extra)
             result = run(*args, "--exporter", "dmt")

@@ -546,7 +546,7 @@ def test_a_clips_torch_threads_follow_its_cpus_unless_it_sets_them(tmp_path: Pat
 
     video = {"video": tmp_path / "clip.mp4"}
     assert ClipJob("a", video).choices(threads=4).run_config().threads == 4
-    assert ClipJob("a", video).choices().run_config().threads == 1
+    assert ClipJob("a", video).choices().run_config().threads == 0
     own = ClipJob("a", video, given={"run": {"threads": 2}})
     assert own.choices(threads=4).run_config().threads == 2
     configured = ClipJob("a", video, config={"run": {"threads": 3}})
