@@ -11,14 +11,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-#: ``quality`` -> its tables. ``draft``: a sketch to judge in seconds (docs/pipeline.md):
-#: every second frame, at most 150 steps, 500 tracked points, the encoder at 128 px.
+#: ``quality`` -> its tables. ``draft``: a sketch to judge within 10 s of an 80-frame clip
+#: (docs/pipeline.md): every second frame, at most 80 steps, 300 tracked points, the encoder
+#: at 128 px, the SVG alone (``dmt export`` makes any other format from its animation.dmt).
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "full": {},
     "draft": {
-        "run": {"stride": 2, "iterations": 150},
-        "tracker": {"name": "lk", "points": 500},
+        "run": {"stride": 2, "iterations": 80},
+        "tracker": {"name": "lk", "points": 300},
         "encoder": {"name": "kornia", "size": 128},
+        "exporter": {"names": ["svg"]},
     },
 }
 

@@ -219,8 +219,8 @@ class RunConfig:
     device: str = option("auto", "torch device: auto (cuda when torch sees one), cpu, cuda:N")
     quality: Literal["full", "draft"] = option(
         "full",
-        "a preset the other settings start from: draft (every second frame, at most 150 "
-        "steps, fewer tracks, a smaller encoder input: a sketch to judge in seconds)",
+        "a preset the other settings start from: draft (every second frame, at most 80 "
+        "steps, fewer tracks, a smaller encoder input, the SVG: a sketch to judge in seconds)",
     )
     threads: int = option(
         0, "torch CPU threads of the run (0: one per core; 1 beside other busy jobs)", minimum=0

@@ -9,9 +9,10 @@ from dmt_core.pipeline.selection import Choices
 def test_the_draft_sets_its_values_where_nothing_else_does() -> None:
     choices = Choices.from_values({"run": {"quality": "draft"}})
     config = choices.run_config()
-    assert (config.quality, config.stride, config.iterations) == ("draft", 2, 150)
-    tracker = choices.plugins(config).tracker
-    assert tracker.name == "lk" and tracker.options.points == 500
+    assert (config.quality, config.stride, config.iterations) == ("draft", 2, 80)
+    plugins = choices.plugins(config)
+    assert plugins.tracker.name == "lk" and plugins.tracker.options.points == 300
+    assert [exporter.name for exporter in plugins.exporters] == ["svg"]
     assert Choices.from_values({}).run_config().stride == 1
 
 
@@ -43,7 +44,7 @@ def test_layers_merge_table_by_table() -> None:
     assert quality_of({"run": {"quality": "draft"}}, {"run": {"quality": "full"}}) == "full"
     merged = beneath("draft", {"run": {"strokes": 8}, "tracker": {"name": "lk", "window": 9}})
     assert merged["run"] == {**PRESETS["draft"]["run"], "strokes": 8}
-    assert merged["tracker"] == {"name": "lk", "points": 500, "window": 9}
+    assert merged["tracker"] == {"name": "lk", "points": 300, "window": 9}
     assert beneath("full", {"run": {"strokes": 8}}) == {"run": {"strokes": 8}}
 
 
