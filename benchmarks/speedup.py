@@ -25,21 +25,14 @@ import sys
 import time
 from pathlib import Path
 
-# The benchmarks' one way to name the data (benchmarks/ is on the path).
+# The benchmarks' one way to name the data, and the measures (benchmarks/ is on the path).
 from claims import DATA
+from convergence import KEYS as SCORE_KEYS
 
 CLIPS = ("bear", "car-roundabout", "dog", "horsejump-high", "lucia")
 VARIANTS = {"before": [], "after": [], "draft": ["--quality", "draft"]}
-KEYS = (
-    "edge_chamfer",
-    "encoder_similarity",
-    "jitter",
-    "spread",
-    "outline_coverage",
-    "ink_outside",
-    "knot",
-    "dots",
-)
+#: The measures kept of each run: the convergence study's and the knot.
+KEYS = (*SCORE_KEYS, "knot")
 
 
 def dmt(source: Path, *args: object) -> float:

@@ -409,9 +409,9 @@ def test_tracks_off_the_mask_count_as_lost() -> None:
 def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     """At a third of the steps a dot takes the next spare stroke's trajectory, once; the event
     says which, and the others are untouched by it."""
-    from dmt_core import get_plugin
-    from dmt_core.pipeline.optimise import RESPAWNED, Optimisation, Problem
+    from dmt_core.pipeline.optimise import RESPAWNED, Optimisation
     from dmt_core.pipeline.settings import RunConfig
+    from tests.support.problems import geometric_problem
 
     frames = np.full((4, 32, 32, 3), 255, np.uint8)
     frames[:, 8:24, 8:24] = 0
@@ -426,18 +426,7 @@ def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     spare = np.zeros((1, 4, 2, 2))
     spare[0, :, :, 0] = np.array([6.0, 12, 18, 26])[:, None]
     spare[0, :, :, 1] = 26.0  # a line along the bottom
-    problem = Problem(
-        coefficients=coefficients,
-        widths=np.full((4, 2), 1.0),
-        frames=frames,
-        track_positions=np.zeros((4, 0, 2)),
-        track_visible=np.zeros((4, 0), bool),
-        rasterizer=get_plugin("rasterizer", "soft"),
-        encoder=get_plugin("encoder", "kornia"),
-        losses={"geometric": get_plugin("loss", "geometric")},
-        weights={"geometric": 1.0},
-        spares=spare,
-    )
+    problem = geometric_problem(frames, coefficients, 1.0, spares=spare)
     config = RunConfig(iterations=3, size=32, learning_rate=1e-6, basis="bernstein", seed=0)
     loop = Optimisation(problem, config)
     result = loop.run()

@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core import get_plugin
 from dmt_core.pipeline import settling
 from dmt_core.pipeline.checkpoint import save_checkpoint
 from dmt_core.pipeline.optimise import Optimisation, Problem
 from dmt_core.pipeline.settings import SETTLE_FRAMES, RunConfig
 from dmt_core.pipeline.settling import Settling, check_frames
 from dmt_core.pipeline.threads import torch_threads
+from tests.support.problems import geometric_problem
 
 #: A shorter window and checks than the run's (the rule is the same; the loop reads them from
 #: settling), so the loops here take hundreds of steps, not thousands.
@@ -54,17 +54,7 @@ def problem() -> Problem:
     generator = np.random.default_rng(0)
     frames = np.full((6, 32, 32, 3), 255, np.uint8)
     frames[:, 8:24, 8:24] = 0
-    return Problem(
-        coefficients=generator.uniform(6, 26, (3, 4, 3, 2)),
-        widths=np.full((6, 3), 1.5),
-        frames=frames,
-        track_positions=np.zeros((6, 0, 2)),
-        track_visible=np.zeros((6, 0), bool),
-        rasterizer=get_plugin("rasterizer", "soft"),
-        encoder=get_plugin("encoder", "kornia"),
-        losses={"geometric": get_plugin("loss", "geometric")},
-        weights={"geometric": 1.0},
-    )
+    return geometric_problem(frames, generator.uniform(6, 26, (3, 4, 3, 2)), 1.5)
 
 
 def config(iterations: int, settle: float) -> RunConfig:
