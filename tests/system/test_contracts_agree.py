@@ -145,6 +145,9 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
         "seed": 3,
         "device": "cpu:0",
         "accept_masks": True,
+        "settle": 0.05,
+        "threads": 2,
+        "quality": "draft",
     }
     # loop takes the periodic basis and trajectories, which the values above change: alone.
     assert set(values) | {"loop"} == {f.name for f in fields}, "add the new field to this table"
