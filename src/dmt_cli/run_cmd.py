@@ -49,6 +49,7 @@ GROUPS = {
         "iterations",
         "settle",
         "learning_rate",
+        "rate_decay",
         "degree",
         "basis",
         "loop",

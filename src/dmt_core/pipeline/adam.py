@@ -42,8 +42,8 @@ class Adam:
         self.parameter.grad = None
 
     @torch.no_grad()
-    def step(self) -> None:
-        """One step along ``parameter.grad``."""
+    def step(self, scale: float = 1.0) -> None:
+        """One step along ``parameter.grad``, its size ``scale`` x ``lr`` (a schedule's)."""
         grad = self.parameter.grad
         if grad is None:
             return
@@ -54,7 +54,7 @@ class Adam:
         self.steps += 1
         self.exp_avg.lerp_(grad, 1 - beta1)
         self.exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
-        step_size = self.lr / (1 - beta1**self.steps)
+        step_size = self.lr * scale / (1 - beta1**self.steps)
         denom = (self.exp_avg_sq.sqrt() / (1 - beta2**self.steps) ** 0.5).add_(self.eps)
         self.parameter.addcdiv_(self.exp_avg, denom, value=-step_size)
 

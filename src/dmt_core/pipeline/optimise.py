@@ -25,7 +25,12 @@ from dmt_core.motion.trajectory import control_points
 from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
-from dmt_core.pipeline.settings import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
+from dmt_core.pipeline.settings import (
+    CHECKPOINT_EVERY,
+    TARGET_CACHE_MIB,
+    RunConfig,
+    rate_factor,
+)
 from dmt_core.pipeline.settling import Settling, check_frames
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -272,7 +277,8 @@ class Optimisation:
             np.isfinite(record["total"]) and grad is not None and torch.isfinite(grad).all()
         )
         if record["finite"]:
-            self.optimiser.step()
+            config = self.config
+            self.optimiser.step(rate_factor(self.iteration, config.iterations, config.rate_decay))
             record["finite"] = bool(torch.isfinite(self.parameters).all())
         record["seconds"] = time.perf_counter() - began
         record.update(split)

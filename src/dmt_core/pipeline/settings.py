@@ -77,6 +77,7 @@ RESUMABLE = frozenset(
         "iterations",
         "settle",
         "learning_rate",
+        "rate_decay",
         "weights",
         "chunk_frames",
         "cache_targets",
@@ -92,6 +93,15 @@ RESUMABLE = frozenset(
 BLIND_SHARE = 0.5
 
 
+def rate_factor(iteration: int, iterations: int, decay: float) -> float:
+    """The share of the learning rate the step after ``iteration`` accepted ones takes: 1 for
+    the first half of ``iterations``, then falling linearly to ``decay`` at the last."""
+    share = iteration / max(1, iterations)
+    if share < 0.5 or decay == 1:
+        return 1.0
+    return 1 - (1 - decay) * (share - 0.5) / 0.5
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything that decides a run's result (recorded in run.json and the checkpoint).
@@ -103,6 +113,8 @@ class RunConfig:
             the last :data:`SETTLE_WINDOW` steps (:mod:`dmt_core.pipeline.settling`; chosen on
             the dev clips: docs/pipeline.md); 0: run every step.
         learning_rate: Adam step size, pixels (coefficients are pixel positions).
+        rate_decay: the step size falls linearly over the second half of ``iterations`` to
+            this share of ``learning_rate`` (:func:`rate_factor`); 1: constant.
         degree: trajectory degree n; None: the paper's N_f / 4.
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation), ``"bspline"``, ``"periodic"``
             (a loop; set by ``loop``) or ``"auto"`` (the default: :meth:`basis_for` the clip's
@@ -167,6 +179,12 @@ class RunConfig:
         minimum=0,
     )
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
+    rate_decay: float = option(
+        1.0,
+        "the learning rate falls over the second half of --iterations to this share (1: constant)",
+        above=0,
+        maximum=1,
+    )
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
     basis: BasisChoice = option(
         "auto",
