@@ -1,19 +1,23 @@
-"""When is a sketch done? Fidelity and the strokes' motion along a default run (issue 44).
+"""When is a sketch done? Fidelity and the check loss along a default run (issue 44).
 
-``run``: each clip (the fifteen DAVIS dev clips and the Fox renders, true masks, ``lk``
-tracks) is optimised at the defaults for ``--iterations`` steps with the stop criterion off;
-every ``TRACE_EVERY`` steps the strokes' control points at ``TRACE_TIMES`` times are kept, and
-at each of ``SCORED`` steps the sketch is scored by ``dmt eval``'s measures (edge chamfer,
-encoder similarity, jitter and the shape measures, against the clip's masks).
+``run``: each clip (the fifteen DAVIS dev clips, true masks, ``lk`` tracks) is optimised at the
+defaults (plus ``--extra`` RunConfig fields; ``"decay": [start, share]`` patches a falling step
+size in) for ``--iterations`` steps with the settle rule observed but never acted on: the check
+loss every 25 steps (run.json ``checks``), the strokes' control points at ``TRACE_TIMES``
+times every ``TRACE_EVERY`` steps (their motion, the first criterion tried), and at each of
+``SCORED`` steps ``dmt eval``'s measures (edge chamfer, encoder similarity, jitter and the
+shape measures, against the clip's masks). ``--variant NAME`` keeps a variant's runs apart.
 
-``choose``: for each window and threshold of the criterion (the strokes' mean motion over the
-window, canvas px), the step it stops at on each clip and what stopping there costs against the
-full run (chamfer and similarity); the threshold is chosen leave-one-out: for each clip, the
-largest threshold whose stop loses at most the tolerance on every *other* clip, then scored on
-the held-out clip. Writes ``results/convergence/choice.json`` and the curves' figure.
+``choose``: for each rule (best against best, halves, slope), window and threshold, read at
+checks every ``CHECK_EVERY`` steps, the step it stops each traced run at and what stopping
+there costs against the end of the full run (chamfer and similarity); chosen leave-one-out:
+for each clip, the rule that stops soonest on the others while costing the fewest of them over
+the tolerance, then scored on the held-out clip. Writes ``results/convergence/choice.json`` and
+``curves.png``.
 
     python benchmarks/convergence.py run [--clips bear,...] [--jobs 2] [--iterations 900]
-    python benchmarks/convergence.py choose [--window 100]
+        [--variant NAME --extra '{"decay": [0.5, 0.1]}']
+    python benchmarks/convergence.py choose [--clips ...]
 """
 
 from __future__ import annotations
