@@ -18,6 +18,7 @@ the tolerance, then scored on the held-out clip. Writes ``results/convergence/ch
     python benchmarks/convergence.py run [--clips bear,...] [--jobs 2] [--iterations 900]
         [--variant NAME --extra '{"decay": [0.5, 0.1]}']
     python benchmarks/convergence.py choose [--clips ...]
+    python benchmarks/convergence.py motion [--clips ...]  # the strokes' motion over 100 steps
 """
 
 from __future__ import annotations
@@ -160,14 +161,6 @@ def run_all(clips: list[str], jobs: int, iterations: int, extra: dict, variant: 
         list(pool.map(child, clips))
 
 
-def motion(points: np.ndarray, lag: int) -> np.ndarray:
-    """(K, T, S, P, 2) traced control points -> (K,) their mean displacement against the trace
-    ``lag`` entries earlier (NaN for the first ``lag``), canvas px."""
-    moved = np.full(len(points), np.nan)
-    moved[lag:] = np.linalg.norm(points[lag:] - points[:-lag], axis=-1).mean(axis=(1, 2, 3))
-    return moved
-
-
 #: A stop may cost at most this against the end of the full run (the mean of its last three
 #: scored steps, which evens out one snapshot's noise): chamfer 5% (about the difference
 #: between two seeds of one build), encoder similarity 0.002.
@@ -186,6 +179,18 @@ def load(clips: list[str]) -> dict[str, dict]:
         if path.is_file():
             found[name] = json.loads(path.read_text())
     return found
+
+
+def motion(name: str, lag_steps: int = 100) -> dict[int, float]:
+    """The strokes' mean control-point displacement over the ``lag_steps`` before each traced
+    step of a clip's run, canvas px (the first criterion tried: it floors, docs/pipeline.md)."""
+    with np.load(RESULTS / name / "trace.npz") as data:
+        steps, points = data["steps"], data["points"]
+    lag = lag_steps // TRACE_EVERY
+    moved = np.linalg.norm(points[lag:] - points[:-lag], axis=-1).mean(axis=(1, 2, 3))
+    return {
+        int(step): round(float(value), 2) for step, value in zip(steps[lag:], moved, strict=True)
+    }
 
 
 def fell_by(kept: list[tuple[int, float]], step: int, window: int, rule: str) -> float | None:
@@ -342,7 +347,7 @@ def panel_points(box: tuple[int, int, int, int], steps: int, xs, ys) -> list[tup
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("run", "one", "choose"))
+    parser.add_argument("action", choices=("run", "one", "choose", "motion"))
     parser.add_argument("name", nargs="?")
     parser.add_argument("--clips", default=",".join(CLIPS))
     parser.add_argument("--jobs", type=int, default=2)
@@ -355,6 +360,10 @@ def main() -> None:
     elif args.action == "run":
         extra = json.loads(args.extra)
         run_all(args.clips.split(","), args.jobs, args.iterations, extra, args.variant)
+    elif args.action == "motion":
+        for name in args.clips.split(","):
+            moved = motion(name)
+            print(name, {step: moved[step] for step in (300, 600, 900) if step in moved})
     else:
         print(json.dumps(choose(args.clips.split(",")), indent=1))
 

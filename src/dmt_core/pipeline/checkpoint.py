@@ -38,9 +38,9 @@ class LoopState:
     failures: int = 0
     #: The configured learning rate (the optimiser's may be lower after non-finite steps).
     rate_setting: float | None = None
-    #: The settling window's (iteration, check loss) pairs
-    #: (:class:`~dmt_core.pipeline.settling.Settling`) and every check loss so far.
-    settle_kept: list[tuple[int, float]] = field(default_factory=list)
+    #: Where the settling window starts in ``checks``
+    #: (:class:`~dmt_core.pipeline.settling.Settling`), and every (iteration, check loss).
+    settle_start: int = 0
     checks: list[tuple[int, float]] = field(default_factory=list)
     #: Why the loop stopped with the sketch settled, or None (a resume then ends at once).
     settled: str | None = None
@@ -63,7 +63,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         # Lowered after non-finite steps; the rest of Adam's settings come from the config.
         "learning_rate": state.optimiser.lr,
         "learning_rate_setting": state.rate_setting,
-        "settle_kept": state.settle_kept,
+        "settle_start": state.settle_start,
         "checks": state.checks,
         "settled": state.settled,
         "config": config,

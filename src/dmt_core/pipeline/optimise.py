@@ -155,8 +155,8 @@ class Settled:
     iteration: int
     events: int
     failures: int
-    kept: list[tuple[int, float]]  # the settling window's check losses
     checks: int  # how many of Outcome.checks
+    settle_start: int  # Settling.start
     settled: str | None  # Outcome.settled
 
 
@@ -235,7 +235,7 @@ class Optimisation:
         self.history: list[dict[str, float]] = []
         self.outcome = Outcome()
         self.failures = 0
-        self.settling = Settling(config.settle)
+        self.settling = Settling(config.settle, self.outcome.checks)
         self.check_frames = check_frames(self.frame_count)
         # The check frames' encodings are kept apart, whatever the cache's budget: a few
         # frames, encoded once.
@@ -372,14 +372,12 @@ class Optimisation:
         self._settled = self._settle()  # last: an interrupt before it undoes this step
 
     def _check_settled(self) -> None:
-        """Keep the strokes where the settling window wants them; where the sketch has
-        settled, start its dots again, or (none) end the loop with the reason."""
+        """Where a check is due, compute the check loss; where the sketch has settled, start
+        its dots again, or (none) end the loop with the reason."""
         if not self.settling.due(self.iteration):
             return
-        loss = self.check_loss()
-        self.outcome.checks.append((self.iteration, loss))
-        fell = self.settling.observe(self.iteration, loss)
-        if not self.settling.settled(fell) or fell is None:
+        fell = self.settling.observe(self.iteration, self.check_loss())
+        if fell is None or not self.settling.settled(fell):
             return
         if not self._respawn():
             self.outcome.settled = self.settling.message(
@@ -463,7 +461,7 @@ class Optimisation:
             self.outcome.events,
             self.failures,
             self.config.learning_rate,
-            self.settling.kept,
+            self.settling.start,
             self.outcome.checks,
             self.outcome.settled,
         )
@@ -478,8 +476,9 @@ class Optimisation:
         )
         self.outcome.events.extend(saved.get("events", []))
         self.failures = int(saved.get("failures", 0))
-        self.settling.kept = [(int(i), float(v)) for i, v in saved.get("settle_kept", [])]
-        self.outcome.checks = [(int(i), float(v)) for i, v in saved.get("checks", [])]
+        # In place: the settling shares the list.
+        self.outcome.checks[:] = [(int(i), float(v)) for i, v in saved.get("checks", [])]
+        self.settling.start = int(saved.get("settle_start", 0))
         self.outcome.settled = saved.get("settled")
         self._good = self._snapshot()
         self._settled = self._settle()
@@ -526,7 +525,7 @@ class Optimisation:
         self.generator.bit_generator.state, rng = settled.rng
         torch.set_rng_state(rng)
         self.iteration, self.failures = settled.iteration, settled.failures
-        self.settling.kept, self.outcome.settled = list(settled.kept), settled.settled
+        self.settling.start, self.outcome.settled = settled.settle_start, settled.settled
         del self.outcome.checks[settled.checks :]
         del self.history[settled.iteration :]  # a step accepted after the last settling
         del self.outcome.events[settled.events :]
@@ -541,8 +540,8 @@ class Optimisation:
             self.iteration,
             len(self.outcome.events),
             self.failures,
-            list(self.settling.kept),
             len(self.outcome.checks),
+            self.settling.start,
             self.outcome.settled,
         )
 

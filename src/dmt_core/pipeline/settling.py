@@ -27,16 +27,19 @@ def check_frames(frame_count: int) -> np.ndarray:
 
 @dataclass
 class Settling:
-    """The check losses since the window last started, and the test on them.
+    """The check losses and the test on them.
 
     Attributes:
         threshold: the share the best check loss must fall by over the window to go on
             (0: never settle).
-        kept: (iteration, check loss) pairs since the window last started, oldest first.
+        checks: every (iteration, check loss) pair so far, oldest first (the loop's
+            ``Outcome.checks``, the same list).
+        start: the index in ``checks`` of the first one since the window last started.
     """
 
     threshold: float
-    kept: list[tuple[int, float]] = field(default_factory=list)
+    checks: list[tuple[int, float]] = field(default_factory=list)
+    start: int = 0
 
     def due(self, iteration: int) -> bool:
         """Whether the check loss is wanted after ``iteration`` steps."""
@@ -46,11 +49,12 @@ class Settling:
         """Keep the check loss of ``iteration``; returns the share by which the best one fell
         over the last :data:`SETTLE_WINDOW` steps, once the kept losses cover them, else
         None."""
-        self.kept.append((iteration, loss))
-        before = [value for step, value in self.kept if step <= iteration - SETTLE_WINDOW]
+        self.checks.append((iteration, loss))
+        kept = self.checks[self.start :]
+        before = [value for step, value in kept if step <= iteration - SETTLE_WINDOW]
         if not before:
             return None
-        recent = [value for step, value in self.kept if step > iteration - SETTLE_WINDOW]
+        recent = [value for step, value in kept if step > iteration - SETTLE_WINDOW]
         best_before = min(before)
         if not np.isfinite(best_before) or best_before <= 0:
             return None
@@ -60,9 +64,9 @@ class Settling:
         return fell is not None and fell < self.threshold
 
     def restart(self) -> None:
-        """Forget the kept losses (strokes were replaced: the loss jumps, and must settle
-        again)."""
-        self.kept = []
+        """Start the window again from the next check (strokes were replaced: the loss jumps,
+        and must settle again)."""
+        self.start = len(self.checks)
 
     def message(self, iteration: int, fell: float, frames: int) -> str:
         return (
