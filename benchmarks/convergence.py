@@ -19,6 +19,14 @@ the tolerance, then scored on the held-out clip. Writes ``results/convergence/ch
         [--variant NAME --extra '{"decay": [0.5, 0.1]}']
     python benchmarks/convergence.py choose [--clips ...]
     python benchmarks/convergence.py motion [--clips ...]  # the strokes' motion over 100 steps
+
+``fall``: candidate rules run as the product runs them (``--extra '{"act": true, "window":
+200, "fall": 150, "rate_decay": 0.1}'``, each its own ``--variant``): the sketch settles
+sooner and the step size then falls before the run ends. Chosen leave-one-out among the
+variants named: for each clip, the one with the fewest of the other clips over the tolerance
+(against their constant-rate 900 steps), then the fewest steps; scored on the held-out clip.
+
+    python benchmarks/convergence.py fall --variants fall200,fall150 [--clips ...]
 """
 
 from __future__ import annotations
@@ -78,13 +86,18 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     ``results/convergence/VARIANT/NAME``)."""
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
-    from dmt_core.pipeline import Plugins, RunConfig, run
+    from dmt_core.pipeline import Plugins, RunConfig, run, settling
     from dmt_core.pipeline.settling import Settling
     from dmt_core.progress import ProgressUpdate
 
-    # Check losses computed all along (a threshold above 0) but never acted on: the curve is
-    # what the threshold is chosen from.
-    Settling.settled = lambda self, fell: False  # type: ignore[method-assign]
+    # A candidate rule acts ("act": the run stops, after its fall, where the product would),
+    # with its window and fall patched in; otherwise the check losses are computed all along
+    # (a threshold above 0) but never acted on: the curve a threshold is chosen from.
+    acting = extra.pop("act", False)
+    settling.SETTLE_WINDOW = extra.pop("window", settling.SETTLE_WINDOW)
+    settling.FALL_STEPS = extra.pop("fall", settling.FALL_STEPS)
+    if not acting:
+        Settling.settled = lambda self, fell: False  # type: ignore[method-assign]
 
     schedule = extra.pop("decay", None)
     if schedule is not None:
@@ -112,10 +125,12 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
         if step % TRACE_EVERY == 0 or step in SCORED:
             animation = update.snapshot()
             trace[step] = animation.control_points(times)
-            if step in SCORED:
+            if step in SCORED and not acting:
                 snapshots[step] = animation
 
     result = run(video, out / "run", plugins, config, progress=watch, force=True)
+    if acting:  # scored where it stopped
+        snapshots[len(result.record["losses"])] = result.animation
     steps = sorted(trace)
     np.savez_compressed(
         out / "trace.npz", steps=np.array(steps), points=np.stack([trace[s] for s in steps])
@@ -345,21 +360,76 @@ def panel_points(box: tuple[int, int, int, int], steps: int, xs, ys) -> list[tup
     ]
 
 
+def fall_costs(variant: str, clips: list[str]) -> dict[str, dict]:
+    """Each clip's stop under an acting ``variant`` and what it cost against the end of the
+    clip's constant-rate run (:func:`cost_of_stopping`'s measures)."""
+    costs = {}
+    for name in clips:
+        reference = json.loads((RESULTS / name / "scores.json").read_text())
+        ran = json.loads((RESULTS / variant / name / "scores.json").read_text())
+        ((step, score),) = ran["scores"].items()
+        ends = [s for s in reference["scores"] if int(s) >= 700]
+        chamfer = np.mean([reference["scores"][s]["edge_chamfer"] for s in ends])
+        similarity = np.mean([reference["scores"][s]["encoder_similarity"] for s in ends])
+        extra = score["edge_chamfer"] / chamfer - 1
+        lost = similarity - score["encoder_similarity"]
+        costs[name] = {
+            "step": int(step),
+            "chamfer_over_end": round(float(extra), 4),
+            "similarity_under_end": round(float(lost), 4),
+            "within": bool(extra <= CHAMFER_TOLERANCE and lost <= SIMILARITY_TOLERANCE),
+        }
+    return costs
+
+
+def choose_fall(variants: list[str], clips: list[str]) -> dict:
+    """Leave-one-out among acting variants (:func:`fall_costs`)."""
+    costs = {variant: fall_costs(variant, clips) for variant in variants}
+    held_out = {}
+    for name in clips:
+        ranked = []
+        for variant, cost in costs.items():
+            others = [c for clip, c in cost.items() if clip != name]
+            misses = sum(not c["within"] for c in others)
+            ranked.append((misses, np.mean([c["step"] for c in others]), variant))
+        variant = min(ranked)[2]
+        held_out[name] = {"variant": variant, **costs[variant][name]}
+    result = {
+        "variants": {
+            v: {
+                "mean_step": float(np.mean([c["step"] for c in cost.values()])),
+                "within": sum(c["within"] for c in cost.values()),
+                "clips": cost,
+            }
+            for v, cost in costs.items()
+        },
+        "held_out": held_out,
+        "mean_step_held_out": float(np.mean([h["step"] for h in held_out.values()])),
+        "within_held_out": sum(h["within"] for h in held_out.values()),
+    }
+    (RESULTS / "fall_choice.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("run", "one", "choose", "motion"))
+    parser.add_argument("action", choices=("run", "one", "choose", "motion", "fall"))
     parser.add_argument("name", nargs="?")
     parser.add_argument("--clips", default=",".join(CLIPS))
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--iterations", type=int, default=900)
     parser.add_argument("--extra", default="{}", help="RunConfig fields as JSON")
     parser.add_argument("--variant", default="", help="a folder of results/convergence")
+    parser.add_argument("--variants", default="", help="fall: the acting variants, a,b,...")
     args = parser.parse_args()
     if args.action == "one":
         run_one(args.name, args.iterations, json.loads(args.extra), args.variant)
     elif args.action == "run":
         extra = json.loads(args.extra)
         run_all(args.clips.split(","), args.jobs, args.iterations, extra, args.variant)
+    elif args.action == "fall":
+        found = choose_fall(args.variants.split(","), args.clips.split(","))
+        print(json.dumps({k: v for k, v in found.items() if k != "variants"}, indent=1))
     elif args.action == "motion":
         for name in args.clips.split(","):
             moved = motion(name)

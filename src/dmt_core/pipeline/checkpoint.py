@@ -42,8 +42,10 @@ class LoopState:
     #: (:class:`~dmt_core.pipeline.settling.Settling`), and every (iteration, check loss).
     settle_start: int = 0
     checks: list[tuple[int, float]] = field(default_factory=list)
-    #: Why the loop stopped with the sketch settled, or None (a resume then ends at once).
+    #: Why the loop stopped with the sketch settled, or None, and the step it settled at (a
+    #: resume then ends at once, or after the step size has fallen).
     settled: str | None = None
+    settled_at: int | None = None
 
 
 def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
@@ -66,6 +68,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         "settle_start": state.settle_start,
         "checks": state.checks,
         "settled": state.settled,
+        "settled_at": state.settled_at,
         "config": config,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)

@@ -25,13 +25,8 @@ from dmt_core.motion.trajectory import control_points
 from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
-from dmt_core.pipeline.settings import (
-    CHECKPOINT_EVERY,
-    TARGET_CACHE_MIB,
-    RunConfig,
-    rate_factor,
-)
-from dmt_core.pipeline.settling import Settling, check_frames
+from dmt_core.pipeline.settings import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
+from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
 
@@ -158,19 +153,22 @@ class Settled:
     checks: int  # how many of Outcome.checks
     settle_start: int  # Settling.start
     settled: str | None  # Outcome.settled
+    settled_at: int | None  # Outcome.settled_at
 
 
 @dataclass
 class Outcome:
     """How the loop ended: ``events`` (non-finite steps recovered from, with the iteration and
     the reduced learning rate; strokes started again), ``stopped`` (why it gave up early, or
-    None), ``checks`` (iteration, check loss) pairs (:mod:`~dmt_core.pipeline.settling`) and
-    ``settled`` (why it stopped before its last iteration with the sketch done, or None)."""
+    None), ``checks`` (iteration, check loss) pairs (:mod:`~dmt_core.pipeline.settling`),
+    ``settled`` (why it stopped before its last iteration with the sketch done, or None) and
+    ``settled_at`` (the step it settled at, before any fall of the step size, or None)."""
 
     events: list[dict[str, Any]] = field(default_factory=list)
     stopped: str | None = None
     checks: list[tuple[int, float]] = field(default_factory=list)
     settled: str | None = None
+    settled_at: int | None = None
 
 
 @dataclass(frozen=True)
@@ -187,7 +185,8 @@ class OptimisationResult:
 class Optimisation:
     """Adam on a :class:`Problem` for at most ``config.iterations`` steps, fewer once the
     sketch settles (:mod:`~dmt_core.pipeline.settling`): then any strokes that are dots start
-    again as spares first, and the loop stops once it settles with none.
+    again as spares first, and once it settles with none the loop stops, after the step size
+    has fallen where ``config.rate_decay`` says so.
 
     A step whose loss or gradient is not finite is undone (:meth:`rollback`): the last good
     coefficients and Adam state come back, the learning rate halves, and the step is tried again
@@ -277,8 +276,8 @@ class Optimisation:
             np.isfinite(record["total"]) and grad is not None and torch.isfinite(grad).all()
         )
         if record["finite"]:
-            config = self.config
-            self.optimiser.step(rate_factor(self.iteration, config.iterations, config.rate_decay))
+            factor = rate_factor(self.iteration, self.fall(), self.config.rate_decay)
+            self.optimiser.step(factor)
             record["finite"] = bool(torch.isfinite(self.parameters).all())
         record["seconds"] = time.perf_counter() - began
         record.update(split)
@@ -356,16 +355,31 @@ class Optimisation:
             cache.offer(chunk, encoding)
         return encoding
 
+    def fall(self) -> tuple[int, int] | None:
+        """The steps over which the step size falls (:func:`~dmt_core.pipeline.settling.fall`)."""
+        config = self.config
+        return fall(self.outcome.settled_at, config.iterations, config.rate_decay)
+
+    def last_step(self) -> int:
+        """The step the loop ends after, as things stand."""
+        config = self.config
+        return last_step(self.outcome.settled_at, config.iterations, config.rate_decay)
+
     def accept(self, record: dict[str, Any]) -> None:
         """Keep a finite step: it joins the history and becomes the last good state."""
         record.pop("finite", None)
         self.failures = 0
         self.history.append(record)
         self.iteration += 1
-        if self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
+        span = self.fall()
+        # While the step size falls, no stroke starts again (it would have no time to find
+        # its place) and the sketch has nothing left to settle.
+        steady = span is None or self.iteration < span[0]
+        if steady and self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
             self._respawn()
         clock = time.perf_counter()
-        self._check_settled()
+        if steady:
+            self._check_settled()
         record["check_s"] = time.perf_counter() - clock  # the settle check's share of the step
         record["seconds"] += record["check_s"]
         self._good = self._snapshot()
@@ -379,10 +393,12 @@ class Optimisation:
         fell = self.settling.observe(self.iteration, self.check_loss())
         if fell is None or not self.settling.settled(fell):
             return
-        if not self._respawn():
-            self.outcome.settled = self.settling.message(
-                self.iteration, fell, len(self.check_frames)
-            )
+        if self._respawn():
+            return
+        self.outcome.settled_at = self.iteration
+        self.outcome.settled = self.settling.message(
+            self.iteration, fell, len(self.check_frames), self.fall()
+        )
 
     def check_loss(self) -> float:
         """The weighted loss of the sketch now on the check frames, without gradients (and
@@ -464,6 +480,7 @@ class Optimisation:
             self.settling.start,
             self.outcome.checks,
             self.outcome.settled,
+            self.outcome.settled_at,
         )
 
     def resume(self) -> None:
@@ -480,6 +497,10 @@ class Optimisation:
         self.outcome.checks[:] = [(int(i), float(v)) for i, v in saved.get("checks", [])]
         self.settling.start = int(saved.get("settle_start", 0))
         self.outcome.settled = saved.get("settled")
+        settled_at = saved.get("settled_at")
+        if settled_at is None and self.outcome.settled:  # saved before the step size fell
+            settled_at = self.iteration
+        self.outcome.settled_at = None if settled_at is None else int(settled_at)
         self._good = self._snapshot()
         self._settled = self._settle()
 
@@ -496,7 +517,7 @@ class Optimisation:
             if self.iteration:
                 stage.advance(self.iteration)
             try:
-                while self.iteration < self.config.iterations and not self.outcome.settled:
+                while self.iteration < self.last_step():
                     record = self.step()
                     if not record["finite"]:
                         if not self.rollback():
@@ -520,17 +541,22 @@ class Optimisation:
         :class:`Interrupted`."""
         if self.checkpoint is None:
             raise KeyboardInterrupt
-        settled = self._settled
+        self.go_back(self._settled)
+        save_checkpoint(self.checkpoint, self.state(), self.identity)
+        raise Interrupted(self.iteration, self.checkpoint) from None
+
+    def go_back(self, settled: Settled) -> None:
+        """Put the loop back as it was when ``settled`` was taken (:meth:`_settle`)."""
         self._restore_snapshot(settled.snapshot)
         self.generator.bit_generator.state, rng = settled.rng
         torch.set_rng_state(rng)
         self.iteration, self.failures = settled.iteration, settled.failures
         self.settling.start, self.outcome.settled = settled.settle_start, settled.settled
+        self.outcome.settled_at = settled.settled_at
         del self.outcome.checks[settled.checks :]
         del self.history[settled.iteration :]  # a step accepted after the last settling
         del self.outcome.events[settled.events :]
-        save_checkpoint(self.checkpoint, self.state(), self.identity)
-        raise Interrupted(self.iteration, self.checkpoint) from None
+        self._good, self._settled = settled.snapshot, settled
 
     def _settle(self) -> Settled:
         rng = (copy.deepcopy(self.generator.bit_generator.state), torch.get_rng_state())
@@ -543,6 +569,7 @@ class Optimisation:
             len(self.outcome.checks),
             self.settling.start,
             self.outcome.settled,
+            self.outcome.settled_at,
         )
 
     def _snapshot(self) -> Snapshot:

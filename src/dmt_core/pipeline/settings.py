@@ -66,6 +66,10 @@ LONG_CLIP_FRAMES = 100
 #: similarity against its full 900 steps (benchmarks/convergence.py, docs/pipeline.md).
 SETTLE_WINDOW, SETTLE_EVERY, SETTLE_FRAMES = 400, 50, 8
 SETTLE_DEFAULT = 0.1
+#: ``rate_decay``: the steps over which the step size falls once the sketch has settled (or
+#: the last of ``iterations`` where it has not): constant-rate Adam on one random frame a
+#: step keeps every stroke moving by a few pixels; falling, it comes to rest.
+FALL_STEPS = 150
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
 #: The settings a resumed run may change: how long it goes on, its step size (scaled with any
@@ -93,15 +97,6 @@ RESUMABLE = frozenset(
 BLIND_SHARE = 0.5
 
 
-def rate_factor(iteration: int, iterations: int, decay: float) -> float:
-    """The share of the learning rate the step after ``iteration`` accepted ones takes: 1 for
-    the first half of ``iterations``, then falling linearly to ``decay`` at the last."""
-    share = iteration / max(1, iterations)
-    if share < 0.5 or decay == 1:
-        return 1.0
-    return 1 - (1 - decay) * (share - 0.5) / 0.5
-
-
 @dataclass(frozen=True)
 class RunConfig:
     """Everything that decides a run's result (recorded in run.json and the checkpoint).
@@ -113,8 +108,10 @@ class RunConfig:
             the last :data:`SETTLE_WINDOW` steps (:mod:`dmt_core.pipeline.settling`; chosen on
             the dev clips: docs/pipeline.md); 0: run every step.
         learning_rate: Adam step size, pixels (coefficients are pixel positions).
-        rate_decay: the step size falls linearly over the second half of ``iterations`` to
-            this share of ``learning_rate`` (:func:`rate_factor`); 1: constant.
+        rate_decay: the step size falls linearly to this share of ``learning_rate`` over the
+            :data:`FALL_STEPS` steps after the sketch settles (or the last ones of
+            ``iterations``), and the run ends there (:func:`~dmt_core.pipeline.settling.fall`);
+            1: constant, and a settled run ends at once.
         degree: trajectory degree n; None: the paper's N_f / 4.
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation), ``"bspline"``, ``"periodic"``
             (a loop; set by ``loop``) or ``"auto"`` (the default: :meth:`basis_for` the clip's
@@ -181,7 +178,8 @@ class RunConfig:
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
     rate_decay: float = option(
         1.0,
-        "the learning rate falls over the second half of --iterations to this share (1: constant)",
+        f"once the sketch settles the learning rate falls to this share over {FALL_STEPS} "
+        "steps, then the run ends (1: constant, and it ends at once)",
         above=0,
         maximum=1,
     )

@@ -7,6 +7,11 @@ steps improve any one of them, so the loss of the steps says little about progre
 clip's length); the sketch has settled when the best check loss of the last
 :data:`SETTLE_WINDOW` steps is not ``threshold`` (a share) below the best one before them.
 The threshold and window are chosen on the dev clips (docs/pipeline.md).
+
+Where ``RunConfig.rate_decay`` is below 1 a settled sketch is not left where the constant step
+size has it (every stroke still moving by a few pixels, as one random frame a step pulls it):
+the step size falls linearly to that share over the next :data:`FALL_STEPS` steps, and the run
+ends there (:func:`fall`). A run that never settles falls over its last ones.
 """
 
 from __future__ import annotations
@@ -15,7 +20,35 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dmt_core.pipeline.settings import SETTLE_EVERY, SETTLE_FRAMES, SETTLE_WINDOW
+from dmt_core.pipeline.settings import FALL_STEPS, SETTLE_EVERY, SETTLE_FRAMES, SETTLE_WINDOW
+
+
+def fall(settled_at: int | None, iterations: int, decay: float) -> tuple[int, int] | None:
+    """The steps ``(first, end)`` over which the step size falls to ``decay``: the
+    :data:`FALL_STEPS` from the step the sketch settled at, or, while it has not, the last
+    ones of ``iterations``; never past ``iterations``. None: it stays constant (decay 1)."""
+    if decay >= 1:
+        return None
+    first = settled_at if settled_at is not None else max(0, iterations - FALL_STEPS)
+    return first, max(first, min(first + FALL_STEPS, iterations))
+
+
+def rate_factor(iteration: int, span: tuple[int, int] | None, decay: float) -> float:
+    """The share of the learning rate the step after ``iteration`` accepted ones takes: 1
+    before the fall ``span`` (:func:`fall`), then linearly down to ``decay`` at its last step."""
+    if span is None or iteration < span[0]:
+        return 1.0
+    first, end = span
+    return max(decay, 1 - (1 - decay) * (iteration + 1 - first) / max(1, end - first))
+
+
+def last_step(settled_at: int | None, iterations: int, decay: float) -> int:
+    """How many steps the loop takes: ``iterations``, or once it settled, the end of its fall
+    (the step it settled at where the rate stays constant)."""
+    if settled_at is None:
+        return iterations
+    span = fall(settled_at, iterations, decay)
+    return settled_at if span is None else span[1]
 
 
 def check_frames(frame_count: int) -> np.ndarray:
@@ -68,9 +101,17 @@ class Settling:
         and must settle again)."""
         self.start = len(self.checks)
 
-    def message(self, iteration: int, fell: float, frames: int) -> str:
+    def message(
+        self, iteration: int, fell: float, frames: int, span: tuple[int, int] | None
+    ) -> str:
+        """Why the loop stops: it settled after ``iteration`` steps, then fell over ``span``."""
+        said = (
+            f"the loss on {frames} check frames fell {100 * max(fell, 0):.2f}% over the "
+            f"{SETTLE_WINDOW} steps to step {iteration} (under --settle {self.threshold:g})"
+        )
+        if span is None:
+            return f"stopped at step {iteration}: {said}; more steps no longer change the sketch"
         return (
-            f"stopped at step {iteration}: the loss on {frames} check frames fell "
-            f"{100 * max(fell, 0):.2f}% over the last {SETTLE_WINDOW} steps (under --settle "
-            f"{self.threshold:g}); more steps no longer change the sketch"
+            f"stopped at step {span[1]}: {said}, then the step size fell over "
+            f"{span[1] - span[0]} steps (--rate-decay)"
         )

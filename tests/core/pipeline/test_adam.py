@@ -36,15 +36,6 @@ def test_no_gradient_no_step() -> None:
     assert adam.steps == 0 and torch.equal(parameter, torch.ones(3))
 
 
-def test_the_rate_holds_for_half_the_steps_then_falls_to_its_share() -> None:
-    from dmt_core.pipeline.settings import rate_factor
-
-    assert [rate_factor(i, 600, 0.1) for i in (0, 299)] == [1.0, 1.0]
-    assert abs(rate_factor(450, 600, 0.1) - 0.55) < 1e-12
-    assert abs(rate_factor(600, 600, 0.1) - 0.1) < 1e-12
-    assert rate_factor(599, 600, 1.0) == 1.0
-
-
 def test_a_scaled_step_is_a_step_at_the_scaled_rate() -> None:
     generator = torch.Generator().manual_seed(1)
     start = torch.randn(4, 2, generator=generator)

@@ -9,16 +9,16 @@ import numpy as np
 import pytest
 
 from dmt_core.pipeline import settling
-from dmt_core.pipeline.checkpoint import save_checkpoint
-from dmt_core.pipeline.optimise import Optimisation, Problem
+from dmt_core.pipeline.adam import Adam
+from dmt_core.pipeline.optimise import Interrupted, Optimisation, Problem
 from dmt_core.pipeline.settings import SETTLE_FRAMES, RunConfig
-from dmt_core.pipeline.settling import Settling, check_frames
+from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
 from dmt_core.pipeline.threads import torch_threads
 from tests.support.problems import geometric_problem
 
 #: A shorter window and checks than the run's (the rule is the same; the loop reads them from
 #: settling), so the loops here take hundreds of steps, not thousands.
-SETTLE_WINDOW, SETTLE_EVERY = 100, 25
+SETTLE_WINDOW, SETTLE_EVERY, FALL_STEPS = 100, 25, 50
 
 
 @pytest.fixture(autouse=True)
@@ -27,6 +27,7 @@ def short_window(monkeypatch) -> Iterator[None]:
     only spins on a busy machine)."""
     monkeypatch.setattr(settling, "SETTLE_WINDOW", SETTLE_WINDOW)
     monkeypatch.setattr(settling, "SETTLE_EVERY", SETTLE_EVERY)
+    monkeypatch.setattr(settling, "FALL_STEPS", FALL_STEPS)
     with torch_threads(1):
         yield
 
@@ -50,6 +51,21 @@ def test_a_falling_loss_goes_on_a_flat_one_settles_and_a_restart_forgets() -> No
     assert flat.observe(steps[-1] + SETTLE_EVERY, 0.5) is None
 
 
+def test_the_rate_falls_after_the_sketch_settles_or_over_the_last_steps() -> None:
+    assert fall(None, 900, 1.0) is None and fall(300, 900, 1.0) is None
+    assert fall(300, 900, 0.1) == (300, 300 + FALL_STEPS)
+    assert fall(None, 900, 0.1) == (900 - FALL_STEPS, 900)
+    assert fall(880, 900, 0.1) == (880, 900)  # never past --iterations
+    assert fall(None, 20, 0.1) == (0, 20)
+    span = (300, 350)
+    assert [rate_factor(i, span, 0.1) for i in (0, 299)] == [1.0, 1.0]
+    assert abs(rate_factor(324, span, 0.1) - 0.55) < 1e-12
+    assert abs(rate_factor(349, span, 0.1) - 0.1) < 1e-12
+    assert rate_factor(899, None, 0.1) == 1.0
+    assert last_step(None, 900, 0.1) == 900
+    assert last_step(300, 900, 1.0) == 300 and last_step(300, 900, 0.1) == 300 + FALL_STEPS
+
+
 def problem() -> Problem:
     generator = np.random.default_rng(0)
     frames = np.full((6, 32, 32, 3), 255, np.uint8)
@@ -57,7 +73,7 @@ def problem() -> Problem:
     return geometric_problem(frames, generator.uniform(6, 26, (3, 4, 3, 2)), 1.5)
 
 
-def config(iterations: int, settle: float) -> RunConfig:
+def config(iterations: int, settle: float, rate_decay: float = 1.0) -> RunConfig:
     """At a learning rate too small to move anything the check loss is flat: a settling loop
     stops as soon as its window is covered."""
     return RunConfig(
@@ -67,6 +83,7 @@ def config(iterations: int, settle: float) -> RunConfig:
         seed=0,
         settle=settle,
         learning_rate=1e-7,
+        rate_decay=rate_decay,
     )
 
 
@@ -84,20 +101,55 @@ def test_a_sketch_that_no_longer_changes_stops_early_and_says_so() -> None:
     assert len(full.history) == 60 and full.outcome.settled is None and not full.outcome.checks
 
 
-def test_a_resumed_run_settles_where_an_uninterrupted_one_does(tmp_path: Path) -> None:
-    """The kept check losses are in the checkpoint: a run stopped after 100 steps and resumed
-    stops at the same step (not a window after its resumption) with the same coefficients."""
-    whole = Optimisation(problem(), config(900, 0.01)).run()
+def test_a_settled_sketch_comes_to_rest_as_the_step_size_falls(monkeypatch) -> None:
+    """With ``rate_decay`` the loop goes on after it settles while the step size falls, with
+    no check and no stroke started again, and says so; the steps' scales are the fall's."""
+    scales: list[float] = []
+    step = Adam.step
+
+    def recorded(self: Adam, scale: float = 1.0) -> None:
+        scales.append(scale)
+        step(self, scale)
+
+    monkeypatch.setattr(Adam, "step", recorded)
+    result = Optimisation(problem(), config(900, 0.01, rate_decay=0.1)).run()
+    assert len(result.history) == STOP + FALL_STEPS and result.outcome.settled_at == STOP
+    assert result.outcome.settled is not None
+    assert result.outcome.settled.startswith(f"stopped at step {STOP + FALL_STEPS}: the loss")
+    said = result.outcome.settled
+    assert f"to step {STOP}" in said and f"fell over {FALL_STEPS} steps" in said
+    assert scales[:STOP] == [1.0] * STOP
+    assert np.all(np.diff(scales[STOP:]) < 0) and abs(scales[-1] - 0.1) < 1e-12
+    assert max(step for step, _ in result.outcome.checks) == STOP
+
+
+@pytest.mark.parametrize(("stop_after", "rate_decay"), [(100, 1.0), (STOP + 20, 0.1)])
+def test_a_resumed_run_settles_where_an_uninterrupted_one_does(
+    tmp_path: Path, monkeypatch, stop_after: int, rate_decay: float
+) -> None:
+    """The kept check losses and the step it settled at are in the checkpoint: a run
+    interrupted before it settled, or while its step size falls, and resumed stops at the same
+    step (not a window after its resumption) with the same coefficients."""
+    whole = Optimisation(problem(), config(900, 0.01, rate_decay)).run()
     checkpoint = tmp_path / "checkpoint.npz"
     identity = {"run": "same"}
-    first = Optimisation(problem(), config(100, 0.01), checkpoint, 1000, identity)
-    first.run()
-    save_checkpoint(checkpoint, first.state(), identity)
-    second = Optimisation(problem(), config(900, 0.01), checkpoint, 1000, identity)
+    accept = Optimisation.accept
+
+    def interrupting(self: Optimisation, record: dict) -> None:
+        accept(self, record)
+        if self.iteration == stop_after:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(Optimisation, "accept", interrupting)
+    with pytest.raises(Interrupted):
+        Optimisation(problem(), config(900, 0.01, rate_decay), checkpoint, 1000, identity).run()
+    monkeypatch.setattr(Optimisation, "accept", accept)
+    second = Optimisation(problem(), config(900, 0.01, rate_decay), checkpoint, 1000, identity)
     second.resume()
     resumed = second.run()
-    assert len(resumed.history) == len(whole.history) == STOP
+    assert len(resumed.history) == len(whole.history) == last_step(STOP, 900, rate_decay)
     assert resumed.outcome.checks == whole.outcome.checks
+    assert resumed.outcome.settled == whole.outcome.settled
     np.testing.assert_array_equal(resumed.coefficients, whole.coefficients)
 
 
