@@ -50,6 +50,7 @@ GROUPS = {
         "settle",
         "learning_rate",
         "rate_decay",
+        "coarse_size",
         "degree",
         "basis",
         "loop",

@@ -25,7 +25,12 @@ from dmt_core.motion.trajectory import control_points
 from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
-from dmt_core.pipeline.settings import CHECKPOINT_EVERY, TARGET_CACHE_MIB, RunConfig
+from dmt_core.pipeline.settings import (
+    CHECKPOINT_EVERY,
+    COARSE_SHARE,
+    TARGET_CACHE_MIB,
+    RunConfig,
+)
 from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -108,6 +113,8 @@ class Problem:
             it is not the frame itself (the frames' shape drawings); None: ``frames``.
         spares: (K, P, n + 1, 2) coefficients of strokes not drawn yet, taken in order by the
             strokes that collapse into dots (:data:`RESPAWN_AT`); None: none.
+        coarse_encoder: ``encoder`` at the early steps' smaller input
+            (``RunConfig.coarse_size``), used until :data:`REFINED`; None: full size throughout.
     """
 
     coefficients: np.ndarray
@@ -121,6 +128,7 @@ class Problem:
     weights: Mapping[str, float]
     targets: np.ndarray | None = None
     spares: np.ndarray | None = None
+    coarse_encoder: Encoder | None = None
 
 
 #: Shares of the iterations after which strokes that shrank into dots
@@ -129,6 +137,8 @@ class Problem:
 RESPAWN_AT = (1 / 3, 2 / 3)
 #: The event a respawn records in ``Outcome.events`` (how a resumed loop counts spares used).
 RESPAWNED = "dots started again"
+#: The event of the step after which the early steps' smaller encoder gave way to the full one.
+REFINED = "encoder at full size"
 
 
 @dataclass(frozen=True)
@@ -223,11 +233,9 @@ class Optimisation:
         # Frames stay uint8 on the host and are converted chunk by chunk; their encodings are
         # kept within a fixed budget, so nothing on the device grows with the clip.
         self.views = ViewSettings(views=config.augmentations)
-        self.cache = (
-            TargetCache(TARGET_CACHE_MIB * 2**20)
-            if config.cache_targets and not self.views.views
-            else None
-        )
+        cached = config.cache_targets and not self.views.views
+        self.cache = TargetCache(TARGET_CACHE_MIB * 2**20) if cached else None
+        self.coarse_cache = TargetCache(TARGET_CACHE_MIB * 2**20) if cached else None
         self.positions = torch.from_numpy(np.nan_to_num(problem.track_positions)).to(device)
         self.visible = torch.from_numpy(np.array(problem.track_visible)).to(device)
         self.iteration = 0
@@ -241,6 +249,12 @@ class Optimisation:
         self.check_cache = TargetCache(2**62) if config.cache_targets else None
         self._good = self._snapshot()
         self._settled = self._settle()
+
+    def coarse(self) -> bool:
+        """Whether the steps encode at the early steps' smaller size (``coarse_size``)."""
+        return self.problem.coarse_encoder is not None and not any(
+            event["event"] == REFINED for event in self.outcome.events
+        )
 
     def points_at(self, t: torch.Tensor) -> torch.Tensor:
         """(K,) times -> (K, S, P, 2) control points, differentiable."""
@@ -295,6 +309,9 @@ class Optimisation:
         """Render, encode, weigh the losses of one chunk of frames and (``learn``)
         backpropagate it, which frees its graph before the next chunk's is built."""
         problem, device = self.problem, self.device
+        # The check loss is always the full encoder's: one measure before and after refining.
+        coarse = learn and self.coarse()
+        encoder = problem.coarse_encoder if coarse and problem.coarse_encoder else problem.encoder
         index = torch.from_numpy(chunk).to(device)
         images = to_images(problem.frames[chunk], device)
         targets = images if problem.targets is None else to_images(problem.targets[chunk], device)
@@ -306,12 +323,12 @@ class Optimisation:
         split["render_s"] += time.perf_counter() - clock
         clock = time.perf_counter()
         if homographies is not None:
-            sketch_encoding = problem.encoder.encode(with_views(sketch, homographies))
-            target_encoding = encode_targets(problem.encoder, with_views(targets, homographies))
+            sketch_encoding = encoder.encode(with_views(sketch, homographies))
+            target_encoding = encode_targets(encoder, with_views(targets, homographies))
         else:
-            sketch_encoding = problem.encoder.encode(sketch)
-            cache = self.cache if learn else self.check_cache
-            target_encoding = self._targets(chunk, targets, record, cache)
+            sketch_encoding = encoder.encode(sketch)
+            cache = (self.coarse_cache if coarse else self.cache) if learn else self.check_cache
+            target_encoding = self._targets(chunk, targets, record, encoder, cache)
         split["encode_s"] += time.perf_counter() - clock
         clock = time.perf_counter()
         context = LossContext(
@@ -344,13 +361,14 @@ class Optimisation:
         chunk: np.ndarray,
         images: torch.Tensor,
         record: dict[str, Any],
+        encoder: Encoder,
         cache: TargetCache | None,
     ) -> Encoding:
         kept = cache.lookup(chunk) if cache is not None else None
         if kept is not None:
             record["cached_frames"] += len(chunk)
             return kept
-        encoding = encode_targets(self.problem.encoder, images)
+        encoding = encode_targets(encoder, images)
         if cache is not None:
             cache.offer(chunk, encoding)
         return encoding
@@ -377,6 +395,8 @@ class Optimisation:
         steady = span is None or self.iteration < span[0]
         if steady and self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
             self._respawn()
+        if self.coarse() and self.iteration >= round(COARSE_SHARE * self.config.iterations):
+            self._refine()
         clock = time.perf_counter()
         if steady:
             self._check_settled()
@@ -393,12 +413,22 @@ class Optimisation:
         fell = self.settling.observe(self.iteration, self.check_loss())
         if fell is None or not self.settling.settled(fell):
             return
+        if self.coarse():
+            self._refine()
+            return
         if self._respawn():
             return
         self.outcome.settled_at = self.iteration
         self.outcome.settled = self.settling.message(
             self.iteration, fell, len(self.check_frames), self.fall()
         )
+
+    def _refine(self) -> None:
+        """From the next step on, encode at full size; the settling window starts again (the
+        sketch must settle at full size before the run may stop)."""
+        self.outcome.events.append({"iteration": self.iteration, "event": REFINED})
+        self.coarse_cache = None  # not read again
+        self.settling.restart()
 
     def check_loss(self) -> float:
         """The weighted loss of the sketch now on the check frames, without gradients (and

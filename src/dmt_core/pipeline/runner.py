@@ -51,6 +51,7 @@ from dmt_core.pipeline.run_folder import (
 from dmt_core.pipeline.run_plugins import Plugins
 from dmt_core.pipeline.settings import CHECKPOINT_EVERY, RunConfig
 from dmt_core.pipeline.threads import torch_threads
+from dmt_core.plugin.interfaces import Encoder
 from dmt_core.progress import ProgressCallback, ProgressUpdate
 
 if TYPE_CHECKING:
@@ -225,8 +226,18 @@ def initial_problem(
         weights=config.weights,
         targets=shape_drawings(canvas) if uses_drawings(plugins, config) else None,
         spares=spares,
+        coarse_encoder=coarse_encoder(plugins.encoder, config),
     )
     return problem, degree
+
+
+def coarse_encoder(encoder: Encoder, config: RunConfig) -> Encoder | None:
+    """The encoder of the early steps (``config.coarse_size``), or None: off, not smaller than
+    the size the encoder works at (its own, else the canvas), or an encoder of one size."""
+    full = min(encoder.input_size or (config.size, config.size))
+    if not config.coarse_size or config.coarse_size >= full:
+        return None
+    return encoder.at_size(config.coarse_size)
 
 
 def uses_drawings(plugins: Plugins, config: RunConfig) -> bool:

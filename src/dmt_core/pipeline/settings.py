@@ -70,6 +70,9 @@ SETTLE_DEFAULT = 0.1
 #: the last of ``iterations`` where it has not): constant-rate Adam on one random frame a
 #: step keeps every stroke moving by a few pixels; falling, it comes to rest.
 FALL_STEPS = 150
+#: ``coarse_size``: the share of ``iterations`` after which the early steps' smaller encoder
+#: gives way to the full one, where the sketch has not settled at it before.
+COARSE_SHARE = 0.5
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
 #: The settings a resumed run may change: how long it goes on, its step size (scaled with any
@@ -112,6 +115,11 @@ class RunConfig:
             :data:`FALL_STEPS` steps after the sketch settles (or the last ones of
             ``iterations``), and the run ends there (:func:`~dmt_core.pipeline.settling.fall`);
             1: constant, and a settled run ends at once.
+        coarse_size: the early steps encode at this input size (the encoder's
+            :meth:`~dmt_core.plugin.interfaces.Encoder.at_size`; a step then costs about half),
+            until the sketch first settles or :data:`COARSE_SHARE` of ``iterations`` have
+            passed; the check loss is always at full size. 0, or an encoder of one size only:
+            every step at full size.
         degree: trajectory degree n; None: the paper's N_f / 4.
         basis: ``"bernstein"`` (paper), ``"power"`` (ablation), ``"bspline"``, ``"periodic"``
             (a loop; set by ``loop``) or ``"auto"`` (the default: :meth:`basis_for` the clip's
@@ -182,6 +190,12 @@ class RunConfig:
         "steps, then the run ends (1: constant, and it ends at once)",
         above=0,
         maximum=1,
+    )
+    coarse_size: int = option(
+        0,
+        "encoder input size of the early steps, px, until the sketch first settles (0: full "
+        "size throughout; encoders of one size ignore it)",
+        minimum=0,
     )
     degree: int | None = option(None, "trajectory degree (none: frames / 4)", minimum=1)
     basis: BasisChoice = option(
@@ -258,6 +272,8 @@ class RunConfig:
             for name, value in self.weights.items()
             if not isinstance(value, int | float) or value != value or abs(value) == float("inf")
         ]
+        if 0 < self.coarse_size < 32:
+            problems.append(f"coarse_size must be 0 (off) or at least 32, got {self.coarse_size}")
         if not self.device.startswith(("cpu", "cuda", "mps")):
             problems.append(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
         if any(problems):

@@ -143,8 +143,9 @@ class Encoder(PluginProtocol, Protocol):
     """Maps images to embeddings and feature maps, differentiably.
 
     Besides :meth:`encode`, the core calls :meth:`encode_targets` (video frames, no gradient
-    needed), :meth:`saliency` (the initial density map) and reads :attr:`input_size` and
-    :attr:`prefers_drawings`; each has a default here, which :class:`BaseEncoder` inherits.
+    needed), :meth:`saliency` (the initial density map) and :meth:`at_size` (the early steps'
+    cheaper copy) and reads :attr:`input_size` and :attr:`prefers_drawings`; each has a
+    default here, which :class:`BaseEncoder` inherits.
     """
 
     @abstractmethod
@@ -169,6 +170,14 @@ class Encoder(PluginProtocol, Protocol):
     def input_size(self) -> tuple[int, int] | None:
         """(H, W) the encoder resizes its input to, or None where it takes any size (the
         contract kit feeds it images of this size). Default: None."""
+        return None
+
+    def at_size(self, size: int) -> Encoder | None:
+        """This encoder working at ``size`` x ``size`` input, for the early steps of a run
+        (``RunConfig.coarse_size``): called once per run before the optimisation, where
+        ``size`` is below :attr:`input_size`. Its embedding must have the same width (the
+        losses weigh both alike). None (the default): the encoder works at one size only,
+        and every step is at full size."""
         return None
 
     @property

@@ -40,6 +40,28 @@ class EncoderContract(PluginContract):
             len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)
         ), f"input_size must be None or (H, W) positive ints, got {size!r}"
 
+    def test_at_size_is_none_or_the_encoder_smaller(self, instance: Any) -> None:
+        """``at_size`` gives None (one size only) or an encoder at that size whose embedding
+        is as wide as this one's (the run's early steps use it in the same losses)."""
+        import torch
+
+        height = (instance.input_size or (224, 224))[0]
+        size = max(32, height // 2 // 32 * 32)
+        smaller = instance.at_size(size)
+        if smaller is None:
+            return
+        assert smaller.input_size in ((size, size), None), (
+            f"at_size({size}) works at {smaller.input_size}; expected ({size}, {size})"
+        )
+        images = torch.rand(2, 3, size, size, generator=torch.Generator().manual_seed(0))
+        with torch.no_grad():
+            small = smaller.encode(images).embedding
+            full = instance.encode(self.make_images(instance)).embedding
+        assert small.shape == full.shape, (
+            f"at_size({size})'s embedding is {tuple(small.shape)}; expected {tuple(full.shape)}"
+        )
+        assert torch.isfinite(small).all()
+
     def test_says_whether_it_prefers_drawings(self, instance: Any) -> None:
         """``prefers_drawings`` is a bool (what ``--targets auto`` shows the encoder)."""
         assert isinstance(instance.prefers_drawings, bool), (

@@ -20,6 +20,7 @@ backward is as cheap as their forward.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -67,6 +68,11 @@ class StructureEncoder(BaseEncoder):
     def input_size(self) -> tuple[int, int]:
         """(H, W) the encoder works at."""
         return (self.options.size, self.options.size)
+
+    def at_size(self, size: int) -> StructureEncoder:
+        """The same encoder at ``size`` px: its maps are smaller, its embedding (pooled over
+        the same grids) as wide."""
+        return StructureEncoder(dataclasses.replace(self.options, size=size))
 
     def encode(self, images: torch.Tensor) -> Encoding:
         """(B, 3, H, W) in [0, 1] -> Encoding; differentiable with respect to ``images``."""
