@@ -86,7 +86,7 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     ``results/convergence/VARIANT/NAME``)."""
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
-    from dmt_core.pipeline import Plugins, RunConfig, run, settling
+    from dmt_core.pipeline import Plugins, RunConfig, optimise, run, settling
     from dmt_core.pipeline.settling import Settling
     from dmt_core.progress import ProgressUpdate
 
@@ -96,6 +96,7 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     acting = extra.pop("act", False)
     settling.SETTLE_WINDOW = extra.pop("window", settling.SETTLE_WINDOW)
     settling.FALL_STEPS = extra.pop("fall", settling.FALL_STEPS)
+    optimise.COARSE_SHARE = extra.pop("coarse_share", optimise.COARSE_SHARE)
     if not acting:
         Settling.settled = lambda self, fell: False  # type: ignore[method-assign]
 

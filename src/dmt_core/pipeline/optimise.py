@@ -395,7 +395,10 @@ class Optimisation:
         steady = span is None or self.iteration < span[0]
         if steady and self.iteration in {round(f * self.config.iterations) for f in RESPAWN_AT}:
             self._respawn()
-        if self.coarse() and self.iteration >= round(COARSE_SHARE * self.config.iterations):
+        # Full size for the fall at the latest (from COARSE_SHARE without it).
+        if self.coarse() and (
+            not steady or self.iteration >= round(COARSE_SHARE * self.config.iterations)
+        ):
             self._refine()
         clock = time.perf_counter()
         if steady:
@@ -407,28 +410,31 @@ class Optimisation:
 
     def _check_settled(self) -> None:
         """Where a check is due, compute the check loss; where the sketch has settled, start
-        its dots again, or (none) end the loop with the reason."""
+        its dots again, or (none) go to full size where it is not and end the loop (after
+        the fall of the step size, where there is one, at full size) with the reason; at a
+        constant step size it must settle at full size first."""
         if not self.settling.due(self.iteration):
             return
         fell = self.settling.observe(self.iteration, self.check_loss())
         if fell is None or not self.settling.settled(fell):
             return
-        if self.coarse():
-            self._refine()
-            return
         if self._respawn():
             return
+        if self.coarse():
+            self._refine()
+            if self.fall() is None:
+                self.settling.restart()
+                return
         self.outcome.settled_at = self.iteration
         self.outcome.settled = self.settling.message(
             self.iteration, fell, len(self.check_frames), self.fall()
         )
 
     def _refine(self) -> None:
-        """From the next step on, encode at full size; the settling window starts again (the
-        sketch must settle at full size before the run may stop)."""
+        """From the next step on, encode at full size (the check loss already is: the sketch
+        is measured the same way before and after)."""
         self.outcome.events.append({"iteration": self.iteration, "event": REFINED})
         self.coarse_cache = None  # not read again
-        self.settling.restart()
 
     def check_loss(self) -> float:
         """The weighted loss of the sketch now on the check frames, without gradients (and

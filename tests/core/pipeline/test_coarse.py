@@ -63,9 +63,15 @@ def problem() -> tuple[Problem, Counted, Counted]:
     return dataclasses.replace(plain, encoder=full, coarse_encoder=small), full, small
 
 
-def config(iterations: int, settle: float) -> RunConfig:
+def config(iterations: int, settle: float, rate_decay: float = 1.0) -> RunConfig:
     return RunConfig(
-        iterations=iterations, size=32, basis="bernstein", seed=0, settle=settle, learning_rate=1e-7
+        iterations=iterations,
+        size=32,
+        basis="bernstein",
+        seed=0,
+        settle=settle,
+        learning_rate=1e-7,
+        rate_decay=rate_decay,
     )
 
 
@@ -81,8 +87,8 @@ def test_the_first_half_of_the_steps_encode_small_then_full() -> None:
 
 
 def test_a_sketch_settled_at_the_small_size_goes_on_at_full_size() -> None:
-    """The first settling refines instead of stopping (the window starts again); the check
-    loss is the full encoder's throughout."""
+    """At a constant step size the first settling refines instead of stopping (the window
+    starts again); the check loss is the full encoder's throughout."""
     problem_, full, small = problem()
     result = Optimisation(problem_, config(900, 0.01)).run()
     first = SETTLE_EVERY + SETTLE_WINDOW
@@ -91,6 +97,24 @@ def test_a_sketch_settled_at_the_small_size_goes_on_at_full_size() -> None:
     assert len(result.history) == again and result.outcome.settled_at == again
     assert small.learning == first and full.learning == again - first
     assert small.checking == 0 and full.checking > 0
+
+
+def test_a_sketch_settled_at_the_small_size_falls_at_full_size(monkeypatch) -> None:
+    monkeypatch.setattr(settling, "FALL_STEPS", 40)
+    problem_, full, small = problem()
+    result = Optimisation(problem_, config(900, 0.01, rate_decay=0.1)).run()
+    first = SETTLE_EVERY + SETTLE_WINDOW
+    assert refined_at(result.outcome.events) == [first] and result.outcome.settled_at == first
+    assert len(result.history) == first + 40
+    assert small.learning == first and full.learning == 40
+
+
+def test_the_fall_is_at_full_size_where_the_sketch_never_settled() -> None:
+    problem_, full, small = problem()
+    result = Optimisation(problem_, config(200, 0, rate_decay=0.1)).run()
+    # The fall over the last 150 steps begins before COARSE_SHARE (100) is reached.
+    assert refined_at(result.outcome.events) == [50]
+    assert small.learning == 50 and full.learning == 150
 
 
 def test_the_coarse_encoder_is_the_encoder_smaller_or_none() -> None:
