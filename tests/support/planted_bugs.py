@@ -161,6 +161,18 @@ class ColourOnlyEncoder(RandomConvEncoder):
         return Encoding(colour, encoding.layers)
 
 
+class NarrowAtSizeEncoder(RandomConvEncoder):
+    """Offers a copy at a smaller input whose embedding is narrower (fewer channels): the
+    early steps' semantic loss would compare vectors of another width."""
+
+    input_size = (64, 64)
+
+    def at_size(self, size: int) -> RandomConvEncoder:
+        smaller = RandomConvEncoder(dataclasses.replace(self.options, channels=4))
+        smaller.input_size = (size, size)
+        return smaller
+
+
 # -- losses (baselines: the builtin terms) --------------------------------------------------
 
 
@@ -370,6 +382,12 @@ PLANTED = (
         TestRandomConvEncoder,
         "test_similarity_follows_the_picture",
         r"the next frame must be the most similar",
+    ),
+    Planted(
+        NarrowAtSizeEncoder,
+        TestRandomConvEncoder,
+        "test_at_size_is_none_or_the_encoder_smaller",
+        r"at_size\(32\)'s embedding is \(2, 4\); expected \(2, 8\)",
     ),
     Planted(
         NegatedGeometricLoss,
