@@ -115,7 +115,8 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
         exporters=(get_plugin("exporter", "dmt"),),
         losses={n: get_plugin("loss", n) for n in ("semantic", "geometric", "consistency")},
     )
-    config = RunConfig(iterations=iterations, **{"settle": 0.01, **extra})
+    # Traced runs check at a threshold they never reach; acting ones at the run's own.
+    config = RunConfig(iterations=iterations, **{**({} if acting else {"settle": 0.01}), **extra})
     times = np.linspace(0, 1, TRACE_TIMES)
     trace, snapshots = {}, {}
 
