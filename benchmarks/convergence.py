@@ -24,7 +24,8 @@ the tolerance, then scored on the held-out clip. Writes ``results/convergence/ch
 200, "fall": 150, "rate_decay": 0.1}'``, each its own ``--variant``): the sketch settles
 sooner and the step size then falls before the run ends. Chosen leave-one-out among the
 variants named: for each clip, the one with the fewest of the other clips over the tolerance
-(against their constant-rate 900 steps), then the fewest steps; scored on the held-out clip.
+(against their constant-rate 900 steps), then the least cost in full-size steps (a small
+step's measured seconds against a full one's, in the same run); scored on the held-out clip.
 
     python benchmarks/convergence.py fall --variants fall200,fall150 [--clips ...]
 """
@@ -377,11 +378,31 @@ def fall_costs(variant: str, clips: list[str]) -> dict[str, dict]:
         lost = similarity - score["encoder_similarity"]
         costs[name] = {
             "step": int(step),
+            **step_seconds(RESULTS / variant / name / "run" / "run.json"),
             "chamfer_over_end": round(float(extra), 4),
             "similarity_under_end": round(float(lost), 4),
             "within": bool(extra <= CHAMFER_TOLERANCE and lost <= SIMILARITY_TOLERANCE),
         }
     return costs
+
+
+def step_seconds(record_path: Path) -> dict:
+    """The steps a run encoded small (before its "encoder at full size" event) and the mean
+    seconds of those and of the full-size ones, settle checks left out: the two step costs
+    measured in the same process, beside the same neighbours."""
+    record = json.loads(record_path.read_text())
+    seconds = np.array([r["seconds"] - r.get("check_s", 0.0) for r in record["losses"]])
+    refined = [e["iteration"] for e in record["events"] if e["event"] == "encoder at full size"]
+    small = refined[0] if refined else 0
+    coarse_s = float(seconds[:small].mean()) if small else 0.0
+    full_s = float(seconds[small:].mean())
+    return {
+        "coarse_steps": small,
+        "coarse_step_s": round(coarse_s, 4),
+        "full_step_s": round(full_s, 4),
+        # The run's cost in full-size steps: what a held-out choice ranks variants by.
+        "full_steps_worth": round(len(seconds) - small + small * coarse_s / full_s, 1),
+    }
 
 
 def choose_fall(variants: list[str], clips: list[str]) -> dict:
@@ -393,13 +414,16 @@ def choose_fall(variants: list[str], clips: list[str]) -> dict:
         for variant, cost in costs.items():
             others = [c for clip, c in cost.items() if clip != name]
             misses = sum(not c["within"] for c in others)
-            ranked.append((misses, np.mean([c["step"] for c in others]), variant))
+            ranked.append((misses, np.mean([c["full_steps_worth"] for c in others]), variant))
         variant = min(ranked)[2]
         held_out[name] = {"variant": variant, **costs[variant][name]}
     result = {
         "variants": {
             v: {
                 "mean_step": float(np.mean([c["step"] for c in cost.values()])),
+                "mean_full_steps_worth": float(
+                    np.mean([c["full_steps_worth"] for c in cost.values()])
+                ),
                 "within": sum(c["within"] for c in cost.values()),
                 "clips": cost,
             }
@@ -407,6 +431,9 @@ def choose_fall(variants: list[str], clips: list[str]) -> dict:
         },
         "held_out": held_out,
         "mean_step_held_out": float(np.mean([h["step"] for h in held_out.values()])),
+        "mean_full_steps_worth_held_out": float(
+            np.mean([h["full_steps_worth"] for h in held_out.values()])
+        ),
         "within_held_out": sum(h["within"] for h in held_out.values()),
     }
     (RESULTS / "fall_choice.json").write_text(json.dumps(result, indent=1))

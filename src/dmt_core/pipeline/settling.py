@@ -26,10 +26,11 @@ from dmt_core.pipeline.settings import FALL_STEPS, SETTLE_EVERY, SETTLE_FRAMES, 
 def fall(settled_at: int | None, iterations: int, decay: float) -> tuple[int, int] | None:
     """The steps ``(first, end)`` over which the step size falls to ``decay``: the
     :data:`FALL_STEPS` from the step the sketch settled at, or, while it has not, the last
-    ones of ``iterations``; never past ``iterations``. None: it stays constant (decay 1)."""
+    ones of ``iterations`` (at most its second half: a short run keeps its first half at full
+    rate); never past ``iterations``. None: it stays constant (decay 1)."""
     if decay >= 1:
         return None
-    first = settled_at if settled_at is not None else max(0, iterations - FALL_STEPS)
+    first = settled_at if settled_at is not None else max(iterations // 2, iterations - FALL_STEPS)
     return first, max(first, min(first + FALL_STEPS, iterations))
 
 

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from dmt_core import get_plugin
-from dmt_core.pipeline import settling
+from dmt_core.pipeline import optimise, settling
 from dmt_core.pipeline.optimise import REFINED, Optimisation, Problem
 from dmt_core.pipeline.runner import coarse_encoder
 from dmt_core.pipeline.settings import RunConfig
@@ -109,12 +109,14 @@ def test_a_sketch_settled_at_the_small_size_falls_at_full_size(monkeypatch) -> N
     assert small.learning == first and full.learning == 40
 
 
-def test_the_fall_is_at_full_size_where_the_sketch_never_settled() -> None:
+def test_the_fall_is_at_full_size_where_the_sketch_never_settled(monkeypatch) -> None:
+    monkeypatch.setattr(settling, "FALL_STEPS", 40)
+    monkeypatch.setattr(optimise, "COARSE_SHARE", 0.9)
     problem_, full, small = problem()
     result = Optimisation(problem_, config(200, 0, rate_decay=0.1)).run()
-    # The fall over the last 150 steps begins before COARSE_SHARE (100) is reached.
-    assert refined_at(result.outcome.events) == [50]
-    assert small.learning == 50 and full.learning == 150
+    # The fall over the last 40 steps begins before COARSE_SHARE (180) is reached.
+    assert refined_at(result.outcome.events) == [160]
+    assert small.learning == 160 and full.learning == 40
 
 
 def test_the_coarse_encoder_is_the_encoder_smaller_or_none() -> None:

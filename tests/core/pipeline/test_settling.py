@@ -56,7 +56,7 @@ def test_the_rate_falls_after_the_sketch_settles_or_over_the_last_steps() -> Non
     assert fall(300, 900, 0.1) == (300, 300 + FALL_STEPS)
     assert fall(None, 900, 0.1) == (900 - FALL_STEPS, 900)
     assert fall(880, 900, 0.1) == (880, 900)  # never past --iterations
-    assert fall(None, 20, 0.1) == (0, 20)
+    assert fall(None, 20, 0.1) == (10, 20)  # a short run falls over its second half
     span = (300, 350)
     assert [rate_factor(i, span, 0.1) for i in (0, 299)] == [1.0, 1.0]
     assert abs(rate_factor(324, span, 0.1) - 0.55) < 1e-12
