@@ -24,8 +24,9 @@ the tolerance, then scored on the held-out clip. Writes ``results/convergence/ch
 200, "fall": 150, "rate_decay": 0.1}'``, each its own ``--variant``): the sketch settles
 sooner and the step size then falls before the run ends. Chosen leave-one-out among the
 variants named: for each clip, the one with the fewest of the other clips over the tolerance
-(against their constant-rate 900 steps), then the least cost in full-size steps (a small
-step's measured seconds against a full one's, in the same run); scored on the held-out clip.
+(against their constant-rate 900 steps: chamfer, similarity and jitter), then the least cost
+in full-size steps (a small step's measured seconds against a full one's, in the same run);
+scored on the held-out clip.
 
     python benchmarks/convergence.py fall --variants fall200,fall150 [--clips ...]
 """
@@ -183,6 +184,10 @@ def run_all(clips: list[str], jobs: int, iterations: int, extra: dict, variant: 
 #: scored steps, which evens out one snapshot's noise): chamfer 5% (about the difference
 #: between two seeds of one build), encoder similarity 0.002.
 CHAMFER_TOLERANCE, SIMILARITY_TOLERANCE = 0.05, 0.002
+#: The acting candidates (``fall``) change the step size, which may shake the strokes from
+#: frame to frame where the settle rule alone could not: their jitter may grow by 10% at most.
+JITTER_TOLERANCE = 0.10
+SHAPE_KEYS = ("spread", "outline_coverage", "ink_outside", "dots")
 WINDOWS = (100, 150, 200, 250, 300, 400, 500)
 RULES = ("best", "halves", "slope")
 #: The checks the rule reads: every other one traced (each costs about 3 steps' time).
@@ -372,16 +377,23 @@ def fall_costs(variant: str, clips: list[str]) -> dict[str, dict]:
         ran = json.loads((RESULTS / variant / name / "scores.json").read_text())
         ((step, score),) = ran["scores"].items()
         ends = [s for s in reference["scores"] if int(s) >= 700]
-        chamfer = np.mean([reference["scores"][s]["edge_chamfer"] for s in ends])
-        similarity = np.mean([reference["scores"][s]["encoder_similarity"] for s in ends])
-        extra = score["edge_chamfer"] / chamfer - 1
-        lost = similarity - score["encoder_similarity"]
+        end = {k: float(np.mean([reference["scores"][s][k] for s in ends])) for k in KEYS}
+        extra = score["edge_chamfer"] / end["edge_chamfer"] - 1
+        lost = end["encoder_similarity"] - score["encoder_similarity"]
+        shaken = score["jitter"] / end["jitter"] - 1
         costs[name] = {
             "step": int(step),
             **step_seconds(RESULTS / variant / name / "run" / "run.json"),
             "chamfer_over_end": round(float(extra), 4),
             "similarity_under_end": round(float(lost), 4),
-            "within": bool(extra <= CHAMFER_TOLERANCE and lost <= SIMILARITY_TOLERANCE),
+            "jitter_over_end": round(float(shaken), 4),
+            "within": bool(
+                extra <= CHAMFER_TOLERANCE
+                and lost <= SIMILARITY_TOLERANCE
+                and shaken <= JITTER_TOLERANCE
+            ),
+            "shape_end": {k: round(end[k], 4) for k in SHAPE_KEYS},
+            "shape": {k: round(float(score[k]), 4) for k in SHAPE_KEYS},
         }
     return costs
 
