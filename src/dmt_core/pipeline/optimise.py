@@ -537,6 +537,11 @@ class Optimisation:
         if settled_at is None and self.outcome.settled:  # saved before the step size fell
             settled_at = self.iteration
         self.outcome.settled_at = None if settled_at is None else int(settled_at)
+        made_with = saved.get("config", {}).get("config", {}).get("settle")
+        if self.outcome.settled and made_with is not None and self.config.settle < made_with:
+            # A lower threshold than it settled under: it has not settled by this one.
+            self.outcome.settled, self.outcome.settled_at = None, None
+            self.settling.restart()
         self._good = self._snapshot()
         self._settled = self._settle()
 

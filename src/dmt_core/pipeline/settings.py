@@ -60,19 +60,20 @@ TARGET_CACHE_MIB = 16
 LONG_CLIP_FRAMES = 100
 #: ``settle``: the steps over which the check loss must fall, how often it is computed (a
 #: check of 8 frames costs about 3 steps) and on how many frames (fixed, so the check costs
-#: the same at any length). The window and the default threshold (a share of the check
-#: loss) were chosen leave-one-out on the fifteen DAVIS dev clips, as the rule that stops
-#: soonest without costing any clip over 5% of its chamfer or 0.002 of its encoder
-#: similarity against its full 900 steps (benchmarks/convergence.py, docs/pipeline.md).
-SETTLE_WINDOW, SETTLE_EVERY, SETTLE_FRAMES = 400, 50, 8
+#: the same at any length). ``rate_decay``: the steps over which the step size then falls
+#: (constant-rate Adam on one random frame a step keeps every stroke moving by a few
+#: pixels; falling, it comes to rest). ``coarse_size``: the share of ``iterations`` after
+#: which the early steps' smaller encoder gives way to the full one where the sketch has not
+#: settled before. The window, the fall, the share, the coarse size and the defaults below
+#: were chosen leave-one-out on the fifteen DAVIS dev clips among candidates run as the
+#: product runs them: the cheapest that costs no clip over 5% of its chamfer, 0.002 of its
+#: encoder similarity or 10% of its jitter against 900 constant-rate full-size steps
+#: (benchmarks/convergence.py run / choose / fall, docs/pipeline.md "Speed").
+SETTLE_WINDOW, SETTLE_EVERY, SETTLE_FRAMES = 300, 50, 8
 SETTLE_DEFAULT = 0.1
-#: ``rate_decay``: the steps over which the step size falls once the sketch has settled (or
-#: the last of ``iterations`` where it has not): constant-rate Adam on one random frame a
-#: step keeps every stroke moving by a few pixels; falling, it comes to rest.
-FALL_STEPS = 150
-#: ``coarse_size``: the share of ``iterations`` after which the early steps' smaller encoder
-#: gives way to the full one, where the sketch has not settled at it before.
+FALL_STEPS = 100
 COARSE_SHARE = 0.5
+RATE_DECAY_DEFAULT, COARSE_SIZE_DEFAULT = 0.1, 128
 #: Iterations between two checkpoints of a run, unless its output settings say otherwise.
 CHECKPOINT_EVERY = 50
 #: The settings a resumed run may change: how long it goes on, its step size (scaled with any
@@ -185,14 +186,14 @@ class RunConfig:
     )
     learning_rate: float = option(1.0, "Adam learning rate (pixels)", above=0, flag="--lr")
     rate_decay: float = option(
-        1.0,
+        RATE_DECAY_DEFAULT,
         f"once the sketch settles the learning rate falls to this share over {FALL_STEPS} "
         "steps, then the run ends (1: constant, and it ends at once)",
         above=0,
         maximum=1,
     )
     coarse_size: int = option(
-        0,
+        COARSE_SIZE_DEFAULT,
         "encoder input size of the early steps, px, until the sketch first settles (0: full "
         "size throughout; encoders of one size ignore it)",
         minimum=0,

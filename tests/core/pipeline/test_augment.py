@@ -74,6 +74,12 @@ def test_run_with_views_is_deterministic_and_resumable(tmp_path: Path) -> None:
         "2",
         "--checkpoint-every",
         "2",
+        # A run of 2 resumed to 3 is one of 3 at a constant step size and one encoder size
+        # (the fall and the coarse steps are placed by --iterations).
+        "--rate-decay",
+        "1",
+        "--coarse-size",
+        "0",
     ]
 
     def run(name: str, iterations: int, *extra: str):

@@ -99,6 +99,8 @@ def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> N
             tmp_path / name,
             *FAST,
             switch,
+            "--coarse-size",  # one encoder, one cache: some frame is drawn twice at one size
+            "0",
             "--iterations",
             "12",
             "--exporter",
@@ -200,7 +202,11 @@ def test_initialisation_pieces() -> None:
 
 def test_resume_continues_to_the_uninterrupted_result(clip, tmp_path: Path) -> None:
     frames, masks = clip
-    common = ["--masks", masks, "--strokes", "4", "--size", "48", "-q", "--checkpoint-every", "3"]
+    # A run of 6 resumed to 7 is one of 7 at a constant step size and one encoder size (the
+    # fall and the coarse steps are placed by --iterations).
+    constant = ["--rate-decay", "1", "--coarse-size", "0"]
+    common = ["--masks", masks, "--strokes", "4", "--size", "48", *constant]
+    common += ["-q", "--checkpoint-every", "3"]
     assert run("run", frames, "-o", tmp_path / "whole", "--iterations", "7", *common).exit_code == 0
     # Stop after 6 iterations (the checkpoint at 6 is the last one), then ask for 7 with --resume.
     assert run("run", frames, "-o", tmp_path / "parts", "--iterations", "6", *common).exit_code == 0
@@ -427,7 +433,11 @@ def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     spare[0, :, :, 0] = np.array([6.0, 12, 18, 26])[:, None]
     spare[0, :, :, 1] = 26.0  # a line along the bottom
     problem = geometric_problem(frames, coefficients, 1.0, spares=spare)
-    config = RunConfig(iterations=3, size=32, learning_rate=1e-6, basis="bernstein", seed=0)
+    # A constant step size: three steps would fall from their second on, when nothing starts
+    # again.
+    config = RunConfig(
+        iterations=3, size=32, learning_rate=1e-6, basis="bernstein", seed=0, rate_decay=1.0
+    )
     loop = Optimisation(problem, config)
     result = loop.run()
     respawned = [e for e in result.outcome.events if e["event"] == RESPAWNED]

@@ -56,8 +56,18 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return frames
 
 
-# batch 4 frames, chunk 2: two loss calls per iteration.
-CONFIG = RunConfig(iterations=6, strokes=3, size=48, batch_frames=4, weights={"geometric": 1.0})
+# batch 4 frames, chunk 2: two loss calls per iteration. A constant step size and one encoder
+# size: a run of 3 steps is the first 3 of one of 6 (the fall and the coarse steps are placed
+# by the iterations).
+CONFIG = RunConfig(
+    iterations=6,
+    strokes=3,
+    size=48,
+    batch_frames=4,
+    weights={"geometric": 1.0},
+    rate_decay=1.0,
+    coarse_size=0,
+)
 
 
 def test_a_nan_step_is_undone_and_retried_with_a_smaller_step(clip: Path, tmp_path: Path):

@@ -10,6 +10,7 @@ import pytest
 
 from dmt_core.pipeline import settling
 from dmt_core.pipeline.adam import Adam
+from dmt_core.pipeline.checkpoint import save_checkpoint
 from dmt_core.pipeline.optimise import Interrupted, Optimisation, Problem
 from dmt_core.pipeline.settings import SETTLE_FRAMES, RunConfig
 from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
@@ -153,6 +154,25 @@ def test_a_resumed_run_settles_where_an_uninterrupted_one_does(
     np.testing.assert_array_equal(resumed.coefficients, whole.coefficients)
 
 
+def test_a_settled_run_resumed_at_a_lower_threshold_goes_on(tmp_path: Path) -> None:
+    checkpoint = tmp_path / "checkpoint.npz"
+
+    def identity(settle: float) -> dict:
+        return {"config": {"settle": settle}}
+
+    settled = Optimisation(problem(), config(400, 0.01), checkpoint, 1000, identity(0.01))
+    first = settled.run()
+    save_checkpoint(checkpoint, settled.state(), identity(0.01))
+    assert len(first.history) == STOP
+    again = Optimisation(problem(), config(400, 0.01), checkpoint, 1000, identity(0.01))
+    again.resume()
+    assert len(again.run().history) == STOP  # the same threshold: it stays settled
+    lower = Optimisation(problem(), config(400, 0), checkpoint, 1000, identity(0))
+    lower.resume()
+    resumed = lower.run()
+    assert len(resumed.history) == 400 and resumed.outcome.settled is None
+
+
 def test_dmt_run_says_where_it_stopped_and_records_why(tmp_path: Path) -> None:
     import json
 
@@ -168,6 +188,8 @@ def test_dmt_run_says_where_it_stopped_and_records_why(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, [str(a) for a in args])
     assert result.exit_code == 0, result.output
     record = json.loads((out / "run.json").read_text())
-    assert record["settled"].startswith(f"stopped at step {STOP}: the loss on 6 check frames")
-    assert f"stopped at step {STOP}" in result.output
-    assert len(record["losses"]) == STOP and record["checks"][0][0] == SETTLE_EVERY
+    # The defaults: settled at STOP, then the step size falls over FALL_STEPS.
+    end = STOP + FALL_STEPS
+    assert record["settled"].startswith(f"stopped at step {end}: the loss on 6 check frames")
+    assert f"stopped at step {end}" in result.output
+    assert len(record["losses"]) == end and record["checks"][0][0] == SETTLE_EVERY
