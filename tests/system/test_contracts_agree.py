@@ -146,7 +146,7 @@ def test_every_run_config_field_reaches_the_command_line_and_the_config_file(tmp
         "device": "cpu:0",
         "accept_masks": True,
         "settle": 0.05,
-        "rate_decay": 0.1,
+        "rate_decay": 0.5,
         "coarse_size": 96,
         "threads": 2,
         "quality": "draft",
