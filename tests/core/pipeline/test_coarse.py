@@ -9,7 +9,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 import torch
 
@@ -20,7 +19,7 @@ from dmt_core.pipeline.runner import coarse_encoder
 from dmt_core.pipeline.settings import RunConfig
 from dmt_core.pipeline.threads import torch_threads
 from dmt_core.plugin.interfaces import Encoding
-from tests.support.problems import geometric_problem
+from tests.support.problems import flat_config, square_problem
 
 SETTLE_WINDOW, SETTLE_EVERY = 100, 25
 
@@ -54,25 +53,10 @@ class Counted:
 
 
 def problem() -> tuple[Problem, Counted, Counted]:
-    generator = np.random.default_rng(0)
-    frames = np.full((6, 32, 32, 3), 255, np.uint8)
-    frames[:, 8:24, 8:24] = 0
-    plain = geometric_problem(frames, generator.uniform(6, 26, (3, 4, 3, 2)), 1.5)
+    plain = square_problem()
     full = Counted(get_plugin("encoder", "kornia", size=64))
     small = Counted(full.encoder.at_size(32))
     return dataclasses.replace(plain, encoder=full, coarse_encoder=small), full, small
-
-
-def config(iterations: int, settle: float, rate_decay: float = 1.0) -> RunConfig:
-    return RunConfig(
-        iterations=iterations,
-        size=32,
-        basis="bernstein",
-        seed=0,
-        settle=settle,
-        learning_rate=1e-7,
-        rate_decay=rate_decay,
-    )
 
 
 def refined_at(events: list[dict]) -> list[int]:
@@ -81,7 +65,7 @@ def refined_at(events: list[dict]) -> list[int]:
 
 def test_the_first_half_of_the_steps_encode_small_then_full() -> None:
     problem_, full, small = problem()
-    result = Optimisation(problem_, config(40, 0)).run()
+    result = Optimisation(problem_, flat_config(40, 0)).run()
     assert refined_at(result.outcome.events) == [20]
     assert small.learning == 20 and full.learning == 20
 
@@ -90,7 +74,7 @@ def test_a_sketch_settled_at_the_small_size_goes_on_at_full_size() -> None:
     """At a constant step size the first settling refines instead of stopping (the window
     starts again); the check loss is the full encoder's throughout."""
     problem_, full, small = problem()
-    result = Optimisation(problem_, config(900, 0.01)).run()
+    result = Optimisation(problem_, flat_config(900, 0.01)).run()
     first = SETTLE_EVERY + SETTLE_WINDOW
     assert refined_at(result.outcome.events) == [first]
     again = first + SETTLE_WINDOW + SETTLE_EVERY  # the window covered again after the restart
@@ -102,7 +86,7 @@ def test_a_sketch_settled_at_the_small_size_goes_on_at_full_size() -> None:
 def test_a_sketch_settled_at_the_small_size_falls_at_full_size(monkeypatch) -> None:
     monkeypatch.setattr(settling, "FALL_STEPS", 40)
     problem_, full, small = problem()
-    result = Optimisation(problem_, config(900, 0.01, rate_decay=0.1)).run()
+    result = Optimisation(problem_, flat_config(900, 0.01, rate_decay=0.1)).run()
     first = SETTLE_EVERY + SETTLE_WINDOW
     assert refined_at(result.outcome.events) == [first] and result.outcome.settled_at == first
     assert len(result.history) == first + 40
@@ -113,7 +97,7 @@ def test_the_fall_is_at_full_size_where_the_sketch_never_settled(monkeypatch) ->
     monkeypatch.setattr(settling, "FALL_STEPS", 40)
     monkeypatch.setattr(optimise, "COARSE_SHARE", 0.9)
     problem_, full, small = problem()
-    result = Optimisation(problem_, config(200, 0, rate_decay=0.1)).run()
+    result = Optimisation(problem_, flat_config(200, 0, rate_decay=0.1)).run()
     # The fall over the last 40 steps begins before COARSE_SHARE (180) is reached.
     assert refined_at(result.outcome.events) == [160]
     assert small.learning == 160 and full.learning == 40

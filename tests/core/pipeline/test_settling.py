@@ -11,11 +11,11 @@ import pytest
 from dmt_core.pipeline import settling
 from dmt_core.pipeline.adam import Adam
 from dmt_core.pipeline.checkpoint import save_checkpoint
-from dmt_core.pipeline.optimise import Interrupted, Optimisation, Problem
-from dmt_core.pipeline.settings import SETTLE_FRAMES, RunConfig
+from dmt_core.pipeline.optimise import Interrupted, Optimisation
+from dmt_core.pipeline.settings import SETTLE_FRAMES
 from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
 from dmt_core.pipeline.threads import torch_threads
-from tests.support.problems import geometric_problem
+from tests.support.problems import flat_config, square_problem
 
 #: A shorter window and checks than the run's (the rule is the same; the loop reads them from
 #: settling), so the loops here take hundreds of steps, not thousands.
@@ -67,38 +67,17 @@ def test_the_rate_falls_after_the_sketch_settles_or_over_the_last_steps() -> Non
     assert last_step(300, 900, 1.0) == 300 and last_step(300, 900, 0.1) == 300 + FALL_STEPS
 
 
-def problem() -> Problem:
-    generator = np.random.default_rng(0)
-    frames = np.full((6, 32, 32, 3), 255, np.uint8)
-    frames[:, 8:24, 8:24] = 0
-    return geometric_problem(frames, generator.uniform(6, 26, (3, 4, 3, 2)), 1.5)
-
-
-def config(iterations: int, settle: float, rate_decay: float = 1.0) -> RunConfig:
-    """At a learning rate too small to move anything the check loss is flat: a settling loop
-    stops as soon as its window is covered."""
-    return RunConfig(
-        iterations=iterations,
-        size=32,
-        basis="bernstein",
-        seed=0,
-        settle=settle,
-        learning_rate=1e-7,
-        rate_decay=rate_decay,
-    )
-
-
 STOP = SETTLE_EVERY + SETTLE_WINDOW  # the first step the window is covered at
 
 
 def test_a_sketch_that_no_longer_changes_stops_early_and_says_so() -> None:
-    result = Optimisation(problem(), config(900, 0.01)).run()
+    result = Optimisation(square_problem(), flat_config(900, 0.01)).run()
     assert len(result.history) == STOP
     assert result.outcome.settled is not None
     assert result.outcome.settled.startswith(f"stopped at step {STOP}: the loss on 6 check")
     checked = list(range(SETTLE_EVERY, STOP + 1, SETTLE_EVERY))
     assert [step for step, _ in result.outcome.checks] == checked
-    full = Optimisation(problem(), config(60, 0)).run()
+    full = Optimisation(square_problem(), flat_config(60, 0)).run()
     assert len(full.history) == 60 and full.outcome.settled is None and not full.outcome.checks
 
 
@@ -113,7 +92,7 @@ def test_a_settled_sketch_comes_to_rest_as_the_step_size_falls(monkeypatch) -> N
         step(self, scale)
 
     monkeypatch.setattr(Adam, "step", recorded)
-    result = Optimisation(problem(), config(900, 0.01, rate_decay=0.1)).run()
+    result = Optimisation(square_problem(), flat_config(900, 0.01, rate_decay=0.1)).run()
     assert len(result.history) == STOP + FALL_STEPS and result.outcome.settled_at == STOP
     assert result.outcome.settled is not None
     assert result.outcome.settled.startswith(f"stopped at step {STOP + FALL_STEPS}: the loss")
@@ -131,7 +110,7 @@ def test_a_resumed_run_settles_where_an_uninterrupted_one_does(
     """The kept check losses and the step it settled at are in the checkpoint: a run
     interrupted before it settled, or while its step size falls, and resumed stops at the same
     step (not a window after its resumption) with the same coefficients."""
-    whole = Optimisation(problem(), config(900, 0.01, rate_decay)).run()
+    whole = Optimisation(square_problem(), flat_config(900, 0.01, rate_decay)).run()
     checkpoint = tmp_path / "checkpoint.npz"
     identity = {"run": "same"}
     accept = Optimisation.accept
@@ -143,9 +122,12 @@ def test_a_resumed_run_settles_where_an_uninterrupted_one_does(
 
     monkeypatch.setattr(Optimisation, "accept", interrupting)
     with pytest.raises(Interrupted):
-        Optimisation(problem(), config(900, 0.01, rate_decay), checkpoint, 1000, identity).run()
+        settling_loop = flat_config(900, 0.01, rate_decay)
+        Optimisation(square_problem(), settling_loop, checkpoint, 1000, identity).run()
     monkeypatch.setattr(Optimisation, "accept", accept)
-    second = Optimisation(problem(), config(900, 0.01, rate_decay), checkpoint, 1000, identity)
+    second = Optimisation(
+        square_problem(), flat_config(900, 0.01, rate_decay), checkpoint, 1000, identity
+    )
     second.resume()
     resumed = second.run()
     assert len(resumed.history) == len(whole.history) == last_step(STOP, 900, rate_decay)
@@ -160,14 +142,16 @@ def test_a_settled_run_resumed_at_a_lower_threshold_goes_on(tmp_path: Path) -> N
     def identity(settle: float) -> dict:
         return {"config": {"settle": settle}}
 
-    settled = Optimisation(problem(), config(400, 0.01), checkpoint, 1000, identity(0.01))
+    settled = Optimisation(
+        square_problem(), flat_config(400, 0.01), checkpoint, 1000, identity(0.01)
+    )
     first = settled.run()
     save_checkpoint(checkpoint, settled.state(), identity(0.01))
     assert len(first.history) == STOP
-    again = Optimisation(problem(), config(400, 0.01), checkpoint, 1000, identity(0.01))
+    again = Optimisation(square_problem(), flat_config(400, 0.01), checkpoint, 1000, identity(0.01))
     again.resume()
     assert len(again.run().history) == STOP  # the same threshold: it stays settled
-    lower = Optimisation(problem(), config(400, 0), checkpoint, 1000, identity(0))
+    lower = Optimisation(square_problem(), flat_config(400, 0), checkpoint, 1000, identity(0))
     lower.resume()
     resumed = lower.run()
     assert len(resumed.history) == 400 and resumed.outcome.settled is None
