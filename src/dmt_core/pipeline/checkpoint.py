@@ -46,6 +46,8 @@ class LoopState:
     #: resume then ends at once, or after the step size has fallen).
     settled: str | None = None
     settled_at: int | None = None
+    #: The ``--settle`` threshold the loop ran under (a resume at a lower one goes on).
+    settle_threshold: float | None = None
 
 
 def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> None:
@@ -69,6 +71,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
         "checks": state.checks,
         "settled": state.settled,
         "settled_at": state.settled_at,
+        "settle_threshold": state.settle_threshold,
         "config": config,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)

@@ -235,7 +235,8 @@ class Optimisation:
         self.views = ViewSettings(views=config.augmentations)
         cached = config.cache_targets and not self.views.views
         self.cache = TargetCache(TARGET_CACHE_MIB * 2**20) if cached else None
-        self.coarse_cache = TargetCache(TARGET_CACHE_MIB * 2**20) if cached else None
+        coarse = cached and problem.coarse_encoder is not None
+        self.coarse_cache = TargetCache(TARGET_CACHE_MIB * 2**20) if coarse else None
         self.positions = torch.from_numpy(np.nan_to_num(problem.track_positions)).to(device)
         self.visible = torch.from_numpy(np.array(problem.track_visible)).to(device)
         self.iteration = 0
@@ -517,6 +518,7 @@ class Optimisation:
             self.outcome.checks,
             self.outcome.settled,
             self.outcome.settled_at,
+            self.settling.threshold,
         )
 
     def resume(self) -> None:
@@ -537,8 +539,8 @@ class Optimisation:
         if settled_at is None and self.outcome.settled:  # saved before the step size fell
             settled_at = self.iteration
         self.outcome.settled_at = None if settled_at is None else int(settled_at)
-        made_with = saved.get("config", {}).get("config", {}).get("settle")
-        if self.outcome.settled and made_with is not None and self.config.settle < made_with:
+        made_with = saved.get("settle_threshold")
+        if self.outcome.settled and made_with is not None and self.settling.threshold < made_with:
             # A lower threshold than it settled under: it has not settled by this one.
             self.outcome.settled, self.outcome.settled_at = None, None
             self.settling.restart()

@@ -138,20 +138,16 @@ def test_a_resumed_run_settles_where_an_uninterrupted_one_does(
 
 def test_a_settled_run_resumed_at_a_lower_threshold_goes_on(tmp_path: Path) -> None:
     checkpoint = tmp_path / "checkpoint.npz"
+    identity = {"run": "same"}  # --settle is resumable: the identities need not differ
 
-    def identity(settle: float) -> dict:
-        return {"config": {"settle": settle}}
-
-    settled = Optimisation(
-        square_problem(), flat_config(400, 0.01), checkpoint, 1000, identity(0.01)
-    )
+    settled = Optimisation(square_problem(), flat_config(400, 0.01), checkpoint, 1000, identity)
     first = settled.run()
-    save_checkpoint(checkpoint, settled.state(), identity(0.01))
+    save_checkpoint(checkpoint, settled.state(), identity)
     assert len(first.history) == STOP
-    again = Optimisation(square_problem(), flat_config(400, 0.01), checkpoint, 1000, identity(0.01))
+    again = Optimisation(square_problem(), flat_config(400, 0.01), checkpoint, 1000, identity)
     again.resume()
     assert len(again.run().history) == STOP  # the same threshold: it stays settled
-    lower = Optimisation(square_problem(), flat_config(400, 0), checkpoint, 1000, identity(0))
+    lower = Optimisation(square_problem(), flat_config(400, 0), checkpoint, 1000, identity)
     lower.resume()
     resumed = lower.run()
     assert len(resumed.history) == 400 and resumed.outcome.settled is None
