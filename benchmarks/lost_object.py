@@ -1,0 +1,334 @@
+"""Masks that lose a small or fast object, and the checks that see it (issue 52).
+
+    python benchmarks/lost_object.py propagate [--clips A,B] [--variant NAME] [-O KEY=VALUE]
+    python benchmarks/lost_object.py checks [--clips A,B] [--variant NAME]
+
+``propagate``: on every DAVIS dev clip, frame 0's selection as a user makes it (the object's true
+box and three simulated clicks, ``masks.click_protocol``), propagated over the clip by the
+``select`` masker (``-O`` sets a ``propagate`` option, e.g. ``reach=0``); per frame J against the
+true masks; mean J per clip and over the clips. The masks are kept in
+``benchmarks/results/lost_object/VARIANT/CLIP.npz`` for ``checks``.
+
+``checks``: the mask checks of :mod:`dmt_core.pipeline.mask_checks` on those masks and on the
+clip's true masks, each with the ``lk`` tracks ``dmt run`` seeds on them: per check, the frames
+it flags; recall and precision of flagging the frames of J < 0.5; the clips and frames flagged
+on their true masks (each a false alarm).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from masks import CLIPS, click_protocol, region_j, video_and_truth
+
+from dmt_core import get_plugin
+
+RESULTS = Path("benchmarks/results/lost_object")
+#: A frame whose mask has J under this has lost the object (what the checks must flag).
+LOST_J = 0.5
+
+
+def cached(variant: str, clip: str) -> Path:
+    return RESULTS / variant / f"{clip}.npz"
+
+
+def propagate(clip: str, variant: str, options: dict) -> dict:
+    """Box + 3 clicks on frame 0, propagated by ``select``; per-frame J, masks cached."""
+    video, truth = video_and_truth(clip)
+    protocol = click_protocol(clip, counts=(3,))
+    points = " ".join(protocol["clicks"][:3])
+    masker = get_plugin("masker", "select", box=protocol["box"], points=points)
+    start = time.perf_counter()
+    if options:
+        from dmt_plugins.maskers import propagate as module
+
+        found = propagate_with(module, masker, video, options)
+    else:
+        found = masker.masks(video)
+    seconds = time.perf_counter() - start
+    j = np.array([region_j(f, t) for f, t in zip(found, truth, strict=True)])
+    path = cached(variant, clip)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, masks=np.packbits(found, axis=-1), shape=found.shape, j=j)
+    return {
+        "clip": clip,
+        "frames": len(video),
+        "J": round(float(j[1:].mean()), 4),
+        "J_min_frame": round(float(j[1:].min()), 4),
+        "lost_frames": int((j[1:] < LOST_J).sum()),
+        "seconds_per_frame": round(seconds / len(video), 3),
+    }
+
+
+def propagate_with(module, masker, video, options: dict) -> np.ndarray:
+    """``masker``'s masks with the ``propagate`` masker built with ``options``."""
+    original = module.PropagatingMasker.__init__
+
+    def init(self, *args, **kwargs):
+        original(self, *args, **{**options, **kwargs})
+
+    module.PropagatingMasker.__init__ = init
+    try:
+        return masker.masks(video)
+    finally:
+        module.PropagatingMasker.__init__ = original
+
+
+def load(variant: str, clip: str) -> tuple[np.ndarray, np.ndarray]:
+    """The cached (T, H, W) masks of ``clip`` and their (T,) J."""
+    with np.load(cached(variant, clip)) as data:
+        shape = tuple(data["shape"])
+        masks = np.unpackbits(data["masks"], axis=-1, count=shape[-1]).astype(bool)
+        return masks, data["j"]
+
+
+def frame_features(video, masks: np.ndarray, reference: int = 0) -> dict:
+    """Per frame of ``masks`` (T, H, W): what the candidate checks look at, with the lk tracks
+    ``dmt run`` seeds on them; ``reference`` is the trusted frame."""
+    import cv2
+
+    from dmt_core.pipeline.mask_checks import track_support
+    from dmt_plugins.maskers.appearance import RING, ColourModel
+
+    frames = len(masks)
+    areas = masks.reshape(frames, -1).sum(1).astype(float)
+    colours = ColourModel.learn(video.frame(reference), masks[reference])
+    coarse_ref = colour_histogram(video.frame(reference), masks[reference])
+    contrast = np.full(frames, np.nan)
+    likeness = np.full(frames, np.nan)
+    thickness = np.full(frames, np.nan)
+    centre = np.full((frames, 2), np.nan)
+    for t, mask in enumerate(masks):
+        if not mask.any():
+            continue
+        image = video.frame(t)
+        objectness = colours.objectness(image)
+        width = max(2, round(RING * np.sqrt(mask.sum())))
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1, 2 * width + 1))
+        ring = (cv2.dilate(mask.astype(np.uint8), disc) > 0) & ~mask
+        contrast[t] = objectness[mask].mean() - (objectness[ring].mean() if ring.any() else 0)
+        likeness[t] = np.sqrt(colour_histogram(image, mask) * coarse_ref).sum()
+        depth = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
+        thickness[t] = 2 * depth[mask].mean() / np.sqrt(mask.sum())
+        ys, xs = np.nonzero(mask)
+        centre[t] = xs.mean(), ys.mean()
+    tracker = get_plugin("tracker", "lk")
+    tracks = tracker.track(video, masks=masks)
+    positions, visible = tracks.video_positions(np.arange(frames), video.size)
+    support = track_support(masks, positions, visible)
+    return {
+        "areas": areas,
+        "contrast": contrast,
+        "likeness": likeness,
+        "thickness": thickness,
+        "centre": centre,
+        "support": support,
+        "positions": positions.astype(np.float32),
+        "visible": visible,
+    }
+
+
+def colour_histogram(image: np.ndarray, mask: np.ndarray, levels: int = 8) -> np.ndarray:
+    """The normalised RGB histogram (levels**3,) of ``image``'s pixels inside ``mask``."""
+    q = image.astype(np.int32) * levels // 256
+    bins = (q[..., 0] * levels + q[..., 1]) * levels + q[..., 2]
+    counts = np.bincount(bins[mask], minlength=levels**3).astype(float)
+    return counts / max(1.0, counts.sum())
+
+
+def features(clip: str, variant: str) -> None:
+    """The features of the found and the true masks of ``clip``, cached."""
+    video, truth = video_and_truth(clip)
+    found, j = load(variant, clip)
+    for label, masks in (("found", found), ("truth", truth)):
+        out = RESULTS / variant / f"{clip}.{label}.features.npz"
+        if out.exists():
+            continue
+        values = frame_features(video, masks)
+        np.savez_compressed(out, j=j, **values)
+        print(clip, label, "done", flush=True)
+
+
+def load_features(variant: str, clip: str, label: str) -> dict:
+    with np.load(RESULTS / variant / f"{clip}.{label}.features.npz") as data:
+        return {k: data[k] for k in data.files}
+
+
+def candidate_scores(values: dict) -> dict[str, np.ndarray]:
+    """Per frame, each candidate check's score: low means lost (frame 0 is the reference)."""
+    areas = values["areas"]
+    base_area = max(areas[0], 1.0)
+    size = np.sqrt(np.maximum(areas, 1.0))
+    step = np.zeros(len(areas))
+    step[1:] = np.linalg.norm(np.diff(values["centre"], axis=0), axis=1) / size[:-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {
+            "area": np.minimum(areas / base_area, base_area / np.maximum(areas, 1.0)),
+            "support": np.nan_to_num(values["support"], nan=1.0),
+            "contrast": values["contrast"] / values["contrast"][0],
+            "likeness": values["likeness"],
+            "thickness": values["thickness"] / values["thickness"][0],
+            "jump": -np.nan_to_num(step, nan=10.0),
+        }
+
+
+def flagged(scores: dict[str, np.ndarray], thresholds: dict[str, float]) -> np.ndarray:
+    flags = np.zeros(len(next(iter(scores.values()))), bool)
+    for name, limit in thresholds.items():
+        flags |= np.nan_to_num(scores[name], nan=-np.inf) < limit
+    flags[0] = False
+    return flags
+
+
+GRID = {
+    "area": (None, 0.3, 0.4, 0.5),
+    "support": (None, 0.2, 0.3, 0.4, 0.5),
+    "contrast": (None, 0.2, 0.3, 0.4, 0.5, 0.6),
+    "likeness": (None, 0.3, 0.4, 0.5, 0.6, 0.7),
+    "thickness": (None, 0.3, 0.4, 0.5, 0.6),
+    "jump": (None, -1.0, -0.75, -0.5, -0.3),
+}
+
+
+def confusion(data: dict, clips, thresholds: dict) -> tuple[int, int, int, int]:
+    """(true positives, flagged, lost frames, frames flagged on the true masks)."""
+    hit = flags_n = lost_n = false_n = 0
+    for clip in clips:
+        found, truth = data[clip]
+        lost = found["j"] < LOST_J
+        lost[0] = False
+        flags = flagged(found["scores"], thresholds)
+        hit += int((flags & lost).sum())
+        flags_n += int(flags.sum())
+        lost_n += int(lost.sum())
+        false_n += int(flagged(truth["scores"], thresholds).sum())
+    return hit, flags_n, lost_n, false_n
+
+
+def choose(data: dict, clips) -> dict:
+    """The thresholds with the best F1 on ``clips`` among those flagging no true-mask frame."""
+    import itertools
+
+    best, best_f1 = {}, -1.0
+    names = list(GRID)
+    for combo in itertools.product(*(GRID[n] for n in names)):
+        thresholds = {n: v for n, v in zip(names, combo, strict=True) if v is not None}
+        hit, flags_n, lost_n, false_n = confusion(data, clips, thresholds)
+        if false_n:
+            continue
+        f1 = 2 * hit / max(1, flags_n + lost_n)
+        if f1 > best_f1:
+            best, best_f1 = thresholds, f1
+    return best
+
+
+def checks(clips, variant: str) -> dict:
+    data = {}
+    for clip in clips:
+        pair = []
+        for label in ("found", "truth"):
+            values = load_features(variant, clip, label)
+            values["scores"] = candidate_scores(values)
+            pair.append(values)
+        data[clip] = pair
+    rows = []
+    for clip in clips:
+        others = [c for c in clips if c != clip]
+        thresholds = choose(data, others)
+        hit, flags_n, lost_n, false_n = confusion(data, [clip], thresholds)
+        rows.append({"clip": clip, "thresholds": thresholds, "hit": hit, "flagged": flags_n,
+                     "lost": lost_n, "false_on_truth": false_n})
+        print(json.dumps(rows[-1]), flush=True)
+    hit = sum(r["hit"] for r in rows)
+    return {
+        "held_out": rows,
+        "recall": round(hit / max(1, sum(r["lost"] for r in rows)), 3),
+        "precision": round(hit / max(1, sum(r["flagged"] for r in rows)), 3),
+        "clips_with_false_alarms": [r["clip"] for r in rows if r["false_on_truth"]],
+    }
+
+
+def sheet(clip: str, variants: list[str], out: Path, count: int = 8) -> None:
+    """A contact sheet of ``count`` frames of ``clip``: the true mask's outline in green, each
+    variant's found mask in its own colour (red, blue, ...), J per variant in the corner."""
+    import cv2
+
+    video, truth = video_and_truth(clip)
+    found = [load(variant, clip) for variant in variants]
+    picks = np.linspace(0, len(video) - 1, count).round().astype(int)
+    colours = ((255, 0, 0), (0, 80, 255), (255, 0, 255))
+    tiles = []
+    for t in picks:
+        image = video.frame(int(t)).copy()
+        outline(image, truth[t], (0, 200, 0))
+        for (masks, j), colour in zip(found, colours, strict=False):
+            outline(image, masks[t], colour)
+        label = f"{t}: " + " ".join(f"{j[t]:.2f}" for _, j in found)
+        cv2.putText(image, label, (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 4)
+        cv2.putText(image, label, (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.9, (255, 255, 255), 2)
+        tiles.append(cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2)))
+    rows = [np.concatenate(tiles[i : i + 4], axis=1) for i in range(0, len(tiles), 4)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(out), cv2.cvtColor(np.concatenate(rows, axis=0), cv2.COLOR_RGB2BGR))
+
+
+def outline(image: np.ndarray, mask: np.ndarray, colour: tuple[int, int, int]) -> None:
+    import cv2
+
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    cv2.drawContours(image, contours, -1, colour, 3)
+
+
+def parsed_options(pairs: list[str]) -> dict:
+    options = {}
+    for pair in pairs:
+        key, value = pair.split("=", 1)
+        options[key] = json.loads(value)
+    return options
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("part", choices=("propagate", "features", "checks", "sheets"))
+    parser.add_argument("--clips", default="")
+    parser.add_argument("--variant", default="now")
+    parser.add_argument("-O", dest="options", action="append", default=[])
+    args = parser.parse_args()
+    clips = tuple(args.clips.split(",")) if args.clips else CLIPS
+    if args.part == "propagate":
+        rows = []
+        for clip in clips:
+            rows.append(propagate(clip, args.variant, parsed_options(args.options)))
+            print(json.dumps(rows[-1]), flush=True)
+        out = RESULTS / args.variant / "propagate.json"
+        # Halves of the clips run side by side: each merges its rows into the variant's file.
+        earlier = json.loads(out.read_text())["clips"] if out.exists() else []
+        rows = [r for r in earlier if r["clip"] not in clips] + rows
+        result = {
+            "variant": args.variant,
+            "options": args.options,
+            "clips": rows,
+            "mean_J": round(float(np.mean([r["J"] for r in rows])), 4),
+            "clips_under_0.4": [r["clip"] for r in rows if r["J"] < 0.4],
+        }
+        out.write_text(json.dumps(result, indent=2) + "\n")
+        print(json.dumps({k: v for k, v in result.items() if k != "clips"}))
+    if args.part == "checks":
+        result = checks(clips, args.variant)
+        (RESULTS / args.variant / "checks.json").write_text(json.dumps(result, indent=2) + "\n")
+        print(json.dumps({k: v for k, v in result.items() if k != "held_out"}))
+    if args.part == "sheets":
+        variants = args.variant.split(",")
+        for clip in clips:
+            sheet(clip, variants, RESULTS / "sheets" / f"{clip}.{'-'.join(variants)}.png")
+    if args.part == "features":
+        for clip in clips:
+            features(clip, args.variant)
+
+
+if __name__ == "__main__":
+    main()
