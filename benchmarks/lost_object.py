@@ -68,8 +68,8 @@ def propagate_with(module, masker, video, options: dict) -> np.ndarray:
     """``masker``'s masks with the ``propagate`` masker built with ``options``."""
     original = module.PropagatingMasker.__init__
 
-    def init(self, *args, **kwargs):
-        original(self, *args, **{**options, **kwargs})
+    def init(self, chosen=None):
+        original(self, chosen or module.PropagateOptions(**options))
 
     module.PropagatingMasker.__init__ = init
     try:
@@ -91,8 +91,8 @@ def frame_features(video, masks: np.ndarray, reference: int = 0) -> dict:
     ``dmt run`` seeds on them; ``reference`` is the trusted frame."""
     import cv2
 
+    from dmt_core.pipeline.appearance import RING, ColourModel
     from dmt_core.pipeline.mask_checks import track_support
-    from dmt_plugins.maskers.appearance import RING, ColourModel
 
     frames = len(masks)
     areas = masks.reshape(frames, -1).sum(1).astype(float)
@@ -240,8 +240,16 @@ def checks(clips, variant: str) -> dict:
         others = [c for c in clips if c != clip]
         thresholds = choose(data, others)
         hit, flags_n, lost_n, false_n = confusion(data, [clip], thresholds)
-        rows.append({"clip": clip, "thresholds": thresholds, "hit": hit, "flagged": flags_n,
-                     "lost": lost_n, "false_on_truth": false_n})
+        rows.append(
+            {
+                "clip": clip,
+                "thresholds": thresholds,
+                "hit": hit,
+                "flagged": flags_n,
+                "lost": lost_n,
+                "false_on_truth": false_n,
+            }
+        )
         print(json.dumps(rows[-1]), flush=True)
     hit = sum(r["hit"] for r in rows)
     return {
@@ -265,7 +273,7 @@ def sheet(clip: str, variants: list[str], out: Path, count: int = 8) -> None:
     for t in picks:
         image = video.frame(int(t)).copy()
         outline(image, truth[t], (0, 200, 0))
-        for (masks, j), colour in zip(found, colours, strict=False):
+        for (masks, _), colour in zip(found, colours, strict=False):
             outline(image, masks[t], colour)
         label = f"{t}: " + " ".join(f"{j[t]:.2f}" for _, j in found)
         cv2.putText(image, label, (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 4)

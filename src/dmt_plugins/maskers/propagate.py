@@ -39,10 +39,11 @@ import numpy as np
 
 from dmt_core.data.frames import WHOLE, FrameRange
 from dmt_core.data.video import Video
+from dmt_core.pipeline.appearance import ColourModel
 from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_plugins.maskers.appearance import ColourModel, relocated
+from dmt_plugins.maskers.appearance import relocated
 from dmt_plugins.maskers.common import large_parts
 from dmt_plugins.maskers.keyframes import check_keyframe_source, keyframe_frames, read_keyframes
 
@@ -63,6 +64,20 @@ class PropagateOptions:
         "the object, a share of its size (0: never)",
         minimum=0.0,
         maximum=2.0,
+    )
+    speed: float = option(
+        0.0,
+        "how far a frame's mask may also move, a multiple of how far it moved the frame "
+        "before (0: by its size alone)",
+        minimum=0.0,
+        maximum=4.0,
+    )
+    redetect: float = option(
+        0.0,
+        "where the mask's inside stands out from its ring by under this share of the "
+        "keyframe's, search the whole frame for the object's colours (0: never)",
+        minimum=0.0,
+        maximum=1.0,
     )
     threshold: int = option(
         127, "grey level above which a keyframe pixel is on the object", minimum=0, maximum=254
@@ -135,9 +150,18 @@ class PropagatingMasker(BaseMasker):
         step = 1 if end > start else -1
         previous = video.frame(start)
         colours = ColourModel.learn(previous, mask) if mask.any() else None
+        standout = colours.standout(previous, mask) if colours is not None else 0.0
+        moved = 0.0
         for index in range(start + step, end, step):
             current = video.frame(index)
-            mask = self.step(mask, previous, current, colours)
+            before = centre(mask)
+            mask = self.step(mask, previous, current, colours, moved, standout)
+            after = centre(mask)
+            moved = (
+                float(np.hypot(*(after - before)))
+                if before is not None and after is not None
+                else 0.0
+            )
             previous = current
             stage.advance()
             yield index, mask
@@ -148,17 +172,29 @@ class PropagatingMasker(BaseMasker):
         previous: np.ndarray,
         current: np.ndarray,
         colours: ColourModel | None = None,
+        moved: float = 0.0,
+        standout: float = 0.0,
     ) -> np.ndarray:
         """The mask of ``current`` from the mask of ``previous`` (both (H, W, 3) uint8 RGB),
         moved towards the object's ``colours`` (its chain's keyframe's) where given."""
         prior = moved_mask(mask, previous, current)
         if prior.sum() < 16:
             return prior
-        reach = round(self.options.reach * np.sqrt(prior.sum()))
+        o = self.options
+        reach = round(max(o.reach * np.sqrt(prior.sum()), o.speed * moved))
         if colours is not None and reach > 0:
-            prior = relocated(prior, colours.objectness(current), reach)
+            objectness = colours.objectness(current)
+            if o.redetect > 0 and colours.standout_of(objectness, prior) < o.redetect * standout:
+                reach = max(prior.shape)
+            prior = relocated(prior, objectness, reach)
         band = max(2, round(self.options.band * np.sqrt(prior.sum())))
         return large_parts(grabcut(current, prior, band, self.options.iterations))
+
+
+def centre(mask: np.ndarray) -> np.ndarray | None:
+    """(2,) the mean (x, y) of ``mask``'s pixels; None where it is empty."""
+    ys, xs = np.nonzero(mask)
+    return np.array([xs.mean(), ys.mean()]) if len(xs) else None
 
 
 #: Two propagations of a frame disagree on where the object is when less than this share of
