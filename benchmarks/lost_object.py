@@ -194,36 +194,41 @@ GRID = {
 }
 
 
-def confusion(data: dict, clips, thresholds: dict) -> tuple[int, int, int, int]:
-    """(true positives, flagged, lost frames, frames flagged on the true masks)."""
-    hit = flags_n = lost_n = false_n = 0
+def per_clip_counts(data: dict, clips, thresholds: dict) -> np.ndarray:
+    """(clips, 4) per clip: true positives, frames flagged, frames lost, frames flagged on its
+    true masks (each a false alarm)."""
+    rows = []
     for clip in clips:
         found, truth = data[clip]
         lost = found["j"] < LOST_J
         lost[0] = False
         flags = flagged(found["scores"], thresholds)
-        hit += int((flags & lost).sum())
-        flags_n += int(flags.sum())
-        lost_n += int(lost.sum())
-        false_n += int(flagged(truth["scores"], thresholds).sum())
-    return hit, flags_n, lost_n, false_n
+        false = flagged(truth["scores"], thresholds)
+        rows.append(
+            (int((flags & lost).sum()), int(flags.sum()), int(lost.sum()), int(false.sum()))
+        )
+    return np.array(rows)
 
 
-def choose(data: dict, clips) -> dict:
-    """The thresholds with the best F1 on ``clips`` among those flagging no true-mask frame."""
+def grid_counts(data: dict, clips) -> tuple[list[dict], np.ndarray]:
+    """Every threshold combination of :data:`GRID` and its (combos, clips, 4) counts."""
     import itertools
 
-    best, best_f1 = {}, -1.0
     names = list(GRID)
+    combos, counts = [], []
     for combo in itertools.product(*(GRID[n] for n in names)):
         thresholds = {n: v for n, v in zip(names, combo, strict=True) if v is not None}
-        hit, flags_n, lost_n, false_n = confusion(data, clips, thresholds)
-        if false_n:
-            continue
-        f1 = 2 * hit / max(1, flags_n + lost_n)
-        if f1 > best_f1:
-            best, best_f1 = thresholds, f1
-    return best
+        combos.append(thresholds)
+        counts.append(per_clip_counts(data, clips, thresholds))
+    return combos, np.array(counts)
+
+
+def choose(combos: list[dict], counts: np.ndarray, train: np.ndarray) -> dict:
+    """The thresholds with the best F1 on the ``train`` clips (a (clips,) bool) among those
+    that flag no frame of their true masks."""
+    hit, flags_n, lost_n, false_n = counts[:, train].sum(axis=1).T
+    f1 = np.where(false_n == 0, 2 * hit / np.maximum(1, flags_n + lost_n), -1.0)
+    return combos[int(np.argmax(f1))]
 
 
 def checks(clips, variant: str) -> dict:
@@ -235,11 +240,12 @@ def checks(clips, variant: str) -> dict:
             values["scores"] = candidate_scores(values)
             pair.append(values)
         data[clip] = pair
+    combos, counts = grid_counts(data, clips)
     rows = []
-    for clip in clips:
-        others = [c for c in clips if c != clip]
-        thresholds = choose(data, others)
-        hit, flags_n, lost_n, false_n = confusion(data, [clip], thresholds)
+    for k, clip in enumerate(clips):
+        train = np.arange(len(clips)) != k
+        thresholds = choose(combos, counts, train)
+        hit, flags_n, lost_n, false_n = per_clip_counts(data, [clip], thresholds)[0].tolist()
         rows.append(
             {
                 "clip": clip,
@@ -248,6 +254,75 @@ def checks(clips, variant: str) -> dict:
                 "flagged": flags_n,
                 "lost": lost_n,
                 "false_on_truth": false_n,
+            }
+        )
+        print(json.dumps(rows[-1]), flush=True)
+    hit = sum(r["hit"] for r in rows)
+    return {
+        "held_out": rows,
+        "recall": round(hit / max(1, sum(r["lost"] for r in rows)), 3),
+        "precision": round(hit / max(1, sum(r["flagged"] for r in rows)), 3),
+        "clips_with_false_alarms": [r["clip"] for r in rows if r["false_on_truth"]],
+    }
+
+
+def followed(clip: str, variant: str) -> None:
+    """Per frame, the share of the points followed from frame 0 on the found and the true
+    masks (:func:`dmt_core.pipeline.mask_checks.followed_support`, the lost-object check's
+    evidence), cached."""
+    from dmt_core.pipeline.mask_checks import followed_support
+
+    out = RESULTS / variant / f"{clip}.followed.npz"
+    if out.exists():
+        return
+    video, truth = video_and_truth(clip)
+    found, j = load(variant, clip)
+    on_found = followed_support(video, found, 0, (0,))
+    on_truth = followed_support(video, truth, 0, (0,))
+    np.savez_compressed(out, found=on_found, truth=on_truth, j=j)
+    print(clip, "followed", flush=True)
+
+
+#: Thresholds of the lost-object check tried (SUPPORTED).
+SUPPORT_GRID = (0.3, 0.4, 0.5, 0.6, 0.7)
+
+
+def followed_checks(clips, variant: str) -> dict:
+    """Leave-one-out: per held-out clip, the SUPPORTED of :data:`SUPPORT_GRID` with the best
+    F1 on the other clips among those flagging no true-mask frame; its flags on the held-out
+    clip; recall and precision of flagging the frames of J < 0.5 over all held-out clips."""
+    data = {}
+    for clip in clips:
+        with np.load(RESULTS / variant / f"{clip}.followed.npz") as loaded:
+            data[clip] = {k: loaded[k] for k in loaded.files}
+
+    def counts(clip: str, limit: float) -> tuple[int, int, int, int]:
+        d = data[clip]
+        lost = d["j"] < LOST_J
+        flags, false = (np.nan_to_num(d[k], nan=1.0) < limit for k in ("found", "truth"))
+        lost[0] = flags[0] = false[0] = False
+        return int((flags & lost).sum()), int(flags.sum()), int(lost.sum()), int(false.sum())
+
+    rows = []
+    for clip in clips:
+        best, best_f1 = SUPPORT_GRID[0], -1.0
+        for limit in SUPPORT_GRID:
+            hit, flags_n, lost_n, false_n = np.sum(
+                [counts(c, limit) for c in clips if c != clip], 0
+            )
+            f1 = 2 * hit / max(1, flags_n + lost_n) if not false_n else -1.0
+            if f1 > best_f1:
+                best, best_f1 = limit, f1
+        hit, flags_n, lost_n, false_n = counts(clip, best)
+        rows.append(
+            {
+                "clip": clip,
+                "supported": best,
+                "hit": hit,
+                "flagged": flags_n,
+                "lost": lost_n,
+                "false_on_truth": false_n,
+                "truth_min": round(float(np.nanmin(data[clip]["truth"][1:], initial=1.0)), 3),
             }
         )
         print(json.dumps(rows[-1]), flush=True)
@@ -301,7 +376,7 @@ def parsed_options(pairs: list[str]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("part", choices=("propagate", "features", "checks", "sheets"))
+    parser.add_argument("part", choices=("propagate", "features", "checks", "followed", "sheets"))
     parser.add_argument("--clips", default="")
     parser.add_argument("--variant", default="now")
     parser.add_argument("-O", dest="options", action="append", default=[])
@@ -333,6 +408,12 @@ def main() -> None:
         variants = args.variant.split(",")
         for clip in clips:
             sheet(clip, variants, RESULTS / "sheets" / f"{clip}.{'-'.join(variants)}.png")
+    if args.part == "followed":
+        for clip in clips:
+            followed(clip, args.variant)
+        result = followed_checks(clips, args.variant)
+        (RESULTS / args.variant / "followed.json").write_text(json.dumps(result, indent=2) + "\n")
+        print(json.dumps({k: v for k, v in result.items() if k != "held_out"}))
     if args.part == "features":
         for clip in clips:
             features(clip, args.variant)

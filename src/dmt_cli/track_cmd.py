@@ -91,7 +91,6 @@ def track(
     """Track points through VIDEO (a video file or a folder of frames) and write TRACKS.npz."""
     from dmt_core.data.atomic import check_writable
     from dmt_core.data.video import Video
-    from dmt_core.pipeline.mask_checks import warn_about
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.pipeline.preview import write_track_preview
 
@@ -111,8 +110,6 @@ def track(
     with RichProgress(quiet) as progress:
         found = None if masker is None else object_masks(masker, video, span, progress)
         tracks = tracker.track(video, span, queries=query_rows, masks=found, progress=progress)
-        if found is not None and query_rows is None:  # given queries need not be on the masks
-            warn_about(found, span.bounds(len(video), repr(str(video.path)))[0], tracks)
         tracks.save(output, force=force)
         if preview is not None:
             write_track_preview(video, tracks, preview, force=force, progress=progress)

@@ -4,10 +4,10 @@ A mask that shrinks onto a part of the object (a propagation that lost the body 
 head), grows over the background, vanishes or jumps in size from one frame to the next makes
 strokes crowd, fade or wander in those frames, while the first frame looks fine. The checks
 compare each frame's area with the area around it (the user's frames near it, else the median
-of the second either side) and with the frame before, and, once the clip
-is tracked, each frame's mask with the point tracks seeded on the masks: a mask that slid off
-the object onto the background keeps its size, but the tracks stay on the object and leave it.
-Their notes name the frames and what to do.
+of the second either side) and with the frame before, and each frame's mask with points
+followed from the frame whose mask the user gave: a mask that stays put while the object moves
+on, or slides onto the background, keeps its size, but the object's points leave it. Their
+notes name the frames and what to do.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmt_core.data.tracks import Tracks
+from dmt_core.data.video import Video
 from dmt_core.shape_checks import check_shape
 
 LOG = logging.getLogger("dmt.masks")
@@ -31,15 +31,26 @@ GROWN = 2.0
 #: way) is a sudden jump: a real object changes its size on screen gradually.
 JUMP = 2.0
 
-#: A frame whose mask holds under this share of the point tracks visible in it has lost the
-#: object (chosen leave-one-out on the fifteen DAVIS dev clips: 0.5 in every fold; on the held-out
-#: clip it flags frames of J < 0.5 with precision 0.74, recall 0.67; docs/pipeline.md).
+#: A frame whose mask holds under this share of the points followed from the user's frame
+#: (:func:`followed_points`) has lost the object. On the fifteen DAVIS dev clips the true masks
+#: hold at least 0.75 of them in every frame (so no threshold up to 0.7 flags any), and 0.5
+#: flags the frames of propagated masks with J < 0.5 at precision 0.81, recall 0.30
+#: (``benchmarks/lost_object.py``; docs/pipeline.md).
 SUPPORTED = 0.5
-#: A track counts as on the mask within this share of the mask's size (the square root of its
+#: A point counts as on the mask within this share of the mask's size (the square root of its
 #: area) of it: points on the outline wobble across it.
 SUPPORT_RIM = 0.02
-#: Frames with fewer visible tracks than this are not judged.
+#: Frames with fewer followed points than this are not judged.
 SUPPORT_TRACKS = 8
+#: Corners seeded on the user's frame's mask (Shi-Tomasi, at least 5 px apart).
+FOLLOWED_CORNERS = 400
+#: Under this many corners (a small or plain object), a grid of about as many points over the
+#: mask is followed as well.
+FEW_CORNERS = 64
+#: A point is dropped once tracking it a frame on and back again misses it by more than this
+#: (px): points that slip (fast motion, blur, a hidden part) are dropped, not followed onto the
+#: background, so the points left are the object's.
+ROUND_TRIP = 1.0
 
 #: What a user does about masks that fail.
 REMEDY = (
@@ -54,7 +65,8 @@ class MaskProblem:
 
     Attributes:
         kind: ``"empty"``, ``"shrink"``, ``"grow"``, ``"jump"`` (the frame after a jump) or
-            ``"unsupported"`` (the mask holds under :data:`SUPPORTED` of the frame's tracks).
+            ``"lost"`` (the mask holds under :data:`SUPPORTED` of the points followed from the
+            user's frame: :func:`lost_problems`).
         frames: their video frame numbers.
     """
 
@@ -70,8 +82,8 @@ class MaskProblem:
             "shrink": f"masks shrink to under {SHRUNK:g}x the area around them in {where}",
             "grow": f"masks grow to over {GROWN:g}x the area around them in {where}",
             "jump": f"masks jump in size (over {JUMP:g}x from the frame before) at {where}",
-            "unsupported": f"masks hold under {SUPPORTED:.0%} of the object's point tracks in "
-            f"{where} (they lost the object)",
+            "lost": f"masks lost the object in {where} (they hold under {SUPPORTED:.0%} of "
+            "the points followed from the frame its mask was given on)",
         }[self.kind]
         return f"{said}: {remedy}"
 
@@ -171,37 +183,113 @@ def near_mask(mask: np.ndarray) -> np.ndarray:
     return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
-def support_problems(
-    masks: np.ndarray, tracks: Tracks, first_frame: int, trusted: tuple[int, ...] = ()
+def followed_points(
+    video: Video, mask: np.ndarray, start: int, end: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Corners of video frame ``start``'s ``mask`` (H, W) (:data:`FEW_CORNERS`) followed frame
+    by frame towards ``end`` (exclusive, either side) with pyramidal Lucas-Kanade, each dropped
+    once it fails
+    the :data:`ROUND_TRIP` check or leaves the frame; never re-seeded, so that a mask which
+    slides onto the background gets no points of its own there.
+
+    Returns:
+        positions: (F, N, 2) float32 video pixels (x, y), F = ``abs(end - start)``, row 0
+            frame ``start``.
+        visible: (F, N) bool: still followed.
+    """
+    import cv2
+
+    step = 1 if end > start else -1
+    frames = abs(end - start)
+    grey = cv2.cvtColor(video.frame(start), cv2.COLOR_RGB2GRAY)
+    corners = cv2.goodFeaturesToTrack(
+        grey, FOLLOWED_CORNERS, 0.01, 5, mask=mask.astype(np.uint8) * 255
+    )
+    points = np.zeros((0, 1, 2), np.float32) if corners is None else corners
+    if len(points) < FEW_CORNERS:  # a small or plain object: a grid over it as well
+        ys, xs = np.nonzero(mask)
+        every = max(1, int(np.sqrt(len(xs) / FEW_CORNERS)))
+        grid = np.column_stack([xs, ys])[(xs % every == 0) & (ys % every == 0)]
+        points = np.concatenate([points, grid.reshape(-1, 1, 2).astype(np.float32)])
+    positions = np.full((frames, len(points), 2), np.nan, np.float32)
+    visible = np.zeros((frames, len(points)), bool)
+    positions[0], visible[0] = points[:, 0], True
+    height, width = grey.shape
+    for row, index in enumerate(range(start + step, end, step), start=1):
+        if not visible[row - 1].any():
+            break
+        following = cv2.cvtColor(video.frame(index), cv2.COLOR_RGB2GRAY)
+        ahead, found, _ = cv2.calcOpticalFlowPyrLK(grey, following, points, None, **LK_WINDOW)
+        back, returned, _ = cv2.calcOpticalFlowPyrLK(following, grey, ahead, None, **LK_WINDOW)
+        miss = np.linalg.norm((back - points)[:, 0], axis=1)
+        inside = ((ahead[:, 0] >= 0) & (ahead[:, 0] < (width, height))).all(axis=1)
+        kept = found[:, 0].astype(bool) & returned[:, 0].astype(bool) & (miss < ROUND_TRIP)
+        visible[row] = visible[row - 1] & kept & inside
+        positions[row] = np.where(visible[row][:, None], ahead[:, 0], np.nan)
+        points, grey = ahead, following
+    return positions, visible
+
+
+#: Lucas-Kanade's window and pyramid for :func:`followed_points` (as the propagation's).
+LK_WINDOW = {"winSize": (21, 21), "maxLevel": 4}
+
+
+def followed_support(
+    video: Video, masks: np.ndarray, first_frame: int = 0, trusted: tuple[int, ...] = ()
+) -> np.ndarray:
+    """(T,) the share of the points followed from the user's frames that lie on each frame's
+    mask of ``masks`` (T, H, W), video frame ``first_frame`` first (:func:`track_support`; NaN
+    where too few are left). Points are seeded on each trusted frame's mask and followed up to
+    the next trusted frame; without trusted frames in range (``files``: a mask for every frame),
+    from the first frame; the frames before the first trusted one, back from it."""
+    check_shape(masks, ("T", "H", "W"), "masks")
+    frames = len(masks)
+    anchors = sorted(f - first_frame for f in trusted if 0 <= f - first_frame < frames) or [0]
+    spans = [(anchors[0], -1)] if anchors[0] > 0 else []
+    spans += list(zip(anchors, [*anchors[1:], frames], strict=True))
+    support = np.full(frames, np.nan)
+    for start, end in spans:
+        if not masks[start].any():
+            continue
+        positions, visible = followed_points(
+            video, masks[start], first_frame + start, first_frame + end
+        )
+        rows = np.arange(start, end, 1 if end > start else -1)
+        support[rows] = track_support(masks[rows], positions, visible)
+    return support
+
+
+def lost_problems(
+    video: Video, masks: np.ndarray, first_frame: int = 0, trusted: tuple[int, ...] = ()
 ) -> list[MaskProblem]:
-    """The frames of a clip's (T, H, W) masks, video frame ``first_frame`` first, whose masks
-    hold under :data:`SUPPORTED` of the object's ``tracks`` (covering those frames; see
-    :func:`track_support`); never the ``trusted`` frames (the user's: there the tracks are
-    wrong, not the mask)."""
+    """The frames of a clip's (T, H, W) masks, video frame ``first_frame`` first, that hold
+    under :data:`SUPPORTED` of the points followed from the user's frames
+    (:func:`followed_support`): the object moved on and the mask stayed, or slid onto
+    something else. Never the ``trusted`` frames themselves, nor empty masks (``"empty"``)."""
     frames = np.arange(first_frame, first_frame + len(masks))
-    positions, visible = tracks.video_positions(frames, (masks.shape[2], masks.shape[1]))
-    support = track_support(masks, positions, visible)
-    lost = frames[(support < SUPPORTED) & ~np.isin(frames, trusted)]  # NaN compares False
-    return [MaskProblem("unsupported", tuple(int(f) for f in lost))] if len(lost) else []
+    support = followed_support(video, masks, first_frame, trusted)
+    empty = ~masks.reshape(len(masks), -1).any(axis=1)  # said as empty
+    lost = frames[(support < SUPPORTED) & ~empty & ~np.isin(frames, trusted)]  # NaN: False
+    return [MaskProblem("lost", tuple(int(f) for f in lost))] if len(lost) else []
 
 
 def warn_about(
     masks: np.ndarray,
     first_frame: int = 0,
-    tracks: Tracks | None = None,
+    video: Video | None = None,
     trusted: tuple[int, ...] = (),
 ) -> list[MaskProblem]:
-    """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their own
-    (:func:`mask_problems`) or, given the ``tracks`` seeded on them, their track support
-    (:func:`support_problems`); ``trusted``: the video frames whose masks the user gave
-    (:meth:`~dmt_core.plugin.interfaces.Masker.trusted_frames`). Masks of the whole frame
-    (``--masker none``) have nothing to check: they are what they say."""
+    """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their sizes
+    (:func:`mask_problems`) and, given the ``video`` they are of, whether the points followed
+    from the user's frames stay on them (:func:`lost_problems`); ``trusted``: the video frames
+    whose masks the user gave (:meth:`~dmt_core.plugin.interfaces.Masker.trusted_frames`).
+    Masks of the whole frame (``--masker none``) have nothing to check: they are what they
+    say."""
     if masks.all():
         return []
-    if tracks is None:
-        problems = mask_problems(masks, first_frame, trusted)
-    else:
-        problems = support_problems(masks, tracks, first_frame, trusted)
+    problems = mask_problems(masks, first_frame, trusted)
+    if video is not None:
+        problems += lost_problems(video, masks, first_frame, trusted)
     for problem in problems:
         LOG.warning("%s", problem.message())
     return problems

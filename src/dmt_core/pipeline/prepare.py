@@ -25,7 +25,7 @@ from dmt_core.pipeline.follow import (
     object_boxes,
 )
 from dmt_core.pipeline.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
-from dmt_core.pipeline.settings import BLIND_SHARE
+from dmt_core.pipeline.settings import BLIND_SHARE, LOST_SHARE
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
@@ -216,8 +216,8 @@ def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np
 
 def checked_masks(
     masker: Masker, video: Video, span: FrameRange, progress
-) -> tuple[np.ndarray, tuple[int, ...], list[MaskProblem]]:
-    """:func:`object_masks`, the masker's trusted frames and the problems its notes said."""
+) -> tuple[np.ndarray, list[MaskProblem]]:
+    """:func:`object_masks` and the problems its notes said."""
     first, stop = span.bounds(len(video), repr(str(video.path)))
     masks = np.asarray(masker.masks(video, span, progress=progress))
     width, height = video.size
@@ -229,22 +229,23 @@ def checked_masks(
     masks = masks.astype(bool, copy=False)
     _note_share(masker.name, float(masks.mean()))
     trusted = tuple(masker.trusted_frames(video, span))
-    return masks, trusted, warn_about(masks, first, trusted=trusted)
+    return masks, warn_about(masks, first, video, trusted)
 
 
 def refuse_blind(problems: list[MaskProblem], first: int, frames: int, accept: bool) -> None:
-    """Stop a run whose mask checks flag over :data:`BLIND_SHARE` of its ``frames`` frames
-    (video frames ``first`` on), unless ``accept`` (``--accept-masks``): one line saying
-    which frames, and what to do. The track-support check alone does not stop a run: on the
-    true masks of DAVIS dog-agility and parkour it flags most frames, because lk drifts off the
-    object (docs/pipeline.md); with a size problem beside it, it does.
+    """Stop a run whose masks lost the object in over :data:`LOST_SHARE` of its ``frames``
+    frames (video frames ``first`` on), or whose checks flag over :data:`BLIND_SHARE` of them
+    with a size problem among them, unless ``accept`` (``--accept-masks``): one line saying
+    which frames, and what to do; the sketch would draw something else there.
 
     Raises:
-        InputError: most frames flagged, a size problem among them, not accepted.
+        InputError: so many frames flagged, not accepted.
     """
     flagged = sorted({f for problem in problems for f in problem.frames})
-    sized = any(problem.kind != "unsupported" for problem in problems)
-    if accept or not sized or len(flagged) <= BLIND_SHARE * frames:
+    lost = {f for problem in problems if problem.kind == "lost" for f in problem.frames}
+    sized = any(problem.kind != "lost" for problem in problems)
+    blind = sized and len(flagged) > BLIND_SHARE * frames
+    if accept or not (blind or len(lost) > LOST_SHARE * frames):
         return
     kinds = ", ".join(sorted({problem.kind for problem in problems if problem.frames}))
     raise InputError(
@@ -282,12 +283,11 @@ def prepare(
     tracker see only the frames of ``config.frames``."""
     indices = select_frames(video, config.frames, config.stride)
     first = config.frames.start
-    range_masks, trusted, problems = checked_masks(masker, video, config.frames, progress)
+    range_masks, problems = checked_masks(masker, video, config.frames, progress)
     frame_share = float(range_masks.mean())  # as object_masks' note says it
     masks = range_masks[indices - first]
     if tracks is None:
         tracks = tracker.track(video, config.frames, masks=range_masks, progress=progress)
-        problems += warn_about(range_masks, first, tracks, trusted)
     refuse_blind(problems, first, len(range_masks), config.accept_masks)
     if config.loop:
         indices = loop_frames(tracks, indices, video.size)

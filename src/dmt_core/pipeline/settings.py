@@ -99,6 +99,11 @@ RESUMABLE = frozenset(
 #: A run stops before optimising where the mask checks flag over this share of its frames: the
 #: masks are then mostly not the object's, and the sketch would draw something else.
 BLIND_SHARE = 0.5
+#: A run stops where the masks lost the object (the points followed from the user's frame leave
+#: them) in over this share of its frames: on the DAVIS dev clips, box + 3 clicks, the runs it
+#: stops are those whose sketch draws the background for a third of the clip or more, and the
+#: one it lets go (rollerblade, 5 of 35 frames) reads (docs/pipeline.md).
+LOST_SHARE = 0.25
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
+from dmt_core import Video
 from dmt_core.data import samples
 from dmt_core.pipeline.mask_checks import MaskProblem, frame_runs, mask_problems, track_support
 
@@ -98,9 +99,34 @@ def test_dmt_track_warns_where_the_masks_lose_the_tracks(tmp_path: Path) -> None
             ],
         )
         assert result.exit_code == 0, result.output
-        said = "warning: masks hold under 50% of the object's point tracks in frames"
+        said = "warning: masks lost the object in frames"
         assert (said in result.output) == warned, result.output
-        assert not warned or re.search(said + r" (9|10)-11 \(they lost the object\)", result.output)
+        assert not warned or re.search(said + r" 3-11 \(they hold under 50% of the", result.output)
+
+
+def test_points_followed_from_the_first_frame_leave_a_stale_mask_and_stay_on_a_true_one(
+    tmp_path: Path,
+) -> None:
+    """The object's points, seeded on the user's frame and never re-seeded, stay on masks that
+    follow it and leave masks that stay where it was; a mask given for the frames before the
+    user's frame is judged by points followed back from it."""
+    from dmt_core.pipeline.mask_checks import followed_support, lost_problems
+
+    frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=12, size=96)
+    video = Video.open(frames, fps=8)
+    masks = np.stack(
+        [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127 for p in sorted(truth.iterdir())]
+    )
+    np.testing.assert_array_equal(followed_support(video, masks), np.ones(12))
+    assert lost_problems(video, masks) == []
+    stale = np.repeat(masks[:1], 12, axis=0)
+    support = followed_support(video, stale)
+    assert support[0] == 1.0 and support[-1] == 0.0 and np.all(np.diff(support) <= 0)
+    assert lost_problems(video, stale) == [MaskProblem("lost", tuple(range(3, 12)))]
+    late = np.repeat(masks[-1:], 12, axis=0)  # right on frame 11 only, the user's frame
+    (back,) = lost_problems(video, late, trusted=(11,))
+    assert back.frames == tuple(range(len(back.frames))) and 3 <= len(back.frames) <= 9
+    assert lost_problems(video, masks[4:], first_frame=4, trusted=(4,)) == []
 
 
 def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
@@ -169,7 +195,7 @@ def test_a_run_on_masks_wrong_in_most_frames_stops_before_optimising(tmp_path: P
     refused = CliRunner().invoke(cli, args)
     assert refused.exit_code != 0 and not out.exists(), refused.output
     said = refused.output.strip().splitlines()[-1]
-    assert "the masks look wrong in 5 of 8 frames (empty, unsupported: frames 1-3, 5-6)" in said
+    assert "the masks look wrong in 5 of 8 frames (empty: frames 1-3, 5-6)" in said
     assert "--accept-masks" in said and "Traceback" not in refused.output
     accepted = CliRunner().invoke(cli, [*args, "--accept-masks"])
     assert accepted.exit_code == 0, accepted.output
@@ -196,14 +222,16 @@ def test_keyframe_maskers_trust_the_users_frames(tmp_path: Path) -> None:
     assert get_plugin("masker", "files", folder=str(truth)).trusted_frames(video) == ()
 
 
-def test_the_tracks_alone_do_not_stop_a_run() -> None:
-    """lk drifting off an object flags frames of true masks: alone, that is only a warning."""
+def test_a_run_stops_where_the_masks_lost_the_object_in_over_a_quarter_of_its_frames() -> None:
+    """Lost frames stop a run from over LOST_SHARE of them; size problems from over BLIND_SHARE;
+    --accept-masks goes on."""
     from dmt_core.errors import InputError
     from dmt_core.pipeline.prepare import refuse_blind
 
-    lost = MaskProblem("unsupported", tuple(range(10)))
-    refuse_blind([lost], 0, 10, accept=False)  # no size problem: goes on
-    with pytest.raises(InputError, match="look wrong in 10 of 10 frames"):
-        refuse_blind([lost, MaskProblem("shrink", (3,))], 0, 10, accept=False)
-    refuse_blind([lost, MaskProblem("shrink", (3,))], 0, 10, accept=True)
+    refuse_blind([MaskProblem("lost", (7, 8))], 0, 10, accept=False)  # a few frames: a warning
+    with pytest.raises(InputError, match=r"look wrong in 3 of 10 frames \(lost: frames 7-9\)"):
+        refuse_blind([MaskProblem("lost", (7, 8, 9))], 0, 10, accept=False)
+    refuse_blind([MaskProblem("lost", (7, 8, 9))], 0, 10, accept=True)
     refuse_blind([MaskProblem("empty", (1, 2, 3))], 0, 10, accept=False)  # under half
+    with pytest.raises(InputError, match="look wrong in 6 of 10 frames"):
+        refuse_blind([MaskProblem("grow", (1, 2, 3, 4, 5, 6))], 0, 10, accept=False)
