@@ -335,6 +335,34 @@ def followed_checks(clips, variant: str) -> dict:
     }
 
 
+def corrections(clip: str, variant: str) -> dict:
+    """J over the clip after one and two corrections (the true mask of a frame made a keyframe
+    beside frame 0's selection, propagated from all), at the frames the checks propose
+    (:func:`dmt_core.pipeline.mask_checks.frames_to_correct`) and at evenly spaced frames."""
+    from dmt_core.pipeline.mask_checks import frames_to_correct, lost_problems, mask_problems
+    from dmt_plugins.maskers.propagate import PropagatingMasker
+
+    video, truth = video_and_truth(clip)
+    found, j = load(variant, clip)
+    frames = len(found)
+    problems = mask_problems(found, 0, (0,)) + lost_problems(video, found, 0, (0,))
+    proposed = frames_to_correct(problems, 0, frames, (0,), count=2)
+    even = {1: (frames // 2,), 2: (frames // 3, 2 * frames // 3)}
+    row = {"clip": clip, "J": round(float(j[1:].mean()), 4), "proposed": list(proposed)}
+    for label, picks in (
+        ("proposed_1", proposed[:1]),
+        ("proposed_2", proposed[:2]),
+        ("even_1", even[1]),
+        ("even_2", even[2]),
+    ):
+        keys = {0: found[0], **{int(f): truth[f] for f in picks}}
+        masks = PropagatingMasker().from_keyframes(video, keys, 0, frames)
+        score = np.mean([region_j(m, t) for m, t in zip(masks[1:], truth[1:], strict=True)])
+        row[label] = round(float(score), 4)
+    print(json.dumps(row), flush=True)
+    return row
+
+
 def sheet(clip: str, variants: list[str], out: Path, count: int = 8) -> None:
     """A contact sheet of ``count`` frames of ``clip``: the true mask's outline in green, each
     variant's found mask in its own colour (red, blue, ...), J per variant in the corner."""
@@ -414,6 +442,15 @@ def main() -> None:
         result = followed_checks(clips, args.variant)
         (RESULTS / args.variant / "followed.json").write_text(json.dumps(result, indent=2) + "\n")
         print(json.dumps({k: v for k, v in result.items() if k != "held_out"}))
+    if args.part == "corrections":
+        out = RESULTS / args.variant / "corrections.json"
+        earlier = json.loads(out.read_text())["clips"] if out.exists() else []
+        rows = [r for r in earlier if r["clip"] not in clips]
+        rows += [corrections(clip, args.variant) for clip in clips]
+        keys = ("J", "proposed_1", "proposed_2", "even_1", "even_2")
+        means = {k: round(float(np.mean([r[k] for r in rows])), 4) for k in keys}
+        out.write_text(json.dumps({"clips": rows, "mean": means}, indent=2) + "\n")
+        print(json.dumps(means))
     if args.part == "features":
         for clip in clips:
             features(clip, args.variant)

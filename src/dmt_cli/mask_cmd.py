@@ -55,7 +55,8 @@ def mask(
 
     from dmt_core.data.atomic import atomic_path, check_writable
     from dmt_core.data.video import Video
-    from dmt_core.pipeline.prepare import object_masks
+    from dmt_core.pipeline.mask_checks import frames_to_correct
+    from dmt_core.pipeline.prepare import checked_masks
     from dmt_core.pipeline.preview import write_mask_preview
 
     selection = choices_from_params(plugin_params, types=("masker",))
@@ -69,7 +70,7 @@ def mask(
             check_writable(path, force)
     first, stop = span.bounds(len(video), repr(str(video.path)))
     with RichProgress(quiet) as progress:
-        found = object_masks(masker, video, span, progress)
+        found, problems = checked_masks(masker, video, span, progress)
         with atomic_path(output, force=force, directory=True) as folder:
             for name, image in zip(mask_file_names(video, first, stop), found, strict=True):
                 if not cv2.imwrite(str(folder / name), image.astype(np.uint8) * 255):
@@ -82,3 +83,15 @@ def mask(
     )
     if preview is not None:
         click.echo(f"  {preview}")
+    if problems:
+        trusted = tuple(masker.trusted_frames(video, span))
+        proposed = frames_to_correct(problems, first, stop - first, trusted or (first,))
+        how = ""
+        if trusted:  # propagated from the user's frames: a corrected frame becomes one
+            kept = f"frame{'s' * (len(trusted) > 1)} {', '.join(map(str, trusted))}"
+            how = (
+                f" (put the corrected masks in a folder with those of {kept} from {output} and "
+                "pass --masks FOLDER: each is propagated to both sides)"
+            )
+        said = ", ".join(map(str, proposed))
+        click.echo(f"  correct first: frame{'s' * (len(proposed) > 1)} {said}{how}")

@@ -143,6 +143,8 @@ def test_dmt_mask_warns_chooses_a_masker_and_previews(tmp_path: Path) -> None:
     )
     assert result.exit_code == 0, result.output
     assert "warning: masks shrink to under 0.5x the area around them in frames 5-7" in result.output
+    # the flagged run's middle, then the frame farthest from it and from frame 0
+    assert "correct first: frames 6, 3\n" in result.output
     preview = tmp_path / "masks.mp4"
     chosen = CliRunner().invoke(
         cli, ["mask", str(frames), "-o", str(tmp_path / "auto"), "--preview", str(preview), "-q"]
@@ -235,3 +237,14 @@ def test_a_run_stops_where_the_masks_lost_the_object_in_over_a_quarter_of_its_fr
     refuse_blind([MaskProblem("empty", (1, 2, 3))], 0, 10, accept=False)  # under half
     with pytest.raises(InputError, match="look wrong in 6 of 10 frames"):
         refuse_blind([MaskProblem("grow", (1, 2, 3, 4, 5, 6))], 0, 10, accept=False)
+
+
+def test_the_frames_to_correct_first_are_the_middles_of_the_longest_flagged_runs() -> None:
+    from dmt_core.pipeline.mask_checks import frames_to_correct
+
+    lost = MaskProblem("lost", tuple(range(21, 50)))
+    assert frames_to_correct([lost], 0, 50, (0,), count=1) == (35,)
+    shrunk = MaskProblem("shrink", (3, 4, 5))
+    assert frames_to_correct([shrunk, lost], 0, 50, (0,)) == (35, 4)
+    assert frames_to_correct([], 0, 50, (0,)) == (49, 24)  # farthest from what the user gave
+    assert frames_to_correct([], 100, 3, (100, 101, 102)) == ()  # every frame given
