@@ -85,7 +85,7 @@ def mask(
         click.echo(f"  {preview}")
     if problems:
         trusted = tuple(masker.trusted_frames(video, span))
-        proposed = frames_to_correct(problems, first, stop - first, trusted or (first,))
+        proposed = frames_to_correct(problems, first, stop - first, trusted)
         how = ""
         if trusted:  # propagated from the user's frames: a corrected frame becomes one
             kept = f"frame{'s' * (len(trusted) > 1)} {', '.join(map(str, trusted))}"

@@ -306,15 +306,17 @@ def frames_to_correct(
     user should correct first, most useful first: the middle frame of each run of frames the
     checks flag (``problems``), the longest run first (a correction there becomes a keyframe,
     and propagation from it mends the run on both sides); then, where the checks flag fewer
-    runs, the frame farthest from the ``trusted`` frames and those already proposed (where a
-    propagation has come farthest from what the user gave)."""
+    runs, the frame farthest from the ``trusted`` frames (the first frame where none are
+    given) and those already proposed (where a propagation has come farthest from what the
+    user gave)."""
+    trusted = trusted or (first_frame,)
     flagged = sorted({f for problem in problems for f in problem.frames})
     runs = [tuple(map(int, run.split("-"))) for run in frame_runs(flagged).split(", ") if run]
     runs.sort(key=lambda run: (-(run[-1] - run[0]), run[0]))
     chosen = [(run[0] + run[-1]) // 2 for run in runs[:count]]
     every = np.arange(first_frame, first_frame + frames)
     while len(chosen) < min(count, frames - len(set(trusted))):
-        known = np.array([*trusted, *chosen] or [first_frame], int)
+        known = np.array([*trusted, *chosen], int)
         distance = np.abs(every[:, None] - known[None, :]).min(axis=1)
         if distance.max() == 0:
             break

@@ -17,9 +17,9 @@ import numpy as np
 
 from dmt_core import get_plugin
 from dmt_core.data.atomic import atomic_path
-from dmt_core.data.video import mask_file_names
+from dmt_core.data.video import Video, mask_file_names
 from dmt_core.errors import InputError
-from dmt_core.pipeline.mask_checks import mask_problems
+from dmt_core.pipeline.mask_checks import frames_to_correct, lost_problems, mask_problems
 from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.studio.workspace import Clip
@@ -46,7 +46,7 @@ def select(
         clip.keyframes = {frame: masks[frame]}
         _save_keyframes(clip)
         _save_masks(clip, masks)
-    return summary(masks)
+    return summary(masks, clip.video, tuple(sorted(clip.keyframes)))
 
 
 def correct(
@@ -77,7 +77,7 @@ def correct(
             _save_keyframes(clip)
             raise
         _save_masks(clip, masks)
-    return summary(masks)
+    return summary(masks, clip.video, tuple(sorted(clip.keyframes)))
 
 
 def affected_frames(keyframes: Iterable[int], frame: int, count: int) -> tuple[int, int]:
@@ -174,13 +174,23 @@ PAGE_REMEDY = (
 )
 
 
-def summary(masks: np.ndarray) -> dict[str, Any]:
-    """Each frame's share of the picture and the frames the checks flag, with why."""
-    problems = [
-        {"frames": list(p.frames), "what": p.message(PAGE_REMEDY)} for p in mask_problems(masks)
-    ]
+def summary(
+    masks: np.ndarray, video: Video | None = None, keyframes: tuple[int, ...] = ()
+) -> dict[str, Any]:
+    """Each frame's share of the picture, the frames the checks flag (their sizes; given the
+    ``video``, the points followed from the ``keyframes`` too), with why, and the frames to
+    correct first."""
+    found = mask_problems(masks, 0, keyframes)
+    if video is not None:
+        found += lost_problems(video, masks, 0, keyframes)
+    problems = [{"frames": list(p.frames), "what": p.message(PAGE_REMEDY)} for p in found]
+    proposed = frames_to_correct(found, 0, len(masks), keyframes) if found else ()
     coverage = masks.reshape(len(masks), -1).mean(axis=1)
-    return {"coverage": [round(float(c), 5) for c in coverage], "problems": problems}
+    return {
+        "coverage": [round(float(c), 5) for c in coverage],
+        "problems": problems,
+        "correct_first": list(proposed),
+    }
 
 
 def load_masks(clip: Clip) -> np.ndarray:

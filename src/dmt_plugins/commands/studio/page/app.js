@@ -231,6 +231,13 @@ function loadImage(src) {
 function showMasks(found) {
   const flagged = new Set(found.problems.flatMap((p) => p.frames));
   $("problems").textContent = found.problems.map((p) => p.what).join("; ");
+  for (const [i, frame] of (found.correct_first || []).entries()) {
+    const link = document.createElement("a");
+    link.href = "#";
+    link.textContent = "frame " + frame;
+    link.onclick = (event) => { event.preventDefault(); showFrame(frame); };
+    $("problems").append(i ? ", " : " Correct first: ", link);
+  }
   refreshMasks(flagged);
   showFrame(state.frame);
 }
