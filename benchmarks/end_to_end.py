@@ -8,6 +8,7 @@ scores against the clip's true masks in video pixels (the shape measures of docs
 
     python benchmarks/end_to_end.py run --variant now [--clips bear,...] [--jobs 2]
     python benchmarks/end_to_end.py score --variant now  # -> results/end_to_end/now.json
+    python benchmarks/end_to_end.py truth  # the checks on the true masks -> results/.../truth.json
 
 Per clip: ``meets`` (spread >= 0.75, outline >= 0.35, outside <= 0.15, crossings per stroke
 <= 1.0), ``stopped`` (the run refused, with its line), ``other_object`` (over half the ink off
@@ -83,9 +84,22 @@ def score_clip(clip: str, variant: str) -> dict:
     return row
 
 
+def truth_warnings(clip: str) -> dict:
+    """What ``dmt mask`` says of the clip's true masks (``--masks``, every frame): any warning
+    there is a false alarm."""
+    folder = DATA / "davis" / clip
+    out = RESULTS / "truth" / clip
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done = dmt("mask", folder / "frames", "--masks", folder / "masks", "-o", out, "--force")
+    warnings = [line for line in done.stderr.splitlines() if line.startswith("warning")]
+    row = {"clip": clip, "returncode": done.returncode, "warnings": warnings}
+    print(json.dumps(row), flush=True)
+    return row
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("run", "score"))
+    parser.add_argument("action", choices=("run", "score", "truth"))
     parser.add_argument("--variant", default="now")
     parser.add_argument("--clips", default="")
     parser.add_argument("--jobs", type=int, default=1)
@@ -93,6 +107,13 @@ def main() -> None:
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
     with ThreadPoolExecutor(args.jobs) as pool:
+        if args.action == "truth":
+            rows = list(pool.map(truth_warnings, clips))
+            warned = [r["clip"] for r in rows if r["warnings"] or r["returncode"]]
+            summary = {"clips": rows, "warned_or_failed": warned}
+            (RESULTS / "truth.json").write_text(json.dumps(summary, indent=2) + "\n")
+            print(json.dumps({"warned_or_failed": warned}))
+            return
         if args.action == "run":
             list(pool.map(lambda c: run_clip(c, args.variant, args.run_args.split()), clips))
             return

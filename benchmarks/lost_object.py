@@ -404,7 +404,8 @@ def parsed_options(pairs: list[str]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("part", choices=("propagate", "features", "checks", "followed", "sheets"))
+    parts = ("propagate", "features", "checks", "followed", "corrections", "sheets")
+    parser.add_argument("part", choices=parts)
     parser.add_argument("--clips", default="")
     parser.add_argument("--variant", default="now")
     parser.add_argument("-O", dest="options", action="append", default=[])

@@ -271,3 +271,40 @@ def write_loop_clip(
         cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
         cv2.imwrite(str(mask_dir / f"{t:05d}.png"), mask * 255)
     return frame_dir, mask_dir
+
+
+def write_rolling_ball_clip(folder: Path, frames: int = 24, size: int = 160) -> tuple[Path, Path]:
+    """Write a clip of a small, fast, spinning object that is briefly hidden (what loses masks
+    and fools point tracks on a user's clip): a textured ball rolling across textured grass, its
+    surface sliding round under its outline, passing behind a tree trunk, as
+    ``folder/frames/*.png``, and the exact masks of what is seen of it as
+    ``folder/masks/*.png``; returns both folders."""
+    import cv2
+
+    frame_dir, mask_dir = folder / "frames", folder / "masks"
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    mask_dir.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(11)
+    grass = cv2.GaussianBlur(rng.uniform(0, 1, (size, size)).astype(np.float32), (0, 0), 1.2)
+    background = (grass[..., None] * np.array([60, 140, 50]) + np.array([20, 50, 20])).astype(
+        np.uint8
+    )
+    radius = size // 10
+    surface = cv2.GaussianBlur(rng.uniform(0, 1, (2 * radius, 8 * radius)), (0, 0), 1.0)
+    yy, xx = np.mgrid[:size, :size]
+    trunk = (xx >= int(0.55 * size)) & (xx < int(0.55 * size) + radius)
+    bark = (90 + 40 * np.sin(yy / 3.0))[..., None] * np.array([0.8, 0.55, 0.35])
+    speed = 0.6 * size / max(1, frames - 1)  # across most of the frame
+    for t in range(frames):
+        cx, cy = 0.2 * size + speed * t, 0.6 * size
+        ball = (xx - cx) ** 2 + (yy - cy) ** 2 <= radius**2
+        spin = round(2 * speed * t) % surface.shape[1]  # the surface slides round it
+        rows = np.clip((yy - cy + radius).astype(int), 0, 2 * radius - 1)
+        columns = ((xx - cx + radius).astype(int) - spin) % surface.shape[1]
+        shade = 255 * (0.25 + 0.75 * surface[rows, columns])
+        image = np.where(ball[..., None], shade[..., None], background)
+        image = np.where(trunk[..., None], bark, image).astype(np.uint8)
+        seen = ball & ~trunk
+        cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(mask_dir / f"{t:05d}.png"), seen.astype(np.uint8) * 255)
+    return frame_dir, mask_dir

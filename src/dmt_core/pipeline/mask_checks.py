@@ -266,11 +266,63 @@ def lost_problems(
     under :data:`SUPPORTED` of the points followed from the user's frames
     (:func:`followed_support`): the object moved on and the mask stayed, or slid onto
     something else. Never the ``trusted`` frames themselves, nor empty masks (``"empty"``)."""
-    frames = np.arange(first_frame, first_frame + len(masks))
     support = followed_support(video, masks, first_frame, trusted)
-    empty = ~masks.reshape(len(masks), -1).any(axis=1)  # said as empty
-    lost = frames[(support < SUPPORTED) & ~empty & ~np.isin(frames, trusted)]  # NaN: False
+    lost = _lost_frames(support, masks, first_frame, trusted)
     return [MaskProblem("lost", tuple(int(f) for f in lost))] if len(lost) else []
+
+
+def _lost_frames(
+    support: np.ndarray, masks: np.ndarray, first_frame: int, trusted: tuple[int, ...]
+) -> np.ndarray:
+    frames = np.arange(first_frame, first_frame + len(masks))
+    empty = ~masks.reshape(len(masks), -1).any(axis=1)  # said as empty
+    return frames[(support < SUPPORTED) & ~empty & ~np.isin(frames, trusted)]  # NaN: False
+
+
+#: A frame whose mask holds at least this share of the points followed from the user's frame
+#: has not shrunk onto a part: the object's points still seen all lie on it, and those of the
+#: rest were dropped because it is hidden (behind a tree, turned away), so a smaller mask is
+#: right there.
+HIDDEN = 0.9
+
+
+def problems_of(
+    masks: np.ndarray,
+    first_frame: int = 0,
+    video: Video | None = None,
+    trusted: tuple[int, ...] = (),
+) -> list[MaskProblem]:
+    """Every problem of a clip's (T, H, W) masks, video frame ``first_frame`` first: their
+    sizes (:func:`mask_problems`) and, given the ``video``, the points followed from the
+    ``trusted`` frames (:func:`lost_problems`), which also clear a shrink where the object is
+    partly hidden (:data:`HIDDEN`)."""
+    problems = mask_problems(masks, first_frame, trusted)
+    if video is None:
+        return problems
+    support = followed_support(video, masks, first_frame, trusted)
+    shrunk = {f for p in problems if p.kind == "shrink" for f in p.frames}
+    hidden = set(hidden_frames(support, shrunk, first_frame))
+    kept = []
+    for problem in problems:
+        frames = tuple(f for f in problem.frames if problem.kind != "shrink" or f not in hidden)
+        if frames:
+            kept.append(MaskProblem(problem.kind, frames))
+    lost = _lost_frames(support, masks, first_frame, trusted)
+    return kept + ([MaskProblem("lost", tuple(int(f) for f in lost))] if len(lost) else [])
+
+
+def hidden_frames(support: np.ndarray, shrunk: set[int], first_frame: int) -> list[int]:
+    """The video frames (``first_frame`` first) whose smaller masks the followed points
+    explain as the object partly hidden: ``support`` (T,) at least :data:`HIDDEN`, and the
+    shrunk frames (``shrunk``) right after such a frame where the points are too few to judge
+    (the object went on out of sight, and nothing since says otherwise)."""
+    hidden, hiding = [], False
+    for t, share in enumerate(support):
+        frame = first_frame + t
+        hiding = share >= HIDDEN or (hiding and np.isnan(share) and frame in shrunk)
+        if hiding:
+            hidden.append(frame)
+    return hidden
 
 
 def warn_about(
@@ -279,17 +331,13 @@ def warn_about(
     video: Video | None = None,
     trusted: tuple[int, ...] = (),
 ) -> list[MaskProblem]:
-    """Say each problem of ``masks`` as a warning note (see :mod:`dmt_core.notes`): their sizes
-    (:func:`mask_problems`) and, given the ``video`` they are of, whether the points followed
-    from the user's frames stay on them (:func:`lost_problems`); ``trusted``: the video frames
-    whose masks the user gave (:meth:`~dmt_core.plugin.interfaces.Masker.trusted_frames`).
-    Masks of the whole frame (``--masker none``) have nothing to check: they are what they
-    say."""
+    """Say each problem of ``masks`` (:func:`problems_of`) as a warning note (see
+    :mod:`dmt_core.notes`); ``trusted``: the video frames whose masks the user gave
+    (:meth:`~dmt_core.plugin.interfaces.Masker.trusted_frames`). Masks of the whole frame
+    (``--masker none``) have nothing to check: they are what they say."""
     if masks.all():
         return []
-    problems = mask_problems(masks, first_frame, trusted)
-    if video is not None:
-        problems += lost_problems(video, masks, first_frame, trusted)
+    problems = problems_of(masks, first_frame, video, trusted)
     for problem in problems:
         LOG.warning("%s", problem.message())
     return problems

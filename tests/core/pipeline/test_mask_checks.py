@@ -248,3 +248,24 @@ def test_the_frames_to_correct_first_are_the_middles_of_the_longest_flagged_runs
     assert frames_to_correct([shrunk, lost], 0, 50, (0,)) == (35, 4)
     assert frames_to_correct([], 0, 50, (0,)) == (49, 24)  # farthest from what the user gave
     assert frames_to_correct([], 100, 3, (100, 101, 102)) == ()  # every frame given
+
+
+def test_a_small_fast_spinning_ball_hidden_behind_a_tree_is_not_flagged(tmp_path: Path) -> None:
+    """Its true masks shrink behind the trunk and its surface slides under its outline: the
+    points followed from frame 0 stay on what is seen of it and are dropped where it is
+    hidden, so neither the shrink nor the spin is a warning; masks left where it started are."""
+    frames, truth = samples.write_rolling_ball_clip(tmp_path / "ball")
+    result = CliRunner().invoke(
+        cli, ["mask", str(frames), "--masks", str(truth), "-o", str(tmp_path / "m")]
+    )
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
+    video = Video.open(frames, fps=24)
+    masks = np.stack(
+        [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127 for p in sorted(truth.iterdir())]
+    )
+    assert mask_problems(masks) != []  # by size alone, the hidden frames look shrunk
+    stale = np.repeat(masks[:1], len(masks), axis=0)
+    from dmt_core.pipeline.mask_checks import problems_of
+
+    (lost,) = problems_of(stale, 0, video)
+    assert lost.kind == "lost" and lost.frames[0] <= 5 and len(lost.frames) >= 8

@@ -19,7 +19,7 @@ from dmt_core import get_plugin
 from dmt_core.data.atomic import atomic_path
 from dmt_core.data.video import Video, mask_file_names
 from dmt_core.errors import InputError
-from dmt_core.pipeline.mask_checks import frames_to_correct, lost_problems, mask_problems
+from dmt_core.pipeline.mask_checks import frames_to_correct, problems_of
 from dmt_core.pipeline.selection import Choices
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.studio.workspace import Clip
@@ -180,9 +180,7 @@ def summary(
     """Each frame's share of the picture, the frames the checks flag (their sizes; given the
     ``video``, the points followed from the ``keyframes`` too), with why, and the frames to
     correct first."""
-    found = mask_problems(masks, 0, keyframes)
-    if video is not None:
-        found += lost_problems(video, masks, 0, keyframes)
+    found = problems_of(masks, 0, video, keyframes)
     problems = [{"frames": list(p.frames), "what": p.message(PAGE_REMEDY)} for p in found]
     proposed = frames_to_correct(found, 0, len(masks), keyframes) if found else ()
     coverage = masks.reshape(len(masks), -1).mean(axis=1)
