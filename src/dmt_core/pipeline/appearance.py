@@ -58,20 +58,6 @@ class ColourModel:
         object rather than its surroundings (positive: the object)."""
         return self.table[quantised(image)]
 
-    def standout(self, image: np.ndarray, mask: np.ndarray) -> float:
-        """How much ``mask``'s inside looks more like the object than a ring around it on
-        ``image``: :meth:`standout_of` of its objectness."""
-        return self.standout_of(self.objectness(image), mask)
-
-    @staticmethod
-    def standout_of(objectness: np.ndarray, mask: np.ndarray) -> float:
-        """Mean ``objectness`` (H, W) inside ``mask`` (H, W) bool minus its mean on the ring
-        of :data:`RING` x the mask's size around it; 0 for an empty mask."""
-        if not mask.any():
-            return 0.0
-        ring = ring_around(mask)
-        return float(objectness[mask].mean() - (objectness[ring].mean() if ring.any() else 0.0))
-
 
 def ring_around(mask: np.ndarray) -> np.ndarray:
     """(H, W) bool: the pixels outside ``mask`` within :data:`RING` x its size of it."""

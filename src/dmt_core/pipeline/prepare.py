@@ -25,7 +25,7 @@ from dmt_core.pipeline.follow import (
     object_boxes,
 )
 from dmt_core.pipeline.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
-from dmt_core.pipeline.settings import BLIND_SHARE, LOST_SHARE
+from dmt_core.pipeline.settings import BLIND_SHARE
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
@@ -233,19 +233,15 @@ def checked_masks(
 
 
 def refuse_blind(problems: list[MaskProblem], first: int, frames: int, accept: bool) -> None:
-    """Stop a run whose masks lost the object in over :data:`LOST_SHARE` of its ``frames``
-    frames (video frames ``first`` on), or whose checks flag over :data:`BLIND_SHARE` of them
-    with a size problem among them, unless ``accept`` (``--accept-masks``): one line saying
-    which frames, and what to do; the sketch would draw something else there.
+    """Stop a run whose mask checks flag over :data:`BLIND_SHARE` of its ``frames`` frames
+    (video frames ``first`` on), unless ``accept`` (``--accept-masks``): one line saying which
+    frames, and what to do; the sketch would draw something else there.
 
     Raises:
         InputError: so many frames flagged, not accepted.
     """
     flagged = sorted({f for problem in problems for f in problem.frames})
-    lost = {f for problem in problems if problem.kind == "lost" for f in problem.frames}
-    sized = any(problem.kind != "lost" for problem in problems)
-    blind = sized and len(flagged) > BLIND_SHARE * frames
-    if accept or not (blind or len(lost) > LOST_SHARE * frames):
+    if accept or len(flagged) <= BLIND_SHARE * frames:
         return
     kinds = ", ".join(sorted({problem.kind for problem in problems if problem.frames}))
     raise InputError(

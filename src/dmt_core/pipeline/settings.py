@@ -97,13 +97,12 @@ RESUMABLE = frozenset(
 
 
 #: A run stops before optimising where the mask checks flag over this share of its frames: the
-#: masks are then mostly not the object's, and the sketch would draw something else.
-BLIND_SHARE = 0.5
-#: A run stops where the masks lost the object (the points followed from the user's frame leave
-#: them) in over this share of its frames: on the DAVIS dev clips, box + 3 clicks, the runs it
-#: stops are those whose sketch draws the background for a third of the clip or more, and the
-#: one it lets go (rollerblade, 5 of 35 frames) reads (docs/pipeline.md).
-LOST_SHARE = 0.25
+#: sketch would draw something else for a quarter of the clip or more. On the fifteen DAVIS dev
+#: clips, box + 3 clicks: it stops car-shadow, dog-agility, horsejump-high and mallard-fly,
+#: whose masks lost the object for the last third (J < 0.5 on 14-36 of their frames), lets
+#: rollerblade go with a warning (5 of 35 frames) and flags no frame of any clip's true masks
+#: (benchmarks/end_to_end.py; docs/pipeline.md).
+BLIND_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -262,7 +261,9 @@ class RunConfig:
         0, "torch CPU threads of the run (0: one per core; 1 beside other busy jobs)", minimum=0
     )
     accept_masks: bool = option(
-        False, "sketch even where the mask checks flag most frames (else the run stops first)"
+        False,
+        "sketch even where the mask checks flag over a quarter of the frames (else the run "
+        "stops first)",
     )
 
     def __post_init__(self) -> None:

@@ -40,6 +40,7 @@ import numpy as np
 from dmt_core.data.frames import WHOLE, FrameRange
 from dmt_core.data.video import Video
 from dmt_core.pipeline.appearance import ColourModel
+from dmt_core.pipeline.mask_checks import SUPPORT_TRACKS, followed_points, near_mask
 from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
@@ -65,17 +66,10 @@ class PropagateOptions:
         minimum=0.0,
         maximum=2.0,
     )
-    speed: float = option(
+    anchor: float = option(
         0.0,
-        "how far a frame's mask may also move, a multiple of how far it moved the frame "
-        "before (0: by its size alone)",
-        minimum=0.0,
-        maximum=4.0,
-    )
-    redetect: float = option(
-        0.0,
-        "where the mask's inside stands out from its ring by under this share of the "
-        "keyframe's, search the whole frame for the object's colours (0: never)",
+        "where a frame's moved mask holds under this share of the points followed from the "
+        "keyframe, the keyframe's mask is moved to those points instead (0: never)",
         minimum=0.0,
         maximum=1.0,
     )
@@ -150,18 +144,14 @@ class PropagatingMasker(BaseMasker):
         step = 1 if end > start else -1
         previous = video.frame(start)
         colours = ColourModel.learn(previous, mask) if mask.any() else None
-        standout = colours.standout(previous, mask) if colours is not None else 0.0
-        moved = 0.0
-        for index in range(start + step, end, step):
+        points = None
+        if self.options.anchor > 0 and mask.any():
+            points = KeyPoints(mask, *followed_points(video, mask, start, end))
+        for row, index in enumerate(range(start + step, end, step), start=1):
             current = video.frame(index)
-            before = centre(mask)
-            mask = self.step(mask, previous, current, colours, moved, standout)
-            after = centre(mask)
-            moved = (
-                float(np.hypot(*(after - before)))
-                if before is not None and after is not None
-                else 0.0
-            )
+            mask = self.step(mask, previous, current, colours)
+            if points is not None:
+                mask = points.held(mask, row, self.options.anchor, current, self)
             previous = current
             stage.advance()
             yield index, mask
@@ -172,29 +162,55 @@ class PropagatingMasker(BaseMasker):
         previous: np.ndarray,
         current: np.ndarray,
         colours: ColourModel | None = None,
-        moved: float = 0.0,
-        standout: float = 0.0,
     ) -> np.ndarray:
         """The mask of ``current`` from the mask of ``previous`` (both (H, W, 3) uint8 RGB),
         moved towards the object's ``colours`` (its chain's keyframe's) where given."""
         prior = moved_mask(mask, previous, current)
         if prior.sum() < 16:
             return prior
-        o = self.options
-        reach = round(max(o.reach * np.sqrt(prior.sum()), o.speed * moved))
+        reach = round(self.options.reach * np.sqrt(prior.sum()))
         if colours is not None and reach > 0:
-            objectness = colours.objectness(current)
-            if o.redetect > 0 and colours.standout_of(objectness, prior) < o.redetect * standout:
-                reach = max(prior.shape)
-            prior = relocated(prior, objectness, reach)
+            prior = relocated(prior, colours.objectness(current), reach)
+        return self.refined(prior, current)
+
+    def refined(self, prior: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """``prior`` (H, W) bool refined on ``current`` (H, W, 3) by GrabCut, large parts kept."""
         band = max(2, round(self.options.band * np.sqrt(prior.sum())))
         return large_parts(grabcut(current, prior, band, self.options.iterations))
 
 
-def centre(mask: np.ndarray) -> np.ndarray | None:
-    """(2,) the mean (x, y) of ``mask``'s pixels; None where it is empty."""
-    ys, xs = np.nonzero(mask)
-    return np.array([xs.mean(), ys.mean()]) if len(xs) else None
+@dataclass(frozen=True)
+class KeyPoints:
+    """A chain's keyframe mask (H, W) and the points followed from it (positions (F, N, 2),
+    visible (F, N); row 0 the keyframe): :func:`dmt_core.pipeline.mask_checks.followed_points`."""
+
+    mask: np.ndarray
+    positions: np.ndarray
+    visible: np.ndarray
+
+    def held(
+        self, mask: np.ndarray, row: int, share: float, current: np.ndarray, masker
+    ) -> np.ndarray:
+        """``mask`` of the chain's ``row``-th frame; where it holds under ``share`` of the
+        points still followed there, the keyframe's mask moved by the similarity of those
+        points from the keyframe to this frame, refined by ``masker``."""
+        import cv2
+
+        alive = self.visible[row]
+        if alive.sum() < SUPPORT_TRACKS or not mask.any():
+            return mask
+        now = self.positions[row, alive]
+        pixels = np.rint(now).astype(int)
+        if near_mask(mask)[pixels[:, 1], pixels[:, 0]].mean() >= share:
+            return mask
+        matrix, _ = cv2.estimateAffinePartial2D(
+            self.positions[0, alive], now, method=cv2.RANSAC, ransacReprojThreshold=3
+        )
+        if matrix is None:
+            return mask
+        height, width = mask.shape
+        prior = cv2.warpAffine(self.mask.astype(np.float32), matrix, (width, height)) > 0.5
+        return masker.refined(prior, current) if prior.sum() >= 16 else mask
 
 
 #: Two propagations of a frame disagree on where the object is when less than this share of

@@ -224,9 +224,8 @@ def test_keyframe_maskers_trust_the_users_frames(tmp_path: Path) -> None:
     assert get_plugin("masker", "files", folder=str(truth)).trusted_frames(video) == ()
 
 
-def test_a_run_stops_where_the_masks_lost_the_object_in_over_a_quarter_of_its_frames() -> None:
-    """Lost frames stop a run from over LOST_SHARE of them; size problems from over BLIND_SHARE;
-    --accept-masks goes on."""
+def test_a_run_stops_where_the_checks_flag_over_a_quarter_of_its_frames() -> None:
+    """Over BLIND_SHARE of the frames flagged, by any check, stop a run; --accept-masks goes on."""
     from dmt_core.errors import InputError
     from dmt_core.pipeline.prepare import refuse_blind
 
@@ -234,9 +233,8 @@ def test_a_run_stops_where_the_masks_lost_the_object_in_over_a_quarter_of_its_fr
     with pytest.raises(InputError, match=r"look wrong in 3 of 10 frames \(lost: frames 7-9\)"):
         refuse_blind([MaskProblem("lost", (7, 8, 9))], 0, 10, accept=False)
     refuse_blind([MaskProblem("lost", (7, 8, 9))], 0, 10, accept=True)
-    refuse_blind([MaskProblem("empty", (1, 2, 3))], 0, 10, accept=False)  # under half
-    with pytest.raises(InputError, match="look wrong in 6 of 10 frames"):
-        refuse_blind([MaskProblem("grow", (1, 2, 3, 4, 5, 6))], 0, 10, accept=False)
+    with pytest.raises(InputError, match=r"3 of 10 frames \(empty, lost: frames 1, 8-9\)"):
+        refuse_blind([MaskProblem("empty", (1,)), MaskProblem("lost", (8, 9))], 0, 10, False)
 
 
 def test_the_frames_to_correct_first_are_the_middles_of_the_longest_flagged_runs() -> None:
