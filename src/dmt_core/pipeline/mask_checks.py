@@ -12,6 +12,7 @@ notes name the frames and what to do.
 
 from __future__ import annotations
 
+import itertools
 import logging
 from dataclasses import dataclass
 
@@ -343,6 +344,10 @@ def warn_about(
     return problems
 
 
+#: Flagged frames this many frames apart or closer are one stretch to correct.
+CORRECTION_GAP = 2
+
+
 def frames_to_correct(
     problems: list[MaskProblem],
     first_frame: int,
@@ -351,24 +356,28 @@ def frames_to_correct(
     count: int = 2,
 ) -> tuple[int, ...]:
     """Up to ``count`` video frames of a range (``frames`` from ``first_frame``) whose masks a
-    user should correct first, most useful first: the middle frame of each run of frames the
-    checks flag (``problems``), the longest run first (a correction there becomes a keyframe,
-    and propagation from it mends the run on both sides); then, where the checks flag fewer
-    runs, the frame farthest from the ``trusted`` frames (the first frame where none are
-    given) and those already proposed (where a propagation has come farthest from what the
-    user gave)."""
-    trusted = trusted or (first_frame,)
-    flagged = sorted({f for problem in problems for f in problem.frames})
-    runs = [tuple(map(int, run.split("-"))) for run in frame_runs(flagged).split(", ") if run]
-    runs.sort(key=lambda run: (-(run[-1] - run[0]), run[0]))
-    chosen = [(run[0] + run[-1]) // 2 for run in runs[:count]]
-    every = np.arange(first_frame, first_frame + frames)
-    while len(chosen) < min(count, frames - len(set(trusted))):
-        known = np.array([*trusted, *chosen], int)
-        distance = np.abs(every[:, None] - known[None, :]).min(axis=1)
-        if distance.max() == 0:
+    user should correct first, most useful first: the middle frame of each stretch of frames
+    the checks flag (``problems``; flagged frames :data:`CORRECTION_GAP` apart or closer are one
+    stretch), the longest first, since a correction becomes a keyframe and propagation from it
+    mends the stretch on both sides; then, where the checks flag fewer stretches, the middle of
+    the longest stretch between the ``trusted`` frames, those already proposed and the range's
+    ends (where propagation has come farthest from what the user gave)."""
+    stretches: list[list[int]] = []
+    for frame in sorted({f for problem in problems for f in problem.frames}):
+        if stretches and frame - stretches[-1][1] <= CORRECTION_GAP:
+            stretches[-1][1] = frame
+        else:
+            stretches.append([frame, frame])
+    stretches.sort(key=lambda s: (s[0] - s[1], s[0]))
+    chosen = [(a + b) // 2 for a, b in stretches[:count]]
+    last = first_frame + frames - 1
+    while len(chosen) < count:
+        known = sorted({first_frame, last, *trusted, *chosen})
+        a, b = max(itertools.pairwise(known), key=lambda gap: gap[1] - gap[0], default=(0, 0))
+        middle = (a + b) // 2
+        if middle in (a, b) or middle in chosen:
             break
-        chosen.append(int(every[np.argmax(distance)]))
+        chosen.append(middle)
     return tuple(chosen)
 
 

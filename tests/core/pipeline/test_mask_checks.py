@@ -237,14 +237,16 @@ def test_a_run_stops_where_the_checks_flag_over_a_quarter_of_its_frames() -> Non
         refuse_blind([MaskProblem("empty", (1,)), MaskProblem("lost", (8, 9))], 0, 10, False)
 
 
-def test_the_frames_to_correct_first_are_the_middles_of_the_longest_flagged_runs() -> None:
+def test_the_frames_to_correct_first_are_the_middles_of_the_longest_flagged_stretches() -> None:
     from dmt_core.pipeline.mask_checks import frames_to_correct
 
     lost = MaskProblem("lost", tuple(range(21, 50)))
     assert frames_to_correct([lost], 0, 50, (0,), count=1) == (35,)
     shrunk = MaskProblem("shrink", (3, 4, 5))
     assert frames_to_correct([shrunk, lost], 0, 50, (0,)) == (35, 4)
-    assert frames_to_correct([], 0, 50, (0,)) == (49, 24)  # farthest from what the user gave
+    gappy = MaskProblem("lost", (23, 24, 25, 27, 28, 30, 31, 39))  # 23-31 is one stretch
+    assert frames_to_correct([gappy], 0, 40, (0,)) == (27, 39)
+    assert frames_to_correct([], 0, 50, (0,)) == (24, 36)  # halving what no one gave
     assert frames_to_correct([], 100, 3, (100, 101, 102)) == ()  # every frame given
 
 
@@ -252,6 +254,8 @@ def test_a_small_fast_spinning_ball_hidden_behind_a_tree_is_not_flagged(tmp_path
     """Its true masks shrink behind the trunk and its surface slides under its outline: the
     points followed from frame 0 stay on what is seen of it and are dropped where it is
     hidden, so neither the shrink nor the spin is a warning; masks left where it started are."""
+    from dmt_core.pipeline.mask_checks import problems_of
+
     frames, truth = samples.write_rolling_ball_clip(tmp_path / "ball")
     result = CliRunner().invoke(
         cli, ["mask", str(frames), "--masks", str(truth), "-o", str(tmp_path / "m")]
@@ -263,7 +267,5 @@ def test_a_small_fast_spinning_ball_hidden_behind_a_tree_is_not_flagged(tmp_path
     )
     assert mask_problems(masks) != []  # by size alone, the hidden frames look shrunk
     stale = np.repeat(masks[:1], len(masks), axis=0)
-    from dmt_core.pipeline.mask_checks import problems_of
-
     (lost,) = problems_of(stale, 0, video)
     assert lost.kind == "lost" and lost.frames[0] <= 5 and len(lost.frames) >= 8

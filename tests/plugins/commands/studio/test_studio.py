@@ -437,4 +437,4 @@ def test_mask_warnings_in_the_page_say_what_to_do_in_the_page() -> None:
     assert [p["frames"] for p in found["problems"]] == [list(range(10, 15))]
     said = found["problems"][0]["what"]
     assert "correct its mask" in said and "--masks" not in said and "dmt mask" not in said
-    assert found["correct_first"] == [12, 19]  # the middle of 10-14, then the farthest frame
+    assert found["correct_first"] == [12, 6]  # the middle of 10-14, then of 0-12
