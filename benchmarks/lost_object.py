@@ -339,13 +339,13 @@ def corrections(clip: str, variant: str) -> dict:
     """J over the clip after one and two corrections (the true mask of a frame made a keyframe
     beside frame 0's selection, propagated from all), at the frames the checks propose
     (:func:`dmt_core.pipeline.mask_checks.frames_to_correct`) and at evenly spaced frames."""
-    from dmt_core.pipeline.mask_checks import frames_to_correct, lost_problems, mask_problems
+    from dmt_core.pipeline.mask_checks import frames_to_correct, problems_of
     from dmt_plugins.maskers.propagate import PropagatingMasker
 
     video, truth = video_and_truth(clip)
     found, j = load(variant, clip)
     frames = len(found)
-    problems = mask_problems(found, 0, (0,)) + lost_problems(video, found, 0, (0,))
+    problems = problems_of(found, 0, video, (0,))
     proposed = frames_to_correct(problems, 0, frames, (0,), count=2)
     even = {1: (frames // 2,), 2: (frames // 3, 2 * frames // 3)}
     row = {"clip": clip, "J": round(float(j[1:].mean()), 4), "proposed": list(proposed)}

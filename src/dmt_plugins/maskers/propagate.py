@@ -19,6 +19,14 @@ by at most ``reach`` x the object's size, to where the keyframe's colours of the
 out best from their surroundings (:mod:`.appearance`), so that a chain which slid off the
 object finds it again instead of drifting on with the background.
 
+After both, **the object's own points**: corners of the keyframe's mask followed frame by frame
+and never re-seeded (:func:`dmt_core.pipeline.mask_checks.followed_points`, what the mask checks
+judge a lost object by). Where a frame's mask holds under ``anchor`` of those still followed,
+the chain has lost the object: the keyframe's mask moved by the similarity of those points
+from the keyframe, refined, replaces it, if the object's colours stand out more there
+(:class:`KeyPoints`); a chain that stuck to the background behind a fast object is put back on
+it (DAVIS horsejump-high: mean J 0.32 -> 0.58; docs/pipeline.md).
+
 Keyframes keep their own mask. Frames before the first keyframe or after the last come from
 it alone; a frame between two keyframes is propagated from both (forwards from the one before,
 backwards from the one after) and the two masks are blended by their signed distance fields,
@@ -39,7 +47,7 @@ import numpy as np
 
 from dmt_core.data.frames import WHOLE, FrameRange
 from dmt_core.data.video import Video
-from dmt_core.pipeline.appearance import ColourModel
+from dmt_core.pipeline.appearance import ColourModel, ring_around
 from dmt_core.pipeline.mask_checks import SUPPORT_TRACKS, followed_points, near_mask
 from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.plugin.options import option
@@ -67,9 +75,9 @@ class PropagateOptions:
         maximum=2.0,
     )
     anchor: float = option(
-        0.0,
-        "where a frame's moved mask holds under this share of the points followed from the "
-        "keyframe, the keyframe's mask is moved to those points instead (0: never)",
+        0.5,
+        "where a frame's mask holds under this share of the points followed from the "
+        "keyframe, the keyframe's mask moved to them replaces it (0: never)",
         minimum=0.0,
         maximum=1.0,
     )
@@ -151,7 +159,7 @@ class PropagatingMasker(BaseMasker):
             current = video.frame(index)
             mask = self.step(mask, previous, current, colours)
             if points is not None:
-                mask = points.held(mask, row, self.options.anchor, current, self)
+                mask = points.held(mask, row, self.options.anchor, current, self, colours)
             previous = current
             stage.advance()
             yield index, mask
@@ -189,11 +197,20 @@ class KeyPoints:
     visible: np.ndarray
 
     def held(
-        self, mask: np.ndarray, row: int, share: float, current: np.ndarray, masker
+        self,
+        mask: np.ndarray,
+        row: int,
+        share: float,
+        current: np.ndarray,
+        masker: PropagatingMasker,
+        colours: ColourModel | None = None,
     ) -> np.ndarray:
-        """``mask`` of the chain's ``row``-th frame; where it holds under ``share`` of the
-        points still followed there, the keyframe's mask moved by the similarity of those
-        points from the keyframe to this frame, refined by ``masker``."""
+        """``mask`` of the chain's ``row``-th frame (``current``, (H, W, 3) uint8 RGB); where it
+        holds under ``share`` of the points still followed there, the keyframe's mask moved by
+        the similarity of those points from the keyframe to this frame and refined by
+        ``masker``, unless the keyframe's ``colours`` stand out less there than on ``mask``
+        (mean objectness inside minus around: without that referee the moved mask replaced
+        right ones where the points were the background's, DAVIS rollerblade 0.70 -> 0.39)."""
         import cv2
 
         alive = self.visible[row]
@@ -210,7 +227,22 @@ class KeyPoints:
             return mask
         height, width = mask.shape
         prior = cv2.warpAffine(self.mask.astype(np.float32), matrix, (width, height)) > 0.5
-        return masker.refined(prior, current) if prior.sum() >= 16 else mask
+        if prior.sum() < 16:
+            return mask
+        moved = masker.refined(prior, current)
+        if colours is not None:  # the points may be the background's: the colours referee
+            objectness = colours.objectness(current)
+            if standout(objectness, moved) <= standout(objectness, mask):
+                return mask
+        return moved
+
+
+def standout(objectness: np.ndarray, mask: np.ndarray) -> float:
+    """Mean ``objectness`` inside ``mask`` minus on the ring around it; -inf where empty."""
+    if not mask.any():
+        return -np.inf
+    ring = ring_around(mask)
+    return float(objectness[mask].mean() - (objectness[ring].mean() if ring.any() else 0.0))
 
 
 #: Two propagations of a frame disagree on where the object is when less than this share of

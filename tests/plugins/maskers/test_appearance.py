@@ -97,3 +97,25 @@ def test_propagation_finds_an_object_whose_corners_are_the_background(tmp_path: 
     refused = CliRunner().invoke(cli, [*args, "-o", str(tmp_path / "no"), "-q"])
     assert refused.exit_code == 2 and "'reach' must be <= 2.0" in refused.output
     assert not (tmp_path / "no").exists()
+
+
+def test_a_mask_left_behind_is_put_back_where_the_object_s_points_went() -> None:
+    """A chain's mask stuck where the disc was (frame 8's mask is frame 0's) while the points
+    followed from the keyframe went on with it: the keyframe's mask moved by those points
+    replaces it; where the points say so but the colours do not (the disc is still there),
+    the mask stays."""
+    from dmt_plugins.maskers.propagate import KeyPoints
+
+    images, masks = panning_clip()
+    ys, xs = np.nonzero(masks[0] & ~np.roll(masks[0], 3, axis=0))  # points of the disc
+    start = np.column_stack([xs, ys])[::4].astype(np.float32)
+    positions = np.stack([start + np.array([6.0 * t, 0]) for t in range(len(images))])
+    visible = np.ones(positions.shape[:2], bool)
+    points = KeyPoints(masks[0], positions, visible)
+    masker = PropagatingMasker()
+    colours = ColourModel.learn(images[0], masks[0])
+    held = points.held(masks[0], 8, 0.5, images[8], masker, colours)
+    assert region_j(masks[0], masks[8]) == 0.0 and region_j(held, masks[8]) > 0.9
+    assert (points.held(masks[8], 8, 0.5, images[8], masker, colours) == masks[8]).all()
+    still = KeyPoints(masks[0], positions, visible)  # the points moved, the disc did not
+    assert (still.held(masks[0], 8, 0.5, images[0], masker, colours) == masks[0]).all()
