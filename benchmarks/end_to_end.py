@@ -9,6 +9,7 @@ scores against the clip's true masks in video pixels (the shape measures of docs
     python benchmarks/end_to_end.py run --variant now [--clips bear,...] [--jobs 2]
     python benchmarks/end_to_end.py score --variant now  # -> results/end_to_end/now.json
     python benchmarks/end_to_end.py truth  # the checks on the true masks -> results/.../truth.json
+    python benchmarks/end_to_end.py mask_time --clips elephant --before-src ../before/src
 
 Per clip: ``meets`` (spread >= 0.75, outline >= 0.35, outside <= 0.15, crossings per stroke
 <= 1.0), ``stopped`` (the run refused, with its line), ``other_object`` (over half the ink off
@@ -26,6 +27,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 from claims import DATA
 from masks import CLIPS, click_protocol
 
@@ -97,9 +99,40 @@ def truth_warnings(clip: str) -> dict:
     return row
 
 
+def mask_time(clip: str, before_src: str, repeats: int = 2) -> dict:
+    """Wall time of ``dmt mask`` from the clip's box and three clicks, this build against the
+    build whose ``src`` folder is ``before_src`` (a worktree of an earlier commit), run in
+    turn ``repeats`` times each; the ratio of the medians."""
+    import time
+
+    protocol = click_protocol(clip, counts=(3,))
+    points = [arg for click in protocol["clicks"][:3] for arg in ("--point", click)]
+    out = RESULTS / "mask_time"
+    out.mkdir(parents=True, exist_ok=True)
+    frames = DATA / "davis" / clip / "frames"
+    seconds: dict[str, list[float]] = {"before": [], "now": []}
+    for _ in range(repeats):
+        for build, path in (("before", before_src), ("now", "")):
+            env = dict(os.environ, OMP_NUM_THREADS="1")
+            if path:
+                env["PYTHONPATH"] = path
+            start = time.perf_counter()
+            done = subprocess.run(
+                [sys.executable, "-m", "dmt_cli", "mask", frames, "--box", protocol["box"],
+                 *points, "-o", out / build, "--force", "-q"],
+                capture_output=True, text=True, env=env,
+            )  # fmt: skip
+            if done.returncode:
+                raise RuntimeError(f"dmt mask ({build}) failed: {done.stderr[-2000:]}")
+            seconds[build].append(round(time.perf_counter() - start, 2))
+    medians = {k: float(np.median(v)) for k, v in seconds.items()}
+    return {"clip": clip, "seconds": seconds, "ratio": round(medians["now"] / medians["before"], 3)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("run", "score", "truth"))
+    parser.add_argument("action", choices=("run", "score", "truth", "mask_time"))
+    parser.add_argument("--before-src", default="", help="mask_time: an earlier build's src")
     parser.add_argument("--variant", default="now")
     parser.add_argument("--clips", default="")
     parser.add_argument("--jobs", type=int, default=1)
@@ -107,6 +140,11 @@ def main() -> None:
     args = parser.parse_args()
     clips = tuple(args.clips.split(",")) if args.clips else CLIPS
     with ThreadPoolExecutor(args.jobs) as pool:
+        if args.action == "mask_time":
+            row = mask_time(clips[0], args.before_src)
+            (RESULTS / "mask_time.json").write_text(json.dumps(row, indent=2) + "\n")
+            print(json.dumps(row))
+            return
         if args.action == "truth":
             rows = list(pool.map(truth_warnings, clips))
             warned = [r["clip"] for r in rows if r["warnings"] or r["returncode"]]

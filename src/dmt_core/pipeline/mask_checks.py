@@ -220,8 +220,12 @@ def followed_points(
         if not visible[row - 1].any():
             break
         following = cv2.cvtColor(video.frame(index), cv2.COLOR_RGB2GRAY)
-        ahead, found, _ = cv2.calcOpticalFlowPyrLK(grey, following, points, None, **LK_WINDOW)
-        back, returned, _ = cv2.calcOpticalFlowPyrLK(following, grey, ahead, None, **LK_WINDOW)
+        ahead, found, _ = cv2.calcOpticalFlowPyrLK(
+            grey, following, points, None, winSize=LK_WINDOW, maxLevel=LK_LEVELS
+        )
+        back, returned, _ = cv2.calcOpticalFlowPyrLK(
+            following, grey, ahead, None, winSize=LK_WINDOW, maxLevel=LK_LEVELS
+        )
         miss = np.linalg.norm((back - points)[:, 0], axis=1)
         inside = ((ahead[:, 0] >= 0) & (ahead[:, 0] < (width, height))).all(axis=1)
         kept = found[:, 0].astype(bool) & returned[:, 0].astype(bool) & (miss < ROUND_TRIP)
@@ -231,8 +235,9 @@ def followed_points(
     return positions, visible
 
 
-#: Lucas-Kanade's window and pyramid for :func:`followed_points` (as the propagation's).
-LK_WINDOW = {"winSize": (21, 21), "maxLevel": 4}
+#: Lucas-Kanade's window (px) and pyramid levels for :func:`followed_points` (as the
+#: propagation's).
+LK_WINDOW, LK_LEVELS = (21, 21), 4
 
 
 def followed_support(
