@@ -41,6 +41,7 @@ def optimise_per_frame(
     )
     kept = {name: loss for name, loss in problem.losses.items() if name != "consistency"}
     current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"
+    spares = spares_per_frame(problem.spares, frames, config.basis)
     per_frame: list[Any] = []
     history: list[Any] = []
     outcome = Outcome()
@@ -55,6 +56,7 @@ def optimise_per_frame(
             track_positions=empty_tracks,
             track_visible=np.zeros((1, 0), bool),
             losses=kept,
+            spares=None if spares is None else spares[index],
         )
         result = Optimisation(one_frame, single).run(progress)
         outcome.events.extend({**e, "frame": index} for e in result.outcome.events)
@@ -65,6 +67,17 @@ def optimise_per_frame(
         current = result.coefficients
     points = torch.from_numpy(np.stack(per_frame, axis=2).astype(np.float64))  # (S, P, T, 2)
     return OptimisationResult(interpolating_spline(points).float().numpy(), history, outcome)
+
+
+def spares_per_frame(spares: np.ndarray | None, frames: int, basis: str) -> np.ndarray | None:
+    """The spare strokes' trajectories (K, P, n + 1, 2) as each frame's constant ones:
+    (T, K, P, 1, 2), their points at the frame's time (a frame's loop respawns dots from its
+    own frame's spares)."""
+    if spares is None:
+        return None
+    times = torch.linspace(0, 1, frames, dtype=torch.float64)
+    points = evaluate(torch.from_numpy(spares).double(), times, basis)  # (K, P, T, 2)
+    return points.permute(2, 0, 1, 3)[:, :, :, None, :].numpy().astype(spares.dtype)
 
 
 def interpolating_spline(points: torch.Tensor) -> torch.Tensor:

@@ -476,3 +476,37 @@ def test_a_run_computes_on_its_threads_and_gives_the_callers_back(
             assert torch.get_num_threads() == 3
     finally:
         torch.set_num_threads(before)
+
+
+def test_the_per_frame_ablation_respawns_dots_from_each_frame_s_spares() -> None:
+    """A frame's dot takes the spare trajectory's points at that frame's time (the spares are
+    DMT trajectories, of another size than a frame's constant ones); the frames after start
+    from it, so it is a dot no more."""
+    import torch
+
+    from dmt_core.motion.trajectory import evaluate
+    from dmt_core.pipeline.optimise import RESPAWNED
+    from dmt_core.pipeline.per_frame import optimise_per_frame
+    from dmt_core.pipeline.settings import RunConfig
+    from tests.support.problems import geometric_problem
+
+    frames = np.full((4, 32, 32, 3), 255, np.uint8)
+    frames[:, 8:24, 8:24] = 0
+    coefficients = np.zeros((2, 4, 3, 2))  # 2 strokes, 4 control points, degree 2
+    coefficients[1, :, :, 0] = np.array([4.0, 12, 20, 28])[:, None]
+    coefficients[1, :, :, 1] = 4.0  # a line along the top
+    coefficients[0] = 16.0  # stroke 0: a dot
+    spare = np.zeros((1, 4, 3, 2))
+    spare[0, :, :, 0] = np.array([6.0, 12, 18, 26])[:, None]
+    spare[0, :, :, 1] = np.array([26.0, 23, 20])  # a line along the bottom, rising
+    problem = geometric_problem(frames, coefficients, 1.0, spares=spare)
+    config = RunConfig(
+        iterations=3, size=32, learning_rate=1e-6, basis="bernstein", seed=0, rate_decay=1.0
+    )
+    result = optimise_per_frame(problem, config)
+    respawned = [e for e in result.outcome.events if e["event"] == RESPAWNED]
+    assert [(e["frame"], e["strokes"]) for e in respawned] == [(0, [0])]
+    times = torch.linspace(0, 1, 4, dtype=torch.float64)
+    drawn = evaluate(torch.from_numpy(result.coefficients).double(), times, "bspline")
+    wanted = evaluate(torch.from_numpy(spare).double(), times[:1], "bernstein")  # frame 0's
+    np.testing.assert_allclose(drawn[0].numpy(), wanted[0].expand(-1, 4, -1).numpy(), atol=1e-2)
