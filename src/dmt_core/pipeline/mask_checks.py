@@ -227,7 +227,8 @@ def followed_points(
             following, grey, ahead, None, winSize=LK_WINDOW, maxLevel=LK_LEVELS
         )
         miss = np.linalg.norm((back - points)[:, 0], axis=1)
-        inside = ((ahead[:, 0] >= 0) & (ahead[:, 0] < (width, height))).all(axis=1)
+        pixel = np.rint(ahead[:, 0])  # the pixel a point is judged on must be in the frame
+        inside = ((pixel >= 0) & (pixel <= (width - 1, height - 1))).all(axis=1)
         kept = found[:, 0].astype(bool) & returned[:, 0].astype(bool) & (miss < ROUND_TRIP)
         visible[row] = visible[row - 1] & kept & inside
         positions[row] = np.where(visible[row][:, None], ahead[:, 0], np.nan)

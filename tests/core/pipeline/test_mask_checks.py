@@ -269,3 +269,25 @@ def test_a_small_fast_spinning_ball_hidden_behind_a_tree_is_not_flagged(tmp_path
     stale = np.repeat(masks[:1], len(masks), axis=0)
     (lost,) = problems_of(stale, 0, video)
     assert lost.kind == "lost" and lost.frames[0] <= 5 and len(lost.frames) >= 8
+
+
+def test_points_leaving_the_frame_are_dropped_on_its_last_pixel(tmp_path: Path) -> None:
+    """A textured square slides out of the frame to the right: every point still followed
+    lies on a pixel of the frame (rounded), and the points go as the square does."""
+    from dmt_core.pipeline.mask_checks import followed_points
+
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur(rng.integers(0, 255, (24, 24, 3), dtype=np.uint8), (3, 3), 0)
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for t in range(8):
+        image = np.full((64, 96, 3), 200, np.uint8)
+        x = 60 + 5 * t
+        image[20:44, x : min(96, x + 24)] = texture[:, : max(0, min(24, 96 - x))]
+        cv2.imwrite(str(folder / f"{t:05d}.png"), image)
+    mask = np.zeros((64, 96), bool)
+    mask[20:44, 60:84] = True
+    positions, visible = followed_points(Video.open(folder, fps=8), mask, 0, 8)
+    pixels = np.rint(positions[visible])
+    assert ((pixels >= 0) & (pixels <= (95, 63))).all()
+    assert visible[0].sum() > 8 and visible[-1].sum() < visible[0].sum() / 2
