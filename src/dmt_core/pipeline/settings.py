@@ -99,7 +99,7 @@ RESUMABLE = frozenset(
 #: A run stops before optimising where the mask checks flag over this share of its frames: the
 #: sketch would draw something else for a quarter of the clip or more. On the fifteen DAVIS dev
 #: clips, box + 3 clicks: it stops car-shadow, dog-agility, horsejump-high and mallard-fly,
-#: whose masks lost the object for the last third (J < 0.5 on 14-36 of their frames), lets
+#: whose masks lose the object in their later frames (15-24 of 25-70 frames flagged), lets
 #: rollerblade go with a warning (5 of 35 frames) and flags no frame of any clip's true masks
 #: (benchmarks/end_to_end.py; docs/pipeline.md).
 BLIND_SHARE = 0.25
