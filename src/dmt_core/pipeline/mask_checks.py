@@ -45,9 +45,10 @@ SUPPORT_RIM = 0.02
 SUPPORT_TRACKS = 8
 #: Corners seeded on the user's frame's mask (Shi-Tomasi, at least 5 px apart).
 FOLLOWED_CORNERS = 400
-#: Under this many corners (a small or plain object), a grid of about as many points over the
-#: mask is followed as well.
+#: Under this many corners (a small or plain object), a grid over the mask is followed as well.
 FEW_CORNERS = 64
+#: About how many points that grid has.
+GRID_POINTS = 64
 #: A point is dropped once tracking it a frame on and back again misses it by more than this
 #: (px): points that slip (fast motion, blur, a hidden part) are dropped, not followed onto the
 #: background, so the points left are the object's.
@@ -184,14 +185,33 @@ def near_mask(mask: np.ndarray) -> np.ndarray:
     return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
+def object_points(grey: np.ndarray, mask: np.ndarray, few: int) -> np.ndarray:
+    """(N, 1, 2) float32 points to follow the object of ``mask`` (H, W) on ``grey`` (H, W)
+    by: up to :data:`FOLLOWED_CORNERS` of its corners (Shi-Tomasi, 5 px apart), topped up with
+    a grid of about :data:`GRID_POINTS` over the mask where there are fewer than ``few`` (a
+    small or plain object)."""
+    import cv2
+
+    corners = cv2.goodFeaturesToTrack(
+        grey, FOLLOWED_CORNERS, 0.01, 5, mask=mask.astype(np.uint8) * 255
+    )
+    points = np.zeros((0, 1, 2), np.float32) if corners is None else corners
+    if len(points) >= few:
+        return points
+    ys, xs = np.nonzero(mask)
+    every = max(1, int(np.sqrt(len(xs) / GRID_POINTS)))
+    grid = np.column_stack([xs, ys])[(xs % every == 0) & (ys % every == 0)]
+    return np.concatenate([points, grid.reshape(-1, 1, 2).astype(np.float32)])
+
+
 def followed_points(
     video: Video, mask: np.ndarray, start: int, end: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Corners of video frame ``start``'s ``mask`` (H, W) (:data:`FEW_CORNERS`) followed frame
-    by frame towards ``end`` (exclusive, either side) with pyramidal Lucas-Kanade, each dropped
-    once it fails
-    the :data:`ROUND_TRIP` check or leaves the frame; never re-seeded, so that a mask which
-    slides onto the background gets no points of its own there.
+    """Points of video frame ``start``'s ``mask`` (H, W) (:func:`object_points`, topped up
+    under :data:`FEW_CORNERS`) followed frame by frame towards ``end`` (exclusive, either side)
+    with pyramidal Lucas-Kanade, each dropped once it fails the :data:`ROUND_TRIP` check or
+    leaves the frame; never re-seeded, so that a mask which slides onto the background gets no
+    points of its own there.
 
     Returns:
         positions: (F, N, 2) float32 video pixels (x, y), F = ``abs(end - start)``, row 0
@@ -203,15 +223,7 @@ def followed_points(
     step = 1 if end > start else -1
     frames = abs(end - start)
     grey = cv2.cvtColor(video.frame(start), cv2.COLOR_RGB2GRAY)
-    corners = cv2.goodFeaturesToTrack(
-        grey, FOLLOWED_CORNERS, 0.01, 5, mask=mask.astype(np.uint8) * 255
-    )
-    points = np.zeros((0, 1, 2), np.float32) if corners is None else corners
-    if len(points) < FEW_CORNERS:  # a small or plain object: a grid over it as well
-        ys, xs = np.nonzero(mask)
-        every = max(1, int(np.sqrt(len(xs) / FEW_CORNERS)))
-        grid = np.column_stack([xs, ys])[(xs % every == 0) & (ys % every == 0)]
-        points = np.concatenate([points, grid.reshape(-1, 1, 2).astype(np.float32)])
+    points = object_points(grey, mask, FEW_CORNERS)
     positions = np.full((frames, len(points), 2), np.nan, np.float32)
     visible = np.zeros((frames, len(points)), bool)
     positions[0], visible[0] = points[:, 0], True
@@ -236,8 +248,8 @@ def followed_points(
     return positions, visible
 
 
-#: Lucas-Kanade's window (px) and pyramid levels for :func:`followed_points` (as the
-#: propagation's).
+#: Lucas-Kanade's window (px) and pyramid levels for :func:`followed_points` and the
+#: ``propagate`` masker's motion step.
 LK_WINDOW, LK_LEVELS = (21, 21), 4
 
 
@@ -274,16 +286,18 @@ def lost_problems(
     (:func:`followed_support`): the object moved on and the mask stayed, or slid onto
     something else. Never the ``trusted`` frames themselves, nor empty masks (``"empty"``)."""
     support = followed_support(video, masks, first_frame, trusted)
-    lost = _lost_frames(support, masks, first_frame, trusted)
-    return [MaskProblem("lost", tuple(int(f) for f in lost))] if len(lost) else []
+    return _lost(support, masks, first_frame, trusted)
 
 
-def _lost_frames(
+def _lost(
     support: np.ndarray, masks: np.ndarray, first_frame: int, trusted: tuple[int, ...]
-) -> np.ndarray:
+) -> list[MaskProblem]:
+    """The ``lost`` problem of the frames whose followed ``support`` (T,) is under
+    :data:`SUPPORTED`, but for empty masks and ``trusted`` frames; none where there are none."""
     frames = np.arange(first_frame, first_frame + len(masks))
     empty = ~masks.reshape(len(masks), -1).any(axis=1)  # said as empty
-    return frames[(support < SUPPORTED) & ~empty & ~np.isin(frames, trusted)]  # NaN: False
+    lost = frames[(support < SUPPORTED) & ~empty & ~np.isin(frames, trusted)]  # NaN: False
+    return [MaskProblem("lost", tuple(int(f) for f in lost))] if len(lost) else []
 
 
 #: A frame whose mask holds at least this share of the points followed from the user's frame
@@ -314,8 +328,7 @@ def problems_of(
         frames = tuple(f for f in problem.frames if problem.kind != "shrink" or f not in hidden)
         if frames:
             kept.append(MaskProblem(problem.kind, frames))
-    lost = _lost_frames(support, masks, first_frame, trusted)
-    return kept + ([MaskProblem("lost", tuple(int(f) for f in lost))] if len(lost) else [])
+    return kept + _lost(support, masks, first_frame, trusted)
 
 
 def hidden_frames(support: np.ndarray, shrunk: set[int], first_frame: int) -> list[int]:

@@ -47,12 +47,18 @@ import numpy as np
 
 from dmt_core.data.frames import WHOLE, FrameRange
 from dmt_core.data.video import Video
-from dmt_core.pipeline.appearance import ColourModel, ring_around
-from dmt_core.pipeline.mask_checks import SUPPORT_TRACKS, followed_points, near_mask
+from dmt_core.pipeline.mask_checks import (
+    LK_LEVELS,
+    LK_WINDOW,
+    SUPPORT_TRACKS,
+    followed_points,
+    near_mask,
+    object_points,
+)
 from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_plugins.maskers.appearance import relocated
+from dmt_plugins.maskers.appearance import ColourModel, relocated, standout
 from dmt_plugins.maskers.common import large_parts
 from dmt_plugins.maskers.keyframes import check_keyframe_source, keyframe_frames, read_keyframes
 
@@ -237,14 +243,6 @@ class KeyPoints:
         return moved
 
 
-def standout(objectness: np.ndarray, mask: np.ndarray) -> float:
-    """Mean ``objectness`` inside ``mask`` minus on the ring around it; -inf where empty."""
-    if not mask.any():
-        return -np.inf
-    ring = ring_around(mask)
-    return float(objectness[mask].mean() - (objectness[ring].mean() if ring.any() else 0.0))
-
-
 #: Two propagations of a frame disagree on where the object is when less than this share of
 #: the smaller lies in the other: :func:`blend` takes the nearer keyframe's instead.
 BLEND_OVERLAP = 0.5
@@ -283,11 +281,11 @@ def moved_mask(mask: np.ndarray, previous: np.ndarray, current: np.ndarray) -> n
 
     grey0 = cv2.cvtColor(previous, cv2.COLOR_RGB2GRAY)
     grey1 = cv2.cvtColor(current, cv2.COLOR_RGB2GRAY)
-    corners = object_points(grey0, mask)
+    corners = object_points(grey0, mask, few=8)
     if len(corners) < 8:
         return mask
     moved, found, _ = cv2.calcOpticalFlowPyrLK(
-        grey0, grey1, corners, None, winSize=(21, 21), maxLevel=4
+        grey0, grey1, corners, None, winSize=LK_WINDOW, maxLevel=LK_LEVELS
     )
     found = found.ravel().astype(bool)
     if found.sum() < 8:
@@ -300,21 +298,6 @@ def moved_mask(mask: np.ndarray, previous: np.ndarray, current: np.ndarray) -> n
     height, width = mask.shape
     warped = cv2.warpAffine(mask.astype(np.float32), matrix, (width, height))
     return warped > 0.5
-
-
-def object_points(grey: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(N, 1, 2) float32 points to follow the object by: its corners (Shi-Tomasi), topped up
-    with a grid over the mask where a small object has fewer than 8 corners."""
-    import cv2
-
-    corners = cv2.goodFeaturesToTrack(grey, 400, 0.01, 5, mask=mask.astype(np.uint8) * 255)
-    points = np.zeros((0, 1, 2), np.float32) if corners is None else corners
-    if len(points) >= 8:
-        return points
-    ys, xs = np.nonzero(mask)
-    step = max(1, int(np.sqrt(len(xs) / 64)))  # about 64 grid points
-    grid = np.column_stack([xs, ys])[(xs % step == 0) & (ys % step == 0)]
-    return np.concatenate([points, grid.reshape(-1, 1, 2).astype(np.float32)])
 
 
 def grabcut(image: np.ndarray, prior: np.ndarray, band: int, iterations: int) -> np.ndarray:

@@ -11,9 +11,8 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import Video
-from dmt_core.pipeline.appearance import ColourModel
 from dmt_core.testing.maskers import region_j
-from dmt_plugins.maskers.appearance import MARGIN, relocated
+from dmt_plugins.maskers.appearance import MARGIN, ColourModel, relocated
 from dmt_plugins.maskers.propagate import PropagatingMasker
 
 RED = (230, 40, 40)
