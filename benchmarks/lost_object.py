@@ -91,8 +91,8 @@ def frame_features(video, masks: np.ndarray, reference: int = 0) -> dict:
     ``dmt run`` seeds on them; ``reference`` is the trusted frame."""
     import cv2
 
-    from dmt_core.pipeline.appearance import RING, ColourModel
     from dmt_core.pipeline.mask_checks import track_support
+    from dmt_plugins.maskers.appearance import RING, ColourModel
 
     frames = len(masks)
     areas = masks.reshape(frames, -1).sum(1).astype(float)
@@ -257,6 +257,12 @@ def checks(clips, variant: str) -> dict:
             }
         )
         print(json.dumps(rows[-1]), flush=True)
+    return held_out_summary(rows)
+
+
+def held_out_summary(rows: list[dict]) -> dict:
+    """The held-out clips' ``rows`` (hit, flagged, lost, false_on_truth each) and their recall
+    and precision of flagging the frames of J < LOST_J over all of them."""
     hit = sum(r["hit"] for r in rows)
     return {
         "held_out": rows,
@@ -326,13 +332,7 @@ def followed_checks(clips, variant: str) -> dict:
             }
         )
         print(json.dumps(rows[-1]), flush=True)
-    hit = sum(r["hit"] for r in rows)
-    return {
-        "held_out": rows,
-        "recall": round(hit / max(1, sum(r["lost"] for r in rows)), 3),
-        "precision": round(hit / max(1, sum(r["flagged"] for r in rows)), 3),
-        "clips_with_false_alarms": [r["clip"] for r in rows if r["false_on_truth"]],
-    }
+    return held_out_summary(rows)
 
 
 def corrections(clip: str, variant: str) -> dict:
