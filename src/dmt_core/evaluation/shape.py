@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from dmt_core.motion.bezier import dot_strokes
-from dmt_core.pipeline.drawing import object_size
+from dmt_core.pipeline.drawing import distance_outside, object_size
 from dmt_core.shape_checks import check_shape
 
 #: Ink within this share of the object's size of a place counts as drawing it (outline
@@ -132,9 +132,7 @@ def outline_coverage(points: np.ndarray, mask: np.ndarray, near: float) -> float
 def _distance_outside(mask: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Distance from points ``at`` (..., 2) to the mask, pixels (0 inside); points beyond the
     frame count as far as the frame's diagonal."""
-    import cv2
-
-    to_mask = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5)
+    to_mask = distance_outside(mask)
     height, width = mask.shape
     x, y = np.round(at[..., 0]).astype(int), np.round(at[..., 1]).astype(int)
     inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)

@@ -28,6 +28,16 @@ OUTLINE_BAND = 0.03
 THICKNESS = 2.0
 
 
+def distance_outside(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool mask -> (H, W) float32: each pixel's distance to the mask, pixels (0 on
+    it; an empty mask gives 0 everywhere, nowhere to be drawn towards)."""
+    import cv2
+
+    if not mask.any():
+        return np.zeros(mask.shape, np.float32)
+    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5)
+
+
 def object_size(mask: np.ndarray) -> float:
     """The longer side of the (H, W) mask's box, pixels (1 for an empty mask)."""
     ys, xs = np.nonzero(mask)

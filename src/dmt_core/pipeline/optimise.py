@@ -25,6 +25,7 @@ from dmt_core.motion.trajectory import control_points
 from dmt_core.pipeline.adam import Adam, AdamState
 from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
 from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
+from dmt_core.pipeline.drawing import distance_outside
 from dmt_core.pipeline.settings import (
     CHECKPOINT_EVERY,
     COARSE_SHARE,
@@ -115,6 +116,8 @@ class Problem:
             strokes that collapse into dots (:data:`RESPAWN_AT`); None: none.
         coarse_encoder: ``encoder`` at the early steps' smaller input
             (``RunConfig.coarse_size``), used until :data:`REFINED`; None: full size throughout.
+        masks: (T, C, C) bool the object's canvas masks, which the losses see as each frame's
+            ``outside_distance``; None: the losses see none.
     """
 
     coefficients: np.ndarray
@@ -129,6 +132,7 @@ class Problem:
     targets: np.ndarray | None = None
     spares: np.ndarray | None = None
     coarse_encoder: Encoder | None = None
+    masks: np.ndarray | None = None
 
 
 #: Shares of the iterations after which strokes that shrank into dots
@@ -344,6 +348,7 @@ class Optimisation:
             points_at=self.points_at,
             track_positions=self.positions,
             track_visible=self.visible,
+            outside_distance=self._outside_distance(chunk),
         )
         total: Any = 0.0
         for name, loss in problem.losses.items():
@@ -356,6 +361,14 @@ class Optimisation:
             total.backward()
         split["backward_s"] += time.perf_counter() - clock
         record["total"] += float(total.detach())
+
+    def _outside_distance(self, chunk: np.ndarray) -> torch.Tensor | None:
+        """(B, C, C) the chunk's distances outside its masks, computed on the host (a few
+        hundred microseconds a frame) rather than kept, so memory stays the clip's masks."""
+        if self.problem.masks is None:
+            return None
+        found = np.stack([distance_outside(mask) for mask in self.problem.masks[chunk]])
+        return torch.from_numpy(found).to(self.device)
 
     def _targets(
         self,

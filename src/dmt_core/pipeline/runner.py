@@ -227,6 +227,7 @@ def initial_problem(
         targets=shape_drawings(canvas) if uses_drawings(plugins, config) else None,
         spares=spares,
         coarse_encoder=coarse_encoder(plugins.encoder, config),
+        masks=canvas.masks,
     )
     return problem, degree
 

@@ -75,6 +75,9 @@ class LossContext:
         track_positions: (F, N, 2) the clip's tracked points on the canvas, pixels (0 where
             not visible).
         track_visible: (F, N) bool, where ``track_positions`` hold.
+        outside_distance: (B, H, W) each sketch pixel's distance to the object's mask in that
+            frame, pixels (0 on the mask; :func:`dmt_core.pipeline.drawing.distance_outside`);
+            None where the run has no masks.
         extras: anything else a pipeline passes on to third-party losses.
     """
 
@@ -89,6 +92,7 @@ class LossContext:
     points_at: Callable[[torch.Tensor], torch.Tensor] | None = None
     track_positions: torch.Tensor | None = None
     track_visible: torch.Tensor | None = None
+    outside_distance: torch.Tensor | None = None
     extras: dict[str, Any] = field(default_factory=dict)
 
 

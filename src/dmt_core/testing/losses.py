@@ -5,9 +5,11 @@ from __future__ import annotations
 import itertools
 from typing import Any
 
+import numpy as np
 import pytest
 
 from dmt_core.data import samples
+from dmt_core.pipeline.drawing import distance_outside
 from dmt_core.plugin.interfaces import Encoding, LossContext
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.tensors import assert_follows_the_device, assert_same_twice
@@ -46,7 +48,8 @@ class LossContract(PluginContract):
         """A context of 2 of 5 frames (64 x 64 px) whose every part is off by ``mismatch`` in
         [0, 1]: the sketch is ``(1 - m) frame + m other`` (the other picture: the frame upside
         down), the encodings are the kit's (:func:`_kit_encoding`), and the strokes move by
-        ``1 + 2 m`` px a frame while the tracks (a 16 px grid) move by 1. Its float tensors
+        ``1 + 2 m`` px a frame while the tracks (a 16 px grid) and the object's mask (a box
+        around the strokes at frame 0, 2 px clear of them) move by 1. Its float tensors
         are ``dtype`` (default float32), every tensor on ``device`` (default the CPU)."""
         context = self._graded_context(mismatch)
         return context if dtype is None and device is None else _on(context, dtype, device)
@@ -71,6 +74,10 @@ class LossContract(PluginContract):
         coefficients = torch.stack([start, start + travel], dim=2)  # (S, 4, 2 coefficients, 2)
         times = torch.linspace(0, 1, frames)
         points = control_points(coefficients, times[rows]).requires_grad_(True)
+        masks = np.zeros((len(rows), 64, 64), bool)
+        for row, frame in enumerate(rows):
+            masks[row, 8:55, 8 + frame : 43 + frame] = True
+        distance = np.stack([distance_outside(mask) for mask in masks])
         return LossContext(
             sketch=sketch,
             target=target,
@@ -83,6 +90,7 @@ class LossContract(PluginContract):
             points_at=lambda t: control_points(coefficients, t),
             track_positions=tracks,
             track_visible=torch.ones(tracks.shape[:2], dtype=torch.bool),
+            outside_distance=torch.from_numpy(distance),
         )
 
     def make_context(self) -> LossContext:

@@ -23,3 +23,8 @@ def dmt_register_losses(register: Register) -> None:
         name="consistency",
         summary="stroke points move with the sparse tracks over time (paper L_cons)",
     )
+    register(
+        "dmt_plugins.losses.terms:OutsideLoss",
+        name="outside",
+        summary="stroke points outside the frame's object mask, by their distance",
+    )

@@ -1,4 +1,4 @@
-"""The paper's three loss terms (section 4.3)."""
+"""The paper's three loss terms (section 4.3) and the mask's own (issue 53)."""
 
 from __future__ import annotations
 
@@ -126,3 +126,46 @@ class ConsistencyLoss(BaseLoss):
 def _bezier(control: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     """Points at parameters u (U,) along each stroke's first cubic: (S, 4+, 2) -> (S, U, 2)."""
     return torch.einsum("uk,skc->suc", cubic_weights(u), control[:, :4])
+
+
+@dataclass(frozen=True)
+class OutsideOptions:
+    samples: int = option(16, "points sampled along each cubic of a stroke", minimum=2)
+
+
+class OutsideLoss(BaseLoss):
+    """Ink beyond the object's mask, by how far: the mean over points sampled along every
+    stroke of their distance outside their frame's mask, in canvas widths (0 on the mask).
+    Its gradient points each such point straight back to the mask, so where a stroke follows
+    a track off the object (or its trajectory cannot bend as fast as the object), the mask
+    wins.
+
+    Needs the context's ``control_points`` and ``outside_distance`` (see
+    :class:`LossContext`); points beyond the canvas count as far as its edge.
+    """
+
+    name: ClassVar[str] = "outside"
+    summary: ClassVar[str] = "stroke points outside the frame's object mask, by their distance"
+    Options: ClassVar[type] = OutsideOptions
+
+    def __call__(self, context: LossContext) -> torch.Tensor:
+        distance, control = context.outside_distance, context.control_points
+        if distance is None or control is None:
+            raise DmtError("the outside loss needs the context's outside_distance (masks)")
+        batch, height, width = distance.shape
+        u = torch.linspace(0, 1, self.options.samples, dtype=control.dtype, device=control.device)
+        weights = cubic_weights(u)  # (U, 4)
+        cubics = [control[:, :, i : i + 4] for i in range(0, control.shape[2] - 1, 3)]
+        points = torch.cat([torch.einsum("uk,bskc->bsuc", weights, c) for c in cubics], 2)
+        # grid_sample's align_corners=True puts -1 and 1 on the first and last pixel centres,
+        # the canvas's integer coordinates.
+        scale = torch.tensor([width - 1, height - 1], dtype=points.dtype, device=points.device)
+        grid = (points / scale * 2 - 1).reshape(batch, 1, -1, 2)
+        sampled = torch.nn.functional.grid_sample(
+            distance[:, None].to(points.dtype),
+            grid,
+            mode="bilinear",
+            padding_mode="border",
+            align_corners=True,
+        )
+        return sampled.mean() / max(height, width)
