@@ -266,36 +266,67 @@ def _follow_nearest(tracks: Tracks, controls: np.ndarray) -> tuple[np.ndarray, n
 FILLED_WEIGHT = 0.05
 
 
-def filled_paths(tracks: Tracks, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The chosen tracks with their lost stretches filled (linearly between tracked frames,
-    held before the first and after the last) and per-sample weights: 1 where tracked,
-    ``FILLED_WEIGHT`` where filled. Without the fill, a high-degree fit swings far outside the
-    canvas over the stretches where a track is lost (seen: -4e4 px on DAVIS dog)."""
+def object_frames(masks: np.ndarray) -> np.ndarray:
+    """(T, H, W) bool masks -> (T, 3) each frame's object box as centre x, y and size (the
+    longer side), pixels; frames with an empty mask take the nearest non-empty frame's."""
+    from dmt_core.pipeline.drawing import object_size
+
+    boxes = np.full((len(masks), 3), np.nan)
+    for frame, mask in enumerate(masks):
+        if mask.any():
+            ys, xs = np.nonzero(mask)
+            centre = ((xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2)
+            boxes[frame] = (*centre, object_size(mask))
+    known = np.flatnonzero(np.isfinite(boxes[:, 0]))
+    if len(known) == 0:
+        return np.tile([0.0, 0.0, 1.0], (len(masks), 1))
+    nearest = known[np.abs(np.arange(len(masks))[:, None] - known).argmin(1)]
+    return boxes[nearest]
+
+
+def filled_paths(
+    tracks: Tracks, chosen: np.ndarray, boxes: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The chosen tracks with their lost stretches filled and per-sample weights: 1 where
+    tracked, ``FILLED_WEIGHT`` where filled. The fill is linear between tracked frames and
+    held before the first and after the last, in the object's box (``boxes``, (T, 3) from
+    :func:`object_frames`; None: in canvas pixels), so that a point whose track was lost on a
+    moving object moves on with the object rather than staying where it was lost. Without a
+    fill, a high-degree fit swings far outside the canvas over the stretches where a track is
+    lost (seen: -4e4 px on DAVIS dog)."""
     frames = np.arange(tracks.num_frames)
+    if boxes is None:
+        boxes = np.tile([0.0, 0.0, 1.0], (tracks.num_frames, 1))
+    centres, sizes = boxes[:, None, :2], boxes[:, None, 2:]
+    relative = (tracks.positions[:, chosen] - centres) / sizes  # (T, C, 2)
     path = np.empty((tracks.num_frames, len(chosen), 2))
     for column, track in enumerate(chosen):
         seen = tracks.visible[:, track]
         for axis in range(2):
-            path[:, column, axis] = np.interp(
-                frames, frames[seen], tracks.positions[seen, track, axis]
-            )
+            path[:, column, axis] = np.interp(frames, frames[seen], relative[seen, column, axis])
     trust = np.where(tracks.visible[:, chosen], 1.0, FILLED_WEIGHT)
-    return path, trust
+    return centres + path * sizes, trust
 
 
 def initial_coefficients(
-    tracks: Tracks, chosen: np.ndarray, offsets: np.ndarray, degree: int, basis: str
+    tracks: Tracks,
+    chosen: np.ndarray,
+    offsets: np.ndarray,
+    degree: int,
+    basis: str,
+    boxes: np.ndarray | None = None,
 ) -> np.ndarray:
     """Trajectory coefficients (S, P, n + 1, 2): each control point follows its track
-    (``chosen``: one per stroke (S,), or one per control point (S, P); lost stretches filled,
-    see :func:`filled_paths`) plus its offset (S, P, 2), by the default fitter."""
+    (``chosen``: one per stroke (S,), or one per control point (S, P); lost stretches filled
+    in the object's ``boxes``, see :func:`filled_paths`) plus its offset (S, P, 2), by the
+    default fitter."""
     import torch
 
     from dmt_core.motion.trajectory import fit
 
     t = torch.linspace(0, 1, tracks.num_frames, dtype=torch.float64)
     per_point = np.broadcast_to(chosen.reshape(len(chosen), -1), offsets.shape[:2])
-    path, trust = filled_paths(tracks, per_point.ravel())  # (T, S x P, 2), (T, S x P)
+    path, trust = filled_paths(tracks, per_point.ravel(), boxes)  # (T, S x P, 2), (T, S x P)
     frames = tracks.num_frames
     samples = path.reshape(frames, *offsets.shape).transpose(1, 2, 0, 3) + offsets[:, :, None]
     weights = trust.reshape(frames, *offsets.shape[:2]).transpose(1, 2, 0).copy()

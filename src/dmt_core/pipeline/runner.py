@@ -32,6 +32,7 @@ from dmt_core.pipeline.initialise import (
     initial_coefficients,
     initial_strokes,
     motion_heatmap,
+    object_frames,
     shape_strokes,
     stroke_widths,
 )
@@ -207,10 +208,11 @@ def initial_problem(
         placed = initial_strokes(canvas.tracks, density, config.strokes, rng)
     chosen, offsets = placed
     degree = config.degree or default_degree(len(canvas.frames))
-    coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis)
+    boxes = object_frames(canvas.masks)
+    coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis, boxes)
     spares = None
     if between is not None:
-        spares = initial_coefficients(canvas.tracks, *between, degree, config.basis)
+        spares = initial_coefficients(canvas.tracks, *between, degree, config.basis, boxes)
     widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
     if canvas.loop:  # the closing frame is the first: no width jump at the seam
         widths[-1] = widths[0]
