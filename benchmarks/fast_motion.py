@@ -3,6 +3,12 @@
 
     python benchmarks/fast_motion.py causes --variant base53 --init init53 [--clips a,b]
         # -> benchmarks/results/fast_motion/causes-VARIANT.json and the markdown table
+    python benchmarks/fast_motion.py choose --variants base53,box,boxout
+        # leave-one-out: each clip scored under the variant best on the other fourteen
+
+``choose`` reads ``shape.py score``'s results; a clip meets the issue's target where it meets
+``shape.meets`` and draws at most ``MAX_CROSSINGS`` crossings per stroke; the best variant
+on the other clips meets it on the most of them, ties going to the lower mean crossings.
 
 Everything is measured on the optimisation canvas against the run's own canvas masks
 (``masks.npz``), over every frame; "outside" is ink more than ``NEAR`` of the object's size
@@ -37,6 +43,8 @@ from shape import clip_source
 
 RESULTS = Path("benchmarks/results/fast_motion")
 FAILING = ("dog-agility", "mallard-fly", "parkour", "rollerblade", "swing")
+#: The issue's crossings per stroke at most (dmt eval's ``crossings``).
+MAX_CROSSINGS = 1.0
 #: A track farther than this share of the object's size gives a stroke point nothing to follow.
 FAR = 0.1
 
@@ -189,6 +197,36 @@ def causes(name: str, variant: str, init_variant: str | None) -> dict:
     return row
 
 
+def meets_all(row: dict) -> bool:
+    """The issue's per-clip target: the shape target and few crossings."""
+    from shape import meets
+
+    return meets(row) and row["crossings"] <= MAX_CROSSINGS
+
+
+def choose(variants: list[str]) -> dict:
+    """Leave-one-out over the clips: per clip the variant best on the others, and its row."""
+    scored = {
+        v: {r["clip"]: r for r in json.loads((SHAPE_RESULTS / f"{v}.json").read_text())["rows"]}
+        for v in variants
+    }
+    clips = sorted(set.intersection(*(set(rows) for rows in scored.values())))
+
+    def merit(variant: str, held_out: str) -> tuple[int, float]:
+        others = [scored[variant][c] for c in clips if c != held_out]
+        return sum(map(meets_all, others)), -float(np.mean([r["crossings"] for r in others]))
+
+    picked = {clip: max(variants, key=lambda v: merit(v, clip)) for clip in clips}
+    rows = [{**scored[picked[clip]][clip], "variant": picked[clip]} for clip in clips]
+    return {
+        "picked": picked,
+        "meets": sum(map(meets_all, rows)),
+        "meets_shape": sum(r["meets"] for r in rows),
+        "per_variant": {v: sum(meets_all(scored[v][c]) for c in clips) for v in variants},
+        "rows": rows,
+    }
+
+
 def table(rows: list[dict]) -> str:
     keys = ("outside", "init", "left", "long", "far", "covered", "stiff", "stiff_bspline")
     head = "| clip | " + " | ".join(keys) + " | fast | speed | side | basis |"
@@ -204,13 +242,19 @@ def table(rows: list[dict]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("causes",))
+    parser.add_argument("action", choices=("causes", "choose"))
     parser.add_argument("--variant", default="base53")
+    parser.add_argument("--variants", default="base53,box")
     parser.add_argument("--init", default=None, help="the variant run at --iterations 0")
     parser.add_argument("--clips", default=",".join(FAILING))
     args = parser.parse_args()
-    rows = [causes(name, args.variant, args.init) for name in args.clips.split(",")]
     RESULTS.mkdir(parents=True, exist_ok=True)
+    if args.action == "choose":
+        found = choose(args.variants.split(","))
+        (RESULTS / "choose.json").write_text(json.dumps(found, indent=1) + "\n")
+        print(json.dumps({k: found[k] for k in ("picked", "meets", "meets_shape", "per_variant")}))
+        return
+    rows = [causes(name, args.variant, args.init) for name in args.clips.split(",")]
     saved = RESULTS / f"causes-{args.variant}.json"
     saved.write_text(json.dumps(rows, indent=1) + "\n")
     print(table(rows))

@@ -53,12 +53,6 @@ class ConsistencyOptions:
     points: int = option(8, "points sampled along each stroke (N_p)", minimum=1)
     times: int = option(4, "other frames t sampled per frame i", minimum=1)
     seed: int = option(0, "seed of the frame sampling")
-    reach: float = option(
-        0.0,
-        "trust a track by its distance d from the point: weight exp(-(d / (reach x canvas "
-        "side))^2); 0: every nearest track fully",
-        minimum=0.0,
-    )
 
 
 class ConsistencyLoss(BaseLoss):
@@ -111,12 +105,7 @@ class ConsistencyLoss(BaseLoss):
             # Differences, not the matrix-product expansion, whose rounding (and so the
             # nearest track at a near tie) depends on the batch's shape and the CPU.
             exact = "donot_use_mm_for_euclid_dist"
-            distances = torch.cdist(flat.detach(), anchors, compute_mode=exact)
-            nearest = distances.argmin(dim=1)
-            trust = None
-            if self.options.reach > 0:
-                gaps = distances.gather(1, nearest[:, None])[:, 0]
-                trust = torch.exp(-((gaps / (self.options.reach * scale)) ** 2))
+            nearest = torch.cdist(flat.detach(), anchors, compute_mode=exact).argmin(dim=1)
             track_ids = torch.nonzero(here).squeeze(-1)[nearest]  # (S * U,)
             others = torch.randint(0, frames, (self.options.times,), generator=generator).to(
                 positions.device
@@ -129,8 +118,6 @@ class ConsistencyLoss(BaseLoss):
                 moved = flat - positions[frame, track_ids] + positions[other, track_ids]
                 own = _bezier(later[k], u).reshape(-1, 2)
                 error = ((moved - own) / scale).square().sum(-1)
-                if trust is not None:
-                    error = error * trust
                 total = total + error[seen].sum()
                 count += int(seen.sum())
         return total / max(1, count)

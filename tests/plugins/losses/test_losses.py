@@ -63,15 +63,3 @@ def test_outside_says_what_it_needs() -> None:
     context = LossContext(sketch=torch.zeros(1, 3, 8, 8), target=torch.zeros(1, 3, 8, 8))
     with pytest.raises(DmtError, match="outside_distance"):
         OutsideLoss()(context)
-
-
-def test_consistency_trusts_a_far_track_less_with_reach() -> None:
-    """The graded context's strokes lie a few pixels from their nearest tracks: with ``reach``
-    a fifth of the canvas they count nearly fully, with a two-hundredth hardly."""
-    from dmt_plugins.losses.terms import ConsistencyOptions
-
-    context = TestConsistency().make_graded_context(1.0)
-    full = float(ConsistencyLoss()(context).detach())
-    near = float(ConsistencyLoss(ConsistencyOptions(reach=0.2))(context).detach())
-    tiny = float(ConsistencyLoss(ConsistencyOptions(reach=0.005))(context).detach())
-    assert full > 0 and 0.8 * full < near <= full and tiny < 0.2 * full
