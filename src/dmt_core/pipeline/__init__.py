@@ -21,6 +21,7 @@ from dmt_core.plugin.lazy import lazy_exports
 _EXPORTS = {
     "RunConfig": "dmt_core.pipeline.settings",
     "PAPER_WEIGHTS": "dmt_core.pipeline.settings",
+    "DEFAULT_WEIGHTS": "dmt_core.pipeline.settings",
     "Plugins": "dmt_core.pipeline.run_plugins",
     "DEFAULT_PLUGINS": "dmt_core.pipeline.run_plugins",
     "DEFAULT_EXPORTERS": "dmt_core.pipeline.run_plugins",

@@ -22,11 +22,12 @@ from dmt_core.motion.canvas_path import CanvasPath, bernstein_values
 
 #: Margin around the object, a share of its box's side on each side (as the fixed crop's).
 CROP_MARGIN = 0.1
-#: Highest degree of the path: a few smooth changes of direction and size over a clip. Chosen
-#: on horsejump-high, parkour and paragliding (not in the benchmark's table): past degree 3 the
-#: object filled at most 0.04 more of the canvas while the path's own acceleration grew 2-10x
-#: (docs/pipeline.md).
-MAX_DEGREE = 3
+#: Highest degree of the path. Of the paths within the limits the smoothest within ``CLOSE``
+#: of the largest object is taken, so a higher cap only changes a clip where a closer path
+#: makes the object clearly larger: at 8 (was 3; issue 53, docs/pipeline.md "Fast motion")
+#: the flying duck of DAVIS mallard-fly fills 0.49 of the canvas instead of 0.26 (degree 8)
+#: and reads as a duck while it swims; four more dev clips take degree 3-5.
+MAX_DEGREE = 8
 #: ``--crop auto`` follows the object when its box side averages under this share of the
 #: side of the box around all its masks (:func:`object_share`), and keeps one square otherwise
 #: (measured: docs/pipeline.md, "A canvas that follows the object").

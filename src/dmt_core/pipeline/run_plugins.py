@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from dmt_core.pipeline.settings import PAPER_WEIGHTS
+from dmt_core.pipeline.settings import DEFAULT_WEIGHTS
 
 if TYPE_CHECKING:
     from dmt_core.plugin.interfaces import Encoder, Exporter, Loss, Masker, Rasterizer, Tracker
@@ -42,7 +42,7 @@ class Plugins:
     @classmethod
     def create(
         cls,
-        weights: Mapping[str, float] = PAPER_WEIGHTS,
+        weights: Mapping[str, float] = DEFAULT_WEIGHTS,
         exporters: tuple[str, ...] = DEFAULT_EXPORTERS,
         registry: Registry | None = None,
         **names: str,

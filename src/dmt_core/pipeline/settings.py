@@ -46,6 +46,11 @@ BasisChoice = Literal["auto", "bernstein", "power", "bspline", "periodic"]
 OWNER, HINT = "RunConfig", "see `dmt run --help`"
 #: The paper's loss weights (semantic 0.1, geometric 1, consistency 2).
 PAPER_WEIGHTS = {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
+#: A run's loss weights: the paper's, and ink outside the frame's mask (the ``outside`` loss),
+#: so that where the tracks and the masks disagree the masks win. 0.05 was chosen among 0,
+#: 0.05, 0.2 and 1 on the fifteen DAVIS dev clips with two seeds (docs/pipeline.md, "Fast
+#: motion"); 0.2 and more pulled strokes in so hard that they crossed more.
+DEFAULT_WEIGHTS = {**PAPER_WEIGHTS, "outside": 0.05}
 
 
 #: Memory for frames' encodings kept between iterations (``cache_targets``), MiB. The kornia
@@ -142,7 +147,8 @@ class RunConfig:
         fps: frame rate override (image folders have none).
         batch_frames: frames per iteration (all when the clip is shorter).
         chunk_frames: frames rendered and backpropagated together (bounds memory).
-        weights: loss name -> weight (the paper: semantic 0.1, geometric 1, consistency 2).
+        weights: loss name -> weight (:data:`DEFAULT_WEIGHTS`: the paper's semantic 0.1,
+            geometric 1, consistency 2, and outside 0.05).
         initialisation: ``"shape"``: strokes laid along the first frame's outline and structure
             lines, spread by arc length weighted by motion
             (:func:`dmt_core.pipeline.initialise.shape_strokes`); ``"density"``: the paper's
@@ -222,7 +228,9 @@ class RunConfig:
     batch_frames: int = option(1, "frames per iteration", minimum=1)
     chunk_frames: int = option(2, "frames rendered and backpropagated together", minimum=1)
     weights: dict[str, float] = option(
-        PAPER_WEIGHTS, "loss weights NAME=W (repeatable; merged over the defaults)", flag="--weight"
+        DEFAULT_WEIGHTS,
+        "loss weights NAME=W (repeatable; merged over the defaults)",
+        flag="--weight",
     )
     initialisation: Literal["shape", "density"] = option(
         "shape",
@@ -334,7 +342,7 @@ class RunConfig:
             OptionError: an unknown field, a value of the wrong type or out of its bounds.
         """
         merged: dict[str, Any] = {}
-        weights = dict(PAPER_WEIGHTS)
+        weights = dict(DEFAULT_WEIGHTS)
         for layer in layers:
             given = convert_options(cls, layer, OWNER, HINT)
             if "weights" in given:
