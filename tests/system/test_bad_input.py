@@ -361,7 +361,8 @@ CASES = [
     ),
     (
         "run-zero-weights",
-        "run {frames} -o {out} --weight semantic=0 --weight geometric=0 --weight consistency=0",
+        "run {frames} -o {out} --weight semantic=0 --weight geometric=0 --weight consistency=0 "
+        "--weight outside=0",
         1,
         "every loss weight is 0",
     ),

@@ -21,6 +21,7 @@ from dmt_cli.main import cli
 from dmt_core import FrameRange, Tracks, Video
 from dmt_core.data import samples
 from dmt_core.pipeline import Plugins, RunConfig, run
+from dmt_core.pipeline.settings import DEFAULT_WEIGHTS
 from dmt_core.testing.inputs import CountingVideo
 
 FAST = ["--iterations", "3", "--strokes", "4", "--size", "48", "-q"]
@@ -185,7 +186,7 @@ def test_a_run_table_and_the_command_line_layer(clip, tmp_path: Path) -> None:
     )
     config = json.loads((out / "run.json").read_text())["config"]
     assert (config["strokes"], config["size"], config["iterations"]) == (2, 48, 2)
-    assert config["weights"] == {"semantic": 0.5, "geometric": 1.0, "consistency": 1.0}
+    assert config["weights"] == {**DEFAULT_WEIGHTS, "semantic": 0.5, "consistency": 1.0}
     bad = tmp_path / "bad.toml"
     bad.write_text("[run]\nstrokes = 0\n")
     result = CliRunner().invoke(

@@ -12,7 +12,7 @@ import pytest
 from dmt_core.errors import OptionError, UnknownPluginError
 from dmt_core.pipeline import Plugins
 from dmt_core.pipeline.selection import Choices, select
-from dmt_core.pipeline.settings import OutputSettings, RunConfig, resolve_device
+from dmt_core.pipeline.settings import DEFAULT_WEIGHTS, OutputSettings, RunConfig, resolve_device
 
 
 def test_select_from_plain_values() -> None:
@@ -29,11 +29,8 @@ def test_select_from_plain_values() -> None:
     assert [e.name for e in chosen.plugins.exporters] == ["dmt", "svg"]
     assert (chosen.config.strokes, chosen.config.seed) == (8, 3)
     assert chosen.output == OutputSettings(placement="video")
-    assert chosen.plugins.masker.name == "auto" and set(chosen.plugins.losses) == {
-        "semantic",
-        "geometric",
-        "consistency",
-    }
+    assert chosen.plugins.masker.name == "auto"
+    assert set(chosen.plugins.losses) == set(DEFAULT_WEIGHTS)
 
 
 def test_select_refuses_what_it_does_not_know() -> None:
