@@ -51,13 +51,9 @@ FAR = 0.1
 
 def outside_maps(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(F, C, C) distance outside each mask, px, and (F,) object sizes, px."""
-    import cv2
+    from dmt_core.pipeline.drawing import distance_outside, object_size
 
-    from dmt_core.pipeline.drawing import object_size
-
-    distance = np.stack(
-        [cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 5) for m in masks]
-    )
+    distance = np.stack([distance_outside(m) for m in masks])
     sizes = np.array([object_size(m) if m.any() else 0.0 for m in masks])
     return distance, sizes
 

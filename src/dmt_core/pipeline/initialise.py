@@ -264,22 +264,20 @@ def _follow_nearest(tracks: Tracks, controls: np.ndarray) -> tuple[np.ndarray, n
 
 #: Weight of a filled-in sample (where the track is lost) against a tracked one in the fit.
 FILLED_WEIGHT = 0.05
+#: The box of :func:`object_frames` that leaves canvas pixels as they are (centre 0, size 1).
+NO_BOX = (0.0, 0.0, 1.0)
 
 
 def object_frames(masks: np.ndarray) -> np.ndarray:
     """(T, H, W) bool masks -> (T, 3) each frame's object box as centre x, y and size (the
     longer side), pixels; frames with an empty mask take the nearest non-empty frame's."""
-    from dmt_core.pipeline.drawing import object_size
+    from dmt_core.pipeline.follow import box_sides, object_boxes
 
-    boxes = np.full((len(masks), 3), np.nan)
-    for frame, mask in enumerate(masks):
-        if mask.any():
-            ys, xs = np.nonzero(mask)
-            centre = ((xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2)
-            boxes[frame] = (*centre, object_size(mask))
-    known = np.flatnonzero(np.isfinite(boxes[:, 0]))
-    if len(known) == 0:
-        return np.tile([0.0, 0.0, 1.0], (len(masks), 1))
+    extents, present = object_boxes(masks)
+    if not present.any():
+        return np.tile(NO_BOX, (len(masks), 1))
+    boxes = np.column_stack([(extents[:, :2] + extents[:, 2:]) / 2, box_sides(extents)])
+    known = np.flatnonzero(present)
     nearest = known[np.abs(np.arange(len(masks))[:, None] - known).argmin(1)]
     return boxes[nearest]
 
@@ -296,7 +294,7 @@ def filled_paths(
     lost (seen: -4e4 px on DAVIS dog)."""
     frames = np.arange(tracks.num_frames)
     if boxes is None:
-        boxes = np.tile([0.0, 0.0, 1.0], (tracks.num_frames, 1))
+        boxes = np.tile(NO_BOX, (tracks.num_frames, 1))
     centres, sizes = boxes[:, None, :2], boxes[:, None, 2:]
     relative = (tracks.positions[:, chosen] - centres) / sizes  # (T, C, 2)
     path = np.empty((tracks.num_frames, len(chosen), 2))
