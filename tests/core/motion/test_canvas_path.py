@@ -91,6 +91,22 @@ def test_the_following_canvas_holds_the_object_in_every_frame(grow: bool) -> Non
     assert within_limits(path, len(masks))
 
 
+def test_an_object_weaving_fast_gets_a_path_that_keeps_it_large() -> None:
+    """A 24 px square weaving up and down one and a half times while it crosses the frame: a
+    path of degree 3 or less must hold it in a square about 3x its side along the whole
+    weave; the cap (``MAX_DEGREE``) lets a higher degree follow it at about its own size,
+    within the step and zoom limits (issue 53's flying duck)."""
+    frames, side = 60, 24
+    masks = np.zeros((frames, 200, 300), bool)
+    for t in range(frames):
+        x = 20 + round(200 * t / (frames - 1))
+        y = 100 + round(20 * np.sin(3 * np.pi * t / (frames - 1)))
+        masks[t, y - side // 2 : y + side // 2, x : x + side] = True
+    path = follow_path(masks)
+    assert path is not None and path.degree > 3 and within_limits(path, frames)
+    assert path.frame_boxes(frames)[:, 2].mean() < 1.5 * side
+
+
 def test_an_object_that_jumps_too_far_between_frames_is_not_followed() -> None:
     assert follow_path(travelling_masks(frames=4)) is None  # 50 px a frame, its side 30
     assert follow_path(np.zeros((3, 20, 20), bool)) is None  # nothing to follow
