@@ -1,16 +1,13 @@
 """A canvas that follows the object (``--crop follow``): per frame a square around that frame's
 object, as one smooth path over the clip.
 
-Each frame's object box gives a centre; the centres are fitted by a Bernstein trajectory with
-the project's smoothing fit (:func:`dmt_core.motion.fitting.fit`), and the
-side is fitted to what each
-frame needs around the fitted centre, then raised by the largest shortfall so the object stays
-inside in every frame. A path that would move more than :data:`MAX_STEP` of its side or zoom by
-more than :data:`MAX_ZOOM_STEP` from one frame to the next is fitted again at a lower degree
-(smoother, slower), down to degree 1; where even that is too fast there is no following path
-(an object that jumps that far between frames is not one a canvas can sensibly follow), and
-the run keeps one square for the clip. Of the paths within the limits the smoothest that makes
-the object about as large as the best (:data:`CLOSE`) is taken.
+The path is, at each degree up to :data:`MAX_DEGREE`, the one with the smallest mean side
+whose square holds every frame's object box with its margin and moves at most
+:data:`MAX_STEP` of its side and zooms at most :data:`MAX_ZOOM_STEP` from one frame to the
+next (:func:`covering_path`, a linear programme). Of those the smoothest that makes the object
+about as large as the best (:data:`CLOSE`) is taken. Where no degree has such a path (an
+object that jumps that far between frames is not one a canvas can sensibly follow) the run
+keeps one square for the clip.
 """
 
 from __future__ import annotations
@@ -100,12 +97,11 @@ def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | Non
     extents, present = object_boxes(masks)
     if present.sum() < 2:
         return None
-    times = np.linspace(0.0, 1.0, len(masks))
     # B-splines carry a path of at most their own degree exactly (canvas_path.carry).
     cap = min(MAX_DEGREE, SPLINE_DEGREE) if fixed_side else MAX_DEGREE
     highest = min(cap, max(1, (int(present.sum()) - 1) // 2))
     paths = [
-        _fitted(extents, present, times, degree, fixed_side) for degree in range(1, highest + 1)
+        covering_path(extents, present, degree, fixed_side) for degree in range(1, highest + 1)
     ]
     usable = [p for p in paths if p is not None and within_limits(p, len(masks))]
     if not usable:
@@ -118,32 +114,133 @@ def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | Non
     )
 
 
-def _fitted(
-    extents: np.ndarray, present: np.ndarray, times: np.ndarray, degree: int, fixed_side: bool
+def covering_path(
+    extents: np.ndarray, present: np.ndarray, degree: int, fixed_side: bool = False
 ) -> CanvasPath | None:
-    """The path of ``degree`` around the boxes, or None where its side is not positive."""
-    import torch
+    """The path of ``degree`` with the smallest mean side whose square holds every frame's
+    object box of :func:`object_boxes` (``extents`` (T, 4), ``present`` (T,)) with its
+    :data:`CROP_MARGIN`, moving and zooming within :data:`MAX_STEP` and :data:`MAX_ZOOM_STEP`
+    (a fast object gets a square large enough for its speed); None without two frames with a
+    box.
 
-    from dmt_core.motion.fitting import fit
+    Every condition is linear in the path's Bernstein coefficients (the box's corner and side
+    at an instant are weighted sums of them), so the path is a linear programme's solution:
+    the best of its degree, not a fit raised until it holds the worst frame. Ties (the corner
+    is free wherever the square is larger than the object) go to the path that accelerates
+    least (:data:`SMOOTHING`).
+    """
+    from scipy.optimize import linprog
 
-    centres = (extents[:, :2] + extents[:, 2:]) / 2
-    weights = torch.from_numpy(present.astype(np.float64))
-    t = torch.from_numpy(times)
-    centre_coefficients = fit(t, torch.from_numpy(centres), degree, weights).numpy()
-    centre = bernstein_values(times, degree) @ centre_coefficients
-    reach = np.maximum(centre - extents[:, :2], extents[:, 2:] - centre).max(axis=1) + 0.5
-    need = 2 * reach * (1 + 2 * CROP_MARGIN)
-    if fixed_side:
-        side_coefficients = np.full(degree + 1, need[present].max())
-    else:
-        samples = torch.from_numpy(np.stack([need, need], axis=1))
-        side_coefficients = fit(t, samples, degree, weights).numpy()[:, 0]
-        side = bernstein_values(times, degree) @ side_coefficients
-        side_coefficients = side_coefficients + max(0.0, float((need - side)[present].max()))
-    if (side_coefficients <= 0).any():
+    if present.sum() < 2:
         return None
-    corner = centre_coefficients - side_coefficients[:, None] / 2 + 0.5  # as square_box's
-    return CanvasPath(np.column_stack([corner, side_coefficients]))
+    problem = _CoveringProblem(extents, present, degree, fixed_side)
+    solution = linprog(
+        problem.cost, A_ub=problem.rows, b_ub=problem.bounds, bounds=problem.variable_bounds
+    )
+    if solution.status != 0:  # not expected: a fixed square always holds every frame
+        return None
+    return CanvasPath(problem.coefficients(solution.x))
+
+
+#: Weight of the covering path's tie-break: its mean absolute acceleration (second difference
+#: per frame of corner and side, pixels) against its mean side (pixels). Small enough that the
+#: side is what is minimised (the dev clips' mean sides move by under 1%), large enough that
+#: where the square may lie anywhere around the object it does not swing between the limits.
+SMOOTHING = 0.5
+#: Samples per frame at which the covering path's step and zoom limits are imposed (as
+#: :func:`within_limits` checks them).
+SUBSTEPS = 8
+#: Directions in which the covering path's step is bounded: the step's length is bounded by a
+#: regular polygon with this many sides inside the circle of radius :data:`MAX_STEP`.
+STEP_DIRECTIONS = 16
+#: The covering path keeps this share of each limit in hand, so that the solver's tolerance
+#: never takes it past :func:`within_limits`.
+LIMIT_SHARE = 0.999
+
+
+class _CoveringProblem:
+    """:func:`covering_path`'s linear programme: minimise ``cost @ x`` subject to ``rows @ x
+    <= bounds``. Variables x: the Bernstein coefficients of x0, y0 and the side (one side
+    with ``fixed_side``), then one per frame, coordinate and second difference of the path
+    bounding its absolute value (the tie-break)."""
+
+    def __init__(
+        self, extents: np.ndarray, present: np.ndarray, degree: int, fixed_side: bool
+    ) -> None:
+        from scipy import sparse
+
+        frames = len(extents)
+        self.degree, self.fixed_side = degree, fixed_side
+        at_frames = bernstein_values(np.linspace(0.0, 1.0, frames), degree)
+        fine = bernstein_values(np.linspace(0.0, 1.0, (frames - 1) * SUBSTEPS + 1), degree)
+        hold, hold_bounds = self._holding(at_frames[present], extents[present])
+        limits = self._limits(fine)
+        coefficient_rows = np.vstack([hold, limits])
+        acceleration = np.vstack([np.diff(c, n=2, axis=0) for c in self._coordinates(at_frames)])
+        count = len(acceleration)
+        identity = sparse.identity(count)
+        self.rows = sparse.bmat(
+            [
+                [sparse.csr_matrix(coefficient_rows), None],
+                [sparse.csr_matrix(acceleration), -identity],
+                [sparse.csr_matrix(-acceleration), -identity],
+            ],
+            format="csr",
+        )
+        self.bounds = np.concatenate([hold_bounds, np.zeros(len(limits) + 2 * count)])
+        side = self._coordinates(at_frames)[2]
+        self.cost = np.concatenate(
+            [side.mean(axis=0), np.full(count, SMOOTHING / (frames - 2 or 1))]
+        )
+        width = coefficient_rows.shape[1]
+        self.variable_bounds = (
+            [(None, None)] * 2 * (degree + 1)
+            + [(1.0, None)] * (width - 2 * (degree + 1))  # sides positive: CanvasPath's rule
+            + [(0.0, None)] * count
+        )
+
+    def _coordinates(self, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows giving x0, y0 and the side at the instants of ``basis`` (N, m + 1)."""
+        zero = np.zeros_like(basis)
+        side = basis.sum(axis=1, keepdims=True) if self.fixed_side else basis
+        no_side = np.zeros_like(side)
+        return (
+            np.hstack([basis, zero, no_side]),
+            np.hstack([zero, basis, no_side]),
+            np.hstack([zero, zero, side]),
+        )
+
+    def _holding(self, basis: np.ndarray, extents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows and bounds keeping each box of ``extents`` (F, 4), with its margin, inside the
+        square at the instants of ``basis`` (F, m + 1)."""
+        corner_x, corner_y, side = self._coordinates(basis)
+        margin = CROP_MARGIN * box_sides(extents)
+        # Pixel i spans [i, i + 1] in the canvas box's coordinates (square_box's convention).
+        low = extents[:, :2] - margin[:, None]
+        high = extents[:, 2:] + 1 + margin[:, None]
+        rows = [corner_x, corner_y, -(corner_x + side), -(corner_y + side)]
+        return np.vstack(rows), np.concatenate([low[:, 0], low[:, 1], -high[:, 0], -high[:, 1]])
+
+    def _limits(self, fine: np.ndarray) -> np.ndarray:
+        """Rows (each <= 0) keeping every step between the samples ``fine`` within the limits:
+        the centre's step along each of STEP_DIRECTIONS directions at most the inscribed
+        polygon's radius (so its length is at most MAX_STEP of the side), the side's change at
+        most MAX_ZOOM_STEP of itself."""
+        corner_x, corner_y, side = (np.diff(c, axis=0) for c in self._coordinates(fine))
+        before = self._coordinates(fine[:-1])[2] * (LIMIT_SHARE / SUBSTEPS)
+        radius = MAX_STEP * np.cos(np.pi / STEP_DIRECTIONS)
+        rows = []
+        for angle in np.arange(STEP_DIRECTIONS) * 2 * np.pi / STEP_DIRECTIONS:
+            along = np.cos(angle) * (corner_x + side / 2) + np.sin(angle) * (corner_y + side / 2)
+            rows.append(along - radius * before)
+        rows += [side - MAX_ZOOM_STEP * before, -side - MAX_ZOOM_STEP * before]
+        return np.vstack(rows)
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        """(m + 1, 3) path coefficients (x0, y0, side) of a solution ``x``."""
+        k = self.degree + 1
+        side = np.full(k, x[2 * k]) if self.fixed_side else x[2 * k : 3 * k]
+        return np.column_stack([x[:k], x[k : 2 * k], side])
 
 
 def within_limits(path: CanvasPath, frames: int, substeps: int = 8) -> bool:

@@ -18,7 +18,6 @@ from dmt_core.pipeline.cycle import find_cycle
 from dmt_core.pipeline.follow import (
     CROP_MARGIN,
     FOLLOW_GAIN,
-    MAX_STEP,
     box_sides,
     chosen_crop,
     follow_path,
@@ -123,10 +122,7 @@ def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfi
     if crop == "follow":
         path = follow_path(masks, fixed_side=config.basis_for(len(masks)) == "bspline") or fixed
         if path is fixed:
-            why += (
-                "; it cannot follow: under two frames have a mask, or the object moves more than "
-                f"{MAX_STEP:g} of the canvas's side a frame"
-            )
+            why += "; it cannot follow: under two frames have a mask"
         elif config.crop == "auto":
             side = float(path.frame_boxes(len(masks))[:, 2].mean())
             if side > FOLLOW_GAIN * fixed.box()[2]:

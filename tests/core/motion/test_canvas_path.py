@@ -16,7 +16,14 @@ from dmt_core.errors import FormatError
 from dmt_core.motion.canvas_box import CanvasBox
 from dmt_core.motion.canvas_path import CanvasPath, carry
 from dmt_core.motion.trajectory import evaluate
-from dmt_core.pipeline.follow import follow_path, within_limits
+from dmt_core.pipeline.follow import (
+    MAX_STEP,
+    box_sides,
+    covering_path,
+    follow_path,
+    object_boxes,
+    within_limits,
+)
 from dmt_core.pipeline.placement import in_video_frame
 
 SIZE = 64
@@ -107,9 +114,39 @@ def test_an_object_weaving_fast_gets_a_path_that_keeps_it_large() -> None:
     assert path.frame_boxes(frames)[:, 2].mean() < 1.5 * side
 
 
-def test_an_object_that_jumps_too_far_between_frames_is_not_followed() -> None:
-    assert follow_path(travelling_masks(frames=4)) is None  # 50 px a frame, its side 30
+def test_an_object_too_fast_for_a_tight_square_gets_one_just_large_enough() -> None:
+    """A 30 px square moving 10 px a frame: a square of its own side with the margin (36 px)
+    would move 0.28 of itself a frame, over MAX_STEP; the path takes the smallest square
+    whose step is within the limit (40 px) instead of giving up or holding the whole trip."""
+    masks = travelling_masks(frames=16)  # 150 px in 15 steps
+    path = follow_path(masks)
+    assert path is not None and within_limits(path, len(masks))
+    sides = path.frame_boxes(len(masks))[:, 2]
+    assert sides.max() <= 1.05 * 10 / MAX_STEP  # about the smallest the speed allows
+    assert sides.min() >= 36  # and still around the object with its margin
     assert follow_path(np.zeros((3, 20, 20), bool)) is None  # nothing to follow
+
+
+def test_the_covering_path_is_the_smallest_that_holds_every_frame() -> None:
+    """An object that grows, then keeps its size, and stretches out in one frame: the degree-2
+    path holds every frame and is smaller on average than a least-squares fit of the sides
+    raised until it holds the worst frame (how the path was found before issue 53), which
+    pays for the one stretched frame in all of them."""
+    frames = 33
+    masks = np.zeros((frames, 120, 200), bool)
+    for t in range(frames):
+        half = 16 + min(t, 16) // 2 + (5 if t == 4 else 0)
+        masks[t, 60 - half : 60 + half, 100 - half : 100 + half] = True
+    extents, present = object_boxes(masks)
+    path = covering_path(extents, present, degree=2)
+    assert path is not None
+    needed = 1.2 * box_sides(extents)
+    sides = path.frame_boxes(frames)[:, 2]
+    assert np.all(sides >= needed - 1e-6)  # holds every frame
+    times = np.linspace(0, 1, frames)
+    fitted = np.polynomial.Polynomial.fit(times, needed, 2)(times)
+    raised = fitted + (needed - fitted).max()
+    assert sides.mean() < 0.92 * raised.mean()  # 57 px against 64
 
 
 def test_with_b_splines_the_canvas_moves_but_keeps_its_side() -> None:
@@ -249,8 +286,8 @@ def test_auto_follows_a_travelling_object_and_keeps_one_square_for_a_steady_one(
 
 
 def test_auto_keeps_one_square_where_following_would_not_enlarge_the_object(caplog) -> None:
-    """A small object that swings back and forth twice: a smooth path cannot follow it, and the
-    square that holds it along one is about as large as the fixed one."""
+    """A small object that jumps from one side to the other every frame: a smooth path cannot
+    follow it, and the square that holds it is about as large as the fixed one."""
     import logging
 
     from dmt_core.pipeline.prepare import canvas_path
@@ -258,7 +295,7 @@ def test_auto_keeps_one_square_where_following_would_not_enlarge_the_object(capl
 
     masks = np.zeros((24, 120, 200), bool)
     for t in range(24):
-        x = round(85 + 70 * np.sin(2 * np.pi * 2 * t / 23))
+        x = 15 if t % 2 else 155  # from one side to the other every frame
         masks[t, 50:80, x : x + 30] = True
     assert follow_path(masks) is not None  # a path exists, within the limits
     with caplog.at_level(logging.INFO, logger="dmt.pipeline"):
