@@ -127,7 +127,7 @@ def covering_path(
     at an instant are weighted sums of them), so the path is a linear programme's solution:
     the best of its degree, not a fit raised until it holds the worst frame. Ties (the corner
     is free wherever the square is larger than the object) go to the path that accelerates
-    least (:data:`SMOOTHING`).
+    least (:data:`SMOOTHING`) and holds the object nearest its middle (:data:`CENTRING`).
     """
     from scipy.optimize import linprog
 
@@ -147,6 +147,10 @@ def covering_path(
 #: side is what is minimised (the dev clips' mean sides move by under 1%), large enough that
 #: where the square may lie anywhere around the object it does not swing between the limits.
 SMOOTHING = 0.5
+#: ... and of its mean distance (each coordinate, pixels) from each frame's object centre to
+#: its square's, so that a square larger than the object holds it in the middle rather than
+#: at an edge.
+CENTRING = 0.05
 #: Samples per frame at which the covering path's step and zoom limits are imposed (as
 #: :func:`within_limits` checks them).
 SUBSTEPS = 8
@@ -161,8 +165,7 @@ LIMIT_SHARE = 0.999
 class _CoveringProblem:
     """:func:`covering_path`'s linear programme: minimise ``cost @ x`` subject to ``rows @ x
     <= bounds``. Variables x: the Bernstein coefficients of x0, y0 and the side (one side
-    with ``fixed_side``), then one per frame, coordinate and second difference of the path
-    bounding its absolute value (the tie-break)."""
+    with ``fixed_side``), then one bounding the absolute value of each tie-break term."""
 
     def __init__(
         self, extents: np.ndarray, present: np.ndarray, degree: int, fixed_side: bool
@@ -176,27 +179,49 @@ class _CoveringProblem:
         hold, hold_bounds = self._holding(at_frames[present], extents[present])
         limits = self._limits(fine)
         coefficient_rows = np.vstack([hold, limits])
-        acceleration = np.vstack([np.diff(c, n=2, axis=0) for c in self._coordinates(at_frames)])
-        count = len(acceleration)
+        terms, targets, weights = self._tie_break(at_frames, present, extents)
+        count = len(terms)
         identity = sparse.identity(count)
         self.rows = sparse.bmat(
             [
                 [sparse.csr_matrix(coefficient_rows), None],
-                [sparse.csr_matrix(acceleration), -identity],
-                [sparse.csr_matrix(-acceleration), -identity],
+                [sparse.csr_matrix(terms), -identity],  # terms - targets <= their bound
+                [sparse.csr_matrix(-terms), -identity],  # targets - terms <= their bound
             ],
             format="csr",
         )
-        self.bounds = np.concatenate([hold_bounds, np.zeros(len(limits) + 2 * count)])
+        self.bounds = np.concatenate([hold_bounds, np.zeros(len(limits)), targets, -targets])
         side = self._coordinates(at_frames)[2]
-        self.cost = np.concatenate(
-            [side.mean(axis=0), np.full(count, SMOOTHING / (frames - 2 or 1))]
-        )
+        self.cost = np.concatenate([side.mean(axis=0), weights])
         width = coefficient_rows.shape[1]
         self.variable_bounds = (
             [(None, None)] * 2 * (degree + 1)
             + [(1.0, None)] * (width - 2 * (degree + 1))  # sides positive: CanvasPath's rule
             + [(0.0, None)] * count
+        )
+
+    def _tie_break(
+        self, at_frames: np.ndarray, present: np.ndarray, extents: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows, targets and weights of the tie-break's terms, each an absolute value |row @ x
+        - target| bounded by a variable of its own: every second difference of x0, y0 and the
+        side over the frames (SMOOTHING), every frame's centre against its object box's
+        (CENTRING), each weighted by its share of its kind."""
+        accelerations = np.vstack([np.diff(c, n=2, axis=0) for c in self._coordinates(at_frames)])
+        corner_x, corner_y, side = self._coordinates(at_frames[present])
+        centres = np.vstack([corner_x + side / 2, corner_y + side / 2])
+        boxes = extents[present]
+        object_centres = ((boxes[:, :2] + boxes[:, 2:] + 1) / 2).T.reshape(-1)
+        per_frame = 1 / max(1, len(at_frames) - 2), 1 / len(boxes)
+        return (
+            np.vstack([accelerations, centres]),
+            np.concatenate([np.zeros(len(accelerations)), object_centres]),
+            np.concatenate(
+                [
+                    np.full(len(accelerations), SMOOTHING * per_frame[0]),
+                    np.full(len(centres), CENTRING * per_frame[1]),
+                ]
+            ),
         )
 
     def _coordinates(self, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

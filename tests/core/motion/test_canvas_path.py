@@ -149,6 +149,23 @@ def test_the_covering_path_is_the_smallest_that_holds_every_frame() -> None:
     assert sides.mean() < 0.92 * raised.mean()  # 57 px against 64
 
 
+def test_a_square_larger_than_the_object_holds_it_in_the_middle() -> None:
+    """An object growing from 20 to 60 px while it moves right, on a canvas of one side
+    (B-splines): the square must be 72 px throughout, so while the object is small it could
+    sit anywhere inside; the path keeps it in the middle (without the centring tie-break it
+    sat 21 px off centre in the first frame)."""
+    masks = np.zeros((24, 160, 260), bool)
+    for t in range(24):
+        half, x = 10 + round(20 * t / 23), 60 + 4 * t
+        masks[t, 80 - half : 80 + half, x - half : x + half] = True
+    path = follow_path(masks, fixed_side=True)
+    assert path is not None
+    boxes = path.frame_boxes(len(masks))
+    extents, _ = object_boxes(masks)
+    off_centre = boxes[:, :2] + boxes[:, 2:] / 2 - (extents[:, :2] + extents[:, 2:] + 1) / 2
+    assert np.abs(off_centre).max() < 1.0
+
+
 def test_with_b_splines_the_canvas_moves_but_keeps_its_side() -> None:
     path = follow_path(travelling_masks(grow=True), fixed_side=True)
     assert path is not None and not path.is_fixed and path.degree <= 3
