@@ -6,7 +6,6 @@ never imports torch.
 
 from __future__ import annotations
 
-from dmt_core import old_paths
 from dmt_core.plugin.hookspecs import hookimpl
 from dmt_core.plugin.lazy import lazy_exports
 
@@ -42,4 +41,3 @@ __all__ = ["__version__", "hookimpl", *_EXPORTS]
 
 
 __getattr__, __dir__ = lazy_exports("dmt_core", _EXPORTS, globals())
-old_paths.install()

@@ -16,7 +16,6 @@ LAYERS = (
         "dmt_core.progress",
         "dmt_core.notes",
         "dmt_core.shape_checks",
-        "dmt_core.old_paths",
     ),
     ("dmt_core.motion",),
     ("dmt_core.data",),
