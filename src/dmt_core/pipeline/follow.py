@@ -133,13 +133,19 @@ def covering_path(
 
     if present.sum() < 2:
         return None
-    problem = _CoveringProblem(extents, present, degree, fixed_side)
-    solution = linprog(
-        problem.cost, A_ub=problem.rows, b_ub=problem.bounds, bounds=problem.variable_bounds
-    )
-    if solution.status != 0:  # not expected: a fixed square always holds every frame
-        return None
-    return CanvasPath(problem.coefficients(solution.x))
+    # The limits at a few instants per degree of freedom hold almost always between them; where
+    # not, the programme is solved again with them at every instant within_limits looks at.
+    for every_instant in (False, True):
+        problem = _CoveringProblem(extents, present, degree, fixed_side, every_instant)
+        solution = linprog(
+            problem.cost, A_ub=problem.rows, b_ub=problem.bounds, bounds=problem.variable_bounds
+        )
+        if solution.status != 0:  # not expected: a fixed square always holds every frame
+            return None
+        path = CanvasPath(problem.coefficients(solution.x))
+        if within_limits(path, len(extents)):
+            return path
+    return None
 
 
 #: Weight of the covering path's tie-break: its mean absolute acceleration (second difference
@@ -151,9 +157,12 @@ SMOOTHING = 0.5
 #: its square's, so that a square larger than the object holds it in the middle rather than
 #: at an edge.
 CENTRING = 0.05
-#: Samples per frame at which the covering path's step and zoom limits are imposed (as
-#: :func:`within_limits` checks them).
+#: Samples per frame at which :func:`within_limits` checks a path's step and zoom.
 SUBSTEPS = 8
+#: Instants per path coefficient at which the covering path's limits are first imposed (the
+#: path is smooth: its speed is a polynomial of its degree less one); all of the frames'
+#: SUBSTEPS where that is not enough.
+LIMIT_INSTANTS = 16
 #: Directions in which the covering path's step is bounded: the step's length is bounded by a
 #: regular polygon with this many sides inside the circle of radius :data:`MAX_STEP`.
 STEP_DIRECTIONS = 16
@@ -168,16 +177,27 @@ class _CoveringProblem:
     with ``fixed_side``), then one bounding the absolute value of each tie-break term."""
 
     def __init__(
-        self, extents: np.ndarray, present: np.ndarray, degree: int, fixed_side: bool
+        self,
+        extents: np.ndarray,
+        present: np.ndarray,
+        degree: int,
+        fixed_side: bool,
+        every_instant: bool = False,
     ) -> None:
         from scipy import sparse
 
         frames = len(extents)
         self.degree, self.fixed_side = degree, fixed_side
         at_frames = bernstein_values(np.linspace(0.0, 1.0, frames), degree)
-        fine = bernstein_values(np.linspace(0.0, 1.0, (frames - 1) * SUBSTEPS + 1), degree)
         hold, hold_bounds = self._holding(at_frames[present], extents[present])
-        limits = self._limits(fine)
+        step = 1 / ((frames - 1) * SUBSTEPS)  # within_limits' instants are this far apart
+        instants = (frames - 1) * SUBSTEPS
+        if not every_instant:
+            instants = min(instants, LIMIT_INSTANTS * (degree + 1))
+        starts = np.linspace(0.0, 1.0 - step, instants)
+        limits = self._limits(
+            bernstein_values(starts, degree), bernstein_values(starts + step, degree)
+        )
         coefficient_rows = np.vstack([hold, limits])
         terms, targets, weights = self._tie_break(at_frames, present, extents)
         count = len(terms)
@@ -246,13 +266,16 @@ class _CoveringProblem:
         rows = [corner_x, corner_y, -(corner_x + side), -(corner_y + side)]
         return np.vstack(rows), np.concatenate([low[:, 0], low[:, 1], -high[:, 0], -high[:, 1]])
 
-    def _limits(self, fine: np.ndarray) -> np.ndarray:
-        """Rows (each <= 0) keeping every step between the samples ``fine`` within the limits:
+    def _limits(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """Rows (each <= 0) keeping the step from each instant of ``starts`` to the same of
+        ``ends`` (basis values (N, m + 1), a SUBSTEPS-th of a frame apart) within the limits:
         the centre's step along each of STEP_DIRECTIONS directions at most the inscribed
         polygon's radius (so its length is at most MAX_STEP of the side), the side's change at
         most MAX_ZOOM_STEP of itself."""
-        corner_x, corner_y, side = (np.diff(c, axis=0) for c in self._coordinates(fine))
-        before = self._coordinates(fine[:-1])[2] * (LIMIT_SHARE / SUBSTEPS)
+        corner_x, corner_y, side = (
+            b - a for a, b in zip(self._coordinates(starts), self._coordinates(ends), strict=True)
+        )
+        before = self._coordinates(starts)[2] * (LIMIT_SHARE / SUBSTEPS)
         radius = MAX_STEP * np.cos(np.pi / STEP_DIRECTIONS)
         rows = []
         for angle in np.arange(STEP_DIRECTIONS) * 2 * np.pi / STEP_DIRECTIONS:
@@ -268,7 +291,7 @@ class _CoveringProblem:
         return np.column_stack([x[:k], x[k : 2 * k], side])
 
 
-def within_limits(path: CanvasPath, frames: int, substeps: int = 8) -> bool:
+def within_limits(path: CanvasPath, frames: int, substeps: int = SUBSTEPS) -> bool:
     """Whether ``path`` over a clip of ``frames`` frames moves at most :data:`MAX_STEP` of its
     side and zooms at most :data:`MAX_ZOOM_STEP` from one frame to the next (looked at
     ``substeps`` times per frame)."""
