@@ -158,7 +158,7 @@ def test_bad_colours_are_refused_in_one_line() -> None:
 
 def test_video_colours_come_from_the_video_under_each_stroke(tmp_path: Path) -> None:
     """A run on the generated fish (orange shading, dark outline): strokes coloured from the
-    video are warm (red over green over blue) and not the default black."""
+    video take the fish's colours, not the paper's nor the default black."""
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=96)
     out = tmp_path / "run"
     result = CliRunner().invoke(
@@ -192,5 +192,9 @@ def test_video_colours_come_from_the_video_under_each_stroke(tmp_path: Path) -> 
     text = (out / "sketch-svg-frames" / "frame_00000.svg").read_text()
     colours = [parse_colour(c) for c in re.findall(r'stroke="(#[0-9a-f]{6})"', text)]
     assert len(colours) == 6
-    warm = [r >= g >= b and r > b + 20 for r, g, b in colours]
-    assert sum(warm) >= 4, colours
+    # The fish is orange shading inside a dark brown (40, 30, 20) outline on white paper:
+    # every stroke lies on one or the other, so every colour is of the fish (red over green
+    # over blue, not the paper's white nor the default black) and the shading shows.
+    of_the_fish = [r >= g >= b and r > b and r < 250 for r, g, b in colours]
+    assert all(of_the_fish), colours
+    assert sum(r > b + 20 for r, _, b in colours) >= 2, colours  # orange, not only outline
