@@ -13,6 +13,7 @@ from typing import Any
 
 import click
 
+from dmt_cli.builtins import BUILTIN_COMMANDS, builtin_command, shadowing_problem
 from dmt_core import __version__
 from dmt_core.errors import DmtError, OptionError, UnknownPluginError, os_error_message
 
@@ -142,18 +143,6 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj["debug"] = debug
 
 
-def builtin_commands() -> set[str]:
-    """dmt's own command names: a plugin's command of one of these names never runs."""
-    return set(cli.commands)
-
-
-def shadowing_problem(name: str) -> str | None:
-    """Why a plugin command called ``name`` is refused (it is named like a builtin), or None."""
-    if name not in builtin_commands():
-        return None
-    return f"refused: named like dmt's own command {name!r}, which always wins; rename it"
-
-
 def _plugin_commands() -> dict[str, str]:
     """Name -> summary of the commands plugins registered (not shadowing a builtin)."""
     from dmt_core.plugin.registry import COMMAND, default_registry
@@ -174,22 +163,8 @@ def _load_plugin_command(name: str) -> click.Command:
 
 
 def _register_commands() -> None:
-    from dmt_cli.eval_cmd import eval_command
-    from dmt_cli.export_cmd import export
-    from dmt_cli.mask_cmd import mask
-    from dmt_cli.plugins_cmd import plugins
-    from dmt_cli.report_cmd import report
-    from dmt_cli.run_cmd import demo, run_command
-    from dmt_cli.track_cmd import track
-
-    cli.add_command(plugins)
-    cli.add_command(run_command)
-    cli.add_command(demo)
-    cli.add_command(track)
-    cli.add_command(mask)
-    cli.add_command(export)
-    cli.add_command(eval_command)
-    cli.add_command(report)
+    for name in BUILTIN_COMMANDS:
+        cli.add_command(builtin_command(name), name)
 
 
 _register_commands()

@@ -112,7 +112,7 @@ def show(name: str | None, plugin_type: str | None, as_json: bool, check: bool) 
 
 def _refused_if_shadowing(record: PluginRecord) -> PluginRecord:
     """A plugin command named like a builtin is listed as refused: it can never run."""
-    from dmt_cli.main import shadowing_problem
+    from dmt_cli.builtins import shadowing_problem
 
     problem = shadowing_problem(record.name) if record.type == COMMAND else None
     return dataclasses.replace(record, status=problem) if problem and record.ok else record

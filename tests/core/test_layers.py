@@ -78,3 +78,45 @@ def test_a_module_above_is_seen() -> None:
         (layer_of("dmt_core.pipeline"), 2)
     ]
     assert layer_of("dmt_core.pipeline.runner") > layer_of("dmt_core.data.tracks")
+
+
+def imported_modules(tree: ast.AST, modules: set[str]) -> set[str]:
+    """The modules of ``modules`` that ``tree`` imports, module-level and lazy ones alike:
+    ``from package import module`` names the module, ``from module import name`` the module."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for alias in node.names:
+                inner = f"{node.module}.{alias.name}"
+                found.add(inner if inner in modules else node.module)
+        elif isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+    return found & modules
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the modules of src/ it imports (itself left out)."""
+    paths = {module_name(path): path for path in SRC.rglob("*.py")}
+    return {
+        module: imported_modules(ast.parse(path.read_text()), set(paths)) - {module}
+        for module, path in paths.items()
+    }
+
+
+def test_no_module_imports_itself_round_a_circle() -> None:
+    """No import circle anywhere in src/, through lazy imports too: a circle means two modules
+    that each need the other, which one concept in one module never does."""
+    from graphlib import CycleError, TopologicalSorter
+
+    try:
+        TopologicalSorter(import_graph()).prepare()
+    except CycleError as error:
+        raise AssertionError(f"import circle: {' -> '.join(error.args[1])}") from None
+
+
+def test_a_circle_through_a_lazy_import_is_seen() -> None:
+    modules = {"dmt_a", "dmt_a.one", "dmt_a.two"}
+    one = ast.parse("def f():\n    from dmt_a import two\n")
+    two = ast.parse("from dmt_a.one import f\n")
+    assert imported_modules(one, modules) == {"dmt_a.two"}
+    assert imported_modules(two, modules) == {"dmt_a.one"}

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from dmt_cli.builtins import BUILTIN_COMMANDS
 from dmt_core import __version__
 from dmt_core.errors import InputError
 from dmt_core.plugin.hookspecs import HOOK_OF_KIND
@@ -76,7 +77,7 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
         raise InputError(
             f"plugin name {name!r} must match {NAME_PATTERN.pattern} (lower case, digits, '-')"
         )
-    if kind == COMMAND and name in _builtin_commands():
+    if kind == COMMAND and name in BUILTIN_COMMANDS:
         raise InputError(
             f"command {name!r} is one of dmt's own, which always wins over a plugin's: "
             "choose another name (`dmt --help` lists them)"
@@ -99,12 +100,6 @@ def new_package(kind: str, name: str, folder: Path | None = None) -> Path:
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return folder
-
-
-def _builtin_commands() -> set[str]:
-    from dmt_cli.main import builtin_commands
-
-    return builtin_commands()
 
 
 def _values(kind: str, name: str) -> dict[str, str]:

@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dmt_core.data.animation import SketchAnimation
-from dmt_core.motion.bezier import cubic_weights
 from dmt_core.plugin.interfaces import BaseExporter
 from dmt_plugins.exporters.reveal import RevealOptions
 from dmt_plugins.exporters.style import StyleOptions, check_style
@@ -17,8 +16,6 @@ from dmt_plugins.exporters.style import StyleOptions, check_style
 if TYPE_CHECKING:
     from dmt_plugins.exporters.reveal import Reveal
     from dmt_plugins.exporters.style import Style
-
-PIECES_PER_CUBIC = 24
 
 
 @dataclass(frozen=True)
@@ -88,13 +85,6 @@ def stroke_name(index: int, count: int) -> str:
     element's id with the space as a hyphen): ``stroke 01`` ..., numbered from 1 and zero-padded
     to the count's digits (at least two), so names sort as the strokes draw."""
     return f"stroke {index + 1:0{max(2, len(str(count)))}d}"
-
-
-def polyline(points: np.ndarray) -> np.ndarray:
-    """(P, 2) control points of a cubic chain -> (M, 2) points along it."""
-    basis = cubic_weights(np.linspace(0, 1, PIECES_PER_CUBIC + 1))
-    pieces = [basis @ points[3 * k : 3 * k + 4] for k in range((len(points) - 1) // 3)]
-    return np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])
 
 
 def draw_frame(

@@ -32,7 +32,7 @@ def paint_frame(
     """(S, P, 2) strokes with (S,) widths -> (H, W, 4) uint8 RGBA (alpha 255 on a page, the
     ink's cover where the page is transparent); ``drawn`` (S,): the share of each stroke's
     length to draw (a reveal), else all of it."""
-    from dmt_plugins.exporters.frame_based import polyline
+    from dmt_plugins.exporters.centre_lines import polyline
     from dmt_plugins.exporters.reveal import cut
 
     width, height = size

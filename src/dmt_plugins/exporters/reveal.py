@@ -58,7 +58,7 @@ class Reveal:
 
 def stroke_lengths(points: np.ndarray) -> np.ndarray:
     """(S,) lengths of the (S, P, 2) cubic chains, along 24 pieces per cubic."""
-    from dmt_plugins.exporters.frame_based import polyline
+    from dmt_plugins.exporters.centre_lines import polyline
 
     return np.array([np.linalg.norm(np.diff(polyline(p), axis=0), axis=1).sum() for p in points])
 

@@ -119,7 +119,8 @@ def scaled(animation: SketchAnimation, side: int) -> SketchAnimation:
 
 def warn_if_off_canvas(animation: SketchAnimation) -> None:
     """Warn where strokes (their polylines, widths included) leave the canvas."""
-    from dmt_plugins.exporters.frame_based import polyline, sample
+    from dmt_plugins.exporters.centre_lines import polyline
+    from dmt_plugins.exporters.frame_based import sample
 
     sampled = sample(animation, STICKER_FPS)
     side = animation.canvas_size[0]

@@ -132,7 +132,7 @@ def video_colours(animation: SketchAnimation) -> np.ndarray:
 
     from dmt_core.data.video import Video
     from dmt_core.pipeline.placement import canvas_record, in_video_frame
-    from dmt_plugins.exporters.frame_based import polyline
+    from dmt_plugins.exporters.centre_lines import polyline
 
     source = str(dict(animation.metadata).get("source") or "")
     if not source or not Path(source).exists():
