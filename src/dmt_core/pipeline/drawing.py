@@ -13,11 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 #: The L0 smoothing's weight (Xu et al. 2011, opencv-contrib): how many gradients it keeps.
-#: At 0.05 per-pixel noise of +-40 grey levels (fur-like texture) is gone and a dark band
-#: across a grey object keeps both edges; at 0.02 and under the noise stays (measured on
-#: tests/core/pipeline/test_shape_drawing.py's textured disc; the rolling guidance filter, tried
-#: first,
-#: kept the noise at every scale and colour sigma tried).
+#: Enough that fur-like texture is flattened while a band across the object keeps both its
+#: edges (tests/core/pipeline/test_shape_drawing.py holds both; docs/pipeline.md, step 4).
 L0_LAMBDA = 0.05
 #: Structure lines shorter than this share of the object's size are texture, not structure.
 MIN_LINE = 0.12

@@ -21,22 +21,21 @@ from dmt_core.motion.canvas_path import CanvasPath, bernstein_values
 CROP_MARGIN = 0.1
 #: Highest degree of the path. Of the paths within the limits the smoothest within ``CLOSE``
 #: of the largest object is taken, so a higher cap only changes a clip where a closer path
-#: makes the object clearly larger: at 8 (was 3; issue 53, docs/pipeline.md "Fast motion")
-#: the flying duck of DAVIS mallard-fly fills 0.49 of the canvas instead of 0.26 (degree 8)
-#: and reads as a duck while it swims; four more dev clips take degree 3-5.
+#: makes the object clearly larger: a small object flying or leaping (docs/pipeline.md,
+#: "Fast motion").
 MAX_DEGREE = 8
 #: ``--crop auto`` follows the object when its box side averages under this share of the
 #: side of the box around all its masks (:func:`object_share`), and keeps one square otherwise
 #: (measured: docs/pipeline.md, "A canvas that follows the object").
 FOLLOW_BELOW = 0.6
 #: ... and where the following square's side averages under this share of the fixed one's: a
-#: smaller gain is within a run's seed-to-seed spread (about 10% in edge chamfer on the dev
-#: clips) and not worth a moving canvas.
+#: smaller gain is within a run's seed-to-seed spread (docs/pipeline.md, "A canvas that
+#: follows the object") and not worth a moving canvas.
 FOLLOW_GAIN = 0.85
 #: Paths whose mean side is within this share of the smallest one's are about as good: the
-#: lowest degree among them is taken (on horsejump-high, parkour and paragliding, not in the
-#: benchmark's table: degree 2 instead of 3, within 3% of the side, a quarter of the path's
-#: acceleration on horsejump-high).
+#: lowest degree among them is taken, since a higher one adds its own acceleration to the
+#: strokes' for little gain (chosen on clips outside the benchmark's table: docs/pipeline.md,
+#: "A canvas that follows the object").
 CLOSE = 0.05
 #: Fastest the canvas may move: this share of its side from one frame to the next.
 MAX_STEP = 0.25
@@ -150,8 +149,8 @@ def covering_path(
 
 #: Weight of the covering path's tie-break: its mean absolute acceleration (second difference
 #: per frame of corner and side, pixels) against its mean side (pixels). Small enough that the
-#: side is what is minimised (the dev clips' mean sides move by under 1%), large enough that
-#: where the square may lie anywhere around the object it does not swing between the limits.
+#: side is what is minimised, large enough that where the square may lie anywhere around the
+#: object it does not swing between the limits.
 SMOOTHING = 0.5
 #: ... and of its mean distance (each coordinate, pixels) from each frame's object centre to
 #: its square's, so that a square larger than the object holds it in the middle rather than

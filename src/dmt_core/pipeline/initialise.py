@@ -113,13 +113,12 @@ def initial_strokes(
 PIECE_SHARE = 0.8
 #: A shape stroke's cubic keeps within this share of the object's size of its piece of line
 #: (its piece is shortened until it does): under the 0.03 within which the shape measures
-#: count ink as on the outline (on bear and horsejump-low the first guess's ink outside the
-#: masks fell from 0.11 and 0.26 to 0.07 and 0.23).
+#: count ink as on the outline (measured: docs/pipeline.md, "Sketches that read as the
+#: object").
 FIT_TOLERANCE = 0.02
 #: Shape strokes follow tracks seen on at least this share of the frames: a lost stretch is
-#: filled in and drifts, and an outline stroke that follows it ends outside the object (on
-#: bear and horsejump-low, following any track put 0.21 and 0.53 of the first-guess ink outside
-#: the masks, these 0.11 and 0.26).
+#: filled in and drifts, and an outline stroke that follows it ends outside the object
+#: (measured: docs/pipeline.md, "Sketches that read as the object").
 STEADY_SHARE = 0.8
 #: Structure lines are found as the outlines of thin line regions, so each is walked twice:
 #: half weight per walk makes their arc length count once.

@@ -33,10 +33,9 @@ GROWN = 2.0
 JUMP = 2.0
 
 #: A frame whose mask holds under this share of the points followed from the user's frame
-#: (:func:`followed_points`) has lost the object. On the fifteen DAVIS dev clips the true masks
-#: hold at least 0.75 of them in every frame (so no threshold up to 0.7 flags any), and 0.5
-#: flags the frames of propagated masks with J < 0.5 at precision 0.81, recall 0.30
-#: (``benchmarks/lost_object.py``; docs/pipeline.md).
+#: (:func:`followed_points`) has lost the object: well under what true masks hold, so that a
+#: flag is rarely a false alarm (``benchmarks/lost_object.py``; docs/pipeline.md, "A mask that
+#: lost the object").
 SUPPORTED = 0.5
 #: A point counts as on the mask within this share of the mask's size (the square root of its
 #: area) of it: points on the outline wobble across it.

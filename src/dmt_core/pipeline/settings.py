@@ -47,9 +47,8 @@ OWNER, HINT = "RunConfig", "see `dmt run --help`"
 #: The paper's loss weights (semantic 0.1, geometric 1, consistency 2).
 PAPER_WEIGHTS = {"semantic": 0.1, "geometric": 1.0, "consistency": 2.0}
 #: A run's loss weights: the paper's, and ink outside the frame's mask (the ``outside`` loss),
-#: so that where the tracks and the masks disagree the masks win. 0.05 was chosen among 0,
-#: 0.05, 0.2 and 1 on the fifteen DAVIS dev clips with two seeds (docs/pipeline.md, "Fast
-#: motion"); 0.2 and more pulled strokes in so hard that they crossed more.
+#: so that where the tracks and the masks disagree the masks win; a stronger pull bends the
+#: strokes into crossings (chosen leave-one-out: docs/pipeline.md, "Fast motion").
 DEFAULT_WEIGHTS = {**PAPER_WEIGHTS, "outside": 0.05}
 
 
@@ -102,11 +101,9 @@ RESUMABLE = frozenset(
 
 
 #: A run stops before optimising where the mask checks flag over this share of its frames: the
-#: sketch would draw something else for a quarter of the clip or more. On the fifteen DAVIS dev
-#: clips, box + 3 clicks: it stops car-shadow, dog-agility, horsejump-high and mallard-fly,
-#: whose masks lose the object in their later frames (15-24 of 25-70 frames flagged), lets
-#: rollerblade go with a warning (5 of 35 frames) and flags no frame of any clip's true masks
-#: (benchmarks/end_to_end.py; docs/pipeline.md).
+#: sketch would draw something else for a quarter of the clip or more, while a few frames
+#: flagged are a warning (which clips it stops and which it lets go: benchmarks/end_to_end.py,
+#: docs/pipeline.md "A mask that lost the object").
 BLIND_SHARE = 0.25
 
 
