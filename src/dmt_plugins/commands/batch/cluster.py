@@ -85,7 +85,8 @@ def _connect(ray: Any, address: str | None) -> None:
     if address != "auto":
         _check_reachable(address)
     # Ray's client server sometimes loses the server process it forks for a new client
-    # (ray-project/ray#63202, a few percent of connections): a new connection gets a new one.
+    # (ray-project/ray#63202, a few percent of connections), or starts it too slowly for the
+    # client's connection timeout on a busy head: a new connection gets a new one.
     attempts = CLIENT_ATTEMPTS if address.startswith(CLIENT_SCHEME) else 1
     for attempt in range(1, attempts + 1):
         try:
@@ -94,9 +95,11 @@ def _connect(ray: Any, address: str | None) -> None:
                 ray.init(address=address, **quiet)
             return
         except (ConnectionError, ValueError, RuntimeError) as error:
-            lost_server = isinstance(error, (ConnectionAbortedError, RuntimeError))
-            if lost_server and attempt < attempts:
-                ray.shutdown()  # whatever the failed connection left
+            # A failed connection leaves Ray half set up; the next ray.init in this process
+            # (a retry, or the user's next batch) would fail on that, not on its own address.
+            ray.shutdown()
+            retry = isinstance(error, (ConnectionError, RuntimeError)) and attempts > 1
+            if retry and attempt < attempts:
                 continue
             raise InputError(
                 f"cannot join the Ray cluster at {address!r}: {first_line(error).rstrip('.:')}; "

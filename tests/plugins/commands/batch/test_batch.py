@@ -377,7 +377,7 @@ class FlakyRay:
     times, then connects."""
 
     def __init__(self, fails: int, error: Exception) -> None:
-        self.fails, self.error, self.calls = fails, error, 0
+        self.fails, self.error, self.calls, self.shutdowns = fails, error, 0, 0
 
     def init(self, **_: object) -> None:
         self.calls += 1
@@ -385,7 +385,7 @@ class FlakyRay:
             raise self.error
 
     def shutdown(self) -> None:
-        pass
+        self.shutdowns += 1
 
 
 @pytest.mark.parametrize(
@@ -393,14 +393,18 @@ class FlakyRay:
     [
         ("ray://127.0.0.1:{port}", 2, ConnectionAbortedError("Initialization failure"), 3, True),
         ("ray://127.0.0.1:{port}", 3, RuntimeError("Starting Ray client server failed"), 3, False),
+        ("ray://127.0.0.1:{port}", 1, ConnectionError("ray client connection timeout"), 2, True),
+        ("ray://127.0.0.1:{port}", 1, ValueError("bad address"), 1, False),  # not a lost server
         ("127.0.0.1:{port}", 1, ConnectionError("no GCS"), 1, False),  # not Ray's client: once
     ],
 )
 def test_joining_through_ray_client_survives_a_lost_client_server(
     address, fails, error, calls, joined
 ) -> None:
-    """Ray's client server sometimes loses the process it starts for a client (ray#63202): the
-    connection is tried again, up to CLIENT_ATTEMPTS times; other failures are not retried."""
+    """Ray's client server sometimes loses the process it starts for a client (ray#63202) or
+    starts it too slowly: the connection is tried again, up to CLIENT_ATTEMPTS times; other
+    failures are not retried. Every failed connection is shut down, so that it leaves nothing
+    for the next ``ray.init`` in the process to trip on."""
     import socket
 
     from dmt_plugins.commands.batch.cluster import _connect
@@ -416,6 +420,7 @@ def test_joining_through_ray_client_survives_a_lost_client_server(
             with pytest.raises(InputError, match="cannot join the Ray cluster"):
                 _connect(fake, where)
     assert fake.calls == calls
+    assert fake.shutdowns == min(fails, calls)
 
 
 def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
