@@ -89,6 +89,11 @@ class _Board:
     def keep(self, digest: str, data: bytes) -> None:
         self.checkpoints[digest] = data
 
+    def kept(self) -> list[str]:
+        """The clips (digests) whose checkpoint the board holds now: what a retry on another
+        node would resume."""
+        return list(self.checkpoints)
+
     def forget(self, digest: str) -> None:
         """The clip is over: its checkpoint is not needed any more."""
         self.checkpoints.pop(digest, None)

@@ -423,15 +423,22 @@ def test_joining_through_ray_client_survives_a_lost_client_server(
     assert fake.shutdowns == min(fails, calls)
 
 
-def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
+def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path, monkeypatch) -> None:
     """A head with no CPUs (the driver's node, where the board lives) and two nodes of one CPU,
     each with its own scratch folder (no shared disk): the node running the clip is killed once
-    the clip has checkpointed; Ray retries it on the other node, which resumes from the board's
-    copy of the checkpoint; the result is byte-identical to an uninterrupted run."""
+    the board holds the clip's checkpoint; Ray retries it on the other node, which resumes from
+    the board's copy; the result is byte-identical to an uninterrupted run."""
+    import ray
     from ray.cluster_utils import Cluster
 
+    from dmt_plugins.commands.batch import driver
     from dmt_plugins.commands.batch.driver import BatchSettings, run_batch
-    from dmt_plugins.commands.batch.worker import SHIP_EVERY
+
+    boards: list = []  # the batch's board, seen from this (the driver's) process
+    start_board = driver._start_board
+    monkeypatch.setattr(
+        driver, "_start_board", lambda r: boards.append(start_board(r)) or boards[0]
+    )
 
     quick_death = {"health_check_period_ms": 500, "health_check_failure_threshold": 3}
     cluster = Cluster(
@@ -447,12 +454,15 @@ def test_a_lost_node_s_clip_resumes_on_another_node(clips, tmp_path) -> None:
     jobs = [j for j in read_jobs(clips, run_options(SLOW)) if j.name == "fish"]
     lost: list[str] = []
 
+    def board_holds_the_checkpoint() -> bool:
+        return bool(boards) and jobs[0].digest() in ray.get(boards[0].kept.remote())
+
     def lose_the_node_once_checkpointed() -> None:
         deadline = time.time() + HANG_GUARD_S
         while time.time() < deadline:
             for scratch, node in scratches.items():
-                if any(scratch.glob("*/out/checkpoint.npz")):
-                    time.sleep(3 * SHIP_EVERY)  # the worker sends it to the board meanwhile
+                # Lost only once the board has the checkpoint: no race with its shipping.
+                if any(scratch.glob("*/out/checkpoint.npz")) and board_holds_the_checkpoint():
                     lost.append(node.node_id)
                     cluster.remove_node(node, allow_graceful=False)
                     return
