@@ -5,9 +5,10 @@ The path is, at each degree up to :data:`MAX_DEGREE`, the one with the smallest 
 whose square holds every frame's object box with its margin and moves at most
 :data:`MAX_STEP` of its side and zooms at most :data:`MAX_ZOOM_STEP` from one frame to the
 next (:func:`covering_path`, a linear programme). Of those the smoothest that makes the object
-about as large as the best (:data:`CLOSE`) is taken. Where no degree has such a path (an
-object that jumps that far between frames is not one a canvas can sensibly follow) the run
-keeps one square for the clip.
+about as large as the best (:data:`CLOSE`) is taken. One square for the whole clip is always
+such a path, so an object too fast to follow closely gets a larger square, up to that one;
+``--crop auto`` then keeps the fixed square where following gains little
+(:data:`FOLLOW_GAIN`, :func:`dmt_core.pipeline.prepare.canvas_path`).
 """
 
 from __future__ import annotations
@@ -90,7 +91,8 @@ def chosen_crop(crop: str, masks: np.ndarray) -> tuple[str, str]:
 
 def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | None:
     """The following canvas of the (T, H, W) masks of a run's frames (evenly spaced in time),
-    or None where fewer than two frames have a mask or no path is within the limits. With
+    or None where fewer than two frames have a mask (or, not expected, where no degree's path
+    passes :func:`within_limits`). With
     ``fixed_side`` the square moves but keeps one side (for B-spline animations, which a
     zooming canvas cannot carry exactly: :func:`dmt_core.motion.canvas_path.carry`)."""
     extents, present = object_boxes(masks)
