@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from dmt_cli.file_options import output_option
 from dmt_cli.output_options import output_options, output_settings
 from dmt_cli.plugin_options import choices_from_params, plugin_options
 from dmt_cli.progress import RichProgress, quiet_option
@@ -15,13 +16,10 @@ from dmt_cli.progress import RichProgress, quiet_option
 @click.argument("animation", type=click.Path(dir_okay=False, path_type=Path))
 @plugin_options("exporter")
 @output_options
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(path_type=Path),
-    required=True,
-    metavar="PATH",
-    help="Output file (one exporter) or folder (several: each one's <stem><suffix> inside it).",
+@output_option(
+    "Output file (one exporter) or folder (several: each one's <stem><suffix> inside it).",
+    "either",
+    "PATH",
 )
 @quiet_option()
 @click.pass_context

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.config_options import fps_option, frames_option
+from dmt_cli.file_options import force_option, output_option, preview_option
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
 from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.data.frames import FrameRange
@@ -19,21 +20,9 @@ from dmt_core.data.video import mask_file_names
 @plugin_options("masker")
 @frames_option("Only these frames (END exclusive).")
 @fps_option()
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    metavar="MASKDIR",
-    help="Folder to write, one PNG per frame (white = object).",
-)
-@click.option(
-    "--preview",
-    type=click.Path(dir_okay=False, path_type=Path),
-    metavar="FILE.mp4",
-    help="Also write an mp4 with the masks drawn over the video.",
-)
-@click.option("--force", is_flag=True, help="Replace existing outputs.")
+@output_option("Folder to write, one PNG per frame (white = object).", "folder", "MASKDIR")
+@preview_option("the masks", "FILE.mp4")
+@force_option("Replace existing outputs.")
 @quiet_option()
 def mask(
     video_path: Path,

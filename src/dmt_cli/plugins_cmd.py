@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from dmt_cli.file_options import output_option
 from dmt_core.errors import PluginError
 from dmt_core.plugin.interfaces import COMMAND, REGISTERED_KINDS
 from dmt_core.plugin.options import describe_options, format_value
@@ -59,11 +60,8 @@ def plugins(ctx: click.Context, plugin_type: str | None, as_json: bool, check: b
 @plugins.command(name="new")
 @click.argument("kind", type=click.Choice(REGISTERED_KINDS), metavar="KIND")
 @click.argument("name")
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Folder to create (default: ./dmt-NAME); it must not exist.",
+@output_option(
+    "Folder to create (default: ./dmt-NAME); it must not exist.", "folder", required=False
 )
 def new(kind: str, name: str, output: Path | None) -> None:
     """Write a ready plugin package: a working KIND plugin called NAME, its contract test,

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.config_options import fps_option
+from dmt_cli.file_options import force_option
 from dmt_cli.progress import RichProgress, quiet_option
 
 
@@ -27,7 +28,7 @@ from dmt_cli.progress import RichProgress, quiet_option
     help="Tracks for the track metrics (default: the run's own OUTDIR/tracks.npz).",
 )
 @click.option("--no-metrics", is_flag=True, help="Leave the metrics table out (faster).")
-@click.option("--force", is_flag=True, help="Overwrite an existing report.html.")
+@force_option("Overwrite an existing report.html.")
 @quiet_option()
 def report(
     outdir: Path,

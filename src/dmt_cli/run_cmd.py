@@ -12,6 +12,7 @@ from typing import Any
 import click
 
 from dmt_cli.config_options import dataclass_options, flag_error, given_values
+from dmt_cli.file_options import output_option
 from dmt_cli.help import GroupedCommand
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
 from dmt_cli.progress import RichProgress, quiet_option
@@ -163,13 +164,10 @@ def execute(
     epilog=EXAMPLE,
 )
 @click.argument("video_path", metavar="VIDEO", type=click.Path(path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    metavar="OUTDIR",
-    help="Output folder: animation.dmt, run.json, tracks.npz and sketch.<suffix> per exporter.",
+@output_option(
+    "Output folder: animation.dmt, run.json, tracks.npz and sketch.<suffix> per exporter.",
+    "folder",
+    "OUTDIR",
 )
 @mask_options
 @click.option(
@@ -205,14 +203,11 @@ DEMO_FPS = 12.0
     groups=GROUPS,
     short_help="The whole pipeline on a generated clip (no data needed).",
 )
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(file_okay=False, path_type=Path),
+@output_option(
+    "Output folder (the generated clip goes in OUTDIR/clip).",
+    "folder",
+    "OUTDIR",
     default=Path("out/demo"),
-    show_default=True,
-    metavar="OUTDIR",
-    help="Output folder (the generated clip goes in OUTDIR/clip).",
 )
 @plugin_options(*RUN_TYPES, defaults=PLUGIN_DEFAULTS)
 @run_options

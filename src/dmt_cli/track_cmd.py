@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.config_options import fps_option, frames_option
+from dmt_cli.file_options import force_option, output_option, preview_option
 from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
 from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.data.frames import FrameRange
@@ -60,20 +61,9 @@ def read_queries(path: Path):
     help="Track exactly these points: npz 'queries' (N, 3) or CSV t,x,y.",
 )
 @fps_option()
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    metavar="TRACKS.npz",
-    help="Tracks file to write (.npz).",
-)
-@click.option(
-    "--preview",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write an mp4 with the tracks drawn over the video.",
-)
-@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@output_option("Tracks file to write (.npz).", "file", "TRACKS.npz")
+@preview_option("the tracks")
+@force_option()
 @quiet_option()
 def track(
     video_path: Path,

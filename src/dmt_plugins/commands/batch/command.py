@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import click
 from click.core import ParameterSource
 
+from dmt_cli.file_options import output_option
 from dmt_cli.progress import quiet_option
 
 if TYPE_CHECKING:
@@ -20,13 +21,8 @@ if TYPE_CHECKING:
     context_settings={"ignore_unknown_options": True},
 )
 @click.argument("source", metavar="INPUT", type=click.Path(exists=True, path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    metavar="OUTROOT",
-    help="Folder that receives one folder per clip (what dmt run writes).",
+@output_option(
+    "Folder that receives one folder per clip (what dmt run writes).", "folder", "OUTROOT"
 )
 @click.option(
     "--address",
