@@ -155,9 +155,10 @@ class Snapshot:
 
 
 @dataclass(frozen=True)
-class Settled:
+class StepBoundary:
     """The loop between two iterations, as of the last :meth:`Optimisation.accept` or
-    :meth:`~Optimisation.rollback`: what an interrupt anywhere else goes back to."""
+    :meth:`~Optimisation.rollback`: what an interrupt anywhere else goes back to (not to be
+    confused with the sketch having *settled*, :attr:`Outcome.settled`)."""
 
     snapshot: Snapshot
     rng: tuple[Any, torch.Tensor]  # the loop's generator, torch's generator
@@ -253,7 +254,7 @@ class Optimisation:
         # frames, encoded once.
         self.check_cache = TargetCache(2**62) if config.cache_targets else None
         self._good = self._snapshot()
-        self._settled = self._settle()
+        self._boundary = self._mark_boundary()
 
     def coarse(self) -> bool:
         """Whether the steps encode at the early steps' smaller size (``coarse_size``)."""
@@ -420,7 +421,7 @@ class Optimisation:
         record["check_s"] = time.perf_counter() - clock  # the settle check's share of the step
         record["seconds"] += record["check_s"]
         self._good = self._snapshot()
-        self._settled = self._settle()  # last: an interrupt before it undoes this step
+        self._boundary = self._mark_boundary()  # last: an interrupt before it undoes this step
 
     def _check_settled(self) -> None:
         """Where a check is due, compute the check loss; where the sketch has settled, start
@@ -479,7 +480,7 @@ class Optimisation:
                 "learning_rate": rate,
             }
         )
-        self._settled = self._settle()
+        self._boundary = self._mark_boundary()
         if self.failures < MAX_FAILED_STEPS:
             return True
         self.outcome.stopped = (
@@ -519,19 +520,19 @@ class Optimisation:
     def state(self) -> LoopState:
         """The loop's whole state between two iterations (what a checkpoint holds)."""
         return LoopState(
-            self.iteration,
-            self.parameters,
-            self.optimiser,
-            self.generator,
-            self.history,
-            self.outcome.events,
-            self.failures,
-            self.config.learning_rate,
-            self.settling.start,
-            self.outcome.checks,
-            self.outcome.settled,
-            self.outcome.settled_at,
-            self.settling.threshold,
+            iteration=self.iteration,
+            coefficients=self.parameters,
+            optimiser=self.optimiser,
+            generator=self.generator,
+            history=self.history,
+            events=self.outcome.events,
+            failures=self.failures,
+            rate_setting=self.config.learning_rate,
+            settle_start=self.settling.start,
+            checks=self.outcome.checks,
+            settled=self.outcome.settled,
+            settled_at=self.outcome.settled_at,
+            settle_threshold=self.settling.threshold,
         )
 
     def resume(self) -> None:
@@ -558,7 +559,7 @@ class Optimisation:
             self.outcome.settled, self.outcome.settled_at = None, None
             self.settling.restart()
         self._good = self._snapshot()
-        self._settled = self._settle()
+        self._boundary = self._mark_boundary()
 
     def current(self) -> np.ndarray:
         """A copy of the coefficients as they are now, (S, P, n + 1, 2)."""
@@ -592,40 +593,40 @@ class Optimisation:
         )
 
     def _save_interrupted(self) -> None:
-        """Save the loop as it was last settled (:class:`Settled`), wherever the interrupt
-        came, so that resuming gives exactly the uninterrupted result; then raise
+        """Save the loop as it was at the last step boundary (:class:`StepBoundary`), wherever
+        the interrupt came, so that resuming gives exactly the uninterrupted result; then raise
         :class:`Interrupted`."""
         if self.checkpoint is None:
             raise KeyboardInterrupt
-        self.go_back(self._settled)
+        self.go_back(self._boundary)
         save_checkpoint(self.checkpoint, self.state(), self.identity)
         raise Interrupted(self.iteration, self.checkpoint) from None
 
-    def go_back(self, settled: Settled) -> None:
-        """Put the loop back as it was when ``settled`` was taken (:meth:`_settle`)."""
-        self._restore_snapshot(settled.snapshot)
-        self.generator.bit_generator.state, rng = settled.rng
+    def go_back(self, boundary: StepBoundary) -> None:
+        """Put the loop back as it was at ``boundary`` (:meth:`_mark_boundary`)."""
+        self._restore_snapshot(boundary.snapshot)
+        self.generator.bit_generator.state, rng = boundary.rng
         torch.set_rng_state(rng)
-        self.iteration, self.failures = settled.iteration, settled.failures
-        self.settling.start, self.outcome.settled = settled.settle_start, settled.settled
-        self.outcome.settled_at = settled.settled_at
-        del self.outcome.checks[settled.checks :]
-        del self.history[settled.iteration :]  # a step accepted after the last settling
-        del self.outcome.events[settled.events :]
-        self._good, self._settled = settled.snapshot, settled
+        self.iteration, self.failures = boundary.iteration, boundary.failures
+        self.settling.start, self.outcome.settled = boundary.settle_start, boundary.settled
+        self.outcome.settled_at = boundary.settled_at
+        del self.outcome.checks[boundary.checks :]
+        del self.history[boundary.iteration :]  # a step accepted after the boundary
+        del self.outcome.events[boundary.events :]
+        self._good, self._boundary = boundary.snapshot, boundary
 
-    def _settle(self) -> Settled:
+    def _mark_boundary(self) -> StepBoundary:
         rng = (copy.deepcopy(self.generator.bit_generator.state), torch.get_rng_state())
-        return Settled(
-            self._good,
-            rng,
-            self.iteration,
-            len(self.outcome.events),
-            self.failures,
-            len(self.outcome.checks),
-            self.settling.start,
-            self.outcome.settled,
-            self.outcome.settled_at,
+        return StepBoundary(
+            snapshot=self._good,
+            rng=rng,
+            iteration=self.iteration,
+            events=len(self.outcome.events),
+            failures=self.failures,
+            checks=len(self.outcome.checks),
+            settle_start=self.settling.start,
+            settled=self.outcome.settled,
+            settled_at=self.outcome.settled_at,
         )
 
     def _snapshot(self) -> Snapshot:
