@@ -104,7 +104,7 @@ def follow_path(masks: np.ndarray, fixed_side: bool = False) -> CanvasPath | Non
     paths = [
         covering_path(extents, present, degree, fixed_side) for degree in range(1, highest + 1)
     ]
-    usable = [p for p in paths if p is not None and within_limits(p, len(masks))]
+    usable = [p for p in paths if p is not None]  # covering_path checked within_limits
     if not usable:
         return None
     sides = [float(p.frame_boxes(len(masks))[:, 2].mean()) for p in usable]
@@ -273,10 +273,11 @@ class _CoveringProblem:
         the centre's step along each of STEP_DIRECTIONS directions at most the inscribed
         polygon's radius (so its length is at most MAX_STEP of the side), the side's change at
         most MAX_ZOOM_STEP of itself."""
+        at_starts = self._coordinates(starts)
         corner_x, corner_y, side = (
-            b - a for a, b in zip(self._coordinates(starts), self._coordinates(ends), strict=True)
+            b - a for a, b in zip(at_starts, self._coordinates(ends), strict=True)
         )
-        before = self._coordinates(starts)[2] * (LIMIT_SHARE / SUBSTEPS)
+        before = at_starts[2] * (LIMIT_SHARE / SUBSTEPS)
         radius = MAX_STEP * np.cos(np.pi / STEP_DIRECTIONS)
         rows = []
         for angle in np.arange(STEP_DIRECTIONS) * 2 * np.pi / STEP_DIRECTIONS:
