@@ -98,8 +98,7 @@ def _connect(ray: Any, address: str | None) -> None:
             # A failed connection leaves Ray half set up; the next ray.init in this process
             # (a retry, or the user's next batch) would fail on that, not on its own address.
             ray.shutdown()
-            retry = isinstance(error, (ConnectionError, RuntimeError)) and attempts > 1
-            if retry and attempt < attempts:
+            if isinstance(error, (ConnectionError, RuntimeError)) and attempt < attempts:
                 continue
             raise InputError(
                 f"cannot join the Ray cluster at {address!r}: {first_line(error).rstrip('.:')}; "
