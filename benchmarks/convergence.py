@@ -88,7 +88,7 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     ``results/convergence/VARIANT/NAME``)."""
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
-    from dmt_core.pipeline import Plugins, RunConfig, optimise, run, settling
+    from dmt_core.pipeline import OutputSettings, Plugins, RunConfig, optimise, run, settling
     from dmt_core.pipeline.settling import Settling
     from dmt_core.progress import ProgressUpdate
 
@@ -132,7 +132,7 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
             if step in SCORED and not acting:
                 snapshots[step] = animation
 
-    result = run(video, out / "run", plugins, config, progress=watch, force=True)
+    result = run(video, out / "run", plugins, config, OutputSettings(force=True), progress=watch)
     if acting:  # scored where it stopped
         snapshots[len(result.record["losses"])] = result.animation
     steps = sorted(trace)

@@ -32,7 +32,7 @@ sys.path.insert(0, {bench!r})
 from measure import peak_allocated_bytes
 from dmt_core import Video, get_plugin
 from dmt_core.pipeline.memory import peak_rss_mib
-from dmt_core.pipeline import Plugins, RunConfig, run
+from dmt_core.pipeline import OutputSettings, Plugins, RunConfig, run
 folder, out, iterations = Path({folder!r}), Path({out!r}), {iterations}
 plugins = Plugins(
     tracker=get_plugin("tracker", "vertices", file=str(folder / "tracks.npz")),
@@ -46,7 +46,7 @@ config = RunConfig(iterations=iterations, strokes=16)
 video = Video.open(folder / "frames", fps=30)
 result = {{}}
 def job():
-    result["run"] = run(video, out, plugins, config, force=True)
+    result["run"] = run(video, out, plugins, config, OutputSettings(force=True))
 peak = peak_allocated_bytes(job)
 record = result["run"].record
 rss = peak_rss_mib()

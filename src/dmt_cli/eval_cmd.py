@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from dmt_cli.config_options import fps_option
-from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
+from dmt_cli.plugin_options import mask_input, mask_options, plugin_options, plugin_selection
 from dmt_cli.progress import RichProgress, quiet_option
 
 
@@ -62,16 +62,10 @@ def eval_command(
     from dmt_core.evaluation.evaluate import MEASURES
     from dmt_core.pipeline.settings import resolve_device
 
-    selection = choices_from_params(plugin_params, types=("encoder", "rasterizer", "masker"))
-    selection.check(
-        [
-            "rasterizer",
-            *([] if no_encoder else ["encoder"]),
-            *(["masker"] if "masker" in selection.names else []),
-        ]
-    )
+    types = ("encoder", "rasterizer", "masker")
+    chosen = plugin_selection(plugin_params, types, mask_input(mask, masks))
     video = Video.open(video_path, fps=fps)
-    selection.use_masks(mask, masks, len(video))
+    selection = chosen.with_frame_count(len(video))
     rasterizer = selection.create_one("rasterizer")
     encoder = None if no_encoder else selection.create_one("encoder")
     masker = selection.create_if_chosen("masker")

@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.file_options import output_option
 from dmt_cli.output_options import output_options, output_settings
-from dmt_cli.plugin_options import choices_from_params, plugin_options
+from dmt_cli.plugin_options import plugin_options, plugin_selection
 from dmt_cli.progress import RichProgress, quiet_option
 
 
@@ -35,8 +35,8 @@ def export(
     from dmt_core.pipeline.export import export_animation, output_paths
 
     settings = output_settings(params)
-    choices = choices_from_params(params, types=("exporter",))
-    if "exporter" not in choices.names:
+    choices = plugin_selection(params, ("exporter",))
+    if not choices.named("exporter"):
         raise click.UsageError("choose at least one --exporter (see `dmt plugins --type exporter`)")
     exporters = choices.create("exporter")
     for exporter in exporters:

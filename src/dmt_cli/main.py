@@ -57,7 +57,8 @@ class DmtGroup(click.Group):
         except (UnknownPluginError, OptionError) as error:
             if _debug(ctx):
                 raise
-            raise click.UsageError(str(error)) from None
+            message = error.located() if isinstance(error, OptionError) else str(error)
+            raise click.UsageError(message) from None
         except DmtError as error:
             if _debug(ctx):
                 raise

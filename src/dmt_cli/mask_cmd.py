@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.config_options import fps_option, frames_option
 from dmt_cli.file_options import force_option, output_option, preview_option
-from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
+from dmt_cli.plugin_options import mask_input, mask_options, plugin_options, plugin_selection
 from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.data.frames import FrameRange
 from dmt_core.data.video import mask_file_names
@@ -48,11 +48,9 @@ def mask(
     from dmt_core.pipeline.prepare import checked_masks
     from dmt_core.pipeline.preview import write_mask_preview
 
-    selection = choices_from_params(plugin_params, types=("masker",))
-    selection.check(["masker"], masks_given=mask is not None or masks is not None)
+    chosen = plugin_selection(plugin_params, ("masker",), mask_input(mask, masks))
     video = Video.open(video_path, fps=fps)
-    selection.use_masks(mask, masks, len(video))
-    masker = selection.create_one("masker")
+    masker = chosen.with_frame_count(len(video)).create_one("masker")
     masker.validate()
     for path in (output, preview):
         if path is not None:

@@ -22,8 +22,9 @@ picks a plugin; ``-O TYPE.KEY=VALUE`` or ``-O TYPE.NAME.KEY=VALUE`` sets one of 
 
 Later sources win: defaults < config file < ``-O`` (or the command's own options). Plugins
 not chosen anywhere are :data:`dmt_core.pipeline.run_plugins.DEFAULT_PLUGINS`. The combining is the
-core's (:mod:`dmt_core.pipeline.selection`); this module only turns click's parameters into its
-plain values.
+core's (:mod:`dmt_core.pipeline.selection`), and so is the reading of the values
+(:func:`~dmt_core.pipeline.settings.run_values`, which reads batch manifests too); this module
+only hands it click's parameters as (long name, value) pairs.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ from typing import Any, TypeVar
 import click
 
 from dmt_core.errors import DmtError, OptionError
-from dmt_core.pipeline.selection import Choices
-from dmt_core.pipeline.settings import put_option, select_object
+from dmt_core.pipeline.selection import Layer, MaskInput, PluginSelection, resolve_plugins
+from dmt_core.pipeline.settings import RunValues, run_values
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.registry import default_registry
 
@@ -44,8 +45,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def mask_options(function: F) -> F:
-    """``--mask FILE`` and ``--masks DIR`` (see :meth:`Choices.use_masks`), ``--box`` and
-    ``--point`` (the ``select`` masker)."""
+    """``--mask FILE`` and ``--masks DIR`` (:class:`~dmt_core.pipeline.selection.MaskInput`),
+    ``--box`` and ``--point`` (the ``select`` masker)."""
     function = click.option(
         "--point",
         multiple=True,
@@ -132,43 +133,76 @@ def plugin_options(*types: str, defaults: Mapping[str, str] | None = None) -> Ca
     return decorate
 
 
-def choices_from_params(
-    params: dict[str, Any],
-    types: Sequence[str] = PLUGIN_TYPES,
-    settings: Mapping[str, Mapping[str, Any]] | None = None,
-) -> Choices:
-    """The plugins a command line asked for (:func:`plugin_options`' parameters): the
-    ``--config`` file's tables, then ``--TYPE NAME`` and ``-O``, as the core's
-    :class:`~dmt_core.pipeline.selection.Choices`.
+#: How errors name the options typed on the command line (a :class:`Layer`'s source).
+COMMAND_LINE = "command line"
+
+
+def plugin_selection(
+    params: dict[str, Any], types: Sequence[str], masks: MaskInput | None = None
+) -> PluginSelection:
+    """The plugins a command line asked for (:func:`plugin_options`' parameters, ``--box``
+    and ``--point``): read as ``dmt run``'s vocabulary
+    (:func:`~dmt_core.pipeline.settings.run_values`) over the ``--config`` file's tables.
 
     Args:
         types: the plugin types the command uses; ``-O`` for any other type is an error (a
             config file may hold tables for other commands, which are ignored).
-        settings: the command's own options as settings tables (``{"run": {...}}``).
+        masks: ``--mask`` / ``--masks``, which choose the masker once the clip is open.
     """
-    config = _read_config(params.get("config_file"))
-    given: dict[str, Any] = {table: dict(values) for table, values in (settings or {}).items()}
-    for kind in PLUGIN_TYPES:
-        chosen = params.get(kind)
-        if chosen:
-            key, value = ("names", list(chosen)) if kind == "exporter" else ("name", chosen)
-            given.setdefault(kind, {})[key] = value
-    for text in params.get("plugin_option") or ():
-        _put_option(given, text, types)
-    box, points = params.pop("box", None), params.pop("point", None) or ()
-    if box or points:
-        try:
-            select_object(given, [box] if box else None, list(points))
-        except OptionError as error:
-            raise click.UsageError(str(error)) from None
+    pairs = [(kind, params[kind]) for kind in PLUGIN_TYPES if params.get(kind)]
+    pairs += [(name, params[key]) for key, name in PLUGIN_WORDS.items() if params.get(key)]
+    given = command_line_values(pairs, types).given
+    config_path = params.get("config_file")
     try:
-        return Choices.from_values(given, config, types)
+        return resolve_plugins(layers(given, config_path), types, masks)
     except OptionError as error:
-        path = params.get("config_file")
-        raise click.BadParameter(f"{str(path)!r}: {error}", param_hint="--config") from None
+        raise usage_error(error, config_path) from None
 
 
-def _read_config(path: Path | None) -> dict[str, Any]:
+#: click's parameter names of :func:`plugin_options` and :func:`mask_options` -> the
+#: vocabulary's long names.
+PLUGIN_WORDS = {"plugin_option": "option", "box": "box", "point": "point"}
+
+
+def command_line_values(
+    pairs: Sequence[tuple[str, Any]], types: Sequence[str] = PLUGIN_TYPES
+) -> RunValues:
+    """``run_values`` of the command line's (long name, value) pairs, a mistake named by its
+    flag."""
+    try:
+        return run_values(pairs, types)
+    except OptionError as error:
+        hint = {"option": "-O/--option", None: None}.get(error.key, f"--{error.key}")
+        raise click.BadParameter(str(error), param_hint=hint) from None
+
+
+def layers(given: Mapping[str, Any], config_path: Path | None) -> list[Layer]:
+    """The ``--config`` file's layer (where given) beneath the command line's."""
+    config = read_config(config_path)
+    below = [Layer(repr(str(config_path)), config, strict=False)] if config else []
+    return [*below, Layer(COMMAND_LINE, given)]
+
+
+def usage_error(error: OptionError, config_path: Path | None) -> click.UsageError:
+    """``error`` named by where it came from: ``-O`` on the command line, the ``--config``
+    file, or the options together."""
+    if error.source == COMMAND_LINE and error.table in PLUGIN_TYPES:
+        return click.BadParameter(str(error), param_hint="-O/--option")
+    if config_path is not None and error.source not in (None, COMMAND_LINE):
+        return click.BadParameter(error.located(), param_hint="--config")
+    return click.UsageError(error.located())
+
+
+def mask_input(mask: Path | None, masks: Path | None) -> MaskInput:
+    """``--mask`` / ``--masks`` (refused together)."""
+    try:
+        return MaskInput(mask, masks)
+    except OptionError as error:
+        raise click.UsageError(str(error)) from None
+
+
+def read_config(path: Path | None) -> dict[str, Any]:
+    """The tables of the ``--config`` file ``path`` ({} without one)."""
     if path is None:
         return {}
     from dmt_core.data.text_files import read_toml
@@ -177,11 +211,3 @@ def _read_config(path: Path | None) -> dict[str, Any]:
         return read_toml(Path(path), repr(str(path)))
     except DmtError as error:
         raise click.BadParameter(str(error), param_hint="--config") from None
-
-
-def _put_option(given: dict[str, Any], text: str, types: Sequence[str]) -> None:
-    """``-O TYPE.KEY=VALUE`` or ``TYPE.NAME.KEY=VALUE`` into the given layer's tables."""
-    try:
-        put_option(given, text, types)
-    except OptionError as error:
-        raise click.BadParameter(str(error), param_hint="-O/--option") from None

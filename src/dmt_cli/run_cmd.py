@@ -6,19 +6,28 @@ Their settings are :class:`dmt_core.pipeline.RunConfig`'s fields, one option eac
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import click
 
-from dmt_cli.config_options import dataclass_options, flag_error, given_values
+from dmt_cli.config_options import dataclass_options, flag_error
 from dmt_cli.file_options import output_option
 from dmt_cli.help import GroupedCommand
-from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
+from dmt_cli.plugin_options import (
+    COMMAND_LINE,
+    command_line_values,
+    mask_input,
+    mask_options,
+    plugin_options,
+    read_config,
+    usage_error,
+)
 from dmt_cli.progress import RichProgress, quiet_option
-from dmt_core.errors import ConfigTableError, OptionError
+from dmt_core.errors import OptionError
 from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
-from dmt_core.pipeline.selection import Choices
+from dmt_core.pipeline.selection import MaskInput, RunSelection, resolve, run_layers
 from dmt_core.pipeline.settings import (
     OUTPUT_OWNER,
     OWNER,
@@ -26,10 +35,12 @@ from dmt_core.pipeline.settings import (
     SHORTHANDS,
     OutputSettings,
     RunConfig,
-    put_shorthand,
+    flag_name,
 )
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
+#: A settings table -> its class and how its errors name it.
+SETTINGS = {"run": (RunConfig, OWNER), "output": (OutputSettings, OUTPUT_OWNER)}
 
 
 #: ``dmt run --help`` in these groups (parameter names); a test holds every option to one.
@@ -100,28 +111,44 @@ def run_options(function: Any) -> Any:
     return dataclass_options(RunConfig)(dataclass_options(OutputSettings)(function))
 
 
-def selected(params: dict[str, Any]) -> Choices:
-    """The command line as the core's choices: plugins, ``[run]`` and ``[output]`` values."""
-    flags = [s.flag for s in SHORTHANDS if params.pop(s.flag.replace("-", "_"), False)]
-    given = given_values(RunConfig, params)
-    tables = {"run": given, "output": given_values(OutputSettings, params)}
-    for flag in flags:
-        put_shorthand(tables, flag)
-    return choices_from_params(params, types=RUN_TYPES, settings=tables)
-
-
-def settings(choices: Choices) -> tuple[RunConfig, OutputSettings]:
-    """The run's settings, an error naming the flag the user typed (or the config table)."""
+def resolved(params: dict[str, Any], masks: MaskInput) -> RunSelection:
+    """The command line's options as the core's run selection: read as ``dmt run``'s
+    vocabulary (:func:`~dmt_core.pipeline.settings.run_values`, as a batch manifest's are),
+    layered over the ``--config`` file and the preset; every mistake named by its flag."""
+    values = command_line_values(command_line_options(params), RUN_TYPES)
+    config_path = values.paths.get("config")
+    config = read_config(config_path)
     try:
-        return choices.run_config(), choices.output_settings()
+        return resolve(run_layers(values.given, config, repr(str(config_path))), masks)
     except OptionError as error:
-        for table, settings_cls in (("run", RunConfig), ("output", OutputSettings)):
-            if error.key in choices.given_settings.get(table, {}):
-                owner = OWNER if table == "run" else OUTPUT_OWNER
-                raise flag_error(error, settings_cls, owner) from None
-        if isinstance(error, ConfigTableError):  # "--config [run]: ..."
-            raise click.UsageError(f"--{error}") from None
-        raise click.UsageError(str(error)) from None  # settings that do not go together
+        if error.source == COMMAND_LINE and error.table in SETTINGS and error.key:
+            settings_cls, owner = SETTINGS[error.table]
+            raise flag_error(error, settings_cls, owner) from None
+        raise usage_error(error, config_path) from None
+
+
+def command_line_options(params: dict[str, Any]) -> list[tuple[str, Any]]:
+    """click's parameters as (long name, value) pairs, those given only (a shorthand's flag
+    is given when True; a setting's ``--no-...`` gives False)."""
+    return [
+        (LONG_NAMES.get(name, name), value)
+        for name, value in params.items()
+        if value not in (None, ()) and (value is not False or name in NEGATABLE)
+    ]
+
+
+#: click's parameter names that are not the vocabulary's long names.
+LONG_NAMES = {
+    "plugin_option": "option",
+    "config_file": "config",
+    "tracks_file": "tracks",
+    **{f.name: flag_name(f) for cls in (RunConfig, OutputSettings) for f in fields(cls)},
+    **{s.flag.replace("-", "_"): s.flag for s in SHORTHANDS},
+}
+#: Settings whose False the command line gives (``--no-loop``), unlike a shorthand's flag.
+NEGATABLE = {
+    f.name for cls in (RunConfig, OutputSettings) for f in fields(cls) if f.type in ("bool", bool)
+}
 
 
 def execute(
@@ -129,29 +156,19 @@ def execute(
     output: Path,
     mask: Path | None,
     masks: Path | None,
-    tracks_file: Path | None,
     params: dict[str, Any],
 ) -> None:
-    choices = selected(params)
-    config, _ = settings(choices)  # errors name the flag the user typed
-    given = mask is not None or masks is not None
-    choices.check(masks_given=given)  # names and option keys before the progress display
-    from dmt_core.pipeline.runner import run_selected  # imports torch: only when running
+    quiet = params.pop("quiet")
+    tracks = params.get("tracks_file")
+    selection = resolved(params, mask_input(mask, masks))  # every mistake before any input
+    from dmt_core.pipeline.runner import run_selection  # imports torch: only when running
 
-    with RichProgress(params["quiet"]) as progress:
-        result = run_selected(
-            video_path,
-            output,
-            choices,
-            mask=mask,
-            masks=masks,
-            tracks=tracks_file,
-            progress=progress,
-        )
+    with RichProgress(quiet) as progress:
+        result = run_selection(video_path, output, selection, tracks=tracks, progress=progress)
     losses = result.record["losses"]
     last = f"final loss {losses[-1]['total']:.4f}" if losses else "not optimised (0 iterations)"
     frames_used = len(result.record["frames"]["video_indices"])
-    click.echo(f"{output}: {config.strokes} strokes x {frames_used} frames, {last}")
+    click.echo(f"{output}: {selection.config.strokes} strokes x {frames_used} frames, {last}")
     for path in result.outputs:
         click.echo(f"  {path}")
 
@@ -183,7 +200,6 @@ def run_command(
     output: Path,
     mask: Path | None,
     masks: Path | None,
-    tracks_file: Path | None,
     **params: Any,
 ) -> None:
     """Turn VIDEO (a file or a folder of frames) into a vector sketch animation in OUTDIR.
@@ -191,7 +207,7 @@ def run_command(
     The sketch is drawn on a square crop around the object (--size px); --placement video puts
     it in the video's own frame, --exporter overlay draws it over the video. Without --mask or
     --masks the default masker chooses a mask itself and says which."""
-    execute(video_path, output, mask, masks, tracks_file, params)
+    execute(video_path, output, mask, masks, params)
 
 
 #: The demo clip's frame rate (a generated folder of frames has none of its own).
@@ -219,4 +235,4 @@ def demo(output: Path, **params: Any) -> None:
     params["force"] = True  # the demo's folder is its own: always replaced
     if params.get("fps") is None:
         params["fps"] = DEMO_FPS
-    execute(frames, output, None, masks, None, params)
+    execute(frames, output, None, masks, params)

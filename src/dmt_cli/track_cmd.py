@@ -8,7 +8,7 @@ import click
 
 from dmt_cli.config_options import fps_option, frames_option
 from dmt_cli.file_options import force_option, output_option, preview_option
-from dmt_cli.plugin_options import choices_from_params, mask_options, plugin_options
+from dmt_cli.plugin_options import mask_input, mask_options, plugin_options, plugin_selection
 from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.data.frames import FrameRange
 
@@ -84,10 +84,9 @@ def track(
     from dmt_core.pipeline.prepare import object_masks
     from dmt_core.pipeline.preview import write_track_preview
 
-    selection = choices_from_params(plugin_params, types=("tracker", "masker"))
-    selection.check(["tracker"] + (["masker"] if "masker" in selection.names else []))
+    chosen = plugin_selection(plugin_params, ("tracker", "masker"), mask_input(mask, masks))
     video = Video.open(video_path, fps=fps)
-    selection.use_masks(mask, masks, len(video))
+    selection = chosen.with_frame_count(len(video))
     tracker = selection.create_one("tracker")
     masker = selection.create_if_chosen("masker")
     for plugin in (tracker, masker):

@@ -73,16 +73,26 @@ class OptionError(PluginError, ValueError):
 
     Attributes:
         key: the option concerned, where one is (so a command can name its own flag).
+        source: the layer of settings it came from, where known (``"command line"``,
+            ``"config 'run.toml'"``: :class:`dmt_core.pipeline.selection.Layer`).
+        table: the table of that layer (``"run"``, ``"tracker"``), where known.
     """
 
-    def __init__(self, message: str, key: str | None = None) -> None:
+    def __init__(
+        self,
+        message: str,
+        key: str | None = None,
+        source: str | None = None,
+        table: str | None = None,
+    ) -> None:
         super().__init__(message)
-        self.key = key
+        self.key, self.source, self.table = key, source, table
 
-
-class ConfigTableError(OptionError):
-    """A value in a ``--config`` file's settings table cannot be used; the message starts with
-    the table (``config [run]: ...``)."""
+    def located(self) -> str:
+        """The message, after its layer and table where they are known (``config 'run.toml'
+        [run]: ...``)."""
+        where = " ".join(filter(None, [self.source, f"[{self.table}]" if self.table else ""]))
+        return f"{where}: {self}" if self.source else str(self)
 
 
 class OutputExistsError(DmtError, FileExistsError):

@@ -7,21 +7,22 @@ from pathlib import Path
 import click
 from click.testing import CliRunner
 
-from dmt_cli.plugin_options import choices_from_params, plugin_options
+from dmt_cli.plugin_options import plugin_options, plugin_selection
 from dmt_core.errors import OptionError, UnknownPluginError
 
 
 @click.command()
 @plugin_options("tracker", "masker", "exporter")
 def toy(**params: object) -> None:
-    selection = choices_from_params(params, types=("tracker", "masker", "exporter"))
     try:  # what the dmt group does for every command
-        masker = selection.create_one("masker", default="none")
-        exporters = selection.create("exporter", default=["dmt"])
+        selection = plugin_selection(params, ("tracker", "masker", "exporter"))
     except (OptionError, UnknownPluginError) as error:
         raise click.UsageError(str(error)) from None
-    click.echo(f"{masker.name} {getattr(masker.options, 'threshold', '-')}")
-    click.echo(" ".join(e.name for e in exporters))
+    masker = selection.create_if_chosen("masker")  # this command's default: none
+    exporters = selection.create("exporter") if selection.named("exporter") else []
+    threshold = getattr(masker.options, "threshold", "-") if masker else "-"
+    click.echo(f"{masker.name if masker else 'none'} {threshold}")
+    click.echo(" ".join(e.name for e in exporters) or "dmt")
 
 
 def invoke(*args: str):

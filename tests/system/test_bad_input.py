@@ -226,7 +226,7 @@ CASES = [
         "run-config-unknown-setting",
         "run {frames} --config {run_key_toml} -o {out}",
         2,
-        "--config [run]: RunConfig has no option 'strokez'",
+        "run_key.toml' [run]: RunConfig has no option 'strokez'",
     ),
     (
         "run-reveal-too-long",

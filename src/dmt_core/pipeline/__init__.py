@@ -10,6 +10,13 @@ trajectory coefficients against the weighted losses, frame chunks backpropagated
 
     result = run(Video.open("clip.mp4"), Path("out/clip"), Plugins.create(), RunConfig())
 
+or, from the values a command line or a config file gives (:mod:`~dmt_core.pipeline.selection`)::
+
+    from dmt_core.pipeline import resolve, run_layers, run_selection
+
+    selection = resolve(run_layers({"run": {"strokes": 24}, "tracker": {"name": "flow"}}))
+    result = run_selection(Path("clip.mp4"), Path("out/clip"), selection)
+
 The names below are imported on first access, so importing this package (for its defaults or
 configuration) never imports torch.
 """
@@ -20,6 +27,7 @@ from dmt_core.plugin.lazy import lazy_exports
 
 _EXPORTS = {
     "RunConfig": "dmt_core.pipeline.settings",
+    "OutputSettings": "dmt_core.pipeline.settings",
     "PAPER_WEIGHTS": "dmt_core.pipeline.settings",
     "DEFAULT_WEIGHTS": "dmt_core.pipeline.settings",
     "Plugins": "dmt_core.pipeline.run_plugins",
@@ -28,6 +36,11 @@ _EXPORTS = {
     "RunResult": "dmt_core.pipeline.runner",
     "OptimisationStopped": "dmt_core.pipeline.runner",
     "run": "dmt_core.pipeline.runner",
+    "run_selection": "dmt_core.pipeline.runner",
+    "Layer": "dmt_core.pipeline.selection",
+    "RunSelection": "dmt_core.pipeline.selection",
+    "resolve": "dmt_core.pipeline.selection",
+    "run_layers": "dmt_core.pipeline.selection",
 }
 
 __all__ = list(_EXPORTS)

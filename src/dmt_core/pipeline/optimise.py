@@ -118,6 +118,8 @@ class Problem:
             (``RunConfig.coarse_size``), used until :data:`REFINED`; None: full size throughout.
         masks: (T, C, C) bool the object's canvas masks, which the losses see as each frame's
             ``outside_distance``; None: the losses see none.
+        basis: the trajectory basis of the coefficients
+            (:data:`~dmt_core.motion.bases.BASES`; a run's is ``RunConfig.basis_for``).
     """
 
     coefficients: np.ndarray
@@ -133,6 +135,7 @@ class Problem:
     spares: np.ndarray | None = None
     coarse_encoder: Encoder | None = None
     masks: np.ndarray | None = None
+    basis: str = "bernstein"
 
 
 #: Shares of the iterations after which strokes that shrank into dots
@@ -264,7 +267,7 @@ class Optimisation:
 
     def points_at(self, t: torch.Tensor) -> torch.Tensor:
         """(K,) times -> (K, S, P, 2) control points, differentiable."""
-        return control_points(self.parameters, t, self.config.basis)
+        return control_points(self.parameters, t, self.problem.basis)
 
     def step(self) -> dict[str, Any]:
         """One iteration on a random batch of frames: losses, backward, Adam (if finite).

@@ -33,7 +33,7 @@ def optimise_per_frame(
     coefficients, widths, frames_rgb = problem.coefficients, problem.widths, problem.frames
     frames = len(frames_rgb)
     first = torch.zeros(1, dtype=torch.float64)  # the first frame's time
-    start = evaluate(torch.from_numpy(coefficients).double(), first, config.basis)[..., 0, :]
+    start = evaluate(torch.from_numpy(coefficients).double(), first, problem.basis)[..., 0, :]
     steps = max(1, round(config.iterations * min(config.batch_frames, frames) / frames))
     # Every frame its share of the budget: the ablation compares at the same cost.
     single = dataclasses.replace(
@@ -41,7 +41,7 @@ def optimise_per_frame(
     )
     kept = {name: loss for name, loss in problem.losses.items() if name != "consistency"}
     current = start.numpy()[:, :, None, :]  # (S, P, 1, 2): a constant "trajectory"
-    spares = spares_per_frame(problem.spares, frames, config.basis)
+    spares = spares_per_frame(problem.spares, frames, problem.basis)
     per_frame: list[Any] = []
     history: list[Any] = []
     outcome = Outcome()
@@ -57,6 +57,7 @@ def optimise_per_frame(
             track_visible=np.zeros((1, 0), bool),
             losses=kept,
             spares=None if spares is None else spares[index],
+            basis="bernstein",
         )
         result = Optimisation(one_frame, single).run(progress)
         outcome.events.extend({**e, "frame": index} for e in result.outcome.events)

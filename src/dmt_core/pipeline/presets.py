@@ -33,21 +33,3 @@ def quality_of(*layers: Mapping[str, Any]) -> str:
         if isinstance(run, Mapping) and "quality" in run:
             chosen = str(run["quality"])
     return chosen
-
-
-def beneath(quality: str, config: Mapping[str, Any]) -> dict[str, Any]:
-    """``config``'s tables over the preset's: a table of the config that names another plugin
-    than the preset's replaces the preset's whole table; others are merged key by key.
-    An unknown ``quality`` leaves ``config`` as it is (the setting's own check refuses it)."""
-    merged = {table: dict(values) for table, values in PRESETS.get(quality, {}).items()}
-    for table, values in config.items():
-        below = merged.get(table)
-        if not isinstance(values, Mapping) or below is None or _names_another(values, below):
-            merged[table] = values
-            continue
-        merged[table] = {**below, **values}
-    return merged
-
-
-def _names_another(table: Mapping[str, Any], preset: Mapping[str, Any]) -> bool:
-    return "name" in table and table["name"] != preset.get("name")

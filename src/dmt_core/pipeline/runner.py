@@ -39,7 +39,7 @@ from dmt_core.pipeline.initialise import (
 from dmt_core.pipeline.memory import peak_rss_mib, torch_peak_mib
 from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
 from dmt_core.pipeline.per_frame import optimise_per_frame
-from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, check_placement, place
+from dmt_core.pipeline.placement import place
 from dmt_core.pipeline.prepare import Canvas, prepare
 from dmt_core.pipeline.run_folder import (
     ANIMATION_NAME,
@@ -50,13 +50,13 @@ from dmt_core.pipeline.run_folder import (
     save_canvas_masks,
 )
 from dmt_core.pipeline.run_plugins import Plugins
-from dmt_core.pipeline.settings import CHECKPOINT_EVERY, RunConfig
+from dmt_core.pipeline.settings import OutputSettings, RunConfig
 from dmt_core.pipeline.threads import torch_threads
 from dmt_core.plugin.interfaces import Encoder
 from dmt_core.progress import ProgressCallback, ProgressUpdate
 
 if TYPE_CHECKING:
-    from dmt_core.pipeline.selection import Choices
+    from dmt_core.pipeline.selection import RunSelection
 
 #: What a run writes besides its exports.
 
@@ -72,6 +72,10 @@ class RunResult:
     record: dict[str, Any]
 
 
+#: How a run writes its folder unless told otherwise.
+DEFAULT_OUTPUT = OutputSettings()
+
+
 class OptimisationStopped(DmtError):
     """The optimisation gave up (repeated non-finite steps); the outputs hold its last good
     state."""
@@ -82,29 +86,20 @@ def run(
     output: Path,
     plugins: Plugins,
     config: RunConfig,
+    settings: OutputSettings = DEFAULT_OUTPUT,
     tracks: Tracks | None = None,
-    fps_out: float | None = None,
-    force: bool = False,
     progress: ProgressCallback | None = None,
-    resume: bool = False,
-    checkpoint_every: int = CHECKPOINT_EVERY,
-    placement: str = DEFAULT_PLACEMENT,
 ) -> RunResult:
     """Run the method on ``video`` and write everything into the folder ``output``.
 
     Args:
         plugins: the plugin instances (:meth:`Plugins.create` builds the defaults); the losses
             used are those with a non-zero weight in ``config.weights``.
+        settings: how the folder is written: replacing it, resuming its checkpoint (refused
+            unless made with the same configuration, plugins and tracks), the exports' frame
+            rate and placement (``animation.dmt`` always keeps the optimisation canvas).
         tracks: use these (any tracks file dmt writes, covering the frames used) instead of
             running the tracker.
-        fps_out: frame rate of the exports (default: the clip's).
-        placement: where the exports put the sketch
-            (:data:`dmt_core.pipeline.placement.PLACEMENTS`);
-            ``animation.dmt`` always keeps the optimisation canvas.
-        force: replace existing outputs.
-        resume: continue from ``output/checkpoint.npz``; refused unless made with the same
-            configuration, plugins (and options) and tracks.
-        checkpoint_every: iterations between checkpoints (also written on interruption).
 
     Raises:
         InputError: a bad input (nothing is written then).
@@ -114,29 +109,25 @@ def run(
     started = time.perf_counter()
     plugins.validate()
     losses = used_losses(plugins, config)  # an empty objective is refused before any work
-    check_placement(placement)
     export_targets = output_paths(plugins.exporters, output)
-    _check_output(output, export_targets, force or resume)
+    _check_output(output, export_targets, settings.force or settings.resume)
     with collect_notes() as notes:
         canvas = prepare(video, plugins.masker, plugins.tracker, tracks, config, progress)
-    config = config.resolved(len(canvas.frames))
     timings = {"prepare_s": time.perf_counter() - started}
     problem, degree = initial_problem(canvas, plugins, config, losses)
 
     def sketch_of(coefficients: np.ndarray) -> SketchAnimation:
-        return _animation(coefficients, problem, canvas, config, video, plugins, config.basis)
+        return _animation(coefficients, problem, canvas, config, video, plugins, problem.basis)
 
     # The exports refuse what they cannot write now, not after the optimisation: the initial
     # trajectories have the final animation's strokes, duration and frame rate.
-    initial = place(sketch_of(problem.coefficients), placement)
-    check_exports(initial, plugins.exporters, fps_out or canvas.fps)
+    initial = place(sketch_of(problem.coefficients), settings.placement)
+    check_exports(initial, plugins.exporters, settings.fps_out or canvas.fps)
     timings["initialise_s"] = time.perf_counter() - started - timings["prepare_s"]
     output.mkdir(parents=True, exist_ok=True)
     watched = _showing_animations(progress, sketch_of)
     with collect_notes() as said:
-        result, basis = _optimise(
-            problem, canvas, plugins, config, output, checkpoint_every, resume, watched
-        )
+        result, basis = _optimise(problem, canvas, plugins, config, output, settings, watched)
     notes += said
     timings["optimise_s"] = sum(h["seconds"] for h in result.history)
     animation = _animation(result.coefficients, problem, canvas, config, video, plugins, basis)
@@ -147,15 +138,15 @@ def run(
         animation,
         plugins.exporters,
         export_targets,
-        fps=fps_out,
-        force=force or resume,
+        fps=settings.fps_out,
+        force=settings.force or settings.resume,
         progress=progress,
-        placement=placement,
+        placement=settings.placement,
     )
     timings["total_s"] = time.perf_counter() - started
     record = run_record(config, plugins, problem, canvas, degree, result, timings)
     record["notes"] = notes
-    record["placement"] = placement
+    record["placement"] = settings.placement
     with atomic_path(output / RECORD_NAME, force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
     if result.outcome.stopped:
@@ -208,11 +199,12 @@ def initial_problem(
         placed = initial_strokes(canvas.tracks, density, config.strokes, rng)
     chosen, offsets = placed
     degree = config.degree or default_degree(len(canvas.frames))
+    basis = config.basis_for(len(canvas.frames))
     boxes = object_frames(canvas.masks)
-    coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, config.basis, boxes)
+    coefficients = initial_coefficients(canvas.tracks, chosen, offsets, degree, basis, boxes)
     spares = None
     if between is not None:
-        spares = initial_coefficients(canvas.tracks, *between, degree, config.basis, boxes)
+        spares = initial_coefficients(canvas.tracks, *between, degree, basis, boxes)
     widths = stroke_widths(canvas.masks, config.width_max, config.strokes)
     if canvas.loop:  # the closing frame is the first: no width jump at the seam
         widths[-1] = widths[0]
@@ -230,6 +222,7 @@ def initial_problem(
         spares=spares,
         coarse_encoder=coarse_encoder(plugins.encoder, config),
         masks=canvas.masks,
+        basis=basis,
     )
     return problem, degree
 
@@ -290,8 +283,7 @@ def _optimise(
     plugins: Plugins,
     config: RunConfig,
     output: Path,
-    checkpoint_every: int,
-    resume: bool,
+    settings: OutputSettings,
     progress: ProgressCallback | None,
 ) -> tuple[OptimisationResult, str]:
     """The configured representation's optimisation; returns its result and the basis the
@@ -300,14 +292,15 @@ def _optimise(
         if config.representation == "per-frame":
             return optimise_per_frame(problem, config, progress), "bspline"
         identity = {
-            "config": config.as_dict(),
+            "config": config.record(len(canvas.frames)),
             "plugins": plugins.describe(),
             "tracks": canvas.tracks.digest(),
         }
-        loop = Optimisation(problem, config, output / CHECKPOINT_NAME, checkpoint_every, identity)
-        if resume:
+        checkpoint = output / CHECKPOINT_NAME
+        loop = Optimisation(problem, config, checkpoint, settings.checkpoint_every, identity)
+        if settings.resume:
             loop.resume()
-        return loop.run(progress), config.basis
+        return loop.run(progress), problem.basis
 
 
 def _showing_animations(
@@ -368,7 +361,7 @@ def run_record(
 ) -> dict[str, Any]:
     """What run.json holds (docs/pipeline.md)."""
     return {
-        "config": config.as_dict(),
+        "config": config.record(len(canvas.frames)),
         "plugins": plugins.describe_singles(),
         "exporters": [e.name for e in plugins.exporters],
         "losses_used": list(problem.losses),
@@ -411,40 +404,26 @@ def torch_version() -> str:
     return str(torch.__version__)
 
 
-def run_selected(
+def run_selection(
     video_path: Path,
     output: Path,
-    choices: Choices,
+    selection: RunSelection,
     *,
-    mask: Path | None = None,
-    masks: Path | None = None,
     tracks: Path | None = None,
     progress: ProgressCallback | None = None,
 ) -> RunResult:
-    """What ``dmt run`` does once its options are read: check the choices, open the clip
-    (at the ``[run]`` table's frame rate), choose its masks, create the plugins and run.
+    """What ``dmt run`` does once its options are resolved: open the clip (at the ``[run]``
+    table's frame rate), choose its masks, create the plugins and run.
 
     Args:
-        choices: the plugins and settings asked for (:meth:`Choices.from_values`).
-        mask, masks: ``--mask FILE`` / ``--masks DIR`` (see :meth:`Choices.use_masks`).
+        selection: the settings and plugins (:func:`~dmt_core.pipeline.selection.resolve`).
         tracks: a tracks file to use instead of tracking.
 
     Raises:
-        OptionError, UnknownPluginError: a usage mistake, found before any input is read.
+        OptionError: masks that cannot go with the masker chosen.
         DmtError: an input that cannot be used, or the run's own errors.
     """
-    config, settings = choices.run_config(), choices.output_settings()
-    choices.check(masks_given=mask is not None or masks is not None)  # before any input
-    video = Video.open(video_path, fps=config.fps)
-    choices.use_masks(mask, masks, len(video))
-    plugins = choices.plugins(config)  # run() validates them before anything else
+    video = Video.open(video_path, fps=selection.config.fps)
+    plugins = selection.create_plugins(len(video))  # run() validates them before anything else
     loaded = Tracks.load(tracks) if tracks is not None else None
-    return run(
-        video,
-        output,
-        plugins,
-        config,
-        tracks=loaded,
-        progress=progress,
-        **settings.run_arguments(),
-    )
+    return run(video, output, plugins, selection.config, selection.output, loaded, progress)

@@ -315,10 +315,6 @@ class RunConfig:
             return self.basis
         return "bspline" if frames >= LONG_CLIP_FRAMES else "bernstein"
 
-    def resolved(self, frames: int) -> RunConfig:
-        """This configuration with ``basis`` resolved for a run of ``frames`` frames."""
-        return dataclasses.replace(self, basis=self.basis_for(frames))
-
     @classmethod
     def from_values(cls, *layers: Mapping[str, Any]) -> RunConfig:
         """A configuration from layers of values (later layers win; ``weights`` merge over the
@@ -328,24 +324,24 @@ class RunConfig:
         Raises:
             OptionError: an unknown field, a value of the wrong type or out of its bounds.
         """
-        return construct_options(cls, cls.layered_values(*layers), OWNER)
+        converted = [convert_options(cls, layer, OWNER, HINT) for layer in layers]
+        return construct_options(cls, cls.merged(converted), OWNER)
 
-    @classmethod
-    def layered_values(cls, *layers: Mapping[str, Any]) -> dict[str, Any]:
-        """What :meth:`from_values` constructs from: each layer's values converted and checked
-        on their own (so an error names the layer at fault), merged; nothing is constructed.
-
-        Raises:
-            OptionError: an unknown field, a value of the wrong type or out of its bounds.
-        """
+    @staticmethod
+    def merged(converted: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
+        """Layers of converted values (:func:`~dmt_core.plugin.options.convert_options`) as
+        one: later layers win, ``weights`` merge over the defaults and earlier layers."""
         merged: dict[str, Any] = {}
         weights = dict(DEFAULT_WEIGHTS)
-        for layer in layers:
-            given = convert_options(cls, layer, OWNER, HINT)
-            if "weights" in given:
-                weights.update(given.pop("weights"))
-            merged.update(given)
+        for layer in converted:
+            weights.update(layer.get("weights", {}))
+            merged.update({key: value for key, value in layer.items() if key != "weights"})
         return {**merged, "weights": weights}
+
+    def record(self, frames: int) -> dict[str, Any]:
+        """The configuration as run.json and a checkpoint record it for a run of ``frames``
+        frames: :meth:`as_dict`, its ``basis`` the one :meth:`basis_for` gives."""
+        return {**self.as_dict(), "basis": self.basis_for(frames)}
 
     def as_dict(self) -> dict[str, Any]:
         values = asdict(self)
@@ -394,10 +390,6 @@ class OutputSettings:
         DEFAULT_PLACEMENT,
         "where the exports draw: crop = the optimisation canvas; video = the video's frame",
     )
-
-    def run_arguments(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`dmt_core.pipeline.run` these settings give."""
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
 #: Options whose values are files or folders (the clip, its masks, tracks and a config file).
@@ -456,13 +448,16 @@ def flag_name(settings_field: dataclasses.Field[Any]) -> str:
     return str(flag).removeprefix("--")
 
 
-def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
-    """The values of ``options`` (long name, value), in order (see the module docstring).
+def run_values(options: Iterable[tuple[str, Any]], types: Iterable[str] = RUN_TYPES) -> RunValues:
+    """The values of ``options`` (long name, value), in order (see the module docstring);
+    ``types``: the plugin types the command uses (``option`` for another is refused).
 
     Raises:
         OptionError: an unknown option, a malformed ``option``, or a value its setting cannot
-            take as a table (a ``weight`` that is not ``NAME=W``).
+            take as a table (a ``weight`` that is not ``NAME=W``); its ``key`` is the option's
+            long name.
     """
+    types = tuple(types)
     flags = settings_flags()
     shorthands = {s.flag: s for s in SHORTHANDS}
     values = RunValues()
@@ -475,7 +470,7 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             _choose(values.given, key, value)
         elif key == "option":
             for text in value if isinstance(value, list | tuple) else [value]:
-                put_option(values.given, str(text), RUN_TYPES)
+                put_option(values.given, str(text), types)
         elif key in ("box", "point"):
             texts = value if isinstance(value, list | tuple) else [value]
             select_object(values.given, **{key: [str(t) for t in texts]})
@@ -492,7 +487,10 @@ def run_values(options: Iterable[tuple[str, Any]]) -> RunValues:
             raise OptionError(f"unknown dmt run option {raw_key!r}; options: {', '.join(known)}")
 
     for raw_key, value in options:
-        take(raw_key, value)
+        try:
+            take(raw_key, value)
+        except OptionError as error:
+            raise OptionError(str(error), key=error.key or raw_key.replace("_", "-")) from None
     return values
 
 

@@ -235,12 +235,11 @@ test_animation, test_animation_fuzz = twice(damaged_animation(), check_animation
 
 # --- config files and -O strings ---------------------------------------------------------
 def select(params: dict) -> None:
-    from dmt_cli.plugin_options import choices_from_params
+    from dmt_cli.plugin_options import plugin_selection
 
-    selection = choices_from_params(params, types=("exporter", "tracker", "encoder"))
-    for kind, default in (("tracker", "lk"), ("encoder", "kornia")):
-        selection.create_one(kind, default)
-    selection.create("exporter", ["svg"])
+    selection = plugin_selection(params, ("exporter", "tracker", "encoder"))
+    for kind in ("tracker", "encoder", "exporter"):
+        selection.create(kind)
 
 
 def check_config(text: str) -> None:

@@ -375,8 +375,8 @@ def test_every_interrupt_point_resumes_to_the_uninterrupted_result(
 def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) -> None:
     """A library caller's progress callback can ask for the sketch mid-run: a whole
     SketchAnimation that changes as the optimisation goes and ends as the run's result."""
-    from dmt_core.pipeline.runner import run_selected
-    from dmt_core.pipeline.selection import Choices
+    from dmt_core.pipeline.runner import run_selection
+    from dmt_core.pipeline.selection import MaskInput, resolve, run_layers
 
     frames, masks = clip
     shots = []
@@ -386,7 +386,8 @@ def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) ->
             shots.append(update.snapshot())
 
     given = {"run": {"iterations": 6, "strokes": 5, "size": 64, "fps": 8}}
-    run_selected(frames, tmp_path / "out", Choices.from_values(given), masks=masks, progress=watch)
+    selection = resolve(run_layers(given), MaskInput(folder=masks))
+    run_selection(frames, tmp_path / "out", selection, progress=watch)
     final = SketchAnimation.load(tmp_path / "out" / "animation.dmt")
     assert len(shots) >= 6 and all(isinstance(s, SketchAnimation) for s in shots)
     assert shots[0].coefficients.shape == final.coefficients.shape

@@ -2,29 +2,34 @@
 
 from __future__ import annotations
 
-from dmt_core.pipeline.presets import PRESETS, beneath, quality_of
-from dmt_core.pipeline.selection import Choices
+from typing import Any
+
+from dmt_core.pipeline.presets import quality_of
+from dmt_core.pipeline.selection import RunSelection, resolve, run_layers
+
+
+def resolved(given: dict[str, Any], config: dict[str, Any] | None = None) -> RunSelection:
+    return resolve(run_layers(given, config))
 
 
 def test_the_draft_sets_its_values_where_nothing_else_does() -> None:
-    choices = Choices.from_values({"run": {"quality": "draft"}})
-    config = choices.run_config()
+    selection = resolved({"run": {"quality": "draft"}})
+    config = selection.config
     assert (config.quality, config.stride, config.iterations) == ("draft", 2, 80)
-    plugins = choices.plugins(config)
+    plugins = selection.create_plugins(frame_count=1)
     assert plugins.tracker.name == "lk" and plugins.tracker.options.points == 300
     assert [exporter.name for exporter in plugins.exporters] == ["svg"]
-    assert Choices.from_values({}).run_config().stride == 1
+    assert resolved({}).config.stride == 1
 
 
 def test_the_config_file_and_the_command_line_win_over_the_preset() -> None:
     given = {"run": {"quality": "draft", "stride": 3}}
     config = {"run": {"iterations": 400}, "encoder": {"size": 160}}
-    choices = Choices.from_values(given, config)
-    run = choices.run_config()
-    assert (run.stride, run.iterations) == (3, 400)
-    assert choices.plugins(run).encoder.options.size == 160
+    selection = resolved(given, config)
+    assert (selection.config.stride, selection.config.iterations) == (3, 400)
+    assert selection.create_plugins(1).encoder.options.size == 160
     # The quality may come from the config file too.
-    assert Choices.from_values({}, {"run": {"quality": "draft"}}).run_config().stride == 2
+    assert resolved({}, {"run": {"quality": "draft"}}).config.stride == 2
 
 
 def test_a_preset_option_belongs_to_the_plugin_it_names() -> None:
@@ -34,23 +39,22 @@ def test_a_preset_option_belongs_to_the_plugin_it_names() -> None:
         ({"run": {"quality": "draft"}, "tracker": {"name": "flow"}}, {}),
         ({"run": {"quality": "draft"}}, {"tracker": {"name": "flow"}}),
     ):
-        choices = Choices.from_values(given, config)
-        tracker = choices.plugins(choices.run_config()).tracker
+        tracker = resolved(given, config).create_plugins(1).tracker
         assert tracker.name == "flow" and tracker.options.points == 2000
 
 
-def test_layers_merge_table_by_table() -> None:
+def test_the_config_file_s_values_go_over_the_preset_s_key_by_key() -> None:
     assert quality_of({"run": {"quality": "draft"}}, {"run": {}}) == "draft"
     assert quality_of({"run": {"quality": "draft"}}, {"run": {"quality": "full"}}) == "full"
-    merged = beneath("draft", {"run": {"strokes": 8}, "tracker": {"name": "lk", "window": 9}})
-    assert merged["run"] == {**PRESETS["draft"]["run"], "strokes": 8}
-    assert merged["tracker"] == {"name": "lk", "points": 300, "window": 9}
-    assert beneath("full", {"run": {"strokes": 8}}) == {"run": {"strokes": 8}}
+    config = {"run": {"strokes": 8}, "tracker": {"name": "lk", "window": 9}}
+    selection = resolved({"run": {"quality": "draft"}}, config)
+    assert (selection.config.strokes, selection.config.stride) == (8, 2)
+    tracker = selection.create_plugins(1).tracker.options
+    assert (tracker.points, tracker.window) == (300, 9)
 
 
 def test_the_studio_form_s_quality_is_the_same_preset() -> None:
-    from dmt_plugins.commands.studio.jobs import run_choices
+    from dmt_plugins.commands.studio.jobs import run_selection_of
 
-    choices = run_choices({"quality": "draft", "iterations": 300})
-    config = choices.run_config()
+    config = run_selection_of({"quality": "draft", "iterations": 300}).config
     assert (config.stride, config.iterations) == (2, 300)  # the form's iterations win

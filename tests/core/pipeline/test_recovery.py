@@ -16,6 +16,7 @@ from dmt_core.data.video import Video
 from dmt_core.errors import DmtError
 from dmt_core.pipeline import OptimisationStopped, Plugins, RunConfig, run
 from dmt_core.pipeline.optimise import MAX_FAILED_STEPS
+from dmt_core.pipeline.settings import OutputSettings
 from dmt_core.plugin.interfaces import BaseLoss
 
 
@@ -137,13 +138,13 @@ def test_the_cli_says_what_happened(clip: Path, tmp_path: Path, monkeypatch) -> 
 def test_a_resumed_run_takes_a_new_learning_rate_and_keeps_its_lowering(clip: Path, tmp_path):
     out = tmp_path / "out"
     first = RunConfig(**{**CONFIG.as_dict(), "iterations": 4})
-    run(Video.open(clip), out, plugins(PoisonedLoss(bad={4}), clip), first, checkpoint_every=2)
+    every_two = OutputSettings(checkpoint_every=2)
+    run(Video.open(clip), out, plugins(PoisonedLoss(bad={4}), clip), first, every_two)
     # Halved once at iteration 2 (1.0 -> 0.5); resumed at twice the rate, the step is 2 x 0.5,
     # and a failure in the resumed run halves that again.
     again = RunConfig(**{**CONFIG.as_dict(), "learning_rate": 2.0})
-    result = run(
-        Video.open(clip), out, plugins(PoisonedLoss(bad={0}), clip), again, resume=True, force=True
-    )
+    resumed = OutputSettings(resume=True, force=True)
+    result = run(Video.open(clip), out, plugins(PoisonedLoss(bad={0}), clip), again, resumed)
     assert result.record["events"][-1] == {
         "iteration": 4,
         "event": "non-finite loss or gradient",
@@ -155,6 +156,5 @@ def test_a_resumed_run_takes_a_new_learning_rate_and_keeps_its_lowering(clip: Pa
             out,
             plugins(PoisonedLoss(), clip),
             RunConfig(**{**CONFIG.as_dict(), "strokes": 4}),
-            resume=True,
-            force=True,
+            resumed,
         )

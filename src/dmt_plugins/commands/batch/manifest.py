@@ -26,10 +26,12 @@ from typing import Any
 
 from dmt_core.data.text_files import read_toml
 from dmt_core.data.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
-from dmt_core.errors import InputError, PluginError
-from dmt_core.pipeline.selection import Choices
-from dmt_core.pipeline.settings import PATH_OPTIONS, RUN_TYPES, RunValues, run_values
+from dmt_core.errors import InputError, OptionError, PluginError
+from dmt_core.pipeline.selection import MaskInput, RunSelection, resolve, run_layers
+from dmt_core.pipeline.settings import PATH_OPTIONS, RunValues, run_values
 
+#: How errors name a clip's own options (a :class:`Layer`'s source).
+OPTIONS = "its options"
 #: ``dmt run`` options a batch sets itself.
 RESERVED = ("output", "o", "force", "resume", "quiet", "q")
 
@@ -37,7 +39,7 @@ RESERVED = ("output", "o", "force", "resume", "quiet", "q")
 @dataclass(frozen=True)
 class ClipJob:
     """One clip of a batch: what its worker passes to
-    :func:`dmt_core.pipeline.runner.run_selected`.
+    :func:`dmt_core.pipeline.runner.run_selection`.
 
     Attributes:
         name: its folder under OUTROOT.
@@ -52,16 +54,22 @@ class ClipJob:
     given: Mapping[str, Any] = field(default_factory=dict)
     config: Mapping[str, Any] = field(default_factory=dict)
 
-    def choices(self, resume: bool = False, threads: int = 0) -> Choices:
-        """The clip's plugin and settings choices (``resume``: continue its checkpoint;
-        ``threads``: its torch threads where neither its options nor its config file set
-        them, 0: the run's default)."""
+    def selection(
+        self, resume: bool = False, threads: int = 0, masks: MaskInput | None = None
+    ) -> RunSelection:
+        """The clip's settings and plugins (``resume``: continue its checkpoint; ``threads``:
+        its torch threads where neither its options nor its config file set them, 0: the run's
+        default; ``masks``: its ``mask`` / ``masks`` where the worker keeps them).
+
+        Raises:
+            OptionError: a usage mistake; its ``source`` is :data:`OPTIONS` or the config's.
+        """
         given = dict(self.given)
         if resume:
             given["output"] = {**given.get("output", {}), "resume": True}
         if threads and "threads" not in {**self.config.get("run", {}), **given.get("run", {})}:
             given["run"] = {**given.get("run", {}), "threads": threads}
-        return Choices.from_values(given, self.config, RUN_TYPES)
+        return resolve(run_layers(given, self.config, "its config", OPTIONS), masks)
 
     def digest(self) -> str:
         """Names this job's settings (its name, options and input paths): a worker's scratch
@@ -206,9 +214,9 @@ def _values(options: Sequence[tuple[str, Any]], where: str) -> RunValues:
 def _check(job: ClipJob, where: str) -> None:
     """The clip's usage mistakes (plugin names, option keys and values), before any clip runs."""
     try:
-        choices = job.choices()
-        choices.run_config()
-        choices.output_settings()
-        choices.check()
-    except PluginError as error:  # an unknown name or option, or a plugin that fails to load
+        job.selection()
+    except OptionError as error:
+        shown = str(error) if error.source == OPTIONS else error.located()
+        raise InputError(f"{where}: {shown}") from None
+    except PluginError as error:  # an unknown name, or a plugin that fails to load
         raise InputError(f"{where}: {error}") from None

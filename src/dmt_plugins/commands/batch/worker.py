@@ -1,6 +1,6 @@
 """One clip of a batch on a worker: its inputs read where the driver has them when this node
 sees them, else unpacked from the bytes shipped with the task into a node-local scratch folder;
-the pipeline run in this process (:func:`dmt_core.pipeline.runner.run_selected`, as ``dmt
+the pipeline run in this process (:func:`dmt_core.pipeline.runner.run_selection`, as ``dmt
 run`` does); its outputs returned as bytes.
 
 The scratch folder is named by the job's digest and kept until the clip succeeds, so a retry on
@@ -29,7 +29,8 @@ from dmt_core.errors import DmtError, InputError, os_error_message
 from dmt_core.evaluation.run_report import write_report
 from dmt_core.pipeline.memory import peak_rss_mib
 from dmt_core.pipeline.run_folder import CHECKPOINT_NAME, RECORD_NAME
-from dmt_core.pipeline.runner import run_selected
+from dmt_core.pipeline.runner import run_selection
+from dmt_core.pipeline.selection import MaskInput
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.batch.manifest import ClipJob
 from dmt_plugins.commands.batch.transport import collect, unpack
@@ -208,15 +209,9 @@ def _run(
     threads: int,
     progress: ProgressCallback | None,
 ) -> None:
-    run_selected(
-        local["video"],
-        out,
-        job.choices(resume=resumed, threads=threads),
-        mask=local.get("mask"),
-        masks=local.get("masks"),
-        tracks=local.get("tracks"),
-        progress=progress,
-    )
+    masks = MaskInput(local.get("mask"), local.get("masks"))
+    selection = job.selection(resume=resumed, threads=threads, masks=masks)
+    run_selection(local["video"], out, selection, tracks=local.get("tracks"), progress=progress)
 
 
 def _quietly(threads: int, work: Callable[[], object]) -> str:

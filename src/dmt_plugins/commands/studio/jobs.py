@@ -1,13 +1,14 @@
 """The studio's runs: queued, one at a time, each a plain ``dmt run`` through the library.
 
-A run is the library's :func:`~dmt_core.pipeline.runner.run_selected` on the clip and its
-masks, with the options the page gave checked by the same :class:`Choices` the command line
-uses before it is queued (an unknown option is refused at once). One worker thread takes the
-runs in order, so a clip never has two at once and the two cores are not shared. While a run
-optimises, its progress keeps the loss curve and the latest snapshot of the sketch
-(:attr:`dmt_core.progress.ProgressUpdate.snapshot`); stopping it raises the interrupt the
-optimisation already turns into a checkpoint, so it can be resumed. A failed run keeps its
-one-line error; the server goes on.
+A run is the library's :func:`~dmt_core.pipeline.runner.run_selection` on the clip and its
+masks, with the options the page gave (a ``[run]`` table) resolved by the same
+:func:`~dmt_core.pipeline.selection.resolve` the command line uses before it is queued (an
+unknown option is refused at once). One worker thread takes the runs in order, so a clip never
+has two at once and the two cores are not shared. While a run optimises, its progress keeps the
+loss curve and the latest snapshot of the sketch
+(:attr:`dmt_core.progress.ProgressUpdate.snapshot`);
+stopping it raises the interrupt the optimisation already turns into a checkpoint, so it can be
+resumed. A failed run keeps its one-line error; the server goes on.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 
 from dmt_core.errors import DmtError, InputError
 from dmt_core.pipeline.run_folder import ANIMATION_NAME, CHECKPOINT_NAME
-from dmt_core.pipeline.selection import Choices
+from dmt_core.pipeline.selection import MaskInput, RunSelection, resolve, run_layers
 from dmt_core.progress import ProgressUpdate
 from dmt_plugins.commands.studio.workspace import Clip, NotFound
 
@@ -75,16 +76,22 @@ class Run:
         }
 
 
-def run_choices(options: dict[str, Any]) -> Choices:
-    """The run's plugins and settings from the page's options: ``[run]`` fields, checked now.
+#: How errors name the page's options (a :class:`Layer`'s source).
+PAGE = "the page's options"
+
+
+def run_selection_of(
+    options: dict[str, Any], resume: bool = False, masks: Path | None = None
+) -> RunSelection:
+    """The run's settings and plugins from the page's options (a ``[run]`` table, as a config
+    file's), resolved as the command line's are: checked now. ``masks``: the clip's masks
+    folder, where it has one.
 
     Raises:
         OptionError: an unknown option or a value its field cannot take.
     """
-    choices = Choices.from_values({"run": dict(options)})
-    choices.run_config()
-    choices.check()
-    return choices
+    tables = {"run": dict(options), "output": {"resume": resume}}
+    return resolve(run_layers(tables, given_source=PAGE), MaskInput(folder=masks))
 
 
 def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
@@ -99,7 +106,7 @@ def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(changes, dict):
         raise InputError("options must be an object of dmt run settings")
     options = {**run.options, **changes}
-    before, after = run_choices(run.options).run_config(), run_choices(options).run_config()
+    before, after = run_selection_of(run.options).config, run_selection_of(options).config
     changed = unresumable({"config": before.as_dict()}, {"config": after.as_dict()})
     fixed = sorted({change.path.split(".")[1] for change in changed})  # config.NAME[.KEY]
     if fixed:
@@ -159,10 +166,10 @@ class Runs:
             )
 
     def submit(self, clip: Clip, options: dict[str, Any]) -> Run:
-        """Queue a run of ``clip`` with ``options`` (checked first, see :func:`run_choices`)."""
+        """Queue a run of ``clip`` with ``options`` (checked first: :func:`run_selection_of`)."""
         if not clip.has_masks:
             raise DmtError("pick the object first: the clip has no masks yet")
-        run_choices(options)
+        run_selection_of(options)
         key = f"run-{next(self._numbers):03d}"
         run = Run(key, clip, dict(options), self.work / "runs" / key)
         self.runs[key] = run
@@ -224,19 +231,18 @@ class Runs:
 
     def _execute(self, run: Run) -> None:
         from dmt_core.pipeline.optimise import Interrupted
-        from dmt_core.pipeline.runner import run_selected
+        from dmt_core.pipeline.runner import run_selection
 
         # A stopped run queued again continues from its checkpoint (a run stopped before it
         # optimised has none and starts again).
         resume = (run.folder / CHECKPOINT_NAME).exists()
         run.state = "running"
-        choices = Choices.from_values({"run": run.options, "output": {"resume": resume}})
         try:
-            run_selected(
+            selection = run_selection_of(run.options, resume, run.clip.masks_folder)
+            run_selection(
                 run.clip.path,
                 run.folder,
-                choices,
-                masks=run.clip.masks_folder,
+                selection,
                 progress=lambda update: self._progress(run, update),
             )
         except (Interrupted, KeyboardInterrupt):  # stopped: in the optimisation, or before it

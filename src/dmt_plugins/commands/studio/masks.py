@@ -20,7 +20,7 @@ from dmt_core.data.atomic import atomic_path
 from dmt_core.data.video import Video, mask_file_names
 from dmt_core.errors import InputError
 from dmt_core.pipeline.mask_checks import frames_to_correct, problems_of
-from dmt_core.pipeline.selection import Choices
+from dmt_core.pipeline.selection import Layer, MaskInput, resolve_plugins
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.studio.workspace import Clip
 
@@ -114,9 +114,9 @@ def _propagated(
     if clip.segmenter is not None:  # the keyframes go to the segmenter's own masker
         encoder, decoder = clip.segmenter
         given = {"masker": {"name": "sam", "encoder": str(encoder), "decoder": str(decoder)}}
-    choices = Choices.from_values(given)
-    choices.use_masks(None, keyframes, len(clip.video))
-    masker = choices.create_one("masker")
+    layers = [Layer("the studio's masker", given)]
+    chosen = resolve_plugins(layers, ("masker",), MaskInput(folder=keyframes))
+    masker = chosen.with_frame_count(len(clip.video)).create_one("masker")
     masker.validate()
     return np.asarray(masker.masks(clip.video, FrameRange(start, stop), progress), bool)
 

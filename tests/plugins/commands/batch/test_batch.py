@@ -89,7 +89,7 @@ def test_manifests_and_folders(clips: Path, tmp_path: Path) -> None:
         },
     }
     assert b.name == "small" and b.given["run"] == {"size": "64", "strokes": 12}
-    assert a.choices().run_config().weights["consistency"] == 0
+    assert a.selection().config.weights["consistency"] == 0
     table = tmp_path / "clips.csv"
     table.write_text(f"video,name,strokes,mask\n{clips / 'fish'},x,4,\n")
     (job,) = read_jobs(table)
@@ -104,12 +104,13 @@ def test_options_after_the_separator_add_to_a_clip_s_repeatable_ones(clips: Path
     )
     leading = run_options(["--exporter", "svg", "--weight", "consistency=0", "--strokes", "3"])
     (job,) = read_jobs(manifest, leading)
-    choices = job.choices()
-    assert choices.chosen("exporter") == ["svg", "lottie"]
-    config = choices.run_config()
+    selection = job.selection()
+    exporters = selection.plugins.choices["exporter"]
+    assert exporters.names == ("svg", "lottie")
+    config = selection.config
     assert config.strokes == 9 and config.weights["semantic"] == 2
     assert config.weights["consistency"] == 0
-    assert choices.given_options["exporter"] == {"precision": "1"}
+    assert [options.precision for _, options in exporters.built] == [1, 1]
 
 
 @pytest.mark.parametrize(
@@ -560,9 +561,9 @@ def test_a_clips_torch_threads_follow_its_cpus_unless_it_sets_them(tmp_path: Pat
     from dmt_plugins.commands.batch.manifest import ClipJob
 
     video = {"video": tmp_path / "clip.mp4"}
-    assert ClipJob("a", video).choices(threads=4).run_config().threads == 4
-    assert ClipJob("a", video).choices().run_config().threads == 0
+    assert ClipJob("a", video).selection(threads=4).config.threads == 4
+    assert ClipJob("a", video).selection().config.threads == 0
     own = ClipJob("a", video, given={"run": {"threads": 2}})
-    assert own.choices(threads=4).run_config().threads == 2
+    assert own.selection(threads=4).config.threads == 2
     configured = ClipJob("a", video, config={"run": {"threads": 3}})
-    assert configured.choices(threads=4).run_config().threads == 3
+    assert configured.selection(threads=4).config.threads == 3

@@ -396,7 +396,7 @@ def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -
 def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path: Path) -> None:
     """A correction between two keyframes propagates that stretch alone, and the masks come out
     as a propagation of every frame from the same keyframes would make them."""
-    from dmt_core.pipeline.selection import Choices
+    from dmt_core.pipeline.selection import MaskInput, resolve_plugins
     from dmt_plugins.commands.studio import masks
 
     samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=96)
@@ -411,9 +411,9 @@ def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path
         assert sorted(state.keyframes) == [0, 4, 8]
         # Frames 0-8: nine, and the six between keyframes propagated from both sides.
         assert state.masking["total"] == 9 + 6
-        choices = Choices.from_values({})
-        choices.use_masks(None, state.folder / "keyframes", 12)
-        whole = choices.create_one("masker").masks(state.video)
+        keyframes = MaskInput(folder=state.folder / "keyframes")
+        chosen = resolve_plugins([], ("masker",), keyframes).with_frame_count(12)
+        whole = chosen.create_one("masker").masks(state.video)
         np.testing.assert_array_equal(masks.load_masks(state), whole)
 
 
