@@ -55,7 +55,7 @@ def dmt(*args: object) -> None:
 
 IMPORTS_ONLY = (
     "import cv2, kornia, torch, dmt_cli.main, dmt_plugins.commands.batch.worker; "
-    "from dmt_core.pipeline.memory import peak_rss_mib; print(peak_rss_mib())"
+    "from dmt_core.pipeline.output.memory import peak_rss_mib; print(peak_rss_mib())"
 )
 
 

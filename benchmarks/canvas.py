@@ -41,9 +41,10 @@ CANVASES = ("object", "follow")
 
 
 def clip_share(clip: str) -> float:
-    """The clip's object share (:func:`dmt_core.pipeline.follow.object_share`), true masks."""
+    """The clip's object share (:func:`dmt_core.pipeline.canvas.follow.object_share`), true
+    masks."""
     from dmt_core import Video, get_plugin
-    from dmt_core.pipeline.follow import object_share
+    from dmt_core.pipeline.canvas.follow import object_share
 
     video = Video.open(DATA / clip / "frames", fps=24)
     masks = get_plugin("masker", "files", folder=str(DATA / clip / "masks")).masks(video)
@@ -52,7 +53,7 @@ def clip_share(clip: str) -> float:
 
 def crowding(run: Path, strokes: int) -> float:
     """Strokes per 10^4 canvas pixels of object, mean over the run's frames."""
-    from dmt_core.pipeline.run_folder import MASKS_NAME, load_canvas_masks
+    from dmt_core.pipeline.output.run_folder import MASKS_NAME, load_canvas_masks
 
     masks, _ = load_canvas_masks(run / MASKS_NAME)
     area = masks.reshape(len(masks), -1).sum(axis=1)
@@ -93,8 +94,8 @@ def contact_sheet(clip: str, scratch: Path, into: Path, frames: int = 6) -> Path
     import cv2
 
     from dmt_core import SketchAnimation, get_plugin
+    from dmt_core.data.placement import in_video_frame
     from dmt_core.evaluation.evaluate import render_ink
-    from dmt_core.pipeline.placement import in_video_frame
 
     rows = []
     for crop in CANVASES:

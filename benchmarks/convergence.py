@@ -70,7 +70,7 @@ def clip_source(name: str) -> tuple[Path, Path, float]:
 def decaying_rate(start: float, decay: float) -> None:
     """Patch the loop's steps to a learning rate held for the first half of the steps and
     then falling linearly to ``decay`` x its setting at the last (a variant measured here)."""
-    from dmt_core.pipeline.optimise import Optimisation
+    from dmt_core.pipeline.optimise.loop import Optimisation
 
     step = Optimisation.step
 
@@ -88,8 +88,10 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     ``results/convergence/VARIANT/NAME``)."""
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
-    from dmt_core.pipeline import OutputSettings, Plugins, RunConfig, optimise, run, settling
-    from dmt_core.pipeline.settling import Settling
+    from dmt_core.pipeline import OutputSettings, Plugins, RunConfig, run
+    from dmt_core.pipeline.optimise import loop as optimise
+    from dmt_core.pipeline.optimise import settling
+    from dmt_core.pipeline.optimise.settling import Settling
     from dmt_core.progress import ProgressUpdate
 
     # A candidate rule acts ("act": the run stops, after its fall, where the product would),

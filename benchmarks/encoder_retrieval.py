@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from dmt_core import get_plugin
-from dmt_core.data import samples
+from dmt_core.testing import samples
 
 DAVIS = Path(__file__).resolve().parents[2] / "shared/data/davis"
 FRAMES = (0, 3, 6, 9)

@@ -51,7 +51,7 @@ FAR = 0.1
 
 def outside_maps(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(F, C, C) distance outside each mask, px, and (F,) object sizes, px."""
-    from dmt_core.pipeline.drawing import distance_outside, object_size
+    from dmt_core.pipeline.initialisation.drawing import distance_outside, object_size
 
     distance = np.stack([distance_outside(m) for m in masks])
     sizes = np.array([object_size(m) if m.any() else 0.0 for m in masks])
@@ -124,8 +124,8 @@ def causes(name: str, variant: str, init_variant: str | None) -> dict:
     from dmt_core.data.video import ImageFolder
     from dmt_core.evaluation.evaluate import SHAPE_SAMPLES, canvas_tracks, placement
     from dmt_core.motion.bezier import stroke_samples
-    from dmt_core.pipeline.prepare import on_object
-    from dmt_core.pipeline.run_folder import load_canvas_masks
+    from dmt_core.pipeline.canvas.prepare import on_object
+    from dmt_core.pipeline.output.run_folder import load_canvas_masks
 
     frames_folder, _, _ = clip_source(name)
     folder = SHAPE_RESULTS / variant / name

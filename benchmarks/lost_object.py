@@ -9,7 +9,7 @@ box and three simulated clicks, ``masks.click_protocol``), propagated over the c
 true masks; mean J per clip and over the clips. The masks are kept in
 ``benchmarks/results/lost_object/VARIANT/CLIP.npz`` for ``checks``.
 
-``checks``: the mask checks of :mod:`dmt_core.pipeline.mask_checks` on those masks and on the
+``checks``: the mask checks of :mod:`dmt_core.pipeline.canvas.mask_checks` on those masks and on the
 clip's true masks, each with the ``lk`` tracks ``dmt run`` seeds on them: per check, the frames
 it flags; recall and precision of flagging the frames of J < 0.5; the clips and frames flagged
 on their true masks (each a false alarm).
@@ -91,7 +91,7 @@ def frame_features(video, masks: np.ndarray, reference: int = 0) -> dict:
     ``dmt run`` seeds on them; ``reference`` is the trusted frame."""
     import cv2
 
-    from dmt_core.pipeline.mask_checks import track_support
+    from dmt_core.pipeline.canvas.mask_checks import track_support
     from dmt_plugins.maskers.appearance import RING, ColourModel
 
     frames = len(masks)
@@ -274,9 +274,9 @@ def held_out_summary(rows: list[dict]) -> dict:
 
 def followed(clip: str, variant: str) -> None:
     """Per frame, the share of the points followed from frame 0 on the found and the true
-    masks (:func:`dmt_core.pipeline.mask_checks.followed_support`, the lost-object check's
+    masks (:func:`dmt_core.pipeline.canvas.mask_checks.followed_support`, the lost-object check's
     evidence), cached."""
-    from dmt_core.pipeline.mask_checks import followed_support
+    from dmt_core.pipeline.canvas.mask_checks import followed_support
 
     out = RESULTS / variant / f"{clip}.followed.npz"
     if out.exists():
@@ -338,8 +338,8 @@ def followed_checks(clips, variant: str) -> dict:
 def corrections(clip: str, variant: str) -> dict:
     """J over the clip after one and two corrections (the true mask of a frame made a keyframe
     beside frame 0's selection, propagated from all), at the frames the checks propose
-    (:func:`dmt_core.pipeline.mask_checks.frames_to_correct`) and at evenly spaced frames."""
-    from dmt_core.pipeline.mask_checks import frames_to_correct, problems_of
+    (:func:`dmt_core.pipeline.canvas.mask_checks.frames_to_correct`) and at evenly spaced frames."""
+    from dmt_core.pipeline.canvas.mask_checks import frames_to_correct, problems_of
     from dmt_plugins.maskers.propagate import PropagatingMasker
 
     video, truth = video_and_truth(clip)

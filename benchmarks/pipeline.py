@@ -31,7 +31,7 @@ from pathlib import Path
 sys.path.insert(0, {bench!r})
 from measure import peak_allocated_bytes
 from dmt_core import Video, get_plugin
-from dmt_core.pipeline.memory import peak_rss_mib
+from dmt_core.pipeline.output.memory import peak_rss_mib
 from dmt_core.pipeline import OutputSettings, Plugins, RunConfig, run
 folder, out, iterations = Path({folder!r}), Path({out!r}), {iterations}
 plugins = Plugins(

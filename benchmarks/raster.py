@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from measure import max_rss_bytes, median_ms, peak_allocated_bytes, saved_bytes
 from naive_raster import naive_render
 
-from dmt_core.data.samples import stroke_scene
+from dmt_core.testing.samples import stroke_scene
 from dmt_plugins.rasterizers.soft import SoftRasterizer
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared/reference/diffvg"

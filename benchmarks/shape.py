@@ -49,7 +49,7 @@ def clip_source(name: str) -> tuple[Path, Path, float]:
     if name in RENDERS:
         folder = DATA / "render3d" / name
         return folder / "frames", folder / "mask", 30.0
-    from dmt_core.data.samples import write_demo_clip
+    from dmt_core.testing.samples import write_demo_clip
 
     folder = RESULTS / "clips" / name
     if not (folder / "frames").is_dir():

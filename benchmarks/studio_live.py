@@ -25,7 +25,7 @@ RESULTS = Path("benchmarks/results/studio_live.json")
 def serve(root: Path, frames: int):
     import uvicorn
 
-    from dmt_core.data import samples
+    from dmt_core.testing import samples
     from dmt_plugins.commands.studio.app import create_app
     from dmt_plugins.commands.studio.workspace import Workspace
 

@@ -18,7 +18,7 @@ from typing import Any, Literal, get_args, get_origin
 import click
 
 from dmt_core.data.frames import FrameRange
-from dmt_core.pipeline.settings import flag_name
+from dmt_core.pipeline.settings.run_config import flag_name
 from dmt_core.plugin.options import format_value, type_name
 
 
@@ -45,8 +45,8 @@ def frames_option(help_text: str) -> Callable[[Any], Any]:
 
 def fps_option() -> Callable[[Any], Any]:
     """``--fps``, a frame rate parameter named ``fps``, with the help ``dmt run``'s
-    (:class:`~dmt_core.pipeline.settings.RunConfig`'s ``fps``) has."""
-    from dmt_core.pipeline.settings import RunConfig
+    (:class:`~dmt_core.pipeline.settings.run_config.RunConfig`'s ``fps``) has."""
+    from dmt_core.pipeline.settings.run_config import RunConfig
 
     field = next(f for f in dataclasses.fields(RunConfig) if f.name == "fps")
     return click.option(

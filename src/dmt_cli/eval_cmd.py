@@ -60,7 +60,7 @@ def eval_command(
     from dmt_core.data.video import Video
     from dmt_core.evaluation import evaluate, read_record
     from dmt_core.evaluation.evaluate import MEASURES
-    from dmt_core.pipeline.settings import resolve_device
+    from dmt_core.pipeline.settings.run_config import resolve_device
 
     types = ("encoder", "rasterizer", "masker")
     chosen = plugin_selection(plugin_params, types, mask_input(mask, masks))

@@ -32,7 +32,7 @@ def export(
 ) -> None:
     """Export ANIMATION (a native .dmt file) with one or more --exporter plugins."""
     from dmt_core.data.animation import SketchAnimation
-    from dmt_core.pipeline.export import export_animation, output_paths
+    from dmt_core.pipeline.output.export import export_animation, output_paths
 
     settings = output_settings(params)
     choices = plugin_selection(params, ("exporter",))

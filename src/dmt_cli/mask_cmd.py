@@ -42,11 +42,11 @@ def mask(
     import cv2
     import numpy as np
 
+    from dmt_cli.preview import write_mask_preview
     from dmt_core.data.atomic import atomic_path, check_writable
     from dmt_core.data.video import Video
-    from dmt_core.pipeline.mask_checks import frames_to_correct
-    from dmt_core.pipeline.prepare import checked_masks
-    from dmt_core.pipeline.preview import write_mask_preview
+    from dmt_core.pipeline.canvas.mask_checks import frames_to_correct
+    from dmt_core.pipeline.canvas.prepare import checked_masks
 
     chosen = plugin_selection(plugin_params, ("masker",), mask_input(mask, masks))
     video = Video.open(video_path, fps=fps)

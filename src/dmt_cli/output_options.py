@@ -1,6 +1,6 @@
 """The options of what the exports look like, shared by ``dmt run``, ``dmt demo`` and
 ``dmt export`` so each means the same in all three: the fields of
-:class:`dmt_core.pipeline.selection.OutputSettings`, declared there once."""
+:class:`dmt_core.pipeline.settings.selection.OutputSettings`, declared there once."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 from dmt_cli.config_options import dataclass_options, flag_error, given_values
 from dmt_core.errors import OptionError
-from dmt_core.pipeline.settings import OUTPUT_OWNER, OutputSettings
+from dmt_core.pipeline.settings.run_config import OUTPUT_OWNER, OutputSettings
 from dmt_core.plugin.options import build_options
 
 #: What ``dmt export`` takes of them (a run's checkpoints mean nothing to it).

@@ -26,9 +26,7 @@ from dmt_cli.plugin_options import (
 )
 from dmt_cli.progress import RichProgress, quiet_option
 from dmt_core.errors import OptionError
-from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
-from dmt_core.pipeline.selection import MaskInput, RunSelection, resolve, run_layers
-from dmt_core.pipeline.settings import (
+from dmt_core.pipeline.settings.run_config import (
     OUTPUT_OWNER,
     OWNER,
     RUN_TYPES,
@@ -37,6 +35,8 @@ from dmt_core.pipeline.settings import (
     RunConfig,
     flag_name,
 )
+from dmt_core.pipeline.settings.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
+from dmt_core.pipeline.settings.selection import MaskInput, RunSelection, resolve, run_layers
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
 #: A settings table -> its class and how its errors name it.
@@ -113,8 +113,8 @@ def run_options(function: Any) -> Any:
 
 def resolved(params: dict[str, Any], masks: MaskInput) -> RunSelection:
     """The command line's options as the core's run selection: read as ``dmt run``'s
-    vocabulary (:func:`~dmt_core.pipeline.settings.run_values`, as a batch manifest's are),
-    layered over the ``--config`` file and the preset; every mistake named by its flag."""
+    vocabulary (:func:`~dmt_core.pipeline.settings.run_config.run_values`, as a batch manifest's
+    are), layered over the ``--config`` file and the preset; every mistake named by its flag."""
     values = command_line_values(command_line_options(params), RUN_TYPES)
     config_path = values.paths.get("config")
     config = read_config(config_path)
@@ -229,7 +229,7 @@ DEMO_FPS = 12.0
 @run_options
 def demo(output: Path, **params: Any) -> None:
     """Run the whole default pipeline on a generated clip (no data, no downloads)."""
-    from dmt_core.data.samples import write_demo_clip
+    from dmt_core.testing.samples import write_demo_clip
 
     frames, masks = write_demo_clip(output / "clip")
     params["force"] = True  # the demo's folder is its own: always replaced

@@ -79,10 +79,10 @@ def track(
     **plugin_params: object,
 ) -> None:
     """Track points through VIDEO (a video file or a folder of frames) and write TRACKS.npz."""
+    from dmt_cli.preview import write_track_preview
     from dmt_core.data.atomic import check_writable
     from dmt_core.data.video import Video
-    from dmt_core.pipeline.prepare import object_masks
-    from dmt_core.pipeline.preview import write_track_preview
+    from dmt_core.pipeline.canvas.prepare import object_masks
 
     chosen = plugin_selection(plugin_params, ("tracker", "masker"), mask_input(mask, masks))
     video = Video.open(video_path, fps=fps)

@@ -74,7 +74,7 @@ class OptionError(PluginError, ValueError):
     Attributes:
         key: the option concerned, where one is (so a command can name its own flag).
         source: the layer of settings it came from, where known (``"command line"``,
-            ``"config 'run.toml'"``: :class:`dmt_core.pipeline.selection.Layer`).
+            ``"config 'run.toml'"``: :class:`dmt_core.pipeline.settings.selection.Layer`).
         table: the table of that layer (``"run"``, ``"tracker"``), where known.
     """
 

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation, __version__
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from tests.conftest import make_distribution
 from tests.support import REPO
 
@@ -263,7 +263,7 @@ def test_the_run_option_table_in_the_docs_states_the_real_defaults() -> None:
     import re
     import typing
 
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.settings.run_config import RunConfig
 
     fields = {f.name: f for f in dataclasses.fields(RunConfig)}
     text = (REPO / "docs" / "cli.md").read_text()

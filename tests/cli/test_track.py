@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import Tracks
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from tests.plugins.trackers.test_trackers import corner_queries
 
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from dmt_core import get_plugin
-from dmt_core.pipeline.optimise import Problem
-from dmt_core.pipeline.settings import RunConfig
+from dmt_core.pipeline.optimise.loop import Problem
+from dmt_core.pipeline.settings.run_config import RunConfig
 
 
 def geometric_problem(

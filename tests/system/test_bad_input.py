@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from tests.support import REPO
 
 

@@ -19,9 +19,9 @@ from click.testing import CliRunner
 from dmt_cli.config_options import option_names
 from dmt_cli.main import cli
 from dmt_core import FrameRange, Tracks, Video
-from dmt_core.data import samples
 from dmt_core.pipeline import Plugins, RunConfig, run
-from dmt_core.pipeline.settings import DEFAULT_WEIGHTS
+from dmt_core.pipeline.settings.run_config import DEFAULT_WEIGHTS
+from dmt_core.testing import samples
 from dmt_core.testing.inputs import CountingVideo
 
 FAST = ["--iterations", "3", "--strokes", "4", "--size", "48", "-q"]

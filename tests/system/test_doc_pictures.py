@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.raster import PngFramesExporter
 from tests.plugins.exporters.test_players import rlottie_frames

@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from tests.support import reporting
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core.data import samples
+from dmt_core.testing import samples
 
 
 def test_the_command_is_listed_in_dmt_help() -> None:

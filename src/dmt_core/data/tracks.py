@@ -33,7 +33,7 @@ class Tracks:
         frame_step: video frames between two rows (a run with ``--stride k`` uses every k-th).
         box: None for video pixels; else the tracks are in canvas pixels and ``box`` is the
             square (x0, y0, side) of the video the canvas shows
-            (:mod:`dmt_core.pipeline.placement`), or T such squares, one per row, for a canvas
+            (:mod:`dmt_core.data.placement`), or T such squares, one per row, for a canvas
             that follows the object.
     """
 

@@ -17,7 +17,7 @@ from dmt_core.evaluation import metrics
 from dmt_core.evaluation.shape import ShapeScores, shape_scores
 from dmt_core.motion.bezier import stroke_samples
 from dmt_core.motion.canvas_box import CanvasBox
-from dmt_core.pipeline.run_folder import RECORD_NAME
+from dmt_core.pipeline.output.run_folder import RECORD_NAME
 from dmt_core.progress import ProgressCallback, ProgressStage
 
 if TYPE_CHECKING:
@@ -129,9 +129,9 @@ def placement(
 ) -> Placement:
     """From the animation's metadata or its run record; without either, the animation is taken
     to cover the video's first frames, letterboxed (as ``--crop none``)."""
+    from dmt_core.data.placement import canvas_path_of
     from dmt_core.motion.canvas_path import CanvasPath
-    from dmt_core.pipeline.placement import canvas_path_of
-    from dmt_core.pipeline.prepare import square_box
+    from dmt_core.pipeline.canvas.prepare import square_box
 
     count = animation.num_frames_at(animation.fps)
     size = int(animation.canvas_size[0])
@@ -185,7 +185,7 @@ def canvas_frames(
     Args:
         masks: (F, H, W) bool masks of the video frames ``where.video_indices``, or None.
     """
-    from dmt_core.pipeline.prepare import warp
+    from dmt_core.pipeline.canvas.prepare import warp
 
     frames = np.stack(
         [
@@ -225,7 +225,7 @@ def masks_under(masker: Masker, video: Video, where: Placement) -> np.ndarray:
     """The masker's (F, H, W) masks of the video frames under the animation (only the range
     they span is masked)."""
     from dmt_core.data.frames import FrameRange
-    from dmt_core.pipeline.prepare import object_masks
+    from dmt_core.pipeline.canvas.prepare import object_masks
 
     first, last = int(where.video_indices.min()), int(where.video_indices.max())
     masks = object_masks(masker, video, FrameRange(first, last + 1), None)
@@ -235,7 +235,7 @@ def masks_under(masker: Masker, video: Video, where: Placement) -> np.ndarray:
 def canvas_tracks(tracks: Tracks, video: Video, where: Placement) -> tuple[np.ndarray, np.ndarray]:
     """Tracks (any pixel frame and range dmt writes, covering the animation's frames) ->
     canvas positions (F, N, 2) and visibility."""
-    from dmt_core.pipeline.prepare import tracks_on_canvas
+    from dmt_core.pipeline.canvas.prepare import tracks_on_canvas
 
     positions, visible = tracks_on_canvas(
         tracks, where.video_indices, where.boxes, where.size, video.size

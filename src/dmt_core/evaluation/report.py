@@ -68,7 +68,7 @@ def flagged_frames(record: dict[str, Any] | None, masks: np.ndarray, indices: li
     canvas frames to them), else, for runs recorded before it, the checks on ``masks``."""
     recorded = (record or {}).get("masks", {}).get("problems")
     if recorded is None:
-        from dmt_core.pipeline.mask_checks import mask_problems
+        from dmt_core.pipeline.canvas.mask_checks import mask_problems
 
         return {t for problem in mask_problems(masks) for t in problem.frames}
     video_frames = {f for problem in recorded for f in problem["frames"]}

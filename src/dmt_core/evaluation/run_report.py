@@ -14,8 +14,13 @@ from dmt_core.data.video import Video
 from dmt_core.errors import DmtError, InputError
 from dmt_core.evaluation.evaluate import canvas_frames, evaluate, placement, read_record, render_ink
 from dmt_core.evaluation.report import build_page
-from dmt_core.pipeline.run_folder import ANIMATION_NAME, MASKS_NAME, TRACKS_NAME, load_canvas_masks
-from dmt_core.pipeline.run_plugins import DEFAULT_PLUGINS
+from dmt_core.pipeline.output.run_folder import (
+    ANIMATION_NAME,
+    MASKS_NAME,
+    TRACKS_NAME,
+    load_canvas_masks,
+)
+from dmt_core.pipeline.settings.run_plugins import DEFAULT_PLUGINS
 from dmt_core.plugin.interfaces import Masker
 from dmt_core.plugin.registry import get_plugin
 from dmt_core.progress import ProgressCallback

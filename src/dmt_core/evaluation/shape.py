@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from dmt_core.motion.bezier import dot_strokes
-from dmt_core.pipeline.drawing import distance_outside, object_size
+from dmt_core.pipeline.initialisation.drawing import distance_outside, object_size
 from dmt_core.shape_checks import check_shape
 
 #: Ink within this share of the object's size of a place counts as drawing it (outline

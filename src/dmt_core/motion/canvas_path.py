@@ -3,7 +3,7 @@
 A run optimises its strokes on a square canvas of ``S`` x ``S`` pixels that shows the square
 ``box(t) = (x0, y0, side)`` of the video at normalised time ``t`` (t = 0 the first canvas frame,
 t = 1 the last, as for :class:`dmt_core.data.animation.SketchAnimation`; pixel conventions
-as in :mod:`dmt_core.pipeline.placement`). A fixed canvas has one box for the whole clip; a
+as in :mod:`dmt_core.data.placement`). A fixed canvas has one box for the whole clip; a
 following canvas (``--crop follow``) has a box per instant that moves and zooms with the object.
 
 The path is a Bernstein polynomial of low degree m in t, one per box coordinate, so it is a
@@ -92,7 +92,7 @@ class CanvasPath:
         """What a canvas record (an animation's ``metadata["canvas"]``, run.json's ``frames``)
         holds of the path: ``path`` and, for a fixed one, its ``box`` as records written before
         canvases could follow the object have it (read back by
-        :func:`dmt_core.pipeline.placement.canvas_path_of`)."""
+        :func:`dmt_core.data.placement.canvas_path_of`)."""
         return {"path": self.record(), **({"box": list(self.box())} if self.is_fixed else {})}
 
     @classmethod

@@ -10,7 +10,8 @@ trajectory coefficients against the weighted losses, frame chunks backpropagated
 
     result = run(Video.open("clip.mp4"), Path("out/clip"), Plugins.create(), RunConfig())
 
-or, from the values a command line or a config file gives (:mod:`~dmt_core.pipeline.selection`)::
+or, from the values a command line or a config file gives
+(:mod:`~dmt_core.pipeline.settings.selection`)::
 
     from dmt_core.pipeline import resolve, run_layers, run_selection
 
@@ -26,21 +27,21 @@ from __future__ import annotations
 from dmt_core.plugin.lazy import lazy_exports
 
 _EXPORTS = {
-    "RunConfig": "dmt_core.pipeline.settings",
-    "OutputSettings": "dmt_core.pipeline.settings",
-    "PAPER_WEIGHTS": "dmt_core.pipeline.settings",
-    "DEFAULT_WEIGHTS": "dmt_core.pipeline.settings",
-    "Plugins": "dmt_core.pipeline.run_plugins",
-    "DEFAULT_PLUGINS": "dmt_core.pipeline.run_plugins",
-    "DEFAULT_EXPORTERS": "dmt_core.pipeline.run_plugins",
+    "RunConfig": "dmt_core.pipeline.settings.run_config",
+    "OutputSettings": "dmt_core.pipeline.settings.run_config",
+    "PAPER_WEIGHTS": "dmt_core.pipeline.settings.run_config",
+    "DEFAULT_WEIGHTS": "dmt_core.pipeline.settings.run_config",
+    "Plugins": "dmt_core.pipeline.settings.run_plugins",
+    "DEFAULT_PLUGINS": "dmt_core.pipeline.settings.run_plugins",
+    "DEFAULT_EXPORTERS": "dmt_core.pipeline.settings.run_plugins",
     "RunResult": "dmt_core.pipeline.runner",
     "OptimisationStopped": "dmt_core.pipeline.runner",
     "run": "dmt_core.pipeline.runner",
     "run_selection": "dmt_core.pipeline.runner",
-    "Layer": "dmt_core.pipeline.selection",
-    "RunSelection": "dmt_core.pipeline.selection",
-    "resolve": "dmt_core.pipeline.selection",
-    "run_layers": "dmt_core.pipeline.selection",
+    "Layer": "dmt_core.pipeline.settings.selection",
+    "RunSelection": "dmt_core.pipeline.settings.selection",
+    "resolve": "dmt_core.pipeline.settings.selection",
+    "run_layers": "dmt_core.pipeline.settings.selection",
 }
 
 __all__ = list(_EXPORTS)

@@ -20,13 +20,14 @@ import numpy as np
 from dmt_core import __version__
 from dmt_core.data.animation import SketchAnimation
 from dmt_core.data.atomic import atomic_path, check_writable
+from dmt_core.data.placement import place
 from dmt_core.data.tracks import Tracks
 from dmt_core.data.video import Video
 from dmt_core.errors import DmtError, InputError
 from dmt_core.motion.trajectory import default_degree
 from dmt_core.notes import collect_notes
-from dmt_core.pipeline.export import check_exports, export_animation, output_paths
-from dmt_core.pipeline.initialise import (
+from dmt_core.pipeline.canvas.prepare import Canvas, prepare
+from dmt_core.pipeline.initialisation.initialise import (
     SPARE_SHIFT,
     density_map,
     initial_coefficients,
@@ -36,12 +37,12 @@ from dmt_core.pipeline.initialise import (
     shape_strokes,
     stroke_widths,
 )
-from dmt_core.pipeline.memory import peak_rss_mib, torch_peak_mib
-from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Problem
-from dmt_core.pipeline.per_frame import optimise_per_frame
-from dmt_core.pipeline.placement import place
-from dmt_core.pipeline.prepare import Canvas, prepare
-from dmt_core.pipeline.run_folder import (
+from dmt_core.pipeline.optimise.loop import Optimisation, OptimisationResult, Problem
+from dmt_core.pipeline.optimise.per_frame import optimise_per_frame
+from dmt_core.pipeline.optimise.threads import torch_threads
+from dmt_core.pipeline.output.export import check_exports, export_animation, output_paths
+from dmt_core.pipeline.output.memory import peak_rss_mib, torch_peak_mib
+from dmt_core.pipeline.output.run_folder import (
     ANIMATION_NAME,
     CHECKPOINT_NAME,
     MASKS_NAME,
@@ -49,14 +50,13 @@ from dmt_core.pipeline.run_folder import (
     TRACKS_NAME,
     save_canvas_masks,
 )
-from dmt_core.pipeline.run_plugins import Plugins
-from dmt_core.pipeline.settings import OutputSettings, RunConfig
-from dmt_core.pipeline.threads import torch_threads
+from dmt_core.pipeline.settings.run_config import OutputSettings, RunConfig
+from dmt_core.pipeline.settings.run_plugins import Plugins
 from dmt_core.plugin.interfaces import Encoder
 from dmt_core.progress import ProgressCallback, ProgressUpdate
 
 if TYPE_CHECKING:
-    from dmt_core.pipeline.selection import RunSelection
+    from dmt_core.pipeline.settings.selection import RunSelection
 
 #: What a run writes besides its exports.
 
@@ -65,7 +65,8 @@ if TYPE_CHECKING:
 class RunResult:
     """animation: the result; outputs: the animation and the exporters' files, what the user
     asked for (the run's own files beside them, run.json, tracks.npz, masks.npz and the
-    checkpoint, are named in :mod:`~dmt_core.pipeline.run_folder`); record: run.json's content."""
+    checkpoint, are named in :mod:`~dmt_core.pipeline.output.run_folder`); record: run.json's
+    content."""
 
     animation: SketchAnimation
     outputs: list[Path]
@@ -244,12 +245,13 @@ def uses_drawings(plugins: Plugins, config: RunConfig) -> bool:
 
 
 def shape_drawings(canvas: Canvas) -> np.ndarray:
-    """(T, S, S, 3) uint8: each canvas frame's shape drawing (:mod:`dmt_core.pipeline.drawing`),
-    drawn on every core (OpenCV lets go of the GIL; on 2 cores 1.7x faster, the same arrays)."""
+    """(T, S, S, 3) uint8: each canvas frame's shape drawing
+    (:mod:`dmt_core.pipeline.initialisation.drawing`), drawn on every core (OpenCV lets go of the
+    GIL; on 2 cores 1.7x faster, the same arrays)."""
     import os
     from concurrent.futures import ThreadPoolExecutor
 
-    from dmt_core.pipeline.drawing import shape_drawing
+    from dmt_core.pipeline.initialisation.drawing import shape_drawing
 
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         return np.stack(list(pool.map(shape_drawing, canvas.frames, canvas.masks)))
@@ -416,7 +418,7 @@ def run_selection(
     table's frame rate), choose its masks, create the plugins and run.
 
     Args:
-        selection: the settings and plugins (:func:`~dmt_core.pipeline.selection.resolve`).
+        selection: the settings and plugins (:func:`~dmt_core.pipeline.settings.selection.resolve`).
         tracks: a tracks file to use instead of tracking.
 
     Raises:

@@ -76,8 +76,9 @@ class LossContext:
             not visible).
         track_visible: (F, N) bool, where ``track_positions`` hold.
         outside_distance: (B, H, W) each sketch pixel's distance to the object's mask in that
-            frame, pixels (0 on the mask; :func:`dmt_core.pipeline.drawing.distance_outside`);
-            None where the run has no masks.
+            frame, pixels (0 on the mask;
+            :func:`dmt_core.pipeline.initialisation.drawing.distance_outside`); None where the run
+            has no masks.
         extras: anything else a pipeline passes on to third-party losses.
     """
 
@@ -187,8 +188,8 @@ class Encoder(PluginProtocol, Protocol):
     @property
     def prefers_drawings(self) -> bool:
         """Whether a run (``--targets auto``) shows this encoder each frame's shape drawing
-        (:func:`dmt_core.pipeline.drawing.shape_drawing`: the silhouette's outline and the
-        structure lines inside it) instead of the photo, as what the sketch should match.
+        (:func:`dmt_core.pipeline.initialisation.drawing.shape_drawing`: the silhouette's outline
+        and the structure lines inside it) instead of the photo, as what the sketch should match.
         True for encoders of line structure, which a photo's texture pulls into knots;
         False (the default) for learned encoders such as CLIP, which see shape in a photo."""
         return False
@@ -243,9 +244,9 @@ class Exporter(PluginProtocol, Protocol):
     def check(self, animation: SketchAnimation, fps: float) -> None:
         """Raise :class:`~dmt_core.errors.InputError` where this exporter could not write
         ``animation`` at ``fps`` (too long for the format, say), before anything is written.
-        Called by :func:`dmt_core.pipeline.export.export_animation` on the animation to export, and
-        by ``dmt run`` on its initial trajectories before optimising, which have the final one's
-        strokes, duration and frame rate. Default: every animation is accepted."""
+        Called by :func:`dmt_core.pipeline.output.export.export_animation` on the animation to
+        export, and by ``dmt run`` on its initial trajectories before optimising, which have the
+        final one's strokes, duration and frame rate. Default: every animation is accepted."""
 
 
 @runtime_checkable
@@ -275,7 +276,7 @@ class Masker(PluginProtocol, Protocol):
     def trusted_frames(self, video: Video, frames: FrameRange = WHOLE) -> tuple[int, ...]:
         """The video frames of ``frames`` whose masks the user gave or confirmed (keyframes,
         the frame a box and clicks were given on), sorted. The mask checks
-        (:mod:`dmt_core.pipeline.mask_checks`) never flag them and judge the frames near them
+        (:mod:`dmt_core.pipeline.canvas.mask_checks`) never flag them and judge the frames near them
         against them. Called after :meth:`masks`, once per command. Default: none (every frame is
         judged against the frames around it)."""
         return ()

@@ -23,7 +23,7 @@ pytest.register_assert_rewrite(
     *(kind.contract.partition(":")[0] for kind in KINDS.values()),
 )
 
-from dmt_core.data import samples  # noqa: E402
+from dmt_core.testing import samples  # noqa: E402
 from dmt_core.testing.base import PluginContract  # noqa: E402
 from dmt_core.testing.encoders import EncoderContract  # noqa: E402
 from dmt_core.testing.exporters import ExporterContract  # noqa: E402

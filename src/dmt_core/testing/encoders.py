@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dmt_core.data import samples
 from dmt_core.plugin.interfaces import Encoding
+from dmt_core.testing import samples
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.tensors import assert_same_twice
 

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dmt_core.data import samples
 from dmt_core.data.animation import SketchAnimation
+from dmt_core.testing import samples
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.readers import ReadBack, read_known
 
@@ -94,7 +94,7 @@ class ExporterContract(PluginContract):
     def test_refuses_to_overwrite_without_force(self, instance: Any, tmp_path: Path) -> None:
         """Through the core's export (as the CLI calls it), an existing output is kept."""
         from dmt_core.errors import OutputExistsError
-        from dmt_core.pipeline.export import export_animation
+        from dmt_core.pipeline.output.export import export_animation
 
         path = self._export(instance, tmp_path / "a")
         before = _snapshot(path)

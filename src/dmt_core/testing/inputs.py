@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core.data import samples
 from dmt_core.data.frames import FrameRange
 from dmt_core.data.video import Video
 from dmt_core.progress import ProgressUpdate
+from dmt_core.testing import samples
 
 
 class ProgressRecorder:

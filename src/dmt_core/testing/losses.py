@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dmt_core.data import samples
-from dmt_core.pipeline.drawing import distance_outside
+from dmt_core.pipeline.initialisation.drawing import distance_outside
 from dmt_core.plugin.interfaces import Encoding, LossContext
+from dmt_core.testing import samples
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.tensors import assert_follows_the_device, assert_same_twice
 

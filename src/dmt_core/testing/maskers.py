@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dmt_core.data import samples
 from dmt_core.data.video import Video
+from dmt_core.testing import samples
 from dmt_core.testing.base import PluginContract
 from dmt_core.testing.inputs import SAMPLE_RANGE, CountingVideo, ProgressRecorder, VideoInput
 

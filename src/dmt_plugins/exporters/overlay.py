@@ -1,7 +1,7 @@
 """The ``overlay`` exporter: the source video with the sketch drawn over it, as an MP4.
 
 This is how a result is judged at a glance and shared. The sketch is placed in the video's own
-pixel frame (:func:`dmt_core.pipeline.placement.in_video_frame`) and drawn in one ink colour over
+pixel frame (:func:`dmt_core.data.placement.in_video_frame`) and drawn in one ink colour over
 the frames it was made from, the video washed towards white by ``fade`` so the strokes read.
 """
 
@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from dmt_core.data.animation import SketchAnimation
+from dmt_core.data.placement import canvas_record, in_video_frame
 from dmt_core.errors import InputError
-from dmt_core.pipeline.placement import canvas_record, in_video_frame
 from dmt_core.plugin.interfaces import BaseExporter
 from dmt_core.plugin.options import option
 from dmt_plugins.exporters.frame_based import Sampled, draw_frame, sample

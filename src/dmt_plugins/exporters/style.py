@@ -130,8 +130,8 @@ def video_colours(animation: SketchAnimation) -> np.ndarray:
     to :data:`COLOUR_FRAMES` of its source frames."""
     from pathlib import Path
 
+    from dmt_core.data.placement import canvas_record, in_video_frame
     from dmt_core.data.video import Video
-    from dmt_core.pipeline.placement import canvas_record, in_video_frame
     from dmt_plugins.exporters.centre_lines import polyline
 
     source = str(dict(animation.metadata).get("source") or "")

@@ -19,7 +19,7 @@ import numpy as np
 
 from dmt_core.data.frames import WHOLE, FrameRange
 from dmt_core.data.video import Video
-from dmt_core.pipeline.run_plugins import DEFAULT_PLUGINS
+from dmt_core.pipeline.settings.run_plugins import DEFAULT_PLUGINS
 from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage, within

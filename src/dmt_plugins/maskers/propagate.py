@@ -20,8 +20,8 @@ out best from their surroundings (:mod:`.appearance`), so that a chain which sli
 object finds it again instead of drifting on with the background.
 
 After both, **the object's own points**: corners of the keyframe's mask followed frame by frame
-and never re-seeded (:func:`dmt_core.pipeline.mask_checks.followed_points`, what the mask checks
-judge a lost object by). Where a frame's mask holds under ``anchor`` of those still followed,
+and never re-seeded (:func:`dmt_core.pipeline.canvas.mask_checks.followed_points`, what the mask
+checks judge a lost object by). Where a frame's mask holds under ``anchor`` of those still followed,
 the chain has lost the object: the keyframe's mask moved by the similarity of those points
 from the keyframe, refined, replaces it, if the object's colours stand out more there
 (:class:`KeyPoints`); a chain that stuck to the background behind a fast object is put back on
@@ -47,7 +47,7 @@ import numpy as np
 
 from dmt_core.data.frames import WHOLE, FrameRange
 from dmt_core.data.video import Video
-from dmt_core.pipeline.mask_checks import (
+from dmt_core.pipeline.canvas.mask_checks import (
     LK_LEVELS,
     LK_WINDOW,
     SUPPORT_TRACKS,
@@ -196,7 +196,8 @@ class PropagatingMasker(BaseMasker):
 @dataclass(frozen=True)
 class KeyPoints:
     """A chain's keyframe mask (H, W) and the points followed from it (positions (F, N, 2),
-    visible (F, N); row 0 the keyframe): :func:`dmt_core.pipeline.mask_checks.followed_points`."""
+    visible (F, N); row 0 the keyframe):
+    :func:`dmt_core.pipeline.canvas.mask_checks.followed_points`."""
 
     mask: np.ndarray
     positions: np.ndarray

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from dmt_core import FormatError, InputError, ShapeError, SketchAnimation
-from dmt_core.data import samples
 from dmt_core.data.animation import FORMAT_VERSION
+from dmt_core.testing import samples
 
 
 def test_round_trip_is_exact(tmp_path: Path) -> None:

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from dmt_core import SketchAnimation, Tracks
-from dmt_core.data import samples
 from dmt_core.data.archive import ArchiveLimits, read_arrays, size_text
 from dmt_core.errors import FormatError
+from dmt_core.testing import samples
 from tests.support.hostile import bomb, forged, npy_header, write_npy
 
 #: A bomb above the 64 MiB floor: 128 MiB of float32 zeros, about 130 KB on disk.
@@ -162,8 +162,8 @@ def test_every_array_reader_refuses_the_bomb(tracks_bomb: Path) -> None:
     """Tracks, queries, vertex files, checkpoints and saved masks all read through the same
     checks: the one bomb is refused by each, naming its file."""
     from dmt_cli.track_cmd import read_queries
-    from dmt_core.pipeline.checkpoint import load_checkpoint
-    from dmt_core.pipeline.run_folder import load_canvas_masks
+    from dmt_core.pipeline.optimise.checkpoint import load_checkpoint
+    from dmt_core.pipeline.output.run_folder import load_canvas_masks
     from dmt_plugins.trackers.vertices import read_vertex_file
 
     readers = {

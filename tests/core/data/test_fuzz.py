@@ -22,8 +22,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from dmt_core import SketchAnimation, Tracks
-from dmt_core.data import samples
 from dmt_core.errors import DmtError
+from dmt_core.testing import samples
 
 SMALL, LARGE = 30, 2000
 SCRATCH = Path(tempfile.mkdtemp(prefix="dmt-fuzz-"))

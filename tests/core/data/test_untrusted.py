@@ -10,9 +10,9 @@ import pytest
 import torch
 
 from dmt_core import get_plugin
-from dmt_core.data import samples
 from dmt_core.errors import InputError, PluginError
 from dmt_core.plugin.registry import default_registry
+from dmt_core.testing import samples
 from tests.support.clip_models import export_tiny_clip
 
 

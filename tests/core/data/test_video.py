@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from dmt_core import InputError, Video
-from dmt_core.data import samples
+from dmt_core.testing import samples
 
 
 def write_mp4(path: Path, frames: int = 7, fps: float = 12.0) -> Path:

@@ -15,8 +15,8 @@ from PIL import Image
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation, get_plugin
-from dmt_core.data import samples
 from dmt_core.evaluation.evaluate import render_ink
+from dmt_core.testing import samples
 from tests.support import WEB
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -142,7 +142,7 @@ def test_track_metrics_come_from_the_runs_own_tracks(run_folder: Path) -> None:
 
 
 def test_page_shows_the_masks_the_run_used(run_folder: Path, tmp_path: Path) -> None:
-    from dmt_core.pipeline.run_folder import load_canvas_masks
+    from dmt_core.pipeline.output.run_folder import load_canvas_masks
 
     masks, masker = load_canvas_masks(run_folder / "masks.npz")
     assert masker == "files" and masks.shape == (8, 64, 64) and 0.05 < masks.mean() < 0.9

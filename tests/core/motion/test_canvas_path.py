@@ -11,12 +11,12 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation, Tracks
-from dmt_core.data import samples
+from dmt_core.data.placement import in_video_frame
 from dmt_core.errors import FormatError
 from dmt_core.motion.canvas_box import CanvasBox
 from dmt_core.motion.canvas_path import CanvasPath, carry
 from dmt_core.motion.trajectory import evaluate
-from dmt_core.pipeline.follow import (
+from dmt_core.pipeline.canvas.follow import (
     MAX_STEP,
     box_sides,
     covering_path,
@@ -24,7 +24,7 @@ from dmt_core.pipeline.follow import (
     object_boxes,
     within_limits,
 )
-from dmt_core.pipeline.placement import in_video_frame
+from dmt_core.testing import samples
 
 SIZE = 64
 
@@ -288,8 +288,8 @@ def test_keyframes_fit_the_combined_motion_within_their_tolerance(
 def test_auto_follows_a_travelling_object_and_keeps_one_square_for_a_steady_one(caplog) -> None:
     import logging
 
-    from dmt_core.pipeline.prepare import canvas_path
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.canvas.prepare import canvas_path
+    from dmt_core.pipeline.settings.run_config import RunConfig
 
     travelling, steady = travelling_masks(), travelling_masks()[:1].repeat(24, axis=0)
     with caplog.at_level(logging.INFO, logger="dmt.pipeline"):
@@ -307,8 +307,8 @@ def test_auto_keeps_one_square_where_following_would_not_enlarge_the_object(capl
     follow it, and the square that holds it is about as large as the fixed one."""
     import logging
 
-    from dmt_core.pipeline.prepare import canvas_path
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.canvas.prepare import canvas_path
+    from dmt_core.pipeline.settings.run_config import RunConfig
 
     masks = np.zeros((24, 120, 200), bool)
     for t in range(24):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from dmt_core.pipeline.adam import Adam
+from dmt_core.pipeline.optimise.adam import Adam
 
 
 def test_steps_are_torch_adams_including_a_changed_rate_and_a_reload() -> None:

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from dmt_core import InputError, OutputExistsError, ShapeError
-from dmt_core.data import samples
 from dmt_core.data.atomic import atomic_path
-from dmt_core.pipeline.export import export_animation, output_paths
+from dmt_core.pipeline.output.export import export_animation, output_paths
 from dmt_core.progress import ProgressStage, ProgressUpdate
 from dmt_core.shape_checks import check_shape
+from dmt_core.testing import samples
 from dmt_plugins.exporters.native import NativeExporter
 
 

@@ -12,9 +12,9 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
 from dmt_core.errors import ShapeError
-from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
+from dmt_core.pipeline.optimise.augment import ViewSettings, random_homographies, with_views
+from dmt_core.testing import samples
 
 
 def square(side: int = 64) -> torch.Tensor:

@@ -13,11 +13,12 @@ import pytest
 import torch
 
 from dmt_core import get_plugin
-from dmt_core.pipeline import optimise, settling
-from dmt_core.pipeline.optimise import REFINED, Optimisation, Problem
+from dmt_core.pipeline.optimise import loop as optimise
+from dmt_core.pipeline.optimise import settling
+from dmt_core.pipeline.optimise.loop import REFINED, Optimisation, Problem
+from dmt_core.pipeline.optimise.threads import torch_threads
 from dmt_core.pipeline.runner import coarse_encoder
-from dmt_core.pipeline.settings import RunConfig
-from dmt_core.pipeline.threads import torch_threads
+from dmt_core.pipeline.settings.run_config import RunConfig
 from dmt_core.plugin.interfaces import Encoding
 from tests.support.problems import flat_config, square_problem
 
@@ -120,7 +121,7 @@ def test_dmt_run_records_when_it_went_to_full_size(tmp_path: Path) -> None:
     from click.testing import CliRunner
 
     from dmt_cli.main import cli
-    from dmt_core.data import samples
+    from dmt_core.testing import samples
 
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
     out = tmp_path / "out"

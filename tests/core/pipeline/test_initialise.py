@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dmt_core.data.tracks import Tracks
-from dmt_core.pipeline.initialise import filled_paths, object_frames
+from dmt_core.pipeline.initialisation.initialise import filled_paths, object_frames
 
 
 def moving_square(frames: int = 10, step: int = 4, side: int = 12) -> np.ndarray:

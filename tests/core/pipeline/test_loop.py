@@ -14,11 +14,11 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
 from dmt_core.motion.bases import basis_matrix
 from dmt_core.motion.trajectory import fit
-from dmt_core.pipeline.cycle import find_cycle
-from dmt_core.pipeline.settings import LONG_CLIP_FRAMES, RunConfig
+from dmt_core.pipeline.canvas.cycle import find_cycle
+from dmt_core.pipeline.settings.run_config import LONG_CLIP_FRAMES, RunConfig
+from dmt_core.testing import samples
 from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.svg import AnimatedSvgExporter

@@ -13,8 +13,13 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import Video
-from dmt_core.data import samples
-from dmt_core.pipeline.mask_checks import MaskProblem, frame_runs, mask_problems, track_support
+from dmt_core.pipeline.canvas.mask_checks import (
+    MaskProblem,
+    frame_runs,
+    mask_problems,
+    track_support,
+)
+from dmt_core.testing import samples
 
 
 def squares(sides: list[int], size: int = 48) -> np.ndarray:
@@ -110,7 +115,7 @@ def test_points_followed_from_the_first_frame_leave_a_stale_mask_and_stay_on_a_t
     """The object's points, seeded on the user's frame and never re-seeded, stay on masks that
     follow it and leave masks that stay where it was; a mask given for the frames before the
     user's frame is judged by points followed back from it."""
-    from dmt_core.pipeline.mask_checks import followed_support, lost_problems
+    from dmt_core.pipeline.canvas.mask_checks import followed_support, lost_problems
 
     frames, truth = samples.write_demo_clip(tmp_path / "clip", frames=12, size=96)
     video = Video.open(frames, fps=8)
@@ -227,7 +232,7 @@ def test_keyframe_maskers_trust_the_users_frames(tmp_path: Path) -> None:
 def test_a_run_stops_where_the_checks_flag_over_a_quarter_of_its_frames() -> None:
     """Over BLIND_SHARE of the frames flagged, by any check, stop a run; --accept-masks goes on."""
     from dmt_core.errors import InputError
-    from dmt_core.pipeline.prepare import refuse_blind
+    from dmt_core.pipeline.canvas.prepare import refuse_blind
 
     refuse_blind([MaskProblem("lost", (7, 8))], 0, 10, accept=False)  # a few frames: a warning
     with pytest.raises(InputError, match=r"look wrong in 3 of 10 frames \(lost: frames 7-9\)"):
@@ -238,7 +243,7 @@ def test_a_run_stops_where_the_checks_flag_over_a_quarter_of_its_frames() -> Non
 
 
 def test_the_frames_to_correct_first_are_the_middles_of_the_longest_flagged_stretches() -> None:
-    from dmt_core.pipeline.mask_checks import frames_to_correct
+    from dmt_core.pipeline.canvas.mask_checks import frames_to_correct
 
     lost = MaskProblem("lost", tuple(range(21, 50)))
     assert frames_to_correct([lost], 0, 50, (0,), count=1) == (35,)
@@ -254,7 +259,7 @@ def test_a_small_fast_spinning_ball_hidden_behind_a_tree_is_not_flagged(tmp_path
     """Its true masks shrink behind the trunk and its surface slides under its outline: the
     points followed from frame 0 stay on what is seen of it and are dropped where it is
     hidden, so neither the shrink nor the spin is a warning; masks left where it started are."""
-    from dmt_core.pipeline.mask_checks import problems_of
+    from dmt_core.pipeline.canvas.mask_checks import problems_of
 
     frames, truth = samples.write_rolling_ball_clip(tmp_path / "ball")
     result = CliRunner().invoke(
@@ -274,7 +279,7 @@ def test_a_small_fast_spinning_ball_hidden_behind_a_tree_is_not_flagged(tmp_path
 def test_points_leaving_the_frame_are_dropped_on_its_last_pixel(tmp_path: Path) -> None:
     """A textured square slides out of the frame to the right: every point still followed
     lies on a pixel of the frame (rounded), and the points go as the square does."""
-    from dmt_core.pipeline.mask_checks import followed_points
+    from dmt_core.pipeline.canvas.mask_checks import followed_points
 
     rng = np.random.default_rng(0)
     texture = cv2.GaussianBlur(rng.integers(0, 255, (24, 24, 3), dtype=np.uint8), (3, 3), 0)

@@ -11,8 +11,8 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation, Tracks
-from dmt_core.data import samples
-from dmt_core.pipeline.initialise import motion_weights, stroke_widths, xdog
+from dmt_core.pipeline.initialisation.initialise import motion_weights, stroke_widths, xdog
+from dmt_core.testing import samples
 
 FAST = ["--iterations", "4", "--strokes", "5", "--size", "64", "-q"]
 
@@ -118,7 +118,7 @@ def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> N
 def test_target_cache_keeps_frames_within_its_budget() -> None:
     import torch
 
-    from dmt_core.pipeline.optimise import TargetCache
+    from dmt_core.pipeline.optimise.loop import TargetCache
     from dmt_core.plugin.interfaces import Encoding
 
     def encoding(values: list[float]) -> Encoding:  # 2 rows; 8 + 4 x 4 = 24 bytes a row
@@ -291,7 +291,7 @@ def test_per_frame_storage_interpolates_long_clips() -> None:
     import torch
 
     from dmt_core.motion.trajectory import evaluate
-    from dmt_core.pipeline.per_frame import interpolating_spline
+    from dmt_core.pipeline.optimise.per_frame import interpolating_spline
 
     for frames in (8, 104, 289):
         times = torch.linspace(0, 1, frames, dtype=torch.float64)
@@ -318,7 +318,7 @@ def test_tracks_file_skips_tracking(clip, tmp_path: Path) -> None:
 
 def _interrupt_at(point: str, iteration: int):
     """A patch of the loop that raises KeyboardInterrupt at ``point`` of ``iteration``."""
-    from dmt_core.pipeline import optimise
+    from dmt_core.pipeline.optimise import loop as optimise
 
     original_step, original_accept = optimise.Optimisation.step, optimise.Optimisation.accept
 
@@ -350,7 +350,7 @@ def test_every_interrupt_point_resumes_to_the_uninterrupted_result(
 ) -> None:
     """Wherever Ctrl-C lands, the checkpoint is the loop as last settled (an accepted step
     with the random state after it), so --resume ends byte-identical to one whole run."""
-    from dmt_core.pipeline import optimise
+    from dmt_core.pipeline.optimise import loop as optimise
 
     frames, masks = clip
     common = ["--masks", masks, "--strokes", "4", "--size", "48", "-q", "--iterations", "6"]
@@ -376,7 +376,7 @@ def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) ->
     """A library caller's progress callback can ask for the sketch mid-run: a whole
     SketchAnimation that changes as the optimisation goes and ends as the run's result."""
     from dmt_core.pipeline.runner import run_selection
-    from dmt_core.pipeline.selection import MaskInput, resolve, run_layers
+    from dmt_core.pipeline.settings.selection import MaskInput, resolve, run_layers
 
     frames, masks = clip
     shots = []
@@ -397,7 +397,7 @@ def test_progress_snapshots_show_the_sketch_as_it_forms(clip, tmp_path: Path) ->
 
 def test_tracks_off_the_mask_count_as_lost() -> None:
     """A track that drifts onto the background is not followed there (DAVIS parkour)."""
-    from dmt_core.pipeline.prepare import ON_OBJECT_MARGIN, on_object
+    from dmt_core.pipeline.canvas.prepare import ON_OBJECT_MARGIN, on_object
 
     masks = np.zeros((2, 100, 100), bool)
     masks[:, 40:60, 40:60] = True
@@ -416,8 +416,8 @@ def test_tracks_off_the_mask_count_as_lost() -> None:
 def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     """At a third of the steps a dot takes the next spare stroke's trajectory, once; the event
     says which, and the others are untouched by it."""
-    from dmt_core.pipeline.optimise import RESPAWNED, Optimisation
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.optimise.loop import RESPAWNED, Optimisation
+    from dmt_core.pipeline.settings.run_config import RunConfig
     from tests.support.problems import geometric_problem
 
     frames = np.full((4, 32, 32, 3), 255, np.uint8)
@@ -486,9 +486,9 @@ def test_the_per_frame_ablation_respawns_dots_from_each_frame_s_spares() -> None
     import torch
 
     from dmt_core.motion.trajectory import evaluate
-    from dmt_core.pipeline.optimise import RESPAWNED
-    from dmt_core.pipeline.per_frame import optimise_per_frame
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.optimise.loop import RESPAWNED
+    from dmt_core.pipeline.optimise.per_frame import optimise_per_frame
+    from dmt_core.pipeline.settings.run_config import RunConfig
     from tests.support.problems import geometric_problem
 
     frames = np.full((4, 32, 32, 3), 255, np.uint8)

@@ -13,11 +13,11 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
+from dmt_core.data.placement import in_video_frame, place
 from dmt_core.errors import InputError
 from dmt_core.motion.canvas_box import CanvasBox
-from dmt_core.pipeline.export import export_animation
-from dmt_core.pipeline.placement import in_video_frame, place
+from dmt_core.pipeline.output.export import export_animation
+from dmt_core.testing import samples
 from dmt_plugins.exporters.overlay import OverlayExporter
 from dmt_plugins.exporters.style import parse_colour
 from dmt_plugins.exporters.svg import AnimatedSvgExporter

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from dmt_core.pipeline.presets import quality_of
-from dmt_core.pipeline.selection import RunSelection, resolve, run_layers
+from dmt_core.pipeline.settings.presets import quality_of
+from dmt_core.pipeline.settings.selection import RunSelection, resolve, run_layers
 
 
 def resolved(given: dict[str, Any], config: dict[str, Any] | None = None) -> RunSelection:

@@ -11,13 +11,13 @@ import pytest
 import torch
 
 from dmt_core import get_plugin
-from dmt_core.data import samples
 from dmt_core.data.video import Video
 from dmt_core.errors import DmtError
 from dmt_core.pipeline import OptimisationStopped, Plugins, RunConfig, run
-from dmt_core.pipeline.optimise import MAX_FAILED_STEPS
-from dmt_core.pipeline.settings import OutputSettings
+from dmt_core.pipeline.optimise.loop import MAX_FAILED_STEPS
+from dmt_core.pipeline.settings.run_config import OutputSettings
 from dmt_core.plugin.interfaces import BaseLoss
+from dmt_core.testing import samples
 
 
 class PoisonedLoss(BaseLoss):

@@ -1,4 +1,4 @@
-"""Resolving a run's settings as a library call (dmt_core.pipeline.selection), and the
+"""Resolving a run's settings as a library call (dmt_core.pipeline.settings.selection), and the
 defaults it states once."""
 
 from __future__ import annotations
@@ -11,8 +11,13 @@ import pytest
 
 from dmt_core.errors import OptionError, UnknownPluginError
 from dmt_core.pipeline import Plugins
-from dmt_core.pipeline.selection import Layer, MaskInput, resolve, run_layers
-from dmt_core.pipeline.settings import DEFAULT_WEIGHTS, OutputSettings, RunConfig, resolve_device
+from dmt_core.pipeline.settings.run_config import (
+    DEFAULT_WEIGHTS,
+    OutputSettings,
+    RunConfig,
+    resolve_device,
+)
+from dmt_core.pipeline.settings.selection import Layer, MaskInput, resolve, run_layers
 
 
 def test_resolve_from_plain_values() -> None:
@@ -141,7 +146,7 @@ def test_output_settings_defaults_are_the_pipeline_s() -> None:
     import inspect
     import typing
 
-    from dmt_core.pipeline.placement import PLACEMENTS
+    from dmt_core.data.placement import PLACEMENTS
     from dmt_core.pipeline.runner import run
 
     assert inspect.signature(run).parameters["settings"].default == OutputSettings()
@@ -154,7 +159,7 @@ def test_shorthand_flags_mean_the_same_on_the_command_line_and_in_a_manifest() -
     added where the flag is given, whichever way the options arrive (a manifest's
     motion-weight beside no-motion-map once raised a TypeError)."""
     from dmt_cli.run_cmd import resolved, run_command
-    from dmt_core.pipeline.settings import run_values
+    from dmt_core.pipeline.settings.run_config import run_values
 
     words = [
         "--weight",
@@ -190,8 +195,8 @@ def test_a_run_converts_each_layer_once_and_constructs_its_settings_once(
     from click.testing import CliRunner
 
     from dmt_cli.main import cli
-    from dmt_core.data import samples
-    from dmt_core.pipeline import selection
+    from dmt_core.pipeline.settings import selection
+    from dmt_core.testing import samples
 
     built: list[str] = []
     after = RunConfig.__post_init__

@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core.pipeline import settling
-from dmt_core.pipeline.adam import Adam
-from dmt_core.pipeline.checkpoint import save_checkpoint
-from dmt_core.pipeline.optimise import Interrupted, Optimisation
-from dmt_core.pipeline.settings import SETTLE_FRAMES
-from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
-from dmt_core.pipeline.threads import torch_threads
+from dmt_core.pipeline.optimise import settling
+from dmt_core.pipeline.optimise.adam import Adam
+from dmt_core.pipeline.optimise.checkpoint import save_checkpoint
+from dmt_core.pipeline.optimise.loop import Interrupted, Optimisation
+from dmt_core.pipeline.optimise.settling import Settling, check_frames, fall, last_step, rate_factor
+from dmt_core.pipeline.optimise.threads import torch_threads
+from dmt_core.pipeline.settings.run_config import SETTLE_FRAMES
 from tests.support.problems import flat_config, square_problem
 
 #: A shorter window and checks than the run's (the rule is the same; the loop reads them from
@@ -159,7 +159,7 @@ def test_dmt_run_says_where_it_stopped_and_records_why(tmp_path: Path) -> None:
     from click.testing import CliRunner
 
     from dmt_cli.main import cli
-    from dmt_core.data import samples
+    from dmt_core.testing import samples
 
     frames, masks = samples.write_demo_clip(tmp_path / "clip", frames=6, size=64)
     out = tmp_path / "out"

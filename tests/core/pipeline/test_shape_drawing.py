@@ -1,5 +1,6 @@
-"""The shape drawing the offline encoder is shown (dmt_core.pipeline.drawing), strokes laid
-along it (dmt_core.pipeline.initialise.shape_strokes), and which targets a run uses."""
+"""The shape drawing the offline encoder is shown (dmt_core.pipeline.initialisation.drawing),
+strokes laid along it (dmt_core.pipeline.initialisation.initialise.shape_strokes), and which targets
+a run uses."""
 
 from __future__ import annotations
 
@@ -12,9 +13,13 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import Tracks
-from dmt_core.data import samples
-from dmt_core.pipeline.drawing import outline_polylines, shape_drawing, structure_lines
-from dmt_core.pipeline.initialise import initial_coefficients, shape_strokes
+from dmt_core.pipeline.initialisation.drawing import (
+    outline_polylines,
+    shape_drawing,
+    structure_lines,
+)
+from dmt_core.pipeline.initialisation.initialise import initial_coefficients, shape_strokes
+from dmt_core.testing import samples
 
 SIZE = 128
 
@@ -101,8 +106,8 @@ def comb() -> np.ndarray:
 def test_shape_strokes_hug_the_outline_around_thin_parts() -> None:
     """Few strokes on an outline with legs: each cubic is shortened until it keeps within
     FIT_TOLERANCE of its piece of outline, instead of cutting across between the legs."""
-    from dmt_core.pipeline.drawing import object_size
-    from dmt_core.pipeline.initialise import FIT_TOLERANCE
+    from dmt_core.pipeline.initialisation.drawing import object_size
+    from dmt_core.pipeline.initialisation.initialise import FIT_TOLERANCE
 
     tracks, mask = grid_tracks(), comb()
     motion = np.zeros((SIZE, SIZE), np.float32)

@@ -111,7 +111,7 @@ def test_mutable_defaults_are_refused() -> None:
 def test_a_mapping_from_a_repeated_flag_is_its_pairs_in_order() -> None:
     """``--weight geometric=2 --weight semantic=0,consistency=1`` reaches the settings as the
     flag's values, not joined into one string to be split again; later pairs win."""
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.settings.run_config import RunConfig
 
     config = RunConfig.from_values(
         {"weights": ["geometric=2", "semantic=0,consistency=1", "geometric=3"]}

@@ -7,8 +7,7 @@ import cv2
 import numpy as np
 import torch
 
-from dmt_core.data import samples
-from dmt_core.testing import EncoderContract
+from dmt_core.testing import EncoderContract, samples
 from dmt_plugins.encoders.structure import StructureEncoder
 from dmt_plugins.rasterizers.soft import SoftRasterizer
 from tests.support import DATA

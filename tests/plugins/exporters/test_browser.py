@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter

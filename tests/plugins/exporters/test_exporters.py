@@ -15,8 +15,7 @@ import pytest
 from PIL import Image
 
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
-from dmt_core.testing import ExporterContract
+from dmt_core.testing import ExporterContract, samples
 from dmt_plugins.exporters.dotlottie import DotLottieExporter
 from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.keyframes import Easing, Written, fit_keyframes
 from dmt_plugins.exporters.lottie import LottieExporter

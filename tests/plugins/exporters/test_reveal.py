@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dmt_core.data import samples
 from dmt_core.errors import InputError
+from dmt_core.testing import samples
 from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.raster import GifExporter

@@ -14,8 +14,8 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation, get_plugin
-from dmt_core.data import samples
 from dmt_core.errors import InputError, OptionError
+from dmt_core.testing import samples
 from dmt_plugins.exporters.budget import candidates, error_bound, within_budget
 from dmt_plugins.exporters.frame_based import sample
 from dmt_plugins.exporters.lottie import LottieExporter, lottie_json

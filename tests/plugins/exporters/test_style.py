@@ -17,8 +17,8 @@ from PIL import Image
 
 from dmt_cli.main import cli
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
 from dmt_core.errors import InputError
+from dmt_core.testing import samples
 from dmt_plugins.exporters.lottie import LottieExporter
 from dmt_plugins.exporters.raster import GifExporter, Mp4Exporter, PngFramesExporter
 from dmt_plugins.exporters.style import StyleOptions, check_style, parse_colour

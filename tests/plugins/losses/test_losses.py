@@ -33,7 +33,7 @@ def test_outside_pulls_a_stroke_back_onto_the_mask() -> None:
     import numpy as np
     import torch
 
-    from dmt_core.pipeline.drawing import distance_outside
+    from dmt_core.pipeline.initialisation.drawing import distance_outside
     from dmt_core.plugin.interfaces import LossContext
 
     mask = np.zeros((1, 32, 32), bool)

@@ -14,9 +14,8 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import Video
-from dmt_core.data import samples
 from dmt_core.notes import collect_notes
-from dmt_core.testing import MaskerContract
+from dmt_core.testing import MaskerContract, samples
 from dmt_core.testing.maskers import region_j
 from dmt_plugins.maskers.auto import AutoMasker
 from dmt_plugins.maskers.background import BackgroundMasker, plain_background
@@ -103,7 +102,7 @@ def test_masks_covering_almost_everything_get_a_warning(clip, tmp_path: Path, ca
 def test_the_moving_region_masker_reports_its_tracking_inside_masking(tmp_path: Path) -> None:
     """Its own tracking is part of masking (``masking: tracking``), not the run's tracking bar,
     and it tracks with the pipeline's default tracker unless told otherwise."""
-    from dmt_core.pipeline.run_plugins import DEFAULT_PLUGINS
+    from dmt_core.pipeline.settings.run_plugins import DEFAULT_PLUGINS
     from dmt_core.testing.inputs import ProgressRecorder
     from dmt_plugins.maskers.motion import MotionMasker
 

@@ -12,8 +12,7 @@ from click.testing import CliRunner
 
 from dmt_cli.main import cli
 from dmt_core import InputError, Video
-from dmt_core.data import samples
-from dmt_core.testing import MaskerContract
+from dmt_core.testing import MaskerContract, samples
 from dmt_core.testing.maskers import region_j
 from dmt_plugins.maskers.select import SelectingMasker, Selection, parse_selection, segment
 

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from dmt_core import DmtError, ShapeError
-from dmt_core.data.samples import stroke_scene
 from dmt_core.testing import RasterizerContract
+from dmt_core.testing.samples import stroke_scene
 from dmt_plugins.rasterizers.geometry import flatten
 from dmt_plugins.rasterizers.soft import SoftRasterizer, transmittance
 

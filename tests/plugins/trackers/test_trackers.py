@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from dmt_core import InputError, PluginError, Video
-from dmt_core.data import samples
 from dmt_core.data.frames import FrameRange
-from dmt_core.testing import TrackerContract
+from dmt_core.testing import TrackerContract, samples
 from dmt_plugins.trackers.common import Clip, sample_queries
 from dmt_plugins.trackers.flow import FlowTracker
 from dmt_plugins.trackers.lk import LucasKanadeTracker

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.data.atomic import atomic_path
-from dmt_core.pipeline import run_folder
+from dmt_core.pipeline.output import run_folder
 from dmt_plugins.commands.batch.cluster import first_line, ray_session
 from dmt_plugins.commands.batch.manifest import ClipJob
 from dmt_plugins.commands.batch.transport import pack, write_files

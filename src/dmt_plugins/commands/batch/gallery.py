@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from dmt_core.data.atomic import atomic_path
-from dmt_core.pipeline.run_folder import ANIMATION_NAME
+from dmt_core.pipeline.output.run_folder import ANIMATION_NAME
 from dmt_plugins.commands.batch.driver import ClipRecord
 from dmt_plugins.commands.batch.manifest import ClipJob
 

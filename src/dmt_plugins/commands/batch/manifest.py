@@ -9,9 +9,9 @@ after it. A manifest (``.toml`` or ``.csv``) lists clips with their own ``dmt ru
 Each clip needs ``video`` and may set ``name`` (its folder under OUTROOT; default the video's
 file or folder name) and any ``dmt run`` option by its long name (``strokes = 32``,
 ``mask = "dog_first.png"``, ``frames = "0:24"``, ``weight = ["consistency=0"]``, ``cache-targets
-= true``): the vocabulary of :mod:`dmt_core.pipeline.settings`. Relative paths are relative
-to the manifest's folder. Every clip's options are checked when the manifest is read, before
-any clip runs.
+= true``): the vocabulary of :mod:`dmt_core.pipeline.settings.run_config`. Relative paths are
+relative to the manifest's folder. Every clip's options are checked when the manifest is read,
+before any clip runs.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from typing import Any
 from dmt_core.data.text_files import read_toml
 from dmt_core.data.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 from dmt_core.errors import InputError, OptionError, PluginError
-from dmt_core.pipeline.selection import MaskInput, RunSelection, resolve, run_layers
-from dmt_core.pipeline.settings import PATH_OPTIONS, RunValues, run_values
+from dmt_core.pipeline.settings.run_config import PATH_OPTIONS, RunValues, run_values
+from dmt_core.pipeline.settings.selection import MaskInput, RunSelection, resolve, run_layers
 
 #: How errors name a clip's own options (a :class:`Layer`'s source).
 OPTIONS = "its options"

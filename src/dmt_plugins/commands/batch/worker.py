@@ -27,10 +27,10 @@ from typing import Any, Protocol
 from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, InputError, os_error_message
 from dmt_core.evaluation.run_report import write_report
-from dmt_core.pipeline.memory import peak_rss_mib
-from dmt_core.pipeline.run_folder import CHECKPOINT_NAME, RECORD_NAME
+from dmt_core.pipeline.output.memory import peak_rss_mib
+from dmt_core.pipeline.output.run_folder import CHECKPOINT_NAME, RECORD_NAME
 from dmt_core.pipeline.runner import run_selection
-from dmt_core.pipeline.selection import MaskInput
+from dmt_core.pipeline.settings.selection import MaskInput
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.batch.manifest import ClipJob
 from dmt_plugins.commands.batch.transport import collect, unpack

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dmt_core.errors import DmtError, InputError
-from dmt_core.pipeline.run_folder import ANIMATION_NAME, MASKS_NAME, RECORD_NAME
+from dmt_core.pipeline.output.run_folder import ANIMATION_NAME, MASKS_NAME, RECORD_NAME
 from dmt_plugins.commands.studio import bodies, live, masks
 from dmt_plugins.commands.studio.guard import Guard, GuardSettings
 from dmt_plugins.commands.studio.jobs import Runs
@@ -270,7 +270,7 @@ class Api:
             raise InputError(f"{run.id} is {run.state}; compare finished runs")
         from dmt_core import SketchAnimation, get_plugin
         from dmt_core.evaluation.evaluate import evaluate
-        from dmt_core.pipeline.run_folder import load_canvas_masks
+        from dmt_core.pipeline.output.run_folder import load_canvas_masks
 
         record = json.loads((run.folder / RECORD_NAME).read_text())
         canvas_masks, _ = load_canvas_masks(run.folder / MASKS_NAME)
@@ -411,7 +411,7 @@ def _exported(folder: Path, exporter: str, options: dict[str, Any]):
     """A function writing the run's animation through ``exporter`` with ``options`` into
     ``folder/exports``; checks the exporter and options now (unknown ones refused)."""
     from dmt_core import SketchAnimation, get_plugin
-    from dmt_core.pipeline.export import export_animation
+    from dmt_core.pipeline.output.export import export_animation
 
     if not isinstance(options, dict):
         raise InputError("export options must be an object of the exporter's options")

@@ -2,7 +2,7 @@
 
 A run is the library's :func:`~dmt_core.pipeline.runner.run_selection` on the clip and its
 masks, with the options the page gave (a ``[run]`` table) resolved by the same
-:func:`~dmt_core.pipeline.selection.resolve` the command line uses before it is queued (an
+:func:`~dmt_core.pipeline.settings.selection.resolve` the command line uses before it is queued (an
 unknown option is refused at once). One worker thread takes the runs in order, so a clip never
 has two at once and the two cores are not shared. While a run optimises, its progress keeps the
 loss curve and the latest snapshot of the sketch
@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import DmtError, InputError
-from dmt_core.pipeline.run_folder import ANIMATION_NAME, CHECKPOINT_NAME
-from dmt_core.pipeline.selection import MaskInput, RunSelection, resolve, run_layers
+from dmt_core.pipeline.output.run_folder import ANIMATION_NAME, CHECKPOINT_NAME
+from dmt_core.pipeline.settings.selection import MaskInput, RunSelection, resolve, run_layers
 from dmt_core.progress import ProgressUpdate
 from dmt_plugins.commands.studio.workspace import Clip, NotFound
 
@@ -100,8 +100,8 @@ def resumed_options(run: Run, changes: dict[str, Any]) -> dict[str, Any]:
     Raises:
         DmtError: a change to another setting (it would make another run), or a bad value.
     """
-    from dmt_core.pipeline.checkpoint import unresumable
-    from dmt_core.pipeline.settings import RESUMABLE
+    from dmt_core.pipeline.optimise.checkpoint import unresumable
+    from dmt_core.pipeline.settings.run_config import RESUMABLE
 
     if not isinstance(changes, dict):
         raise InputError("options must be an object of dmt run settings")
@@ -179,7 +179,7 @@ class Runs:
     def resume(self, run: Run, changes: dict[str, Any] | None = None) -> Run:
         """Queue a stopped run again, or a finished one for more iterations; it continues from
         its checkpoint with ``changes`` to the settings a resumed run may change
-        (:data:`~dmt_core.pipeline.settings.RESUMABLE`).
+        (:data:`~dmt_core.pipeline.settings.run_config.RESUMABLE`).
 
         Raises:
             DmtError: the run is neither stopped nor done, a finished run is not asked for more
@@ -230,7 +230,7 @@ class Runs:
             self._execute(run)
 
     def _execute(self, run: Run) -> None:
-        from dmt_core.pipeline.optimise import Interrupted
+        from dmt_core.pipeline.optimise.loop import Interrupted
         from dmt_core.pipeline.runner import run_selection
 
         # A stopped run queued again continues from its checkpoint (a run stopped before it

@@ -19,8 +19,8 @@ from dmt_core import get_plugin
 from dmt_core.data.atomic import atomic_path
 from dmt_core.data.video import Video, mask_file_names
 from dmt_core.errors import InputError
-from dmt_core.pipeline.mask_checks import frames_to_correct, problems_of
-from dmt_core.pipeline.selection import Layer, MaskInput, resolve_plugins
+from dmt_core.pipeline.canvas.mask_checks import frames_to_correct, problems_of
+from dmt_core.pipeline.settings.selection import Layer, MaskInput, resolve_plugins
 from dmt_core.progress import ProgressCallback
 from dmt_plugins.commands.studio.workspace import Clip
 

@@ -5,7 +5,7 @@ resolves every path, symbolic links included, before it compares), and written o
 work folder: uploads, each clip's masks, each run. A clip's masks come from the library's own
 plugins: the ``select`` masker for a box and clicks on a frame, keyframe masks propagated by
 the masker ``dmt run --masks DIR`` chooses, and the masks' checks
-(:mod:`dmt_core.pipeline.mask_checks`).
+(:mod:`dmt_core.pipeline.canvas.mask_checks`).
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ import pytest
 from click.testing import CliRunner
 
 from dmt_cli.main import cli
-from dmt_core.data import samples
 from dmt_core.errors import DmtError, InputError
+from dmt_core.testing import samples
 from dmt_plugins.commands.batch.cluster import EMBEDDED_SYSTEM_CONFIG
 from dmt_plugins.commands.batch.command import run_options
 from dmt_plugins.commands.batch.manifest import read_jobs

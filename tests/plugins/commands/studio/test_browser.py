@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmt_core.data import samples
+from dmt_core.testing import samples
 from tests.plugins.exporters.test_browser import CHROMIUM, READY, WEB
 from tests.support import REPO
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dmt_core.data import samples
+from dmt_core.testing import samples
 
 pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
 pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")

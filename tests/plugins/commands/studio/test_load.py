@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from dmt_core.data import samples
+from dmt_core.testing import samples
 
 pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
 pytest.importorskip("uvicorn", reason="pip install 'dmt-sketch[studio]'")

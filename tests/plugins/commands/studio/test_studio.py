@@ -16,7 +16,7 @@ import pytest
 from PIL import Image
 
 from dmt_core import SketchAnimation
-from dmt_core.data import samples
+from dmt_core.testing import samples
 
 pytest.importorskip("starlette", reason="pip install 'dmt-sketch[studio]'")
 pytest.importorskip("httpx2", reason="pip install 'dmt-sketch[studio]'")
@@ -396,7 +396,7 @@ def test_a_segmenter_picks_and_follows_the_object(tmp_path: Path, monkeypatch) -
 def test_a_correction_propagates_out_to_its_neighbouring_keyframes_only(tmp_path: Path) -> None:
     """A correction between two keyframes propagates that stretch alone, and the masks come out
     as a propagation of every frame from the same keyframes would make them."""
-    from dmt_core.pipeline.selection import MaskInput, resolve_plugins
+    from dmt_core.pipeline.settings.selection import MaskInput, resolve_plugins
     from dmt_plugins.commands.studio import masks
 
     samples.write_demo_clip(tmp_path / "clips" / "fish", frames=12, size=96)

@@ -8,7 +8,7 @@ next (:func:`covering_path`, a linear programme). Of those the smoothest that ma
 about as large as the best (:data:`CLOSE`) is taken. One square for the whole clip is always
 such a path, so an object too fast to follow closely gets a larger square, up to that one;
 ``--crop auto`` then keeps the fixed square where following gains little
-(:data:`FOLLOW_GAIN`, :func:`dmt_core.pipeline.prepare.canvas_path`).
+(:data:`FOLLOW_GAIN`, :func:`dmt_core.pipeline.canvas.prepare.canvas_path`).
 """
 
 from __future__ import annotations

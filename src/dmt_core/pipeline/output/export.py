@@ -9,8 +9,8 @@ from typing import Any
 
 from dmt_core.data.animation import SketchAnimation
 from dmt_core.data.atomic import check_writable
+from dmt_core.data.placement import DEFAULT_PLACEMENT, place
 from dmt_core.errors import InputError
-from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, place
 from dmt_core.progress import ProgressCallback, ProgressStage
 
 
@@ -57,7 +57,7 @@ def export_animation(
         fps: output frame rate; defaults to the animation's source rate.
         force: overwrite existing outputs.
         placement: ``crop`` (the optimisation canvas) or ``video`` (the video's pixel frame,
-            :func:`dmt_core.pipeline.placement.in_video_frame`).
+            :func:`dmt_core.data.placement.in_video_frame`).
     """
     if len(exporters) != len(paths):
         raise ValueError(f"{len(exporters)} exporters but {len(paths)} paths")

@@ -14,8 +14,8 @@ from dmt_core.data.video import Video
 from dmt_core.errors import InputError
 from dmt_core.motion.canvas_box import Box, CanvasBox
 from dmt_core.motion.canvas_path import CanvasPath
-from dmt_core.pipeline.cycle import find_cycle
-from dmt_core.pipeline.follow import (
+from dmt_core.pipeline.canvas.cycle import find_cycle
+from dmt_core.pipeline.canvas.follow import (
     CROP_MARGIN,
     FOLLOW_GAIN,
     box_sides,
@@ -23,12 +23,12 @@ from dmt_core.pipeline.follow import (
     follow_path,
     object_boxes,
 )
-from dmt_core.pipeline.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
-from dmt_core.pipeline.settings import BLIND_SHARE
+from dmt_core.pipeline.canvas.mask_checks import REMEDY, MaskProblem, frame_runs, warn_about
+from dmt_core.pipeline.settings.run_config import BLIND_SHARE
 from dmt_core.progress import ProgressCallback
 
 if TYPE_CHECKING:
-    from dmt_core.pipeline.settings import RunConfig
+    from dmt_core.pipeline.settings.run_config import RunConfig
     from dmt_core.plugin.interfaces import Masker, Tracker
 
 LOG = logging.getLogger("dmt.pipeline")
@@ -101,7 +101,8 @@ def square_box(masks: np.ndarray, size: tuple[int, int], crop: str) -> tuple[flo
 
 def loop_frames(tracks: Tracks, indices: np.ndarray, video_size: tuple[int, int]) -> np.ndarray:
     """The run's frames ``indices`` up to the one that closes the clip's cycle (its last
-    frame where it has none): :func:`dmt_core.pipeline.cycle.find_cycle`; a note says which."""
+    frame where it has none): :func:`dmt_core.pipeline.canvas.cycle.find_cycle`; a note says
+    which."""
     positions, visible = tracks.video_positions(indices, video_size)
     cycle = find_cycle(positions, visible)
     LOG.info(cycle.describe(indices))
@@ -110,8 +111,8 @@ def loop_frames(tracks: Tracks, indices: np.ndarray, video_size: tuple[int, int]
 
 def canvas_path(masks: np.ndarray, video_size: tuple[int, int], config: RunConfig) -> CanvasPath:
     """Where the canvas of the run's (T, H, W) masks lies: ``config.crop``'s square, or its
-    following path (:func:`dmt_core.pipeline.follow.chosen_crop`); a note says which, why, and
-    how large the object is in it. ``auto`` keeps the fixed square where the following one
+    following path (:func:`dmt_core.pipeline.canvas.follow.chosen_crop`); a note says which, why,
+    and how large the object is in it. ``auto`` keeps the fixed square where the following one
     would not make the object larger on the canvas (:data:`FOLLOW_GAIN`)."""
     if config.loop and config.crop == "auto":
         crop, why = "object", "--loop: a loop keeps one square"
@@ -206,7 +207,7 @@ def on_object(positions: np.ndarray, masks: np.ndarray) -> np.ndarray:
 def object_masks(masker: Masker, video: Video, span: FrameRange, progress) -> np.ndarray:
     """The masker's (T, H, W) masks of ``span``, checked against the video; notes say how much
     of the frame they cover and which frames' masks look wrong
-    (:mod:`dmt_core.pipeline.mask_checks`)."""
+    (:mod:`dmt_core.pipeline.canvas.mask_checks`)."""
     return checked_masks(masker, video, span, progress)[0]
 
 

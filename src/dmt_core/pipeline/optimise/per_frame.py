@@ -20,8 +20,8 @@ import numpy as np
 import torch
 
 from dmt_core.motion.trajectory import evaluate, fit
-from dmt_core.pipeline.optimise import Optimisation, OptimisationResult, Outcome, Problem
-from dmt_core.pipeline.settings import RunConfig
+from dmt_core.pipeline.optimise.loop import Optimisation, OptimisationResult, Outcome, Problem
+from dmt_core.pipeline.settings.run_config import RunConfig
 from dmt_core.progress import ProgressCallback
 
 

@@ -14,7 +14,7 @@ the command line, hyphens or underscores alike (``strokes``, ``lr``, ``weight``,
 ``cache-targets``, ``fps-out``, ``tracker``, ``exporter``, ``option`` for ``-O``,
 ``no-consistency``), its value as TOML or a CSV cell gives it (``strokes = 32``, ``weight =
 ["consistency=0"]``, ``option = "exporter.precision=2"``). :func:`run_values` turns a sequence
-of them into the TOML-shaped values of :func:`dmt_core.pipeline.selection.select` (the
+of them into the TOML-shaped values of :func:`dmt_core.pipeline.settings.selection.resolve` (the
 ``given`` layer) and the file options' paths. Later options replace earlier ones, except the
 repeatable ones (``exporter``, ``weight``, ``option``), which add to them, as on a command line.
 """
@@ -29,8 +29,8 @@ from pathlib import Path
 from typing import Any, Literal, get_origin
 
 from dmt_core.data.frames import FrameRange
+from dmt_core.data.placement import DEFAULT_PLACEMENT, Placement
 from dmt_core.errors import OptionError
-from dmt_core.pipeline.placement import DEFAULT_PLACEMENT, Placement
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.options import (
     bounds_problem,
@@ -83,7 +83,7 @@ CHECKPOINT_EVERY = 50
 #: The settings a resumed run may change: how long it goes on, its step size (scaled with any
 #: lowering after non-finite steps), the weights of the losses it already has, and how and
 #: where it computes. Any other setting makes the checkpoint another run's, which a resume
-#: refuses (:func:`dmt_core.pipeline.checkpoint.load_checkpoint`).
+#: refuses (:func:`dmt_core.pipeline.optimise.checkpoint.load_checkpoint`).
 RESUMABLE = frozenset(
     {
         "iterations",
@@ -115,13 +115,14 @@ class RunConfig:
         strokes: number of strokes N_s.
         iterations: the most Adam steps (all of them where ``settle`` is 0).
         settle: stop once the loss on fixed check frames fell by less than this share over
-            the last :data:`SETTLE_WINDOW` steps (:mod:`dmt_core.pipeline.settling`; chosen on
-            the dev clips: docs/pipeline.md); 0: run every step.
+            the last :data:`SETTLE_WINDOW` steps (:mod:`dmt_core.pipeline.optimise.settling`; chosen
+            on the dev clips: docs/pipeline.md); 0: run every step.
         learning_rate: Adam step size, pixels (coefficients are pixel positions).
         rate_decay: the step size falls linearly to this share of ``learning_rate`` over the
             :data:`FALL_STEPS` steps after the sketch settles (or the last ones of
-            ``iterations``), and the run ends there (:func:`~dmt_core.pipeline.settling.fall`);
-            1: constant, and a settled run ends at once.
+            ``iterations``), and the run ends there
+            (:func:`~dmt_core.pipeline.optimise.settling.fall`); 1: constant, and a settled run ends
+            at once.
         coarse_size: the early steps encode at this input size (the encoder's
             :meth:`~dmt_core.plugin.interfaces.Encoder.at_size`; a step then costs about half),
             until the sketch first settles or :data:`COARSE_SHARE` of ``iterations`` have
@@ -133,12 +134,12 @@ class RunConfig:
             frames, resolved before the run starts, so run.json records the one used).
         loop: a seamless loop: the periodic basis (``"auto"`` becomes ``"periodic"``; another
             basis is refused), the frames cut to the clip's own cycle
-            where it has one (:mod:`dmt_core.pipeline.cycle`), and one square canvas.
+            where it has one (:mod:`dmt_core.pipeline.canvas.cycle`), and one square canvas.
         size: square canvas side in pixels.
         crop: ``"object"`` (a square around the masks' union), ``"follow"`` (a square per frame
-            around that frame's mask, a smooth path: :mod:`dmt_core.pipeline.follow`),
+            around that frame's mask, a smooth path: :mod:`dmt_core.pipeline.canvas.follow`),
             ``"auto"`` (follow where the object is small against the union:
-            :func:`dmt_core.pipeline.follow.chosen_crop`) or ``"none"`` (letterbox).
+            :func:`dmt_core.pipeline.canvas.follow.chosen_crop`) or ``"none"`` (letterbox).
         frames: the frame range of the video to use (the masker and tracker see only it).
         stride: use every k-th frame of the range.
         fps: frame rate override (image folders have none).
@@ -148,15 +149,15 @@ class RunConfig:
             geometric 1, consistency 2, and outside 0.05).
         initialisation: ``"shape"``: strokes laid along the first frame's outline and structure
             lines, spread by arc length weighted by motion
-            (:func:`dmt_core.pipeline.initialise.shape_strokes`); ``"density"``: the paper's
-            tracks sampled from the density map, a random walk around each.
+            (:func:`dmt_core.pipeline.initialisation.initialise.shape_strokes`); ``"density"``: the
+            paper's tracks sampled from the density map, a random walk around each.
         motion_weight: b in M = XDoG x ((1 - b) saliency + b motion).
         width_max: the paper's W_max in its (half-width) convention at 224 px; full stroke widths
             here are 2 * W_max * sqrt(mask area share) * size / 224.
         targets: what the encoder compares the sketch with: ``"frames"`` (the photo, background
             removed), ``"drawings"`` (each frame's shape drawing: silhouette outline and
-            structure lines, :mod:`dmt_core.pipeline.drawing`) or ``"auto"`` (the encoder's
-            :attr:`~dmt_core.plugin.interfaces.Encoder.prefers_drawings`).
+            structure lines, :mod:`dmt_core.pipeline.initialisation.drawing`) or ``"auto"`` (the
+            encoder's :attr:`~dmt_core.plugin.interfaces.Encoder.prefers_drawings`).
         augmentations: random views (CLIPasso's perspective + crop, the same for sketch and
             frame) the encoder compares besides the original; 0 (default) compares the original
             only. Views make every target encoding be recomputed per iteration.
@@ -165,19 +166,19 @@ class RunConfig:
             again each time they are drawn), so memory stays bounded whatever the clip's
             length; False recomputes every chunk's.
         representation: ``"dmt"`` (trajectories) or ``"per-frame"`` (the CLIPasso-style ablation:
-            independent control points per frame, see :mod:`dmt_core.pipeline.per_frame`).
+            independent control points per frame, see :mod:`dmt_core.pipeline.optimise.per_frame`).
         seed: seeds sampling and the optimisation (same seed, inputs, versions: same result on CPU).
         device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``; ``"auto"`` (the default) is resolved
             on construction (:func:`resolve_device`), so the record holds the device used.
         quality: the preset the run's settings start from
-            (:data:`dmt_core.pipeline.presets.PRESETS`; set before the other layers are
+            (:data:`dmt_core.pipeline.settings.presets.PRESETS`; set before the other layers are
             read, beneath the config file): ``full`` (none) or ``draft``.
         threads: torch's CPU threads while the run computes (intra-op; restored after it);
             0 (the default): as they are, torch's one per core. Alone on 2 cores two threads
             make a step 1.35x faster than one; beside another busy job their spinning made
             steps 1.7-7x slower than one thread (docs/pipeline.md): 1 on a shared machine.
         accept_masks: go on where the mask checks flag over :data:`BLIND_SHARE` of the frames
-            (:func:`dmt_core.pipeline.prepare.refuse_blind`); by default the run stops there,
+            (:func:`dmt_core.pipeline.canvas.prepare.refuse_blind`); by default the run stops there,
             before optimising a sketch of something else.
     """
 
@@ -377,7 +378,7 @@ class OutputSettings:
         checkpoint_every: iterations between checkpoints.
         fps_out: the exports' frame rate; None: the clip's.
         placement: where the exports draw the sketch
-            (:data:`dmt_core.pipeline.placement.PLACEMENTS`).
+            (:data:`dmt_core.data.placement.PLACEMENTS`).
     """
 
     force: bool = option(False, "overwrite existing outputs")

@@ -13,7 +13,7 @@ a config file, then what the user gave: a command line, a manifest's row, the st
 A file's layer is lenient: scalars beside ``name`` configure that plugin only, and tables of
 plugins not chosen are ignored, as one file may serve several commands. A user's layer is
 strict: options for a plugin not chosen are refused. Plugins chosen nowhere are
-:data:`~dmt_core.pipeline.run_plugins.DEFAULT_PLUGINS`. ``--mask`` / ``--masks``
+:data:`~dmt_core.pipeline.settings.run_plugins.DEFAULT_PLUGINS`. ``--mask`` / ``--masks``
 (:class:`MaskInput`) choose the masker once the clip's frame count is known
 (:meth:`PluginSelection.with_frame_count`).
 
@@ -29,9 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from dmt_core.errors import OptionError, UnknownPluginError
-from dmt_core.pipeline.presets import PRESETS, quality_of
-from dmt_core.pipeline.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS, Plugins, create_losses
-from dmt_core.pipeline.settings import (
+from dmt_core.pipeline.settings.presets import PRESETS, quality_of
+from dmt_core.pipeline.settings.run_config import (
     HINT,
     OUTPUT_OWNER,
     OWNER,
@@ -39,6 +38,12 @@ from dmt_core.pipeline.settings import (
     SETTINGS_TABLES,
     OutputSettings,
     RunConfig,
+)
+from dmt_core.pipeline.settings.run_plugins import (
+    DEFAULT_EXPORTERS,
+    DEFAULT_PLUGINS,
+    Plugins,
+    create_losses,
 )
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.options import construct_options, convert_options

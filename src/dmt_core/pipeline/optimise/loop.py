@@ -22,17 +22,22 @@ import torch
 from dmt_core.errors import DmtError
 from dmt_core.motion.bezier import dot_strokes, stroke_samples
 from dmt_core.motion.trajectory import control_points
-from dmt_core.pipeline.adam import Adam, AdamState
-from dmt_core.pipeline.augment import ViewSettings, random_homographies, with_views
-from dmt_core.pipeline.checkpoint import LoopState, load_checkpoint, restore, save_checkpoint
-from dmt_core.pipeline.drawing import distance_outside
-from dmt_core.pipeline.settings import (
+from dmt_core.pipeline.initialisation.drawing import distance_outside
+from dmt_core.pipeline.optimise.adam import Adam, AdamState
+from dmt_core.pipeline.optimise.augment import ViewSettings, random_homographies, with_views
+from dmt_core.pipeline.optimise.checkpoint import (
+    LoopState,
+    load_checkpoint,
+    restore,
+    save_checkpoint,
+)
+from dmt_core.pipeline.optimise.settling import Settling, check_frames, fall, last_step, rate_factor
+from dmt_core.pipeline.settings.run_config import (
     CHECKPOINT_EVERY,
     COARSE_SHARE,
     TARGET_CACHE_MIB,
     RunConfig,
 )
-from dmt_core.pipeline.settling import Settling, check_frames, fall, last_step, rate_factor
 from dmt_core.plugin.interfaces import Encoder, Encoding, Loss, LossContext, Rasterizer
 from dmt_core.progress import ProgressCallback, ProgressStage
 
@@ -178,7 +183,7 @@ class StepBoundary:
 class Outcome:
     """How the loop ended: ``events`` (non-finite steps recovered from, with the iteration and
     the reduced learning rate; strokes started again), ``stopped`` (why it gave up early, or
-    None), ``checks`` (iteration, check loss) pairs (:mod:`~dmt_core.pipeline.settling`),
+    None), ``checks`` (iteration, check loss) pairs (:mod:`~dmt_core.pipeline.optimise.settling`),
     ``settled`` (why it stopped before its last iteration with the sketch done, or None) and
     ``settled_at`` (the step it settled at, before any fall of the step size, or None)."""
 
@@ -202,8 +207,8 @@ class OptimisationResult:
 
 class Optimisation:
     """Adam on a :class:`Problem` for at most ``config.iterations`` steps, fewer once the
-    sketch settles (:mod:`~dmt_core.pipeline.settling`): then any strokes that are dots start
-    again as spares first, and once it settles with none the loop stops, after the step size
+    sketch settles (:mod:`~dmt_core.pipeline.optimise.settling`): then any strokes that are dots
+    start again as spares first, and once it settles with none the loop stops, after the step size
     has fallen where ``config.rate_decay`` says so.
 
     A step whose loss or gradient is not finite is undone (:meth:`rollback`): the last good
@@ -392,7 +397,8 @@ class Optimisation:
         return encoding
 
     def fall(self) -> tuple[int, int] | None:
-        """The steps over which the step size falls (:func:`~dmt_core.pipeline.settling.fall`)."""
+        """The steps over which the step size falls
+        (:func:`~dmt_core.pipeline.optimise.settling.fall`)."""
         config = self.config
         return fall(self.outcome.settled_at, config.iterations, config.rate_decay)
 

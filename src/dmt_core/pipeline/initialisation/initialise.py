@@ -126,7 +126,7 @@ STRUCTURE_WEIGHT = 0.5
 
 
 #: Where the spare strokes' pieces lie, a share of the spacing past the strokes': halfway
-#: between them (:attr:`~dmt_core.pipeline.optimise.Problem.spares`).
+#: between them (:attr:`~dmt_core.pipeline.optimise.loop.Problem.spares`).
 SPARE_SHIFT = 0.5
 
 
@@ -141,8 +141,8 @@ def shape_strokes(
     shifts: tuple[float, ...] = (0.0,),
 ) -> list[tuple[np.ndarray, np.ndarray]] | None:
     """Strokes laid along the object's shape on the first frame: its outline and structure
-    lines (:mod:`dmt_core.pipeline.drawing`), one piece of line per stroke, spread evenly by
-    arc length weighted ``(1 - b) + b x motion`` (so moving parts get more strokes, as the
+    lines (:mod:`dmt_core.pipeline.initialisation.drawing`), one piece of line per stroke, spread
+    evenly by arc length weighted ``(1 - b) + b x motion`` (so moving parts get more strokes, as the
     paper's motion-aware density gives them). Each cubic is fitted to its piece; each of its
     control points follows its nearest track. Returns one placement per share of the spacing
     in ``shifts`` that every piece is moved along (``(0.0, SPARE_SHIFT)``: the strokes and
@@ -153,7 +153,11 @@ def shape_strokes(
     Args:
         frame: (S, S, 3) uint8 canvas frame; mask: (S, S) bool; motion: (S, S) in [0, 1].
     """
-    from dmt_core.pipeline.drawing import object_size, outline_polylines, structure_lines
+    from dmt_core.pipeline.initialisation.drawing import (
+        object_size,
+        outline_polylines,
+        structure_lines,
+    )
 
     lines = [(line, 1.0) for line in outline_polylines(mask)]
     lines += [(line, STRUCTURE_WEIGHT) for line in _line_walks(structure_lines(frame, mask))]
@@ -270,7 +274,7 @@ NO_BOX = (0.0, 0.0, 1.0)
 def object_frames(masks: np.ndarray) -> np.ndarray:
     """(T, H, W) bool masks -> (T, 3) each frame's object box as centre x, y and size (the
     longer side), pixels; frames with an empty mask take the nearest non-empty frame's."""
-    from dmt_core.pipeline.follow import box_sides, object_boxes
+    from dmt_core.pipeline.canvas.follow import box_sides, object_boxes
 
     extents, present = object_boxes(masks)
     if not present.any():

@@ -20,8 +20,8 @@ import torch
 from dmt_core.data.archive import read_arrays
 from dmt_core.data.atomic import atomic_path
 from dmt_core.errors import DmtError, FormatError, InputError
-from dmt_core.pipeline.adam import Adam, AdamState
-from dmt_core.pipeline.settings import RESUMABLE
+from dmt_core.pipeline.optimise.adam import Adam, AdamState
+from dmt_core.pipeline.settings.run_config import RESUMABLE
 
 
 @dataclass
@@ -39,7 +39,7 @@ class LoopState:
     #: The configured learning rate (the optimiser's may be lower after non-finite steps).
     rate_setting: float | None = None
     #: Where the settling window starts in ``checks``
-    #: (:class:`~dmt_core.pipeline.settling.Settling`), and every (iteration, check loss).
+    #: (:class:`~dmt_core.pipeline.optimise.settling.Settling`), and every (iteration, check loss).
     settle_start: int = 0
     checks: list[tuple[int, float]] = field(default_factory=list)
     #: Why the loop stopped with the sketch settled, or None, and the step it settled at (a
@@ -82,7 +82,7 @@ def save_checkpoint(path: Path, state: LoopState, config: dict[str, Any]) -> Non
 def load_checkpoint(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
     """The saved state, checked against what the run is made with: ``identity`` (its
     configuration, plugins with their options, tracks; the settings in
-    :data:`~dmt_core.pipeline.settings.RESUMABLE` may differ).
+    :data:`~dmt_core.pipeline.settings.run_config.RESUMABLE` may differ).
 
     Raises:
         InputError: no checkpoint, or one made otherwise (the message lists what differs).
@@ -121,7 +121,7 @@ class Difference:
 
 def unresumable(saved: dict[str, Any], current: dict[str, Any]) -> list[Difference]:
     """Where a run made as ``current`` differs from the one ``saved`` checkpointed in what a
-    resume may not change (everything but :data:`~dmt_core.pipeline.settings.RESUMABLE`):
+    resume may not change (everything but :data:`~dmt_core.pipeline.settings.run_config.RESUMABLE`):
     the one rule of whether a run may resume, for :func:`load_checkpoint` and the studio.
     Identities are ``{"config": RunConfig.as_dict(), ...}`` (plugins and tracks beside)."""
     return differences(_comparable(saved), _comparable(current))

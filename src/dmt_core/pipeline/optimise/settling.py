@@ -20,7 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dmt_core.pipeline.settings import FALL_STEPS, SETTLE_EVERY, SETTLE_FRAMES, SETTLE_WINDOW
+from dmt_core.pipeline.settings.run_config import (
+    FALL_STEPS,
+    SETTLE_EVERY,
+    SETTLE_FRAMES,
+    SETTLE_WINDOW,
+)
 
 
 def fall(settled_at: int | None, iterations: int, decay: float) -> tuple[int, int] | None:

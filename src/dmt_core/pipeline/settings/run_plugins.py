@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from dmt_core.pipeline.settings import DEFAULT_WEIGHTS
+from dmt_core.pipeline.settings.run_config import DEFAULT_WEIGHTS
 
 if TYPE_CHECKING:
     from dmt_core.plugin.interfaces import Encoder, Exporter, Loss, Masker, Rasterizer, Tracker
@@ -29,7 +29,7 @@ class Plugins:
         tracker, masker, encoder, rasterizer: one instance each.
         exporters: the formats written beside ``animation.dmt`` (may be empty).
         losses: loss name -> instance; a run uses those with a non-zero weight in its
-            :class:`~dmt_core.pipeline.settings.RunConfig`.
+            :class:`~dmt_core.pipeline.settings.run_config.RunConfig`.
     """
 
     tracker: Tracker
