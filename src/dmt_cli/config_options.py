@@ -18,7 +18,7 @@ from typing import Any, Literal, get_args, get_origin
 import click
 
 from dmt_core.data.frames import FrameRange
-from dmt_core.pipeline.settings.run_config import flag_name
+from dmt_core.pipeline.settings.vocabulary import flag_name
 from dmt_core.plugin.options import format_value, type_name
 
 

@@ -23,7 +23,7 @@ picks a plugin; ``-O TYPE.KEY=VALUE`` or ``-O TYPE.NAME.KEY=VALUE`` sets one of 
 Later sources win: defaults < config file < ``-O`` (or the command's own options). Plugins
 not chosen anywhere are :data:`dmt_core.pipeline.settings.run_plugins.DEFAULT_PLUGINS`. The
 combining is the core's (:mod:`dmt_core.pipeline.settings.selection`), and so is the reading of the
-values (:func:`~dmt_core.pipeline.settings.run_config.run_values`, which reads batch manifests too);
+values (:func:`~dmt_core.pipeline.settings.vocabulary.run_values`, which reads batch manifests too);
 this module only hands it click's parameters as (long name, value) pairs.
 """
 
@@ -36,8 +36,8 @@ from typing import Any, TypeVar
 import click
 
 from dmt_core.errors import DmtError, OptionError
-from dmt_core.pipeline.settings.run_config import RunValues, run_values
 from dmt_core.pipeline.settings.selection import Layer, MaskInput, PluginSelection, resolve_plugins
+from dmt_core.pipeline.settings.vocabulary import RunValues, run_values
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.registry import default_registry
 
@@ -143,7 +143,7 @@ def plugin_selection(
 ) -> PluginSelection:
     """The plugins a command line asked for (:func:`plugin_options`' parameters, ``--box``
     and ``--point``): read as ``dmt run``'s vocabulary
-    (:func:`~dmt_core.pipeline.settings.run_config.run_values`) over the ``--config`` file's tables.
+    (:func:`~dmt_core.pipeline.settings.vocabulary.run_values`) over the ``--config`` file's tables.
 
     Args:
         types: the plugin types the command uses; ``-O`` for any other type is an error (a

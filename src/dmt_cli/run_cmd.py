@@ -30,13 +30,12 @@ from dmt_core.pipeline.settings.run_config import (
     OUTPUT_OWNER,
     OWNER,
     RUN_TYPES,
-    SHORTHANDS,
     OutputSettings,
     RunConfig,
-    flag_name,
 )
 from dmt_core.pipeline.settings.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
 from dmt_core.pipeline.settings.selection import MaskInput, RunSelection, resolve, run_layers
+from dmt_core.pipeline.settings.vocabulary import SHORTHANDS, flag_name
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
 #: A settings table -> its class and how its errors name it.
@@ -113,7 +112,7 @@ def run_options(function: Any) -> Any:
 
 def resolved(params: dict[str, Any], masks: MaskInput) -> RunSelection:
     """The command line's options as the core's run selection: read as ``dmt run``'s
-    vocabulary (:func:`~dmt_core.pipeline.settings.run_config.run_values`, as a batch manifest's
+    vocabulary (:func:`~dmt_core.pipeline.settings.vocabulary.run_values`, as a batch manifest's
     are), layered over the ``--config`` file and the preset; every mistake named by its flag."""
     values = command_line_values(command_line_options(params), RUN_TYPES)
     config_path = values.paths.get("config")

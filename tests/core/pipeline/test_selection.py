@@ -159,7 +159,7 @@ def test_shorthand_flags_mean_the_same_on_the_command_line_and_in_a_manifest() -
     added where the flag is given, whichever way the options arrive (a manifest's
     motion-weight beside no-motion-map once raised a TypeError)."""
     from dmt_cli.run_cmd import resolved, run_command
-    from dmt_core.pipeline.settings.run_config import run_values
+    from dmt_core.pipeline.settings.vocabulary import run_values
 
     words = [
         "--weight",

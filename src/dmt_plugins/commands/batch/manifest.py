@@ -27,8 +27,8 @@ from typing import Any
 from dmt_core.data.text_files import read_toml
 from dmt_core.data.video import IMAGE_SUFFIXES, VIDEO_SUFFIXES
 from dmt_core.errors import InputError, OptionError, PluginError
-from dmt_core.pipeline.settings.run_config import PATH_OPTIONS, RunValues, run_values
 from dmt_core.pipeline.settings.selection import MaskInput, RunSelection, resolve, run_layers
+from dmt_core.pipeline.settings.vocabulary import PATH_OPTIONS, RunValues, run_values
 
 #: How errors name a clip's own options (a :class:`Layer`'s source).
 OPTIONS = "its options"
