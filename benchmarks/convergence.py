@@ -89,7 +89,7 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     from dmt_core import Video, get_plugin
     from dmt_core.evaluation import evaluate
     from dmt_core.pipeline import OutputSettings, Plugins, RunConfig, run
-    from dmt_core.pipeline.optimise import loop as optimise
+    from dmt_core.pipeline.optimise import schedule as loop_schedule
     from dmt_core.pipeline.optimise import settling
     from dmt_core.pipeline.optimise.settling import Settling
     from dmt_core.progress import ProgressUpdate
@@ -100,7 +100,7 @@ def run_one(name: str, iterations: int, extra: dict, variant: str = "") -> None:
     acting = extra.pop("act", False)
     settling.SETTLE_WINDOW = extra.pop("window", settling.SETTLE_WINDOW)
     settling.FALL_STEPS = extra.pop("fall", settling.FALL_STEPS)
-    optimise.COARSE_SHARE = extra.pop("coarse_share", optimise.COARSE_SHARE)
+    loop_schedule.COARSE_SHARE = extra.pop("coarse_share", loop_schedule.COARSE_SHARE)
     if not acting:
         Settling.settled = lambda self, fell: False  # type: ignore[method-assign]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from dmt_core import get_plugin
-from dmt_core.pipeline.optimise.loop import Problem
+from dmt_core.pipeline.optimise.objective import Problem
 from dmt_core.pipeline.settings.run_config import RunConfig
 
 

@@ -37,7 +37,8 @@ from dmt_core.pipeline.initialisation.initialise import (
     shape_strokes,
     stroke_widths,
 )
-from dmt_core.pipeline.optimise.loop import Optimisation, OptimisationResult, Problem
+from dmt_core.pipeline.optimise.loop import Optimisation, OptimisationResult
+from dmt_core.pipeline.optimise.objective import Problem
 from dmt_core.pipeline.optimise.per_frame import optimise_per_frame
 from dmt_core.pipeline.optimise.threads import torch_threads
 from dmt_core.pipeline.output.export import check_exports, export_animation, output_paths

@@ -13,9 +13,9 @@ import pytest
 import torch
 
 from dmt_core import get_plugin
-from dmt_core.pipeline.optimise import loop as optimise
-from dmt_core.pipeline.optimise import settling
-from dmt_core.pipeline.optimise.loop import REFINED, Optimisation, Problem
+from dmt_core.pipeline.optimise import schedule, settling
+from dmt_core.pipeline.optimise.loop import Optimisation, Problem
+from dmt_core.pipeline.optimise.schedule import REFINED
 from dmt_core.pipeline.optimise.threads import torch_threads
 from dmt_core.pipeline.runner import coarse_encoder
 from dmt_core.pipeline.settings.run_config import RunConfig
@@ -96,7 +96,7 @@ def test_a_sketch_settled_at_the_small_size_falls_at_full_size(monkeypatch) -> N
 
 def test_the_fall_is_at_full_size_where_the_sketch_never_settled(monkeypatch) -> None:
     monkeypatch.setattr(settling, "FALL_STEPS", 40)
-    monkeypatch.setattr(optimise, "COARSE_SHARE", 0.9)
+    monkeypatch.setattr(schedule, "COARSE_SHARE", 0.9)
     problem_, full, small = problem()
     result = Optimisation(problem_, flat_config(200, 0, rate_decay=0.1)).run()
     # The fall over the last 40 steps begins before COARSE_SHARE (180) is reached.

@@ -118,7 +118,7 @@ def test_kept_frame_encodings_change_nothing_but_time(clip, tmp_path: Path) -> N
 def test_target_cache_keeps_frames_within_its_budget() -> None:
     import torch
 
-    from dmt_core.pipeline.optimise.loop import TargetCache
+    from dmt_core.pipeline.optimise.objective import TargetCache
     from dmt_core.plugin.interfaces import Encoding
 
     def encoding(values: list[float]) -> Encoding:  # 2 rows; 8 + 4 x 4 = 24 bytes a row
@@ -416,7 +416,8 @@ def test_tracks_off_the_mask_count_as_lost() -> None:
 def test_strokes_that_shrank_into_dots_start_again_as_spares() -> None:
     """At a third of the steps a dot takes the next spare stroke's trajectory, once; the event
     says which, and the others are untouched by it."""
-    from dmt_core.pipeline.optimise.loop import RESPAWNED, Optimisation
+    from dmt_core.pipeline.optimise.loop import Optimisation
+    from dmt_core.pipeline.optimise.schedule import RESPAWNED
     from dmt_core.pipeline.settings.run_config import RunConfig
     from tests.support.problems import geometric_problem
 
@@ -486,8 +487,8 @@ def test_the_per_frame_ablation_respawns_dots_from_each_frame_s_spares() -> None
     import torch
 
     from dmt_core.motion.trajectory import evaluate
-    from dmt_core.pipeline.optimise.loop import RESPAWNED
     from dmt_core.pipeline.optimise.per_frame import optimise_per_frame
+    from dmt_core.pipeline.optimise.schedule import RESPAWNED
     from dmt_core.pipeline.settings.run_config import RunConfig
     from tests.support.problems import geometric_problem
 

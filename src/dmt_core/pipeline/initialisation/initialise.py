@@ -126,7 +126,7 @@ STRUCTURE_WEIGHT = 0.5
 
 
 #: Where the spare strokes' pieces lie, a share of the spacing past the strokes': halfway
-#: between them (:attr:`~dmt_core.pipeline.optimise.loop.Problem.spares`).
+#: between them (:attr:`~dmt_core.pipeline.optimise.objective.Problem.spares`).
 SPARE_SHIFT = 0.5
 
 

@@ -20,7 +20,9 @@ import numpy as np
 import torch
 
 from dmt_core.motion.trajectory import evaluate, fit
-from dmt_core.pipeline.optimise.loop import Optimisation, OptimisationResult, Outcome, Problem
+from dmt_core.pipeline.optimise.loop import Optimisation, OptimisationResult
+from dmt_core.pipeline.optimise.objective import Problem
+from dmt_core.pipeline.optimise.schedule import Outcome
 from dmt_core.pipeline.settings.run_config import RunConfig
 from dmt_core.progress import ProgressCallback
 
