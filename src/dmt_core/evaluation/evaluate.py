@@ -287,77 +287,109 @@ def evaluate(
     times = animation.frame_times()
     with ProgressStage(progress, "evaluating", total=4) as stage:
         control_points = animation.control_points(times)
-        seam_jump, seam_ratio = metrics.seam(control_points)
         points = stroke_samples(control_points)
-        mean_jitter, p95_jitter = metrics.jitter(points)
         in_video = CanvasBox(where.boxes[:, None, None, :], where.size).to_video(points)
-        video_jitter, _ = metrics.jitter(in_video)
         ink = render_ink(animation, times, rasterizer, device)
         stage.advance()
         masks = None if masker is None else masks_under(masker, video, where)
         frames, placed_masks = canvas_frames(video, where, masks)
         if canvas_masks is not None:
             placed_masks = checked_canvas_masks(canvas_masks, frames.shape[:3])
-        scored = np.unique(np.linspace(0, len(times) - 1, min(SCORED_FRAMES, len(times))).round())
-        scored = scored.astype(int)
-        compensated = error = pops = video_error = None
-        if tracks is not None:
-            positions, visible = canvas_tracks(tracks, video, where)
-            compensated = metrics.compensated_flicker(ink, positions, visible)
-            error = metrics.track_error(points, positions, visible, scored)
-            pops = metrics.popping_compensated(points, positions, visible)
-            video_positions, _ = tracks.video_positions(where.video_indices, video.size)
-            video_error = metrics.track_error(
-                in_video, np.nan_to_num(video_positions), visible, scored
-            )
+        scored = scored_frames(len(times))
+        tracked = _track_measures(tracks, video, where, ink, (points, in_video), scored)
         stage.advance()
+        edge_masks = [None] * len(frames) if placed_masks is None else placed_masks
         fidelity = [
-            metrics.edge_fidelity(
-                ink[i] < 0.5,
-                metrics.frame_edges(frames[i], None if placed_masks is None else placed_masks[i]),
-            )
+            metrics.edge_fidelity(ink[i] < 0.5, metrics.frame_edges(frames[i], edge_masks[i]))
             for i in scored
         ]
         stage.advance()
-        shape = _shape(
-            control_points[scored],
-            animation.widths_at(times)[scored],
-            masks,
-            placed_masks,
-            where,
-            scored,
-        )
+        widths = animation.widths_at(times)[scored]
+        shape = _shape(control_points[scored], widths, masks, placed_masks, where, scored)
         similarity = None
         if encoder is not None:
             similarity = encoder_similarity(
                 encoder, ink[scored], frames[scored], placed_masks, scored, device
             )
         stage.advance()
-    chamfers = [c for c, _ in fidelity if np.isfinite(c)]
-    video_pixels = where.boxes[scored, 2] / where.size  # per canvas pixel, frame by frame
-    video_chamfers = [c * k for (c, _), k in zip(fidelity, video_pixels, strict=True)]
-    video_chamfers = [c for c in video_chamfers if np.isfinite(c)]
-    precisions = [p for _, p in fidelity if np.isfinite(p)]
     return Evaluation(
-        jitter=mean_jitter,
-        jitter_p95=p95_jitter,
-        popping=metrics.popping(points),
-        popping_compensated=pops,
-        flicker=metrics.flicker(ink),
-        flicker_compensated=compensated,
-        track_error=error,
-        edge_chamfer=float(np.mean(chamfers)) if chamfers else float("nan"),
-        edge_precision=float(np.mean(precisions)) if precisions else float("nan"),
+        **_motion_measures(control_points, points, in_video, ink),
+        **tracked,
+        **_edge_means(fidelity, where.boxes[scored, 2] / where.size),
         encoder_similarity=similarity,
         frames=len(times),
-        jitter_video=video_jitter,
-        edge_chamfer_video=float(np.mean(video_chamfers)) if video_chamfers else float("nan"),
-        track_error_video=video_error,
-        seam_jump=seam_jump,
-        seam_ratio=seam_ratio,
         **(shape.as_dict() if shape is not None else {}),
         cost=cost_of(record),
     )
+
+
+def scored_frames(frame_count: int) -> np.ndarray:
+    """The frames the per-frame measures score: at most :data:`SCORED_FRAMES`, spread evenly."""
+    chosen = np.linspace(0, frame_count - 1, min(SCORED_FRAMES, frame_count)).round()
+    return np.unique(chosen).astype(int)
+
+
+def _motion_measures(
+    control_points: np.ndarray, points: np.ndarray, in_video: np.ndarray, ink: np.ndarray
+) -> dict[str, Any]:
+    """The measures of the strokes' motion alone: jitter (canvas and video pixels), popping,
+    flicker and the loop's seam; ``points``: stroke samples on the canvas and ``in_video``."""
+    seam_jump, seam_ratio = metrics.seam(control_points)
+    mean_jitter, p95_jitter = metrics.jitter(points)
+    video_jitter, _ = metrics.jitter(in_video)
+    return {
+        "jitter": mean_jitter,
+        "jitter_p95": p95_jitter,
+        "popping": metrics.popping(points),
+        "flicker": metrics.flicker(ink),
+        "jitter_video": video_jitter,
+        "seam_jump": seam_jump,
+        "seam_ratio": seam_ratio,
+    }
+
+
+def _track_measures(
+    tracks: Tracks | None,
+    video: Video,
+    where: Placement,
+    ink: np.ndarray,
+    points: tuple[np.ndarray, np.ndarray],
+    scored: np.ndarray,
+) -> dict[str, Any]:
+    """The measures against ``tracks`` (None without them): compensated flicker, track error
+    (canvas and video pixels) and compensated popping; ``points``: the stroke samples in
+    canvas and video pixels."""
+    names = ("flicker_compensated", "track_error", "popping_compensated", "track_error_video")
+    if tracks is None:
+        return dict.fromkeys(names)
+    on_canvas, in_video = points
+    positions, visible = canvas_tracks(tracks, video, where)
+    video_positions, _ = tracks.video_positions(where.video_indices, video.size)
+    found = (
+        metrics.compensated_flicker(ink, positions, visible),
+        metrics.track_error(on_canvas, positions, visible, scored),
+        metrics.popping_compensated(on_canvas, positions, visible),
+        metrics.track_error(in_video, np.nan_to_num(video_positions), visible, scored),
+    )
+    return dict(zip(names, found, strict=True))
+
+
+def _edge_means(fidelity: list[tuple[float, float]], video_pixels: np.ndarray) -> dict[str, Any]:
+    """Mean chamfer, precision and chamfer in video pixels (``video_pixels``: per canvas
+    pixel, frame by frame) over the scored frames where each is finite."""
+    chamfers = [c for c, _ in fidelity if np.isfinite(c)]
+    in_video = [c * k for (c, _), k in zip(fidelity, video_pixels, strict=True)]
+    in_video = [c for c in in_video if np.isfinite(c)]
+    precisions = [p for _, p in fidelity if np.isfinite(p)]
+
+    def mean(values: list[float]) -> float:
+        return float(np.mean(values)) if values else float("nan")
+
+    return {
+        "edge_chamfer": mean(chamfers),
+        "edge_precision": mean(precisions),
+        "edge_chamfer_video": mean(in_video),
+    }
 
 
 def _shape(

@@ -133,22 +133,13 @@ def run(
     notes += said
     timings["optimise_s"] = sum(h["seconds"] for h in result.history)
     animation = _animation(result.coefficients, problem, canvas, config, video, plugins, basis)
-    animation.save(output / ANIMATION_NAME, force=True)
-    canvas.tracks.save(output / TRACKS_NAME, force=True)
-    save_canvas_masks(output / MASKS_NAME, canvas.masks, plugins.masker.name)
-    written = export_animation(
-        animation,
-        plugins.exporters,
-        export_targets,
-        fps=settings.fps_out,
-        force=settings.force or settings.resume,
-        progress=progress,
-        placement=settings.placement,
-    )
+    written = _write_results(output, animation, canvas, plugins, export_targets, settings, progress)
     timings["total_s"] = time.perf_counter() - started
-    record = run_record(config, plugins, problem, canvas, degree, result, timings)
-    record["notes"] = notes
-    record["placement"] = settings.placement
+    record = {
+        **run_record(config, plugins, problem, canvas, degree, result, timings),
+        "notes": notes,
+        "placement": settings.placement,
+    }
     with atomic_path(output / RECORD_NAME, force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
     if result.outcome.stopped:
@@ -157,6 +148,31 @@ def run(
             f"in {str(output)!r} (run.json has the details); try a lower --lr"
         )
     return RunResult(animation, [output / ANIMATION_NAME, *written], record)
+
+
+def _write_results(
+    output: Path,
+    animation: SketchAnimation,
+    canvas: Canvas,
+    plugins: Plugins,
+    export_targets: list[Path],
+    settings: OutputSettings,
+    progress: ProgressCallback | None,
+) -> list[Path]:
+    """The animation, the tracks and masks used, and the exports into ``output``; returns the
+    exports' files."""
+    animation.save(output / ANIMATION_NAME, force=True)
+    canvas.tracks.save(output / TRACKS_NAME, force=True)
+    save_canvas_masks(output / MASKS_NAME, canvas.masks, plugins.masker.name)
+    return export_animation(
+        animation,
+        plugins.exporters,
+        export_targets,
+        fps=settings.fps_out,
+        force=settings.force or settings.resume,
+        progress=progress,
+        placement=settings.placement,
+    )
 
 
 def _check_output(output: Path, export_targets: list[Path], force: bool) -> None:

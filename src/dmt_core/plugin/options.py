@@ -19,7 +19,7 @@ import enum
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin
@@ -165,88 +165,123 @@ def convert(value: Any, annotation: Any) -> Any:
     if annotation is Any:
         return value
     if origin in (Union, types.UnionType):
-        members = [a for a in get_args(annotation) if a is not type(None)]
-        if type(None) in get_args(annotation) and (
-            value is None or (isinstance(value, str) and value.strip().lower() in _NONE)
-        ):
-            return None
-        errors = []
-        for member in members:
-            try:
-                return convert(value, member)
-            except (TypeError, ValueError) as error:
-                errors.append(str(error))
-        raise ValueError("; ".join(errors))
-    if annotation is FrameRange:
-        if isinstance(value, FrameRange):
-            return value
-        if isinstance(value, str):
-            return FrameRange.parse(value)
-        raise ValueError(f"{value!r} is not a frame range START:END")
+        return _convert_union(value, annotation)
     if origin is dict:
         return _convert_mapping(value, *get_args(annotation))
     if origin is Literal:
-        choices = get_args(annotation)
-        for choice in choices:
-            if value == choice or (isinstance(value, str) and value == format_value(choice)):
-                return choice
-        raise ValueError(f"{value!r} is not one of {', '.join(format_value(c) for c in choices)}")
+        return _convert_choice(value, get_args(annotation))
     if origin is tuple:
-        args = get_args(annotation)
-        items = _split(value)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(convert(v, args[0]) for v in items)
-        if len(items) != len(args):
-            raise ValueError(f"need {len(args)} comma-separated values, got {len(items)}")
-        return tuple(convert(v, a) for v, a in zip(items, args, strict=True))
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.strip().lower() in _TRUE | _FALSE:
-            return value.strip().lower() in _TRUE
-        raise ValueError(f"{value!r} is not a boolean (true/false)")
-    if annotation is int:
-        if isinstance(value, bool):
-            raise ValueError(f"{value!r} is not an integer")
-        if isinstance(value, int):
-            return value
-        if isinstance(value, str):
-            try:
-                return int(value.strip())
-            except ValueError:
-                raise ValueError(f"{value!r} is not an integer") from None
-        raise ValueError(f"{value!r} is not an integer")
-    if annotation is float:
-        if isinstance(value, bool):
-            raise ValueError(f"{value!r} is not a number")
-        if isinstance(value, int | float):
-            result = float(value)
-        elif isinstance(value, str):
-            try:
-                result = float(value.strip())
-            except ValueError:
-                raise ValueError(f"{value!r} is not a number") from None
-        else:
-            raise ValueError(f"{value!r} is not a number")
-        if not math.isfinite(result):
-            raise ValueError(f"{value!r} is not a finite number")
-        return result
-    if annotation is str:
-        if isinstance(value, str):
-            return value
-        raise ValueError(f"{value!r} is not a string")
-    if annotation is Path:
-        if isinstance(value, str | Path) and str(value):
-            return Path(value)
-        raise ValueError(f"{value!r} is not a path")
+        return _convert_tuple(value, get_args(annotation))
+    if annotation in _SCALARS:
+        return _SCALARS[annotation](value)
     if isinstance(annotation, type) and issubclass(annotation, enum.Enum):
-        for member in annotation:
-            if value == member or format_value(member) == str(value):
-                return member
-        raise ValueError(
-            f"{value!r} is not one of {', '.join(format_value(m) for m in annotation)}"
-        )
+        return _convert_enum(value, annotation)
     raise TypeError(f"options of type {annotation!r} are not supported")
+
+
+def _convert_union(value: Any, annotation: Any) -> Any:
+    """The first member of the union that takes ``value`` (``none`` for an optional one)."""
+    members = [a for a in get_args(annotation) if a is not type(None)]
+    if type(None) in get_args(annotation) and (
+        value is None or (isinstance(value, str) and value.strip().lower() in _NONE)
+    ):
+        return None
+    errors = []
+    for member in members:
+        try:
+            return convert(value, member)
+        except (TypeError, ValueError) as error:
+            errors.append(str(error))
+    raise ValueError("; ".join(errors))
+
+
+def _convert_choice(value: Any, choices: tuple[Any, ...]) -> Any:
+    """The choice (a Literal's value, an enum's member) ``value`` is or is written as."""
+    for choice in choices:
+        if value == choice or (isinstance(value, str) and value == format_value(choice)):
+            return choice
+    raise ValueError(f"{value!r} is not one of {', '.join(format_value(c) for c in choices)}")
+
+
+def _convert_enum(value: Any, annotation: type[enum.Enum]) -> enum.Enum:
+    for member in annotation:
+        if value == member or format_value(member) == str(value):
+            return member
+    raise ValueError(f"{value!r} is not one of {', '.join(format_value(m) for m in annotation)}")
+
+
+def _convert_tuple(value: Any, args: tuple[Any, ...]) -> tuple[Any, ...]:
+    items = _split(value)
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(convert(v, args[0]) for v in items)
+    if len(items) != len(args):
+        raise ValueError(f"need {len(args)} comma-separated values, got {len(items)}")
+    return tuple(convert(v, a) for v, a in zip(items, args, strict=True))
+
+
+def _to_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in _TRUE | _FALSE:
+        return value.strip().lower() in _TRUE
+    raise ValueError(f"{value!r} is not a boolean (true/false)")
+
+
+def _to_int(value: Any) -> int:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if isinstance(value, str):
+        try:
+            return int(value.strip())
+        except ValueError:
+            raise ValueError(f"{value!r} is not an integer") from None
+    raise ValueError(f"{value!r} is not an integer")
+
+
+def _to_float(value: Any) -> float:
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        result = float(value)
+    elif isinstance(value, str):
+        try:
+            result = float(value.strip())
+        except ValueError:
+            raise ValueError(f"{value!r} is not a number") from None
+    else:
+        raise ValueError(f"{value!r} is not a number")
+    if not math.isfinite(result):
+        raise ValueError(f"{value!r} is not a finite number")
+    return result
+
+
+def _to_str(value: Any) -> str:
+    if isinstance(value, str):
+        return value
+    raise ValueError(f"{value!r} is not a string")
+
+
+def _to_path(value: Any) -> Path:
+    if isinstance(value, str | Path) and str(value):
+        return Path(value)
+    raise ValueError(f"{value!r} is not a path")
+
+
+def _to_frames(value: Any) -> FrameRange:
+    if isinstance(value, FrameRange):
+        return value
+    if isinstance(value, str):
+        return FrameRange.parse(value)
+    raise ValueError(f"{value!r} is not a frame range START:END")
+
+
+#: The scalar types an option may have, and how a value becomes one.
+_SCALARS: dict[Any, Callable[[Any], Any]] = {
+    bool: _to_bool,
+    int: _to_int,
+    float: _to_float,
+    str: _to_str,
+    Path: _to_path,
+    FrameRange: _to_frames,
+}
 
 
 def type_name(annotation: Any) -> str:
