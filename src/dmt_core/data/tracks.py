@@ -225,31 +225,7 @@ class Tracks:
         arrays = _read_npz(file)
         where = f"tracks file {str(file)!r}"
         try:
-            if "tracks" in arrays:
-                positions = arrays["tracks"]
-                visible = arrays.get("visible")
-                if visible is None:
-                    visible = np.isfinite(positions).all(axis=-1)
-            elif "points" in arrays and "occluded" in arrays:
-                positions, visible = _from_tapvid(arrays)
-            else:
-                raise FormatError(
-                    f"{where} has keys {sorted(arrays)}; expected 'tracks' + 'visible' "
-                    "(dmt) or 'points' + 'occluded' (TAP-Vid)"
-                )
-            visible = np.asarray(visible)
-            if visible.dtype != np.bool_ and np.isin(visible, (0, 1)).all():
-                visible = visible.astype(bool)
-            if np.asarray(positions).ndim == 3:
-                finite = np.isfinite(np.asarray(positions, np.float64)).all(axis=-1)
-                if "tracks" in arrays and "visible" in arrays and finite.shape == visible.shape:
-                    broken = visible & ~finite
-                    if broken.any():
-                        raise FormatError(
-                            f"{where}: {int(broken.sum())} positions marked visible are not "
-                            "finite (NaN or Inf); mark those points invisible"
-                        )
-                visible = visible & finite
+            positions, visible = _positions_and_visible(arrays, where)
             file_fps = float(arrays["fps"]) if "fps" in arrays else None
             file_size = tuple(arrays["size"].tolist()) if "size" in arrays else None
             use_fps = fps if fps is not None else file_fps
@@ -339,6 +315,41 @@ def _check_in_frame(tracks: Tracks, where: str) -> None:
 def _read_npz(file: Path) -> dict[str, np.ndarray]:
     kind = "an .npz archive; save tracks with numpy.savez"
     return read_arrays(file, f"tracks file {str(file)!r}", kind=kind)
+
+
+def _positions_and_visible(arrays: dict[str, np.ndarray], where: str) -> tuple[Any, np.ndarray]:
+    """A tracks file's positions and visibility, dmt's keys or TAP-Vid's; a position that is
+    not finite is invisible (and in a dmt file one marked visible is an error).
+
+    Raises:
+        FormatError: neither set of keys, or visible positions that are not finite.
+    """
+    if "tracks" in arrays:
+        positions = arrays["tracks"]
+        visible = arrays.get("visible")
+        if visible is None:
+            visible = np.isfinite(positions).all(axis=-1)
+    elif "points" in arrays and "occluded" in arrays:
+        positions, visible = _from_tapvid(arrays)
+    else:
+        raise FormatError(
+            f"{where} has keys {sorted(arrays)}; expected 'tracks' + 'visible' "
+            "(dmt) or 'points' + 'occluded' (TAP-Vid)"
+        )
+    visible = np.asarray(visible)
+    if visible.dtype != np.bool_ and np.isin(visible, (0, 1)).all():
+        visible = visible.astype(bool)
+    if np.asarray(positions).ndim == 3:
+        finite = np.isfinite(np.asarray(positions, np.float64)).all(axis=-1)
+        if "tracks" in arrays and "visible" in arrays and finite.shape == visible.shape:
+            broken = visible & ~finite
+            if broken.any():
+                raise FormatError(
+                    f"{where}: {int(broken.sum())} positions marked visible are not "
+                    "finite (NaN or Inf); mark those points invisible"
+                )
+        visible = visible & finite
+    return positions, visible
 
 
 def _from_tapvid(arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -41,6 +41,41 @@ GCV_GRID = tuple(10.0**e for e in range(-8, 5))
 RIDGE_ALPHA = 1.0
 
 
+def _weighted_samples(
+    samples: torch.Tensor, weights: torch.Tensor | None, count: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, T, 2) float64 samples, those of weight 0 zeroed, and (B, T) their weights, each
+    trajectory with at least one sample of weight > 0 (``count``: T).
+
+    Raises:
+        ShapeError: weights of another shape. DmtError: bad weights or samples, or a
+            trajectory with no sample of weight > 0.
+    """
+    import torch
+
+    batch = samples.shape[:-2]
+    values = samples.detach().to(torch.float64).reshape(-1, count, 2)
+    if weights is None:
+        w = torch.ones(values.shape[:2], dtype=torch.float64, device=samples.device)
+    else:
+        weights = torch.as_tensor(weights, device=samples.device)
+        if weights.shape not in ((count,), (*batch, count)):
+            raise ShapeError("weights", ("*", count), tuple(weights.shape))
+        w = weights.detach().to(torch.float64).expand(*batch, count).reshape(-1, count)
+        if (w < 0).any() or not torch.isfinite(w).all():
+            raise DmtError("fit: weights must be finite and >= 0")
+    # Samples with weight 0 may hold anything (NaN where a track is lost): never let them in.
+    values = torch.where((w > 0).unsqueeze(-1), values, torch.zeros_like(values))
+    if not torch.isfinite(values).all():
+        raise DmtError("fit: samples with weight > 0 must be finite")
+    empty = (w > 0).sum(-1) == 0
+    if empty.any():
+        raise DmtError(
+            f"fit: {int(empty.sum())} of {w.shape[0]} trajectories have no sample with weight > 0"
+        )
+    return values, w
+
+
 def fit(
     t: torch.Tensor,
     samples: torch.Tensor,
@@ -83,25 +118,7 @@ def fit(
     if samples.ndim < 2 or samples.shape[-2:] != (t.shape[0], 2):
         raise ShapeError("samples", ("*", t.shape[0], 2), tuple(samples.shape))
     batch = samples.shape[:-2]
-    values = samples.detach().to(torch.float64).reshape(-1, t.shape[0], 2)
-    if weights is None:
-        w = torch.ones(values.shape[:2], dtype=torch.float64, device=samples.device)
-    else:
-        weights = torch.as_tensor(weights, device=samples.device)
-        if weights.shape not in ((t.shape[0],), (*batch, t.shape[0])):
-            raise ShapeError("weights", ("*", t.shape[0]), tuple(weights.shape))
-        w = weights.detach().to(torch.float64).expand(*batch, t.shape[0]).reshape(-1, t.shape[0])
-        if (w < 0).any() or not torch.isfinite(w).all():
-            raise DmtError("fit: weights must be finite and >= 0")
-    # Samples with weight 0 may hold anything (NaN where a track is lost): never let them in.
-    values = torch.where((w > 0).unsqueeze(-1), values, torch.zeros_like(values))
-    if not torch.isfinite(values).all():
-        raise DmtError("fit: samples with weight > 0 must be finite")
-    empty = (w > 0).sum(-1) == 0
-    if empty.any():
-        raise DmtError(
-            f"fit: {int(empty.sum())} of {w.shape[0]} trajectories have no sample with weight > 0"
-        )
+    values, w = _weighted_samples(samples, weights, t.shape[0])
     design = basis_matrix(t.to(torch.float64), degree + 1, basis)  # (T, m)
     result = torch.empty(
         (values.shape[0], degree + 1, 2), dtype=torch.float64, device=samples.device

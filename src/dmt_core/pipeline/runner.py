@@ -142,12 +142,17 @@ def run(
     }
     with atomic_path(output / RECORD_NAME, force=True) as temp:
         temp.write_text(json.dumps(record, indent=2) + "\n")
+    _refuse_stopped(result, output)
+    return RunResult(animation, [output / ANIMATION_NAME, *written], record)
+
+
+def _refuse_stopped(result: OptimisationResult, output: Path) -> None:
+    """:class:`OptimisationStopped` where the loop gave up (its outputs are written)."""
     if result.outcome.stopped:
         raise OptimisationStopped(
             f"optimisation stopped: {result.outcome.stopped}; the last good animation is saved "
             f"in {str(output)!r} (run.json has the details); try a lower --lr"
         )
-    return RunResult(animation, [output / ANIMATION_NAME, *written], record)
 
 
 def _write_results(

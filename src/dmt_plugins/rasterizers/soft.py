@@ -77,17 +77,7 @@ class SoftRasterizer(BaseRasterizer):
             (B, C, H, W) images in [0, 1] in the control points' dtype, 1 = paper, 0 = ink;
             C = ``options.channels``.
         """
-        bound = check_shape(control_points, ("B", "S", "P", 2), "control_points")
-        check_shape(widths, ("B", "S"), "widths", bound)
-        if bound["P"] % 3 != 1:
-            raise ShapeError("control_points", ("B", "S", "3k+1", 2), tuple(control_points.shape))
-        if opacity is not None:
-            check_shape(opacity, ("B", "S"), "opacity", bound)
-        height, width = (int(s) for s in size)
-        if height <= 0 or width <= 0:
-            raise DmtError(f"render size must be positive (H, W), got {tuple(size)}")
-        if not bool(torch.isfinite(control_points).all() and torch.isfinite(widths).all()):
-            raise DmtError("render: control points and widths must be finite (no NaN or Inf)")
+        bound, (height, width) = _checked(control_points, widths, size, opacity)
         dtype, device = control_points.dtype, control_points.device
         batch, strokes = bound["B"], bound["S"]
         reach = self.options.softness
@@ -135,3 +125,28 @@ def transmittance(distance: torch.Tensor, radius: torch.Tensor, softness: float)
     return tent_integral((distance - radius) / softness) + tent_integral(
         (-radius - distance) / softness
     )
+
+
+def _checked(
+    control_points: torch.Tensor,
+    widths: torch.Tensor,
+    size: tuple[int, int],
+    opacity: torch.Tensor | None,
+) -> tuple[dict[str, int], tuple[int, int]]:
+    """:meth:`SoftRasterizer.render`'s arguments checked: the bound dimensions and (H, W).
+
+    Raises:
+        ShapeError: shapes that do not agree. DmtError: a size or values it cannot render.
+    """
+    bound = check_shape(control_points, ("B", "S", "P", 2), "control_points")
+    check_shape(widths, ("B", "S"), "widths", bound)
+    if bound["P"] % 3 != 1:
+        raise ShapeError("control_points", ("B", "S", "3k+1", 2), tuple(control_points.shape))
+    if opacity is not None:
+        check_shape(opacity, ("B", "S"), "opacity", bound)
+    height, width = (int(s) for s in size)
+    if height <= 0 or width <= 0:
+        raise DmtError(f"render size must be positive (H, W), got {tuple(size)}")
+    if not bool(torch.isfinite(control_points).all() and torch.isfinite(widths).all()):
+        raise DmtError("render: control points and widths must be finite (no NaN or Inf)")
+    return bound, (height, width)

@@ -153,56 +153,76 @@ def sample_queries(
     used (a tracker cannot follow plain paper). With ``masks`` (T, H, W) of the clip's frames in
     video pixels, queries are kept on the object only.
     """
-    import cv2
-
     frames = np.unique(np.linspace(0, len(clip) - 1, max(1, seed_frames)).round().astype(int))
     per_frame = np.diff(np.linspace(0, count, len(frames) + 1).round().astype(int))
-    width, height = clip.size
     rows = []
     for local, wanted in zip(frames, per_frame, strict=True):
         if wanted <= 0:
             continue
-        allowed = None
-        if masks is not None:
-            mask = masks[local].astype(np.uint8)
-            allowed = cv2.resize(mask, clip.size, interpolation=cv2.INTER_NEAREST) > 0
-            if not allowed.any():
-                continue
-        candidates = []
-        if method == "corners":
-            found = cv2.goodFeaturesToTrack(
-                clip.frame(int(local)),
-                int(wanted),
-                0.001,
-                3,
-                mask=None if allowed is None else allowed.astype(np.uint8) * 255,
-            )
-            if found is not None:
-                candidates.append(found.reshape(-1, 2))
-        # Only textured places can be tracked: keep grid points where the structure tensor's
-        # smaller eigenvalue is not negligible (plain background, flat paint are skipped).
-        texture = cv2.cornerMinEigenVal(clip.frame(int(local)), 5)
-        textured = texture > TEXTURE_FRACTION * max(float(texture.max()), 1e-12)
-        allowed = textured if allowed is None else allowed & textured
-        if not allowed.any():
-            continue
-        area = float(allowed.sum())
-        step = max(1.0, np.sqrt(area / max(1, wanted)))
-        xs, ys = np.meshgrid(np.arange(step / 2, width, step), np.arange(step / 2, height, step))
-        grid = np.stack([xs.ravel(), ys.ravel()], -1)
-        grid = grid + rng.uniform(-step / 4, step / 4, grid.shape)
-        grid = grid[inside(grid, clip.size)]
-        ij = np.clip(grid.round().astype(int), 0, [width - 1, height - 1])
-        grid = grid[allowed[ij[:, 1], ij[:, 0]]]
-        candidates.append(grid[rng.permutation(len(grid))])
-        points = np.concatenate(candidates)[:wanted]
-        if len(points) < wanted:
-            # A small or ragged region holds fewer grid points than asked: top up at random.
-            ys, xs = np.nonzero(allowed)
-            pick = rng.integers(0, len(xs), wanted - len(points))
-            extra = np.column_stack([xs[pick], ys[pick]]) + rng.uniform(-0.4, 0.4, (len(pick), 2))
-            points = np.concatenate([points, extra])
-        rows.append(np.column_stack([np.full(len(points), local, np.float64), points]))
+        points = _frame_queries(clip, int(local), int(wanted), method, masks, rng)
+        if points is not None:
+            rows.append(np.column_stack([np.full(len(points), local, np.float64), points]))
     if not rows:
         raise InputError("no query points could be placed (empty masks?)")
     return np.concatenate(rows).astype(np.float32)
+
+
+def _frame_queries(
+    clip: Clip,
+    local: int,
+    wanted: int,
+    method: str,
+    masks: np.ndarray | None,
+    rng: np.random.Generator,
+) -> np.ndarray | None:
+    """(wanted, 2) query points (x, y) on frame ``local`` (see :func:`sample_queries`), or
+    None where the frame has no textured pixel the masks allow."""
+    import cv2
+
+    allowed = None
+    if masks is not None:
+        mask = masks[local].astype(np.uint8)
+        allowed = cv2.resize(mask, clip.size, interpolation=cv2.INTER_NEAREST) > 0
+        if not allowed.any():
+            return None
+    candidates = []
+    if method == "corners":
+        found = cv2.goodFeaturesToTrack(
+            clip.frame(local),
+            wanted,
+            0.001,
+            3,
+            mask=None if allowed is None else allowed.astype(np.uint8) * 255,
+        )
+        if found is not None:
+            candidates.append(found.reshape(-1, 2))
+    # Only textured places can be tracked: keep grid points where the structure tensor's
+    # smaller eigenvalue is not negligible (plain background, flat paint are skipped).
+    texture = cv2.cornerMinEigenVal(clip.frame(local), 5)
+    textured = texture > TEXTURE_FRACTION * max(float(texture.max()), 1e-12)
+    allowed = textured if allowed is None else allowed & textured
+    if not allowed.any():
+        return None
+    candidates.append(_grid_points(allowed, wanted, rng))
+    points = np.concatenate(candidates)[:wanted]
+    if len(points) < wanted:
+        # A small or ragged region holds fewer grid points than asked: top up at random.
+        ys, xs = np.nonzero(allowed)
+        pick = rng.integers(0, len(xs), wanted - len(points))
+        extra = np.column_stack([xs[pick], ys[pick]]) + rng.uniform(-0.4, 0.4, (len(pick), 2))
+        points = np.concatenate([points, extra])
+    return points
+
+
+def _grid_points(allowed: np.ndarray, wanted: int, rng: np.random.Generator) -> np.ndarray:
+    """A jittered grid of about ``wanted`` points over the pixels ``allowed`` (H, W) holds, in
+    random order."""
+    height, width = allowed.shape
+    step = max(1.0, np.sqrt(float(allowed.sum()) / max(1, wanted)))
+    xs, ys = np.meshgrid(np.arange(step / 2, width, step), np.arange(step / 2, height, step))
+    grid = np.stack([xs.ravel(), ys.ravel()], -1)
+    grid = grid + rng.uniform(-step / 4, step / 4, grid.shape)
+    grid = grid[inside(grid, (width, height))]
+    ij = np.clip(grid.round().astype(int), 0, [width - 1, height - 1])
+    grid = grid[allowed[ij[:, 1], ij[:, 0]]]
+    return grid[rng.permutation(len(grid))]
