@@ -13,13 +13,8 @@ import pytest
 import torch
 from onnx import TensorProto, helper
 
-from dmt_plugins.encoders.onnx_graph import (
-    MULTI_OUTPUT,
-    OPERATORS,
-    OnnxGraph,
-    operator_version,
-    unsupported_ops,
-)
+from dmt_plugins.encoders.onnx_graph import OnnxGraph, operator_version, unsupported_ops
+from dmt_plugins.encoders.onnx_operators import MULTI_OUTPUT, OPERATORS
 
 RNG = np.random.default_rng(0)
 X = RNG.standard_normal((2, 3, 6, 8)).astype(np.float32)
