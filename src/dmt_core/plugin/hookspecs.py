@@ -49,8 +49,10 @@ Register = Callable[..., None]
 def dmt_register_trackers(register: Register) -> None:
     """Register track sources: classes implementing :class:`dmt_core.plugin.interfaces.Tracker`.
 
-    :param register: call ``register(TrackerClass)`` or
-        ``register("module:Class", name=..., summary=...)`` once per tracker.
+    :param register: call ``register(TrackerClass)``, or ``register("module:Class")`` to
+        import the class only when it is used (its ``name`` and ``summary``, string literals
+        in the class body, are read from the source for listing:
+        :mod:`dmt_core.plugin.declared`), once per tracker.
 
     Called once, the first time dmt needs any plugin (``dmt plugins``, ``--tracker``, or
     :func:`dmt_core.get_plugin`). Trackers are selected with ``--tracker NAME``.

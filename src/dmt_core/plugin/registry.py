@@ -29,6 +29,7 @@ import pluggy
 
 from dmt_core.errors import PluginConflictError, PluginError, UnknownPluginError
 from dmt_core.plugin import hookspecs
+from dmt_core.plugin.declared import declared
 from dmt_core.plugin.interfaces import COMMAND, NAME_PATTERN, REGISTERED_KINDS
 from dmt_core.plugin.options import build_options
 from dmt_core.plugin.validation import registration_problems, target_problems
@@ -256,14 +257,22 @@ class Registry:
         version: str,
     ) -> _Entry:
         if isinstance(target, str):
-            entry = _Entry(plugin_type, name or "", summary or "", dist, version, target)
             problems = []
             if not _TARGET_PATTERN.match(target):
                 problems.append(f"target {target!r} is not 'module:Class'")
-            if not name:
-                problems.append("a lazy registration needs name=")
-            if summary is None:
-                problems.append("a lazy registration needs summary=")
+            elif plugin_type != COMMAND and (name is None or summary is None):
+                found = declared(target)  # the class states them: read, not imported
+                name, summary = name or found.name, found.summary if summary is None else summary
+                if found.problem:
+                    problems.append(found.problem)
+            missing = [k for k, v in (("name", name), ("summary", summary)) if v is None]
+            if missing and not problems:
+                what = " and ".join(missing)
+                problems.append(
+                    f"a lazy registration needs the {what}: as string literals in the class "
+                    f"body, or {', '.join(k + '=' for k in missing)} (a command's)"
+                )
+            entry = _Entry(plugin_type, name or "", summary or "", dist, version, target)
             if not entry.name:
                 entry.name = target.rsplit(":", 1)[-1].lower()
         else:

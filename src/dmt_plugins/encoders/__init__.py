@@ -8,16 +8,8 @@ from dmt_core.plugin.hookspecs import Register
 
 @hookimpl
 def dmt_register_encoders(register: Register) -> None:
-    register(
-        "dmt_plugins.encoders.structure:StructureEncoder",
-        name="kornia",
-        summary="offline structure encoder: multi-scale oriented edge energy (kornia), no weights",
-    )
-    register(
-        "dmt_plugins.encoders.clip_onnx:ClipOnnxEncoder",
-        name="clip-onnx",
-        summary="CLIP visual tower from a user's ONNX file, differentiable (torch) and fast (ORT)",
-    )
+    register("dmt_plugins.encoders.structure:StructureEncoder")
+    register("dmt_plugins.encoders.clip_onnx:ClipOnnxEncoder")
 
 
 @hookimpl

@@ -8,8 +8,4 @@ from dmt_core.plugin.hookspecs import Register
 
 @hookimpl
 def dmt_register_rasterizers(register: Register) -> None:
-    register(
-        "dmt_plugins.rasterizers.soft:SoftRasterizer",
-        name="soft",
-        summary="pure-torch anti-aliased differentiable stroke rasterizer, tiled, CPU and CUDA",
-    )
+    register("dmt_plugins.rasterizers.soft:SoftRasterizer")

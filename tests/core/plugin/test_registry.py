@@ -148,6 +148,42 @@ def dmt_register_exporters(register):
     assert checked["missing"].startswith("failed: AttributeError")
 
 
+def test_a_lazy_class_is_listed_from_its_source_without_importing_it(site: Path) -> None:
+    """``register("module:Class")`` alone: the name and summary the class body states are read
+    from the module's file, the module is imported on first use only; a class whose name is
+    not a literal, or a target that is not there, is listed as failed saying what to do."""
+    computed = exporter_module("unused", "Computed").replace('"unused"', '"com" + "puted"')
+    hook = """
+from dmt_core import hookimpl
+
+@hookimpl
+def dmt_register_exporters(register):
+    register("tmpdist_read_impl:Exporter")
+    register("tmpdist_read_computed:Computed")
+    register("tmpdist_read_impl:Missing")
+    register("tmpdist_read_nowhere:Nowhere")
+"""
+    make_distribution(
+        site,
+        "tmpdist-read",
+        "1.0",
+        {"read": "tmpdist_read"},
+        {
+            "tmpdist_read": hook,
+            "tmpdist_read_impl": exporter_module("read"),
+            "tmpdist_read_computed": computed,
+        },
+    )
+    registry = Registry()
+    records = {r.name: r for r in registry.records("exporter")}
+    assert records["read"].status == "ok" and records["read"].summary == "writes the word ok"
+    assert "tmpdist_read_impl" not in sys.modules
+    assert registry.plugin_class("exporter", "read").name == "read"
+    assert "a lazy registration needs the name" in records["computed"].status
+    assert "defines no class 'Missing'" in records["missing"].status
+    assert "cannot find module 'tmpdist_read_nowhere'" in records["nowhere"].status
+
+
 def test_a_lazy_class_is_checked_against_its_registration(site: Path) -> None:
     """The class declares its name and summary; a lazy registration repeats them for the
     listing and is refused where they differ; nothing is written onto the class."""
@@ -209,7 +245,7 @@ def dmt_register_trackers(register):
     assert "lacks the exporter member(s) validate, suffix, stem, export" in bad.status
     assert "summary must be one non-empty line" in bad.status
     lazy = next(r for r in records if r.name == "lazy")
-    assert "is not 'module:Class'" in lazy.status and "needs summary=" in lazy.status
+    assert "is not 'module:Class'" in lazy.status
     hook = next(r for r in records if r.type == "tracker")
     assert hook.status == "failed: RuntimeError: tracker hook exploded"
 

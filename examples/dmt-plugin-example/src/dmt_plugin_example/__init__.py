@@ -9,12 +9,9 @@ from dmt_core.plugin.hookspecs import Register
 
 @hookimpl
 def dmt_register_exporters(register: Register) -> None:
-    # Lazy registration: the exporter module is imported only when the exporter is used.
-    register(
-        "dmt_plugin_example.exporter:CsvTrajectoryExporter",
-        name="csv",
-        summary="control-point trajectories as CSV, one row per frame, stroke and point",
-    )
+    # Lazy registration: the exporter module is imported only when the exporter is used; its
+    # name and summary are read from the class body.
+    register("dmt_plugin_example.exporter:CsvTrajectoryExporter")
 
 
 @hookimpl
