@@ -308,3 +308,97 @@ def write_rolling_ball_clip(folder: Path, frames: int = 24, size: int = 160) -> 
         cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
         cv2.imwrite(str(mask_dir / f"{t:05d}.png"), seen.astype(np.uint8) * 255)
     return frame_dir, mask_dir
+
+
+#: The generated scene's world (what the camera pans over) is this many times the frame's side.
+SCENE_WORLD = 2
+
+
+def scene_camera(frames: int, size: int) -> np.ndarray:
+    """(T, 2, 3) the generated scene's camera per frame: the affine map from world pixels to
+    frame pixels, a pan to the right and down with a slow zoom in (what a real shot does)."""
+    cameras = []
+    for t in range(frames):
+        share = t / max(1, frames - 1)
+        scale = 1.0 + 0.15 * share
+        cx, cy = size * (0.7 + 0.6 * share), size * (0.9 + 0.2 * share)  # the world point centred
+        cameras.append([[scale, 0.0, size / 2 - scale * cx], [0.0, scale, size / 2 - scale * cy]])
+    return np.array(cameras, np.float64)
+
+
+def scene_motion(cameras: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) the background's motion from frame 0 to each frame (frame 0's pixel -> frame
+    t's) of ``cameras`` (T, 2, 3), as :func:`dmt_core.motion.camera.fit_camera` returns it."""
+    full = np.concatenate([cameras, np.tile([[[0.0, 0.0, 1.0]]], (len(cameras), 1, 1))], axis=1)
+    return full @ np.linalg.inv(full[0])
+
+
+def _scene_world(size: int, rng: np.random.Generator) -> np.ndarray:
+    """(S x SCENE_WORLD)^2 RGB world: sky, a horizon, houses with windows, a road with its
+    markings; structure lines to draw and texture to track."""
+    import cv2
+
+    side = size * SCENE_WORLD
+    grain = cv2.GaussianBlur(rng.uniform(0, 1, (side, side)).astype(np.float32), (0, 0), 1.5)
+    world = (150 + 60 * grain)[..., None] * np.array([0.75, 0.85, 1.0])  # sky
+    horizon = int(0.5 * side)
+    world[horizon:] = (90 + 70 * grain[horizon:])[..., None] * np.array([0.55, 0.65, 0.4])
+    for left in range(int(0.05 * side), side - size // 4, size // 3):
+        width, height = size // 4, int(size * (0.25 + 0.2 * rng.uniform()))
+        top = horizon - height
+        colour = rng.uniform(120, 230, 3)
+        world[top:horizon, left : left + width] = colour * (
+            0.85 + 0.3 * grain[top:horizon, left : left + width, None]
+        )
+        for wy in range(top + 6, horizon - 8, 14):
+            for wx in range(left + 5, left + width - 8, 12):
+                world[wy : wy + 6, wx : wx + 5] = (40, 50, 70)
+    road = int(0.62 * side)
+    world[road : road + size // 5] = 70 + 20 * grain[road : road + size // 5, :, None]
+    for x in range(0, side, size // 6):
+        world[road + size // 10 - 1 : road + size // 10 + 2, x : x + size // 12] = 235
+    return np.clip(world, 0, 255).astype(np.uint8)
+
+
+def write_scene_clip(folder: Path, frames: int = 24, size: int = 160) -> tuple[Path, Path, Path]:
+    """Write a generated shot: a camera panning and zooming over a street (houses, a horizon,
+    a road), with two objects moving on their own (a textured fish, a ball), as
+    ``folder/frames/*.png``; their masks as ``folder/masks/*.png`` labelling each object's
+    pixels by its number (1: the fish, 2: the ball; 0: the background, as DAVIS 2017 and most
+    annotation tools write them); and the true camera as ``folder/camera.npz`` (``cameras``
+    (T, 2, 3) world -> frame, ``motion`` (T, 3, 3) frame 0 -> frame t). Returns the frames
+    and masks folders and the camera file."""
+    import cv2
+
+    frame_dir, mask_dir = folder / "frames", folder / "masks"
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    mask_dir.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(5)
+    world = _scene_world(size, rng)
+    cameras = scene_camera(frames, size)
+    skin = cv2.GaussianBlur(rng.uniform(0, 1, (size, size)).astype(np.float32), (0, 0), 2.0)
+    for t, camera in enumerate(cameras):
+        image = cv2.warpAffine(world, camera, (size, size), flags=cv2.INTER_LINEAR)
+        labels = np.zeros((size, size), np.uint8)
+        share = t / max(1, frames - 1)
+        fish = cv2.ellipse2Poly(
+            (int(size * (0.2 + 0.5 * share)), int(size * 0.35)),
+            (size // 7, size // 14),
+            0,
+            0,
+            360,
+            5,
+        )
+        cv2.fillPoly(labels, [fish], 1)
+        ball = (int(size * (0.8 - 0.45 * share)), int(size * (0.7 - 0.1 * np.sin(np.pi * share))))
+        cv2.circle(labels, ball, size // 12, 2, -1)
+        shade = (70 + 160 * np.roll(skin, 3 * t, axis=1))[..., None]
+        image = np.where((labels == 1)[..., None], shade * np.array([1.0, 0.55, 0.2]), image)
+        image = np.where((labels == 2)[..., None], shade * np.array([0.3, 0.4, 1.0]), image)
+        image = image.astype(np.uint8)
+        cv2.polylines(image, [fish], True, (40, 25, 10), 2, cv2.LINE_AA)
+        cv2.imwrite(str(frame_dir / f"{t:05d}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(mask_dir / f"{t:05d}.png"), labels)
+    camera_file = folder / "camera.npz"
+    np.savez(camera_file, cameras=cameras, motion=scene_motion(cameras))
+    return frame_dir, mask_dir, camera_file
