@@ -43,6 +43,34 @@ def read_mask_image(path: Path, size: tuple[int, int]) -> np.ndarray:
     return image
 
 
+def read_mask_values(path: Path, size: tuple[int, int]) -> tuple[np.ndarray, bool]:
+    """(H, W) uint8 values of a mask image, and whether they label objects: a palette image's
+    indices (DAVIS 2017), or a grey image whose levels are all small (1..K, most annotation
+    tools' label masks), rather than black and white (checked as :func:`read_mask_image`)."""
+    from PIL import Image
+
+    grey = read_mask_image(path, size)
+    with Image.open(path) as opened:
+        if opened.mode == "P" and opened.size == (grey.shape[1], grey.shape[0]):
+            return np.asarray(opened, np.uint8), True
+    return grey, 0 < int(grey.max()) <= MAX_LABEL
+
+
+#: Mask images whose largest level is at most this are labels (one value per object), not
+#: black and white masks.
+MAX_LABEL = 63
+
+
+def object_mask(
+    values: np.ndarray, labelled: bool, threshold: int, label: int | None
+) -> np.ndarray:
+    """(H, W) bool: the pixels of object ``label`` (of a labelled image), or of every object
+    (``label`` None: any label, or above ``threshold`` in a black and white mask)."""
+    if label is not None:
+        return values == label
+    return values > 0 if labelled else values > threshold
+
+
 def masks_per_frame(
     video: Video,
     frames: FrameRange,

@@ -14,7 +14,7 @@ from dmt_core.errors import InputError
 from dmt_core.plugin.interfaces import BaseMasker
 from dmt_core.plugin.options import option
 from dmt_core.progress import ProgressCallback, ProgressStage
-from dmt_plugins.maskers.common import read_mask_image
+from dmt_plugins.maskers.common import object_mask, read_mask_values
 
 
 @dataclass(frozen=True)
@@ -25,10 +25,19 @@ class FileMaskerOptions:
     threshold: int = option(
         127, "grey level above which a mask pixel is on the object", minimum=0, maximum=254
     )
+    label: int | None = option(
+        None,
+        "the object to read from masks whose pixel values label objects (1, 2, ...: DAVIS "
+        "2017, most annotation tools); none: every object",
+        minimum=1,
+        maximum=255,
+    )
 
 
 class FileMasker(BaseMasker):
-    """Reads one mask image per frame (any format OpenCV reads; colour is turned grey).
+    """Reads one mask image per frame (any format OpenCV reads; colour is turned grey), black
+    and white or labelling each object by its own value (a palette PNG's indices, or small grey
+    levels: :func:`~dmt_plugins.maskers.common.read_mask_values`); ``label`` picks one object.
 
     There must be exactly as many images as frames, each the size of the frames.
     """
@@ -61,6 +70,8 @@ class FileMasker(BaseMasker):
         result = np.zeros((stop - first, height, width), dtype=bool)
         with ProgressStage(progress, "masking", total=stop - first) as stage:
             for index, file in enumerate(files[first:stop]):
-                result[index] = read_mask_image(file, video.size) > self.options.threshold
+                values, labelled = read_mask_values(file, video.size)
+                options = self.options
+                result[index] = object_mask(values, labelled, options.threshold, options.label)
                 stage.advance()
         return result

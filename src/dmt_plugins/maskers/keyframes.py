@@ -16,7 +16,7 @@ import numpy as np
 
 from dmt_core.data.video import Video, list_images
 from dmt_core.errors import InputError
-from dmt_plugins.maskers.common import read_mask_image
+from dmt_plugins.maskers.common import object_mask, read_mask_values
 
 #: A mask pixel counts as binary when its grey level is within this of 0 or of 255.
 BINARY_MARGIN = 32
@@ -68,14 +68,14 @@ def read_mask(
     """
     if not path.is_file():
         raise InputError(f"mask {str(path)!r} does not exist")
-    image = read_mask_image(path, size)
+    image, labelled = read_mask_values(path, size)
     grey = (image > BINARY_MARGIN) & (image < 255 - BINARY_MARGIN)
-    if grey.mean() > GREY_SHARE:
+    if not labelled and grey.mean() > GREY_SHARE:
         raise InputError(
             f"mask {str(path)!r} is not binary ({100 * grey.mean():.0f}% of its pixels are grey); "
             "save it black (background) and white (object)"
         )
-    mask = image > threshold
+    mask = object_mask(image, labelled, threshold, None)  # every labelled object
     if not mask.any() and not allow_empty:
         raise InputError(f"mask {str(path)!r} is empty: it marks no pixel as the object")
     return mask
