@@ -36,7 +36,14 @@ from typing import Any, TypeVar
 import click
 
 from dmt_core.errors import DmtError, OptionError
-from dmt_core.pipeline.settings.selection import Layer, MaskInput, PluginSelection, resolve_plugins
+from dmt_core.pipeline.settings.selection import (
+    COMMAND_LINE,
+    Layer,
+    MaskInput,
+    PluginSelection,
+    file_layers,
+    resolve_plugins,
+)
 from dmt_core.pipeline.settings.vocabulary import RunValues, run_values
 from dmt_core.plugin.interfaces import PLUGIN_TYPES
 from dmt_core.plugin.registry import default_registry
@@ -134,10 +141,6 @@ def plugin_options(*types: str, defaults: Mapping[str, str] | None = None) -> Ca
     return decorate
 
 
-#: How errors name the options typed on the command line (a :class:`Layer`'s source).
-COMMAND_LINE = "command line"
-
-
 def plugin_selection(
     params: dict[str, Any], types: Sequence[str], masks: MaskInput | None = None
 ) -> PluginSelection:
@@ -155,7 +158,7 @@ def plugin_selection(
     given = command_line_values(pairs, types).given
     config_path = params.get("config_file")
     try:
-        return resolve_plugins(layers(given, config_path), types, masks)
+        return resolve_plugins(command_layers(given, config_path), types, masks)
     except OptionError as error:
         raise usage_error(error, config_path) from None
 
@@ -173,15 +176,19 @@ def command_line_values(
     try:
         return run_values(pairs, types)
     except OptionError as error:
-        hint = {"option": "-O/--option", None: None}.get(error.key, f"--{error.key}")
+        hint = "-O/--option" if error.key == "option" else f"--{error.key}"
         raise click.BadParameter(str(error), param_hint=hint) from None
 
 
-def layers(given: Mapping[str, Any], config_path: Path | None) -> list[Layer]:
-    """The ``--config`` file's layer (where given) beneath the command line's."""
-    config = read_config(config_path)
-    below = [Layer(repr(str(config_path)), config, strict=False)] if config else []
-    return [*below, Layer(COMMAND_LINE, given)]
+def command_layers(
+    given: Mapping[str, Any],
+    config_path: Path | None,
+    layered: Callable[..., tuple[Layer, ...]] = file_layers,
+) -> tuple[Layer, ...]:
+    """The command line's ``given`` values over the ``--config`` file's tables, as
+    ``layered`` (:func:`~dmt_core.pipeline.settings.selection.file_layers`, or ``run_layers``
+    with the preset beneath) puts them."""
+    return layered(given, read_config(config_path), repr(str(config_path)), COMMAND_LINE)
 
 
 def usage_error(error: OptionError, config_path: Path | None) -> click.UsageError:

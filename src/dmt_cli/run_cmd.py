@@ -16,12 +16,12 @@ from dmt_cli.config_options import dataclass_options, flag_error
 from dmt_cli.file_options import output_option
 from dmt_cli.help import GroupedCommand
 from dmt_cli.plugin_options import (
-    COMMAND_LINE,
+    PLUGIN_WORDS,
+    command_layers,
     command_line_values,
     mask_input,
     mask_options,
     plugin_options,
-    read_config,
     usage_error,
 )
 from dmt_cli.progress import RichProgress, quiet_option
@@ -34,7 +34,13 @@ from dmt_core.pipeline.settings.run_config import (
     RunConfig,
 )
 from dmt_core.pipeline.settings.run_plugins import DEFAULT_EXPORTERS, DEFAULT_PLUGINS
-from dmt_core.pipeline.settings.selection import MaskInput, RunSelection, resolve, run_layers
+from dmt_core.pipeline.settings.selection import (
+    COMMAND_LINE,
+    MaskInput,
+    RunSelection,
+    resolve,
+    run_layers,
+)
 from dmt_core.pipeline.settings.vocabulary import SHORTHANDS, flag_name
 
 PLUGIN_DEFAULTS = {**DEFAULT_PLUGINS, "exporter": ", ".join(DEFAULT_EXPORTERS)}
@@ -116,9 +122,8 @@ def resolved(params: dict[str, Any], masks: MaskInput) -> RunSelection:
     are), layered over the ``--config`` file and the preset; every mistake named by its flag."""
     values = command_line_values(command_line_options(params), RUN_TYPES)
     config_path = values.paths.get("config")
-    config = read_config(config_path)
     try:
-        return resolve(run_layers(values.given, config, repr(str(config_path))), masks)
+        return resolve(command_layers(values.given, config_path, run_layers), masks)
     except OptionError as error:
         if error.source == COMMAND_LINE and error.table in SETTINGS and error.key:
             settings_cls, owner = SETTINGS[error.table]
@@ -138,7 +143,7 @@ def command_line_options(params: dict[str, Any]) -> list[tuple[str, Any]]:
 
 #: click's parameter names that are not the vocabulary's long names.
 LONG_NAMES = {
-    "plugin_option": "option",
+    **PLUGIN_WORDS,
     "config_file": "config",
     "tracks_file": "tracks",
     **{f.name: flag_name(f) for cls in (RunConfig, OutputSettings) for f in fields(cls)},

@@ -49,10 +49,13 @@ def read_mask_values(path: Path, size: tuple[int, int]) -> tuple[np.ndarray, boo
     tools' label masks), rather than black and white (checked as :func:`read_mask_image`)."""
     from PIL import Image
 
+    # The header's size first (image_size raises for what Pillow cannot read), so that only a
+    # palette image of the frames' size is decoded here, once; the others as grey levels.
+    if image_size(path) == tuple(size):
+        with Image.open(path) as opened:
+            if opened.mode == "P":
+                return np.asarray(opened, np.uint8), True
     grey = read_mask_image(path, size)
-    with Image.open(path) as opened:
-        if opened.mode == "P" and opened.size == (grey.shape[1], grey.shape[0]):
-            return np.asarray(opened, np.uint8), True
     return grey, 0 < int(grey.max()) <= MAX_LABEL
 
 

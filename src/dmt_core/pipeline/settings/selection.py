@@ -50,6 +50,9 @@ from dmt_core.plugin.options import construct_options, convert_options
 
 #: How errors name the layer of ``--mask`` / ``--masks``.
 MASKS_SOURCE = "--mask/--masks"
+#: How errors name the options typed on a command line (the user's layer, unless a caller
+#: names its own: a manifest's clip, the studio's page).
+COMMAND_LINE = "command line"
 
 
 @dataclass(frozen=True)
@@ -258,21 +261,29 @@ class RunSelection:
         )
 
 
+def file_layers(
+    given: Mapping[str, Any],
+    config: Mapping[str, Any] | None = None,
+    config_source: str = "config",
+    given_source: str = COMMAND_LINE,
+) -> tuple[Layer, ...]:
+    """A config file's tables (where it has any) beneath the user's ``given`` ones."""
+    below = (Layer(config_source, config, strict=False),) if config else ()
+    return (*below, Layer(given_source, given))
+
+
 def run_layers(
     given: Mapping[str, Any],
     config: Mapping[str, Any] | None = None,
     config_source: str = "config",
-    given_source: str = "command line",
+    given_source: str = COMMAND_LINE,
 ) -> tuple[Layer, ...]:
-    """A run's layers: the preset the ``quality`` of ``config`` or ``given`` names (beneath),
-    a config file's tables, then the user's ``given`` ones."""
-    config = config or {}
-    quality = quality_of(config, given)
+    """A run's layers: the preset the ``quality`` of ``config`` or ``given`` names beneath
+    :func:`file_layers`."""
+    quality = quality_of(config or {}, given)
     preset = PRESETS.get(quality, {})
-    layers = [Layer(f"preset {quality!r}", preset, strict=False)] if preset else []
-    if config:
-        layers.append(Layer(config_source, config, strict=False))
-    return (*layers, Layer(given_source, given))
+    below = (Layer(f"preset {quality!r}", preset, strict=False),) if preset else ()
+    return (*below, *file_layers(given, config, config_source, given_source))
 
 
 def resolve(layers: Sequence[Layer], masks: MaskInput | None = None) -> RunSelection:
